@@ -1,0 +1,25 @@
+"""Errors raised by tpkern.
+
+The library raises these and never exits or prints; the command line turns them into a one-line
+message and a non-zero exit code.
+"""
+
+
+class TpkernError(Exception):
+    """Base class of every error tpkern raises on purpose."""
+
+
+class CloudFormatError(TpkernError, ValueError):
+    """A cloud or tool-path file cannot be read: wrong suffix, shape, field or a corrupt file."""
+
+
+class CloudGeometryError(TpkernError, ValueError):
+    """The points cannot carry the method: too few, duplicated, collinear, a vertical normal."""
+
+
+class ToolpathParameterError(TpkernError, ValueError):
+    """A tool or spiral parameter is out of range (tool radius <= 0, feed <= 0, ...)."""
+
+
+class BeyondCloudError(TpkernError, ValueError):
+    """The spiral reaches where the tool-center cloud has no points."""

@@ -1,0 +1,126 @@
+"""Z of the spiral points from the scattered tool-center cloud (method step 6)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .errors import BeyondCloudError
+from .kernels import interpolate
+from .neighbours import CellIndex, build_cell_index
+from .progress import ProgressCallback, chunks
+
+INTERPOLATIONS = ("linear",)
+CANDIDATES = 10       # tool-center points searched per query for its Delaunay triangle
+CANDIDATES_RETRY = 32  # second try for the few queries the first could not settle
+FOLD_QUERIES_MAX = 10_000  # queries left over for a local Delaunay patch (folds near the axis)
+FOLD_PATCH_POINTS_MAX = 200_000
+
+
+@dataclass(frozen=True)
+class LinearWeights:
+    """Triangles and barycentric weights of the query points in the tool-center cloud."""
+
+    triangle: np.ndarray  # (M, 3) int32 vertex indices
+    weight: np.ndarray    # (M, 3) float64 barycentric weights
+    status: np.ndarray    # (M,) int32, see tpkern.kernels.interpolate
+
+    def apply(self, values: np.ndarray) -> np.ndarray:
+        """Interpolate per-vertex values (N,) or (N, d) at the query points."""
+        picked = values[self.triangle]
+        if values.ndim == 1:
+            return np.einsum("mk,mk->m", picked, self.weight)
+        return np.einsum("mkd,mk->md", picked, self.weight)
+
+
+def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
+                   index: Optional[CellIndex] = None,
+                   progress: Optional[ProgressCallback] = None) -> LinearWeights:
+    """Locate every query point in the Delaunay triangulation of the tool-center points (XY).
+
+    Raises
+    ------
+    BeyondCloudError
+        A query point lies outside the tool-center cloud.
+    """
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    index = index or build_cell_index(centers)
+    m = query_xy.shape[0]
+    triangle = np.empty((m, 3), dtype=np.int32)
+    weight = np.empty((m, 3), dtype=np.float64)
+    status = np.empty(m, dtype=np.int32)
+    k = min(CANDIDATES, centers.shape[0])
+    for first, last in chunks(m, progress, "interpolation"):
+        interpolate.locate_triangles(query_xy[first:last], k, centers, *index.kernel_args(),
+                                     triangle[first:last], weight[first:last],
+                                     status[first:last])
+    unsettled = np.flatnonzero(status != interpolate.STATUS_DELAUNAY)
+    if unsettled.size:
+        k = min(CANDIDATES_RETRY, centers.shape[0])
+        sub_t = np.empty((unsettled.size, 3), dtype=np.int32)
+        sub_w = np.empty((unsettled.size, 3), dtype=np.float64)
+        sub_s = np.empty(unsettled.size, dtype=np.int32)
+        interpolate.locate_triangles(np.ascontiguousarray(query_xy[unsettled]), k, centers,
+                                     *index.kernel_args(), sub_t, sub_w, sub_s)
+        triangle[unsettled], weight[unsettled], status[unsettled] = sub_t, sub_w, sub_s
+    outside = np.flatnonzero(status == interpolate.STATUS_OUTSIDE)
+    if 0 < outside.size <= FOLD_QUERIES_MAX:
+        outside = _locate_in_local_delaunay(centers, query_xy, outside, triangle, weight, status)
+    if outside.size:
+        rho = np.hypot(query_xy[outside, 0], query_xy[outside, 1])
+        raise BeyondCloudError(
+            f"{outside.size} spiral point(s) lie outside the tool-center cloud, the first at "
+            f"radius {rho[0]:.6f} mm (largest {rho.max():.6f} mm); the cloud covers radius "
+            f"{covered_radius(centers):.6f} mm")
+    return LinearWeights(triangle, weight, status)
+
+
+def covered_radius(centers: np.ndarray) -> float:
+    """Largest radius such that the disc of that radius is covered in every direction.
+
+    The points are binned in angular sectors around the spindle axis (about sqrt(N) / 2 of
+    them, at most 720, so that every sector of a filled disc holds points); the smallest of
+    the sectors' largest radii, less the sagitta of two sectors' chord, is a safe estimate for
+    a filled disc or square.
+    """
+    sectors = int(np.clip(np.sqrt(centers.shape[0]) / 2, 8, 720))
+    rho = np.hypot(centers[:, 0], centers[:, 1])
+    theta = np.arctan2(centers[:, 1], centers[:, 0])
+    sector = np.minimum(((theta + np.pi) / (2 * np.pi) * sectors).astype(np.int64), sectors - 1)
+    outer = np.full(sectors, 0.0)
+    np.maximum.at(outer, sector, rho)
+    r = float(outer.min())
+    return max(r * np.cos(4 * np.pi / sectors), 0.0)
+
+
+def _locate_in_local_delaunay(centers, query_xy, queries, triangle, weight, status):
+    """Settle queries whose nearest candidates all lie on one side of them.
+
+    That happens where the tool-center map folds: over a surface sloped at the spindle axis the
+    offset carries points across the axis and leaves a thin, unevenly filled region. The
+    queries there are few and close together, so a Delaunay triangulation (scipy) of the
+    tool-center points in their bounding box, widened by the local spacing, settles them as a
+    global triangulation would. Returns the queries that stay outside.
+    """
+    from scipy.spatial import Delaunay
+
+    lo = query_xy[queries].min(axis=0)
+    hi = query_xy[queries].max(axis=0)
+    spacing = np.sqrt(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]) / centers.shape[0])
+    margin = 20.0 * spacing + 0.05 * float((hi - lo).max())
+    near = np.flatnonzero((centers[:, 0] > lo[0] - margin) & (centers[:, 0] < hi[0] + margin)
+                          & (centers[:, 1] > lo[1] - margin) & (centers[:, 1] < hi[1] + margin))
+    if near.size < 3 or near.size > FOLD_PATCH_POINTS_MAX:
+        return queries
+    patch = Delaunay(centers[near, :2])
+    simplex = patch.find_simplex(query_xy[queries])
+    inside = simplex >= 0
+    rows = queries[inside]
+    transform = patch.transform[simplex[inside]]
+    bary = np.einsum("mij,mj->mi", transform[:, :2], query_xy[rows] - transform[:, 2])
+    weight[rows] = np.column_stack([bary, 1.0 - bary.sum(axis=1)])
+    triangle[rows] = near[patch.simplices[simplex[inside]]]
+    status[rows] = interpolate.STATUS_CONTAINING
+    return queries[~inside]

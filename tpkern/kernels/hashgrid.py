@@ -1,0 +1,136 @@
+"""Uniform cell grid in XY and k-nearest-neighbour search.
+
+Points are binned into square cells of side ``cell_size`` over the bounding box of the indexed
+points: a counting sort (count per cell, prefix sum on the host, scatter) yields ``cell_start``
+and ``cell_point`` so the points of cell c are ``cell_point[cell_start[c]:cell_start[c + 1]]``;
+``cell_xy`` holds their XY in the same order, so a query reads contiguous memory.
+A query visits the 3 x 3 block of cells around its home cell, then rings at Chebyshev distance
+r = 2, 3, ... and stops
+once it holds k points whose k-th distance is below the distance from the query to the nearest
+side of the visited block (sides on the grid's edge do not count: nothing lies beyond them). Neighbours are ordered by (distance, index), so ties are broken by the
+point index whatever order the scatter left inside a cell.
+
+Reference: the counting-sort hash grid of NVIDIA warp's ``HashGrid`` and of SPH codes; the
+brute-force twin is :func:`tpkern.testing.reference.knn_brute_force`.
+"""
+import taichi as ti
+
+KMAX = 32  # largest k a query may ask for (k_n is 3...32)
+INDEX_NONE = 2147483647  # an empty neighbour slot
+
+
+@ti.func
+def cell_coords(x: ti.f64, y: ti.f64, origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                nx: ti.i32, ny: ti.i32):
+    cx = ti.cast(ti.floor((x - origin_x) / cell_size), ti.i32)
+    cy = ti.cast(ti.floor((y - origin_y) / cell_size), ti.i32)
+    return ti.math.clamp(cx, 0, nx - 1), ti.math.clamp(cy, 0, ny - 1)
+
+
+@ti.kernel
+def count_cells(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+                point_cell: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                cell_count: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    for i in range(point_xyz.shape[0]):
+        cx, cy = cell_coords(point_xyz[i, 0], point_xyz[i, 1], origin_x, origin_y, cell_size,
+                             nx, ny)
+        c = cy * nx + cx
+        point_cell[i] = c
+        ti.atomic_add(cell_count[c], 1)
+
+
+@ti.kernel
+def scatter_points(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   point_cell: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   cell_fill: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """Place each point in its cell's slot range; cell_xy keeps the XY of a cell contiguous."""
+    for i in range(point_cell.shape[0]):
+        c = point_cell[i]
+        s = cell_start[c] + ti.atomic_add(cell_fill[c], 1)
+        cell_point[s] = i
+        cell_xy[s, 0] = point_xyz[i, 0]
+        cell_xy[s, 1] = point_xyz[i, 1]
+
+
+@ti.func
+def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template(),
+                       cell_start: ti.template(), cell_point: ti.template(),
+                       origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                       nx: ti.i32, ny: ti.i32):
+    """The k nearest indexed points of (qx, qy): (indices, squared distances, count found).
+
+    The first pass takes the whole 3 x 3 block of cells around the home cell, later passes
+    one ring each. Empty slots hold (inf, INDEX_NONE), so they are always the worst.
+    """
+    best_d2 = ti.Vector([ti.math.inf] * KMAX, dt=ti.f64)
+    best_i = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+    found = 0
+    hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
+    ring_limit = ti.max(nx, ny)
+    r = 1
+    searching = True
+    while searching:
+        for dy in range(-r, r + 1):
+            iy = hy + dy
+            if 0 <= iy < ny:
+                # rows at the ring's top and bottom are whole, in between only the two ends
+                step = 1
+                if r > 1 and dy != -r and dy != r:
+                    step = 2 * r
+                ix = hx - r
+                while ix <= hx + r:
+                    if 0 <= ix < nx:
+                        c = iy * nx + ix
+                        for s in range(cell_start[c], cell_start[c + 1]):
+                            ex = cell_xy[s, 0] - qx
+                            ey = cell_xy[s, 1] - qy
+                            d2 = ex * ex + ey * ey
+                            if d2 <= best_d2[k - 1]:
+                                j = cell_point[s]
+                                if d2 < best_d2[k - 1] or j < best_i[k - 1]:
+                                    pos = k - 1
+                                    while pos > 0 and (d2 < best_d2[pos - 1] or (
+                                            d2 == best_d2[pos - 1] and j < best_i[pos - 1])):
+                                        best_d2[pos] = best_d2[pos - 1]
+                                        best_i[pos] = best_i[pos - 1]
+                                        pos -= 1
+                                    best_d2[pos] = d2
+                                    best_i[pos] = j
+                                    found += 1
+                    ix += step
+        # every point outside the visited block is farther than its nearest side; a side at
+        # the edge of the grid has no points beyond it
+        reach = ti.math.inf
+        if hx - r > 0:
+            reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
+        if hx + r + 1 < nx:
+            reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
+        if hy - r > 0:
+            reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
+        if hy + r + 1 < ny:
+            reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
+        if best_d2[k - 1] < reach * reach or r >= ring_limit:
+            searching = False
+        r += 1
+    return best_i, best_d2, ti.min(found, k)
+
+
+@ti.kernel
+def query_knn(query_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+              cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+              cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+              cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+              origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+              neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
+              neighbour_d2: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    for q in range(query_xyz.shape[0]):
+        idx, d2, n = nearest_neighbours(query_xyz[q, 0], query_xyz[q, 1], k, cell_xy,
+                                        cell_start, cell_point, origin_x, origin_y, cell_size,
+                                        nx, ny)
+        for m in range(k):
+            neighbour_index[q, m] = idx[m] if m < n else -1
+            neighbour_d2[q, m] = d2[m]

@@ -1,0 +1,50 @@
+"""Tool-center offset: each surface point moved by r_T along its normal projected on the rake face.
+
+With C_i = -theta_i the spindle angle that brings point i under the tool, the rake-face normal in
+the workpiece frame is n_T = (-cos(beta) sin(C), -cos(beta) cos(C), sin(beta)); the normal is
+projected on the rake plane, n_hat = n - <n, n_T> n_T, normalised, and v_i = w_i + r_T n_tilde.
+
+On the spindle axis (x = y = 0) the polar angle is undefined; tpkern takes theta = 0 there
+(C = 0, the rake plane through the +x half of W), the value atan2(0, 0) gives, and says so in
+its docs. Reference: the seed paper, Eqs. (5)-(8); NumPy twin
+:func:`tpkern.testing.reference.tool_center_numpy`.
+"""
+import taichi as ti
+
+FLAG_NORMAL_IN_RAKE_NORMAL = 8  # n parallel to n_T: the projection vanishes
+
+
+@ti.func
+def rake_normal(theta: ti.f64, cos_beta: ti.f64, sin_beta: ti.f64):
+    c_angle = -theta
+    return ti.Vector([-cos_beta * ti.sin(c_angle), -cos_beta * ti.cos(c_angle), sin_beta])
+
+
+@ti.func
+def polar_angle(x: ti.f64, y: ti.f64) -> ti.f64:
+    theta = 0.0  # on the spindle axis: documented choice, C = 0
+    if x != 0.0 or y != 0.0:
+        theta = ti.atan2(y, x)
+    return theta
+
+
+@ti.kernel
+def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                          point_normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                          tool_radius: ti.f64, rake_angle_rad: ti.f64,
+                          center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                          point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    cos_beta = ti.cos(rake_angle_rad)
+    sin_beta = ti.sin(rake_angle_rad)
+    for i in range(point_xyz.shape[0]):
+        w = ti.Vector([point_xyz[i, 0], point_xyz[i, 1], point_xyz[i, 2]])
+        n = ti.Vector([point_normal[i, 0], point_normal[i, 1], point_normal[i, 2]])
+        n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
+        n_hat = n - n.dot(n_t) * n_t
+        length = n_hat.norm()
+        if length < 1e-12:
+            point_flags[i] |= FLAG_NORMAL_IN_RAKE_NORMAL
+            length = 1.0
+        v = w + (tool_radius / length) * n_hat
+        for c in ti.static(range(3)):
+            center_xyz[i, c] = v[c]

@@ -1,0 +1,81 @@
+"""Surface normals by plane fitting to the k_n nearest neighbours in XY (method step 3)."""
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from .errors import CloudGeometryError
+from .kernels import covariance
+from .neighbours import CellIndex, build_cell_index, check_k
+from .progress import ProgressCallback, chunks
+
+
+def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
+                     progress: Optional[ProgressCallback] = None) -> np.ndarray:
+    """Unit normals of a surface cloud, oriented n_z > 0.
+
+    Each point's normal is the eigenvector of the smallest eigenvalue of the covariance of its k
+    nearest neighbours in XY (itself included), computed in Taichi kernels.
+
+    Parameters
+    ----------
+    points : ndarray (N, 3)
+        Surface points x, y, z in mm, all finite.
+    k : int
+        Neighbours k_n, 3...32. 5 on a Cartesian grid is the point and its four axial
+        neighbours; 9 adds the diagonals; 13 the points at two spacings.
+    index : CellIndex, optional
+        A prebuilt cell index of ``points``.
+    progress : callable, optional
+        ``progress(step, done, total)`` after each chunk of points.
+
+    Returns
+    -------
+    ndarray (N, 3)
+        Unit normals.
+
+    Raises
+    ------
+    CloudGeometryError
+        Fewer points than k, duplicate XY points, or a neighbourhood collinear in XY.
+
+    Examples
+    --------
+    >>> import numpy as np, tpkern
+    >>> g = np.arange(-2.0, 3.0)
+    >>> x, y = [a.ravel() for a in np.meshgrid(g, g)]
+    >>> pts = np.column_stack([x, y, 0.1 * x])
+    >>> n = tpkern.estimate_normals(pts, k=5)
+    >>> np.allclose(n, np.array([-0.1, 0.0, 1.0]) / np.sqrt(1.01))
+    True
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise CloudGeometryError(f"points must have shape (N, 3), got {points.shape}")
+    if not np.isfinite(points).all():
+        raise CloudGeometryError("points contain NaN or inf; drop them first (tpkern.clean_points)")
+    check_k(k, points.shape[0])
+    index = index or build_cell_index(points)
+    normals = np.empty_like(points)
+    flags = np.zeros(points.shape[0], dtype=np.int32)
+    for first, last in chunks(points.shape[0], progress, "normals"):
+        covariance.estimate_normals_knn(points, k, index.cell_xy, index.cell_start, index.cell_point,
+                                        index.origin_x, index.origin_y, index.cell_size,
+                                        index.nx, index.ny, first, last, normals, flags)
+    raise_for_flags(points, flags)
+    return normals
+
+
+def raise_for_flags(points: np.ndarray, flags: np.ndarray) -> None:
+    """Turn per-point kernel flags into one clear error."""
+    for flag, what in ((covariance.FLAG_DUPLICATE, "duplicate XY points (same x, y twice)"),
+                       (covariance.FLAG_COLLINEAR,
+                        "neighbourhoods collinear in XY, so no plane can be fitted "
+                        "(collinear points; try more --neighbors)"),
+                       (covariance.FLAG_VERTICAL, "normals lying in the XY plane (vertical)")):
+        bad = np.flatnonzero(flags & flag)
+        if bad.size:
+            x, y, _ = points[bad[0]]
+            raise CloudGeometryError(
+                f"{bad.size} point(s) with {what}; first at x = {x:.6f} mm, y = {y:.6f} mm")

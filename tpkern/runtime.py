@@ -1,0 +1,72 @@
+"""The one place that initialises Taichi.
+
+tpkern never initialises Taichi at import. The first kernel launch calls
+:func:`ensure_initialized`, which starts Taichi on the architecture chosen by, in order, the
+``arch`` argument of :func:`init`, the environment variable ``TPKERN_ARCH``, or ``cpu``.
+Float64 is the default float type, and Taichi's offline kernel cache is on, so a second run of
+the same kernels skips compilation.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")  # keep stdout clean for tables and JSON
+
+import taichi as ti  # noqa: E402
+
+ARCHS = ("cpu", "cuda", "auto")
+ENV_ARCH = "TPKERN_ARCH"
+ENV_CACHE = "TPKERN_KERNEL_CACHE"
+
+_current_arch: str | None = None
+
+
+def _resolve(arch: str | None) -> str:
+    arch = (arch or os.environ.get(ENV_ARCH) or "cpu").lower()
+    if arch not in ARCHS:
+        raise ValueError(f"arch must be one of {ARCHS}, got {arch!r} (from {ENV_ARCH} or --arch)")
+    return arch
+
+
+def init(arch: str | None = None) -> str:
+    """Start Taichi on ``arch`` ("cpu", "cuda" or "auto"); restart it if another arch runs.
+
+    Returns the architecture name Taichi actually runs on.
+    """
+    global _current_arch
+    wanted = _resolve(arch)
+    if _current_arch == wanted:
+        return wanted
+    if _current_arch is not None:
+        ti.reset()
+    target = {"cpu": ti.cpu, "cuda": ti.cuda, "auto": ti.gpu}[wanted]
+    options = dict(arch=target, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
+                   log_level=ti.WARN, enable_fallback=(wanted == "auto"))
+    cache = os.environ.get(ENV_CACHE)
+    if cache:
+        options["offline_cache_file_path"] = cache
+    with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints its arch banner to stdout
+        ti.init(**options)
+    _current_arch = wanted
+    return wanted
+
+
+def ensure_initialized() -> None:
+    """Initialise Taichi with the default choice if nothing has yet."""
+    if _current_arch is None:
+        init()
+
+
+def current_arch() -> str | None:
+    """The arch tpkern started Taichi on, or None before the first kernel."""
+    return _current_arch
+
+
+def reset() -> None:
+    """Shut Taichi down (tests use this to switch arch)."""
+    global _current_arch
+    if _current_arch is not None:
+        ti.reset()
+    _current_arch = None

@@ -1,0 +1,57 @@
+"""Tool-center cloud: surface points offset by the nose radius in the rake plane (method step 4)."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import runtime
+from .errors import CloudGeometryError
+from .kernels import offset
+from .types import Tool
+
+
+def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool()) -> np.ndarray:
+    """Tool-center points v_i = w_i + r_T * n_tilde_i.
+
+    n_tilde_i is the unit normal projected onto the rake-face plane of the spindle angle
+    C_i = -theta_i that brings point i under the tool. For rake angle 0 the rake plane is the
+    radial-Z plane through the point, so the center moves radially and in Z only. On the
+    spindle axis (x = y = 0) theta is undefined and taken as 0.
+
+    Parameters
+    ----------
+    points : ndarray (N, 3)
+        Surface points, mm.
+    normals : ndarray (N, 3)
+        Unit normals, n_z > 0.
+    tool : Tool
+        Nose radius (mm) and rake angle (degrees).
+
+    Returns
+    -------
+    ndarray (N, 3)
+        Tool centers, mm.
+
+    Examples
+    --------
+    >>> import numpy as np, tpkern
+    >>> w = np.array([[1.0, 0.0, 0.0]]); n = np.array([[0.0, 0.0, 1.0]])
+    >>> tpkern.tool_center_cloud(w, n, tpkern.Tool(radius=0.5))
+    array([[1. , 0. , 0.5]])
+    """
+    runtime.ensure_initialized()
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    if points.shape != normals.shape or points.ndim != 2 or points.shape[1] != 3:
+        raise CloudGeometryError(
+            f"points {points.shape} and normals {normals.shape} must both have shape (N, 3)")
+    centers = np.empty_like(points)
+    flags = np.zeros(points.shape[0], dtype=np.int32)
+    offset.offset_to_tool_center(points, normals, float(tool.radius),
+                                 float(np.deg2rad(tool.rake_angle)), centers, flags)
+    bad = np.flatnonzero(flags)
+    if bad.size:
+        x, y, _ = points[bad[0]]
+        raise CloudGeometryError(
+            f"{bad.size} normal(s) parallel to the rake-face normal, no offset direction; "
+            f"first at x = {x:.6f} mm, y = {y:.6f} mm")
+    return centers

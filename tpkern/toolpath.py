@@ -1,0 +1,123 @@
+"""From a surface cloud to a steady-X tool path: the whole chain of the method."""
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Optional, Union
+
+import numpy as np
+
+from .errors import CloudGeometryError, ToolpathParameterError
+from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
+from .neighbours import build_cell_index, check_k
+from .normals import estimate_normals
+from .progress import ProgressCallback
+from .spiral import spiral_points
+from .tool_center import tool_center_cloud
+from .types import Cloud, Spiral, Tool, ToolPath
+
+
+def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
+    """Drop rows with NaN or inf (measurement dropouts); return the rest and how many went."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise CloudGeometryError(f"points must have shape (N, 3), got {points.shape}")
+    finite = np.isfinite(points).all(axis=1)
+    dropped = int(points.shape[0] - finite.sum())
+    kept = points if dropped == 0 else points[finite]
+    return np.ascontiguousarray(kept), dropped
+
+
+def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
+                      spiral: Spiral = Spiral(), interp: str = "linear", neighbors: int = 5,
+                      progress: Optional[ProgressCallback] = None) -> ToolPath:
+    """Compute the steady-X tool path that cuts the surface a cloud samples.
+
+    Steps: drop non-finite points, normals from k_n neighbours, tool-center cloud, spiral,
+    interpolation of the tool-center height at every spiral point, contact points through the
+    map v_i -> w_i.
+
+    Parameters
+    ----------
+    cloud : Cloud or ndarray (N, 3)
+        Surface points, mm. Rows with NaN or inf are dropped and counted.
+    tool : Tool
+        Nose radius (mm) and rake angle (degrees).
+    spiral : Spiral
+        Spiral parameters; ``r_out=None`` takes the largest radius the tool-center cloud
+        covers.
+    interp : {"linear"}
+        Interpolation of the tool-center cloud.
+    neighbors : int
+        k_n for the normals, 3...32.
+    progress : callable, optional
+        ``progress(step, done, total)``.
+
+    Returns
+    -------
+    ToolPath
+        ``stats`` holds points read and dropped, seconds per step, the resolved r_out.
+
+    Examples
+    --------
+    >>> import numpy as np, tpkern
+    >>> g = np.linspace(-1.2, 1.2, 61)
+    >>> x, y = [a.ravel() for a in np.meshgrid(g, g)]
+    >>> flat = np.column_stack([x, y, np.zeros_like(x)])
+    >>> path = tpkern.generate_toolpath(flat, tool=tpkern.Tool(radius=0.5),
+    ...                                 spiral=tpkern.Spiral(r_out=1.0, feed=0.1))
+    >>> float(abs(path.Z).max()) < 1e-12, float(path.z[0])
+    (True, 0.5)
+    """
+    if interp not in INTERPOLATIONS:
+        raise ToolpathParameterError(
+            f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
+    raw = cloud.points if isinstance(cloud, Cloud) else cloud
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    points, dropped = clean_points(raw)
+    check_k(neighbors, points.shape[0])
+
+    t = time.perf_counter()
+    surface_index = build_cell_index(points)
+    normals = estimate_normals(points, neighbors, index=surface_index, progress=progress)
+    timings["normals"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    centers = tool_center_cloud(points, normals, tool)
+    timings["tool_center"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    covered = covered_radius(centers)
+    if spiral.r_out is None:
+        if not covered > spiral.r_in:
+            raise ToolpathParameterError(
+                f"the tool-center cloud covers only radius {covered:.6f} mm, not more than "
+                f"r_in = {spiral.r_in} mm")
+        spiral = dataclasses.replace(spiral, r_out=covered)
+    c, xy = spiral_points(spiral)
+    timings["spiral"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    weights = linear_weights(centers, xy, progress=progress)
+    z = weights.apply(centers[:, 2])
+    contact = weights.apply(points)
+    timings["interpolation"] = time.perf_counter() - t
+
+    phi = (c - spiral.start_angle) * spiral.direction
+    x_machine = spiral.r_out - spiral.feed * phi / 360.0
+    stats = {
+        "points_read": int(raw.shape[0]),
+        "points_dropped": dropped,
+        "points_used": int(points.shape[0]),
+        "neighbors": neighbors,
+        "interp": interp,
+        "covered_radius": covered,
+        "spiral_points": int(c.shape[0]),
+        "non_delaunay_points": int((weights.status != 0).sum()),
+        "seconds": timings,
+        "seconds_total": time.perf_counter() - t0,
+    }
+    return ToolPath(c=c, x=xy[:, 0].copy(), y=xy[:, 1].copy(), z=z, X=x_machine,
+                    Z=z - tool.radius, cx=contact[:, 0].copy(), cy=contact[:, 1].copy(),
+                    cz=contact[:, 2].copy(), tool=tool, spiral=spiral, stats=stats)

@@ -1,0 +1,188 @@
+"""Plain data types shared by every step: clouds, the tool, the spiral, the tool path.
+
+Lengths are in mm and angles in degrees, as in the project conventions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Optional
+
+import numpy as np
+
+from .errors import ToolpathParameterError
+
+CloudKind = Literal["grid", "spiral", "scattered"]
+CLOUD_KINDS = ("grid", "spiral", "scattered")
+
+
+@dataclass(frozen=True)
+class GridInfo:
+    """The Cartesian lattice a gridded cloud's points lie on.
+
+    Attributes
+    ----------
+    origin : (float, float)
+        x and y of the node (0, 0), mm.
+    spacing : (float, float)
+        Node spacing dx, dy, mm.
+    shape : (int, int)
+        Number of nodes (ny, nx) of the lattice's bounding box; not every node needs a point.
+    """
+
+    origin: tuple[float, float]
+    spacing: tuple[float, float]
+    shape: tuple[int, int]
+
+
+@dataclass
+class Cloud:
+    """Points of an optical surface z = f(x, y).
+
+    Attributes
+    ----------
+    points : ndarray, shape (N, 3), float64
+        x, y, z in mm, workpiece frame W. Rows with NaN are dropouts; the pipeline drops them.
+    kind : {"grid", "spiral", "scattered"}
+        How the points were taken: an interferometer grid, a spiral probe scan (points in scan
+        order), or scattered points (CAD export, quasi-random sets).
+    grid : GridInfo or None
+        The lattice of a gridded cloud.
+    attrs : dict
+        Free metadata carried to and from files (source, surface description, ...).
+    """
+
+    points: np.ndarray
+    kind: CloudKind = "scattered"
+    grid: Optional[GridInfo] = None
+    attrs: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.points = np.ascontiguousarray(self.points, dtype=np.float64)
+        if self.points.ndim != 2 or self.points.shape[1] != 3:
+            raise ValueError(f"points must have shape (N, 3), got {self.points.shape}")
+        if self.kind not in CLOUD_KINDS:
+            raise ValueError(f"kind must be one of {CLOUD_KINDS}, got {self.kind!r}")
+
+    def __len__(self) -> int:
+        return self.points.shape[0]
+
+
+@dataclass(frozen=True)
+class Tool:
+    """Round-nose diamond tool.
+
+    Attributes
+    ----------
+    radius : float
+        Nose radius r_T, mm, > 0.
+    rake_angle : float
+        Rake angle beta, degrees.
+    """
+
+    radius: float = 1.0
+    rake_angle: float = 0.0
+
+    def __post_init__(self):
+        if not np.isfinite(self.radius) or self.radius <= 0:
+            raise ToolpathParameterError(f"tool radius must be > 0 mm, got {self.radius}")
+        if not np.isfinite(self.rake_angle) or abs(self.rake_angle) >= 90:
+            raise ToolpathParameterError(
+                f"rake angle must lie in (-90, 90) degrees, got {self.rake_angle}")
+
+
+@dataclass(frozen=True)
+class Spiral:
+    """Steady-X spiral: constant radial feed per spindle revolution.
+
+    The tool-center radius is rho(phi) = r_out - feed * phi / 360, phi the spindle angle swept
+    since the start in degrees; C = start_angle + direction * phi and the tool center sits at
+    polar angle theta = -C.
+
+    Attributes
+    ----------
+    r_out : float or None
+        Start radius, mm. None: the largest radius the tool-center cloud covers.
+    r_in : float
+        End radius, mm (0: the path ends on the spindle axis).
+    feed : float
+        Radial feed per revolution, mm/rev, > 0.
+    angle_step : float
+        Spindle angle between points, degrees, > 0.
+    max_arc_length : float or None
+        Optional cap on the arc length between points, mm; it shortens the angle step where
+        rho * angle_step would exceed it.
+    start_angle : float
+        C at the first point, degrees.
+    direction : {1, -1}
+        Sense of the spindle: C grows (+1) or falls (-1) along the path.
+    """
+
+    r_out: Optional[float] = None
+    r_in: float = 0.0
+    feed: float = 0.01
+    angle_step: float = 1.0
+    max_arc_length: Optional[float] = None
+    start_angle: float = 0.0
+    direction: int = 1
+
+    def __post_init__(self):
+        if not np.isfinite(self.feed) or self.feed <= 0:
+            raise ToolpathParameterError(f"feed must be > 0 mm/rev, got {self.feed}")
+        if not np.isfinite(self.angle_step) or self.angle_step <= 0:
+            raise ToolpathParameterError(f"angle step must be > 0 degrees, got {self.angle_step}")
+        if self.max_arc_length is not None and not self.max_arc_length > 0:
+            raise ToolpathParameterError(
+                f"maximum arc length must be > 0 mm, got {self.max_arc_length}")
+        if self.r_in < 0:
+            raise ToolpathParameterError(f"r_in must be >= 0 mm, got {self.r_in}")
+        if self.r_out is not None and not self.r_out > self.r_in:
+            raise ToolpathParameterError(
+                f"r_out ({self.r_out} mm) must be larger than r_in ({self.r_in} mm)")
+        if self.direction not in (1, -1):
+            raise ToolpathParameterError(f"direction must be +1 or -1, got {self.direction}")
+
+
+TOOLPATH_COLUMNS = ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz")
+
+
+@dataclass
+class ToolPath:
+    """A steady-X tool path and its cutter contact points.
+
+    Attributes
+    ----------
+    c : ndarray (M,)
+        Spindle angle C, degrees, continuous (not wrapped).
+    x, y, z : ndarray (M,)
+        Tool center in the workpiece frame W, mm.
+    X, Z : ndarray (M,)
+        Machine values: X the tool-center radius (radial slide), Z the tool tip
+        (z - tool radius), mm.
+    cx, cy, cz : ndarray (M,)
+        Cutter contact points on the surface, mm.
+    tool : Tool
+    spiral : Spiral
+        The spiral with r_out resolved.
+    stats : dict
+        Points read and dropped, time per step (s), and the like.
+    """
+
+    c: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    X: np.ndarray
+    Z: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    cz: np.ndarray
+    tool: Tool = field(default_factory=Tool)
+    spiral: Spiral = field(default_factory=Spiral)
+    stats: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return self.c.shape[0]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The arrays by their column name, in file order."""
+        return {name: getattr(self, name) for name in TOOLPATH_COLUMNS}
