@@ -1,0 +1,48 @@
+"""The tpkern command line: thin commands over the library."""
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+import tpkern
+
+from .demo import demo
+from .surface import surface
+from .toolpath import toolpath
+from .validate import validate
+
+app = typer.Typer(
+    name="tpkern",
+    help="Diamond-turning tool paths straight from point clouds: normals by plane fitting, "
+         "the tool-center cloud, a steady-X spiral and its heights, in Taichi kernels. "
+         "Lengths in mm, angles in degrees. Start with `tpkern demo`.",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"tpkern {tpkern.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main_options(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """tpkern: point cloud -> normals -> tool-center cloud -> steady-X tool path."""
+
+
+app.command()(toolpath)
+app.command()(surface)
+app.command()(demo)
+app.command()(validate)
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,81 @@
+"""tpkern toolpath: a cloud in, a steady-X tool path out."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from tpkern import runtime
+from tpkern.io import read_cloud, write_toolpath
+from tpkern.toolpath import generate_toolpath
+from tpkern.types import Spiral, Tool
+
+from ._common import err_console, handle_errors, progress_bar
+
+
+def toolpath(
+    cloud: Annotated[Path, typer.Argument(help="Surface cloud: .npy (N, 3), .xyz/.csv/.txt "
+                                          "(x y z per row), or a tpkern .zarr store. mm.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Tool path to write: .csv (columns "
+                                      "c,x,y,z,X,Z,cx,cy,cz) or .zarr.")],
+    tool_radius: Annotated[float, typer.Option(help="Tool nose radius r_T, mm.")] = 1.0,
+    rake_angle: Annotated[float, typer.Option(help="Tool rake angle beta, degrees.")] = 0.0,
+    r_out: Annotated[Optional[float], typer.Option(
+        help="Spiral start radius, mm. Default: the largest radius the tool-center cloud "
+             "covers.")] = None,
+    r_in: Annotated[float, typer.Option(help="Spiral end radius, mm (0: on the axis).")] = 0.0,
+    feed: Annotated[float, typer.Option(help="Radial feed per spindle revolution, mm/rev.")] = 0.01,
+    angle_step: Annotated[float, typer.Option(help="Spindle angle between points, degrees.")] = 1.0,
+    max_arc: Annotated[Optional[float], typer.Option(
+        help="Cap on the arc length between points, mm (shortens the step at large radii).")] = None,
+    start_angle: Annotated[float, typer.Option(help="C at the first point, degrees.")] = 0.0,
+    reverse_spindle: Annotated[bool, typer.Option(
+        help="C falls along the path instead of growing.")] = False,
+    neighbors: Annotated[int, typer.Option(
+        help="k_n: neighbours of the plane fit, the point itself included (5 on a grid: the "
+             "point and its 4 axial neighbours).")] = 5,
+    interp: Annotated[str, typer.Option(help="Interpolation of the tool-center cloud: linear.")] = "linear",
+    arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
+                                      "(env TPKERN_ARCH).")] = "cpu",
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")] = False,
+) -> None:
+    """Compute the tool path that cuts the surface sampled by CLOUD.
+
+    Normals come from a plane fitted to the k_n nearest points, the tool center is offset by
+    the nose radius in the rake plane, and the tool-center height is interpolated linearly at
+    every point of a steady-X spiral. Rows with NaN are dropped and counted. Z in the output
+    is the tool tip (center - r_T); z is the tool center.
+
+    Example: tpkern toolpath part.npy -o part_path.csv --tool-radius 0.5 --feed 0.005
+    """
+    with handle_errors():
+        started = time.perf_counter()
+        runtime.init(arch)
+        tool = Tool(radius=tool_radius, rake_angle=rake_angle)
+        spiral = Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
+                        max_arc_length=max_arc, start_angle=start_angle,
+                        direction=-1 if reverse_spindle else 1)
+        if out.suffix.lower() not in (".csv", ".zarr"):
+            raise ValueError(f"{out}: unknown suffix {out.suffix!r} for a tool path; use .csv or .zarr")
+        t = time.perf_counter()
+        data = read_cloud(cloud)
+        read_s = time.perf_counter() - t
+        with progress_bar(quiet) as progress:
+            path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
+                                     neighbors=neighbors, progress=progress)
+        t = time.perf_counter()
+        write_toolpath(path, out)
+        write_s = time.perf_counter() - t
+    if not quiet:
+        s = path.stats
+        steps = {"read": read_s, **s["seconds"], "write": write_s}
+        err_console.print(
+            f"points read {s['points_read']:,}, dropped (NaN/inf) {s['points_dropped']:,}; "
+            f"spiral {s['spiral_points']:,} points, r_out {path.spiral.r_out:.6f} mm "
+            f"(cloud covers {s['covered_radius']:.6f} mm)", highlight=False)
+        err_console.print(f"Z (tool tip) {path.Z.min():.6f} ... {path.Z.max():.6f} mm; "
+                          f"wrote {out}", highlight=False)
+        err_console.print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items())
+                          + f"; total {time.perf_counter() - started:.2f}", highlight=False)

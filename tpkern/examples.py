@@ -1,0 +1,81 @@
+"""Build clouds of the analytic surfaces: what `tpkern surface` and `tpkern demo` make."""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ToolpathParameterError
+from .sampling import cartesian_disc, halton_disc, spiral_scan
+from .surfaces import SURFACES, CosineSurface, EvenAsphere, Sphere, TiltedPlane, XYPolynomial
+from .surfaces import Surface, rake_projected_normal
+from .types import Cloud
+
+GRIDS = ("cartesian", "halton", "spiral")
+
+
+def make_surface(name: str, params: dict[str, str]) -> Surface:
+    """An analytic surface by name with parameters given as strings (from the command line).
+
+    z0: alpha (deg). z1: b (mm). sphere: radius (mm, > 0 concave). asphere: radius, conic,
+    a4, a6, a8, a10, a12. xypoly: terms "c20=1e-3,c02=-1e-3,c21=..." as keys cIJ.
+    """
+    def number(key, default):
+        try:
+            return float(params.pop(key, default))
+        except ValueError:
+            raise ToolpathParameterError(f"surface parameter {key!r} must be a number") from None
+
+    params = dict(params)
+    if name == "z0":
+        surface = TiltedPlane(number("alpha", 5.0))
+    elif name == "z1":
+        surface = CosineSurface(number("b", 3.0))
+    elif name == "sphere":
+        surface = Sphere(number("radius", 50.0))
+    elif name == "asphere":
+        coeffs = tuple(number(f"a{i}", 0.0) for i in (4, 6, 8, 10, 12))
+        while coeffs and coeffs[-1] == 0.0:
+            coeffs = coeffs[:-1]
+        surface = EvenAsphere(number("radius", 50.0), number("conic", 0.0), coeffs)
+    elif name == "xypoly":
+        terms = {}
+        for key in list(params):
+            if len(key) == 3 and key[0] == "c" and key[1:].isdigit():
+                terms[(int(key[1]), int(key[2]))] = number(key, 0.0)
+        surface = XYPolynomial(terms) if terms else XYPolynomial()
+    else:
+        raise ToolpathParameterError(f"unknown surface {name!r}; choose one of {', '.join(SURFACES)}")
+    if params:
+        raise ToolpathParameterError(f"surface {name} has no parameter(s) {', '.join(params)}")
+    return surface
+
+
+def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12.0,
+                 n_points: float | None = None, spacing: float | None = None,
+                 dr: float = 0.0087, ds: float = 0.0087,
+                 tool_center_radius: float | None = None) -> Cloud:
+    """Sample ``surface`` in a disc of radius ``aperture`` (mm).
+
+    ``tool_center_radius`` set: the surface is read as the tool-center surface (the seed's
+    Test B) and the cloud is its exact inverse offset w = v - r_T n_tilde(v), rake angle 0.
+    """
+    if grid not in GRIDS:
+        raise ToolpathParameterError(f"unknown grid {grid!r}; choose one of {', '.join(GRIDS)}")
+    info = None
+    if grid == "cartesian":
+        xy, info = cartesian_disc(aperture, spacing=spacing, n_points=None if spacing else
+                                  (n_points or 2.5e5))
+    elif grid == "halton":
+        xy = halton_disc(aperture, int(n_points or 2.5e5))
+    else:
+        xy = spiral_scan(aperture, dr=dr, ds=ds)
+    points = surface.sample(xy)
+    if tool_center_radius is not None:
+        n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
+        points = points - tool_center_radius * n_tilde
+    kind = {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]
+    if tool_center_radius is not None:
+        kind, info = "scattered", None  # the inverse offset moves points off the lattice
+    attrs = {"surface": surface.name, "grid": grid, "aperture_mm": aperture}
+    if tool_center_radius is not None:
+        attrs["tool_center_surface_with_radius_mm"] = tool_center_radius
+    return Cloud(np.ascontiguousarray(points), kind=kind, grid=info, attrs=attrs)

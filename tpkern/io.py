@@ -1,0 +1,170 @@
+"""Reading and writing clouds and tool paths by file suffix.
+
+Clouds: ``.npy`` (N, 3) float; ASCII ``.xyz``, ``.csv``, ``.txt`` with x y z per row (commas,
+semicolons or white space; ``#`` comment lines and an ``x,y,z`` header allowed); ``.zarr`` the
+tpkern store (see :mod:`tpkern.store`). Tool paths: ``.csv`` with the header
+``c,x,y,z,X,Z,cx,cy,cz`` (12 decimals) and ``.zarr`` (float64 exactly). Every writer writes to a temporary name and renames.
+"""
+from __future__ import annotations
+
+import io as _io
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .errors import CloudFormatError
+from .store import read_cloud_store, read_toolpath_store, write_cloud_store, write_toolpath_store
+from .types import TOOLPATH_COLUMNS, Cloud, ToolPath
+
+CLOUD_SUFFIXES = (".npy", ".xyz", ".csv", ".txt", ".zarr")
+TOOLPATH_SUFFIXES = (".csv", ".zarr")
+ASCII_SUFFIXES = (".xyz", ".csv", ".txt")
+_SPLIT = re.compile(r"[,;\s]+")
+
+
+def _suffix(path: Path, allowed: tuple[str, ...], what: str) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in allowed:
+        raise CloudFormatError(
+            f"{path}: unknown suffix {path.suffix or '(none)'!r} for a {what}; "
+            f"use one of {', '.join(allowed)}")
+    return suffix
+
+
+def read_cloud(path) -> Cloud:
+    """Read a surface cloud; see the module docs for the formats."""
+    path = Path(path)
+    suffix = _suffix(path, CLOUD_SUFFIXES, "cloud")
+    if not path.exists():
+        raise CloudFormatError(f"{path}: no such file")
+    if suffix == ".zarr":
+        return read_cloud_store(path)
+    if suffix == ".npy":
+        return Cloud(_read_npy(path), attrs={"source": str(path)})
+    return Cloud(_read_ascii(path), attrs={"source": str(path)})
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    try:
+        data = np.load(path, allow_pickle=False, mmap_mode="r")
+    except (ValueError, OSError, EOFError) as exc:
+        raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != 3:
+        raise CloudFormatError(f"{path}: array has shape {data.shape}, expected (N, 3) x, y, z")
+    if not np.issubdtype(data.dtype, np.floating) and not np.issubdtype(data.dtype, np.integer):
+        raise CloudFormatError(f"{path}: dtype {data.dtype} is not numeric")
+    try:
+        return np.array(data, dtype=np.float64)
+    except (ValueError, OSError) as exc:
+        raise CloudFormatError(f"{path}: truncated .npy file ({exc})") from None
+
+
+def _read_ascii(path: Path) -> np.ndarray:
+    text = path.read_text(errors="replace")
+    lines = text.splitlines()
+    header_skip = 0
+    for number, line in enumerate(lines):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        fields = [f.lower() for f in _SPLIT.split(stripped) if f]
+        if fields[:3] == ["x", "y", "z"]:
+            header_skip = number + 1
+        break
+    body = "\n".join(lines[header_skip:])
+    delimiter = "," if "," in body else (";" if ";" in body else None)
+    try:
+        data = np.loadtxt(_io.StringIO(body), comments="#", delimiter=delimiter, ndmin=2,
+                          dtype=np.float64)
+    except ValueError:
+        raise CloudFormatError(_first_bad_row(path, lines, header_skip)) from None
+    if data.size == 0:
+        raise CloudFormatError(f"{path}: no points (empty file)")
+    if data.shape[1] != 3:
+        raise CloudFormatError(f"{path}: rows have {data.shape[1]} fields, expected 3 (x y z)")
+    return data
+
+
+def _first_bad_row(path: Path, lines: list[str], start: int) -> str:
+    width = None
+    for number in range(start, len(lines)):
+        stripped = lines[number].split("#", 1)[0].strip()
+        if not stripped:
+            continue
+        fields = [f for f in _SPLIT.split(stripped) if f]
+        try:
+            [float(f) for f in fields]
+        except ValueError:
+            return f"{path}: line {number + 1}: cannot read {stripped[:60]!r} as numbers x y z"
+        if width is None:
+            width = len(fields)
+        if len(fields) != width or len(fields) != 3:
+            return f"{path}: line {number + 1}: {len(fields)} fields, expected 3 (x y z)"
+    return f"{path}: cannot read as x y z rows"
+
+
+def write_cloud(cloud: Cloud, path) -> None:
+    """Write a cloud by suffix (.npy, .xyz/.csv/.txt, .zarr), atomically."""
+    path = Path(path)
+    suffix = _suffix(path, CLOUD_SUFFIXES, "cloud")
+    if suffix == ".zarr":
+        write_cloud_store(cloud, path)
+        return
+    with atomic_path(path) as tmp:
+        if suffix == ".npy":
+            with open(tmp, "wb") as f:
+                np.save(f, cloud.points)
+        else:
+            sep = "," if suffix == ".csv" else " "
+            np.savetxt(tmp, cloud.points, fmt="%.17g", delimiter=sep,
+                       header=sep.join("xyz") if suffix == ".csv" else "x y z (mm)",
+                       comments="" if suffix == ".csv" else "# ")
+
+
+def write_toolpath(path_data: ToolPath, path) -> None:
+    """Write a tool path by suffix (.csv with header c,x,y,z,X,Z,cx,cy,cz, or .zarr)."""
+    path = Path(path)
+    suffix = _suffix(path, TOOLPATH_SUFFIXES, "tool path")
+    if suffix == ".zarr":
+        write_toolpath_store(path_data, path)
+        return
+    table = np.column_stack(list(path_data.columns().values()))
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(",".join(TOOLPATH_COLUMNS) + "\n")
+        _write_fixed(f, table)
+
+
+CSV_DECIMALS = 12  # 1e-12 mm = 1e-6 nm: far below any path error; .zarr keeps float64 exactly
+_BLOCK_ROWS = 50_000
+
+
+def _write_fixed(f, table: np.ndarray) -> None:
+    """Fixed-decimal CSV rows, formatted a block at a time (3x faster than numpy.savetxt)."""
+    row = ",".join([f"%.{CSV_DECIMALS}f"] * table.shape[1]) + "\n"
+    for start in range(0, table.shape[0], _BLOCK_ROWS):
+        block = table[start:start + _BLOCK_ROWS]
+        f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
+
+
+def read_toolpath(path) -> ToolPath:
+    """Read a tool path written by :func:`write_toolpath`."""
+    path = Path(path)
+    suffix = _suffix(path, TOOLPATH_SUFFIXES, "tool path")
+    if not path.exists():
+        raise CloudFormatError(f"{path}: no such file")
+    if suffix == ".zarr":
+        return read_toolpath_store(path)
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        missing = [c for c in TOOLPATH_COLUMNS if c not in header]
+        if missing:
+            raise CloudFormatError(f"{path}: header lacks column(s) {', '.join(missing)}")
+        try:
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise CloudFormatError(f"{path}: {exc}") from None
+    if table.shape[1] != len(header):
+        raise CloudFormatError(f"{path}: rows have {table.shape[1]} fields, header has {len(header)}")
+    return ToolPath(**{c: table[:, header.index(c)].copy() for c in TOOLPATH_COLUMNS})

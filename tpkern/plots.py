@@ -1,0 +1,67 @@
+"""PNG pictures of a tool path: its height over XY, and its error against an exact path."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .types import ToolPath
+
+MAX_DOTS = 60_000  # a scatter of more dots only slows the drawing
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _every(n: int) -> np.ndarray:
+    """A fixed random subset: a regular stride on a spiral draws false spokes."""
+    if n <= MAX_DOTS:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(0).choice(n, MAX_DOTS, replace=False))
+
+
+def plot_toolpath_z(path: ToolPath, out: Path, title: str = "Tool path") -> None:
+    """Machine Z (tool tip) over the tool-center XY, colour-coded, mm."""
+    plt = _pyplot()
+    pick = _every(len(path))
+    fig, ax = plt.subplots(figsize=(6.4, 5.4), dpi=110)
+    dots = ax.scatter(path.x[pick], path.y[pick], c=path.Z[pick], s=1.5, cmap="viridis")
+    fig.colorbar(dots, ax=ax, label="Z, tool tip [mm]")
+    ax.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal",
+           title=f"{title}: {len(path):,} points, feed {path.spiral.feed} mm/rev")
+    _save(fig, out)
+
+
+def plot_toolpath_error(path: ToolPath, exact_z: np.ndarray, out: Path,
+                        title: str = "Tool-path error") -> None:
+    """Z - exact in nm: a map over XY and the envelope against the radius."""
+    plt = _pyplot()
+    error_nm = (path.z - exact_z) * 1e6
+    pick = _every(len(path))
+    fig, (ax_map, ax_r) = plt.subplots(1, 2, figsize=(11, 4.6), dpi=110)
+    limit = float(np.abs(error_nm).max()) or 1.0
+    dots = ax_map.scatter(path.x[pick], path.y[pick], c=error_nm[pick], s=1.5, cmap="coolwarm",
+                          vmin=-limit, vmax=limit)
+    fig.colorbar(dots, ax=ax_map, label="Z - exact [nm]")
+    ax_map.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title=title)
+    rho = np.hypot(path.x, path.y)
+    ax_r.plot(rho[pick], np.abs(error_nm[pick]), ",", color="tab:blue", alpha=0.5)
+    ax_r.set(xlabel="radius [mm]", ylabel="|Z - exact| [nm]",
+             title=f"e_max {np.abs(error_nm).max():.3f} nm, e_mean {np.abs(error_nm).mean():.3f} nm")
+    ax_r.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, out)
+
+
+def _save(fig, out: Path) -> None:
+    plt = _pyplot()
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
