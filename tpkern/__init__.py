@@ -9,6 +9,7 @@ from .errors import (BeyondCloudError, CloudFormatError, CloudGeometryError, Too
                      TpkernError)
 from .neighbours import build_cell_index, nearest_neighbours
 from .normals import estimate_normals
+from . import surfaces
 from .runtime import init
 from .spiral import spiral_points
 from .tool_center import tool_center_cloud

@@ -14,8 +14,7 @@ from .progress import ProgressCallback, chunks
 INTERPOLATIONS = ("linear",)
 CANDIDATES = 10       # tool-center points searched per query for its Delaunay triangle
 CANDIDATES_RETRY = 32  # second try for the few queries the first could not settle
-FOLD_QUERIES_MAX = 10_000  # queries left over for a local Delaunay patch (folds near the axis)
-FOLD_PATCH_POINTS_MAX = 200_000
+LOCAL_PATCH_QUERIES_MAX = 20_000  # unproven queries settled by local Delaunay patches
 
 
 @dataclass(frozen=True)
@@ -65,9 +64,11 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
         interpolate.locate_triangles(np.ascontiguousarray(query_xy[unsettled]), k, centers,
                                      *index.kernel_args(), sub_t, sub_w, sub_s)
         triangle[unsettled], weight[unsettled], status[unsettled] = sub_t, sub_w, sub_s
+    unsettled = np.flatnonzero(status != interpolate.STATUS_DELAUNAY)
     outside = np.flatnonzero(status == interpolate.STATUS_OUTSIDE)
-    if 0 < outside.size <= FOLD_QUERIES_MAX:
-        outside = _locate_in_local_delaunay(centers, query_xy, outside, triangle, weight, status)
+    if 0 < unsettled.size <= LOCAL_PATCH_QUERIES_MAX:
+        outside = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight,
+                                            status)
     if outside.size:
         rho = np.hypot(query_xy[outside, 0], query_xy[outside, 1])
         raise BeyondCloudError(
@@ -95,32 +96,40 @@ def covered_radius(centers: np.ndarray) -> float:
     return max(r * np.cos(4 * np.pi / sectors), 0.0)
 
 
-def _locate_in_local_delaunay(centers, query_xy, queries, triangle, weight, status):
-    """Settle queries whose nearest candidates all lie on one side of them.
+def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, status):
+    """Settle the queries the candidate search left unproven, with local Delaunay patches.
 
-    That happens where the tool-center map folds: over a surface sloped at the spindle axis the
-    offset carries points across the axis and leaves a thin, unevenly filled region. The
-    queries there are few and close together, so a Delaunay triangulation (scipy) of the
-    tool-center points in their bounding box, widened by the local spacing, settles them as a
-    global triangulation would. Returns the queries that stay outside.
+    Two cases reach here: a thin sliver whose far vertex is not among the 32 nearest points,
+    and folds of the tool-center map (over a surface sloped at the spindle axis the offset
+    carries points across the axis and leaves a thin, unevenly filled region). Such queries are
+    few, so the tool-center points around each group of them (bins of 64 spacings, widened by
+    20 spacings) are triangulated with scipy's Delaunay, as a global triangulation would be.
+    Returns the queries that lie outside every patch.
     """
     from scipy.spatial import Delaunay
 
-    lo = query_xy[queries].min(axis=0)
-    hi = query_xy[queries].max(axis=0)
-    spacing = np.sqrt(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]) / centers.shape[0])
-    margin = 20.0 * spacing + 0.05 * float((hi - lo).max())
-    near = np.flatnonzero((centers[:, 0] > lo[0] - margin) & (centers[:, 0] < hi[0] + margin)
-                          & (centers[:, 1] > lo[1] - margin) & (centers[:, 1] < hi[1] + margin))
-    if near.size < 3 or near.size > FOLD_PATCH_POINTS_MAX:
-        return queries
-    patch = Delaunay(centers[near, :2])
-    simplex = patch.find_simplex(query_xy[queries])
-    inside = simplex >= 0
-    rows = queries[inside]
-    transform = patch.transform[simplex[inside]]
-    bary = np.einsum("mij,mj->mi", transform[:, :2], query_xy[rows] - transform[:, 2])
-    weight[rows] = np.column_stack([bary, 1.0 - bary.sum(axis=1)])
-    triangle[rows] = near[patch.simplices[simplex[inside]]]
-    status[rows] = interpolate.STATUS_CONTAINING
-    return queries[~inside]
+    spacing = np.sqrt(max(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]), 1e-300)
+                      / centers.shape[0])
+    bin_size, margin = 64.0 * spacing, 20.0 * spacing
+    keys = np.floor(query_xy[queries] / bin_size).astype(np.int64)
+    outside = []
+    for key in np.unique(keys, axis=0):
+        group = queries[(keys == key).all(axis=1)]
+        lo = key * bin_size - margin
+        hi = (key + 1) * bin_size + margin
+        near = np.flatnonzero((centers[:, 0] > lo[0]) & (centers[:, 0] < hi[0])
+                              & (centers[:, 1] > lo[1]) & (centers[:, 1] < hi[1]))
+        if near.size < 3:
+            outside.append(group)
+            continue
+        patch = Delaunay(centers[near, :2])
+        simplex = patch.find_simplex(query_xy[group])
+        inside = simplex >= 0
+        rows = group[inside]
+        transform = patch.transform[simplex[inside]]
+        bary = np.einsum("mij,mj->mi", transform[:, :2], query_xy[rows] - transform[:, 2])
+        weight[rows] = np.column_stack([bary, 1.0 - bary.sum(axis=1)])
+        triangle[rows] = near[patch.simplices[simplex[inside]]]
+        status[rows] = interpolate.STATUS_CONTAINING
+        outside.append(group[~inside])
+    return np.concatenate(outside) if outside else queries[:0]

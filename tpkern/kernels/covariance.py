@@ -2,10 +2,12 @@
 
 For point i with neighbours K_i (itself included), the centroid c_i and
 A_i = sum_j (w_j - c_i)(w_j - c_i)^T are formed in two passes (centroid first, so no
-cancellation from large coordinates), and A_i is diagonalised by cyclic closed form:
+cancellation from large coordinates), and the smallest eigenpair of A_i found in closed form:
 the smallest eigenvalue from the trigonometric solution of the characteristic cubic, the
 eigenvector as the best-conditioned cross product of two rows of A - lambda I. The normal is
-that eigenvector, oriented n_z > 0. (A cyclic Jacobi solver was as accurate and 2.3x slower.)
+that eigenvector, oriented n_z > 0. Where the two small eigenvalues nearly coincide (a nearly
+collinear neighbourhood) the closed form loses digits, and cyclic Jacobi rotations take over;
+Jacobi alone was as accurate but 2.3x slower on whole clouds.
 
 Reference: Hoppe et al. (1992) plane fitting; O. K. Smith (1961); D. Eberly, "Robust
 eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is :func:`tpkern.testing.reference.normals_numpy`.
@@ -23,24 +25,70 @@ FLAG_VERTICAL = 2    # the fitted normal lies in the XY plane: no +Z orientation
 FLAG_DUPLICATE = 4   # a neighbour has the same XY as the point
 
 
-@ti.func
-def smallest_eigenvalue(a) -> ti.f64:
-    """Smallest eigenvalue of symmetric 3x3 ``a`` by the trigonometric closed form (Smith 1961).
+JACOBI_SWEEPS = 8     # 3x3 cyclic Jacobi reaches float64 precision in 4-6 sweeps
+CLOSED_FORM_GAP = 1e-2  # below this relative gap of the two small eigenvalues, use Jacobi
 
-    Its absolute error is about eps * largest eigenvalue, which perturbs the eigenvector only
-    by eps * (largest / middle eigenvalue): float64 precision for any surface neighbourhood.
-    """
+
+@ti.func
+def closed_form_eigenvalues(a):
+    """Smallest and middle eigenvalue and the largest, by the trigonometric closed form
+    (Smith 1961). Accurate to ~eps * largest unless the two small ones nearly coincide, where
+    acos is ill-conditioned (the caller then switches to Jacobi)."""
     p1 = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
     q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
-    lam = ti.min(a[0, 0], a[1, 1], a[2, 2])
+    lo = ti.min(a[0, 0], a[1, 1], a[2, 2])
+    hi = ti.max(a[0, 0], a[1, 1], a[2, 2])
     p2 = (a[0, 0] - q) ** 2 + (a[1, 1] - q) ** 2 + (a[2, 2] - q) ** 2 + 2.0 * p1
     if p1 > 0.0 and p2 > 0.0:
         p = ti.sqrt(p2 / 6.0)
         b = (a - q * ti.Matrix.identity(ti.f64, 3)) / p
         r = ti.math.clamp(b.determinant() / 2.0, -1.0, 1.0)
         phi = ti.acos(r) / 3.0
-        lam = q + 2.0 * p * ti.cos(phi + 2.0 * math.pi / 3.0)
-    return lam
+        hi = q + 2.0 * p * ti.cos(phi)
+        lo = q + 2.0 * p * ti.cos(phi + 2.0 * math.pi / 3.0)
+    return lo, 3.0 * q - hi - lo, hi
+
+
+@ti.func
+def jacobi_smallest(a):
+    """Smallest eigenpair by cyclic Jacobi rotations (Golub & Van Loan 8.5): slower, but
+    accurate to eps * largest / gap however close the eigenvalues."""
+    v = ti.Matrix.identity(ti.f64, 3)
+    for _ in range(JACOBI_SWEEPS):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        scale = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off > 1e-40 * scale:
+            for pqr in ti.static(((0, 1, 2), (0, 2, 1), (1, 2, 0))):
+                p, q, r = ti.static(pqr[0], pqr[1], pqr[2])
+                apq = a[p, q]
+                if apq != 0.0:
+                    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                    t = 1.0 / (ti.abs(theta) + ti.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                    c = 1.0 / ti.sqrt(t * t + 1.0)
+                    s = t * c
+                    a[p, p] -= t * apq
+                    a[q, q] += t * apq
+                    a[p, q] = 0.0
+                    a[q, p] = 0.0
+                    arp = a[r, p]
+                    arq = a[r, q]
+                    a[r, p] = c * arp - s * arq
+                    a[p, r] = a[r, p]
+                    a[r, q] = s * arp + c * arq
+                    a[q, r] = a[r, q]
+                    for row in ti.static(range(3)):
+                        vp = v[row, p]
+                        vq = v[row, q]
+                        v[row, p] = c * vp - s * vq
+                        v[row, q] = s * vp + c * vq
+    m = 0
+    if a[1, 1] < a[m, m]:
+        m = 1
+    if a[2, 2] < a[m, m]:
+        m = 2
+    return ti.Vector([v[0, m], v[1, m], v[2, m]]), a[m, m]
 
 
 @ti.func
@@ -48,32 +96,35 @@ def smallest_eigvec(a):
     """Unit eigenvector of the smallest eigenvalue of symmetric 3x3 ``a``, and that eigenvalue.
 
     The rows of a - lambda I span the plane orthogonal to the eigenvector; the largest of the
-    three cross products of row pairs is the best conditioned (Eberly, "Robust eigen-decomposition
-    of a 3x3 symmetric matrix").
+    three cross products of row pairs is the best conditioned (Eberly, "Robust eigen-
+    decomposition of a 3x3 symmetric matrix"). Nearly collinear neighbourhoods, whose two
+    small eigenvalues almost coincide, go to Jacobi instead.
     """
-    lam = smallest_eigenvalue(a)
-    m = a - lam * ti.Matrix.identity(ti.f64, 3)
-    r0 = ti.Vector([m[0, 0], m[0, 1], m[0, 2]])
-    r1 = ti.Vector([m[1, 0], m[1, 1], m[1, 2]])
-    r2 = ti.Vector([m[2, 0], m[2, 1], m[2, 2]])
-    c01 = r0.cross(r1)
-    c02 = r0.cross(r2)
-    c12 = r1.cross(r2)
-    n01 = c01.norm_sqr()
-    n02 = c02.norm_sqr()
-    n12 = c12.norm_sqr()
-    v = c01
-    best = n01
-    if n02 > best:
-        v = c02
-        best = n02
-    if n12 > best:
-        v = c12
-        best = n12
-    if best <= 0.0:  # a multiple of the identity (or zero): any direction; take +Z
-        v = ti.Vector([0.0, 0.0, 1.0])
-        best = 1.0
-    return v / ti.sqrt(best), lam
+    lam, mid, top = closed_form_eigenvalues(a)
+    v = ti.Vector([0.0, 0.0, 1.0])
+    if mid - lam < CLOSED_FORM_GAP * ti.abs(top):
+        v, lam = jacobi_smallest(a)
+    else:
+        m = a - lam * ti.Matrix.identity(ti.f64, 3)
+        r0 = ti.Vector([m[0, 0], m[0, 1], m[0, 2]])
+        r1 = ti.Vector([m[1, 0], m[1, 1], m[1, 2]])
+        r2 = ti.Vector([m[2, 0], m[2, 1], m[2, 2]])
+        c01 = r0.cross(r1)
+        c02 = r0.cross(r2)
+        c12 = r1.cross(r2)
+        n01 = c01.norm_sqr()
+        n02 = c02.norm_sqr()
+        n12 = c12.norm_sqr()
+        v = c01
+        best = n01
+        if n02 > best:
+            v = c02
+            best = n02
+        if n12 > best:
+            v = c12
+            best = n12
+        v = v / ti.sqrt(best)
+    return v / v.norm(), lam
 
 
 @ti.func

@@ -1,0 +1,170 @@
+"""Every kernel against an independent NumPy/SciPy reference (tpkern.testing.reference)."""
+import numpy as np
+import pytest
+
+import tpkern
+from tpkern.kernels import covariance
+from tpkern.interpolation import linear_weights
+from tpkern.testing import reference
+
+NM = 1e-6  # mm
+
+
+def grid_points(n=41, h=0.1):
+    g = (np.arange(n) - n // 2) * h
+    x, y = np.meshgrid(g, g)
+    return np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+
+
+@pytest.mark.parametrize("k", [3, 5, 9, 13, 32])
+def test_knn_matches_brute_force_on_scattered_points(arch, rng, k):
+    pts = np.column_stack([rng.uniform(-3, 3, (3000, 2)), rng.normal(size=3000)])
+    idx, dist = tpkern.nearest_neighbours(pts, k)
+    assert np.array_equal(idx, reference.knn_brute_force(pts, k))
+    assert idx[:, 0].tolist() == list(range(len(pts)))  # the point itself comes first
+    assert np.all(np.diff(dist, axis=1) >= 0)
+
+
+@pytest.mark.parametrize("k", [5, 9, 13])
+def test_knn_breaks_grid_ties_by_index(arch, k):
+    pts = grid_points()
+    idx, _ = tpkern.nearest_neighbours(pts, k)
+    assert np.array_equal(idx, reference.knn_brute_force(pts, k))
+
+
+def test_knn_of_outside_queries(arch, rng):
+    pts = np.column_stack([rng.uniform(0, 1, (500, 2)), np.zeros(500)])
+    query = rng.uniform(-2, 3, (200, 2))
+    idx, _ = tpkern.nearest_neighbours(pts, 7, query=query)
+    assert np.array_equal(idx, reference.knn_brute_force(pts, 7, query))
+
+
+def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
+    # random SPD matrices and flat-patch covariances (one eigenvalue ~1e-10 of the others)
+    a = rng.normal(size=(2000, 3, 3))
+    spd = a @ np.swapaxes(a, 1, 2)
+    flat = rng.normal(size=(2000, 20, 3)) * np.array([1.0, 0.7, 1e-5])
+    flat -= flat.mean(axis=1, keepdims=True)
+    mats = np.concatenate([spd, np.einsum("nki,nkj->nij", flat, flat)])
+    value = np.empty(len(mats))
+    vector = np.empty((len(mats), 3))
+    covariance.smallest_eigvec_batch(mats, value, vector)
+    w, v = np.linalg.eigh(mats)
+    ref = v[:, :, 0]
+    sign = np.sign(np.sum(ref * vector, axis=1))[:, None]
+    # an eigenvector is determined to eps * largest / gap: compare where the gap is not tiny
+    # (every surface neighbourhood: its gap is ~ the in-plane spread), residuals everywhere
+    gap = (w[:, 1] - w[:, 0]) / w[:, 2]
+    conditioned = gap > 1e-3
+    assert conditioned[2000:].all()
+    assert np.abs(vector - sign * ref)[conditioned].max() < 1e-12
+    scale = w[:, 2]
+    assert (np.abs(value - w[:, 0]) / scale).max() < 1e-12
+    residual = np.einsum("nij,nj->ni", mats, vector) - value[:, None] * vector
+    assert (np.linalg.norm(residual, axis=1) / scale).max() < 1e-13
+
+
+@pytest.mark.parametrize("k", [3, 5, 9, 13])
+def test_normals_match_numpy_plane_fit(arch, rng, k):
+    xy = rng.uniform(-5, 5, (5000, 2))
+    pts = tpkern.surfaces.CosineSurface(3.0).sample(xy)
+    normals = tpkern.estimate_normals(pts, k)
+    nb = reference.knn_brute_force(pts, k)
+    ref = reference.normals_numpy(pts, nb)
+    # a normal is determined to about eps * largest / (middle - smallest) eigenvalue
+    d = pts[nb] - pts[nb].mean(axis=1, keepdims=True)
+    w = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", d, d))
+    gap = (w[:, 1] - w[:, 0]) / w[:, 2]
+    error = np.abs(normals - ref).max(axis=1)
+    assert np.all(error <= 1e-15 + 1e-14 / gap)
+    assert error[gap > 1e-2].max() < 1e-12
+    assert np.all(normals[:, 2] > 0)
+
+
+def test_normals_of_a_plane_are_exact(arch):
+    pts = grid_points()
+    pts[:, 2] = 0.2 * pts[:, 0] - 0.1 * pts[:, 1] + 3.0
+    n = tpkern.estimate_normals(pts, 5)
+    exact = np.array([-0.2, 0.1, 1.0]) / np.sqrt(1.05)
+    assert np.abs(n - exact).max() < 1e-14
+
+
+@pytest.mark.parametrize("rake", [0.0, 7.5, -12.0])
+def test_tool_center_matches_closed_form(arch, rng, rake):
+    xy = rng.uniform(-4, 4, (4000, 2))
+    xy[0] = 0.0  # the spindle-axis point: theta = 0
+    surface = tpkern.surfaces.EvenAsphere(radius=-30.0, conic=-0.5, coefficients=(1e-5,))
+    pts = surface.sample(xy)
+    normals = surface.normal(xy[:, 0], xy[:, 1])
+    tool = tpkern.Tool(radius=0.8, rake_angle=rake)
+    v = tpkern.tool_center_cloud(pts, normals, tool)
+    assert np.abs(v - reference.tool_center_numpy(pts, normals, 0.8, rake)).max() < 1e-14
+    assert np.allclose(np.linalg.norm(v - pts, axis=1), 0.8, atol=1e-14)
+
+
+def test_tool_center_of_rotationally_symmetric_surface_is_the_normal_offset(arch, rng):
+    # the normal of a sphere centred on the axis lies in the radial plane: no projection
+    xy = rng.uniform(-4, 4, (2000, 2))
+    sphere = tpkern.surfaces.Sphere(25.0)
+    pts, n = sphere.sample(xy), sphere.normal(xy[:, 0], xy[:, 1])
+    v = tpkern.tool_center_cloud(pts, n, tpkern.Tool(radius=1.0))
+    assert np.abs(v - (pts + n)).max() < 1e-14
+
+
+@pytest.mark.parametrize("kwargs", [dict(r_out=2.0, feed=0.05, angle_step=1.0),
+                                    dict(r_out=1.5, r_in=0.25, feed=0.013, angle_step=0.7),
+                                    dict(r_out=1.0, feed=0.1, angle_step=3.0, start_angle=15.0,
+                                         direction=-1)])
+def test_spiral_matches_closed_form(arch, kwargs):
+    c, xy = tpkern.spiral_points(tpkern.Spiral(**kwargs))
+    c_ref, xy_ref = reference.spiral_numpy(**kwargs)
+    assert c.shape == c_ref.shape
+    assert np.abs(c - c_ref).max() < 1e-9
+    assert np.abs(xy - xy_ref).max() < 1e-12
+    assert np.isclose(np.hypot(*xy[-1]), kwargs.get("r_in", 0.0), atol=1e-12)
+
+
+def test_spiral_arc_length_cap(arch):
+    spiral = tpkern.Spiral(r_out=5.0, feed=0.1, angle_step=2.0, max_arc_length=0.05)
+    c, xy = tpkern.spiral_points(spiral)
+    steps = np.diff(c)
+    rho = np.hypot(xy[:, 0], xy[:, 1])
+    arc = np.deg2rad(steps) * rho[:-1]
+    assert steps.max() <= 2.0 + 1e-12
+    assert arc.max() <= 0.05 * (1 + 1e-12)
+    capped = rho[:-1] > 0.05 / np.deg2rad(2.0) * 1.01
+    assert np.allclose(arc[capped], 0.05, rtol=1e-9)
+    free = rho[:-2] < 0.05 / np.deg2rad(2.0) * 0.99  # the last step only reaches the axis
+    assert np.allclose(steps[:-1][free], 2.0)
+
+
+def test_linear_interpolation_matches_scipy_delaunay(arch, rng):
+    centers = np.column_stack([rng.uniform(-1, 1, (4000, 2)), np.zeros(4000)])
+    centers[:, 2] = np.sin(3 * centers[:, 0]) * np.cos(2 * centers[:, 1])
+    query = rng.uniform(-0.9, 0.9, (3000, 2))
+    w = linear_weights(centers, query)
+    z = w.apply(centers[:, 2])
+    ref = reference.linear_scipy(centers, centers[:, 2], query)
+    assert np.abs(z - ref).max() < 1e-12
+    assert np.mean(w.status == 0) > 0.99  # proven Delaunay by the kernel; the rest by patches
+
+
+def test_linear_interpolation_on_exact_grid_is_consistent(arch):
+    # cocircular cells: one diagonal per cell for all its queries, so a bilinear-free
+    # function (z = x + 2y) is reproduced exactly and z = x*y gets a single triangulation
+    centers = grid_points(21, 0.05)
+    centers[:, 2] = centers[:, 0] * centers[:, 1]
+    g = np.linspace(-0.45, 0.45, 301)
+    qx, qy = [a.ravel() for a in np.meshgrid(g, g)]
+    w = linear_weights(centers, np.column_stack([qx, qy]))
+    diagonals = {tuple(sorted(t)) for t in w.triangle.tolist()}
+    cells = {(int(np.floor(x / 0.05)), int(np.floor(y / 0.05))) for x, y in zip(qx, qy)}
+    assert len(diagonals) <= 2 * len(cells) + 4 * 18  # two triangles a cell (edges shared)
+    plane = centers[:, 0] + 2 * centers[:, 1]
+    assert np.abs(w.apply(plane) - (qx + 2 * qy)).max() < 1e-13
+
+
+def test_point_outside_the_cloud_is_an_error(arch):
+    centers = grid_points(11, 0.1)
+    with pytest.raises(tpkern.BeyondCloudError, match="covers radius"):
+        linear_weights(centers, np.array([[0.0, 0.0], [2.0, 0.0]]))

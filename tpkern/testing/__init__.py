@@ -1,0 +1,1 @@
+"""Test helpers shipped with tpkern: NumPy/SciPy twins of every kernel, and pytest fixtures."""
