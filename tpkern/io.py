@@ -47,18 +47,25 @@ def read_cloud(path) -> Cloud:
 
 
 def _read_npy(path: Path) -> np.ndarray:
+    fmt = np.lib.format
     try:
-        data = np.load(path, allow_pickle=False, mmap_mode="r")
+        with open(path, "rb") as f:
+            version = fmt.read_magic(f)
+            shape, _, dtype = (fmt.read_array_header_1_0(f) if version == (1, 0)
+                               else fmt.read_array_header_2_0(f))
+            data_start = f.tell()
     except (ValueError, OSError, EOFError) as exc:
         raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != 3:
-        raise CloudFormatError(f"{path}: array has shape {data.shape}, expected (N, 3) x, y, z")
-    if not np.issubdtype(data.dtype, np.floating) and not np.issubdtype(data.dtype, np.integer):
-        raise CloudFormatError(f"{path}: dtype {data.dtype} is not numeric")
-    try:
-        return np.array(data, dtype=np.float64)
-    except (ValueError, OSError) as exc:
-        raise CloudFormatError(f"{path}: truncated .npy file ({exc})") from None
+    if len(shape) != 2 or shape[1] != 3:
+        raise CloudFormatError(f"{path}: array has shape {shape}, expected (N, 3) x, y, z")
+    if not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)):
+        raise CloudFormatError(f"{path}: dtype {dtype} is not numeric")
+    expected = data_start + int(np.prod(shape)) * dtype.itemsize
+    actual = path.stat().st_size
+    if actual < expected:
+        raise CloudFormatError(f"{path}: truncated: the header announces {shape[0]} rows "
+                               f"({expected} bytes), the file has {actual} bytes")
+    return np.array(np.load(path, mmap_mode="r", allow_pickle=False), dtype=np.float64)
 
 
 def _read_ascii(path: Path) -> np.ndarray:
@@ -73,6 +80,8 @@ def _read_ascii(path: Path) -> np.ndarray:
         if fields[:3] == ["x", "y", "z"]:
             header_skip = number + 1
         break
+    if not any(line.strip() and not line.strip().startswith("#") for line in lines[header_skip:]):
+        raise CloudFormatError(f"{path}: no points (empty file)")
     body = "\n".join(lines[header_skip:])
     delimiter = "," if "," in body else (";" if ";" in body else None)
     try:

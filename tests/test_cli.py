@@ -1,0 +1,210 @@
+"""The command line: the seed's cases through `tpkern toolpath`, the other commands, bad input."""
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tpkern_cli import app
+
+runner = CliRunner()
+COLUMNS = "c,x,y,z,X,Z,cx,cy,cz"
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+# --- clouds made with numpy alone, independently of tpkern (disc-12 convention) -------------
+
+def disc_grid(n_points, radius=12.0):
+    h = math.sqrt(math.pi * radius ** 2 / n_points)
+    m = int(radius / h)
+    x, y = np.meshgrid(np.arange(-m, m + 1) * h, np.arange(-m, m + 1) * h)
+    keep = x ** 2 + y ** 2 <= radius ** 2
+    return x[keep], y[keep]
+
+
+def independent_z1_cloud(b, n_points, r_tool=1.0):
+    x, y = disc_grid(n_points)
+    k = math.pi / 8
+    fx = -b * k * np.sin(k * x) * np.cos(k * y)
+    fy = -b * k * np.cos(k * x) * np.sin(k * y)
+    rho = np.hypot(x, y)
+    ux, uy = np.where(rho > 0, x / np.where(rho > 0, rho, 1), 1.0), np.where(rho > 0, y / np.where(rho > 0, rho, 1), 0.0)
+    radial = -(fx * ux + fy * uy)  # normal (-fx, -fy, 1) projected on the radial-Z plane
+    norm = np.hypot(radial, 1.0)
+    return np.column_stack([x - r_tool * radial / norm * ux, y - r_tool * radial / norm * uy,
+                            b * np.cos(k * x) * np.cos(k * y) - r_tool / norm])
+
+
+def read_path(path):
+    with open(path) as f:
+        assert f.readline().strip() == COLUMNS
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    return dict(zip(COLUMNS.split(","), table.T))
+
+
+def test_toolpath_cli_on_independent_z1_cloud(tmp_path):
+    # 2.5E5 points, b = 3: seed 209.34 / 70.39 nm, faithful scipy 209.28 / 70.52 nm
+    np.save(tmp_path / "z1.npy", independent_z1_cloud(3.0, 2.5e5))
+    result = run("toolpath", tmp_path / "z1.npy", "-o", tmp_path / "p.csv", "--r-out", 10)
+    assert result.exit_code == 0, result.output
+    p = read_path(tmp_path / "p.csv")
+    error = np.abs(p["z"] - 3.0 * np.cos(math.pi * p["x"] / 8) * np.cos(math.pi * p["y"] / 8)) * 1e6
+    assert error.max() < 209.8 and error.mean() < 71.0
+    assert len(error) == 360001
+    assert np.allclose(p["Z"], p["z"] - 1.0) and np.allclose(p["X"], np.hypot(p["x"], p["y"]))
+    assert "points read 249,989" in result.output
+
+
+def test_toolpath_cli_on_independent_z0_cloud(tmp_path):
+    a = math.tan(math.radians(10.0))
+    x, y = disc_grid(2.5e5)
+    np.savetxt(tmp_path / "z0.xyz", np.column_stack([x, y, a * x]), header="tilted plane")
+    result = run("toolpath", tmp_path / "z0.xyz", "-o", tmp_path / "p.zarr", "--r-out", 10,
+                 "--quiet")
+    assert result.exit_code == 0, result.output
+    import zarr
+
+    g = zarr.open_group(str(tmp_path / "p.zarr"), mode="r")
+    px, py, pz = (g[n][...] for n in "xyz")
+    r2 = px ** 2 + py ** 2
+    exact = a * px + np.sqrt(1 + a * a * np.where(r2 > 0, px ** 2 / np.where(r2 > 0, r2, 1), 1))
+    error = np.abs(pz - exact)[r2 >= 0.25] * 1e6
+    assert error.max() < 62.0  # the seed's 4E6 3.90 nm scaled by h^2 to 2.5E5
+
+
+def test_nan_rows_are_dropped_and_counted(tmp_path):
+    x, y = disc_grid(2e4, radius=3.0)
+    pts = np.column_stack([x, y, 0.01 * x * x])
+    pts[::97, 2] = np.nan
+    pts[5, 0] = np.inf
+    np.save(tmp_path / "holes.npy", pts)
+    result = run("toolpath", tmp_path / "holes.npy", "-o", tmp_path / "p.csv", "--feed", 0.05)
+    assert result.exit_code == 0, result.output
+    dropped = int(np.sum(~np.isfinite(pts).all(axis=1)))
+    assert f"dropped (NaN/inf) {dropped:,}" in result.output
+    assert np.isfinite(np.loadtxt(tmp_path / "p.csv", delimiter=",", skiprows=1)).all()
+
+
+@pytest.fixture
+def small_cloud(tmp_path):
+    x, y = disc_grid(5e3, radius=2.0)
+    path = tmp_path / "small.npy"
+    np.save(path, np.column_stack([x, y, 0.02 * y]))
+    return path
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--tool-radius", "0"], "tool radius must be > 0"),
+    (["--feed", "-0.01"], "feed must be > 0"),
+    (["--neighbors", "2"], "neighbours k_n must lie in 3...32"),
+    (["--r-out", "5"], "covers radius"),
+    (["--interp", "quintic"], "interpolation 'quintic' is not available"),
+])
+def test_bad_parameters_fail_cleanly(tmp_path, small_cloud, args, message):
+    out = tmp_path / "p.csv"
+    result = run("toolpath", small_cloud, "-o", out, *args)
+    assert result.exit_code == 1
+    assert message in result.output and "Traceback" not in result.output
+    assert not out.exists() and not list(tmp_path.glob(".p.csv*"))
+
+
+def few_points(t):
+    np.save(t / "few.npy", np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]))
+    return t / "few.npy"
+
+
+def collinear(t):
+    np.save(t / "line.npy", np.column_stack([np.arange(50.0), np.zeros(50), np.zeros(50)]))
+    return t / "line.npy"
+
+
+def duplicate(t):
+    x, y = [a.ravel() for a in np.meshgrid(np.arange(9.0), np.arange(9.0))]
+    np.save(t / "dup.npy", np.vstack([np.column_stack([x, y, np.zeros(81)]), [[4, 4, 0]]]))
+    return t / "dup.npy"
+
+
+def truncated(t):
+    np.save(t / "full.npy", np.zeros((1000, 3)))
+    data = (t / "full.npy").read_bytes()
+    (t / "cut.npy").write_bytes(data[:5000])
+    return t / "cut.npy"
+
+
+def wrong_suffix(t):
+    (t / "part.stl").write_text("solid part")
+    return t / "part.stl"
+
+
+@pytest.mark.parametrize("make, message", [
+    (few_points, "fewer than k_n"), (collinear, "collinear"), (duplicate, "duplicate XY"),
+    (truncated, "cut.npy: truncated"), (wrong_suffix, "unknown suffix"),
+    (lambda t: t / "absent.npy", "no such file"),
+])
+def test_bad_clouds_fail_cleanly(tmp_path, make, message):
+    out = tmp_path / "p.csv"
+    result = run("toolpath", make(tmp_path), "-o", out)
+    assert result.exit_code == 1, result.output
+    assert message in result.output and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) <= 3  # one message (wrapped at 80 columns)
+    assert not out.exists()
+
+
+def test_unknown_output_suffix(tmp_path, small_cloud):
+    result = run("toolpath", small_cloud, "-o", tmp_path / "p.nc")
+    assert result.exit_code == 1 and "unknown suffix" in result.output
+
+
+@pytest.mark.parametrize("grid, extra", [("cartesian", ["--points", "2000"]),
+                                         ("halton", ["--points", "2000"]),
+                                         ("spiral", ["--dr", "0.1", "--ds", "0.1"])])
+def test_surface_command(tmp_path, grid, extra):
+    out = tmp_path / f"{grid}.zarr"
+    result = run("surface", "asphere", "-p", "radius=-20", "-p", "conic=-1", "-p", "a4=1e-5",
+                 "--grid", grid, "--aperture", 3, *extra, "-o", out)
+    assert result.exit_code == 0, result.output
+    from tpkern.io import read_cloud
+    from tpkern.surfaces import EvenAsphere
+
+    cloud = read_cloud(out)
+    assert cloud.kind == {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]
+    exact = EvenAsphere(-20.0, -1.0, (1e-5,)).height(cloud.points[:, 0], cloud.points[:, 1])
+    assert np.abs(cloud.points[:, 2] - exact).max() < 1e-15
+    assert np.hypot(cloud.points[:, 0], cloud.points[:, 1]).max() <= 3.0 + 1e-12
+
+
+def test_surface_command_rejects_unknown_parameter(tmp_path):
+    result = run("surface", "z1", "-p", "c=3", "-o", tmp_path / "z.npy")
+    assert result.exit_code == 1 and "no parameter(s) c" in result.output
+
+
+def test_validate_json(tmp_path):
+    result = run("validate", "--points", "2e4", "--json")
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)
+    assert [(r["surface"], r["parameter"]) for r in rows] == [
+        ("z0", 2.0), ("z0", 5.0), ("z0", 10.0), ("z1", 3.0), ("z1", 1.0), ("z1", 0.1)]
+    h = math.sqrt(144 * math.pi / 2e4)
+    for r in rows[3:]:  # linear e_max = b (pi/8)^2 h^2 / 4
+        bound = r["parameter"] * (math.pi / 8) ** 2 * h * h / 4 * 1e6
+        assert r["e_max"] == pytest.approx(bound, rel=0.01)
+
+
+def test_demo(tmp_path):
+    result = run("demo", tmp_path / "demo", "--points", "3e4")
+    assert result.exit_code == 0, result.output
+    names = {p.name for p in (tmp_path / "demo").iterdir()}
+    assert {"cloud.zarr", "toolpath.csv", "toolpath_z.png", "toolpath_error.png"} <= names
+    assert (tmp_path / "demo" / "toolpath_z.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    assert summary["errors_nm"]["e_max"] < 1000
+
+
+def test_help_and_version():
+    assert "steady-X" in run("--help").output
+    assert run("--version").output.startswith("tpkern 0.1.0")
+    assert "--tool-radius" in run("toolpath", "--help").output
