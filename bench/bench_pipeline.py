@@ -1,0 +1,99 @@
+"""Speed of tpkern beside the baselines a user would pick, measured in the same run.
+
+Normals (k_n = 5): tpkern's Taichi kernels vs scipy (cKDTree + batched numpy eigh) vs Open3D's
+``estimate_normals`` (KNN 5), when installed. Whole process: ``tpkern toolpath`` (start-up,
+read .npy, normals, offsets, spiral at 1 deg, linear interpolation, write CSV) vs the scipy
+pipeline of ``bench/scipy_pipeline.py`` (cKDTree, eigh, Delaunay + LinearNDInterpolator,
+numpy.savetxt) run with OPENBLAS_NUM_THREADS=1, its fastest setting here.
+
+    python bench/bench_pipeline.py --sizes 1e6 4e6 16e6 [--skip-scipy-path-above 4e6]
+
+Clouds: the seed's z1 (b = 3) Test B cloud in the 12 mm disc.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+
+def best_of(fn, repeats=2):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def wall(cmd, env=None):
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return time.perf_counter() - t
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=float, nargs="+", default=[1e6, 4e6, 16e6])
+    parser.add_argument("--skip-scipy-path-above", type=float, default=4e6,
+                        help="largest size for the scipy whole-path baseline (Delaunay of 16E6 "
+                             "points takes minutes and ~14 GB)")
+    args = parser.parse_args()
+
+    import tpkern
+    from tpkern.accuracy import z1_cloud
+    from scipy_pipeline import normals_scipy
+
+    try:
+        import open3d as o3d
+    except Exception:  # not installed, or libusb missing
+        o3d = None
+    print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"python {platform.python_version()}, numpy {np.__version__}, tpkern "
+          f"{tpkern.__version__}, open3d {o3d.__version__ if o3d else 'not installed'}")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.sizes:
+            pts = z1_cloud(3.0, n)
+            tpkern.estimate_normals(pts[:1000])  # compile or load the kernels once
+            t_tp = best_of(lambda: tpkern.estimate_normals(pts, 5))
+            t_sp = best_of(lambda: normals_scipy(pts, 5), 1)
+            t_o3 = float("nan")
+            if o3d is not None:
+                cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+                t_o3 = best_of(lambda: cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(5)))
+            cloud_path = Path(tmp) / "cloud.npy"
+            np.save(cloud_path, pts)
+            tp_cmd = [sys.executable, "-m", "tpkern_cli", "toolpath", str(cloud_path), "-o",
+                      str(Path(tmp) / "tp.csv"), "--r-out", "10", "--quiet"]
+            wall(tp_cmd)  # warm the kernel cache
+            t_path = min(wall(tp_cmd) for _ in range(2))
+            t_scipy_path = float("nan")
+            if n <= args.skip_scipy_path_above:
+                env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+                t_scipy_path = wall([sys.executable, str(HERE / "scipy_pipeline.py"),
+                                     str(cloud_path), str(Path(tmp) / "sp.csv")], env=env)
+            rows.append((len(pts), t_tp, t_sp, t_o3, t_path, t_scipy_path))
+            print_row(rows[-1])
+    return rows
+
+
+def print_row(r):
+    n, t_tp, t_sp, t_o3, t_path, t_sp_path = r
+    print(f"N {n:>10,} | normals: tpkern {t_tp:6.2f} s, scipy {t_sp:6.2f} s ({t_sp / t_tp:5.1f}x), "
+          f"open3d {t_o3:6.2f} s ({t_o3 / t_tp:5.1f}x) | whole toolpath: tpkern {t_path:6.2f} s, "
+          f"scipy {t_sp_path:7.2f} s ({t_sp_path / t_path:5.1f}x)", flush=True)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(HERE))
+    main()
