@@ -1,16 +1,16 @@
 """Per-point plane fit: covariance of the k nearest neighbours and its 3x3 eigensolve.
 
-For point i with neighbours K_i (itself included), the centroid c_i and
-A_i = sum_j (w_j - c_i)(w_j - c_i)^T are formed in two passes (centroid first, so no
-cancellation from large coordinates), and the smallest eigenpair of A_i found in closed form:
-the smallest eigenvalue from the trigonometric solution of the characteristic cubic, the
-eigenvector as the best-conditioned cross product of two rows of A - lambda I. The normal is
-that eigenvector, oriented n_z > 0. Where the two small eigenvalues nearly coincide (a nearly
-collinear neighbourhood) the closed form loses digits, and cyclic Jacobi rotations take over;
-Jacobi alone was as accurate but 2.3x slower on whole clouds.
+For point i with neighbours K_i (itself included), A_i = sum_j (w_j - c_i)(w_j - c_i)^T, c_i
+the centroid, is formed in one pass from offsets to w_i (small, so no cancellation from large
+coordinates). Its smallest eigenvalue, far below the other two for any
+surface patch, comes from two Newton steps on the characteristic polynomial, and the
+eigenvector as the best-conditioned cross product of two rows of A - lambda I; the normal is
+that eigenvector, oriented n_z > 0. Neighbourhoods without a clear smallest eigenvalue (nearly
+collinear ones) go to cyclic Jacobi rotations. Jacobi alone is as accurate but was 2.3x slower
+on whole clouds, and the trigonometric closed form loses digits when two eigenvalues are close.
 
-Reference: Hoppe et al. (1992) plane fitting; O. K. Smith (1961); D. Eberly, "Robust
-eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is :func:`tpkern.testing.reference.normals_numpy`.
+Reference: Hoppe et al. (1992) plane fitting; Golub & Van Loan 8.5 (Jacobi); D. Eberly,
+"Robust eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is :func:`tpkern.testing.reference.normals_numpy`.
 """
 import math
 
@@ -25,28 +25,10 @@ FLAG_VERTICAL = 2    # the fitted normal lies in the XY plane: no +Z orientation
 FLAG_DUPLICATE = 4   # a neighbour has the same XY as the point
 
 
-JACOBI_SWEEPS = 8     # 3x3 cyclic Jacobi reaches float64 precision in 4-6 sweeps
-CLOSED_FORM_GAP = 1e-2  # below this relative gap of the two small eigenvalues, use Jacobi
-
-
-@ti.func
-def closed_form_eigenvalues(a):
-    """Smallest and middle eigenvalue and the largest, by the trigonometric closed form
-    (Smith 1961). Accurate to ~eps * largest unless the two small ones nearly coincide, where
-    acos is ill-conditioned (the caller then switches to Jacobi)."""
-    p1 = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
-    q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
-    lo = ti.min(a[0, 0], a[1, 1], a[2, 2])
-    hi = ti.max(a[0, 0], a[1, 1], a[2, 2])
-    p2 = (a[0, 0] - q) ** 2 + (a[1, 1] - q) ** 2 + (a[2, 2] - q) ** 2 + 2.0 * p1
-    if p1 > 0.0 and p2 > 0.0:
-        p = ti.sqrt(p2 / 6.0)
-        b = (a - q * ti.Matrix.identity(ti.f64, 3)) / p
-        r = ti.math.clamp(b.determinant() / 2.0, -1.0, 1.0)
-        phi = ti.acos(r) / 3.0
-        hi = q + 2.0 * p * ti.cos(phi)
-        lo = q + 2.0 * p * ti.cos(phi + 2.0 * math.pi / 3.0)
-    return lo, 3.0 * q - hi - lo, hi
+JACOBI_SWEEPS = 8      # 3x3 cyclic Jacobi reaches float64 precision in 4-6 sweeps
+FAST_GAP = 0.05        # c1 / c2^2 below this: the middle eigenvalue is small too (collinear)
+FAST_SEPARATION = 1e-2  # the smallest eigenvalue must lie this far below the middle one
+NEWTON_STEPS = 2       # from c0 / c1 the error falls as (l_min / l_mid)^2 per step
 
 
 @ti.func
@@ -95,16 +77,28 @@ def jacobi_smallest(a):
 def smallest_eigvec(a):
     """Unit eigenvector of the smallest eigenvalue of symmetric 3x3 ``a``, and that eigenvalue.
 
-    The rows of a - lambda I span the plane orthogonal to the eigenvector; the largest of the
-    three cross products of row pairs is the best conditioned (Eberly, "Robust eigen-
-    decomposition of a 3x3 symmetric matrix"). Nearly collinear neighbourhoods, whose two
-    small eigenvalues almost coincide, go to Jacobi instead.
+    Fast path for the flat neighbourhoods of a surface, whose smallest eigenvalue lies far
+    below the other two: Newton's method on the characteristic polynomial
+    p(l) = -l^3 + c2 l^2 - c1 l + c0, started at c0 / c1, gives it to ~eps * largest; the rows of
+    a - l I then span the plane orthogonal to the eigenvector, and the largest cross product of
+    two rows is the best-conditioned eigenvector (Eberly, "Robust eigen-decomposition of a 3x3
+    symmetric matrix"). Anything else -- a nearly collinear neighbourhood (two small
+    eigenvalues), or no clear smallest one -- goes to Jacobi.
     """
-    lam, mid, top = closed_form_eigenvalues(a)
+    c2 = a[0, 0] + a[1, 1] + a[2, 2]
+    c1 = (a[0, 0] * a[1, 1] - a[0, 1] * a[0, 1] + a[0, 0] * a[2, 2] - a[0, 2] * a[0, 2]
+          + a[1, 1] * a[2, 2] - a[1, 2] * a[1, 2])
+    lam = 0.0
+    fast = False
+    if c1 > FAST_GAP * c2 * c2:
+        lam = a.determinant() / c1
+        for _ in ti.static(range(NEWTON_STEPS)):
+            p = ((c2 - lam) * lam - c1) * lam + a.determinant()
+            dp = (2.0 * c2 - 3.0 * lam) * lam - c1
+            lam -= p / dp
+        fast = lam * c2 <= FAST_SEPARATION * c1
     v = ti.Vector([0.0, 0.0, 1.0])
-    if mid - lam < CLOSED_FORM_GAP * ti.abs(top):
-        v, lam = jacobi_smallest(a)
-    else:
+    if fast:
         m = a - lam * ti.Matrix.identity(ti.f64, 3)
         r0 = ti.Vector([m[0, 0], m[0, 1], m[0, 2]])
         r1 = ti.Vector([m[1, 0], m[1, 1], m[1, 2]])
@@ -124,25 +118,28 @@ def smallest_eigvec(a):
             v = c12
             best = n12
         v = v / ti.sqrt(best)
+    else:
+        v, lam = jacobi_smallest(a)
     return v / v.norm(), lam
 
 
 @ti.func
 def fit_normal(i: ti.i32, count: ti.i32, idx, point_xyz: ti.template()):
     """Normal of the plane fitted to points idx[0:count] around point i, and its flags."""
-    centroid = ti.Vector([0.0, 0.0, 0.0])
-    for m in range(count):
-        j = idx[m]
-        centroid += ti.Vector([point_xyz[j, 0], point_xyz[j, 1], point_xyz[j, 2]])
-    centroid /= count
-    cov = ti.Matrix.zero(ti.f64, 3, 3)
+    # one pass over the neighbours, offsets taken from point i (|d| ~ spacing, so forming
+    # A = S2 - S1 S1^T / n loses no more than the two-pass centroid form)
+    origin = ti.Vector([point_xyz[i, 0], point_xyz[i, 1], point_xyz[i, 2]])
+    s1 = ti.Vector([0.0, 0.0, 0.0])
+    s2 = ti.Matrix.zero(ti.f64, 3, 3)
     flags = 0
     for m in range(count):
         j = idx[m]
-        d = ti.Vector([point_xyz[j, 0], point_xyz[j, 1], point_xyz[j, 2]]) - centroid
-        cov += d.outer_product(d)
-        if j != i and point_xyz[j, 0] == point_xyz[i, 0] and point_xyz[j, 1] == point_xyz[i, 1]:
+        d = ti.Vector([point_xyz[j, 0], point_xyz[j, 1], point_xyz[j, 2]]) - origin
+        s1 += d
+        s2 += d.outer_product(d)
+        if j != i and d[0] == 0.0 and d[1] == 0.0:
             flags |= FLAG_DUPLICATE
+    cov = s2 - s1.outer_product(s1) / count
     # XY second moments: a (near) zero determinant means the neighbours lie on a line
     det_xy = cov[0, 0] * cov[1, 1] - cov[0, 1] * cov[0, 1]
     tr_xy = cov[0, 0] + cov[1, 1]
