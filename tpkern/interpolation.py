@@ -6,8 +6,9 @@ from typing import Optional
 
 import numpy as np
 
+from . import runtime
 from .errors import BeyondCloudError
-from .kernels import interpolate
+from .kernels import interpolate, offset
 from .neighbours import CellIndex, build_cell_index
 from .progress import ProgressCallback, chunks
 
@@ -86,12 +87,10 @@ def covered_radius(centers: np.ndarray) -> float:
     the sectors' largest radii, less the sagitta of two sectors' chord, is a safe estimate for
     a filled disc or square.
     """
+    runtime.ensure_initialized()
     sectors = int(np.clip(np.sqrt(centers.shape[0]) / 2, 8, 720))
-    rho = np.hypot(centers[:, 0], centers[:, 1])
-    theta = np.arctan2(centers[:, 1], centers[:, 0])
-    sector = np.minimum(((theta + np.pi) / (2 * np.pi) * sectors).astype(np.int64), sectors - 1)
-    outer = np.full(sectors, 0.0)
-    np.maximum.at(outer, sector, rho)
+    outer = np.zeros(sectors)
+    offset.sector_reach(np.ascontiguousarray(centers, dtype=np.float64), outer)
     r = float(outer.min())
     return max(r * np.cos(4 * np.pi / sectors), 0.0)
 

@@ -30,7 +30,7 @@ def spiral_points(spiral: Spiral) -> tuple[np.ndarray, np.ndarray]:
     >>> c, xy = tpkern.spiral_points(tpkern.Spiral(r_out=1.0, feed=0.5, angle_step=90.0))
     >>> c.tolist()
     [0.0, 90.0, 180.0, 270.0, 360.0, 450.0, 540.0, 630.0, 720.0]
-    >>> abs(xy[-1]).max() < 1e-15
+    >>> bool(abs(xy[-1]).max() < 1e-15)
     True
     """
     if spiral.r_out is None:

@@ -9,6 +9,8 @@ On the spindle axis (x = y = 0) the polar angle is undefined; tpkern takes theta
 its docs. Reference: the seed paper, Eqs. (5)-(8); NumPy twin
 :func:`tpkern.testing.reference.tool_center_numpy`.
 """
+import math
+
 import taichi as ti
 
 FLAG_NORMAL_IN_RAKE_NORMAL = 8  # n parallel to n_T: the projection vanishes
@@ -48,3 +50,15 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         v = w + (tool_radius / length) * n_hat
         for c in ti.static(range(3)):
             center_xyz[i, c] = v[c]
+
+
+@ti.kernel
+def sector_reach(center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                 sector_outer: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """Largest radius of the points in each of ``sector_outer.shape[0]`` angular sectors."""
+    sectors = sector_outer.shape[0]
+    for i in range(center_xyz.shape[0]):
+        x = center_xyz[i, 0]
+        y = center_xyz[i, 1]
+        sector = ti.cast((polar_angle(x, y) + math.pi) / (2.0 * math.pi) * sectors, ti.i32)
+        ti.atomic_max(sector_outer[ti.min(sector, sectors - 1)], ti.sqrt(x * x + y * y))
