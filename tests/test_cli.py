@@ -208,3 +208,8 @@ def test_help_and_version():
     assert "steady-X" in run("--help").output
     assert run("--version").output.startswith("tpkern 0.1.0")
     assert "--tool-radius" in run("toolpath", "--help").output
+
+
+def test_unknown_arch_is_a_clean_error(small_cloud, tmp_path):
+    result = run("toolpath", small_cloud, "-o", tmp_path / "p.csv", "--arch", "tpu")
+    assert result.exit_code == 1 and "arch must be one of" in result.output

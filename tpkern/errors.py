@@ -23,3 +23,7 @@ class ToolpathParameterError(TpkernError, ValueError):
 
 class BeyondCloudError(TpkernError, ValueError):
     """The spiral reaches where the tool-center cloud has no points."""
+
+
+class BackendError(TpkernError, RuntimeError):
+    """Taichi cannot start on the requested architecture."""

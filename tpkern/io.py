@@ -33,12 +33,18 @@ def _suffix(path: Path, allowed: tuple[str, ...], what: str) -> str:
     return suffix
 
 
-def read_cloud(path) -> Cloud:
-    """Read a surface cloud; see the module docs for the formats."""
+def _existing(path, allowed: tuple[str, ...], what: str) -> tuple[Path, str]:
+    """The path and its suffix, after checking both: one message for either mistake."""
     path = Path(path)
-    suffix = _suffix(path, CLOUD_SUFFIXES, "cloud")
+    suffix = _suffix(path, allowed, what)
     if not path.exists():
         raise CloudFormatError(f"{path}: no such file")
+    return path, suffix
+
+
+def read_cloud(path) -> Cloud:
+    """Read a surface cloud; see the module docs for the formats."""
+    path, suffix = _existing(path, CLOUD_SUFFIXES, "cloud")
     if suffix == ".zarr":
         return read_cloud_store(path)
     if suffix == ".npy":
@@ -159,10 +165,7 @@ def _write_fixed(f, table: np.ndarray) -> None:
 
 def read_toolpath(path) -> ToolPath:
     """Read a tool path written by :func:`write_toolpath`."""
-    path = Path(path)
-    suffix = _suffix(path, TOOLPATH_SUFFIXES, "tool path")
-    if not path.exists():
-        raise CloudFormatError(f"{path}: no such file")
+    path, suffix = _existing(path, TOOLPATH_SUFFIXES, "tool path")
     if suffix == ".zarr":
         return read_toolpath_store(path)
     with open(path) as f:

@@ -16,6 +16,8 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")  # keep stdout clean fo
 
 import taichi as ti  # noqa: E402
 
+from .errors import BackendError  # noqa: E402
+
 ARCHS = ("cpu", "cuda", "auto")
 ENV_ARCH = "TPKERN_ARCH"
 ENV_CACHE = "TPKERN_KERNEL_CACHE"
@@ -26,7 +28,7 @@ _current_arch: str | None = None
 def _resolve(arch: str | None) -> str:
     arch = (arch or os.environ.get(ENV_ARCH) or "cpu").lower()
     if arch not in ARCHS:
-        raise ValueError(f"arch must be one of {ARCHS}, got {arch!r} (from {ENV_ARCH} or --arch)")
+        raise BackendError(f"arch must be one of {ARCHS}, got {arch!r} (from {ENV_ARCH} or --arch)")
     return arch
 
 
@@ -47,8 +49,12 @@ def init(arch: str | None = None) -> str:
     cache = os.environ.get(ENV_CACHE)
     if cache:
         options["offline_cache_file_path"] = cache
-    with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints its arch banner to stdout
-        ti.init(**options)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints its arch banner
+            ti.init(**options)
+    except RuntimeError as exc:  # e.g. "Arch=[cuda] is not supported": no driver here
+        raise BackendError(f"Taichi cannot start on arch {wanted!r} here ({exc}); "
+                           "use --arch cpu or TPKERN_ARCH=cpu") from None
     _current_arch = wanted
     return wanted
 
