@@ -8,6 +8,8 @@ import typer
 import tpkern
 
 from .demo import demo
+from .ingest import ingest, plugins
+from .nc import export
 from .surface import surface
 from .toolpath import toolpath
 from .validate import validate
@@ -42,6 +44,18 @@ app.command()(toolpath)
 app.command()(surface)
 app.command()(demo)
 app.command()(validate)
+app.command()(ingest)
+app.command()(export)
+app.command()(plugins)
+
+
+def _plugin_commands() -> None:
+    from tpkern.registry import get_registry
+
+    get_registry().pm.hook.register_commands(app=app)
+
+
+_plugin_commands()
 
 
 def main() -> None:

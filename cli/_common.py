@@ -42,3 +42,54 @@ def progress_bar(quiet: bool = False):
 
     with bars:
         yield update
+
+
+def load_cloud(path, source: str | None = None, **options):
+    """Read a cloud: tpkern's own formats directly, anything else through a grid source."""
+    import inspect
+    from pathlib import Path
+
+    from tpkern.io import CLOUD_SUFFIXES, read_cloud
+    from tpkern.registry import get_registry
+
+    path = Path(path)
+    given = {k: v for k, v in options.items() if v is not None}
+    if source is None and not given and path.suffix.lower() in CLOUD_SUFFIXES:
+        return read_cloud(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    registry = get_registry()
+    reader = registry.source(source) if source else registry.guess_source(path)
+    accepted = inspect.signature(reader.open).parameters
+    unknown = [k for k in given if k not in accepted]
+    if unknown:
+        raise ValueError(f"grid source {reader.name!r} takes no option(s) "
+                         f"{', '.join('--' + k.replace('_', '-') for k in unknown)}")
+    return reader.open(path, **given)
+
+
+def nc_options_from(decimals: int, x_sign: int, c_sign: int, z_reference: str,
+                    z_offset: float, spindle_rpm: float, source: str):
+    from tpkern.dialects import NCOptions
+
+    return NCOptions(decimals=decimals, x_sign=x_sign, c_sign=c_sign, z_reference=z_reference,
+                     z_offset=z_offset, spindle_rpm=spindle_rpm, source=source)
+
+
+def save_cloud(cloud, out) -> None:
+    """Write a cloud: tpkern's own formats directly, else through a source that writes it."""
+    from pathlib import Path
+
+    from tpkern.io import CLOUD_SUFFIXES, write_cloud
+    from tpkern.registry import get_registry
+
+    out = Path(out)
+    if out.suffix.lower() in CLOUD_SUFFIXES:
+        write_cloud(cloud, out)
+        return
+    for entry in get_registry().sources.values():
+        if entry.cls.can_write and out.suffix.lower() in entry.cls.suffixes:
+            entry.cls().write(cloud, out)
+            return
+    raise ValueError(f"{out}: unknown suffix {out.suffix!r} for a cloud; use one of "
+                     f"{', '.join(CLOUD_SUFFIXES)} or a format a grid source writes")

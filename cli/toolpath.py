@@ -8,18 +8,23 @@ from typing import Annotated, Optional
 import typer
 
 from tpkern import runtime
-from tpkern.io import read_cloud, write_toolpath
+from tpkern.io import write_toolpath
+from tpkern.nc import write_program
+from tpkern.registry import get_registry
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
-from ._common import err_console, handle_errors, progress_bar
+from ._common import err_console, handle_errors, load_cloud, nc_options_from, progress_bar
+from .nc import CSignOpt, DecimalsOpt, RpmOpt, XSignOpt, ZOffsetOpt, ZRefOpt
 
 
 def toolpath(
     cloud: Annotated[Path, typer.Argument(help="Surface cloud: .npy (N, 3), .xyz/.csv/.txt "
-                                          "(x y z per row), or a tpkern .zarr store. mm.")],
+                                          "(x y z per row), a tpkern .zarr store, or any file "
+                                          "an installed grid source reads (X3P, ...). mm.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Tool path to write: .csv (columns "
-                                      "c,x,y,z,X,Z,cx,cy,cz) or .zarr.")],
+                                      "c,x,y,z,X,Z,cx,cy,cz) or .zarr; with --dialect, the NC "
+                                      "program.")],
     tool_radius: Annotated[float, typer.Option(help="Tool nose radius r_T, mm.")] = 1.0,
     rake_angle: Annotated[float, typer.Option(help="Tool rake angle beta, degrees.")] = 0.0,
     r_out: Annotated[Optional[float], typer.Option(
@@ -40,6 +45,14 @@ def toolpath(
     arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
                                       "(env TPKERN_ARCH).")] = "cpu",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")] = False,
+    dialect: Annotated[Optional[str], typer.Option(
+        help="Write OUT as an NC program of this dialect (`tpkern plugins` lists them).")] = None,
+    source: Annotated[Optional[str], typer.Option(
+        help="Grid source for CLOUD; default: by suffix, else guessed.")] = None,
+    spacing: Annotated[Optional[float], typer.Option(
+        help="Grid spacing, mm, for sources that need it (gridded .npy).")] = None,
+    decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
+    z_reference: ZRefOpt = "tip", z_offset: ZOffsetOpt = 0.0, spindle_rpm: RpmOpt = 20.0,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -57,16 +70,23 @@ def toolpath(
         spiral = Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
                         max_arc_length=max_arc, start_angle=start_angle,
                         direction=-1 if reverse_spindle else 1)
-        if out.suffix.lower() not in (".csv", ".zarr"):
-            raise ValueError(f"{out}: unknown suffix {out.suffix!r} for a tool path; use .csv or .zarr")
+        writer = get_registry().dialect(dialect) if dialect else None
+        if writer is None and out.suffix.lower() not in (".csv", ".zarr"):
+            raise ValueError(f"{out}: unknown suffix {out.suffix!r} for a tool path; use .csv or "
+                             ".zarr, or give --dialect for an NC program")
+        options = nc_options_from(decimals, x_sign, c_sign, z_reference, z_offset,
+                                  spindle_rpm, str(cloud)) if writer else None
         t = time.perf_counter()
-        data = read_cloud(cloud)
+        data = load_cloud(cloud, source, spacing=spacing)
         read_s = time.perf_counter() - t
         with progress_bar(quiet) as progress:
             path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
                                      neighbors=neighbors, progress=progress)
         t = time.perf_counter()
-        write_toolpath(path, out)
+        if writer:
+            write_program(path, writer, out, options)
+        else:
+            write_toolpath(path, out)
         write_s = time.perf_counter() - t
     if not quiet:
         s = path.stats

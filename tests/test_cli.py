@@ -142,7 +142,8 @@ def wrong_suffix(t):
 
 @pytest.mark.parametrize("make, message", [
     (few_points, "fewer than k_n"), (collinear, "collinear"), (duplicate, "duplicate XY"),
-    (truncated, "cut.npy: truncated"), (wrong_suffix, "unknown suffix"),
+    (truncated, "cut.npy: truncated"),
+    (wrong_suffix, "no installed grid source can open this file. Installed sources: npy-grid"),
     (lambda t: t / "absent.npy", "no such file"),
 ])
 def test_bad_clouds_fail_cleanly(tmp_path, make, message):

@@ -10,6 +10,7 @@ from .errors import (BeyondCloudError, CloudFormatError, CloudGeometryError, Too
 from .neighbours import build_cell_index, nearest_neighbours
 from .normals import estimate_normals
 from . import surfaces
+from .hookspecs import hookimpl, hookspec
 from .runtime import init
 from .spiral import spiral_points
 from .tool_center import tool_center_cloud
@@ -20,7 +21,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BeyondCloudError", "Cloud", "CloudFormatError", "CloudGeometryError", "GridInfo", "Spiral",
-    "Tool", "ToolPath", "ToolpathParameterError", "TpkernError", "__version__",
+    "Tool", "ToolPath", "ToolpathParameterError", "TpkernError", "__version__", "hookimpl",
+    "hookspec",
     "build_cell_index", "clean_points", "estimate_normals", "generate_toolpath", "init",
     "nearest_neighbours", "spiral_points", "tool_center_cloud",
 ]

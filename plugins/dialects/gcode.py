@@ -1,0 +1,64 @@
+"""Generic RS-274 G-code for a lathe with a C axis.
+
+Modal header (G90 absolute, G21 mm, G18 ZX plane), a rapid above the start and a G01 plunge,
+then the cut as one ``G01 X.. Z.. C.. F..`` block per point: G93 inverse-time feed by default
+(F = 1 / segment time in minutes, so every segment takes the spindle's time) or G94 (F the
+spindle's speed in degrees per minute), parenthesis comments, ``M30``.
+"""
+from __future__ import annotations
+
+from typing import TextIO
+
+from tpkern import hookimpl
+from tpkern.dialects import NCDialect, NCOptions, machine_axes
+from tpkern.nc import header_facts, segment_time_ms
+from tpkern.types import ToolPath
+
+RETRACT_MM = 1.0
+APPROACH_FEED_MM_MIN = 50.0
+
+
+class GCode(NCDialect):
+    name = "gcode"
+    description = "Generic RS-274 G-code: G93 inverse-time G01 X Z C blocks, M30"
+    suffix = ".nc"
+    comment_prefix = "("
+    supports_inverse_time = True
+    inverse_time = True  # subclass flag: G94 units-per-minute instead
+
+    def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
+        x, z, c = machine_axes(path, options)
+        d = options.decimals
+        for fact in header_facts(path, options):
+            stream.write(f"({fact.replace('(', '[').replace(')', ']')})\n")
+        stream.write("G90 G21 G18 (absolute, mm, ZX plane)\n")
+        stream.write(f"G00 X{x[0]:.{d}f} Z{z[0] + RETRACT_MM:.{d}f} C{c[0]:.{d}f}\n")
+        stream.write(f"G94 G01 Z{z[0]:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
+        minutes = segment_time_ms(path, options) / 60_000.0
+        if self.inverse_time:
+            stream.write("G93 (inverse-time feed: F = 1 / minutes per block)\n")
+            feed = f"{1.0 / minutes:.4f}"
+        else:
+            stream.write("G94 (F: spindle degrees per minute)\n")
+            feed = f"{360.0 * options.spindle_rpm:.4f}"
+        # G93 wants an F word on every G01 block (RS-274/NGC 3.5.19); G94 repeats it harmlessly
+        line = f"G01 X%.{d}f Z%.{d}f C%.{d}f F{feed}\n"
+        block = 50_000
+        for start in range(0, len(x), block):
+            stop = min(start + block, len(x))
+            rows = [v for i in range(start, stop) for v in (x[i], z[i], c[i])]
+            stream.write(line * (stop - start) % tuple(rows))
+        stream.write(f"G94 G00 Z{z[-1] + RETRACT_MM:.{d}f}\n")
+        stream.write("M30\n")
+
+
+class GCodeG94(GCode):
+    name = "gcode-g94"
+    description = "Generic RS-274 G-code with G94 feed (spindle degrees per minute)"
+    inverse_time = False
+    supports_inverse_time = False
+
+
+@hookimpl
+def register_nc_dialects():
+    return [GCode, GCodeG94]

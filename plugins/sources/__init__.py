@@ -1,0 +1,1 @@
+"""Built-in grid sources: interferometer files, CAD exports, spiral probe scans."""

@@ -1,0 +1,240 @@
+"""Interferometer height maps: ISO 5436-2 X3P (read and write) and plain gridded .npy.
+
+X3P is a zip holding ``main.xml`` (axes, increments in metres, matrix size, the data link and
+its MD5) and the binary point data, x running fastest; invalid points are NaN. tpkern reads
+float (``F``/``D``) and integer (``I``/``L``, scaled by CZ's increment) data, converts metres
+to mm, and checks both checksums. A gridded ``.npy`` is a 2-D array z[ny, nx] in mm whose
+spacing (and origin) are given as options; NaN marks a dropout.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from tpkern import hookimpl
+from tpkern.atomic import atomic_path
+from tpkern.errors import CloudFormatError
+from tpkern.sources import GridSource
+from tpkern.types import Cloud, GridInfo
+
+M_TO_MM = 1000.0
+X3P_NAMESPACE = "http://www.opengps.eu/2008/ISO5436_2"
+X3P_DTYPES = {"I": "<i2", "L": "<i4", "F": "<f4", "D": "<f8"}
+
+
+def grid_cloud(z_mm: np.ndarray, origin, spacing, attrs) -> Cloud:
+    """A gridded cloud from heights z[ny, nx] (mm), row-major, NaN kept as dropouts."""
+    ny, nx = z_mm.shape
+    x = origin[0] + spacing[0] * np.arange(nx)
+    y = origin[1] + spacing[1] * np.arange(ny)
+    gx, gy = np.meshgrid(x, y)
+    points = np.column_stack([gx.ravel(), gy.ravel(), z_mm.ravel()])
+    return Cloud(points, kind="grid", grid=GridInfo(tuple(map(float, origin)),
+                                                    tuple(map(float, spacing)), (ny, nx)),
+                 attrs=attrs)
+
+
+def _child(node, tag: str, path: Path, where: str):
+    for element in node.iter():
+        if element.tag.rsplit("}", 1)[-1] == tag:
+            return element
+    raise CloudFormatError(f"{path}: main.xml lacks {where}/{tag}")
+
+
+def _text(node, tag, path, where, cast=str):
+    element = _child(node, tag, path, where)
+    try:
+        return cast((element.text or "").strip())
+    except ValueError:
+        raise CloudFormatError(f"{path}: main.xml {where}/{tag} = {element.text!r} is not a "
+                               f"valid {cast.__name__}") from None
+
+
+class X3PSource(GridSource):
+    name = "x3p"
+    description = "ISO 5436-2 X3P areal surface data (zip: main.xml + binary points)"
+    suffixes = (".x3p",)
+    magic = b"PK\x03\x04"
+    url = "https://www.iso.org/standard/61261.html"
+    can_write = True
+
+    def open(self, path: Path) -> Cloud:
+        path = Path(path)
+        try:
+            archive = zipfile.ZipFile(path)
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise CloudFormatError(f"{path}: not an X3P file (bad zip: {exc})") from None
+        with archive:
+            names = archive.namelist()
+            if "main.xml" not in names:
+                raise CloudFormatError(f"{path}: main.xml is missing from the X3P archive")
+            xml_bytes = archive.read("main.xml")
+            self._check_main_checksum(archive, names, xml_bytes, path)
+            try:
+                root = ET.fromstring(xml_bytes)
+            except ET.ParseError as exc:
+                raise CloudFormatError(f"{path}: main.xml is not valid XML ({exc})") from None
+            feature = _text(root, "FeatureType", path, "Record1")
+            if feature != "SUR":
+                raise CloudFormatError(f"{path}: Record1/FeatureType is {feature!r}; tpkern "
+                                       "reads areal surfaces (SUR)")
+            axes = {a: _child(root, a, path, "Record1/Axes") for a in ("CX", "CY", "CZ")}
+            for a in ("CX", "CY"):
+                if _text(axes[a], "AxisType", path, f"Axes/{a}") != "I":
+                    raise CloudFormatError(f"{path}: Axes/{a}/AxisType is not 'I' (incremental):"
+                                           " only regular grids are read")
+            dx = _text(axes["CX"], "Increment", path, "Axes/CX", float)
+            dy = _text(axes["CY"], "Increment", path, "Axes/CY", float)
+            x0 = self._optional_float(axes["CX"], "Offset")
+            y0 = self._optional_float(axes["CY"], "Offset")
+            dtype_code = _text(axes["CZ"], "DataType", path, "Axes/CZ")
+            if dtype_code not in X3P_DTYPES:
+                raise CloudFormatError(f"{path}: Axes/CZ/DataType {dtype_code!r} unknown; "
+                                       f"expected one of {', '.join(X3P_DTYPES)}")
+            nx = _text(root, "SizeX", path, "Record3/MatrixDimension", int)
+            ny = _text(root, "SizeY", path, "Record3/MatrixDimension", int)
+            nz = _text(root, "SizeZ", path, "Record3/MatrixDimension", int)
+            if nx < 1 or ny < 1 or nz != 1:
+                raise CloudFormatError(f"{path}: MatrixDimension {nx} x {ny} x {nz} is not a "
+                                       "single height map")
+            link = _text(root, "PointDataLink", path, "Record3/DataLink")
+            if link not in names:
+                raise CloudFormatError(f"{path}: point data {link!r} named in main.xml is "
+                                       "missing from the archive")
+            raw = archive.read(link)
+            md5 = self._optional_text(root, "MD5ChecksumPointData")
+            if md5 and hashlib.md5(raw).hexdigest().lower() != md5.lower():
+                raise CloudFormatError(f"{path}: checksum mismatch: {link} has MD5 "
+                                       f"{hashlib.md5(raw).hexdigest()}, main.xml says {md5}")
+            dtype = np.dtype(X3P_DTYPES[dtype_code])
+            if len(raw) != nx * ny * dtype.itemsize:
+                raise CloudFormatError(f"{path}: {link} holds {len(raw)} bytes, but "
+                                       f"{nx} x {ny} {dtype_code} values need "
+                                       f"{nx * ny * dtype.itemsize}")
+            z = np.frombuffer(raw, dtype=dtype).astype(np.float64).reshape(ny, nx)
+            if dtype_code in "IL":
+                z = z * (self._optional_float(axes["CZ"], "Increment") or 1.0)
+                valid = self._optional_text(root, "ValidPointsLink")
+                if valid and valid in names:
+                    bits = np.unpackbits(np.frombuffer(archive.read(valid), np.uint8),
+                                         bitorder="little")[: nx * ny]
+                    z = np.where(bits.reshape(ny, nx).astype(bool), z, np.nan)
+        return grid_cloud(z * M_TO_MM, (x0 * M_TO_MM, y0 * M_TO_MM),
+                          (dx * M_TO_MM, dy * M_TO_MM), {"source": str(path), "format": "x3p"})
+
+    @staticmethod
+    def _check_main_checksum(archive, names, xml_bytes, path):
+        if "md5checksum.hex" not in names:
+            return
+        stated = archive.read("md5checksum.hex").decode("ascii", "replace").split()[:1]
+        if stated and stated[0].lower() != hashlib.md5(xml_bytes).hexdigest():
+            raise CloudFormatError(f"{path}: checksum mismatch: main.xml has MD5 "
+                                   f"{hashlib.md5(xml_bytes).hexdigest()}, md5checksum.hex "
+                                   f"says {stated[0]}")
+
+    @staticmethod
+    def _optional_text(node, tag) -> Optional[str]:
+        for element in node.iter():
+            if element.tag.rsplit("}", 1)[-1] == tag:
+                return (element.text or "").strip()
+        return None
+
+    @classmethod
+    def _optional_float(cls, node, tag) -> float:
+        text = cls._optional_text(node, tag)
+        return float(text) if text else 0.0
+
+    def write(self, cloud: Cloud, path: Path) -> None:
+        if cloud.kind != "grid" or cloud.grid is None:
+            raise CloudFormatError(f"{path}: X3P holds gridded height maps; this cloud is "
+                                   f"{cloud.kind}")
+        ny, nx = cloud.grid.shape
+        if len(cloud) != nx * ny:
+            raise CloudFormatError(f"{path}: the grid is {ny} x {nx} but the cloud has "
+                                   f"{len(cloud)} points")
+        z_m = (cloud.points[:, 2] / M_TO_MM).astype("<f8")
+        raw = z_m.tobytes()
+        (x0, y0), (dx, dy) = cloud.grid.origin, cloud.grid.spacing
+        main = _MAIN_XML.format(
+            ns=X3P_NAMESPACE, dx=repr(dx / M_TO_MM), dy=repr(dy / M_TO_MM),
+            x0=repr(x0 / M_TO_MM), y0=repr(y0 / M_TO_MM), nx=nx, ny=ny,
+            md5=hashlib.md5(raw).hexdigest(), comment=str(cloud.attrs.get("source", "")),
+        ).encode("utf-8")
+        with atomic_path(path) as tmp:
+            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+                archive.writestr("main.xml", main)
+                archive.writestr("bindata/data.bin", raw)
+                archive.writestr("md5checksum.hex", f"{hashlib.md5(main).hexdigest()} *main.xml\n")
+
+
+_MAIN_XML = """<?xml version="1.0" encoding="UTF-8" standalone="no" ?>
+<p:ISO5436_2 xmlns:p="{ns}">
+  <Record1>
+    <Revision>ISO5436 - 2000</Revision>
+    <FeatureType>SUR</FeatureType>
+    <Axes>
+      <CX><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx}</Increment><Offset>{x0}</Offset></CX>
+      <CY><AxisType>I</AxisType><DataType>D</DataType><Increment>{dy}</Increment><Offset>{y0}</Offset></CY>
+      <CZ><AxisType>A</AxisType><DataType>D</DataType></CZ>
+    </Axes>
+  </Record1>
+  <Record2>
+    <Instrument><Manufacturer>tpkern</Manufacturer><Model>tpkern</Model><Serial>0</Serial><Version>1</Version></Instrument>
+    <Comment>{comment}</Comment>
+  </Record2>
+  <Record3>
+    <MatrixDimension><SizeX>{nx}</SizeX><SizeY>{ny}</SizeY><SizeZ>1</SizeZ></MatrixDimension>
+    <DataLink><PointDataLink>bindata/data.bin</PointDataLink><MD5ChecksumPointData>{md5}</MD5ChecksumPointData></DataLink>
+  </Record3>
+  <Record4><ChecksumFile>md5checksum.hex</ChecksumFile></Record4>
+</p:ISO5436_2>
+"""
+
+
+class GriddedNpySource(GridSource):
+    """A 2-D .npy height map z[ny, nx] in mm; the spacing must be given."""
+
+    name = "npy-grid"
+    description = "2-D .npy height map z[ny, nx] in mm (give --spacing; NaN = dropout)"
+    suffixes = (".npy",)
+
+    def guess_can_open(self, path: Path) -> bool:
+        path = Path(path)
+        if path.suffix.lower() != ".npy" or not path.is_file():
+            return False
+        try:
+            with open(path, "rb") as f:
+                version = np.lib.format.read_magic(f)
+                shape = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
+                         else np.lib.format.read_array_header_2_0(f))[0]
+        except (ValueError, OSError, EOFError):
+            return False
+        return len(shape) == 2 and shape[1] != 3
+
+    def open(self, path: Path, *, spacing: Optional[float] = None,
+             origin: Optional[tuple[float, float]] = None) -> Cloud:
+        path = Path(path)
+        if spacing is None or not spacing > 0:
+            raise CloudFormatError(f"{path}: a gridded .npy needs its spacing in mm (--spacing)")
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
+            raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+        if z.ndim != 2:
+            raise CloudFormatError(f"{path}: array has shape {z.shape}, expected z[ny, nx]")
+        ny, nx = z.shape
+        if origin is None:  # centred on the spindle axis
+            origin = (-(nx - 1) / 2 * spacing, -(ny - 1) / 2 * spacing)
+        return grid_cloud(np.asarray(z, float), origin, (spacing, spacing),
+                          {"source": str(path), "format": "npy-grid"})
+
+
+@hookimpl
+def register_grid_sources():
+    return [X3PSource, GriddedNpySource]

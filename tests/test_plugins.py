@@ -1,0 +1,289 @@
+"""Built-in sources and dialects through the conformance suites; the registry; bad input."""
+import hashlib
+import re
+import sys
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import tpkern
+from tpkern import hookspecs
+from tpkern.errors import CloudFormatError
+from tpkern.registry import Registry, reset_registry
+from tpkern.testing.conformance import AXES, GridSourceTests, NCDialectTests
+from tpkern_plugins.dialects.gcode import GCode, GCodeG94
+from tpkern_plugins.dialects.power_pmac import PowerPMAC, PowerPMACRotary
+from tpkern_plugins.sources.interferometer import GriddedNpySource, X3PSource
+
+DATA = Path(__file__).parent / "data"
+
+
+# --- NC dialects ------------------------------------------------------------------------------
+
+def parse_pmac(text):
+    """Cutting moves: the X Z C lines between `spline...` and the closing `linear`."""
+    section = text.split("\nspline", 1)[1].split("\nlinear", 1)[0].splitlines()[1:]
+    rows = [AXES.fullmatch(line.strip()).groups() for line in section]
+    return tuple(np.array(col, float) for col in zip(*rows))
+
+
+def parse_gcode(text):
+    """Cutting moves: G01 X Z C blocks after the G93/G94 line that starts the cut."""
+    body = re.split(r"\nG9[34] \(", text, maxsplit=1)[1].split("\n", 1)[1]
+    rows = [AXES.search(line).groups() for line in body.splitlines()
+            if line.startswith("G01 X")]
+    return tuple(np.array(col, float) for col in zip(*rows))
+
+
+class TestPowerPMAC(NCDialectTests):
+    dialect_class = PowerPMAC
+
+    def parse(self, text):
+        assert text.splitlines()[7] == "open prog 1" and text.rstrip().endswith("close")
+        assert re.search(r"^spline\d+\.\d+$", text, re.M)
+        return parse_pmac(text)
+
+
+class TestPowerPMACRotary(NCDialectTests):
+    dialect_class = PowerPMACRotary
+
+    def parse(self, text):
+        assert "\nopen rotary\n" in text
+        return parse_pmac(text)
+
+
+class TestGCode(NCDialectTests):
+    dialect_class = GCode
+
+    def parse(self, text):
+        assert "\nG93 " in text and text.rstrip().endswith("M30")
+        assert all(" F" in line for line in text.splitlines() if line.startswith("G01 X"))
+        return parse_gcode(text)
+
+
+class TestGCodeG94(NCDialectTests):
+    dialect_class = GCodeG94
+
+    def parse(self, text):
+        assert "\nG93" not in text
+        return parse_gcode(text)
+
+
+def test_pmac_segment_time_follows_spindle_speed():
+    from tpkern.testing.conformance import sample_toolpath
+
+    text = TestPowerPMAC().write(sample_toolpath(step=7.0), spindle_rpm=30.0)
+    # 7 deg at 30 rpm (180 deg/s): 38.8889 ms
+    assert "\nspline38.8889\n" in text
+
+
+# --- grid sources -----------------------------------------------------------------------------
+
+def independent_x3p(path, z_m, dx_m, offset_m=(0.0, 0.0), dtype="<f4", md5_ok=True,
+                    main_name="main.xml"):
+    """An X3P written by hand from the ISO 5436-2 layout, not by tpkern."""
+    raw = np.asarray(z_m, dtype=dtype).tobytes()
+    code = {"<f4": "F", "<f8": "D"}[dtype]
+    ny, nx = z_m.shape
+    md5 = hashlib.md5(raw).hexdigest() if md5_ok else "0" * 32
+    main = f"""<?xml version="1.0" encoding="UTF-8"?>
+<p:ISO5436_2 xmlns:p="http://www.opengps.eu/2008/ISO5436_2"><Record1><Revision>ISO5436 - 2000</Revision>
+<FeatureType>SUR</FeatureType><Axes>
+<CX><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment><Offset>{offset_m[0]}</Offset></CX>
+<CY><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment><Offset>{offset_m[1]}</Offset></CY>
+<CZ><AxisType>A</AxisType><DataType>{code}</DataType></CZ></Axes></Record1>
+<Record3><MatrixDimension><SizeX>{nx}</SizeX><SizeY>{ny}</SizeY><SizeZ>1</SizeZ></MatrixDimension>
+<DataLink><PointDataLink>bindata/data.bin</PointDataLink><MD5ChecksumPointData>{md5}</MD5ChecksumPointData></DataLink></Record3>
+</p:ISO5436_2>""".encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr(main_name, main)
+        archive.writestr("bindata/data.bin", raw)
+    return path
+
+
+def expected_points(z_mm, h_mm, origin_mm=(0.0, 0.0)):
+    ny, nx = z_mm.shape
+    gx, gy = np.meshgrid(origin_mm[0] + h_mm * np.arange(nx), origin_mm[1] + h_mm * np.arange(ny))
+    return np.column_stack([gx.ravel(), gy.ravel(), z_mm.ravel()])
+
+
+class TestX3P(GridSourceTests):
+    source_class = X3PSource
+
+    def make_file(self, tmp_path):
+        rng = np.random.default_rng(3)
+        z_m = (rng.normal(size=(30, 40)) * 1e-7).astype("<f4")
+        z_m[5:9, 10:14] = np.nan
+        path = independent_x3p(tmp_path / "scan.x3p", z_m, 2.5e-5, (-5e-4, -3.75e-4))
+        z_mm = z_m.astype(float) * 1000.0
+        return path, expected_points(z_mm, 2.5e-5 * 1000.0, (-5e-4 * 1000.0, -3.75e-4 * 1000.0))
+
+
+class TestNpyGrid(GridSourceTests):
+    source_class = GriddedNpySource
+    open_options = {"spacing": 0.01, "origin": (0.0, 0.0)}
+
+    def make_file(self, tmp_path):
+        z = np.arange(12.0).reshape(3, 4) * 1e-4
+        z[1, 2] = np.nan
+        np.save(tmp_path / "grid.npy", z)
+        return tmp_path / "grid.npy", expected_points(z, 0.01)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.write_bytes(b"PK\x03\x04 this is no zip") or p, "bad zip"),
+    (lambda p: independent_x3p(p, np.zeros((3, 3)), 1e-5, main_name="other.xml"),
+     "main.xml is missing"),
+    (lambda p: independent_x3p(p, np.zeros((3, 3)), 1e-5, md5_ok=False), "checksum mismatch"),
+])
+def test_corrupt_x3p_names_the_problem(tmp_path, make, message):
+    path = tmp_path / "bad.x3p"
+    make(path)
+    with pytest.raises(CloudFormatError, match=message) as info:
+        X3PSource().open(path)
+    assert "bad.x3p" in str(info.value)
+
+
+def test_x3p_wrong_grid_size(tmp_path):
+    path = independent_x3p(tmp_path / "short.x3p", np.zeros((4, 5)), 1e-5)
+    text = zipfile.ZipFile(path).read("main.xml").decode().replace("<SizeX>5<", "<SizeX>6<")
+    raw = zipfile.ZipFile(path).read("bindata/data.bin")
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("main.xml", text)
+        archive.writestr("bindata/data.bin", raw)
+    with pytest.raises(CloudFormatError, match="6 x 4 F values need"):
+        X3PSource().open(path)
+
+
+def test_interferometer_grid_with_dropouts_gives_a_path_without_nan(tmp_path):
+    x = (np.arange(161) - 80) * 0.01
+    gx, gy = np.meshgrid(x, x)
+    z_m = (0.002 * gx ** 2 + 0.001 * gy ** 2) / 1000.0
+    r = np.hypot(gx, gy)
+    z_m[(r > 0.3) & (r < 0.33)] = np.nan  # a ring of dropouts
+    z_m[::17, ::13] = np.nan
+    src = independent_x3p(tmp_path / "scan.x3p", z_m, 1e-5, (-8e-4, -8e-4), dtype="<f8")
+    result = CliRunner().invoke(_app(), ["toolpath", str(src), "-o", str(tmp_path / "p.nc"),
+                                         "--dialect", "gcode", "--r-out", "0.7", "--feed", "0.02"])
+    assert result.exit_code == 0, result.output
+    x_, z_, c_ = parse_gcode((tmp_path / "p.nc").read_text())
+    assert len(x_) > 1000 and np.isfinite(z_).all() and "nan" not in (tmp_path / "p.nc").read_text()
+
+
+# --- registry ---------------------------------------------------------------------------------
+
+def _app():
+    from tpkern_cli import app
+
+    return app
+
+
+def test_builtins_are_registered():
+    registry = Registry(load_entry_points=False)
+    assert {"x3p", "npy-grid"} <= set(registry.sources)
+    assert {"power-pmac", "power-pmac-rotary", "gcode", "gcode-g94"} <= set(registry.dialects)
+    assert registry.dialects["gcode"].package == "tpkern"
+
+
+def test_entry_point_discovery_from_an_installed_distribution(monkeypatch, tmp_path):
+    monkeypatch.syspath_prepend(str(DATA / "fake_plugin"))
+    registry = Registry()
+    assert registry.dialects["fake-csv"].package == "tpkern-fake"
+    assert registry.dialects["fake-csv"].version == "0.1"
+    from tpkern.testing.conformance import sample_toolpath
+    from tpkern.dialects import NCOptions
+    import io
+
+    out = io.StringIO()
+    registry.dialect("fake-csv").write(sample_toolpath(), out, options=NCOptions())
+    assert out.getvalue().count("\n") == len(sample_toolpath())
+
+
+class BrokenAtImport:
+    pass
+
+
+def test_plugin_failing_at_import_only_warns(monkeypatch):
+    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+                        ("tpkern_plugins.does_not_exist", "tpkern_plugins.dialects.gcode"))
+    with pytest.warns(RuntimeWarning, match="does_not_exist.*failed to load"):
+        registry = Registry(load_entry_points=False)
+    assert "gcode" in registry.dialects
+
+
+def test_duplicate_name_warns_and_first_wins(monkeypatch, tmp_path):
+    (tmp_path / "dup_plugin.py").write_text(
+        "from tpkern import hookimpl\n"
+        "from tpkern_plugins.dialects.gcode import GCode\n"
+        "class Other(GCode):\n    description = 'impostor'\n"
+        "@hookimpl\ndef register_nc_dialects():\n    return [Other]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+                        ("tpkern_plugins.dialects.gcode", "dup_plugin"))
+    with pytest.warns(RuntimeWarning, match="'gcode' is already registered"):
+        registry = Registry(load_entry_points=False)
+    assert registry.dialects["gcode"].cls is GCode
+
+
+def test_load_restriction_by_environment(monkeypatch):
+    monkeypatch.setenv("TPKERN_LOAD_PLUGINS", "tpkern_plugins.dialects.power_pmac")
+    registry = Registry()
+    assert set(registry.dialects) == {"power-pmac", "power-pmac-rotary"} and not registry.sources
+
+
+def test_trace_by_environment(monkeypatch, capsys):
+    monkeypatch.setenv("TPKERN_TRACE_PLUGINS", "1")
+    Registry(load_entry_points=False)
+    assert "register_nc_dialects() -> ['gcode', 'gcode-g94']" in capsys.readouterr().err
+
+
+def test_nothing_can_open_lists_the_sources(tmp_path):
+    (tmp_path / "part.step").write_text("ISO-10303-21;")
+    with pytest.raises(tpkern.TpkernError, match="no installed grid source.*x3p"):
+        Registry(load_entry_points=False).guess_source(tmp_path / "part.step")
+
+
+def test_every_hookspec_is_documented_in_the_readme():
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    specs = [name for name in dir(hookspecs) if name.startswith("register_")]
+    assert specs
+    for name in specs:
+        assert f"`{name}" in readme, f"hook {name} is not in README's hook reference"
+
+
+def test_cli_plugins_export_and_ingest(tmp_path):
+    runner = CliRunner()
+    app = _app()
+    result = runner.invoke(app, ["plugins"])
+    assert result.exit_code == 0 and "power-pmac" in result.output and "x3p" in result.output
+    x = (np.arange(81) - 40) * 0.025
+    gx, gy = np.meshgrid(x, x)
+    np.save(tmp_path / "h.npy", 0.001 * gx * gy)
+    result = runner.invoke(app, ["ingest", str(tmp_path / "h.npy"), "-o", str(tmp_path / "h.x3p"),
+                                 "--spacing", "0.025"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["ingest", str(tmp_path / "h.x3p"), "-o", str(tmp_path / "h.zarr")])
+    assert result.exit_code == 0, result.output
+    x3p = tpkern.io.read_cloud(tmp_path / "h.zarr")
+    # X3P stores metres: mm -> m -> mm is exact to the last bit or two
+    assert np.allclose(x3p.points[:, 2], (0.001 * gx * gy).ravel(), rtol=1e-15, atol=0)
+    result = runner.invoke(app, ["ingest", str(tmp_path / "h.npy"), "-o", str(tmp_path / "h.dxf"),
+                                 "--spacing", "0.025"])
+    assert result.exit_code == 1 and "unknown suffix '.dxf'" in result.output
+    result = runner.invoke(app, ["toolpath", str(tmp_path / "h.zarr"), "-o",
+                                 str(tmp_path / "p.zarr"), "--feed", "0.05", "-q"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["export", str(tmp_path / "p.zarr"), "--dialect", "power-pmac",
+                                 "-o", str(tmp_path / "p.pmc"), "--decimals", "7"])
+    assert result.exit_code == 0, result.output
+    path = tpkern.io.read_toolpath(tmp_path / "p.zarr")
+    x_, z_, c_ = parse_pmac((tmp_path / "p.pmc").read_text())
+    assert np.abs(z_ - path.Z).max() <= 0.5e-7 * (1 + 1e-9) and len(c_) == len(path)
+    result = runner.invoke(app, ["export", str(tmp_path / "p.zarr"), "--dialect", "heidenhain",
+                                 "-o", str(tmp_path / "p.h")])
+    assert result.exit_code == 1 and "installed: gcode" in result.output
+    assert not (tmp_path / "p.h").exists()

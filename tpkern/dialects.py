@@ -1,0 +1,80 @@
+"""The NC-dialect contract: how a plugin writes a tool path for one controller.
+
+A dialect states what it can do in capability flags and writes a whole program to a text
+stream; tpkern opens the file under a temporary name and renames it when ``write`` returns.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar, TextIO
+
+from .types import ToolPath
+
+
+@dataclass(frozen=True)
+class NCOptions:
+    """Machine conventions and number format shared by every dialect.
+
+    Attributes
+    ----------
+    decimals : int
+        Decimals of X and Z in mm (6: 1 nm; 7: 0.1 nm) and of C in degrees.
+    x_sign : {1, -1}
+        Sign of the radial slide: +1 when the tool cuts at +X (the project convention).
+    c_sign : {1, -1}
+        Sign of the spindle angle; vendors differ, and some pairs flip C and X together.
+    z_reference : {"tip", "center"}
+        Whether Z is the tool tip (center - r_T; a flat at z = 0 is cut at Z = 0) or the
+        nose center.
+    z_offset : float
+        Added to every Z, mm: where the program's Z zero lies on the machine.
+    spindle_rpm : float
+        Spindle speed, rev/min; sets the segment time of time-based dialects and the feed of
+        feed-based ones.
+    source : str
+        The file the path came from, for the header.
+    """
+
+    decimals: int = 6
+    x_sign: int = 1
+    c_sign: int = 1
+    z_reference: str = "tip"
+    z_offset: float = 0.0
+    spindle_rpm: float = 20.0
+    source: str = ""
+
+    def __post_init__(self):
+        from .errors import ToolpathParameterError
+
+        if self.decimals not in range(3, 10):
+            raise ToolpathParameterError(f"decimals must lie in 3...9, got {self.decimals}")
+        if self.x_sign not in (1, -1) or self.c_sign not in (1, -1):
+            raise ToolpathParameterError("x_sign and c_sign must be +1 or -1")
+        if self.z_reference not in ("tip", "center"):
+            raise ToolpathParameterError(
+                f"z_reference must be 'tip' or 'center', got {self.z_reference!r}")
+        if not self.spindle_rpm > 0:
+            raise ToolpathParameterError(f"spindle speed must be > 0 rpm, got {self.spindle_rpm}")
+
+
+def machine_axes(path: ToolPath, options: NCOptions):
+    """X, Z, C as the controller sees them (signs, Z reference and offset applied)."""
+    z = path.Z if options.z_reference == "tip" else path.z
+    return options.x_sign * path.X, z + options.z_offset, options.c_sign * path.c
+
+
+class NCDialect(ABC):
+    """Writes a tool path as a program for one controller family."""
+
+    name: ClassVar[str]              # registry key, e.g. "power-pmac"
+    description: ClassVar[str] = ""  # one line for `tpkern plugins`
+    suffix: ClassVar[str] = ".nc"    # default file suffix of its programs
+    comment_prefix: ClassVar[str] = ""  # how a comment line starts, for readers and tests
+    supports_spline: ClassVar[bool] = False  # cutting section as a spline through the points
+    supports_inverse_time: ClassVar[bool] = False  # feed given as inverse time per block
+    supports_streaming: ClassVar[bool] = False  # a form for programs beyond a program buffer
+
+    @abstractmethod
+    def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
+        """Write the whole program for ``path`` to ``stream``."""

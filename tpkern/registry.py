@@ -1,0 +1,155 @@
+"""The plugin registry: one pluggy PluginManager, built-ins first, then entry points.
+
+``TPKERN_LOAD_PLUGINS`` (comma separated) restricts loading to the named plugins: built-in
+module names such as ``tpkern_plugins.dialects.gcode``, or entry-point names; set but empty,
+it loads none. ``TPKERN_TRACE_PLUGINS=1`` prints every registration hook call to stderr.
+A plugin that fails to import, or registers a name already taken, warns (RuntimeWarning) and
+is skipped; the rest keeps working.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+import warnings
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Optional
+
+import pluggy
+
+from . import hookspecs
+from .dialects import NCDialect
+from .errors import TpkernError
+from .sources import GridSource
+
+ENTRY_POINT_GROUP = "tpkern"
+ENV_LOAD = "TPKERN_LOAD_PLUGINS"
+ENV_TRACE = "TPKERN_TRACE_PLUGINS"
+
+BUILTIN_PLUGINS = (
+    "tpkern_plugins.sources.interferometer",
+    "tpkern_plugins.dialects.power_pmac",
+    "tpkern_plugins.dialects.gcode",
+)
+
+
+class UnknownPluginError(TpkernError, KeyError):
+    """No installed source or dialect has that name, or nothing can open a file."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Registered:
+    """A registered class and where it came from."""
+
+    cls: type
+    plugin: str
+    package: str
+    version: str
+
+
+class Registry:
+    """Grid sources and NC dialects of every loaded plugin, by name."""
+
+    def __init__(self, load_entry_points: bool = True, only: Optional[set[str]] = None):
+        self.pm = pluggy.PluginManager("tpkern")
+        self.pm.add_hookspecs(hookspecs)
+        self.trace = os.environ.get(ENV_TRACE, "") not in ("", "0")
+        if only is None and ENV_LOAD in os.environ:
+            only = {n.strip() for n in os.environ[ENV_LOAD].split(",") if n.strip()}
+        self._origin: dict[str, tuple[str, str, str]] = {}
+        for module in BUILTIN_PLUGINS:
+            if only is None or module in only:
+                self._load(module, lambda m=module: importlib.import_module(m), "tpkern", None)
+        if load_entry_points:
+            for ep in entry_points(group=ENTRY_POINT_GROUP):
+                if only is None or ep.name in only:
+                    dist = getattr(ep, "dist", None)
+                    self._load(ep.name, ep.load, dist.name if dist else "?",
+                               dist.version if dist else "?")
+        self.sources = self._collect("register_grid_sources", GridSource, "grid source")
+        self.dialects = self._collect("register_nc_dialects", NCDialect, "NC dialect")
+
+    def _load(self, name, loader, package, version) -> None:
+        try:
+            plugin = loader()
+            self.pm.register(plugin, name=name)
+        except Exception as exc:  # a broken plugin must not break tpkern
+            warnings.warn(f"tpkern plugin {name!r} failed to load and is skipped: "
+                          f"{exc.__class__.__name__}: {exc}", RuntimeWarning, stacklevel=3)
+            return
+        if version is None:
+            from . import __version__ as version
+        self._origin[name] = (package, version)
+
+    def _collect(self, hook: str, base: type, what: str) -> dict[str, Registered]:
+        found: dict[str, Registered] = {}
+        for impl in getattr(self.pm.hook, hook).get_hookimpls():  # in load order
+            try:
+                classes = list(impl.function() or [])
+            except Exception as exc:
+                warnings.warn(f"tpkern plugin {impl.plugin_name!r}: {hook} raised "
+                              f"{exc.__class__.__name__}: {exc}; skipped", RuntimeWarning)
+                continue
+            if self.trace:
+                sys.stderr.write(f"tpkern plugins: {impl.plugin_name}.{hook}() -> "
+                                 f"{[getattr(c, 'name', c) for c in classes]}\n")
+            for cls in classes:
+                name = getattr(cls, "name", None)
+                if not (isinstance(cls, type) and issubclass(cls, base) and name):
+                    warnings.warn(f"tpkern plugin {impl.plugin_name!r} registered {cls!r}, "
+                                  f"not a named {base.__name__}; skipped", RuntimeWarning)
+                elif name in found:
+                    warnings.warn(f"tpkern plugin {impl.plugin_name!r}: {what} {name!r} is "
+                                  f"already registered by {found[name].plugin!r}; skipped",
+                                  RuntimeWarning)
+                else:
+                    package, version = self._origin.get(impl.plugin_name, ("?", "?"))
+                    found[name] = Registered(cls, impl.plugin_name, package, version)
+        return found
+
+    # -- look-ups -----------------------------------------------------------------------------
+
+    def source(self, name: str) -> GridSource:
+        if name not in self.sources:
+            raise UnknownPluginError(f"no grid source named {name!r}; installed: "
+                                     f"{', '.join(sorted(self.sources)) or 'none'}")
+        return self.sources[name].cls()
+
+    def dialect(self, name: str) -> NCDialect:
+        if name not in self.dialects:
+            raise UnknownPluginError(f"no NC dialect named {name!r}; installed: "
+                                     f"{', '.join(sorted(self.dialects)) or 'none'}")
+        return self.dialects[name].cls()
+
+    def guess_source(self, path: Path) -> GridSource:
+        """The first source whose ``guess_can_open`` accepts ``path``."""
+        for entry in self.sources.values():
+            source = entry.cls()
+            if source.guess_can_open(Path(path)):
+                return source
+        listing = "; ".join(f"{n} ({', '.join(e.cls.suffixes) or 'no suffix'})"
+                            for n, e in sorted(self.sources.items()))
+        raise UnknownPluginError(f"{path}: no installed grid source can open this file. "
+                                 f"Installed sources: {listing or 'none'}. Name one with --source.")
+
+
+_registry: Optional[Registry] = None
+
+
+def get_registry() -> Registry:
+    """The process-wide registry, loaded on first use."""
+    global _registry
+    if _registry is None:
+        _registry = Registry()
+    return _registry
+
+
+def reset_registry() -> None:
+    """Forget the loaded registry (tests, and after installing a plugin)."""
+    global _registry
+    _registry = None
