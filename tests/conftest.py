@@ -5,3 +5,8 @@ import pytest
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+# tests/data holds files for the tests (a fake installed plugin, among others), not tests:
+# collecting it for doctests would put the fake plugin on sys.path for every later test
+collect_ignore = ["data"]
