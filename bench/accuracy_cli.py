@@ -83,6 +83,27 @@ def normal_angle_errors(n_points=4e6, b=3.0, k=5):
           f"seed Table 1: 4.1599e-05 deg")
 
 
+def spiral_probe_normals(dr=0.0087, b=3.0):
+    """Seed Table 1's spiral rows: scan of z1 in r <= 10, dr = ds = 8.7 um, 10 deg at most."""
+    import tpkern
+    from tpkern.sampling import spiral_scan
+    from tpkern.scan import resample_to_grid, triangulation_normals
+
+    surface = tpkern.surfaces.CosineSurface(b)
+    pts = surface.sample(spiral_scan(10.0, dr, dr))
+
+    def mean_angle(points, normals):
+        exact = surface.normal(points[:, 0], points[:, 1])
+        return np.degrees(np.arccos(np.clip(np.sum(normals * exact, axis=1), -1, 1))).mean()
+
+    tri = mean_angle(pts, triangulation_normals(pts))
+    grid = resample_to_grid(pts, dr)
+    res = mean_angle(grid.points, tpkern.estimate_normals(grid.points, 13))
+    print(f"spiral probe z1 b={b:g}, {len(pts):,} scan points: triangulation-weighted "
+          f"{tri:.4e} deg (seed 3.2871e-03); resampled to {len(grid):,} grid points, k_n = 13: "
+          f"{res:.4e} deg (seed 1.5988e-03)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--z1-points", type=float, default=1e6)
@@ -102,6 +123,7 @@ def main():
         report(f"z0 alpha=10, {args.z0_points:g} points, rho >= 0.5 mm (seed 4E6: 3.9002 / 0.0390 nm)",
                (np.abs(z - exact) * 1e6)[r2 >= 0.25])
     normal_angle_errors(args.normal_points)
+    spiral_probe_normals()
 
 
 if __name__ == "__main__":

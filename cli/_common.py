@@ -54,12 +54,19 @@ def load_cloud(path, source: str | None = None, **options):
 
     path = Path(path)
     given = {k: v for k, v in options.items() if v is not None}
-    if source is None and not given and path.suffix.lower() in CLOUD_SUFFIXES:
-        return read_cloud(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    if not path.exists() and not source:
+        return read_cloud(path)  # its error names the file
     registry = get_registry()
-    reader = registry.source(source) if source else registry.guess_source(path)
+    if source:
+        reader = registry.source(source)
+    else:
+        # a source that recognises the file (magic bytes, a header) wins over the plain readers
+        reader = next((e.cls() for e in registry.sources.values()
+                       if e.cls().guess_can_open(path)), None)
+        if reader is None:
+            if path.suffix.lower() in CLOUD_SUFFIXES and not given:
+                return read_cloud(path)
+            reader = registry.guess_source(path)
     accepted = inspect.signature(reader.open).parameters
     unknown = [k for k in given if k not in accepted]
     if unknown:

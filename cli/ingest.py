@@ -23,13 +23,19 @@ def ingest(
         help="Grid source to read with; default: guessed from the file.")] = None,
     spacing: Annotated[Optional[float], typer.Option(
         help="Grid spacing, mm, for sources that need it (gridded .npy).")] = None,
+    columns: Annotated[Optional[str], typer.Option(
+        help="Spiral probe: the columns, xyz or rtz (rho, theta in deg, z); default from the "
+             "header.")] = None,
+    resample: Annotated[Optional[float], typer.Option(
+        help="Spiral probe: resample the scan onto a Cartesian grid of this spacing, mm (then "
+             "use --neighbors 13 for the tool path).")] = None,
 ) -> None:
     """Read a measurement with a grid source and store it as a tpkern cloud.
 
     Example: tpkern ingest scan.x3p -o scan.zarr
     """
     with handle_errors():
-        cloud = load_cloud(src, source, spacing=spacing)
+        cloud = load_cloud(src, source, spacing=spacing, columns=columns, resample=resample)
         save_cloud(cloud, out)
     dropouts = int((~np.isfinite(cloud.points).all(axis=1)).sum())
     err_console.print(f"read {len(cloud):,} points ({dropouts:,} dropouts) as {cloud.kind}; "

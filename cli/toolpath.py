@@ -42,6 +42,9 @@ def toolpath(
         help="k_n: neighbours of the plane fit, the point itself included (5 on a grid: the "
              "point and its 4 axial neighbours).")] = 5,
     interp: Annotated[str, typer.Option(help="Interpolation of the tool-center cloud: linear.")] = "linear",
+    normals: Annotated[str, typer.Option(
+        help="plane-fit (k_n nearest points) or scan-triangulation (a spiral probe scan in "
+             "scan order: angle-weighted normals of its own triangulation).")] = "plane-fit",
     arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
                                       "(env TPKERN_ARCH).")] = "cpu",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")] = False,
@@ -81,7 +84,7 @@ def toolpath(
         read_s = time.perf_counter() - t
         with progress_bar(quiet) as progress:
             path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
-                                     neighbors=neighbors, progress=progress)
+                                     neighbors=neighbors, normals=normals, progress=progress)
         t = time.perf_counter()
         if writer:
             write_program(path, writer, out, options)

@@ -1,7 +1,7 @@
 """Reading and writing clouds and tool paths by file suffix.
 
 Clouds: ``.npy`` (N, 3) float; ASCII ``.xyz``, ``.csv``, ``.txt`` with x y z per row (commas,
-semicolons or white space; ``#`` comment lines and an ``x,y,z`` header allowed); ``.zarr`` the
+semicolons or white space; ``#`` comment lines and a header of column names allowed); ``.zarr`` the
 tpkern store (see :mod:`tpkern.store`). Tool paths: ``.csv`` with the header
 ``c,x,y,z,X,Z,cx,cy,cz`` (12 decimals) and ``.zarr`` (float64 exactly). Every writer writes to a temporary name and renames.
 """
@@ -83,7 +83,7 @@ def _read_ascii(path: Path) -> np.ndarray:
         if not stripped or stripped.startswith("#"):
             continue
         fields = [f.lower() for f in _SPLIT.split(stripped) if f]
-        if fields[:3] == ["x", "y", "z"]:
+        if fields and all(f.isidentifier() for f in fields):  # column names: x,y,z or rho,...
             header_skip = number + 1
         break
     if not any(line.strip() and not line.strip().startswith("#") for line in lines[header_skip:]):

@@ -11,10 +11,13 @@ from .errors import CloudGeometryError, ToolpathParameterError
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k
 from .normals import estimate_normals
+from .scan import triangulation_normals
 from .progress import ProgressCallback
 from .spiral import spiral_points
 from .tool_center import tool_center_cloud
 from .types import Cloud, Spiral, Tool, ToolPath
+
+NORMAL_METHODS = ("plane-fit", "scan-triangulation")
 
 
 def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
@@ -30,6 +33,7 @@ def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
 
 def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                       spiral: Spiral = Spiral(), interp: str = "linear", neighbors: int = 5,
+                      normals: str = "plane-fit",
                       progress: Optional[ProgressCallback] = None) -> ToolPath:
     """Compute the steady-X tool path that cuts the surface a cloud samples.
 
@@ -50,6 +54,10 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         Interpolation of the tool-center cloud.
     neighbors : int
         k_n for the normals, 3...32.
+    normals : {"plane-fit", "scan-triangulation"}
+        How normals are estimated: a plane fitted to the k_n nearest points, or, for a spiral
+        probe scan in scan order, the angle-weighted face normals of the scan's own
+        triangulation (:mod:`tpkern.scan`).
     progress : callable, optional
         ``progress(step, done, total)``.
 
@@ -69,6 +77,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     >>> float(abs(path.Z).max()) < 1e-12, float(path.z[0])
     (True, 0.5)
     """
+    if normals not in NORMAL_METHODS:
+        raise ToolpathParameterError(
+            f"normal method {normals!r} is not available; choose one of {NORMAL_METHODS}")
     if interp not in INTERPOLATIONS:
         raise ToolpathParameterError(
             f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
@@ -79,12 +90,18 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     check_k(neighbors, points.shape[0])
 
     t = time.perf_counter()
-    surface_index = build_cell_index(points)
-    normals = estimate_normals(points, neighbors, index=surface_index, progress=progress)
+    if normals == "scan-triangulation":
+        if dropped:
+            raise CloudGeometryError("scan-triangulation normals need the scan complete and in "
+                                     f"order; {dropped} point(s) are NaN")
+        normal = triangulation_normals(points)
+    else:
+        normal = estimate_normals(points, neighbors, index=build_cell_index(points),
+                                  progress=progress)
     timings["normals"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    centers = tool_center_cloud(points, normals, tool)
+    centers = tool_center_cloud(points, normal, tool)
     timings["tool_center"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -111,6 +128,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         "points_dropped": dropped,
         "points_used": int(points.shape[0]),
         "neighbors": neighbors,
+        "normals": normals,
         "interp": interp,
         "covered_radius": covered,
         "spiral_points": int(c.shape[0]),

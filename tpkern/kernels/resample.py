@@ -1,0 +1,75 @@
+"""Heights at new XY positions from scattered points by local quadratic least squares.
+
+At every node the k nearest points are fitted with z = c0 + c1 u + c2 v + c3 u^2 + c4 u v
++ c5 v^2 (u, v the offsets to the node over a length scale, so the normal equations stay well
+conditioned) and c0 is the node's height. The 6 x 6 normal equations are solved by Gaussian
+elimination with partial pivoting. The error falls as h^3, where linear interpolation's
+falls as h^2. Reference: the moving least-squares fit of Lancaster & Salkauskas (1981), here
+with uniform weights; the NumPy twin is numpy.linalg.lstsq in the tests.
+"""
+import taichi as ti
+
+from .hashgrid import nearest_neighbours
+
+TERMS = 6
+
+
+@ti.func
+def solve6(a, b):
+    """x with a x = b for a 6 x 6 matrix: Gaussian elimination, partial pivoting."""
+    for col in ti.static(range(TERMS)):
+        pivot = col
+        for row in ti.static(range(col + 1, TERMS)):
+            if ti.abs(a[row, col]) > ti.abs(a[pivot, col]):
+                pivot = row
+        for c in ti.static(range(TERMS)):  # swap rows col and pivot (static indices only)
+            for row in ti.static(range(col, TERMS)):
+                if row == pivot and row != col:
+                    t = a[col, c]
+                    a[col, c] = a[row, c]
+                    a[row, c] = t
+        for row in ti.static(range(col, TERMS)):
+            if row == pivot and row != col:
+                t = b[col]
+                b[col] = b[row]
+                b[row] = t
+        for row in ti.static(range(col + 1, TERMS)):
+            f = a[row, col] / a[col, col]
+            for c in ti.static(range(col, TERMS)):
+                a[row, c] -= f * a[col, c]
+            b[row] -= f * b[col]
+    x = ti.Vector.zero(ti.f64, TERMS)
+    for k in ti.static(range(TERMS)):
+        row = ti.static(TERMS - 1 - k)
+        s = b[row]
+        for c in ti.static(range(row + 1, TERMS)):
+            s -= a[row, c] * x[c]
+        x[row] = s / a[row, row]
+    return x
+
+
+@ti.kernel
+def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                      point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                      cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                      cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                      cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                      origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                      nx: ti.i32, ny: ti.i32, node_z: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    for q in range(node_xy.shape[0]):
+        qx = node_xy[q, 0]
+        qy = node_xy[q, 1]
+        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
+                                        origin_x, origin_y, cell_size, nx, ny)
+        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
+        z0 = point_xyz[idx[0], 2]
+        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+        b = ti.Vector.zero(ti.f64, TERMS)
+        for m in range(n):
+            j = idx[m]
+            u = (point_xyz[j, 0] - qx) / scale
+            v = (point_xyz[j, 1] - qy) / scale
+            basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
+            a += basis.outer_product(basis)
+            b += (point_xyz[j, 2] - z0) * basis
+        node_z[q] = z0 + solve6(a, b)[0]
