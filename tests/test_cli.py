@@ -136,8 +136,8 @@ def truncated(t):
 
 
 def wrong_suffix(t):
-    (t / "part.stl").write_text("solid part")
-    return t / "part.stl"
+    (t / "part.igs").write_text("IGES")
+    return t / "part.igs"
 
 
 @pytest.mark.parametrize("make, message", [

@@ -31,6 +31,7 @@ ENV_TRACE = "TPKERN_TRACE_PLUGINS"
 BUILTIN_PLUGINS = (
     "tpkern_plugins.sources.interferometer",
     "tpkern_plugins.sources.spiral_probe",
+    "tpkern_plugins.sources.cad_export",
     "tpkern_plugins.dialects.power_pmac",
     "tpkern_plugins.dialects.gcode",
 )
