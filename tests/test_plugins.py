@@ -134,6 +134,25 @@ class TestNpyGrid(GridSourceTests):
         return tmp_path / "grid.npy", expected_points(z, 0.01)
 
 
+def test_vendor_formats_through_surfalize(tmp_path):
+    surfalize = pytest.importorskip("surfalize")
+    z_um = np.arange(12.0).reshape(3, 4) * 0.01
+    surfalize.Surface(z_um, 2.0, 2.0).save(str(tmp_path / "scan.sdf"))
+    from tpkern_plugins.sources.interferometer import VendorSource
+
+    cloud = VendorSource().open(tmp_path / "scan.sdf")
+    assert np.allclose(cloud.points, expected_points(z_um * 1e-3, 2e-3), rtol=1e-12, atol=0)
+
+
+def test_vendor_format_without_surfalize_says_how_to_install(tmp_path, monkeypatch):
+    from tpkern_plugins.sources.interferometer import VendorSource
+
+    monkeypatch.setitem(sys.modules, "surfalize", None)  # as if not installed
+    (tmp_path / "scan.datx").write_bytes(b"\x89HDF")
+    with pytest.raises(CloudFormatError, match=r"scan.datx: .*pip install 'tpkern\[vendor\]'"):
+        VendorSource().open(tmp_path / "scan.datx")
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda p: p.write_bytes(b"PK\x03\x04 this is no zip") or p, "bad zip"),
     (lambda p: independent_x3p(p, np.zeros((3, 3)), 1e-5, main_name="other.xml"),

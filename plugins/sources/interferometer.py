@@ -1,4 +1,5 @@
-"""Interferometer height maps: ISO 5436-2 X3P (read and write) and plain gridded .npy.
+"""Interferometer height maps: ISO 5436-2 X3P (read and write), plain gridded .npy, and the
+vendor formats surfalize reads (an optional extra).
 
 X3P is a zip holding ``main.xml`` (axes, increments in metres, matrix size, the data link and
 its MD5) and the binary point data, x running fastest; invalid points are NaN. tpkern reads
@@ -235,6 +236,45 @@ class GriddedNpySource(GridSource):
                           {"source": str(path), "format": "npy-grid"})
 
 
+
+
+# Formats surfalize reads that tpkern does not read itself (it reads .x3p and .xyz already);
+# checked with surfalize 0.19.2. Writing is left to surfalize.
+VENDOR_SUFFIXES = (".sur", ".plu", ".plux", ".dat", ".datx", ".opd", ".vk3", ".vk4", ".vk6",
+                   ".vk7", ".sdf", ".al3d", ".nms", ".zmg", ".zon", ".os3d", ".lext", ".gwy",
+                   ".tmd", ".sflz", ".hdat", ".fits", ".oir", ".poir")
+UM_TO_MM = 1e-3
+
+
+class VendorSource(GridSource):
+    """Interferometer and microscope vendor files through the optional surfalize package."""
+
+    name = "vendor"
+    description = ("vendor height maps via surfalize (Zygo .dat/.datx, .opd, Digital Surf .sur, "
+                   "Sensofar .plu/.plux, Keyence .vk4/6/7, .sdf, .al3d, ...); pip install "
+                   "'tpkern[vendor]'")
+    suffixes = VENDOR_SUFFIXES
+
+    def open(self, path: Path) -> Cloud:
+        path = Path(path)
+        try:
+            from surfalize import Surface
+        except ImportError:
+            raise CloudFormatError(f"{path}: reading {path.suffix} files needs the surfalize "
+                                   "package: pip install 'tpkern[vendor]'") from None
+        try:
+            surface = Surface.load(str(path))
+        except Exception as exc:  # surfalize raises many kinds on a broken file
+            raise CloudFormatError(f"{path}: surfalize cannot read it "
+                                   f"({exc.__class__.__name__}: {exc})") from None
+        z_um = np.asarray(surface.data, dtype=np.float64)
+        if getattr(surface, "mask", None) is not None and np.shape(surface.mask) == z_um.shape:
+            z_um = np.where(np.asarray(surface.mask, bool), z_um, np.nan)
+        dx, dy = float(surface.step_x) * UM_TO_MM, float(surface.step_y) * UM_TO_MM
+        return grid_cloud(z_um * UM_TO_MM, (0.0, 0.0), (dx, dy),
+                          {"source": str(path), "format": f"vendor {path.suffix}"})
+
+
 @hookimpl
 def register_grid_sources():
-    return [X3PSource, GriddedNpySource]
+    return [X3PSource, GriddedNpySource, VendorSource]
