@@ -222,10 +222,6 @@ def test_entry_point_discovery_from_an_installed_distribution(monkeypatch, tmp_p
     assert out.getvalue().count("\n") == len(sample_toolpath())
 
 
-class BrokenAtImport:
-    pass
-
-
 def test_plugin_failing_at_import_only_warns(monkeypatch):
     monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
                         ("tpkern_plugins.does_not_exist", "tpkern_plugins.dialects.gcode"))
@@ -306,3 +302,46 @@ def test_cli_plugins_export_and_ingest(tmp_path):
                                  "-o", str(tmp_path / "p.h")])
     assert result.exit_code == 1 and "installed: gcode" in result.output
     assert not (tmp_path / "p.h").exists()
+
+
+def test_plugin_raising_at_import_only_warns(monkeypatch, tmp_path):
+    (tmp_path / "angry_plugin.py").write_text("raise RuntimeError('licence server down')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+                        ("angry_plugin", "tpkern_plugins.dialects.power_pmac"))
+    with pytest.warns(RuntimeWarning, match="angry_plugin.*licence server down"):
+        registry = Registry(load_entry_points=False)
+    assert "power-pmac" in registry.dialects
+
+
+def test_register_commands_adds_a_command(monkeypatch, tmp_path):
+    import typer
+
+    (tmp_path / "cmd_plugin.py").write_text(
+        "import typer\nfrom tpkern import hookimpl\n"
+        "def hello():\n    '''Say hello.'''\n    typer.echo('hello from a plugin')\n"
+        "@hookimpl\ndef register_commands(app):\n    app.command()(hello)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS", ("cmd_plugin",))
+    app = typer.Typer()
+    app.command()(lambda: None)  # typer needs one command of its own to make a group
+    Registry(load_entry_points=False).pm.hook.register_commands(app=app)
+    result = CliRunner().invoke(app, ["hello"])
+    assert result.exit_code == 0 and "hello from a plugin" in result.output
+
+
+def test_failing_dialect_leaves_no_program(tmp_path):
+    from tpkern.dialects import NCDialect, NCOptions
+    from tpkern.nc import write_program
+    from tpkern.testing.conformance import sample_toolpath
+
+    class Broken(NCDialect):
+        name = "broken"
+
+        def write(self, path, stream, *, options):
+            stream.write("open prog 1\n")
+            raise RuntimeError("controller buffer full")
+
+    with pytest.raises(RuntimeError):
+        write_program(sample_toolpath(), Broken(), tmp_path / "part.pmc", NCOptions())
+    assert list(tmp_path.iterdir()) == []

@@ -45,6 +45,17 @@ def to_mm(path: Path, units: str) -> float:
     return UNITS_TO_MM[units]
 
 
+def optional_package(module: str, what: str):
+    """Import a package of the ``cad`` extra, or say how to install it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise TpkernError(f"reading {what} needs the {module.split('.')[0]} package: "
+                          "pip install 'tpkern[cad]'") from None
+
+
 class XYZSource(GridSource):
     name = "xyz"
     description = "ASCII x y z rows in mm (CAD point export; # comments, a header allowed)"
@@ -68,13 +79,9 @@ class PLYSource(GridSource):
     def open(self, path: Path, *, units: str = "mm") -> Cloud:
         path = Path(path)
         scale = to_mm(path, units)
+        plyfile = optional_package("plyfile", "PLY")
         try:
-            from plyfile import PlyData
-        except ImportError:
-            raise TpkernError("reading PLY needs the plyfile package: "
-                              "pip install 'tpkern[cad]'") from None
-        try:
-            vertex = PlyData.read(str(path))["vertex"]
+            vertex = plyfile.PlyData.read(str(path))["vertex"]
             points = np.column_stack([vertex[a] for a in ("x", "y", "z")]).astype(np.float64)
         except (KeyError, ValueError) as exc:
             raise CloudFormatError(f"{path}: no vertex element with x, y, z ({exc})") from None
@@ -93,13 +100,9 @@ class STLSource(GridSource):
     def open(self, path: Path, *, units: str = "mm") -> Cloud:
         path = Path(path)
         scale = to_mm(path, units)
+        stl_mesh = optional_package("stl.mesh", "STL")
         try:
-            from stl import mesh
-        except ImportError:
-            raise TpkernError("reading STL needs the numpy-stl package: "
-                              "pip install 'tpkern[cad]'") from None
-        try:
-            vectors = mesh.Mesh.from_file(str(path)).vectors
+            vectors = stl_mesh.Mesh.from_file(str(path)).vectors
         except Exception as exc:  # numpy-stl raises assorted errors on bad files
             raise CloudFormatError(f"{path}: not a readable STL file ({exc})") from None
         if vectors.size == 0:
