@@ -45,14 +45,14 @@ def to_mm(path: Path, units: str) -> float:
     return UNITS_TO_MM[units]
 
 
-def optional_package(module: str, what: str):
+def optional_package(module: str, distribution: str, what: str):
     """Import a package of the ``cad`` extra, or say how to install it."""
     import importlib
 
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise TpkernError(f"reading {what} needs the {module.split('.')[0]} package: "
+        raise TpkernError(f"reading {what} needs the {distribution} package: "
                           "pip install 'tpkern[cad]'") from None
 
 
@@ -79,7 +79,7 @@ class PLYSource(GridSource):
     def open(self, path: Path, *, units: str = "mm") -> Cloud:
         path = Path(path)
         scale = to_mm(path, units)
-        plyfile = optional_package("plyfile", "PLY")
+        plyfile = optional_package("plyfile", "plyfile", "PLY")
         try:
             vertex = plyfile.PlyData.read(str(path))["vertex"]
             points = np.column_stack([vertex[a] for a in ("x", "y", "z")]).astype(np.float64)
@@ -100,7 +100,7 @@ class STLSource(GridSource):
     def open(self, path: Path, *, units: str = "mm") -> Cloud:
         path = Path(path)
         scale = to_mm(path, units)
-        stl_mesh = optional_package("stl.mesh", "STL")
+        stl_mesh = optional_package("stl.mesh", "numpy-stl", "STL")
         try:
             vectors = stl_mesh.Mesh.from_file(str(path)).vectors
         except Exception as exc:  # numpy-stl raises assorted errors on bad files
