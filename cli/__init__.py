@@ -7,6 +7,7 @@ import typer
 
 import tpkern
 
+from .correct import correct, error, simulate
 from .demo import demo
 from .ingest import ingest, plugins
 from .nc import export
@@ -47,6 +48,9 @@ app.command()(validate)
 app.command()(ingest)
 app.command()(export)
 app.command()(plugins)
+app.command()(correct)
+app.command()(error)
+app.command()(simulate)
 
 
 def _plugin_commands() -> None:

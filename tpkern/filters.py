@@ -99,12 +99,13 @@ def robust_gaussian_filter(z: np.ndarray, spacing, cutoff: float, *, order: int 
     """Robust Gaussian regression filter (ISO 16610-71): outliers get no weight.
 
     Returns the mean surface and a report: iterations, the final scale c, the fraction of
-    points with zero weight (outliers), whether dropouts were filled.
+    points with zero weight (outliers), the final weights (an array like z), whether dropouts
+    were filled.
     """
     z, spacing = _check(z, spacing, cutoff, order)
     valid = np.isfinite(z)
     weight = valid.astype(float)
-    mean = _regression(z, weight, cutoff, spacing, order)
+    mean = plain = _regression(z, weight, cutoff, spacing, order)
     scale = None
     iterations = 0
     for iterations in range(1, MAX_ITERATIONS + 1):
@@ -119,7 +120,11 @@ def robust_gaussian_filter(z: np.ndarray, spacing, cutoff: float, *, order: int 
             scale = new_scale
             break
         scale = new_scale
-    report = {"iterations": iterations, "scale": scale,
+    # where the biweight left a node no support at all, keep the plain regression there
+    lost = ~np.isfinite(mean) & np.isfinite(plain)
+    mean = np.where(lost, plain, mean)
+    report = {"iterations": iterations, "scale": scale, "unsupported_nodes": int(lost.sum()),
+              "weights": weight,
               "outlier_fraction": float(np.mean(weight[valid] == 0)) if valid.any() else 0.0,
               "dropouts": int((~valid).sum()), "dropouts_filled": bool(fill)}
     return (mean if fill else np.where(valid, mean, np.nan)), report

@@ -36,14 +36,19 @@ class LinearWeights:
 
 def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
                    index: Optional[CellIndex] = None,
-                   progress: Optional[ProgressCallback] = None) -> LinearWeights:
-    """Locate every query point in the Delaunay triangulation of the tool-center points (XY).
+                   progress: Optional[ProgressCallback] = None,
+                   outside: str = "raise") -> LinearWeights:
+    """Locate every query point in the Delaunay triangulation of the points ``centers`` (XY).
+
+    ``outside="nan"`` gives queries outside the cloud NaN weights (their values come out NaN)
+    instead of raising.
 
     Raises
     ------
     BeyondCloudError
-        A query point lies outside the tool-center cloud.
+        A query point lies outside the cloud (``outside="raise"``).
     """
+    outside_mode = outside
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
     index = index or build_cell_index(centers)
@@ -70,7 +75,10 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     if 0 < unsettled.size <= LOCAL_PATCH_QUERIES_MAX:
         outside = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight,
                                             status)
-    if outside.size:
+    if outside.size and outside_mode == "nan":
+        triangle[outside] = 0
+        weight[outside] = np.nan
+    elif outside.size:
         rho = np.hypot(query_xy[outside, 0], query_xy[outside, 1])
         raise BeyondCloudError(
             f"{outside.size} spiral point(s) lie outside the tool-center cloud, the first at "

@@ -65,3 +65,30 @@ def _save(fig, out: Path) -> None:
     with atomic_path(out) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def plot_form_error(xy: np.ndarray, error_mm: np.ndarray, out: Path, title: str = "Form error",
+                    band: float | None = None) -> None:
+    """Form error map over XY (colour bar in nm) with the section at Y = 0 beneath it."""
+    plt = _pyplot()
+    nm = np.asarray(error_mm) * 1e6
+    ok = np.isfinite(nm)
+    pick = _every(int(ok.sum()))
+    x, y, v = xy[ok, 0][pick], xy[ok, 1][pick], nm[ok][pick]
+    fig, (ax_map, ax_cut) = plt.subplots(2, 1, figsize=(6.4, 8.0), dpi=110,
+                                         gridspec_kw={"height_ratios": [3, 1.3]})
+    limit = float(np.nanmax(np.abs(nm))) or 1.0
+    dots = ax_map.scatter(x, y, c=v, s=2.0, cmap="RdBu_r", vmin=-limit, vmax=limit)
+    fig.colorbar(dots, ax=ax_map, label="form error [nm]")
+    pv = float(np.nanmax(nm) - np.nanmin(nm))
+    rms = float(np.sqrt(np.nanmean((nm - np.nanmean(nm)) ** 2)))
+    ax_map.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal",
+               title=f"{title}: PV {pv:.1f} nm, RMS {rms:.1f} nm")
+    band = band or 0.6 * float(np.median(np.diff(np.unique(np.round(xy[:, 1], 9))))) or 0.01
+    section = ok & (np.abs(xy[:, 1]) <= band)
+    order = np.argsort(xy[section, 0])
+    ax_cut.plot(xy[section, 0][order], nm[section][order], lw=0.8)
+    ax_cut.set(xlabel="x [mm] (section at y = 0)", ylabel="[nm]")
+    ax_cut.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, out)

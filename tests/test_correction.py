@@ -1,0 +1,136 @@
+"""The corrective loop in simulation, through `tpkern correct`, and its pieces."""
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import tpkern
+from tpkern.correction import form_error
+from tpkern.io import read_cloud, write_cloud
+from tpkern.sampling import cartesian_disc
+
+NOMINAL = tpkern.surfaces.EvenAsphere(radius=-60.0, conic=-0.6, coefficients=(2e-7,))
+
+
+def machine_error(x, y):
+    """A repeatable form error of the machine, mm: a tool-X-offset cone and its central
+    step, a radial thermal drift and some astigmatism; ~0.6 um PV."""
+    rho = np.hypot(x, y)
+    return (0.15e-3 * rho / 10 + 0.05e-3 * (rho < 0.2) + 0.3e-3 * (rho / 10) ** 2
+            + 0.2e-3 * (x * x - y * y) / 100)
+
+
+def grid_cloud(radius, spacing, z_of_xy):
+    xy, grid = cartesian_disc(radius, spacing=spacing)
+    return tpkern.Cloud(np.column_stack([xy, z_of_xy(xy[:, 0], xy[:, 1])]), kind="grid", grid=grid)
+
+
+@pytest.fixture(scope="module")
+def loop(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("loop")
+    rng = np.random.default_rng(7)
+    nominal = grid_cloud(10.6, 0.05, NOMINAL.height)
+    measured = grid_cloud(10.4, 0.04, lambda x, y: NOMINAL.height(x, y) + machine_error(x, y))
+    z = measured.points[:, 2]
+    z += rng.normal(0.0, 2e-6, z.size)                       # 2 nm rms noise
+    hit = rng.random(z.size) < 0.001                          # 0.1 % outliers of +-200 nm
+    z[hit] += 2e-4 * rng.choice([-1.0, 1.0], hit.sum())
+    rho = np.hypot(measured.points[:, 0], measured.points[:, 1])
+    z[(rho > 4.0) & (rho < 4.08)] = np.nan                    # a ring of dropouts
+    write_cloud(nominal, tmp / "nominal.zarr")
+    write_cloud(measured, tmp / "measured.zarr")
+    from tpkern_cli import app
+
+    result = CliRunner().invoke(app, ["correct", str(tmp / "nominal.zarr"),
+                                      str(tmp / "measured.zarr"), "-o", str(tmp / "pass2"),
+                                      "--cutoff", "0.8", "--tool-radius", "0.5", "--feed",
+                                      "0.05", "--r-out", "10", "--dialect", "gcode",
+                                      "--remove", "none"])
+    assert result.exit_code == 0, result.output
+    return tmp, nominal
+
+
+def test_one_pass_removes_nine_tenths_of_the_form_error(loop):
+    tmp, nominal = loop
+    corrected = read_cloud(tmp / "pass2" / "corrected.zarr")
+    assert np.isfinite(corrected.points).all()
+    x, y = nominal.points[:, 0], nominal.points[:, 1]
+    outside_axis = (np.hypot(x, y) >= 0.5) & (np.hypot(x, y) <= 10.0)
+    before = machine_error(x, y)[outside_axis]
+    # the machine repeats its error on the corrected target
+    after = (corrected.points[:, 2] + machine_error(x, y) - nominal.points[:, 2])[outside_axis]
+    pv_before, pv_after = np.ptp(before) * 1e6, np.ptp(after) * 1e6
+    assert pv_before > 500
+    assert pv_after <= 0.1 * pv_before, (pv_before, pv_after)
+    report = json.loads((tmp / "pass2" / "report.json").read_text())
+    assert report["measured_error"]["pv_nm"] > pv_before  # noise and outliers on top
+    assert report["filter"]["filter"] == "robust" and report["filter"]["dropouts_filled"]
+
+
+def test_no_nan_reaches_the_program(loop):
+    tmp, _ = loop
+    text = (tmp / "pass2" / "program.nc").read_text()
+    assert "nan" not in text.lower() and text.rstrip().endswith("M30")
+    for name in ("form_error.png", "filtered_error.png", "predicted_residual.png", "report.html"):
+        assert (tmp / "pass2" / name).stat().st_size > 1000
+
+
+def test_corrected_path_moves_by_minus_gain_times_the_filtered_error(loop):
+    tmp, nominal = loop
+    corrected = read_cloud(tmp / "pass2" / "corrected.zarr")
+    spiral = tpkern.Spiral(r_out=10.0, feed=0.05)
+    tool = tpkern.Tool(radius=0.5)
+    before = tpkern.generate_toolpath(nominal, tool=tool, spiral=spiral)
+    after = tpkern.io.read_toolpath(tmp / "pass2" / "toolpath.zarr")
+    shift = corrected.points[:, 2] - nominal.points[:, 2]  # = -gain * filtered error
+    from tpkern.correction import measured_at
+
+    expected = measured_at(np.column_stack([nominal.points[:, :2], shift]),
+                           np.column_stack([before.cx, before.cy]))
+    ok = np.hypot(before.x, before.y) >= 0.5
+    pv = np.ptp(shift)
+    assert np.abs((after.z - before.z) - expected)[ok].max() < 0.01 * pv
+
+
+def test_form_error_removes_piston_and_tilt():
+    nominal = grid_cloud(3.0, 0.02, NOMINAL.height)
+    tilted = grid_cloud(3.3, 0.02, lambda x, y: NOMINAL.height(x, y) + 1e-4 + 2e-5 * x - 1e-5 * y)
+    result = form_error(tilted, nominal, remove=("tilt",))
+    assert result.removed["piston"] == pytest.approx(1e-4, abs=1e-8)
+    assert result.removed["tilt_x"] == pytest.approx(2e-5, abs=1e-9)
+    assert np.nanmax(np.abs(result.error)) < 2e-6  # what is left: interpolation, < 2 nm
+    kept = form_error(tilted, nominal)
+    assert np.nanmax(np.abs(kept.error)) > 1e-4
+
+
+def test_form_error_registers_a_lateral_shift():
+    # a freeform, so that a shift is no tilt; measured on another lattice
+    surface = tpkern.surfaces.CosineSurface(0.05)
+    nominal = grid_cloud(3.0, 0.02, surface.height)
+    shifted = grid_cloud(3.3, 0.015, lambda x, y: surface.height(x - 0.01, y + 0.02))
+    plain = form_error(shifted, nominal, remove=("tilt",))
+    registered = form_error(shifted, nominal, remove=("tilt",), register=True)
+    # the measurement sits +0.01 mm in x and -0.02 mm in y from the nominal
+    assert registered.registration["dx"] == pytest.approx(0.01, abs=1e-4)
+    assert registered.registration["dy"] == pytest.approx(-0.02, abs=1e-4)
+    assert np.nanmax(np.abs(registered.error)) < 0.1 * np.nanmax(np.abs(plain.error))
+
+
+def test_error_and_simulate_commands(loop):
+    tmp, nominal = loop
+    from tpkern_cli import app
+
+    runner = CliRunner()
+    result = runner.invoke(app, ["error", str(tmp / "measured.zarr"), str(tmp / "nominal.zarr"),
+                                 "-o", str(tmp / "error.png")])
+    assert result.exit_code == 0, result.output
+    stats = json.loads(result.output)["form_error"]
+    assert 500 < stats["pv_nm"] < 1500 and (tmp / "error.png").stat().st_size > 1000
+    result = runner.invoke(app, ["simulate", str(tmp / "pass2" / "toolpath.zarr"), "--nominal",
+                                 str(tmp / "pass2" / "corrected.zarr"), "--spacing", "0.2"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    # the corrected path cuts the corrected surface within its feed marks (0.05 mm feed,
+    # 0.5 mm nose: 0.63 um) plus the curvature of the asphere
+    assert report["form_error"]["pv_nm"] < 1.2 * report["scallop_flat_nm"] + 1.0

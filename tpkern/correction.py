@@ -1,0 +1,158 @@
+"""Corrective machining: form error of a measurement, its filtering, the compensated cloud.
+
+measured - nominal in Z at the nominal points (the measurement interpolated linearly onto
+them, after an optional lateral registration), with optional piston and tilt removal; the
+error filtered on the nominal grid; corrected cloud = nominal - gain * filtered error.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import CloudGeometryError, ToolpathParameterError
+from .filters import gaussian_filter, robust_gaussian_filter
+from .interpolation import linear_weights
+from .toolpath import clean_points
+from .types import Cloud
+
+REMOVABLE = ("piston", "tilt")
+FILTERS = ("robust", "gaussian", "none")
+
+
+@dataclass
+class FormError:
+    """Form error at the nominal points (mm), NaN where the measurement has no data."""
+
+    xy: np.ndarray
+    error: np.ndarray
+    removed: dict = field(default_factory=dict)       # piston (mm), tilt_x, tilt_y (mm/mm)
+    # where the measurement sits relative to the nominal: m(R x + (dx, dy)) matches n(x)
+    registration: dict = field(default_factory=dict)  # dx, dy (mm), rotation_deg
+
+
+def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """The measured heights interpolated linearly at ``xy``; NaN outside the measurement."""
+    return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
+
+
+def _transform(xy, params):
+    dx, dy, rotation = params
+    c, s = np.cos(rotation), np.sin(rotation)
+    return np.column_stack([c * xy[:, 0] - s * xy[:, 1] + dx, s * xy[:, 0] + c * xy[:, 1] + dy])
+
+
+def register_laterally(measured: np.ndarray, nominal: np.ndarray, iterations: int = 8) -> dict:
+    """x/y shift and rotation about Z of the measurement that best fits the nominal (LSQ).
+
+    Gauss-Newton on r(p) = m(R(p) x + t(p)) - n(x), the Jacobian by central differences.
+    """
+    params = np.zeros(3)
+    steps = np.array([1e-4, 1e-4, 1e-5])  # mm, mm, rad
+    for _ in range(iterations):
+        base = measured_at(measured, _transform(nominal[:, :2], params)) - nominal[:, 2]
+        columns = []
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = steps[k]
+            plus = measured_at(measured, _transform(nominal[:, :2], params + d))
+            minus = measured_at(measured, _transform(nominal[:, :2], params - d))
+            columns.append((plus - minus) / (2 * steps[k]))
+        jac = np.column_stack(columns)
+        ok = np.isfinite(base) & np.isfinite(jac).all(axis=1)
+        delta = np.linalg.lstsq(jac[ok], -(base[ok] - base[ok].mean()), rcond=None)[0]
+        params += delta
+        if np.abs(delta / steps).max() < 1e-3:
+            break
+    return {"dx": float(params[0]), "dy": float(params[1]),
+            "rotation_deg": float(np.degrees(params[2])), "_params": params}
+
+
+def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = False) -> FormError:
+    """measured - nominal (mm) at the nominal points."""
+    unknown = [r for r in remove if r not in REMOVABLE]
+    if unknown:
+        raise ToolpathParameterError(f"cannot remove {', '.join(unknown)}; choose from "
+                                     f"{', '.join(REMOVABLE)}")
+    meas, _ = clean_points(measured.points)
+    nom = nominal.points
+    xy = nom[:, :2]
+    registration = {}
+    if register:
+        registration = register_laterally(meas, nom)
+        xy_m = _transform(xy, registration.pop("_params"))
+    else:
+        xy_m = xy
+    error = measured_at(meas, xy_m) - nom[:, 2]
+    removed = {}
+    ok = np.isfinite(error)
+    if not ok.any():
+        raise CloudGeometryError("the measurement does not overlap the nominal cloud")
+    if "tilt" in remove:
+        basis = np.column_stack([np.ones(ok.sum()), xy[ok]])
+        coef = np.linalg.lstsq(basis, error[ok], rcond=None)[0]
+        error = error - (coef[0] + xy[:, 0] * coef[1] + xy[:, 1] * coef[2])
+        removed.update(piston=float(coef[0]), tilt_x=float(coef[1]), tilt_y=float(coef[2]))
+    elif "piston" in remove:
+        removed["piston"] = float(np.nanmean(error))
+        error = error - removed["piston"]
+    return FormError(xy, error, removed, registration)
+
+
+def grid_indices(nominal: Cloud) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Row and column of every point of a gridded cloud on its lattice."""
+    if nominal.grid is None:
+        raise ToolpathParameterError("filtering needs a gridded nominal cloud (kind grid with "
+                                     "its lattice); resample scattered clouds first")
+    (x0, y0), (dx, dy), shape = nominal.grid.origin, nominal.grid.spacing, nominal.grid.shape
+    col = np.rint((nominal.points[:, 0] - x0) / dx).astype(int)
+    row = np.rint((nominal.points[:, 1] - y0) / dy).astype(int)
+    if (col.min() < 0 or row.min() < 0 or col.max() >= shape[1] or row.max() >= shape[0]
+            or np.abs(x0 + col * dx - nominal.points[:, 0]).max() > 1e-6 * dx):
+        raise CloudGeometryError("the nominal cloud's points are not on its stated lattice")
+    return row, col, shape
+
+
+def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str = "robust",
+                 order: int = 0) -> tuple[np.ndarray, dict]:
+    """The form error filtered on the nominal lattice, dropouts filled; and a report.
+
+    The report's ``rejected`` (not JSON) marks the points the robust filter gave no weight.
+    """
+    if method not in FILTERS:
+        raise ToolpathParameterError(f"filter {method!r} unknown; choose one of {FILTERS}")
+    if method == "none":
+        return error.copy(), {"filter": "none", "rejected": np.zeros(len(error), bool)}
+    row, col, shape = grid_indices(nominal)
+    image = np.full(shape, np.nan)
+    image[row, col] = error
+    if method == "gaussian":
+        mean = gaussian_filter(image, nominal.grid.spacing, cutoff, order=order, fill=True)
+        report = {"filter": "gaussian", "rejected": np.zeros(len(error), bool)}
+    else:
+        mean, report = robust_gaussian_filter(image, nominal.grid.spacing, cutoff, order=order,
+                                              fill=True)
+        report["filter"] = "robust"
+        report["rejected"] = (report.pop("weights")[row, col] == 0) & np.isfinite(error)
+    report.update(cutoff_mm=cutoff, order=order,
+                  dropouts=int(np.isnan(error).sum()), dropouts_filled=True)
+    return mean[row, col], report
+
+
+def compensate(nominal: Cloud, filtered_error: np.ndarray, gain: float = 1.0) -> Cloud:
+    """corrected = nominal - gain * filtered error (Z only); no NaN may reach it."""
+    if not np.isfinite(filtered_error).all():
+        raise CloudGeometryError(f"{int((~np.isfinite(filtered_error)).sum())} nominal point(s) "
+                                 "have no filtered error (no measurement near them)")
+    points = nominal.points.copy()
+    points[:, 2] -= gain * filtered_error
+    attrs = dict(nominal.attrs, compensated_with_gain=gain)
+    return Cloud(points, kind=nominal.kind, grid=nominal.grid, attrs=attrs)
+
+
+def pv_rms(values: np.ndarray, mask=None) -> dict:
+    """PV and RMS in nm of finite values (mm) within ``mask``."""
+    v = np.asarray(values, float)
+    keep = np.isfinite(v) if mask is None else (np.isfinite(v) & mask)
+    v = v[keep] * 1e6
+    return {"pv_nm": float(v.max() - v.min()), "rms_nm": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
