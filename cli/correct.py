@@ -11,11 +11,12 @@ import numpy as np
 import typer
 
 from tpkern import runtime
-from tpkern.correction import compensate, filter_error, form_error, pv_rms
+from tpkern.correction import compensate, filter_error, form_error, measured_at, pv_rms
 from tpkern.io import read_toolpath, write_cloud, write_toolpath
 from tpkern.nc import write_program
 from tpkern.plots import plot_form_error
 from tpkern.registry import get_registry
+from tpkern.sampling import cartesian_disc
 from tpkern.simulate import scallop_height, simulate_cut
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
@@ -154,18 +155,12 @@ def simulate(
     """
     with handle_errors():
         path = read_toolpath(toolpath)
-        from tpkern.sampling import cartesian_disc
-
-        r = float(np.max(path.X)) - path.tool.radius * 0.0
-        xy, _ = cartesian_disc(r * 0.98, spacing=spacing)
+        xy, _ = cartesian_disc(0.98 * float(np.max(path.X)), spacing=spacing)
         cut = simulate_cut(path, xy)
         report = {"points": len(xy), "scallop_flat_nm": scallop_height(
             path.spiral.feed, path.tool.radius) * 1e6}
         if nominal:
-            nom = load_cloud(nominal)
-            from tpkern.correction import measured_at
-
-            reference = measured_at(nom.points, xy)
+            reference = measured_at(load_cloud(nominal).points, xy)
             diff = cut - reference
             report["form_error"] = pv_rms(diff, np.hypot(*xy.T) >= AXIS_EXCLUSION_MM)
             if out:
