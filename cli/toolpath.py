@@ -8,6 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from tpkern import runtime
+from tpkern.errors import CutCheckError
 from tpkern.io import write_toolpath
 from tpkern.nc import write_program
 from tpkern.registry import get_registry
@@ -56,6 +57,13 @@ def toolpath(
         help="Grid spacing, mm, for sources that need it (gridded .npy).")] = None,
     decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
     z_reference: ZRefOpt = "tip", z_offset: ZOffsetOpt = 0.0, spindle_rpm: RpmOpt = 20.0,
+    check: Annotated[bool, typer.Option(
+        help="Look for gouging: concave stretches with a radius of curvature below the nose "
+             "radius (reported with positions).")] = False,
+    clearance_angle: Annotated[Optional[float], typer.Option(
+        help="The tool's clearance angle, degrees: report slopes beyond it (implies --check).")] = None,
+    strict: Annotated[bool, typer.Option(
+        help="Make any gouging or clearance finding an error (implies --check): no output.")] = False,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -84,13 +92,20 @@ def toolpath(
         read_s = time.perf_counter() - t
         with progress_bar(quiet) as progress:
             path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
-                                     neighbors=neighbors, normals=normals, progress=progress)
+                                     neighbors=neighbors, normals=normals,
+                                     check=check or strict, clearance_angle=clearance_angle,
+                                     progress=progress)
+        findings = (path.stats.get("check") or {}).get("messages", [])
+        if strict and findings:
+            raise CutCheckError("; ".join(findings) + " (--strict: nothing written)")
         t = time.perf_counter()
         if writer:
             write_program(path, writer, out, options)
         else:
             write_toolpath(path, out)
         write_s = time.perf_counter() - t
+    for line in findings:
+        err_console.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     if not quiet:
         s = path.stats
         steps = {"read": read_s, **s["seconds"], "write": write_s}

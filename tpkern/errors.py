@@ -27,3 +27,7 @@ class BeyondCloudError(TpkernError, ValueError):
 
 class BackendError(TpkernError, RuntimeError):
     """Taichi cannot start on the requested architecture."""
+
+
+class CutCheckError(TpkernError, ValueError):
+    """The tool cannot cut the surface as asked (gouging, clearance) and --strict was given."""

@@ -10,6 +10,7 @@ import numpy as np
 from .errors import CloudGeometryError, ToolpathParameterError
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k
+from .checks import check_cut
 from .normals import estimate_normals
 from .scan import triangulation_normals
 from .progress import ProgressCallback
@@ -33,7 +34,8 @@ def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
 
 def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                       spiral: Spiral = Spiral(), interp: str = "linear", neighbors: int = 5,
-                      normals: str = "plane-fit",
+                      normals: str = "plane-fit", check: bool = False,
+                      clearance_angle: Optional[float] = None,
                       progress: Optional[ProgressCallback] = None) -> ToolPath:
     """Compute the steady-X tool path that cuts the surface a cloud samples.
 
@@ -58,6 +60,12 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         How normals are estimated: a plane fitted to the k_n nearest points, or, for a spiral
         probe scan in scan order, the angle-weighted face normals of the scan's own
         triangulation (:mod:`tpkern.scan`).
+    check : bool
+        Look for gouging (concave radius of curvature below the nose radius) and, with
+        ``clearance_angle`` (degrees), for slopes beyond the tool's clearance; the findings go
+        to ``stats["check"]`` (:mod:`tpkern.checks`).
+    clearance_angle : float, optional
+        The tool's clearance angle, degrees (implies ``check``).
     progress : callable, optional
         ``progress(step, done, total)``.
 
@@ -100,6 +108,12 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                                   progress=progress)
     timings["normals"] = time.perf_counter() - t
 
+    findings = None
+    if check or clearance_angle is not None:
+        t = time.perf_counter()
+        findings = check_cut(points, normal, tool.radius, clearance_angle)
+        timings["checks"] = time.perf_counter() - t
+
     t = time.perf_counter()
     centers = tool_center_cloud(points, normal, tool)
     timings["tool_center"] = time.perf_counter() - t
@@ -134,6 +148,12 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         "spiral_points": int(c.shape[0]),
         "non_delaunay_points": int((weights.status != 0).sum()),
         "seconds": timings,
+        "check": None if findings is None else {
+            "gouge_points": int(len(findings.gouge)),
+            "min_concave_radius_mm": findings.min_concave_radius,
+            "steep_points": int(len(findings.steep)),
+            "max_slope_deg": findings.max_slope_deg,
+            "messages": findings.messages(tool.radius, clearance_angle)},
         "seconds_total": time.perf_counter() - t0,
     }
     return ToolPath(c=c, x=xy[:, 0].copy(), y=xy[:, 1].copy(), z=z, X=x_machine,

@@ -73,3 +73,34 @@ def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
             a += basis.outer_product(basis)
             b += (point_xyz[j, 2] - z0) * basis
         node_z[q] = z0 + solve6(a, b)[0]
+
+
+@ti.kernel
+def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                   cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                   nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point."""
+    for q in range(point_xyz.shape[0]):
+        qx = point_xyz[q, 0]
+        qy = point_xyz[q, 1]
+        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
+                                        origin_x, origin_y, cell_size, nx, ny)
+        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
+        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+        b = ti.Vector.zero(ti.f64, TERMS)
+        for m in range(n):
+            j = idx[m]
+            u = (point_xyz[j, 0] - qx) / scale
+            v = (point_xyz[j, 1] - qy) / scale
+            basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
+            a += basis.outer_product(basis)
+            b += (point_xyz[j, 2] - point_xyz[q, 2]) * basis
+        c = solve6(a, b)
+        jet[q, 0] = c[1] / scale
+        jet[q, 1] = c[2] / scale
+        jet[q, 2] = 2.0 * c[3] / (scale * scale)
+        jet[q, 3] = c[4] / (scale * scale)
+        jet[q, 4] = 2.0 * c[5] / (scale * scale)
