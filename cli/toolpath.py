@@ -42,7 +42,10 @@ def toolpath(
     neighbors: Annotated[int, typer.Option(
         help="k_n: neighbours of the plane fit, the point itself included (5 on a grid: the "
              "point and its 4 axial neighbours).")] = 5,
-    interp: Annotated[str, typer.Option(help="Interpolation of the tool-center cloud: linear.")] = "linear",
+    interp: Annotated[str, typer.Option(
+        help="linear (the seed's method: the tool-center cloud on its Delaunay triangles) or "
+             "high-order (local degree-4 surface fits and an exact contact solve; rake angle "
+             "0; ~1000x more accurate, slower).")] = "linear",
     normals: Annotated[str, typer.Option(
         help="plane-fit (k_n nearest points) or scan-triangulation (a spiral probe scan in "
              "scan order: angle-weighted normals of its own triangulation).")] = "plane-fit",

@@ -83,3 +83,24 @@ def test_contact_points_lie_on_the_surface(arch):
     # the contact sits r_T from the tool center
     dist = np.sqrt((path.x - path.cx) ** 2 + (path.y - path.cy) ** 2 + (path.z - path.cz) ** 2)
     assert np.abs(dist - 0.5).max() < 1e-5
+
+
+def test_high_order_mode_is_sub_nanometre_where_linear_is_209_nm(arch):
+    # z1 b = 3 at 2.5E5 points, whole spiral (rim included): measured 0.0646 nm
+    from tpkern.accuracy import z1_cloud
+
+    path = tpkern.generate_toolpath(z1_cloud(3.0, 2.5e5), spiral=SPIRAL, interp="high-order")
+    exact = tpkern.surfaces.CosineSurface(3.0).height(path.x, path.y)
+    e = path_errors(path.z, exact)
+    assert e["e_max"] < 0.1 and e["e_mean"] < 0.002
+    # the contact points lie on the surface the cloud samples, r_T from the center
+    dist = np.sqrt((path.x - path.cx) ** 2 + (path.y - path.cy) ** 2 + (path.z - path.cz) ** 2)
+    assert np.abs(dist - 1.0).max() < 1e-12
+
+
+def test_high_order_mode_refuses_a_rake_angle(arch):
+    pts = tpkern.sampling.cartesian_disc(2.0, spacing=0.05)[0]
+    with pytest.raises(tpkern.ToolpathParameterError, match="rake angle 0"):
+        tpkern.generate_toolpath(np.column_stack([pts, np.zeros(len(pts))]),
+                                 tool=tpkern.Tool(radius=0.5, rake_angle=5.0),
+                                 spiral=tpkern.Spiral(r_out=1.0, feed=0.1), interp="high-order")

@@ -8,6 +8,7 @@ from typing import Optional, Union
 import numpy as np
 
 from .errors import CloudGeometryError, ToolpathParameterError
+from .highorder import high_order_heights
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k
 from .checks import check_cut
@@ -52,8 +53,11 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     spiral : Spiral
         Spiral parameters; ``r_out=None`` takes the largest radius the tool-center cloud
         covers.
-    interp : {"linear"}
-        Interpolation of the tool-center cloud.
+    interp : {"linear", "high-order"}
+        "linear": the tool-center cloud interpolated on its Delaunay triangulation (the seed's
+        method). "high-order": a local degree-4 fit of the surface and an exact contact solve
+        at every spiral point (:mod:`tpkern.highorder`; rake angle 0), far more accurate and
+        about 40 s per 360,001 points on 2 cores.
     neighbors : int
         k_n for the normals, 3...32.
     normals : {"plane-fit", "scan-triangulation"}
@@ -91,6 +95,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     if interp not in INTERPOLATIONS:
         raise ToolpathParameterError(
             f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
+    if interp == "high-order" and tool.rake_angle != 0:
+        raise ToolpathParameterError("the high-order mode solves the contact for rake angle 0 "
+                                     "only so far; use --interp linear")
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -133,6 +140,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     weights = linear_weights(centers, xy, progress=progress)
     z = weights.apply(centers[:, 2])
     contact = weights.apply(points)
+    if interp == "high-order":
+        # the linear contact points seed the local fits and the exact contact solve
+        z, contact = high_order_heights(points, xy, tool.radius, contact)
     timings["interpolation"] = time.perf_counter() - t
 
     phi = (c - spiral.start_angle) * spiral.direction
