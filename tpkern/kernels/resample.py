@@ -48,6 +48,28 @@ def solve6(a, b):
     return x
 
 
+@ti.func
+def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
+                    cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
+                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32):
+    """Quadratic fit of the k nearest points around (qx, qy): coefficients in offsets over a
+    length scale, that scale, and the reference height the fit is taken from."""
+    idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
+                                    origin_x, origin_y, cell_size, nx, ny)
+    scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
+    z0 = point_xyz[idx[0], 2]
+    a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+    b = ti.Vector.zero(ti.f64, TERMS)
+    for m in range(n):
+        j = idx[m]
+        u = (point_xyz[j, 0] - qx) / scale
+        v = (point_xyz[j, 1] - qy) / scale
+        basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
+        a += basis.outer_product(basis)
+        b += (point_xyz[j, 2] - z0) * basis
+    return solve6(a, b), scale, z0
+
+
 @ti.kernel
 def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                       point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -57,22 +79,10 @@ def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
                       origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                       nx: ti.i32, ny: ti.i32, node_z: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     for q in range(node_xy.shape[0]):
-        qx = node_xy[q, 0]
-        qy = node_xy[q, 1]
-        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
-                                        origin_x, origin_y, cell_size, nx, ny)
-        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
-        z0 = point_xyz[idx[0], 2]
-        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
-        b = ti.Vector.zero(ti.f64, TERMS)
-        for m in range(n):
-            j = idx[m]
-            u = (point_xyz[j, 0] - qx) / scale
-            v = (point_xyz[j, 1] - qy) / scale
-            basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
-            a += basis.outer_product(basis)
-            b += (point_xyz[j, 2] - z0) * basis
-        node_z[q] = z0 + solve6(a, b)[0]
+        c, _scale, z0 = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz, cell_xy,
+                                        cell_start, cell_point, origin_x, origin_y, cell_size,
+                                        nx, ny)
+        node_z[q] = z0 + c[0]
 
 
 @ti.kernel
@@ -84,21 +94,9 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                    nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
     """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point."""
     for q in range(point_xyz.shape[0]):
-        qx = point_xyz[q, 0]
-        qy = point_xyz[q, 1]
-        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
-                                        origin_x, origin_y, cell_size, nx, ny)
-        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
-        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
-        b = ti.Vector.zero(ti.f64, TERMS)
-        for m in range(n):
-            j = idx[m]
-            u = (point_xyz[j, 0] - qx) / scale
-            v = (point_xyz[j, 1] - qy) / scale
-            basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
-            a += basis.outer_product(basis)
-            b += (point_xyz[j, 2] - point_xyz[q, 2]) * basis
-        c = solve6(a, b)
+        c, scale, _z0 = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
+                                        cell_xy, cell_start, cell_point, origin_x, origin_y,
+                                        cell_size, nx, ny)
         jet[q, 0] = c[1] / scale
         jet[q, 1] = c[2] / scale
         jet[q, 2] = 2.0 * c[3] / (scale * scale)
