@@ -46,4 +46,4 @@ def validate(
         table.add_row(r["surface"], f"{label}={r['parameter']:g}", f"{r['e_max']:.4f}",
                       f"{r['e_mean']:.4f}", f"{r['sigma']:.4f}",
                       *(f"{paper[k]:.4f}" if k in paper else "-" for k in ("e_max", "e_mean", "sigma")))
-    Console().print(table)
+    Console(width=120).print(table)  # the eight columns need more than 80
