@@ -48,7 +48,6 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     BeyondCloudError
         A query point lies outside the cloud (``outside="raise"``).
     """
-    outside_mode = outside
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
     index = index or build_cell_index(centers)
@@ -71,17 +70,16 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
                                      *index.kernel_args(), sub_t, sub_w, sub_s)
         triangle[unsettled], weight[unsettled], status[unsettled] = sub_t, sub_w, sub_s
     unsettled = np.flatnonzero(status != interpolate.STATUS_DELAUNAY)
-    outside = np.flatnonzero(status == interpolate.STATUS_OUTSIDE)
+    lost = np.flatnonzero(status == interpolate.STATUS_OUTSIDE)
     if 0 < unsettled.size <= LOCAL_PATCH_QUERIES_MAX:
-        outside = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight,
-                                            status)
-    if outside.size and outside_mode == "nan":
-        triangle[outside] = 0
-        weight[outside] = np.nan
-    elif outside.size:
-        rho = np.hypot(query_xy[outside, 0], query_xy[outside, 1])
+        lost = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight, status)
+    if lost.size and outside == "nan":
+        triangle[lost] = 0
+        weight[lost] = np.nan
+    elif lost.size:
+        rho = np.hypot(query_xy[lost, 0], query_xy[lost, 1])
         raise BeyondCloudError(
-            f"{outside.size} spiral point(s) lie outside the tool-center cloud, the first at "
+            f"{lost.size} spiral point(s) lie outside the tool-center cloud, the first at "
             f"radius {rho[0]:.6f} mm (largest {rho.max():.6f} mm); the cloud covers radius "
             f"{covered_radius(centers):.6f} mm")
     return LinearWeights(triangle, weight, status)

@@ -48,11 +48,12 @@ def read_cloud(path) -> Cloud:
     if suffix == ".zarr":
         return read_cloud_store(path)
     if suffix == ".npy":
-        return Cloud(_read_npy(path), attrs={"source": str(path)})
-    return Cloud(_read_ascii(path), attrs={"source": str(path)})
+        return Cloud(read_npy_rows(path), attrs={"source": str(path)})
+    return Cloud(read_ascii_rows(path), attrs={"source": str(path)})
 
 
-def _read_npy(path: Path) -> np.ndarray:
+def read_npy_rows(path: Path) -> np.ndarray:
+    """Rows (N, 3) of a .npy file as float64, with a clear error for a bad or cut file."""
     fmt = np.lib.format
     try:
         with open(path, "rb") as f:
@@ -74,7 +75,8 @@ def _read_npy(path: Path) -> np.ndarray:
     return np.array(np.load(path, mmap_mode="r", allow_pickle=False), dtype=np.float64)
 
 
-def _read_ascii(path: Path) -> np.ndarray:
+def read_ascii_rows(path: Path) -> np.ndarray:
+    """Rows (N, 3) of an ASCII file; a bad row is named by its line number."""
     text = path.read_text(errors="replace")
     lines = text.splitlines()
     header_skip = 0

@@ -10,12 +10,17 @@ from .dialects import NCDialect, NCOptions
 from .types import ToolPath
 
 
+def angle_step(path: ToolPath) -> float:
+    """The path's typical spindle-angle step, degrees (the median: an arc cap varies it)."""
+    steps = np.abs(np.diff(path.c))
+    return float(np.median(steps)) if steps.size else path.spiral.angle_step
+
+
 def header_facts(path: ToolPath, options: NCOptions) -> list[str]:
     """The lines every program header states, without comment markers."""
     from . import __version__
 
-    steps = np.diff(path.c)
-    step = float(np.median(np.abs(steps))) if steps.size else 0.0
+    step = angle_step(path)
     return [
         f"tool path by tpkern {__version__}",
         f"source: {options.source or 'unknown'}",
@@ -31,10 +36,8 @@ def header_facts(path: ToolPath, options: NCOptions) -> list[str]:
 
 
 def segment_time_ms(path: ToolPath, options: NCOptions) -> float:
-    """Time per segment at the nominal angle step and the spindle speed, ms."""
-    steps = np.abs(np.diff(path.c))
-    step = float(np.median(steps)) if steps.size else path.spiral.angle_step
-    return step / (360.0 * options.spindle_rpm / 60.0) * 1000.0
+    """Time per segment at the typical angle step and the spindle speed, ms."""
+    return angle_step(path) / (360.0 * options.spindle_rpm / 60.0) * 1000.0
 
 
 def write_program(path: ToolPath, dialect: NCDialect, out: Path, options: NCOptions) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 from tpkern import hookimpl
 from tpkern.errors import CloudFormatError, TpkernError
 from tpkern.examples import make_surface, sample_cloud
-from tpkern.io import read_cloud
+from tpkern.io import read_ascii_rows, read_cloud
 from tpkern.sources import GridSource
 from tpkern.types import Cloud
 
@@ -64,9 +64,7 @@ class XYZSource(GridSource):
     def open(self, path: Path) -> Cloud:
         path = Path(path)
         if path.suffix.lower() == ".asc":  # the core reader knows .xyz/.txt; .asc is the same
-            from tpkern.io import _read_ascii
-
-            return Cloud(_read_ascii(path), attrs={"source": str(path)})
+            return Cloud(read_ascii_rows(path), attrs={"source": str(path)})
         return read_cloud(path)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from tpkern import hookimpl
 from tpkern.errors import CloudFormatError
-from tpkern.io import _read_ascii, _read_npy
+from tpkern.io import read_ascii_rows, read_npy_rows
 from tpkern.scan import resample_to_grid
 from tpkern.sources import GridSource
 from tpkern.types import Cloud
@@ -48,12 +48,12 @@ class SpiralProbeSource(GridSource):
         if columns not in COLUMNS:
             raise CloudFormatError(f"{path}: columns must be one of {COLUMNS}, got {columns!r}")
         if path.suffix.lower() == ".npy":
-            rows = _read_npy(path)
+            rows = read_npy_rows(path)
             polar = columns == "rtz"
         else:
             header = _header(path)
             polar = columns == "rtz" or (columns == "auto" and header[:2] == ["rho", "theta"])
-            rows = _read_ascii(path)
+            rows = read_ascii_rows(path)
         if polar:
             theta = np.deg2rad(rows[:, 1])
             rows = np.column_stack([rows[:, 0] * np.cos(theta), rows[:, 0] * np.sin(theta),
