@@ -7,9 +7,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar, TextIO
+from typing import ClassVar, Iterable, TextIO
 
-from .types import ToolPath
+import numpy as np
+
+from .types import PathSummary, ToolPath
 
 
 @dataclass(frozen=True)
@@ -78,3 +80,18 @@ class NCDialect(ABC):
     @abstractmethod
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
         """Write the whole program for ``path`` to ``stream``."""
+
+    def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
+                     options: NCOptions) -> None:
+        """Write the program from consecutive blocks of the path (paths beyond memory).
+
+        ``summary`` holds the size, the first and last points and the typical step. This
+        default joins the blocks and calls :meth:`write`, which needs the whole path in
+        memory; a dialect that writes one line per point should override it (the built-in
+        ones do).
+        """
+        parts = list(blocks)
+        joined = {name: np.concatenate([getattr(p, name) for p in parts])
+                  for name in ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz")}
+        self.write(ToolPath(**joined, tool=summary.tool, spiral=summary.spiral,
+                            stats=summary.stats), stream, options=options)

@@ -31,3 +31,7 @@ class BackendError(TpkernError, RuntimeError):
 
 class CutCheckError(TpkernError, ValueError):
     """The tool cannot cut the surface as asked (gouging, clearance) and --strict was given."""
+
+
+class HaloError(CloudGeometryError):
+    """A tile's halo is too small for the data: a result would depend on points outside it."""

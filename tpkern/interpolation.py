@@ -25,6 +25,7 @@ class LinearWeights:
     triangle: np.ndarray  # (M, 3) int32 vertex indices
     weight: np.ndarray    # (M, 3) float64 barycentric weights
     status: np.ndarray    # (M,) int32, see tpkern.kernels.interpolate
+    reach: np.ndarray     # (M,) float64: the answer depends on no point farther than this, mm
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """Interpolate per-vertex values (N,) or (N, d) at the query points."""
@@ -37,11 +38,13 @@ class LinearWeights:
 def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
                    index: Optional[CellIndex] = None,
                    progress: Optional[ProgressCallback] = None,
-                   outside: str = "raise") -> LinearWeights:
+                   outside: str = "raise",
+                   patch_spacing: Optional[float] = None) -> LinearWeights:
     """Locate every query point in the Delaunay triangulation of the points ``centers`` (XY).
 
     ``outside="nan"`` gives queries outside the cloud NaN weights (their values come out NaN)
-    instead of raising.
+    instead of raising. ``patch_spacing`` (mm) sizes the rare local Delaunay patches; a tile
+    of a larger cloud passes the whole cloud's spacing so that its patches are the same.
 
     Raises
     ------
@@ -55,24 +58,28 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     triangle = np.empty((m, 3), dtype=np.int32)
     weight = np.empty((m, 3), dtype=np.float64)
     status = np.empty(m, dtype=np.int32)
+    reach = np.empty(m, dtype=np.float64)
     k = min(CANDIDATES, centers.shape[0])
     for first, last in chunks(m, progress, "interpolation"):
         interpolate.locate_triangles(query_xy[first:last], k, centers, *index.kernel_args(),
                                      triangle[first:last], weight[first:last],
-                                     status[first:last])
+                                     status[first:last], reach[first:last])
     unsettled = np.flatnonzero(status != interpolate.STATUS_DELAUNAY)
     if unsettled.size:
         k = min(CANDIDATES_RETRY, centers.shape[0])
         sub_t = np.empty((unsettled.size, 3), dtype=np.int32)
         sub_w = np.empty((unsettled.size, 3), dtype=np.float64)
         sub_s = np.empty(unsettled.size, dtype=np.int32)
+        sub_r = np.empty(unsettled.size, dtype=np.float64)
         interpolate.locate_triangles(np.ascontiguousarray(query_xy[unsettled]), k, centers,
-                                     *index.kernel_args(), sub_t, sub_w, sub_s)
+                                     *index.kernel_args(), sub_t, sub_w, sub_s, sub_r)
         triangle[unsettled], weight[unsettled], status[unsettled] = sub_t, sub_w, sub_s
+        reach[unsettled] = sub_r
     unsettled = np.flatnonzero(status != interpolate.STATUS_DELAUNAY)
     lost = np.flatnonzero(status == interpolate.STATUS_OUTSIDE)
     if 0 < unsettled.size <= LOCAL_PATCH_QUERIES_MAX:
-        lost = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight, status)
+        lost = _settle_in_local_delaunay(centers, query_xy, unsettled, triangle, weight, status,
+                                         reach, patch_spacing)
     if lost.size and outside == "nan":
         triangle[lost] = 0
         weight[lost] = np.nan
@@ -82,7 +89,7 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
             f"{lost.size} spiral point(s) lie outside the tool-center cloud, the first at "
             f"radius {rho[0]:.6f} mm (largest {rho.max():.6f} mm); the cloud covers radius "
             f"{covered_radius(centers):.6f} mm")
-    return LinearWeights(triangle, weight, status)
+    return LinearWeights(triangle, weight, status, reach)
 
 
 def covered_radius(centers: np.ndarray) -> float:
@@ -101,7 +108,8 @@ def covered_radius(centers: np.ndarray) -> float:
     return max(r * np.cos(4 * np.pi / sectors), 0.0)
 
 
-def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, status):
+def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, status, reach,
+                              spacing=None):
     """Settle the queries the candidate search left unproven, with local Delaunay patches.
 
     Two cases reach here: a thin sliver whose far vertex is not among the 32 nearest points,
@@ -113,8 +121,9 @@ def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, stat
     """
     from scipy.spatial import Delaunay
 
-    spacing = np.sqrt(max(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]), 1e-300)
-                      / centers.shape[0])
+    if spacing is None:
+        spacing = np.sqrt(max(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]), 1e-300)
+                          / centers.shape[0])
     bin_size, margin = 64.0 * spacing, 20.0 * spacing
     keys = np.floor(query_xy[queries] / bin_size).astype(np.int64)
     outside = []
@@ -136,5 +145,8 @@ def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, stat
         weight[rows] = np.column_stack([bary, 1.0 - bary.sum(axis=1)])
         triangle[rows] = near[patch.simplices[simplex[inside]]]
         status[rows] = interpolate.STATUS_CONTAINING
+        # the patch's answer depends on the points of its box: reach to its farthest corner
+        corner = np.maximum(np.abs(query_xy[rows] - lo), np.abs(query_xy[rows] - hi))
+        reach[rows] = np.hypot(corner[:, 0], corner[:, 1])
         outside.append(group[~inside])
     return np.concatenate(outside) if outside else queries[:0]

@@ -10,13 +10,15 @@ from __future__ import annotations
 import io as _io
 import re
 from pathlib import Path
+from typing import Callable, Iterable
 
 import numpy as np
 
 from .atomic import atomic_path
 from .errors import CloudFormatError
-from .store import read_cloud_store, read_toolpath_store, write_cloud_store, write_toolpath_store
-from .types import TOOLPATH_COLUMNS, Cloud, ToolPath
+from .store import (read_cloud_store, read_toolpath_store, write_cloud_store,
+                    write_toolpath_store, write_toolpath_store_blocks)
+from .types import TOOLPATH_COLUMNS, Cloud, PathSummary, ToolPath
 
 CLOUD_SUFFIXES = (".npy", ".xyz", ".csv", ".txt", ".zarr")
 TOOLPATH_SUFFIXES = (".csv", ".zarr")
@@ -151,6 +153,24 @@ def write_toolpath(path_data: ToolPath, path) -> None:
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(",".join(TOOLPATH_COLUMNS) + "\n")
         _write_fixed(f, table)
+
+
+def write_toolpath_blocks(summary: PathSummary, blocks: Callable[[], Iterable[ToolPath]],
+                          path) -> None:
+    """Write a tool path that is not held in memory from its consecutive blocks, by suffix.
+
+    ``blocks()`` yields the points in order; the file appears, complete, when the last block
+    is written (temporary name, then rename). Same formats as :func:`write_toolpath`.
+    """
+    path = Path(path)
+    suffix = _suffix(path, TOOLPATH_SUFFIXES, "tool path")
+    if suffix == ".zarr":
+        write_toolpath_store_blocks(summary, blocks(), path)
+        return
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(",".join(TOOLPATH_COLUMNS) + "\n")
+        for part in blocks():
+            _write_fixed(f, np.column_stack(list(part.columns().values())))
 
 
 CSV_DECIMALS = 12  # 1e-12 mm = 1e-6 nm: far below any path error; .zarr keeps float64 exactly

@@ -2,31 +2,34 @@
 from __future__ import annotations
 
 from pathlib import Path
-
-import numpy as np
+from typing import Callable, Iterable, Union
 
 from .atomic import atomic_path
 from .dialects import NCDialect, NCOptions
-from .types import ToolPath
+from .types import PathSummary, ToolPath
 
 
-def angle_step(path: ToolPath) -> float:
+def _summary(path: Union[ToolPath, PathSummary]) -> PathSummary:
+    return path.summary() if isinstance(path, ToolPath) else path
+
+
+def angle_step(path: Union[ToolPath, PathSummary]) -> float:
     """The path's typical spindle-angle step, degrees (the median: an arc cap varies it)."""
-    steps = np.abs(np.diff(path.c))
-    return float(np.median(steps)) if steps.size else path.spiral.angle_step
+    return _summary(path).angle_step
 
 
-def header_facts(path: ToolPath, options: NCOptions) -> list[str]:
+def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list[str]:
     """The lines every program header states, without comment markers."""
     from . import __version__
 
-    step = angle_step(path)
+    path = _summary(path)
+    step = path.angle_step
     return [
         f"tool path by tpkern {__version__}",
         f"source: {options.source or 'unknown'}",
         f"tool: nose radius {path.tool.radius:.6f} mm, rake angle {path.tool.rake_angle:.4f} deg",
         f"spiral: r_out {path.spiral.r_out} mm, r_in {path.spiral.r_in} mm, feed "
-        f"{path.spiral.feed} mm/rev, angle step {step:.6g} deg, {len(path)} points",
+        f"{path.spiral.feed} mm/rev, angle step {step:.6g} deg, {path.points} points",
         f"spindle: {options.spindle_rpm:g} rpm",
         f"units: mm and degrees; C continuous; Z reference: tool "
         f"{'tip (center - r_T)' if options.z_reference == 'tip' else 'center'}"
@@ -35,7 +38,7 @@ def header_facts(path: ToolPath, options: NCOptions) -> list[str]:
     ]
 
 
-def segment_time_ms(path: ToolPath, options: NCOptions) -> float:
+def segment_time_ms(path: Union[ToolPath, PathSummary], options: NCOptions) -> float:
     """Time per segment at the typical angle step and the spindle speed, ms."""
     return angle_step(path) / (360.0 * options.spindle_rpm / 60.0) * 1000.0
 
@@ -44,3 +47,14 @@ def write_program(path: ToolPath, dialect: NCDialect, out: Path, options: NCOpti
     """Write ``path`` as a program of ``dialect`` to ``out``: temporary name, then rename."""
     with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
         dialect.write(path, stream, options=options)
+
+
+def write_program_blocks(summary: PathSummary, blocks: Callable[[], Iterable[ToolPath]],
+                         dialect: NCDialect, out: Path, options: NCOptions) -> None:
+    """Write a program from consecutive blocks of a path that is not held in memory.
+
+    ``blocks()`` yields the path's points in order as tool paths of a few thousand to a few
+    million points. Dialects that stream (``write_stream``) never see the whole path.
+    """
+    with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
+        dialect.write_stream(summary, blocks(), stream, options=options)

@@ -12,7 +12,9 @@ from .progress import ProgressCallback, chunks
 
 
 def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
-                     progress: Optional[ProgressCallback] = None) -> np.ndarray:
+                     progress: Optional[ProgressCallback] = None,
+                     reach: Optional[np.ndarray] = None,
+                     flags: Optional[np.ndarray] = None) -> np.ndarray:
     """Unit normals of a surface cloud, oriented n_z > 0.
 
     Each point's normal is the eigenvector of the smallest eigenvalue of the covariance of its k
@@ -29,6 +31,12 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
         A prebuilt cell index of ``points``.
     progress : callable, optional
         ``progress(step, done, total)`` after each chunk of points.
+    reach : ndarray (N,), optional
+        Filled with each point's distance to its farthest neighbour, mm (tiled processing
+        checks its halo against it).
+    flags : ndarray (N,) int32, optional
+        Filled with the per-point flags of :mod:`tpkern.kernels.covariance` instead of
+        raising (a tile judges only the points it owns).
 
     Returns
     -------
@@ -58,12 +66,16 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
     normals = np.empty_like(points)
-    flags = np.zeros(points.shape[0], dtype=np.int32)
+    raise_on_flags = flags is None
+    flags = np.zeros(points.shape[0], dtype=np.int32) if flags is None else flags
+    if reach is None:
+        reach = np.empty(points.shape[0], dtype=np.float64)
     for first, last in chunks(points.shape[0], progress, "normals"):
         covariance.estimate_normals_knn(points, k, index.cell_xy, index.cell_start, index.cell_point,
                                         index.origin_x, index.origin_y, index.cell_size,
-                                        index.nx, index.ny, first, last, normals, flags)
-    raise_for_flags(points, flags)
+                                        index.nx, index.ny, first, last, normals, flags, reach)
+    if raise_on_flags:
+        raise_for_flags(points, flags)
     return normals
 
 

@@ -41,12 +41,51 @@ def spiral_points(spiral: Spiral) -> tuple[np.ndarray, np.ndarray]:
         raise ToolpathParameterError(
             f"the spiral would have {phi_total / spiral.angle_step:.3g} points; raise the feed "
             "or the angle step")
-    max_arc = float(spiral.max_arc_length or 0.0)
-    args = (float(spiral.r_out), float(spiral.feed), float(spiral.angle_step), max_arc,
-            float(phi_total))
-    count = spiral_kernels.sweep_angles(*args, 0, np.empty(1))
-    phi = np.empty(count, dtype=np.float64)
-    spiral_kernels.sweep_angles(*args, 1, phi)
+    phi = swept_angles(spiral)
+    return angles_to_points(spiral, phi)
+
+
+def _sweep_args(spiral: Spiral) -> tuple:
+    phi_total = (spiral.r_out - spiral.r_in) * 360.0 / spiral.feed
+    return (float(spiral.r_out), float(spiral.feed), float(spiral.angle_step),
+            float(spiral.max_arc_length or 0.0), float(phi_total))
+
+
+def swept_angles(spiral: Spiral, state: np.ndarray | None = None,
+                 count: int = 2_000_000_000) -> np.ndarray:
+    """The swept angles phi (degrees) of the spiral's points, up to ``count`` of them going on
+    from ``state`` (see :func:`spiral_checkpoints`; ``None``: from the start). ``state`` is
+    advanced in place."""
+    runtime.ensure_initialized()
+    args = _sweep_args(spiral)
+    state = np.zeros(4) if state is None else state
+    probe = state.copy()
+    n = spiral_kernels.sweep_angles(*args, 0, count, probe, np.empty(1))
+    phi = np.empty(n, dtype=np.float64)
+    spiral_kernels.sweep_angles(*args, 1, n, state, phi)
+    return phi
+
+
+def spiral_checkpoints(spiral: Spiral, every: int) -> np.ndarray:
+    """Sweep states at points 0, every, 2 every, ... (rows: index, phi, phi_base, m,
+    finished); the last row is the end (index = the number of points). Any stretch of the
+    path can be regenerated from its checkpoint, bit for bit, without the whole path."""
+    runtime.ensure_initialized()
+    args = _sweep_args(spiral)
+    state = np.zeros(4)
+    rows = [np.concatenate([[0], state])]
+    index = 0
+    while state[3] == 0.0:
+        index += spiral_kernels.sweep_angles(*args, 0, every, state, np.empty(1))
+        rows.append(np.concatenate([[index], state]))
+    return np.array(rows)
+
+
+def angles_to_points(spiral: Spiral, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spindle angles C and tool-center XY at the swept angles ``phi``."""
+    runtime.ensure_initialized()
+    phi = np.ascontiguousarray(phi, dtype=np.float64)
+    count = phi.shape[0]
     c = np.empty(count, dtype=np.float64)
     xy = np.empty((count, 2), dtype=np.float64)
     spiral_kernels.spiral_points(phi, float(spiral.r_out), float(spiral.feed),

@@ -23,18 +23,23 @@ Layout of a **tool-path** store::
         c, x, y, z, X, Z, cx, cy, cz/
                          float64 arrays (M,), chunks of CHUNK_ROWS: see tpkern.ToolPath
 
+Clouds larger than memory use the tiled layouts "height-map" and "binned" of
+:mod:`tpkern.chunked` (attribute "layout"); this module reads them whole.
+
 Points keep the order they were read in (scan order for a spiral, row-major for a grid).
 """
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
 from .atomic import atomic_path
 from .errors import CloudFormatError
-from .types import CLOUD_KINDS, TOOLPATH_COLUMNS, Cloud, GridInfo, Spiral, Tool, ToolPath
+from .types import (CLOUD_KINDS, TOOLPATH_COLUMNS, Cloud, GridInfo, PathSummary, Spiral, Tool,
+                    ToolPath)
 
 FORMAT_VERSION = 1
 CHUNK_ROWS = 1 << 20
@@ -75,6 +80,12 @@ def _array(group, path: Path, name: str, ndim: int, width: int | None = None) ->
 
 def read_cloud_store(path: Path) -> Cloud:
     group, meta = _open_group(path, CLOUD_FORMAT)
+    if meta.get("layout") in ("height-map", "binned"):  # the tiled layouts, read whole
+        from .chunked import read_whole
+
+        points, grid, meta = read_whole(path)
+        return Cloud(points, kind=meta.get("kind", "scattered"), grid=grid,
+                     attrs=dict(meta.get("attrs", {})))
     points = _array(group, path, "points", 2, 3)
     kind = meta.get("kind", "scattered")
     if kind not in CLOUD_KINDS:
@@ -104,19 +115,33 @@ def write_cloud_store(cloud: Cloud, path: Path) -> None:
 
 
 def write_toolpath_store(path_data: ToolPath, path: Path) -> None:
+    write_toolpath_store_blocks(path_data.summary(), [path_data], path)
+
+
+def write_toolpath_store_blocks(summary: PathSummary, blocks: Iterable[ToolPath],
+                                path: Path) -> None:
+    """Write a tool-path store from consecutive blocks of ``summary.points`` points."""
     import zarr
 
     meta = {"format": TOOLPATH_FORMAT, "version": FORMAT_VERSION, "units": "mm",
             "angle_units": "deg", "z_reference": "tool tip",
-            "tool": dataclasses.asdict(path_data.tool),
-            "spiral": dataclasses.asdict(path_data.spiral), "stats": path_data.stats}
+            "tool": dataclasses.asdict(summary.tool),
+            "spiral": dataclasses.asdict(summary.spiral), "stats": summary.stats}
     with atomic_path(path, directory=True) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         group.attrs["tpkern"] = meta
-        rows = max(min(CHUNK_ROWS, len(path_data)), 1)
-        for name, values in path_data.columns().items():
-            arr = group.create_array(name, shape=values.shape, dtype="float64", chunks=(rows,))
-            arr[...] = values
+        rows = max(min(CHUNK_ROWS, summary.points), 1)
+        arrays = {name: group.create_array(name, shape=(summary.points,), dtype="float64",
+                                           chunks=(rows,)) for name in TOOLPATH_COLUMNS}
+        start = 0
+        for part in blocks:
+            stop = start + len(part)
+            for name, values in part.columns().items():
+                arrays[name][start:stop] = values
+            start = stop
+        if start != summary.points:
+            raise CloudFormatError(f"{path}: got {start} tool-path points, expected "
+                                   f"{summary.points}")
 
 
 def read_toolpath_store(path: Path) -> ToolPath:

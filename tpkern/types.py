@@ -186,3 +186,38 @@ class ToolPath:
     def columns(self) -> dict[str, np.ndarray]:
         """The arrays by their column name, in file order."""
         return {name: getattr(self, name) for name in TOOLPATH_COLUMNS}
+
+    def rows(self, start: int, stop: Optional[int]) -> "ToolPath":
+        """The points start:stop as a tool path (same tool, spiral and stats)."""
+        return ToolPath(**{name: values[start:stop] for name, values in self.columns().items()},
+                        tool=self.tool, spiral=self.spiral, stats=self.stats)
+
+    def summary(self) -> "PathSummary":
+        """What a program header needs, without the points in between."""
+        return PathSummary(tool=self.tool, spiral=self.spiral, points=len(self),
+                           angle_step=typical_angle_step(self.c, self.spiral.angle_step),
+                           first=self.rows(0, 1), last=self.rows(len(self) - 1, None),
+                           stats=self.stats)
+
+
+def typical_angle_step(c: np.ndarray, default: float) -> float:
+    """The median spindle-angle step of a path, degrees (an arc cap makes the steps vary)."""
+    steps = np.abs(np.diff(c))
+    return float(np.median(steps)) if steps.size else float(default)
+
+
+@dataclass(frozen=True)
+class PathSummary:
+    """A tool path as a program header and footer see it: its size, ends and step.
+
+    Streaming writers get this instead of the whole path (paths of 10^7+ points are written
+    block by block). ``first`` and ``last`` are one-point tool paths.
+    """
+
+    tool: Tool
+    spiral: Spiral
+    points: int
+    angle_step: float
+    first: "ToolPath"
+    last: "ToolPath"
+    stats: dict = field(default_factory=dict)

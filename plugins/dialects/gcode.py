@@ -7,15 +7,18 @@ spindle's speed in degrees per minute), parenthesis comments, ``M30``.
 """
 from __future__ import annotations
 
-from typing import TextIO
+from typing import Iterable, TextIO
+
+import numpy as np
 
 from tpkern import hookimpl
 from tpkern.dialects import NCDialect, NCOptions, machine_axes
 from tpkern.nc import header_facts, segment_time_ms
-from tpkern.types import ToolPath
+from tpkern.types import PathSummary, ToolPath
 
 RETRACT_MM = 1.0
 APPROACH_FEED_MM_MIN = 50.0
+LINES_PER_WRITE = 50_000  # lines formatted per string operation
 
 
 class GCode(NCDialect):
@@ -27,14 +30,19 @@ class GCode(NCDialect):
     inverse_time = True  # subclass flag: G94 units-per-minute instead
 
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
-        x, z, c = machine_axes(path, options)
+        self.write_stream(path.summary(), [path], stream, options=options)
+
+    def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
+                     options: NCOptions) -> None:
         d = options.decimals
-        for fact in header_facts(path, options):
+        x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
+        z1 = float(machine_axes(summary.last, options)[1][0])
+        for fact in header_facts(summary, options):
             stream.write(f"({fact.replace('(', '[').replace(')', ']')})\n")
         stream.write("G90 G21 G18 (absolute, mm, ZX plane)\n")
-        stream.write(f"G00 X{x[0]:.{d}f} Z{z[0] + RETRACT_MM:.{d}f} C{c[0]:.{d}f}\n")
-        stream.write(f"G94 G01 Z{z[0]:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
-        minutes = segment_time_ms(path, options) / 60_000.0
+        stream.write(f"G00 X{x0:.{d}f} Z{z0 + RETRACT_MM:.{d}f} C{c0:.{d}f}\n")
+        stream.write(f"G94 G01 Z{z0:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
+        minutes = segment_time_ms(summary, options) / 60_000.0
         if self.inverse_time:
             stream.write("G93 (inverse-time feed: F = 1 / minutes per block)\n")
             feed = f"{1.0 / minutes:.4f}"
@@ -43,12 +51,12 @@ class GCode(NCDialect):
             feed = f"{360.0 * options.spindle_rpm:.4f}"
         # G93 wants an F word on every G01 block (RS-274/NGC 3.5.19); G94 repeats it harmlessly
         line = f"G01 X%.{d}f Z%.{d}f C%.{d}f F{feed}\n"
-        block = 50_000
-        for start in range(0, len(x), block):
-            stop = min(start + block, len(x))
-            rows = [v for i in range(start, stop) for v in (x[i], z[i], c[i])]
-            stream.write(line * (stop - start) % tuple(rows))
-        stream.write(f"G94 G00 Z{z[-1] + RETRACT_MM:.{d}f}\n")
+        for part in blocks:
+            x, z, c = machine_axes(part, options)
+            for start in range(0, len(x), LINES_PER_WRITE):
+                rows = np.column_stack([x, z, c])[start:start + LINES_PER_WRITE]
+                stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
+        stream.write(f"G94 G00 Z{z1 + RETRACT_MM:.{d}f}\n")
         stream.write("M30\n")
 
 

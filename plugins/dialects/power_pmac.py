@@ -7,16 +7,19 @@ speed), one ``X.. Z.. C..`` line per point, a ``linear`` retract, ``close``.
 """
 from __future__ import annotations
 
-from typing import TextIO
+from typing import Iterable, TextIO
+
+import numpy as np
 
 from tpkern import hookimpl
 from tpkern.dialects import NCDialect, NCOptions, machine_axes
 from tpkern.nc import header_facts, segment_time_ms
-from tpkern.types import ToolPath
+from tpkern.types import PathSummary, ToolPath
 
 PROGRAM_NUMBER = 1
 RETRACT_MM = 1.0           # height of the approach and retract above the path, mm
 APPROACH_FEED_MM_MIN = 50.0
+LINES_PER_WRITE = 50_000    # lines formatted per string operation
 
 
 class PowerPMAC(NCDialect):
@@ -29,24 +32,29 @@ class PowerPMAC(NCDialect):
     rotary = False             # subclass flag: write `open rotary` instead of a program
 
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
-        x, z, c = machine_axes(path, options)
+        self.write_stream(path.summary(), [path], stream, options=options)
+
+    def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
+                     options: NCOptions) -> None:
         d = options.decimals
         line = f"X%.{d}f Z%.{d}f C%.{d}f\n"
-        for fact in header_facts(path, options):
+        x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
+        x1, z1, c1 = (float(v[0]) for v in machine_axes(summary.last, options))
+        for fact in header_facts(summary, options):
             stream.write(f"// {fact}\n")
         stream.write("open rotary\n" if self.rotary else f"open prog {PROGRAM_NUMBER}\n")
         stream.write("abs\nlinear\n")
         stream.write(f"F{APPROACH_FEED_MM_MIN:g}\n")
-        stream.write((line % (x[0], z[0] + RETRACT_MM, c[0])).replace("\n", "  // approach\n"))
-        stream.write((line % (x[0], z[0], c[0])).replace("\n", "  // plunge\n"))
-        stream.write(f"spline{segment_time_ms(path, options):.4f}\n")
-        block = 50_000
-        for start in range(0, len(x), block):
-            stop = min(start + block, len(x))
-            rows = [v for i in range(start, stop) for v in (x[i], z[i], c[i])]
-            stream.write(line * (stop - start) % tuple(rows))
+        stream.write((line % (x0, z0 + RETRACT_MM, c0)).replace("\n", "  // approach\n"))
+        stream.write((line % (x0, z0, c0)).replace("\n", "  // plunge\n"))
+        stream.write(f"spline{segment_time_ms(summary, options):.4f}\n")
+        for part in blocks:
+            x, z, c = machine_axes(part, options)
+            for start in range(0, len(x), LINES_PER_WRITE):
+                rows = np.column_stack([x, z, c])[start:start + LINES_PER_WRITE]
+                stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
         stream.write("linear\n")
-        stream.write((line % (x[-1], z[-1] + RETRACT_MM, c[-1])).replace("\n", "  // retract\n"))
+        stream.write((line % (x1, z1 + RETRACT_MM, c1)).replace("\n", "  // retract\n"))
         stream.write("close\n")
 
 

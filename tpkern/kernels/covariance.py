@@ -161,16 +161,19 @@ def estimate_normals_knn(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: t
                          origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                          nx: ti.i32, ny: ti.i32, first: ti.i32, last: ti.i32,
                          point_normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                         point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """Normals of points first..last-1 from their k nearest neighbours (search and fit fused)."""
+                         point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                         point_reach: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """Normals of points first..last-1 from their k nearest neighbours (search and fit fused);
+    ``point_reach`` gets the distance to the farthest neighbour (a tile's halo must exceed it)."""
     for i in range(first, last):
-        idx, _d2, n = nearest_neighbours(point_xyz[i, 0], point_xyz[i, 1], k, cell_xy,
+        idx, d2, n = nearest_neighbours(point_xyz[i, 0], point_xyz[i, 1], k, cell_xy,
                                          cell_start, cell_point, origin_x, origin_y, cell_size,
                                          nx, ny)
         normal, flags = fit_normal(i, n, idx, point_xyz)
         for c in ti.static(range(3)):
             point_normal[i, c] = normal[c]
         point_flags[i] = flags
+        point_reach[i] = ti.sqrt(d2[n - 1])
 
 
 @ti.kernel

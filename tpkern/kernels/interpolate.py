@@ -62,7 +62,10 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
                      nx: ti.i32, ny: ti.i32,
                      tri_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
                      tri_weight: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                     status: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                     status: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     candidate_reach: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """The Delaunay triangle of each query among its k nearest points; ``candidate_reach``
+    gets the distance to the farthest candidate (the answer depends on no point beyond it)."""
     for q in range(query_xy.shape[0]):
         qx = query_xy[q, 0]
         qy = query_xy[q, 1]
@@ -167,3 +170,4 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
         elif found > 0:
             result = STATUS_CONTAINING
         status[q] = result
+        candidate_reach[q] = reach

@@ -23,17 +23,22 @@ def next_step(phi: ti.f64, r_out: ti.f64, feed: ti.f64, angle_step: ti.f64,
 
 @ti.kernel
 def sweep_angles(r_out: ti.f64, feed: ti.f64, angle_step: ti.f64, max_arc: ti.f64,
-                 phi_total: ti.f64, write: ti.i32,
+                 phi_total: ti.f64, write: ti.i32, n_max: ti.i32,
+                 state: ti.types.ndarray(dtype=ti.f64, ndim=1),
                  phi_out: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
-    """Count (write=0) or fill (write=1) the swept angles from 0 to phi_total."""
+    """Count (write=0) or fill (write=1) up to n_max swept angles, going on from ``state``.
+
+    ``state`` = (phi, phi_base, m, finished) of the next point; (0, 0, 0, 0) is the start. It
+    is updated, so a sweep can be cut into segments that give exactly the same angles.
+    """
     count = 0
     ti.loop_config(serialize=True)
     for _ in range(1):
-        phi = 0.0
-        phi_base = 0.0
-        m = 0
-        running = True
-        while running:
+        phi = state[0]
+        phi_base = state[1]
+        m = ti.cast(state[2], ti.i32)
+        running = state[3] == 0.0
+        while running and count < n_max:
             if write != 0:
                 phi_out[count] = phi
             count += 1
@@ -51,6 +56,10 @@ def sweep_angles(r_out: ti.f64, feed: ti.f64, angle_step: ti.f64, max_arc: ti.f6
                 # the last point sits exactly on r_in; a sliver step under 1e-9 deg is merged
                 if phi > phi_total - 1e-9:
                     phi = phi_total
+        state[0] = phi
+        state[1] = phi_base
+        state[2] = ti.cast(m, ti.f64)
+        state[3] = 0.0 if running else 1.0
     return count
 
 

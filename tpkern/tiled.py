@@ -1,0 +1,447 @@
+"""Tool paths from clouds larger than memory: tiles with halos, restartable, here or on Dask.
+
+The cloud is a tiled store (:mod:`tpkern.chunked`). The work runs in two passes over its
+tiles, each tile read with a halo, as dask's ``map_overlap`` does:
+
+1. **normals** — each tile's points with a halo of ``halo_normals`` mm: normals from the k_n
+   nearest neighbours, tool centers of the points the tile owns, written to the work store.
+   Every owned point's farthest neighbour must lie closer than the window's open edge (else a
+   :class:`~tpkern.errors.HaloError`): then its normal is the one the whole cloud gives.
+2. **heights** — the spiral points whose XY falls in the tile, interpolated from the tool
+   centers of the tile's points with a halo of s + ``halo_centers`` mm, s the largest XY
+   shift between a point and its tool center over the whole cloud (known after pass 1, at
+   most r_T). Each spiral point's answer depends on no tool center farther than its
+   candidate reach; that reach plus s must lie inside the window, or it is a HaloError.
+
+Points keep the cloud's order inside every window, so ties break as in one piece: a tiled
+run gives the in-memory tool path to the last bit. Each finished tile is recorded in the work
+store beside the output (``.<name>.tpkern-work.zarr``); a run stopped at any point and
+started again with the same options skips the finished tiles. The output (tool path or NC
+program) is written block by block under a temporary name and renamed when complete; then
+the work store is removed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import runtime
+from .chunked import Tile, open_chunked, plan_tiles
+from .errors import BeyondCloudError, HaloError, ToolpathParameterError
+from .interpolation import linear_weights
+from .neighbours import build_cell_index, check_k
+from .normals import estimate_normals, raise_for_flags
+from .progress import ProgressCallback
+from .schedulers import KERNEL_LOCK, Scheduler
+from .spiral import angles_to_points, spiral_checkpoints, swept_angles
+from .tool_center import tool_center_cloud
+from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
+
+HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
+HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
+BYTES_PER_POINT = 360         # peak bytes per window point, both passes (measured ~300)
+BASE_BYTES = 600e6            # the interpreter, Taichi and zarr before any tile
+CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
+BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
+SECTORS_MAX = 720
+WORK_FORMAT = "tpkern.work"
+
+
+@dataclass(frozen=True)
+class TileJob:
+    """What a tile task needs (picklable: it travels to Dask workers)."""
+
+    store: str
+    work: str
+    tool: Tool
+    neighbors: int
+    halo_normals: float
+    halo_centers: float
+    arch: Optional[str]
+    per_side: int
+    sectors: int
+    spacing: float
+
+
+def work_path_for(out: Path) -> Path:
+    return out.with_name(f".{out.name}.tpkern-work.zarr")
+
+
+def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float) -> int:
+    """The largest tile (in units a side) whose window fits the memory limit per worker."""
+    budget = memory_limit / max(workers, 1) - BASE_BYTES
+    if isinstance(getattr(cloud, "chunk", None), tuple):
+        unit = np.array(cloud.chunk, dtype=float)
+        halo_pts = halo / cloud.spacing[::-1]
+    else:
+        side = cloud.size / cloud.typical_spacing
+        unit = np.array([side, side])
+        halo_pts = np.full(2, halo / cloud.typical_spacing)
+    per = 1
+    while per < max(cloud.units):
+        nxt = per + 1
+        if np.prod(nxt * unit + 2 * halo_pts) * BYTES_PER_POINT > budget:
+            break
+        per = nxt
+    if np.prod(unit + 2 * halo_pts) * BYTES_PER_POINT > budget:
+        raise ToolpathParameterError(
+            f"--memory-limit {memory_limit / 1e9:.2f} GB leaves no room for one chunk and its "
+            f"halo per worker ({np.prod(unit + 2 * halo_pts) * BYTES_PER_POINT / 1e9:.2f} GB "
+            f"with {workers} worker(s)); raise it or re-ingest with smaller chunks")
+    return per
+
+
+def _work(job: TileJob, mode: str = "r+"):
+    import zarr
+
+    return zarr.open_group(job.work, mode=mode)
+
+
+def _init(job: TileJob) -> None:
+    if runtime.current_arch() is None:
+        runtime.init(job.arch)
+
+
+def normals_task(job: TileJob, tile: Tile) -> dict:
+    """Pass 1 for one tile: tool centers of its own points, and what the spiral needs to know."""
+    _init(job)
+    cloud = open_chunked(job.store)
+    window = cloud.window(tile, job.halo_normals)
+    points = window.points
+    owned = window.owned
+    stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors)}
+    if stats["owned"]:
+        check_k(job.neighbors, points.shape[0])
+        reach = np.empty(points.shape[0])
+        flags = np.zeros(points.shape[0], dtype=np.int32)
+        with KERNEL_LOCK:
+            normals = estimate_normals(points, job.neighbors, index=build_cell_index(points),
+                                       reach=reach, flags=flags)
+        raise_for_flags(points[owned], flags[owned])
+        room = window.inside_distance(points[owned])
+        short = np.flatnonzero(reach[owned] >= room)
+        if short.size:
+            p = points[owned][short[0]]
+            need = float((reach[owned] - room).max())
+            raise HaloError(
+                f"{job.store}: tile {tile.number}: {short.size} point(s) have neighbours beyond "
+                f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
+                f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with --halo "
+                f"{job.halo_normals + need + job.spacing:.4f} or more")
+        with KERNEL_LOCK:
+            centers = tool_center_cloud(points[owned], normals[owned], job.tool)
+            from .kernels import offset
+
+            offset.sector_reach(centers, stats["reach"])
+        shift = np.hypot(*(centers[:, :2] - points[owned][:, :2]).T)
+        stats["shift"] = float(shift.max())
+    else:
+        centers = np.empty((0, 3))
+    cloud.write_centers(_work(job), tile, window, centers)
+    return stats
+
+
+def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray):
+    """Indices, C and XY of the spiral points whose XY falls in ``tile``."""
+    lo, hi = cloud.unit_bounds(tile)
+    near = np.clip(0.0, lo, hi)  # the box's point nearest the axis
+    rho_min = float(np.hypot(*near))
+    far = np.maximum(np.abs(lo), np.abs(hi))
+    rho_max = float(np.hypot(*far))
+    slack = 1e-9 * (1 + spiral.r_out)
+    phi_lo = (spiral.r_out - rho_max - slack) * 360.0 / spiral.feed
+    phi_hi = (spiral.r_out - rho_min + slack) * 360.0 / spiral.feed
+    per = job.per_side
+    ntx = math.ceil(cloud.units[1] / per)
+    parts = []
+    for j in range(checkpoints.shape[0] - 1):
+        first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
+        if checkpoints[j, 1] > phi_hi or checkpoints[j + 1, 1] < phi_lo or last == first:
+            continue
+        phi = swept_angles(spiral, checkpoints[j, 1:].copy(), last - first)
+        c, xy = angles_to_points(spiral, phi)
+        uy, ux = cloud.unit_of(xy)
+        mine = np.flatnonzero((uy // per) * ntx + ux // per == tile.number)
+        if mine.size:
+            parts.append((first + mine, c[mine], xy[mine]))
+    if not parts:
+        return np.empty(0, np.int64), np.empty(0), np.empty((0, 2))
+    return tuple(np.concatenate(p) for p in zip(*parts))
+
+
+def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: float,
+                 covered: float, tile: Tile):
+    """Pass 2 for one tile: tool-center heights and contact points of its spiral points."""
+    _init(job)
+    cloud = open_chunked(job.store)
+    with KERNEL_LOCK:
+        index, _c, xy = tile_spiral(cloud, job, tile, spiral, checkpoints)
+    if index.size == 0:
+        return index, np.empty((0, 4)), 0
+    halo = shift + job.halo_centers
+    window = cloud.window(tile, halo)
+    centers = cloud.read_centers(_work(job), window)
+    with KERNEL_LOCK:
+        weights = linear_weights(centers, xy, outside="nan", patch_spacing=job.spacing)
+    lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
+    if lost.size:
+        rho = np.hypot(xy[lost, 0], xy[lost, 1])
+        raise BeyondCloudError(
+            f"{lost.size} spiral point(s) of tile {tile.number} lie outside the tool-center "
+            f"cloud, the first at radius {rho[0]:.6f} mm; the cloud covers radius "
+            f"{covered:.6f} mm")
+    room = window.inside_distance(xy)
+    short = np.flatnonzero(weights.reach + shift >= room)
+    if short.size:
+        q = xy[short[0]]
+        need = float((weights.reach + shift - room).max())
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: {short.size} spiral point(s) depend on tool "
+            f"centers beyond the tile's halo of {halo:.6f} mm (largest tool-center shift "
+            f"{shift:.6f} mm + {job.halo_centers:.6f} mm), the first at x = {q[0]:.6f}, "
+            f"y = {q[1]:.6f} mm; rerun with --halo {job.halo_centers + need + job.spacing:.4f}"
+            " or more")
+    values = np.column_stack([weights.apply(centers[:, 2]), weights.apply(window.points)])
+    return index, values, int((weights.status != 0).sum())
+
+
+class TiledRun:
+    """One tiled tool-path job: its tiles, its work store, and how far it has got."""
+
+    def __init__(self, store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
+                 neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
+                 halo: Optional[float] = None, arch: Optional[str] = None,
+                 progress: Optional[ProgressCallback] = None):
+        self.store, self.out = Path(store), Path(out)
+        self.cloud = open_chunked(self.store)
+        self.tool, self.spiral_given, self.neighbors = tool, spiral, neighbors
+        self.scheduler = Scheduler(scheduler)
+        self.progress = progress
+        spacing = self.cloud.typical_spacing
+        halo_normals = halo if halo is not None else HALO_NORMALS_SPACINGS * spacing
+        halo_centers = halo if halo is not None else HALO_CENTERS_SPACINGS * spacing
+        per = tiles_per_side(self.cloud, memory_limit, self.scheduler.workers,
+                             max(halo_normals, tool.radius + halo_centers))
+        self.tiles = plan_tiles(self.cloud.units, per)
+        sectors = int(np.clip(np.sqrt(self.cloud.points_valid) / 2, 8, SECTORS_MAX))
+        self.work_path = work_path_for(self.out)
+        self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
+                           neighbors, float(halo_normals), float(halo_centers), arch, per,
+                           sectors, spacing)
+        self.resumed = {"normals": 0, "heights": 0}
+
+    # -- the work store -----------------------------------------------------------------------
+    def _fingerprint(self) -> str:
+        marker = self.store / "zarr.json"
+        identity = {"store": self.job.store,
+                    "store_mtime_ns": marker.stat().st_mtime_ns if marker.exists() else 0,
+                    "tool": dataclasses.asdict(self.tool),
+                    "spiral": dataclasses.asdict(self.spiral_given),
+                    "neighbors": self.neighbors, "halo": [self.job.halo_normals,
+                                                          self.job.halo_centers],
+                    "per_side": self.job.per_side, "tiles": len(self.tiles)}
+        return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+    def _open_work(self):
+        """Open the work store of an interrupted run of this very job, or start a new one."""
+        import zarr
+
+        fingerprint = self._fingerprint()
+        if self.work_path.exists():
+            try:
+                work = zarr.open_group(str(self.work_path), mode="r+")
+                meta = dict(work.attrs).get("tpkern", {})
+                if meta.get("format") == WORK_FORMAT and meta.get("job") == fingerprint:
+                    return work, True
+            except Exception:  # a damaged or foreign folder: start again
+                pass
+            shutil.rmtree(self.work_path)
+        work = zarr.open_group(str(self.work_path), mode="w", zarr_format=3)
+        n = len(self.tiles)
+        work.create_array("done", shape=(2, n), dtype="int8", chunks=(1, 1), fill_value=0)
+        work.create_array("shift", shape=(n,), dtype="float64", chunks=(1,), fill_value=0.0)
+        work.create_array("owned", shape=(n,), dtype="int64", chunks=(1,), fill_value=0)
+        work.create_array("sector_reach", shape=(n, self.job.sectors), dtype="float64",
+                          chunks=(1, self.job.sectors), fill_value=0.0)
+        work.create_array("non_delaunay", shape=(n,), dtype="int64", chunks=(1,), fill_value=0)
+        self.cloud.create_center_array(work)
+        work.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 1, "job": fingerprint,
+                                "output": str(self.out)}
+        return work, False
+
+    def _report(self, step: str, done: int, total: int) -> None:
+        if self.progress:
+            self.progress(step, done, total)
+
+    # -- the passes ---------------------------------------------------------------------------
+    def run(self, writer=None, options=None) -> PathSummary:
+        """Compute the path and write it to ``out`` (an NC program with ``writer``)."""
+        try:
+            return self._run(writer, options)
+        finally:
+            self.scheduler.close()
+
+    def _run(self, writer, options) -> PathSummary:
+        t0 = time.perf_counter()
+        timings = {}
+        work, resumed = self._open_work()
+        done = np.asarray(work["done"][...])
+        n = len(self.tiles)
+        self.resumed["normals"] = int(done[0].sum())
+
+        pending = [t for t in self.tiles if not done[0, t.number]]
+        finished = [n - len(pending)]
+
+        def record_normals(tile, stats):
+            work["shift"][tile.number] = stats["shift"]
+            work["owned"][tile.number] = stats["owned"]
+            work["sector_reach"][tile.number] = stats["reach"]
+            work["done"][0, tile.number] = 1
+            finished[0] += 1
+            self._report("tiles: normals", finished[0], n)
+
+        t = time.perf_counter()
+        self.scheduler.run(functools.partial(normals_task, self.job), pending, record_normals)
+        timings["normals"] = time.perf_counter() - t
+
+        shift = float(np.asarray(work["shift"][...]).max())
+        reach = np.asarray(work["sector_reach"][...]).max(axis=0)
+        covered = max(float(reach.min() * np.cos(4 * np.pi / self.job.sectors)), 0.0)
+        spiral = self.spiral_given
+        if spiral.r_out is None:
+            if not covered > spiral.r_in:
+                raise ToolpathParameterError(
+                    f"the tool-center cloud covers only radius {covered:.6f} mm, not more than "
+                    f"r_in = {spiral.r_in} mm")
+            spiral = dataclasses.replace(spiral, r_out=covered)
+        checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
+        total = int(checkpoints[-1, 0])
+        if "path" not in work:
+            work.create_array("path", shape=(total, 4), dtype="float64",
+                              chunks=(CHECKPOINT_POINTS, 4), fill_value=np.nan, compressors=None)
+        path_rows = work["path"]
+
+        done = np.asarray(work["done"][...])
+        self.resumed["heights"] = int(done[1].sum())
+        pending = [t for t in self.tiles if not done[1, t.number]]
+        finished = [n - len(pending)]
+
+        def record_heights(tile, result):
+            index, values, non_delaunay = result
+            if index.size:
+                path_rows.set_orthogonal_selection((index, slice(None)), values)
+            work["non_delaunay"][tile.number] = non_delaunay
+            work["done"][1, tile.number] = 1
+            finished[0] += 1
+            self._report("tiles: heights", finished[0], n)
+
+        t = time.perf_counter()
+        task = functools.partial(heights_task, self.job, spiral, checkpoints, shift, covered)
+        self.scheduler.run(task, pending, record_heights)
+        timings["interpolation"] = time.perf_counter() - t
+
+        used = int(np.asarray(work["owned"][...]).sum())
+        read = self.cloud.shape[0] * self.cloud.shape[1] if self.cloud.kind == "grid" else used
+        stats = {"points_read": read, "points_dropped": read - used, "points_used": used,
+                 "neighbors": self.neighbors, "normals": "plane-fit", "interp": "linear",
+                 "covered_radius": covered, "spiral_points": total,
+                 "non_delaunay_points": int(np.asarray(work["non_delaunay"][...]).sum()),
+                 "tiles": n, "tiles_per_side_units": self.job.per_side,
+                 "tiles_resumed": dict(self.resumed), "largest_shift_mm": shift,
+                 "halo_mm": [self.job.halo_normals, shift + self.job.halo_centers],
+                 "scheduler": self.scheduler.name, "seconds": timings}
+        t = time.perf_counter()
+        summary = self._summary(spiral, checkpoints, path_rows, total, stats)
+        blocks = functools.partial(self._blocks, spiral, checkpoints, path_rows, total)
+        if writer is not None:
+            from .nc import write_program_blocks
+
+            write_program_blocks(summary, blocks, writer, self.out, options)
+        else:
+            from .io import write_toolpath_blocks
+
+            write_toolpath_blocks(summary, blocks, self.out)
+        timings["write"] = time.perf_counter() - t
+        stats["seconds_total"] = time.perf_counter() - t0
+        shutil.rmtree(self.work_path, ignore_errors=True)
+        return summary
+
+    # -- assembling the path ------------------------------------------------------------------
+    def _blocks(self, spiral, checkpoints, path_rows, total):
+        """The path in blocks of BLOCK_POINTS, regenerated from the checkpoints."""
+        per_block = BLOCK_POINTS // CHECKPOINT_POINTS
+        for j in range(0, checkpoints.shape[0] - 1, per_block):
+            first = int(checkpoints[j, 0])
+            last = int(checkpoints[min(j + per_block, checkpoints.shape[0] - 1), 0])
+            yield self._rows(spiral, checkpoints[j, 1:].copy(), first, last, path_rows)
+
+    def _rows(self, spiral, state, first, last, path_rows) -> ToolPath:
+        phi_block = swept_angles(spiral, state, last - first)
+        c, xy = angles_to_points(spiral, phi_block)
+        values = np.asarray(path_rows[first:last])
+        missing = np.flatnonzero(np.isnan(values).any(axis=1))
+        if missing.size:
+            raise HaloError(f"{self.work_path}: spiral point {first + missing[0]} was never "
+                            "computed; the work store is inconsistent (remove it and rerun)")
+        z = values[:, 0]
+        phi = (c - spiral.start_angle) * spiral.direction
+        return ToolPath(c=c, x=xy[:, 0].copy(), y=xy[:, 1].copy(), z=z,
+                        X=spiral.r_out - spiral.feed * phi / 360.0, Z=z - self.tool.radius,
+                        cx=values[:, 1].copy(), cy=values[:, 2].copy(), cz=values[:, 3].copy(),
+                        tool=self.tool, spiral=spiral)
+
+    def _summary(self, spiral, checkpoints, path_rows, total, stats) -> PathSummary:
+        # the median step needs every step: one column of the path, 8 bytes a point
+        c = np.concatenate([block.c for block in self._blocks(spiral, checkpoints, path_rows,
+                                                              total)])
+        step = typical_angle_step(c, spiral.angle_step)
+        del c
+        j = int(np.searchsorted(checkpoints[:, 0], total - 1, side="right") - 1)
+        first_block = self._rows(spiral, checkpoints[0, 1:].copy(), 0, 1, path_rows)
+        tail = self._rows(spiral, checkpoints[j, 1:].copy(), int(checkpoints[j, 0]), total,
+                          path_rows)
+        last_row = tail.rows(len(tail) - 1, None)
+        return PathSummary(tool=self.tool, spiral=spiral, points=total, angle_step=step,
+                           first=first_block, last=last_row, stats=stats)
+
+
+def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
+                            neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
+                            halo: Optional[float] = None, writer=None, options=None,
+                            arch: Optional[str] = None,
+                            progress: Optional[ProgressCallback] = None) -> PathSummary:
+    """Compute the tool path of a tiled cloud store and write it to ``out``.
+
+    Parameters
+    ----------
+    store : path
+        A tiled cloud store (``tpkern ingest --chunked``).
+    out : path
+        ``.csv`` / ``.zarr`` tool path, or with ``writer`` an NC program.
+    memory_limit : float
+        Bytes all workers together may use; sets the tile size.
+    scheduler : None, "threads", "processes", a Dask address or Client
+        See :class:`tpkern.schedulers.Scheduler`.
+    halo : float, optional
+        Halo in mm for both passes (default: 8 and 12 point spacings, the second added to
+        the largest tool-center shift).
+
+    Returns
+    -------
+    PathSummary
+        Its ``stats`` hold points, tiles (and how many a restart skipped), times.
+    """
+    run = TiledRun(store, out, tool=tool, spiral=spiral, neighbors=neighbors,
+                   memory_limit=memory_limit, scheduler=scheduler, halo=halo, arch=arch,
+                   progress=progress)
+    return run.run(writer=writer, options=options)
