@@ -12,7 +12,7 @@ from rich.table import Table
 
 from tpkern.registry import get_registry
 
-from ._common import err_console, handle_errors, load_cloud, save_cloud
+from ._common import err_console, handle_errors, load_cloud, progress_bar, save_cloud
 
 
 def ingest(
@@ -29,11 +29,37 @@ def ingest(
     resample: Annotated[Optional[float], typer.Option(
         help="Spiral probe: resample the scan onto a Cartesian grid of this spacing, mm (then "
              "use --neighbors 13 for the tool path).")] = None,
+    chunked: Annotated[bool, typer.Option(
+        help="Write a chunked store for tiled processing, streaming the input (memory-mapped "
+             ".npy, ASCII in blocks, X3P): grids become a height map, point lists XY bins.")] = False,
+    chunk: Annotated[int, typer.Option(
+        help="Height-map chunk side, nodes (--chunked).")] = 1024,
+    bin_points: Annotated[int, typer.Option(
+        help="Points per XY bin of a scattered cloud (--chunked).")] = 65536,
 ) -> None:
     """Read a measurement with a grid source and store it as a tpkern cloud.
 
-    Example: tpkern ingest scan.x3p -o scan.zarr
+    With --chunked the input is streamed into a chunked .zarr store, so a measurement larger
+    than memory can go to `tpkern toolpath` tile by tile.
+
+    Example: tpkern ingest scan.x3p -o scan.zarr --chunked
     """
+    if chunked:
+        from tpkern.ingest import ingest_chunked
+
+        with handle_errors():
+            if columns or resample:
+                raise ValueError("--chunked streams grids and point lists; --columns and "
+                                 "--resample need a whole-file ingest")
+            with progress_bar(False) as progress:
+                done = ingest_chunked(src, out, source=source, chunk=chunk,
+                                      bin_points=bin_points, progress=progress,
+                                      spacing=spacing)
+        err_console.print(f"wrote {done['points']:,} points to {out} as a "
+                          f"{done['layout']} store"
+                          + ("" if done["streamed"] else " (the source was read whole)"),
+                          highlight=False)
+        return
     with handle_errors():
         cloud = load_cloud(src, source, spacing=spacing, columns=columns, resample=resample)
         save_cloud(cloud, out)

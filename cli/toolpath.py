@@ -12,6 +12,7 @@ from tpkern.errors import CutCheckError
 from tpkern.io import write_toolpath
 from tpkern.nc import write_program
 from tpkern.registry import get_registry
+from tpkern.tiled import generate_toolpath_tiled
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
@@ -67,6 +68,22 @@ def toolpath(
         help="The tool's clearance angle, degrees: report slopes beyond it (implies --check).")] = None,
     strict: Annotated[bool, typer.Option(
         help="Make any gouging or clearance finding an error (implies --check): no output.")] = False,
+    tiled: Annotated[Optional[bool], typer.Option(
+        "--tiled/--in-memory", help="Process a chunked store (tpkern ingest --chunked) tile by "
+        "tile in bounded memory. Default: tiled when the cloud would not fit --memory-limit "
+        "or --scheduler is given.", show_default=False)] = None,
+    memory_limit: Annotated[str, typer.Option(
+        help="Memory the tiled run may use, all workers together (e.g. 2GB, 800MB); sets the "
+             "tile size.")] = "2GB",
+    scheduler: Annotated[Optional[str], typer.Option(
+        help="Where tiles run: threads or processes (Dask's local schedulers) or a Dask "
+             "scheduler address (tcp://host:8786). Default: one after the other, here.")] = None,
+    halo: Annotated[Optional[float], typer.Option(
+        help="Tile halo, mm (default: 8 point spacings for the normals, 12 beyond the largest "
+             "tool-center shift for the heights). Too small is an error, never a seam.")] = None,
+    tile_chunks: Annotated[Optional[int], typer.Option(
+        help="Tiles of this many store chunks a side, instead of what --memory-limit "
+             "picks.")] = None,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -74,6 +91,10 @@ def toolpath(
     the nose radius in the rake plane, and the tool-center height is interpolated linearly at
     every point of a steady-X spiral. Rows with NaN are dropped and counted. Z in the output
     is the tool tip (center - r_T); z is the tool center.
+
+    A chunked store (tpkern ingest --chunked) too large for --memory-limit is processed in
+    tiles with halos; a killed tiled run started again with the same options resumes where
+    it stopped (the work store .OUT.tpkern-work.zarr sits beside OUT until the end).
 
     Example: tpkern toolpath part.npy -o part_path.csv --tool-radius 0.5 --feed 0.005
     """
@@ -90,6 +111,20 @@ def toolpath(
                              ".zarr, or give --dialect for an NC program")
         options = nc_options_from(decimals, x_sign, c_sign, z_reference, z_offset,
                                   spindle_rpm, str(cloud)) if writer else None
+        limit = parse_bytes(memory_limit)
+        if use_tiles(cloud, tiled, limit, scheduler):
+            if interp != "linear" or normals != "plane-fit" or check or strict or clearance_angle:
+                raise ValueError("tiled runs compute linear paths from plane-fit normals; "
+                                 "--interp high-order, --normals scan-triangulation and the cut "
+                                 "checks need --in-memory")
+            with progress_bar(quiet) as progress:
+                summary = generate_toolpath_tiled(
+                    cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
+                    memory_limit=limit, scheduler=scheduler, halo=halo, writer=writer,
+                    options=options, arch=arch, tile_units=tile_chunks, progress=progress)
+            if not quiet:
+                print_tiled_summary(summary, out, time.perf_counter() - started)
+            return
         t = time.perf_counter()
         data = load_cloud(cloud, source, spacing=spacing)
         read_s = time.perf_counter() - t
@@ -120,3 +155,53 @@ def toolpath(
                           f"wrote {out}", highlight=False)
         err_console.print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items())
                           + f"; total {time.perf_counter() - started:.2f}", highlight=False)
+
+
+def parse_bytes(text: str) -> float:
+    """'2GB', '800MB', '1.5G', '3e9' -> bytes (decimal units)."""
+    import re
+
+    match = re.fullmatch(r"\s*([0-9.eE+]+)\s*([kKmMgGtT]?)(i?[bB])?\s*", text)
+    try:
+        value = float(match.group(1)) if match else float("nan")
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise ValueError(f"--memory-limit {text!r}: expected a size such as 2GB or 800MB")
+    scale = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}[match.group(2).lower()]
+    if match.group(3) and match.group(3).lower().startswith("i"):
+        scale = {"": 1, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}[match.group(2).lower()]
+    return value * scale
+
+
+def use_tiles(cloud: Path, tiled: Optional[bool], limit: float, scheduler) -> bool:
+    """Tiled when asked, or for a chunked store too big for the limit (or with a scheduler)."""
+    from tpkern.chunked import is_chunked, open_chunked
+    from tpkern.tiled import BASE_BYTES, BYTES_NORMALS
+
+    chunked = is_chunked(cloud)
+    if tiled and not chunked:
+        raise ValueError(f"{cloud}: --tiled needs a chunked store; make one with "
+                         f"tpkern ingest {cloud} -o {cloud.stem}.zarr --chunked")
+    if tiled is not None:
+        return tiled
+    if not chunked:
+        return False
+    return (scheduler is not None
+            or open_chunked(cloud).points_valid * BYTES_NORMALS + BASE_BYTES > limit)
+
+
+def print_tiled_summary(summary, out: Path, seconds: float) -> None:
+    s = summary.stats
+    resumed = s["tiles_resumed"]
+    err_console.print(
+        f"points read {s['points_read']:,}, dropped (NaN) {s['points_dropped']:,}; tiles "
+        f"{s['tiles'][0]} (normals) and {s['tiles'][1]} (heights) on {s['scheduler']}"
+        + (f", resumed with {resumed['normals']} + {resumed['heights']} done"
+           if resumed["normals"] or resumed["heights"] else ""), highlight=False)
+    err_console.print(
+        f"spiral {s['spiral_points']:,} points, r_out {summary.spiral.r_out:.6f} mm (cloud covers "
+        f"{s['covered_radius']:.6f} mm); largest tool-center shift {s['largest_shift_mm']:.6f} "
+        f"mm; wrote {out}", highlight=False)
+    err_console.print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in s["seconds"].items())
+                      + f"; total {seconds:.2f}", highlight=False)

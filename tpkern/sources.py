@@ -38,6 +38,16 @@ class GridSource(ABC):
     def open(self, path: Path) -> Cloud:
         """Read ``path``; raise :class:`tpkern.CloudFormatError` naming the file and field."""
 
+    def open_rows(self, path: Path, **options):
+        """Stream a gridded file without reading it whole: ``(grid, blocks, attrs)``.
+
+        ``grid`` is a :class:`tpkern.GridInfo`, ``blocks`` an iterator of consecutive rows of
+        heights (r, nx) in mm (NaN: no point), ``attrs`` free metadata. Return None where
+        the file cannot be streamed; ``tpkern ingest --chunked`` then reads it with
+        :meth:`open`. Optional: the default returns None.
+        """
+        return None
+
     def write(self, cloud: Cloud, path: Path) -> None:
         """Write ``cloud`` to ``path`` atomically (only where ``can_write``)."""
         raise NotImplementedError(f"grid source {self.name!r} cannot write")

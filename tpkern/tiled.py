@@ -49,8 +49,9 @@ from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
 HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
-BYTES_PER_POINT = 360         # peak bytes per window point, both passes (measured ~300)
-BASE_BYTES = 600e6            # the interpreter, Taichi and zarr before any tile
+BYTES_NORMALS = 300           # peak bytes per window point in pass 1
+BYTES_HEIGHTS = 200           # ... and in pass 2
+BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
 CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
 BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
 SECTORS_MAX = 720
@@ -71,13 +72,15 @@ class TileJob:
     per_side: int
     sectors: int
     spacing: float
+    memory_limit: float
 
 
 def work_path_for(out: Path) -> Path:
     return out.with_name(f".{out.name}.tpkern-work.zarr")
 
 
-def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float) -> int:
+def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
+                   bytes_per_point: float) -> int:
     """The largest tile (in units a side) whose window fits the memory limit per worker."""
     budget = memory_limit / max(workers, 1) - BASE_BYTES
     if isinstance(getattr(cloud, "chunk", None), tuple):
@@ -90,13 +93,13 @@ def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float) -> int
     per = 1
     while per < max(cloud.units):
         nxt = per + 1
-        if np.prod(nxt * unit + 2 * halo_pts) * BYTES_PER_POINT > budget:
+        if np.prod(nxt * unit + 2 * halo_pts) * bytes_per_point > budget:
             break
         per = nxt
-    if np.prod(unit + 2 * halo_pts) * BYTES_PER_POINT > budget:
+    if np.prod(unit + 2 * halo_pts) * bytes_per_point > budget:
         raise ToolpathParameterError(
             f"--memory-limit {memory_limit / 1e9:.2f} GB leaves no room for one chunk and its "
-            f"halo per worker ({np.prod(unit + 2 * halo_pts) * BYTES_PER_POINT / 1e9:.2f} GB "
+            f"halo per worker ({np.prod(unit + 2 * halo_pts) * bytes_per_point / 1e9:.2f} GB "
             f"with {workers} worker(s)); raise it or re-ingest with smaller chunks")
     return per
 
@@ -221,6 +224,7 @@ class TiledRun:
     def __init__(self, store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
                  neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
                  halo: Optional[float] = None, arch: Optional[str] = None,
+                 tile_units: Optional[int] = None,
                  progress: Optional[ProgressCallback] = None):
         self.store, self.out = Path(store), Path(out)
         self.cloud = open_chunked(self.store)
@@ -230,14 +234,15 @@ class TiledRun:
         spacing = self.cloud.typical_spacing
         halo_normals = halo if halo is not None else HALO_NORMALS_SPACINGS * spacing
         halo_centers = halo if halo is not None else HALO_CENTERS_SPACINGS * spacing
-        per = tiles_per_side(self.cloud, memory_limit, self.scheduler.workers,
-                             max(halo_normals, tool.radius + halo_centers))
+        self.tile_units = tile_units
+        per = tile_units or tiles_per_side(self.cloud, memory_limit, self.scheduler.workers,
+                                           halo_normals, BYTES_NORMALS)
         self.tiles = plan_tiles(self.cloud.units, per)
         sectors = int(np.clip(np.sqrt(self.cloud.points_valid) / 2, 8, SECTORS_MAX))
         self.work_path = work_path_for(self.out)
         self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
                            neighbors, float(halo_normals), float(halo_centers), arch, per,
-                           sectors, spacing)
+                           sectors, spacing, float(memory_limit))
         self.resumed = {"normals": 0, "heights": 0}
 
     # -- the work store -----------------------------------------------------------------------
@@ -249,7 +254,9 @@ class TiledRun:
                     "spiral": dataclasses.asdict(self.spiral_given),
                     "neighbors": self.neighbors, "halo": [self.job.halo_normals,
                                                           self.job.halo_centers],
-                    "per_side": self.job.per_side, "tiles": len(self.tiles)}
+                    "per_side": self.job.per_side, "tiles": len(self.tiles),
+                    "memory_limit": self.job.memory_limit, "tile_units": self.tile_units,
+                    "workers": self.scheduler.workers}
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
 
     def _open_work(self):
@@ -268,12 +275,11 @@ class TiledRun:
             shutil.rmtree(self.work_path)
         work = zarr.open_group(str(self.work_path), mode="w", zarr_format=3)
         n = len(self.tiles)
-        work.create_array("done", shape=(2, n), dtype="int8", chunks=(1, 1), fill_value=0)
+        work.create_array("done", shape=(n,), dtype="int8", chunks=(1,), fill_value=0)
         work.create_array("shift", shape=(n,), dtype="float64", chunks=(1,), fill_value=0.0)
         work.create_array("owned", shape=(n,), dtype="int64", chunks=(1,), fill_value=0)
         work.create_array("sector_reach", shape=(n, self.job.sectors), dtype="float64",
                           chunks=(1, self.job.sectors), fill_value=0.0)
-        work.create_array("non_delaunay", shape=(n,), dtype="int64", chunks=(1,), fill_value=0)
         self.cloud.create_center_array(work)
         work.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 1, "job": fingerprint,
                                 "output": str(self.out)}
@@ -297,16 +303,16 @@ class TiledRun:
         work, resumed = self._open_work()
         done = np.asarray(work["done"][...])
         n = len(self.tiles)
-        self.resumed["normals"] = int(done[0].sum())
+        self.resumed["normals"] = int(done.sum())
 
-        pending = [t for t in self.tiles if not done[0, t.number]]
+        pending = [t for t in self.tiles if not done[t.number]]
         finished = [n - len(pending)]
 
         def record_normals(tile, stats):
             work["shift"][tile.number] = stats["shift"]
             work["owned"][tile.number] = stats["owned"]
             work["sector_reach"][tile.number] = stats["reach"]
-            work["done"][0, tile.number] = 1
+            work["done"][tile.number] = 1
             finished[0] += 1
             self._report("tiles: normals", finished[0], n)
 
@@ -331,9 +337,20 @@ class TiledRun:
                               chunks=(CHECKPOINT_POINTS, 4), fill_value=np.nan, compressors=None)
         path_rows = work["path"]
 
-        done = np.asarray(work["done"][...])
-        self.resumed["heights"] = int(done[1].sum())
-        pending = [t for t in self.tiles if not done[1, t.number]]
+        # pass 2 tiles: sized for the halo the largest shift asks for
+        job = dataclasses.replace(self.job, per_side=self.tile_units or tiles_per_side(
+            self.cloud, self.job.memory_limit, self.scheduler.workers,
+            shift + self.job.halo_centers, BYTES_HEIGHTS))
+        tiles = plan_tiles(self.cloud.units, job.per_side)
+        if "done_heights" not in work:
+            work.create_array("done_heights", shape=(len(tiles),), dtype="int8", chunks=(1,),
+                              fill_value=0)
+            work.create_array("non_delaunay", shape=(len(tiles),), dtype="int64", chunks=(1,),
+                              fill_value=0)
+        done = np.asarray(work["done_heights"][...])
+        self.resumed["heights"] = int(done.sum())
+        pending = [t for t in tiles if not done[t.number]]
+        n = len(tiles)
         finished = [n - len(pending)]
 
         def record_heights(tile, result):
@@ -341,12 +358,12 @@ class TiledRun:
             if index.size:
                 path_rows.set_orthogonal_selection((index, slice(None)), values)
             work["non_delaunay"][tile.number] = non_delaunay
-            work["done"][1, tile.number] = 1
+            work["done_heights"][tile.number] = 1
             finished[0] += 1
             self._report("tiles: heights", finished[0], n)
 
         t = time.perf_counter()
-        task = functools.partial(heights_task, self.job, spiral, checkpoints, shift, covered)
+        task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered)
         self.scheduler.run(task, pending, record_heights)
         timings["interpolation"] = time.perf_counter() - t
 
@@ -356,7 +373,8 @@ class TiledRun:
                  "neighbors": self.neighbors, "normals": "plane-fit", "interp": "linear",
                  "covered_radius": covered, "spiral_points": total,
                  "non_delaunay_points": int(np.asarray(work["non_delaunay"][...]).sum()),
-                 "tiles": n, "tiles_per_side_units": self.job.per_side,
+                 "tiles": [len(self.tiles), len(tiles)],
+                 "tiles_per_side_units": [self.job.per_side, job.per_side],
                  "tiles_resumed": dict(self.resumed), "largest_shift_mm": shift,
                  "halo_mm": [self.job.halo_normals, shift + self.job.halo_centers],
                  "scheduler": self.scheduler.name, "seconds": timings}
@@ -418,7 +436,7 @@ class TiledRun:
 def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
                             neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
                             halo: Optional[float] = None, writer=None, options=None,
-                            arch: Optional[str] = None,
+                            arch: Optional[str] = None, tile_units: Optional[int] = None,
                             progress: Optional[ProgressCallback] = None) -> PathSummary:
     """Compute the tool path of a tiled cloud store and write it to ``out``.
 
@@ -435,6 +453,8 @@ def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral =
     halo : float, optional
         Halo in mm for both passes (default: 8 and 12 point spacings, the second added to
         the largest tool-center shift).
+    tile_units : int, optional
+        Tiles of this many chunks (bins) a side, instead of the size the memory limit picks.
 
     Returns
     -------
@@ -443,5 +463,5 @@ def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral =
     """
     run = TiledRun(store, out, tool=tool, spiral=spiral, neighbors=neighbors,
                    memory_limit=memory_limit, scheduler=scheduler, halo=halo, arch=arch,
-                   progress=progress)
+                   tile_units=tile_units, progress=progress)
     return run.run(writer=writer, options=options)

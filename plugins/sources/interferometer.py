@@ -67,67 +67,106 @@ class X3PSource(GridSource):
 
     def open(self, path: Path) -> Cloud:
         path = Path(path)
-        try:
-            archive = zipfile.ZipFile(path)
-        except (zipfile.BadZipFile, OSError) as exc:
-            raise CloudFormatError(f"{path}: not an X3P file (bad zip: {exc})") from None
-        with archive:
-            names = archive.namelist()
-            if "main.xml" not in names:
-                raise CloudFormatError(f"{path}: main.xml is missing from the X3P archive")
-            xml_bytes = archive.read("main.xml")
-            self._check_main_checksum(archive, names, xml_bytes, path)
-            try:
-                root = ET.fromstring(xml_bytes)
-            except ET.ParseError as exc:
-                raise CloudFormatError(f"{path}: main.xml is not valid XML ({exc})") from None
-            feature = _text(root, "FeatureType", path, "Record1")
-            if feature != "SUR":
-                raise CloudFormatError(f"{path}: Record1/FeatureType is {feature!r}; tpkern "
-                                       "reads areal surfaces (SUR)")
-            axes = {a: _child(root, a, path, "Record1/Axes") for a in ("CX", "CY", "CZ")}
-            for a in ("CX", "CY"):
-                if _text(axes[a], "AxisType", path, f"Axes/{a}") != "I":
-                    raise CloudFormatError(f"{path}: Axes/{a}/AxisType is not 'I' (incremental):"
-                                           " only regular grids are read")
-            dx = _text(axes["CX"], "Increment", path, "Axes/CX", float)
-            dy = _text(axes["CY"], "Increment", path, "Axes/CY", float)
-            x0 = self._optional_float(axes["CX"], "Offset")
-            y0 = self._optional_float(axes["CY"], "Offset")
-            dtype_code = _text(axes["CZ"], "DataType", path, "Axes/CZ")
-            if dtype_code not in X3P_DTYPES:
-                raise CloudFormatError(f"{path}: Axes/CZ/DataType {dtype_code!r} unknown; "
-                                       f"expected one of {', '.join(X3P_DTYPES)}")
-            nx = _text(root, "SizeX", path, "Record3/MatrixDimension", int)
-            ny = _text(root, "SizeY", path, "Record3/MatrixDimension", int)
-            nz = _text(root, "SizeZ", path, "Record3/MatrixDimension", int)
-            if nx < 1 or ny < 1 or nz != 1:
-                raise CloudFormatError(f"{path}: MatrixDimension {nx} x {ny} x {nz} is not a "
-                                       "single height map")
-            link = _text(root, "PointDataLink", path, "Record3/DataLink")
-            if link not in names:
-                raise CloudFormatError(f"{path}: point data {link!r} named in main.xml is "
-                                       "missing from the archive")
-            raw = archive.read(link)
-            md5 = self._optional_text(root, "MD5ChecksumPointData")
+        with self._archive(path) as archive:
+            h = self._header(archive, path)
+            raw = archive.read(h["link"])
+            md5 = h["md5"]
             if md5 and hashlib.md5(raw).hexdigest().lower() != md5.lower():
-                raise CloudFormatError(f"{path}: checksum mismatch: {link} has MD5 "
+                raise CloudFormatError(f"{path}: checksum mismatch: {h['link']} has MD5 "
                                        f"{hashlib.md5(raw).hexdigest()}, main.xml says {md5}")
-            dtype = np.dtype(X3P_DTYPES[dtype_code])
+            dtype, nx, ny = h["dtype"], h["nx"], h["ny"]
             if len(raw) != nx * ny * dtype.itemsize:
-                raise CloudFormatError(f"{path}: {link} holds {len(raw)} bytes, but "
-                                       f"{nx} x {ny} {dtype_code} values need "
+                raise CloudFormatError(f"{path}: {h['link']} holds {len(raw)} bytes, but "
+                                       f"{nx} x {ny} {h['code']} values need "
                                        f"{nx * ny * dtype.itemsize}")
             z = np.frombuffer(raw, dtype=dtype).astype(np.float64).reshape(ny, nx)
-            if dtype_code in "IL":
-                z = z * (self._optional_float(axes["CZ"], "Increment") or 1.0)
-                valid = self._optional_text(root, "ValidPointsLink")
-                if valid and valid in names:
+            if h["code"] in "IL":
+                z = z * (self._optional_float(h["axes"]["CZ"], "Increment") or 1.0)
+                valid = self._optional_text(h["root"], "ValidPointsLink")
+                if valid and valid in h["names"]:
                     bits = np.unpackbits(np.frombuffer(archive.read(valid), np.uint8),
                                          bitorder="little")[: nx * ny]
                     z = np.where(bits.reshape(ny, nx).astype(bool), z, np.nan)
-        return grid_cloud(z * M_TO_MM, (x0 * M_TO_MM, y0 * M_TO_MM),
-                          (dx * M_TO_MM, dy * M_TO_MM), {"source": str(path), "format": "x3p"})
+        return grid_cloud(z * M_TO_MM, h["origin"], h["spacing"],
+                          {"source": str(path), "format": "x3p"})
+
+    def open_rows(self, path: Path, rows: int = 256):
+        """Stream the height map in blocks of rows (float data; integer data reads whole)."""
+        path = Path(path)
+        with self._archive(path) as archive:
+            h = self._header(archive, path)
+        if h["code"] in "IL":
+            return None
+        grid = GridInfo(h["origin"], h["spacing"], (h["ny"], h["nx"]))
+
+        def blocks():
+            digest = hashlib.md5()
+            dtype, nx = h["dtype"], h["nx"]
+            with self._archive(path) as archive, archive.open(h["link"]) as data:
+                for start in range(0, h["ny"], rows):
+                    count = min(rows, h["ny"] - start)
+                    raw = data.read(count * nx * dtype.itemsize)
+                    digest.update(raw)
+                    if len(raw) != count * nx * dtype.itemsize:
+                        raise CloudFormatError(f"{path}: {h['link']} ends at row {start}; "
+                                               f"main.xml announces {h['ny']} rows")
+                    yield np.frombuffer(raw, dtype=dtype).astype(np.float64).reshape(
+                        count, nx) * M_TO_MM
+            if h["md5"] and digest.hexdigest().lower() != h["md5"].lower():
+                raise CloudFormatError(f"{path}: checksum mismatch: {h['link']} has MD5 "
+                                       f"{digest.hexdigest()}, main.xml says {h['md5']}")
+
+        return grid, blocks(), {"source": str(path), "format": "x3p"}
+
+    @staticmethod
+    def _archive(path: Path) -> zipfile.ZipFile:
+        try:
+            return zipfile.ZipFile(path)
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise CloudFormatError(f"{path}: not an X3P file (bad zip: {exc})") from None
+
+    def _header(self, archive, path: Path) -> dict:
+        """main.xml checked and read: the grid, the data type and where the data lie."""
+        names = archive.namelist()
+        if "main.xml" not in names:
+            raise CloudFormatError(f"{path}: main.xml is missing from the X3P archive")
+        xml_bytes = archive.read("main.xml")
+        self._check_main_checksum(archive, names, xml_bytes, path)
+        try:
+            root = ET.fromstring(xml_bytes)
+        except ET.ParseError as exc:
+            raise CloudFormatError(f"{path}: main.xml is not valid XML ({exc})") from None
+        feature = _text(root, "FeatureType", path, "Record1")
+        if feature != "SUR":
+            raise CloudFormatError(f"{path}: Record1/FeatureType is {feature!r}; tpkern "
+                                   "reads areal surfaces (SUR)")
+        axes = {a: _child(root, a, path, "Record1/Axes") for a in ("CX", "CY", "CZ")}
+        for a in ("CX", "CY"):
+            if _text(axes[a], "AxisType", path, f"Axes/{a}") != "I":
+                raise CloudFormatError(f"{path}: Axes/{a}/AxisType is not 'I' (incremental):"
+                                       " only regular grids are read")
+        dx = _text(axes["CX"], "Increment", path, "Axes/CX", float)
+        dy = _text(axes["CY"], "Increment", path, "Axes/CY", float)
+        x0 = self._optional_float(axes["CX"], "Offset")
+        y0 = self._optional_float(axes["CY"], "Offset")
+        dtype_code = _text(axes["CZ"], "DataType", path, "Axes/CZ")
+        if dtype_code not in X3P_DTYPES:
+            raise CloudFormatError(f"{path}: Axes/CZ/DataType {dtype_code!r} unknown; "
+                                   f"expected one of {', '.join(X3P_DTYPES)}")
+        nx = _text(root, "SizeX", path, "Record3/MatrixDimension", int)
+        ny = _text(root, "SizeY", path, "Record3/MatrixDimension", int)
+        nz = _text(root, "SizeZ", path, "Record3/MatrixDimension", int)
+        if nx < 1 or ny < 1 or nz != 1:
+            raise CloudFormatError(f"{path}: MatrixDimension {nx} x {ny} x {nz} is not a "
+                                   "single height map")
+        link = _text(root, "PointDataLink", path, "Record3/DataLink")
+        if link not in names:
+            raise CloudFormatError(f"{path}: point data {link!r} named in main.xml is "
+                                   "missing from the archive")
+        return {"names": names, "root": root, "axes": axes, "code": dtype_code,
+                "dtype": np.dtype(X3P_DTYPES[dtype_code]), "nx": nx, "ny": ny, "link": link,
+                "md5": self._optional_text(root, "MD5ChecksumPointData"),
+                "origin": (x0 * M_TO_MM, y0 * M_TO_MM), "spacing": (dx * M_TO_MM, dy * M_TO_MM)}
 
     @staticmethod
     def _check_main_checksum(archive, names, xml_bytes, path):
@@ -234,6 +273,25 @@ class GriddedNpySource(GridSource):
             origin = (-(nx - 1) / 2 * spacing, -(ny - 1) / 2 * spacing)
         return grid_cloud(np.asarray(z, float), origin, (spacing, spacing),
                           {"source": str(path), "format": "npy-grid"})
+
+    def open_rows(self, path: Path, *, spacing: Optional[float] = None,
+                  origin: Optional[tuple[float, float]] = None, rows: int = 256):
+        """Stream the height map from a memory map, a block of rows at a time."""
+        path = Path(path)
+        if spacing is None or not spacing > 0:
+            raise CloudFormatError(f"{path}: a gridded .npy needs its spacing in mm (--spacing)")
+        try:
+            z = np.load(path, mmap_mode="r", allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
+            raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+        if z.ndim != 2:
+            raise CloudFormatError(f"{path}: array has shape {z.shape}, expected z[ny, nx]")
+        ny, nx = z.shape
+        if origin is None:
+            origin = (-(nx - 1) / 2 * spacing, -(ny - 1) / 2 * spacing)
+        grid = GridInfo(tuple(map(float, origin)), (float(spacing), float(spacing)), (ny, nx))
+        blocks = (np.asarray(z[i:i + rows], dtype=np.float64) for i in range(0, ny, rows))
+        return grid, blocks, {"source": str(path), "format": "npy-grid"}
 
 
 
