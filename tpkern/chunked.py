@@ -79,8 +79,15 @@ class Window:
 
     def inside_distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from each XY to the nearest open side (inf when none is open)."""
-        xy = np.asarray(xy)[:, :2]
-        return np.minimum((xy - self.open_lo).min(axis=1), (self.open_hi - xy).min(axis=1))
+        xy = np.asarray(xy)
+        room = np.full(xy.shape[0], np.inf)
+        for axis in (0, 1):  # column by column, and only the open sides
+            column = xy[:, axis]
+            if np.isfinite(self.open_lo[axis]):
+                np.minimum(room, column - self.open_lo[axis], out=room)
+            if np.isfinite(self.open_hi[axis]):
+                np.minimum(room, self.open_hi[axis] - column, out=room)
+        return room
 
 
 def _read_meta(path: Path):
@@ -313,7 +320,7 @@ class BinnedCloud:
 
 
 def plan_tiles(units: tuple[int, int], per_side: int) -> list[Tile]:
-    """Tiles of ``per_side`` x ``per_side`` units over a unit grid, row-major."""
+    """Tiles of at most ``per_side`` x ``per_side`` units over a unit grid, row-major."""
     per_side = max(int(per_side), 1)
     tiles = []
     for uy0 in range(0, units[0], per_side):
@@ -321,6 +328,13 @@ def plan_tiles(units: tuple[int, int], per_side: int) -> list[Tile]:
             tiles.append(Tile(len(tiles), uy0, min(uy0 + per_side, units[0]),
                               ux0, min(ux0 + per_side, units[1])))
     return tiles
+
+
+def tile_index(uy: np.ndarray, ux: np.ndarray, units: tuple[int, int],
+               per_side: int) -> np.ndarray:
+    """The tile number of units (uy, ux) in :func:`plan_tiles`' numbering."""
+    per_side = max(int(per_side), 1)
+    return (uy // per_side) * (-(-units[1] // per_side)) + ux // per_side
 
 
 # -- writing stores ----------------------------------------------------------------------------
@@ -451,7 +465,8 @@ def _finite_rows(block) -> np.ndarray:
 
 
 def read_whole(path) -> tuple[np.ndarray, Optional[GridInfo], dict]:
-    """All points of a tiled store (row-major nodes or bin order), NaN rows included."""
+    """All points of a tiled store: every node row-major (NaN where none), or the points of
+    every bin in bin order."""
     cloud = open_chunked(path)
     if isinstance(cloud, HeightMapCloud):
         z = np.asarray(cloud.height[...], dtype=np.float64)
@@ -464,7 +479,11 @@ def read_whole(path) -> tuple[np.ndarray, Optional[GridInfo], dict]:
         points[:, 2] = z.ravel()
         grid = GridInfo(tuple(cloud.origin), tuple(cloud.spacing), cloud.shape)
         return points, grid, cloud.meta
-    return np.asarray(cloud.points[...], dtype=np.float64), None, cloud.meta
+    rows = np.asarray(cloud.points[...], dtype=np.float64)
+    keep = np.zeros(rows.shape[0], dtype=bool)  # the bins' points, not their padding
+    for start, count in zip(cloud.bin_start[:-1], cloud.bin_count):
+        keep[start:start + count] = True
+    return rows[keep], None, cloud.meta
 
 
 def iter_height_rows(path, rows: int = 256) -> Iterator[np.ndarray]:

@@ -145,8 +145,25 @@ def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, stat
         weight[rows] = np.column_stack([bary, 1.0 - bary.sum(axis=1)])
         triangle[rows] = near[patch.simplices[simplex[inside]]]
         status[rows] = interpolate.STATUS_CONTAINING
-        # the patch's answer depends on the points of its box: reach to its farthest corner
-        corner = np.maximum(np.abs(query_xy[rows] - lo), np.abs(query_xy[rows] - hi))
-        reach[rows] = np.hypot(corner[:, 0], corner[:, 1])
+        reach[rows] = _patch_reach(centers[triangle[rows], :2], query_xy[rows], lo, hi)
         outside.append(group[~inside])
     return np.concatenate(outside) if outside else queries[:0]
+
+
+def _patch_reach(vertices: np.ndarray, query: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray) -> np.ndarray:
+    """How far the answer of a patch query depends on points: the triangle is Delaunay when
+    its circumcircle is empty, so the circle's far side, if the circle lies in the patch box;
+    else the box's farthest corner."""
+    a, b, c = vertices[:, 0], vertices[:, 1], vertices[:, 2]
+    ab, ac = b - a, c - a
+    d = 2.0 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (ac[:, 1] * (ab ** 2).sum(1) - ab[:, 1] * (ac ** 2).sum(1)) / d
+        uy = (ab[:, 0] * (ac ** 2).sum(1) - ac[:, 0] * (ab ** 2).sum(1)) / d
+    center = a + np.column_stack([ux, uy])
+    radius = np.hypot(ux, uy)
+    reach = np.hypot(*(query - center).T) + radius
+    inside = ((center - radius[:, None] > lo) & (center + radius[:, None] < hi)).all(axis=1)
+    corner = np.maximum(np.abs(query - lo), np.abs(query - hi))
+    return np.where(inside & np.isfinite(reach), reach, np.hypot(corner[:, 0], corner[:, 1]))

@@ -26,7 +26,6 @@ import dataclasses
 import functools
 import hashlib
 import json
-import math
 import shutil
 import time
 from dataclasses import dataclass
@@ -36,9 +35,10 @@ from typing import Optional
 import numpy as np
 
 from . import runtime
-from .chunked import Tile, open_chunked, plan_tiles
+from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
 from .interpolation import linear_weights
+from .kernels import offset
 from .neighbours import build_cell_index, check_k
 from .normals import estimate_normals, raise_for_flags
 from .progress import ProgressCallback
@@ -124,30 +124,36 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors)}
     if stats["owned"]:
-        check_k(job.neighbors, points.shape[0])
+        check_k(job.neighbors, max(points.shape[0], job.neighbors))
+        if points.shape[0] < job.neighbors:
+            p = points[owned][0]
+            raise HaloError(
+                f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
+                f"fewer than k_n = {job.neighbors}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm "
+                f"(sparse data); rerun with a --halo above {job.halo_normals:.4f} mm")
         reach = np.empty(points.shape[0])
         flags = np.zeros(points.shape[0], dtype=np.int32)
         with KERNEL_LOCK:
             normals = estimate_normals(points, job.neighbors, index=build_cell_index(points),
                                        reach=reach, flags=flags)
-        raise_for_flags(points[owned], flags[owned])
-        room = window.inside_distance(points[owned])
-        short = np.flatnonzero(reach[owned] >= room)
+        mine = points[owned]
+        raise_for_flags(mine, flags[owned])
+        room = window.inside_distance(mine)
+        reach = reach[owned]
+        short = np.flatnonzero(reach >= room)
         if short.size:
-            p = points[owned][short[0]]
-            need = float((reach[owned] - room).max())
+            p = mine[short[0]]
+            need = float((reach - room).max())
             raise HaloError(
                 f"{job.store}: tile {tile.number}: {short.size} point(s) have neighbours beyond "
                 f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
                 f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with --halo "
                 f"{job.halo_normals + need + job.spacing:.4f} or more")
         with KERNEL_LOCK:
-            centers = tool_center_cloud(points[owned], normals[owned], job.tool)
-            from .kernels import offset
-
+            centers = tool_center_cloud(mine, normals[owned], job.tool)
             offset.sector_reach(centers, stats["reach"])
-        shift = np.hypot(*(centers[:, :2] - points[owned][:, :2]).T)
-        stats["shift"] = float(shift.max())
+        shift2 = (centers[:, 0] - mine[:, 0]) ** 2 + (centers[:, 1] - mine[:, 1]) ** 2
+        stats["shift"] = float(np.sqrt(shift2.max()))
     else:
         centers = np.empty((0, 3))
     cloud.write_centers(_work(job), tile, window, centers)
@@ -164,8 +170,6 @@ def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np
     slack = 1e-9 * (1 + spiral.r_out)
     phi_lo = (spiral.r_out - rho_max - slack) * 360.0 / spiral.feed
     phi_hi = (spiral.r_out - rho_min + slack) * 360.0 / spiral.feed
-    per = job.per_side
-    ntx = math.ceil(cloud.units[1] / per)
     parts = []
     for j in range(checkpoints.shape[0] - 1):
         first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
@@ -174,7 +178,7 @@ def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np
         phi = swept_angles(spiral, checkpoints[j, 1:].copy(), last - first)
         c, xy = angles_to_points(spiral, phi)
         uy, ux = cloud.unit_of(xy)
-        mine = np.flatnonzero((uy // per) * ntx + ux // per == tile.number)
+        mine = np.flatnonzero(tile_index(uy, ux, cloud.units, job.per_side) == tile.number)
         if mine.size:
             parts.append((first + mine, c[mine], xy[mine]))
     if not parts:

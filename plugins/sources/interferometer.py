@@ -202,8 +202,8 @@ class X3PSource(GridSource):
         raw = z_m.tobytes()
         (x0, y0), (dx, dy) = cloud.grid.origin, cloud.grid.spacing
         main = _MAIN_XML.format(
-            ns=X3P_NAMESPACE, dx=repr(dx / M_TO_MM), dy=repr(dy / M_TO_MM),
-            x0=repr(x0 / M_TO_MM), y0=repr(y0 / M_TO_MM), nx=nx, ny=ny,
+            ns=X3P_NAMESPACE, dx=repr(float(dx / M_TO_MM)), dy=repr(float(dy / M_TO_MM)),
+            x0=repr(float(x0 / M_TO_MM)), y0=repr(float(y0 / M_TO_MM)), nx=nx, ny=ny,
             md5=hashlib.md5(raw).hexdigest(), comment=str(cloud.attrs.get("source", "")),
         ).encode("utf-8")
         with atomic_path(path) as tmp:

@@ -1,0 +1,286 @@
+"""Tiled processing of chunked stores: the same path as in memory, restarts, Dask, halos.
+
+Tolerances: the tiled path must equal the in-memory path within 1e-12 mm (1e-6 nm) in every
+column; by construction (same points in the same order in every window) it is bit-identical.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tpkern
+from tpkern.chunked import open_chunked, write_binned, write_height_map
+from tpkern.errors import HaloError
+from tpkern.io import read_cloud, read_toolpath
+from tpkern.sampling import halton_disc
+from tpkern.surfaces import CosineSurface
+from tpkern.tiled import TiledRun, generate_toolpath_tiled, normals_task
+from tpkern.types import GridInfo, Spiral, Tool
+
+TOL_MM = 1e-12
+TOOL = Tool(radius=0.5)
+SPIRAL = Spiral(feed=0.05)
+
+
+def height_map_store(path: Path, n: int = 601, chunk: int = 128, radius: float = 6.0) -> Path:
+    """z1 b = 1 on an n x n map over [-radius, radius]^2, NaN outside the disc and in a ring
+    of dropouts (2.0 < r < 2.05 mm), written as a chunked height map."""
+    h = 2 * radius / (n - 1)
+    x = -radius + np.arange(n) * h
+    surface = CosineSurface(1.0)
+
+    def rows():
+        for i in range(0, n, 50):
+            yy = x[i:i + 50, None]
+            z = surface.height(x[None, :], yy)
+            r = np.hypot(x[None, :], yy)
+            z[(r > radius) | ((r > 2.0) & (r < 2.05))] = np.nan
+            yield z
+
+    write_height_map(path, rows(), GridInfo((-radius, -radius), (h, h), (n, n)), chunk=chunk)
+    return path
+
+
+@pytest.fixture(scope="module")
+def grid_store(tmp_path_factory):
+    return height_map_store(tmp_path_factory.mktemp("tiled") / "part.zarr")
+
+
+def assert_same_path(a, b):
+    assert len(a) == len(b)
+    for name in ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz"):
+        assert np.max(np.abs(getattr(a, name) - getattr(b, name))) <= TOL_MM, name
+
+
+def test_height_map_tiles_give_the_in_memory_path(grid_store, tmp_path):
+    out = tmp_path / "tiled.zarr"
+    summary = generate_toolpath_tiled(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
+    assert summary.stats["tiles"][0] >= 16 and summary.stats["tiles"][1] >= 16
+    in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=TOOL, spiral=SPIRAL)
+    tiled = read_toolpath(out)
+    assert_same_path(tiled, in_memory)
+    assert summary.stats["points_used"] == in_memory.stats["points_used"]
+    assert summary.stats["covered_radius"] == in_memory.stats["covered_radius"]
+    assert not out.with_name(f".{out.name}.tpkern-work.zarr").exists()  # cleaned up
+
+
+def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
+    import zarr
+
+    run = TiledRun(grid_store, tmp_path / "p.csv", tool=TOOL, spiral=SPIRAL, tile_units=1)
+    run._open_work()
+    for tile in run.tiles:
+        normals_task(run.job, tile)
+    tiled = np.asarray(zarr.open_group(run.job.work)["center"][...]).reshape(-1, 3)
+    points, _ = tpkern.clean_points(read_cloud(grid_store).points)
+    whole = tpkern.tool_center_cloud(points, tpkern.estimate_normals(points, 5), TOOL)
+    tiled = tiled[np.isfinite(tiled[:, 0])]
+    assert tiled.shape == whole.shape
+    assert np.max(np.abs(tiled - whole)) <= TOL_MM
+
+
+def test_scattered_bins_give_the_in_memory_path(tmp_path):
+    xy = halton_disc(4.0, 60_000)
+    points = CosineSurface(1.0).sample(xy)
+    store = tmp_path / "halton.zarr"
+    write_binned(store, lambda: iter([points[:25_000], points[25_000:]]), bin_points=2_000)
+    assert open_chunked(store).units[0] * open_chunked(store).units[1] >= 16
+    out = tmp_path / "tiled.csv"
+    summary = generate_toolpath_tiled(store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
+    assert summary.stats["tiles"][0] >= 16
+    cloud = read_cloud(store)
+    assert len(cloud) == len(points)  # every point kept, in bin order
+    in_memory = tpkern.generate_toolpath(cloud, tool=TOOL, spiral=SPIRAL)
+    assert_same_path(read_toolpath(out), in_memory)
+
+
+def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path):
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    runner = CliRunner()
+    common = ["--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac-rotary", "-q"]
+    tiled = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "t.pmc"),
+                                "--tiled", "--tile-chunks", "2", *common])
+    assert tiled.exit_code == 0, tiled.output
+    whole = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "m.pmc"),
+                                "--in-memory", *common])
+    assert whole.exit_code == 0, whole.output
+    text = (tmp_path / "t.pmc").read_text()
+    assert text == (tmp_path / "m.pmc").read_text()
+    assert "open rotary" in text
+
+
+def test_halo_too_small_is_an_error_not_a_seam(grid_store, tmp_path):
+    out = tmp_path / "p.csv"
+    with pytest.raises(HaloError, match="halo"):
+        generate_toolpath_tiled(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1,
+                                halo=0.001)
+    assert not out.exists()
+
+
+def test_halo_check_catches_a_sparse_neighbourhood(tmp_path):
+    # a lone point far from the rest: its neighbours lie beyond the halo of its tile
+    xy = halton_disc(1.0, 4_000)
+    xy = np.vstack([xy, [[6.0, 0.0]]])
+    store = tmp_path / "sparse.zarr"
+    write_binned(store, lambda: iter([CosineSurface(1.0).sample(xy)]), bin_points=500)
+    with pytest.raises(HaloError, match="--halo") as caught:
+        generate_toolpath_tiled(store, tmp_path / "p.csv", tool=TOOL,
+                                spiral=Spiral(feed=0.05, r_out=0.5), tile_units=1, halo=0.05)
+    assert "x = 6.000000" in str(caught.value)
+
+
+def _done_tiles(work: Path) -> int:
+    return len(list((work / "done" / "c").glob("*"))) if (work / "done" / "c").exists() else 0
+
+
+def test_a_killed_run_resumes_and_ends_identical(tmp_path):
+    store = height_map_store(tmp_path / "big.zarr", n=1201, chunk=100)
+    args = [sys.executable, "-m", "tpkern_cli", "toolpath", str(store), "--tiled",
+            "--tile-chunks", "1", "--tool-radius", "0.5", "--feed", "0.05", "-q"]
+    reference = tmp_path / "reference.csv"
+    subprocess.run([*args, "-o", str(reference)], check=True, capture_output=True)
+
+    out = tmp_path / "resumed.csv"
+    work = out.with_name(f".{out.name}.tpkern-work.zarr")
+    child = subprocess.Popen([*args, "-o", str(out)], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while _done_tiles(work) < 5 and child.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert child.poll() is None, "the run ended before it could be stopped"
+    os.kill(child.pid, signal.SIGKILL)  # a hard stop: no clean-up runs
+    child.wait()
+    stopped_at = _done_tiles(work)
+    assert 5 <= stopped_at < 169
+    assert not out.exists()  # nothing half-written
+
+    resumed = subprocess.run([*args[:-1], "-o", str(out)], capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resumed with" in resumed.stderr
+    assert out.read_bytes() == reference.read_bytes()
+    assert not work.exists()
+
+
+def test_a_changed_option_starts_the_work_over(grid_store, tmp_path):
+    out = tmp_path / "p.csv"
+    run = TiledRun(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
+    run._open_work()
+    normals_task(run.job, run.tiles[0])
+    other = TiledRun(grid_store, out, tool=Tool(radius=0.6), spiral=SPIRAL, tile_units=1)
+    _, resumed = other._open_work()
+    assert not resumed
+
+
+def test_local_cluster_equals_in_process(grid_store, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out_here = tmp_path / "here.zarr"
+    generate_toolpath_tiled(grid_store, out_here, tool=TOOL, spiral=SPIRAL, tile_units=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        out_there = tmp_path / "cluster.zarr"
+        summary = generate_toolpath_tiled(grid_store, out_there, tool=TOOL, spiral=SPIRAL,
+                                          tile_units=2, scheduler=client)
+    assert summary.stats["scheduler"].startswith("dask cluster")
+    assert_same_path(read_toolpath(out_there), read_toolpath(out_here))
+
+
+@pytest.mark.parametrize("scheduler", ["threads", "processes"])
+def test_dask_local_schedulers_equal_in_process(grid_store, tmp_path, scheduler):
+    pytest.importorskip("dask")
+    here = tmp_path / "here.csv"
+    there = tmp_path / f"{scheduler}.csv"
+    generate_toolpath_tiled(grid_store, here, tool=TOOL, spiral=SPIRAL, tile_units=2)
+    generate_toolpath_tiled(grid_store, there, tool=TOOL, spiral=SPIRAL, tile_units=2,
+                            scheduler=scheduler)
+    assert there.read_bytes() == here.read_bytes()
+
+
+def test_memory_limit_sets_the_tile_size(grid_store, tmp_path):
+    small = TiledRun(grid_store, tmp_path / "a.csv", memory_limit=0.52e9)
+    large = TiledRun(grid_store, tmp_path / "b.csv", memory_limit=4e9)
+    assert len(small.tiles) > len(large.tiles) >= 1
+    from tpkern.errors import ToolpathParameterError
+
+    with pytest.raises(ToolpathParameterError, match="memory-limit"):
+        TiledRun(grid_store, tmp_path / "c.csv", memory_limit=0.3e9)
+
+
+def test_memory_sizes_parse():
+    from tpkern_cli.toolpath import parse_bytes
+
+    assert parse_bytes("2GB") == 2e9
+    assert parse_bytes("800MB") == 8e8
+    assert parse_bytes("1.5GiB") == 1.5 * 2 ** 30
+    assert parse_bytes("3e9") == 3e9
+    with pytest.raises(ValueError, match="memory-limit"):
+        parse_bytes("lots")
+
+
+# -- ingest at scale -------------------------------------------------------------------------
+def test_chunked_ingest_streams_grids_and_point_lists(tmp_path):
+    from tpkern.ingest import ingest_chunked
+
+    g = np.linspace(-2.0, 2.0, 301)
+    x, y = np.meshgrid(g, g)
+    z = CosineSurface(1.0).height(x, y)
+    z[np.hypot(x, y) > 2.0] = np.nan
+    np.save(tmp_path / "map.npy", z)
+    done = ingest_chunked(tmp_path / "map.npy", tmp_path / "map.zarr", spacing=g[1] - g[0],
+                          chunk=64)
+    assert done == {"layout": "height-map", "points": int(np.isfinite(z).sum()),
+                    "streamed": True}
+    stored = open_chunked(tmp_path / "map.zarr")
+    assert stored.chunk == (64, 64)
+    np.testing.assert_array_equal(np.asarray(stored.height[...]), z)
+
+    finite = np.isfinite(z)
+    rows = np.column_stack([x[finite], y[finite], z[finite]])
+    np.save(tmp_path / "rows.npy", rows)
+    np.savetxt(tmp_path / "rows.csv", rows, delimiter=",", header="x,y,z", comments="",
+               fmt="%.17g")
+    for name in ("rows.npy", "rows.csv"):
+        done = ingest_chunked(tmp_path / name, tmp_path / f"{name}.zarr", bin_points=3000)
+        assert done["layout"] == "binned" and done["points"] == rows.shape[0]
+        back = read_cloud(tmp_path / f"{name}.zarr").points
+        order = np.lexsort((back[:, 0], back[:, 1]))
+        np.testing.assert_array_equal(back[order], rows[np.lexsort((rows[:, 0], rows[:, 1]))])
+
+
+def test_chunked_ingest_of_x3p_streams_rows_and_checks_the_checksum(tmp_path):
+    from tpkern.ingest import ingest_chunked
+    from tpkern.registry import get_registry
+
+    g = np.linspace(-1.0, 1.0, 201)
+    x, y = np.meshgrid(g, g)
+    z = 1e-3 * x * y
+    z[::17, ::13] = np.nan
+    cloud = tpkern.Cloud(np.column_stack([x.ravel(), y.ravel(), z.ravel()]), kind="grid",
+                         grid=GridInfo((-1.0, -1.0), (g[1] - g[0],) * 2, (201, 201)))
+    get_registry().source("x3p").write(cloud, tmp_path / "m.x3p")
+    done = ingest_chunked(tmp_path / "m.x3p", tmp_path / "m.zarr", chunk=64)
+    assert done["streamed"] and done["layout"] == "height-map"
+    whole = get_registry().source("x3p").open(tmp_path / "m.x3p")
+    np.testing.assert_array_equal(read_cloud(tmp_path / "m.zarr").points, whole.points)
+
+
+def test_chunked_ingest_names_a_bad_line(tmp_path):
+    from tpkern.errors import CloudFormatError
+    from tpkern.ingest import ingest_chunked
+
+    lines = ["x y z"] + [f"{i} {i % 7} 0.5" for i in range(50)]
+    lines[31] = "4 oops 0.5"
+    (tmp_path / "bad.xyz").write_text("\n".join(lines) + "\n")
+    with pytest.raises(CloudFormatError, match="line 32"):
+        ingest_chunked(tmp_path / "bad.xyz", tmp_path / "bad.zarr")
+    assert not (tmp_path / "bad.zarr").exists()
