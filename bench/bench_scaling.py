@@ -80,7 +80,8 @@ def main() -> None:
             points = open_chunked(store).points_valid
         tiled_s, tiled_gb = run([str(store), "-o", str(folder / f"tiled_{n}.pmc"), "--tiled",
                                  "--memory-limit", args.memory_limit, *TOOL])
-        line = (f"| {n} x {n} | {points:.3g} | {written:.1f} s | {tiled_s:.1f} s | "
+        wrote = f"{written:.1f} s" if written > 0.05 or not args.keep else "(kept)"
+        line = (f"| {n} x {n} | {points:.3g} | {wrote} | {tiled_s:.1f} s | "
                 f"{tiled_s / points * 1e6:.3f} µs | {tiled_gb:.2f} GB |")
         if n <= args.in_memory_max:
             mem_s, mem_gb = run([str(store), "-o", str(folder / f"memory_{n}.pmc"),

@@ -122,6 +122,7 @@ def toolpath(
                     cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
                     memory_limit=limit, scheduler=scheduler, halo=halo, writer=writer,
                     options=options, arch=arch, tile_units=tile_chunks, progress=progress)
+            rotary_hint(writer, summary.points)
             if not quiet:
                 print_tiled_summary(summary, out, time.perf_counter() - started)
             return
@@ -142,6 +143,7 @@ def toolpath(
         else:
             write_toolpath(path, out)
         write_s = time.perf_counter() - t
+    rotary_hint(writer, len(path))
     for line in findings:
         err_console.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     if not quiet:
@@ -205,3 +207,14 @@ def print_tiled_summary(summary, out: Path, seconds: float) -> None:
         f"mm; wrote {out}", highlight=False)
     err_console.print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in s["seconds"].items())
                       + f"; total {seconds:.2f}", highlight=False)
+
+
+ROTARY_HINT_LINES = 1_000_000  # beyond this a program may not fit a Power PMAC program buffer
+
+
+def rotary_hint(writer, points: int) -> None:
+    if writer is not None and writer.name == "power-pmac" and points > ROTARY_HINT_LINES:
+        err_console.print(
+            f"[bold yellow]note:[/] the program has {points:,} point lines; if the "
+            "controller's program buffer cannot hold it, write it with --dialect "
+            "power-pmac-rotary and stream it through the rotary buffer", highlight=False)

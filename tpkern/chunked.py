@@ -319,22 +319,30 @@ class BinnedCloud:
         return block[finite]
 
 
+def _splits(units: int, per_side: int) -> np.ndarray:
+    """Unit boundaries of ceil(units / per_side) tiles as even as can be."""
+    count = -(-units // max(int(per_side), 1))
+    return np.array([(i * units) // count for i in range(count + 1)])
+
+
 def plan_tiles(units: tuple[int, int], per_side: int) -> list[Tile]:
-    """Tiles of at most ``per_side`` x ``per_side`` units over a unit grid, row-major."""
-    per_side = max(int(per_side), 1)
+    """Tiles of at most ``per_side`` x ``per_side`` units over a unit grid, row-major, as even
+    in size as the grid allows."""
+    ys, xs = _splits(units[0], per_side), _splits(units[1], per_side)
     tiles = []
-    for uy0 in range(0, units[0], per_side):
-        for ux0 in range(0, units[1], per_side):
-            tiles.append(Tile(len(tiles), uy0, min(uy0 + per_side, units[0]),
-                              ux0, min(ux0 + per_side, units[1])))
+    for uy0, uy1 in zip(ys[:-1], ys[1:]):
+        for ux0, ux1 in zip(xs[:-1], xs[1:]):
+            tiles.append(Tile(len(tiles), int(uy0), int(uy1), int(ux0), int(ux1)))
     return tiles
 
 
 def tile_index(uy: np.ndarray, ux: np.ndarray, units: tuple[int, int],
                per_side: int) -> np.ndarray:
     """The tile number of units (uy, ux) in :func:`plan_tiles`' numbering."""
-    per_side = max(int(per_side), 1)
-    return (uy // per_side) * (-(-units[1] // per_side)) + ux // per_side
+    ys, xs = _splits(units[0], per_side), _splits(units[1], per_side)
+    ty = np.searchsorted(ys, uy, side="right") - 1
+    tx = np.searchsorted(xs, ux, side="right") - 1
+    return ty * (len(xs) - 1) + tx
 
 
 # -- writing stores ----------------------------------------------------------------------------

@@ -160,8 +160,12 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     return stats
 
 
-def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray):
-    """Indices, C and XY of the spiral points whose XY falls in ``tile``."""
+def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray,
+                batch: int = BLOCK_POINTS):
+    """Batches (indices, XY) of the spiral points whose XY falls in ``tile``, in path order.
+
+    Only the checkpoint segments whose radii reach the tile's box are swept.
+    """
     lo, hi = cloud.unit_bounds(tile)
     near = np.clip(0.0, lo, hi)  # the box's point nearest the axis
     rho_min = float(np.hypot(*near))
@@ -170,56 +174,88 @@ def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np
     slack = 1e-9 * (1 + spiral.r_out)
     phi_lo = (spiral.r_out - rho_max - slack) * 360.0 / spiral.feed
     phi_hi = (spiral.r_out - rho_min + slack) * 360.0 / spiral.feed
-    parts = []
+    parts, held = [], 0
     for j in range(checkpoints.shape[0] - 1):
         first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
         if checkpoints[j, 1] > phi_hi or checkpoints[j + 1, 1] < phi_lo or last == first:
             continue
-        phi = swept_angles(spiral, checkpoints[j, 1:].copy(), last - first)
-        c, xy = angles_to_points(spiral, phi)
+        with KERNEL_LOCK:
+            phi = swept_angles(spiral, checkpoints[j, 1:].copy(), last - first)
+            _, xy = angles_to_points(spiral, phi)
         uy, ux = cloud.unit_of(xy)
         mine = np.flatnonzero(tile_index(uy, ux, cloud.units, job.per_side) == tile.number)
         if mine.size:
-            parts.append((first + mine, c[mine], xy[mine]))
-    if not parts:
-        return np.empty(0, np.int64), np.empty(0), np.empty((0, 2))
-    return tuple(np.concatenate(p) for p in zip(*parts))
+            parts.append((first + mine, xy[mine]))
+            held += mine.size
+        if held >= batch:
+            yield tuple(np.concatenate(p) for p in zip(*parts))
+            parts, held = [], 0
+    if parts:
+        yield tuple(np.concatenate(p) for p in zip(*parts))
 
 
 def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: float,
                  covered: float, tile: Tile):
-    """Pass 2 for one tile: tool-center heights and contact points of its spiral points."""
+    """Pass 2 for one tile: tool-center heights and contact points of its spiral points.
+
+    Returns (indices, values (n, 4) = z, cx, cy, cz, non-Delaunay count). The spiral points
+    go through in batches, so the temporaries stay bounded however long the path is.
+    """
     _init(job)
     cloud = open_chunked(job.store)
-    with KERNEL_LOCK:
-        index, _c, xy = tile_spiral(cloud, job, tile, spiral, checkpoints)
-    if index.size == 0:
-        return index, np.empty((0, 4)), 0
     halo = shift + job.halo_centers
-    window = cloud.window(tile, halo)
-    centers = cloud.read_centers(_work(job), window)
-    with KERNEL_LOCK:
-        weights = linear_weights(centers, xy, outside="nan", patch_spacing=job.spacing)
-    lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
-    if lost.size:
-        rho = np.hypot(xy[lost, 0], xy[lost, 1])
-        raise BeyondCloudError(
-            f"{lost.size} spiral point(s) of tile {tile.number} lie outside the tool-center "
-            f"cloud, the first at radius {rho[0]:.6f} mm; the cloud covers radius "
-            f"{covered:.6f} mm")
-    room = window.inside_distance(xy)
-    short = np.flatnonzero(weights.reach + shift >= room)
-    if short.size:
-        q = xy[short[0]]
-        need = float((weights.reach + shift - room).max())
-        raise HaloError(
-            f"{job.store}: tile {tile.number}: {short.size} spiral point(s) depend on tool "
-            f"centers beyond the tile's halo of {halo:.6f} mm (largest tool-center shift "
-            f"{shift:.6f} mm + {job.halo_centers:.6f} mm), the first at x = {q[0]:.6f}, "
-            f"y = {q[1]:.6f} mm; rerun with --halo {job.halo_centers + need + job.spacing:.4f}"
-            " or more")
-    values = np.column_stack([weights.apply(centers[:, 2]), weights.apply(window.points)])
-    return index, values, int((weights.status != 0).sum())
+    window = None
+    results, non_delaunay = [], 0
+    for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints):
+        if window is None:  # read the window only for tiles the spiral reaches
+            window = cloud.window(tile, halo)
+            centers = cloud.read_centers(_work(job), window)
+            with KERNEL_LOCK:
+                cells = build_cell_index(centers)
+        with KERNEL_LOCK:
+            weights = linear_weights(centers, xy, index=cells, outside="nan",
+                                     patch_spacing=job.spacing)
+        lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
+        if lost.size:
+            rho = np.hypot(xy[lost, 0], xy[lost, 1])
+            raise BeyondCloudError(
+                f"{lost.size} spiral point(s) of tile {tile.number} lie outside the tool-center "
+                f"cloud, the first at radius {rho[0]:.6f} mm; the cloud covers radius "
+                f"{covered:.6f} mm")
+        room = window.inside_distance(xy)
+        short = np.flatnonzero(weights.reach + shift >= room)
+        if short.size:
+            q = xy[short[0]]
+            need = float((weights.reach + shift - room).max())
+            raise HaloError(
+                f"{job.store}: tile {tile.number}: {short.size} spiral point(s) depend on tool "
+                f"centers beyond the tile's halo of {halo:.6f} mm (largest tool-center shift "
+                f"{shift:.6f} mm + {job.halo_centers:.6f} mm), the first at x = {q[0]:.6f}, "
+                f"y = {q[1]:.6f} mm; rerun with --halo "
+                f"{job.halo_centers + need + job.spacing:.4f} or more")
+        values = np.empty((index.size, 4))
+        values[:, 0] = weights.apply(centers[:, 2])
+        values[:, 1:] = weights.apply(window.points)
+        results.append((index, values))
+        non_delaunay += int((weights.status != 0).sum())
+    if not results:
+        return np.empty(0, np.int64), np.empty((0, 4)), 0
+    index, values = (np.concatenate(p) for p in zip(*results))
+    return index, values, non_delaunay
+
+
+def write_rows(path_rows, index: np.ndarray, values: np.ndarray) -> None:
+    """Put a tile's path rows (``index`` ascending) into the work array, chunk by chunk."""
+    chunk = path_rows.chunks[0]
+    cuts = np.flatnonzero(np.diff(index // chunk)) + 1
+    for rows, vals in zip(np.split(index, cuts), np.split(values, cuts)):
+        if not rows.size:
+            continue
+        first = int(rows[0]) // chunk * chunk
+        last = min(first + chunk, path_rows.shape[0])
+        block = np.asarray(path_rows[first:last])
+        block[rows - first] = vals
+        path_rows[first:last] = block
 
 
 class TiledRun:
@@ -359,8 +395,7 @@ class TiledRun:
 
         def record_heights(tile, result):
             index, values, non_delaunay = result
-            if index.size:
-                path_rows.set_orthogonal_selection((index, slice(None)), values)
+            write_rows(path_rows, index, values)
             work["non_delaunay"][tile.number] = non_delaunay
             work["done_heights"][tile.number] = 1
             finished[0] += 1
