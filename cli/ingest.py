@@ -30,8 +30,9 @@ def ingest(
         help="Spiral probe: resample the scan onto a Cartesian grid of this spacing, mm (then "
              "use --neighbors 13 for the tool path).")] = None,
     chunked: Annotated[bool, typer.Option(
-        help="Write a chunked store for tiled processing, streaming the input (memory-mapped "
-             ".npy, ASCII in blocks, X3P): grids become a height map, point lists XY bins.")] = False,
+        help="Write a chunked store for tiled processing, streaming the input (.npy rows "
+             "and ASCII lines in blocks, X3P rows): grids become a height map, point lists "
+             "XY bins.")] = False,
     chunk: Annotated[int, typer.Option(
         help="Height-map chunk side, nodes (--chunked).")] = 1024,
     bin_points: Annotated[int, typer.Option(
@@ -39,8 +40,8 @@ def ingest(
 ) -> None:
     """Read a measurement with a grid source and store it as a tpkern cloud.
 
-    With --chunked the input is streamed into a chunked .zarr store, so a measurement larger
-    than memory can go to `tpkern toolpath` tile by tile.
+    With --chunked the input is streamed into a chunked .zarr store, so that a measurement
+    larger than memory can go to `tpkern toolpath` tile by tile.
 
     Example: tpkern ingest scan.x3p -o scan.zarr --chunked
     """

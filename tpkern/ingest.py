@@ -1,8 +1,8 @@
 """Ingest at scale: stream a big measurement into a chunked store, never reading it whole.
 
 Gridded inputs (a 2-D ``.npy`` height map, X3P, any grid source with ``open_rows``) become a
-``height-map`` store, a block of rows at a time. Point lists (``.npy`` (N, 3) through a memory
-map, ASCII x y z read in blocks of lines, a tpkern ``.zarr`` store chunk by chunk) become a
+``height-map`` store, a block of rows at a time. Point lists (``.npy`` (N, 3) read a block of
+rows at a time, ASCII x y z read in blocks of lines, a tpkern ``.zarr`` store chunk by chunk) become a
 ``binned`` store (:mod:`tpkern.chunked`).
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from .chunked import BIN_POINTS, HEIGHT_CHUNK, write_binned, write_height_map
 from .errors import CloudFormatError
-from .io import ASCII_SUFFIXES
+from .io import ASCII_SUFFIXES, iter_npy_rows, npy_header
 
 BLOCK_ROWS = 1 << 20  # points read per block from point lists
 
@@ -74,14 +74,9 @@ def _point_blocks(src: Path):
     """A re-iterable source of (n, 3) blocks for point-list files, or None for grids."""
     suffix = src.suffix.lower()
     if suffix == ".npy":
-        with open(src, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            shape = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
-                     else np.lib.format.read_array_header_2_0(f))[0]
+        shape = npy_header(src)[0]
         if len(shape) == 2 and shape[1] == 3:
-            data = np.load(src, mmap_mode="r", allow_pickle=False)
-            return lambda: (np.asarray(data[i:i + BLOCK_ROWS], dtype=np.float64)
-                            for i in range(0, shape[0], BLOCK_ROWS))
+            return lambda: iter_npy_rows(src, BLOCK_ROWS)
         return None
     if suffix in ASCII_SUFFIXES:
         return lambda: _ascii_blocks(src)

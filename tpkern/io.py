@@ -77,6 +77,37 @@ def read_npy_rows(path: Path) -> np.ndarray:
     return np.array(np.load(path, mmap_mode="r", allow_pickle=False), dtype=np.float64)
 
 
+def npy_header(path: Path) -> tuple[tuple, np.dtype, bool, int]:
+    """Shape, dtype, Fortran order and data offset of a .npy file."""
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as f:
+            version = fmt.read_magic(f)
+            shape, fortran, dtype = (fmt.read_array_header_1_0(f) if version == (1, 0)
+                                     else fmt.read_array_header_2_0(f))
+            return shape, dtype, fortran, f.tell()
+    except (ValueError, OSError, EOFError) as exc:
+        raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+
+
+def iter_npy_rows(path: Path, rows: int):
+    """Blocks of ``rows`` leading-axis rows of a C-order .npy file as float64, read with
+    plain file reads (a memory map would keep every page it touched resident)."""
+    shape, dtype, fortran, offset = npy_header(path)
+    if fortran or dtype.hasobject:
+        raise CloudFormatError(f"{path}: a Fortran-order or object .npy cannot be streamed")
+    width = int(np.prod(shape[1:])) if len(shape) > 1 else 1
+    with open(path, "rb") as f:
+        f.seek(offset)
+        for start in range(0, shape[0], rows):
+            count = min(rows, shape[0] - start)
+            block = np.fromfile(f, dtype=dtype, count=count * width)
+            if block.size != count * width:
+                raise CloudFormatError(f"{path}: truncated at row {start + block.size // width}"
+                                       f" of {shape[0]}")
+            yield block.astype(np.float64, copy=False).reshape((count,) + tuple(shape[1:]))
+
+
 def read_ascii_rows(path: Path) -> np.ndarray:
     """Rows (N, 3) of an ASCII file; a bad row is named by its line number."""
     text = path.read_text(errors="replace")

@@ -21,6 +21,7 @@ import numpy as np
 from tpkern import hookimpl
 from tpkern.atomic import atomic_path
 from tpkern.errors import CloudFormatError
+from tpkern.io import iter_npy_rows, npy_header
 from tpkern.sources import GridSource
 from tpkern.types import Cloud, GridInfo
 
@@ -276,22 +277,18 @@ class GriddedNpySource(GridSource):
 
     def open_rows(self, path: Path, *, spacing: Optional[float] = None,
                   origin: Optional[tuple[float, float]] = None, rows: int = 256):
-        """Stream the height map from a memory map, a block of rows at a time."""
+        """Stream the height map a block of rows at a time (plain reads, no memory map)."""
         path = Path(path)
         if spacing is None or not spacing > 0:
             raise CloudFormatError(f"{path}: a gridded .npy needs its spacing in mm (--spacing)")
-        try:
-            z = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (ValueError, OSError, EOFError) as exc:
-            raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
-        if z.ndim != 2:
-            raise CloudFormatError(f"{path}: array has shape {z.shape}, expected z[ny, nx]")
-        ny, nx = z.shape
+        shape = npy_header(path)[0]
+        if len(shape) != 2:
+            raise CloudFormatError(f"{path}: array has shape {shape}, expected z[ny, nx]")
+        ny, nx = shape
         if origin is None:
             origin = (-(nx - 1) / 2 * spacing, -(ny - 1) / 2 * spacing)
         grid = GridInfo(tuple(map(float, origin)), (float(spacing), float(spacing)), (ny, nx))
-        blocks = (np.asarray(z[i:i + rows], dtype=np.float64) for i in range(0, ny, rows))
-        return grid, blocks, {"source": str(path), "format": "npy-grid"}
+        return grid, iter_npy_rows(path, rows), {"source": str(path), "format": "npy-grid"}
 
 
 

@@ -1,0 +1,64 @@
+"""The 4E6-point check: the same cloud in 16+ tiles gives the in-memory tool path.
+
+z1 b = 1 on a 2255 x 2255 height map over [-10, 10]^2 mm (3.99E6 points in r <= 10 mm) in
+512 x 512 chunks; one tile per chunk (25 tiles), against the in-memory path of the same store.
+Prints the largest difference of every column in mm.
+
+    python bench/tiled_equals_in_memory.py [--n 2255] [--chunk 512]
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import tpkern
+from tpkern.chunked import write_height_map
+from tpkern.io import read_cloud, read_toolpath
+from tpkern.surfaces import CosineSurface
+from tpkern.tiled import generate_toolpath_tiled
+from tpkern.types import GridInfo, Spiral, Tool
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=2255)
+    parser.add_argument("--chunk", type=int, default=512)
+    args = parser.parse_args()
+    n, h = args.n, 20.0 / (args.n - 1)
+    x = -10.0 + np.arange(n) * h
+    surface = CosineSurface(1.0)
+
+    def rows():
+        for i in range(0, n, 256):
+            yy = x[i:i + 256, None]
+            z = surface.height(x[None, :], yy)
+            z[x[None, :] ** 2 + yy ** 2 > 100.0] = np.nan
+            yield z
+
+    tool, spiral = Tool(radius=1.0), Spiral(feed=0.01)
+    with tempfile.TemporaryDirectory() as folder:
+        store = Path(folder) / "z1.zarr"
+        points = write_height_map(store, rows(), GridInfo((-10.0, -10.0), (h, h), (n, n)),
+                                  chunk=args.chunk)
+        t = time.perf_counter()
+        summary = generate_toolpath_tiled(store, Path(folder) / "tiled.zarr", tool=tool,
+                                          spiral=spiral, tile_units=1)
+        tiled_s = time.perf_counter() - t
+        t = time.perf_counter()
+        whole = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=spiral)
+        whole_s = time.perf_counter() - t
+        tiled = read_toolpath(Path(folder) / "tiled.zarr")
+    print(f"{points:,} points, tiles {summary.stats['tiles'][0]} (normals) and "
+          f"{summary.stats['tiles'][1]} (heights); {len(tiled):,} spiral points; "
+          f"tiled {tiled_s:.1f} s, in memory {whole_s:.1f} s")
+    for name in ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz"):
+        diff = np.max(np.abs(getattr(tiled, name) - getattr(whole, name)))
+        print(f"  max |tiled - in memory| {name:>2}: {diff:.3e} mm")
+
+
+if __name__ == "__main__":
+    main()
