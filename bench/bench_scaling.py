@@ -28,7 +28,8 @@ from tpkern.types import GridInfo
 TOOL = ["--tool-radius", "1.0", "--feed", "0.01", "--dialect", "power-pmac", "-q"]
 
 
-def make_store(path: Path, n: int) -> int:
+def make_store(path: Path, n: int, chunk: int = 1024) -> int:
+    """z1 b = 1 on an n x n map over [-10, 10]^2 mm, NaN outside r = 10 mm; valid points."""
     h = 20.0 / (n - 1)
     x = -10.0 + np.arange(n) * h
     surface = CosineSurface(1.0)
@@ -40,7 +41,7 @@ def make_store(path: Path, n: int) -> int:
             z[x[None, :] ** 2 + yy ** 2 > 100.0] = np.nan
             yield z
 
-    return write_height_map(path, rows(), GridInfo((-10.0, -10.0), (h, h), (n, n)))
+    return write_height_map(path, rows(), GridInfo((-10.0, -10.0), (h, h), (n, n)), chunk=chunk)
 
 
 def run(args: list[str]) -> tuple[float, float]:
@@ -66,8 +67,8 @@ def main() -> None:
     args = parser.parse_args()
     folder = args.keep or Path(tempfile.mkdtemp(prefix="tpkern-scaling-"))
     folder.mkdir(parents=True, exist_ok=True)
-    print(f"| grid | points | store write | tiled: time | per point | peak RSS | "
-          f"in memory: time | per point | peak RSS | tiled / in-memory per point |")
+    print("| grid | points | store write | tiled: time | per point | peak RSS | "
+          "in memory: time | per point | peak RSS | tiled / in-memory per point |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n in sorted(args.sizes):
         store = folder / f"z1_b1_{n}.zarr"

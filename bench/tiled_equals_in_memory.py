@@ -14,13 +14,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_scaling import make_store  # the same z1 b = 1 height map
 
 import tpkern
-from tpkern.chunked import write_height_map
 from tpkern.io import read_cloud, read_toolpath
-from tpkern.surfaces import CosineSurface
 from tpkern.tiled import generate_toolpath_tiled
-from tpkern.types import GridInfo, Spiral, Tool
+from tpkern.types import Spiral, Tool
 
 
 def main() -> None:
@@ -28,22 +27,10 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2255)
     parser.add_argument("--chunk", type=int, default=512)
     args = parser.parse_args()
-    n, h = args.n, 20.0 / (args.n - 1)
-    x = -10.0 + np.arange(n) * h
-    surface = CosineSurface(1.0)
-
-    def rows():
-        for i in range(0, n, 256):
-            yy = x[i:i + 256, None]
-            z = surface.height(x[None, :], yy)
-            z[x[None, :] ** 2 + yy ** 2 > 100.0] = np.nan
-            yield z
-
     tool, spiral = Tool(radius=1.0), Spiral(feed=0.01)
     with tempfile.TemporaryDirectory() as folder:
         store = Path(folder) / "z1.zarr"
-        points = write_height_map(store, rows(), GridInfo((-10.0, -10.0), (h, h), (n, n)),
-                                  chunk=args.chunk)
+        points = make_store(store, args.n, chunk=args.chunk)
         t = time.perf_counter()
         summary = generate_toolpath_tiled(store, Path(folder) / "tiled.zarr", tool=tool,
                                           spiral=spiral, tile_units=1)

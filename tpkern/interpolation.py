@@ -101,11 +101,19 @@ def covered_radius(centers: np.ndarray) -> float:
     a filled disc or square.
     """
     runtime.ensure_initialized()
-    sectors = int(np.clip(np.sqrt(centers.shape[0]) / 2, 8, 720))
-    outer = np.zeros(sectors)
+    outer = np.zeros(sector_count(centers.shape[0]))
     offset.sector_reach(np.ascontiguousarray(centers, dtype=np.float64), outer)
-    r = float(outer.min())
-    return max(r * np.cos(4 * np.pi / sectors), 0.0)
+    return radius_from_sectors(outer)
+
+
+def sector_count(n_points: int) -> int:
+    """Angular sectors of :func:`covered_radius` for a cloud of ``n_points``."""
+    return int(np.clip(np.sqrt(n_points) / 2, 8, 720))
+
+
+def radius_from_sectors(outer: np.ndarray) -> float:
+    """The covered radius from every sector's largest radius (tiles combine by maximum)."""
+    return max(float(outer.min() * np.cos(4 * np.pi / outer.shape[0])), 0.0)
 
 
 def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, status, reach,

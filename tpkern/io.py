@@ -56,15 +56,7 @@ def read_cloud(path) -> Cloud:
 
 def read_npy_rows(path: Path) -> np.ndarray:
     """Rows (N, 3) of a .npy file as float64, with a clear error for a bad or cut file."""
-    fmt = np.lib.format
-    try:
-        with open(path, "rb") as f:
-            version = fmt.read_magic(f)
-            shape, _, dtype = (fmt.read_array_header_1_0(f) if version == (1, 0)
-                               else fmt.read_array_header_2_0(f))
-            data_start = f.tell()
-    except (ValueError, OSError, EOFError) as exc:
-        raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+    shape, dtype, _, data_start = npy_header(path)
     if len(shape) != 2 or shape[1] != 3:
         raise CloudFormatError(f"{path}: array has shape {shape}, expected (N, 3) x, y, z")
     if not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)):

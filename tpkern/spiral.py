@@ -1,6 +1,8 @@
 """Steady-X spiral in XY (method step 5)."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from . import runtime
@@ -43,6 +45,17 @@ def spiral_points(spiral: Spiral) -> tuple[np.ndarray, np.ndarray]:
             "or the angle step")
     phi = swept_angles(spiral)
     return angles_to_points(spiral, phi)
+
+
+def with_r_out(spiral: Spiral, covered: float) -> Spiral:
+    """The spiral with r_out resolved: as given, or the radius the tool-center cloud covers."""
+    if spiral.r_out is not None:
+        return spiral
+    if not covered > spiral.r_in:
+        raise ToolpathParameterError(
+            f"the tool-center cloud covers only radius {covered:.6f} mm, not more than "
+            f"r_in = {spiral.r_in} mm")
+    return dataclasses.replace(spiral, r_out=covered)
 
 
 def _sweep_args(spiral: Spiral) -> tuple:

@@ -37,13 +37,13 @@ import numpy as np
 from . import runtime
 from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
-from .interpolation import linear_weights
+from .interpolation import linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
 from .neighbours import build_cell_index, check_k
 from .normals import estimate_normals, raise_for_flags
 from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
-from .spiral import angles_to_points, spiral_checkpoints, swept_angles
+from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
@@ -54,7 +54,6 @@ BYTES_HEIGHTS = 200           # ... and in pass 2
 BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
 CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
 BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
-SECTORS_MAX = 720
 WORK_FORMAT = "tpkern.work"
 
 
@@ -278,7 +277,7 @@ class TiledRun:
         per = tile_units or tiles_per_side(self.cloud, memory_limit, self.scheduler.workers,
                                            halo_normals, BYTES_NORMALS)
         self.tiles = plan_tiles(self.cloud.units, per)
-        sectors = int(np.clip(np.sqrt(self.cloud.points_valid) / 2, 8, SECTORS_MAX))
+        sectors = sector_count(self.cloud.points_valid)
         self.work_path = work_path_for(self.out)
         self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
                            neighbors, float(halo_normals), float(halo_centers), arch, per,
@@ -362,14 +361,8 @@ class TiledRun:
 
         shift = float(np.asarray(work["shift"][...]).max())
         reach = np.asarray(work["sector_reach"][...]).max(axis=0)
-        covered = max(float(reach.min() * np.cos(4 * np.pi / self.job.sectors)), 0.0)
-        spiral = self.spiral_given
-        if spiral.r_out is None:
-            if not covered > spiral.r_in:
-                raise ToolpathParameterError(
-                    f"the tool-center cloud covers only radius {covered:.6f} mm, not more than "
-                    f"r_in = {spiral.r_in} mm")
-            spiral = dataclasses.replace(spiral, r_out=covered)
+        covered = radius_from_sectors(reach)
+        spiral = with_r_out(self.spiral_given, covered)
         checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
         total = int(checkpoints[-1, 0])
         if "path" not in work:

@@ -1,7 +1,6 @@
 """From a surface cloud to a steady-X tool path: the whole chain of the method."""
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Optional, Union
 
@@ -15,7 +14,7 @@ from .checks import check_cut
 from .normals import estimate_normals
 from .scan import triangulation_normals
 from .progress import ProgressCallback
-from .spiral import spiral_points
+from .spiral import spiral_points, with_r_out
 from .tool_center import tool_center_cloud
 from .types import Cloud, Spiral, Tool, ToolPath
 
@@ -127,12 +126,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
 
     t = time.perf_counter()
     covered = covered_radius(centers)
-    if spiral.r_out is None:
-        if not covered > spiral.r_in:
-            raise ToolpathParameterError(
-                f"the tool-center cloud covers only radius {covered:.6f} mm, not more than "
-                f"r_in = {spiral.r_in} mm")
-        spiral = dataclasses.replace(spiral, r_out=covered)
+    spiral = with_r_out(spiral, covered)
     c, xy = spiral_points(spiral)
     timings["spiral"] = time.perf_counter() - t
 

@@ -10,7 +10,6 @@ spacing (and origin) are given as options; NaN marks a dropout.
 from __future__ import annotations
 
 import hashlib
-import io
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
