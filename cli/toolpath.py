@@ -40,16 +40,21 @@ def toolpath(
     start_angle: Annotated[float, typer.Option(help="C at the first point, degrees.")] = 0.0,
     reverse_spindle: Annotated[bool, typer.Option(
         help="C falls along the path instead of growing.")] = False,
-    neighbors: Annotated[int, typer.Option(
-        help="k_n: neighbours of the plane fit, the point itself included (5 on a grid: the "
-             "point and its 4 axial neighbours).")] = 5,
+    neighbors: Annotated[Optional[int], typer.Option(
+        help="k_n: neighbours of the normal fit, the point itself included (default 5 for "
+             "plane-fit: on a grid the point and its 4 axial neighbours; 9 for "
+             "quadratic-fit).", show_default=False)] = None,
     interp: Annotated[str, typer.Option(
-        help="linear (the seed's method: the tool-center cloud on its Delaunay triangles) or "
-             "high-order (local degree-4 surface fits and an exact contact solve; rake angle "
-             "0; ~1000x more accurate, slower).")] = "linear",
-    normals: Annotated[str, typer.Option(
-        help="plane-fit (k_n nearest points) or scan-triangulation (a spiral probe scan in "
-             "scan order: angle-weighted normals of its own triangulation).")] = "plane-fit",
+        help="linear (the seed's method: the tool-center cloud on its Delaunay triangles), "
+             "cubic (local cubic least-squares fits of the tool-center cloud, up to its edge) "
+             "or high-order (quadratic-fit normals, each tool center in its own rake plane, "
+             "the cubic fit, an exact contact solve near the axis for a rake angle: ~0.01 nm "
+             "where linear gives ~50 nm at 1E6 points).")] = "linear",
+    normals: Annotated[Optional[str], typer.Option(
+        help="plane-fit (the k_n nearest points; default for linear and cubic), quadratic-fit "
+             "(gradient of a local quadratic, O(h^2) up to the edge; default for high-order) or "
+             "scan-triangulation (a spiral probe scan in scan order: angle-weighted normals of "
+             "its own triangulation).", show_default=False)] = None,
     arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
                                       "(env TPKERN_ARCH).")] = "cpu",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")] = False,
@@ -68,6 +73,11 @@ def toolpath(
         help="The tool's clearance angle, degrees: report slopes beyond it (implies --check).")] = None,
     strict: Annotated[bool, typer.Option(
         help="Make any gouging or clearance finding an error (implies --check): no output.")] = False,
+    smooth: Annotated[Optional[float], typer.Option(
+        help="Smooth measured height noise first: each height becomes a local quadratic "
+             "regression over this radius, mm (e.g. 0.1 at 20 um spacing; its bias, about "
+             "R^4/48 times the fourth derivatives, is ~0.1 nm on z1 b = 1 at 0.1 mm).",
+        show_default=False)] = None,
     tiled: Annotated[Optional[bool], typer.Option(
         "--tiled/--in-memory", help="Process a chunked store (tpkern ingest --chunked) tile by "
         "tile in bounded memory. Default: tiled when the cloud would not fit --memory-limit "
@@ -113,13 +123,14 @@ def toolpath(
                                   spindle_rpm, str(cloud)) if writer else None
         limit = parse_bytes(memory_limit)
         if use_tiles(cloud, tiled, limit, scheduler):
-            if interp != "linear" or normals != "plane-fit" or check or strict or clearance_angle:
+            if interp != "linear" or normals not in (None, "plane-fit") or check or strict \
+                    or clearance_angle or smooth:
                 raise ValueError("tiled runs compute linear paths from plane-fit normals; "
-                                 "--interp high-order, --normals scan-triangulation and the cut "
+                                 "--interp cubic/high-order, other --normals, --smooth and the cut "
                                  "checks need --in-memory")
             with progress_bar(quiet) as progress:
                 summary = generate_toolpath_tiled(
-                    cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
+                    cloud, out, tool=tool, spiral=spiral, neighbors=neighbors or 5,
                     memory_limit=limit, scheduler=scheduler, halo=halo, writer=writer,
                     options=options, arch=arch, tile_units=tile_chunks, progress=progress)
             rotary_hint(writer, summary.points)
@@ -133,6 +144,7 @@ def toolpath(
             path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
                                      neighbors=neighbors, normals=normals,
                                      check=check or strict, clearance_angle=clearance_angle,
+                                     smooth_radius=smooth,
                                      progress=progress)
         findings = (path.stats.get("check") or {}).get("messages", [])
         if strict and findings:

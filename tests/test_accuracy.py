@@ -85,22 +85,108 @@ def test_contact_points_lie_on_the_surface(arch):
     assert np.abs(dist - 0.5).max() < 1e-5
 
 
-def test_high_order_mode_is_sub_nanometre_where_linear_is_209_nm(arch):
-    # z1 b = 3 at 2.5E5 points, whole spiral (rim included): measured 0.0646 nm
-    from tpkern.accuracy import z1_cloud
+def test_cubic_mode_beats_linear_to_the_edge(arch):
+    # z1 b = 3 at 2.5E5 points, whole spiral to the covered radius (11.95 mm): linear 209 nm;
+    # cubic with the seed's plane-fit normals measured 30.49 nm (its edge error is the normals'
+    # r_T d^2 / 2), with quadratic-fit normals far less
+    cloud = z1_cloud(3.0, 2.5e5)
+    spiral = tpkern.Spiral(feed=0.01)
+    plane = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic")
+    assert plane.spiral.r_out > 11.9
+    exact = tpkern.surfaces.CosineSurface(3.0).height(plane.x, plane.y)
+    assert path_errors(plane.z, exact)["e_max"] < 32.0
+    quadratic = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic",
+                                         normals="quadratic-fit")
+    exact = tpkern.surfaces.CosineSurface(3.0).height(quadratic.x, quadratic.y)
+    assert path_errors(quadratic.z, exact)["e_max"] < 0.2
 
-    path = tpkern.generate_toolpath(z1_cloud(3.0, 2.5e5), spiral=SPIRAL, interp="high-order")
+
+def test_high_order_mode_is_sub_nanometre_where_linear_is_209_nm(arch):
+    path = tpkern.generate_toolpath(z1_cloud(3.0, 2.5e5), spiral=tpkern.Spiral(feed=0.01),
+                                    interp="high-order")
     exact = tpkern.surfaces.CosineSurface(3.0).height(path.x, path.y)
     e = path_errors(path.z, exact)
-    assert e["e_max"] < 0.1 and e["e_mean"] < 0.002
-    # the contact points lie on the surface the cloud samples, r_T from the center
+    assert e["e_max"] < 0.2 and e["e_mean"] < 0.05
+    assert path.stats["normals"] == "quadratic-fit" and path.stats["neighbors"] == 9
+    # the contact points lie r_T from the tool center
     dist = np.sqrt((path.x - path.cx) ** 2 + (path.y - path.cy) ** 2 + (path.z - path.cz) ** 2)
     assert np.abs(dist - 1.0).max() < 1e-12
 
 
-def test_high_order_mode_refuses_a_rake_angle(arch):
-    pts = tpkern.sampling.cartesian_disc(2.0, spacing=0.05)[0]
-    with pytest.raises(tpkern.ToolpathParameterError, match="rake angle 0"):
-        tpkern.generate_toolpath(np.column_stack([pts, np.zeros(len(pts))]),
-                                 tool=tpkern.Tool(radius=0.5, rake_angle=5.0),
-                                 spiral=tpkern.Spiral(r_out=1.0, feed=0.1), interp="high-order")
+@pytest.mark.parametrize("rake", [0.0, 5.0])
+def test_high_order_mode_meets_the_exact_envelope_with_a_rake_angle(arch, rake):
+    # an asphere and an off-axis paraboloid (sloped at the axis: the tool-center cloud folds
+    # there and the contact is solved instead), against the envelope solved on the analytic
+    # surface; 6E4 points in a 6 mm disc
+    surfaces = [tpkern.surfaces.EvenAsphere(-40.0, -0.7, (2e-6,)),
+                tpkern.surfaces.OffAxis(tpkern.surfaces.EvenAsphere(-200.0, -1.0), 30.0)]
+    xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
+    tool = tpkern.Tool(radius=0.5, rake_angle=rake)
+    for surface in surfaces:
+        path = tpkern.generate_toolpath(surface.sample(xy), tool=tool, interp="high-order",
+                                        spiral=tpkern.Spiral(r_out=5.0, feed=0.05,
+                                                             angle_step=2.0))
+        exact = reference.exact_envelope_height(surface, np.column_stack([path.x, path.y]),
+                                                0.5, rake)
+        assert path_errors(path.z, exact)["e_max"] < 0.5, surface
+        assert np.abs(path.cz - surface.height(path.cx, path.cy)).max() < 1e-5  # 10 nm
+
+
+def test_the_seeds_rake_plane_is_off_by_tens_of_nanometres_at_5_degrees(arch):
+    # the seed takes the rake plane at the surface point's angle; the nose lies in the plane
+    # at the tool center's. At beta = 5 deg, r_T = 0.5 on an asphere that is ~47 nm
+    from tpkern.cubic import cubic_weights
+    from tpkern.normals import quadratic_fit_normals
+
+    surface = tpkern.surfaces.EvenAsphere(-40.0, -0.7, (2e-6,))
+    xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
+    points = surface.sample(xy)
+    normals = quadratic_fit_normals(points)
+    tool = tpkern.Tool(radius=0.5, rake_angle=5.0)
+    query = np.array([[3.0, 1.0], [-2.0, 2.5]])
+    exact = reference.exact_envelope_height(surface, query, 0.5, 5.0)
+    for own_plane, low, high in ((False, 10.0, 200.0), (True, 0.0, 0.05)):
+        centers = tpkern.tool_center_cloud(points, normals, tool, center_rake_plane=own_plane)
+        z = cubic_weights(centers, query).apply(centers[:, 2])
+        error = np.abs(z - exact).max() * 1e6
+        assert low <= error < high, (own_plane, error)
+
+
+def test_contact_solve_is_exact_on_a_quartic(arch):
+    # a degree-4 fit reproduces a quartic, so the contact solve meets the envelope to 1e-6 nm
+    from tpkern.highorder import contact_heights
+
+    surface = tpkern.surfaces.XYPolynomial({(2, 0): 4e-3, (0, 2): -2e-3, (3, 1): 1e-5,
+                                            (4, 0): -3e-6})
+    xy, _ = tpkern.sampling.cartesian_disc(2.0, spacing=0.02)
+    query = np.random.default_rng(3).uniform(-1.0, 1.0, (400, 2))
+    for rake in (0.0, 7.0):
+        z, contact = contact_heights(surface.sample(xy), query, tpkern.Tool(0.3, rake))
+        exact = reference.exact_envelope_height(surface, query, 0.3, rake)
+        assert np.abs(z - exact).max() < 1e-12
+        assert np.abs(contact[:, 2] - surface.height(contact[:, 0], contact[:, 1])).max() < 1e-12
+
+
+def test_smoothing_is_exact_on_quadratics_and_matches_weighted_least_squares(arch):
+    from tpkern.smoothing import smooth_heights
+
+    xy = tpkern.sampling.halton_disc(2.0, 20_000)
+    surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
+                                            (1, 0): 0.1})
+    points = surface.sample(xy)
+    smoothed = smooth_heights(points, 0.1)
+    assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-13  # 1e-7 nm
+    # on noise, against a weighted numpy least squares at a few points
+    noisy = points.copy()
+    noisy[:, 2] += np.random.default_rng(5).normal(0, 2e-6, len(points))
+    smoothed = smooth_heights(noisy, 0.1)
+    for i in (0, 17, 4000):
+        d = noisy[:, :2] - noisy[i, :2]
+        inside = (d ** 2).sum(1) < 0.01
+        u, v = d[inside].T / 0.1
+        w = np.sqrt((1 - u * u - v * v) ** 2)
+        design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v]) * w[:, None]
+        coef = np.linalg.lstsq(design, (noisy[inside, 2] - noisy[i, 2]) * w, rcond=None)[0]
+        assert abs(noisy[i, 2] + coef[0] - smoothed[i, 2]) < 1e-15
+    # and the noise falls
+    assert np.std(smoothed[:, 2] - points[:, 2]) < 0.5 * np.std(noisy[:, 2] - points[:, 2])

@@ -1,24 +1,22 @@
-"""High-order tool paths: a local polynomial (jet) of the surface and an exact contact solve.
+"""Exact contact solves on local polynomial fits (jets) of the surface, for any rake angle.
 
-No tool-center cloud is interpolated. At each spiral point p (tool-center XY) the nose, an arc
-of radius r_T in the radial plane through p (rake angle 0), touches the surface where
-g(s) = f(p + s u) + sqrt(r_T^2 - s^2) is largest, u the radial unit vector; that maximum is
-the tool-center height. f near the contact is a degree-4 least-squares polynomial of the
-nearest surface points, centred on the contact estimate (so the odd error terms cancel), found
-by QR; s* by Newton's method on g'(s) = 0, refitting once the contact has moved off the fit's
-centre. The error falls like h^4 or faster (the project's design note: 0.0044 nm on z1 b = 3 at
-1E6 points).
+At a spiral point p the nose is the circle of radius r_T about the tool center in the rake
+plane of the spindle angle that brings p under the tool; the tool-center height is the lowest
+at which no point of that circle dips below the surface. Near the contact the surface is a
+degree-4 least-squares polynomial of the 28 nearest points, centred on the contact estimate
+(so the odd error terms cancel) and found by QR. The high-order mode uses this where the
+tool-center cloud cannot serve: within a few r_T sin(beta) of the spindle axis a nonzero rake
+angle moves every tool center off the axis, leaving a hole no interpolation may bridge.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .neighbours import build_cell_index, nearest_neighbours
+from .types import Tool
 
 FIT_NEIGHBOURS = 28   # points per degree-4 fit (15 coefficients)
 DEGREE = 4
-NEWTON_STEPS = 6
-REFITS = 2
 CHUNK = 40_000
 POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
 
@@ -61,32 +59,57 @@ def _eval(coef, scale, z0, centers, xy, direction):
     return f + z0, fs, fss
 
 
-def high_order_heights(points: np.ndarray, query_xy: np.ndarray, tool_radius: float,
-                       contact_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tool-center heights at ``query_xy`` and the contact points (rake angle 0)."""
+def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
+                    index=None, refits: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Tool-center heights at ``query_xy`` by an exact contact solve on local surface fits.
+
+    The nose is the circle of radius r_T about (p, z_c) in the rake plane of C = -theta(p),
+    spanned by the radial unit vector u and e2 = (-sin b sin t, sin b cos t, cos b); z_c is
+    the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_xy) - r sin(phi) cos(b) over the
+    lower half circle, f the degree-4 fit of the 28 surface points nearest the contact
+    estimate. The maximum is bracketed on a grid of angles and refined by golden-section
+    search; the fit is re-centred on the contact and the solve repeated ``refits`` times.
+    Returns the heights and the contact points.
+    """
     points = np.ascontiguousarray(points, dtype=np.float64)
-    index = build_cell_index(points)
-    z_center = np.empty(len(query_xy))
+    index = index or build_cell_index(points)
+    r, beta = tool.radius, np.radians(tool.rake_angle)
+    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
+                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
+    u = np.column_stack([np.cos(theta), np.sin(theta)])
+    e2 = np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+    grid = np.linspace(-np.pi, 0.0, 91)
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    heights = np.empty(len(query_xy))
     contact = np.empty((len(query_xy), 3))
     for start in range(0, len(query_xy), CHUNK):
-        p = query_xy[start:start + CHUNK]
-        rho = np.hypot(p[:, 0], p[:, 1])
-        safe = np.where(rho > 0, rho, 1.0)
-        direction = np.column_stack([np.where(rho > 0, p[:, 0] / safe, 1.0),
-                                     np.where(rho > 0, p[:, 1] / safe, 0.0)])
-        s = np.einsum("ij,ij->i", contact_guess[start:start + CHUNK, :2] - p, direction)
-        for _ in range(REFITS + 1):
-            centers = p + s[:, None] * direction
-            coef, scale, z0 = _fit(points, index, centers)
-            for _ in range(NEWTON_STEPS):
-                q = p + s[:, None] * direction
-                _, fs, fss = _eval(coef, scale, z0, centers, q, direction)
-                root = np.sqrt(np.maximum(tool_radius ** 2 - s * s, 1e-300))
-                g1 = fs - s / root
-                g2 = fss - tool_radius ** 2 / root ** 3
-                s = np.clip(s - g1 / g2, -0.999999 * tool_radius, 0.999999 * tool_radius)
-        q = p + s[:, None] * direction
-        f, _, _ = _eval(coef, scale, z0, centers, q, direction)
-        z_center[start:start + CHUNK] = f + np.sqrt(tool_radius ** 2 - s * s)
-        contact[start:start + CHUNK] = np.column_stack([q, f])
-    return z_center, contact
+        part = slice(start, start + CHUNK)
+        p, uu, ee = query_xy[part], u[part], e2[part]
+
+        def at(phi):
+            return p + r * (np.cos(phi)[:, None] * uu + np.sin(phi)[:, None] * ee)
+
+        centre = p.copy()
+        for _ in range(refits + 1):
+            fit_at = centre
+            coef, scale, z0 = _fit(points, index, fit_at)
+
+            def g(phi):
+                f, _, _ = _eval(coef, scale, z0, fit_at, at(phi), uu)
+                return f - r * np.sin(phi) * np.cos(beta)
+
+            values = np.stack([g(np.full(len(p), a)) for a in grid], axis=1)
+            best = grid[values.argmax(axis=1)]
+            lo = np.maximum(best - grid[1] + grid[0], -np.pi)
+            hi = np.minimum(best + grid[1] - grid[0], 0.0)
+            for _ in range(48):  # (0.618)^48 of 0.07 rad: ~1e-11 rad
+                a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+                left = g(a) > g(b)
+                hi = np.where(left, b, hi)
+                lo = np.where(left, lo, a)
+            phi = 0.5 * (lo + hi)
+            centre = at(phi)  # the contact's XY: the next fit is centred there
+        heights[part] = g(phi)
+        f, _, _ = _eval(coef, scale, z0, fit_at, centre, uu)
+        contact[part] = np.column_stack([centre, f])
+    return heights, contact

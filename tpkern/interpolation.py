@@ -12,7 +12,7 @@ from .kernels import interpolate, offset
 from .neighbours import CellIndex, build_cell_index
 from .progress import ProgressCallback, chunks
 
-INTERPOLATIONS = ("linear", "high-order")
+INTERPOLATIONS = ("linear", "cubic", "high-order")
 CANDIDATES = 10       # tool-center points searched per query for its Delaunay triangle
 CANDIDATES_RETRY = 32  # second try for the few queries the first could not settle
 LOCAL_PATCH_QUERIES_MAX = 20_000  # unproven queries settled by local Delaunay patches

@@ -169,3 +169,21 @@ def rake_projected_normal(normal: np.ndarray, x, y, rake_angle: float = 0.0) -> 
 
 SURFACES = {"z0": TiltedPlane, "z1": CosineSurface, "sphere": Sphere, "asphere": EvenAsphere,
             "xypoly": XYPolynomial}
+
+
+@dataclass(frozen=True)
+class OffAxis(Surface):
+    """An off-axis section of a parent surface: z(x, y) = parent(x + dx, y + dy) - parent(dx, dy),
+    the part's own axis at the parent's point (dx, dy) (off-axis parabolas, segments)."""
+
+    parent: Surface = field(default_factory=lambda: EvenAsphere(radius=-200.0, conic=-1.0))
+    dx: float = 30.0
+    dy: float = 0.0
+    name = "off-axis"
+
+    def height(self, x, y):
+        return (self.parent.height(np.asarray(x, float) + self.dx, np.asarray(y, float) + self.dy)
+                - self.parent.height(self.dx, self.dy))
+
+    def gradient(self, x, y):
+        return self.parent.gradient(np.asarray(x, float) + self.dx, np.asarray(y, float) + self.dy)

@@ -9,13 +9,22 @@ from .kernels import offset
 from .types import Tool
 
 
-def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool()) -> np.ndarray:
+CENTER_ANGLE_STEPS = 4  # fixed-point steps to the center's own rake plane (beta != 0)
+
+
+def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool(), *,
+                      center_rake_plane: bool = False) -> np.ndarray:
     """Tool-center points v_i = w_i + r_T * n_tilde_i.
 
     n_tilde_i is the unit normal projected onto the rake-face plane of the spindle angle
     C_i = -theta_i that brings point i under the tool. For rake angle 0 the rake plane is the
     radial-Z plane through the point, so the center moves radially and in Z only. On the
     spindle axis (x = y = 0) theta is undefined and taken as 0.
+
+    With ``center_rake_plane`` the rake plane is the one of the spindle angle that brings the
+    tool *center* under the tool (C = -theta(v), found by fixed-point steps): the nose then
+    lies exactly in its own rake plane, which for beta != 0 the seed's choice (the point's
+    angle) only approximates. For beta = 0 both are the same.
 
     Parameters
     ----------
@@ -46,8 +55,9 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
             f"points {points.shape} and normals {normals.shape} must both have shape (N, 3)")
     centers = np.empty_like(points)
     flags = np.zeros(points.shape[0], dtype=np.int32)
+    steps = CENTER_ANGLE_STEPS if center_rake_plane and tool.rake_angle != 0 else 0
     offset.offset_to_tool_center(points, normals, float(tool.radius),
-                                 float(np.deg2rad(tool.rake_angle)), centers, flags)
+                                 float(np.deg2rad(tool.rake_angle)), steps, centers, flags)
     bad = np.flatnonzero(flags)
     if bad.size:
         x, y, _ = points[bad[0]]

@@ -7,18 +7,24 @@ from typing import Optional, Union
 import numpy as np
 
 from .errors import CloudGeometryError, ToolpathParameterError
-from .highorder import high_order_heights
+from .cubic import cubic_weights
+from .highorder import contact_heights
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k
 from .checks import check_cut
-from .normals import estimate_normals
+from .normals import QUADRATIC_NEIGHBOURS, estimate_normals, quadratic_fit_normals
 from .scan import triangulation_normals
 from .progress import ProgressCallback
+from .smoothing import smooth_heights
 from .spiral import spiral_points, with_r_out
 from .tool_center import tool_center_cloud
 from .types import Cloud, Spiral, Tool, ToolPath
 
-NORMAL_METHODS = ("plane-fit", "scan-triangulation")
+NORMAL_METHODS = ("plane-fit", "quadratic-fit", "scan-triangulation")
+DEFAULT_NEIGHBOURS = {"plane-fit": 5, "quadratic-fit": QUADRATIC_NEIGHBOURS,
+                      "scan-triangulation": 5}
+AXIS_ZONE_SPACINGS = 12.0    # high-order: margin of the axis zone's contact solve, spacings
+AXIS_TOLERANCE_MM = 1e-8     # ... sized so the cubic fit outside it errs by < ~0.01 nm
 
 
 def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
@@ -33,9 +39,11 @@ def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
-                      spiral: Spiral = Spiral(), interp: str = "linear", neighbors: int = 5,
-                      normals: str = "plane-fit", check: bool = False,
+                      spiral: Spiral = Spiral(), interp: str = "linear",
+                      neighbors: Optional[int] = None, normals: Optional[str] = None,
+                      check: bool = False,
                       clearance_angle: Optional[float] = None,
+                      smooth_radius: Optional[float] = None,
                       progress: Optional[ProgressCallback] = None) -> ToolPath:
     """Compute the steady-X tool path that cuts the surface a cloud samples.
 
@@ -52,23 +60,30 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     spiral : Spiral
         Spiral parameters; ``r_out=None`` takes the largest radius the tool-center cloud
         covers.
-    interp : {"linear", "high-order"}
+    interp : {"linear", "cubic", "high-order"}
         "linear": the tool-center cloud interpolated on its Delaunay triangulation (the seed's
-        method). "high-order": a local degree-4 fit of the surface and an exact contact solve
-        at every spiral point (:mod:`tpkern.highorder`; rake angle 0), far more accurate and
-        about 40 s per 360,001 points on 2 cores.
-    neighbors : int
-        k_n for the normals, 3...32.
-    normals : {"plane-fit", "scan-triangulation"}
-        How normals are estimated: a plane fitted to the k_n nearest points, or, for a spiral
-        probe scan in scan order, the angle-weighted face normals of the scan's own
-        triangulation (:mod:`tpkern.scan`).
+        method). "cubic": a local cubic least-squares fit of the tool-center cloud at every
+        spiral point (:mod:`tpkern.cubic`), accurate up to the cloud's edge. "high-order":
+        quadratic-fit normals, every tool center offset in its own rake plane, the cubic fit,
+        and, for a rake angle, an exact contact solve on local surface fits near the spindle
+        axis (:mod:`tpkern.highorder`); sub-0.01 nm on smooth surfaces at 1E6 points.
+    neighbors : int, optional
+        k_n for the normals, 3...32 (default 5 for plane fits, 9 for quadratic fits).
+    normals : {"plane-fit", "quadratic-fit", "scan-triangulation"}, optional
+        How normals are estimated: a plane fitted to the k_n nearest points (the seed's, the
+        default for linear and cubic), the gradient of a quadratic fitted to them (the default
+        for high-order; O(h^2) accurate up to the edge), or, for a spiral probe scan in scan
+        order, the angle-weighted face normals of the scan's own triangulation
+        (:mod:`tpkern.scan`).
     check : bool
         Look for gouging (concave radius of curvature below the nose radius) and, with
         ``clearance_angle`` (degrees), for slopes beyond the tool's clearance; the findings go
         to ``stats["check"]`` (:mod:`tpkern.checks`).
     clearance_angle : float, optional
         The tool's clearance angle, degrees (implies ``check``).
+    smooth_radius : float, optional
+        Smooth measured height noise first: each height becomes a local quadratic regression
+        over this radius, mm (:mod:`tpkern.smoothing`, which states its bias).
     progress : callable, optional
         ``progress(step, done, total)``.
 
@@ -88,20 +103,23 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     >>> float(abs(path.Z).max()) < 1e-12, float(path.z[0])
     (True, 0.5)
     """
-    if normals not in NORMAL_METHODS:
-        raise ToolpathParameterError(
-            f"normal method {normals!r} is not available; choose one of {NORMAL_METHODS}")
     if interp not in INTERPOLATIONS:
         raise ToolpathParameterError(
             f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
-    if interp == "high-order" and tool.rake_angle != 0:
-        raise ToolpathParameterError("the high-order mode solves the contact for rake angle 0 "
-                                     "only so far; use --interp linear")
+    normals = normals or ("quadratic-fit" if interp == "high-order" else "plane-fit")
+    if normals not in NORMAL_METHODS:
+        raise ToolpathParameterError(
+            f"normal method {normals!r} is not available; choose one of {NORMAL_METHODS}")
+    neighbors = neighbors or DEFAULT_NEIGHBOURS[normals]
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     points, dropped = clean_points(raw)
     check_k(neighbors, points.shape[0])
+    if smooth_radius:
+        t = time.perf_counter()
+        points = smooth_heights(points, smooth_radius)
+        timings["smoothing"] = time.perf_counter() - t
 
     t = time.perf_counter()
     if normals == "scan-triangulation":
@@ -109,6 +127,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
             raise CloudGeometryError("scan-triangulation normals need the scan complete and in "
                                      f"order; {dropped} point(s) are NaN")
         normal = triangulation_normals(points)
+    elif normals == "quadratic-fit":
+        normal = quadratic_fit_normals(points, neighbors)
     else:
         normal = estimate_normals(points, neighbors, index=build_cell_index(points),
                                   progress=progress)
@@ -121,7 +141,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         timings["checks"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    centers = tool_center_cloud(points, normal, tool)
+    centers = tool_center_cloud(points, normal, tool, center_rake_plane=interp == "high-order")
     timings["tool_center"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -131,12 +151,27 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     timings["spiral"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    weights = linear_weights(centers, xy, progress=progress)
+    if interp == "linear":
+        weights = linear_weights(centers, xy, progress=progress)
+        non_delaunay = int((weights.status != 0).sum())
+    else:
+        weights = cubic_weights(centers, xy, covered=covered)
+        non_delaunay = 0
     z = weights.apply(centers[:, 2])
-    contact = weights.apply(points)
+    if interp == "linear":
+        contact = weights.apply(points)  # the seed's: the same triangle on the surface points
+    else:
+        # the contact lies r_T from the center, against the interpolated offset direction
+        offset = weights.apply(centers - points)
+        offset *= tool.radius / np.linalg.norm(offset, axis=1)[:, None]
+        contact = np.column_stack([xy, z]) - offset
+    axis_zone = 0
     if interp == "high-order":
-        # the linear contact points seed the local fits and the exact contact solve
-        z, contact = high_order_heights(points, xy, tool.radius, contact)
+        reach = axis_zone_radius(points, normal, centers, tool)
+        near = np.flatnonzero(np.hypot(xy[:, 0], xy[:, 1]) < reach)
+        if near.size:
+            z[near], contact[near] = contact_heights(points, xy[near], tool)
+        axis_zone = int(near.size)
     timings["interpolation"] = time.perf_counter() - t
 
     phi = (c - spiral.start_angle) * spiral.direction
@@ -148,9 +183,11 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         "neighbors": neighbors,
         "normals": normals,
         "interp": interp,
+        "smooth_radius": smooth_radius,
         "covered_radius": covered,
         "spiral_points": int(c.shape[0]),
-        "non_delaunay_points": int((weights.status != 0).sum()),
+        "non_delaunay_points": non_delaunay,
+        "axis_contact_points": axis_zone,
         "seconds": timings,
         "check": None if findings is None else {
             "gouge_points": int(len(findings.gouge)),
@@ -163,3 +200,28 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     return ToolPath(c=c, x=xy[:, 0].copy(), y=xy[:, 1].copy(), z=z, X=x_machine,
                     Z=z - tool.radius, cx=contact[:, 0].copy(), cy=contact[:, 1].copy(),
                     cz=contact[:, 2].copy(), tool=tool, spiral=spiral, stats=stats)
+
+
+def axis_zone_radius(points: np.ndarray, normals: np.ndarray, centers: np.ndarray,
+                     tool: Tool) -> float:
+    """Radius about the spindle axis where the tool-center cloud cannot be interpolated.
+
+    Three things spoil it there. A surface sloped at the axis (slope sine s) folds the cloud
+    (tool centers carried across the axis overlap the others) and makes the tool-center
+    surface singular on the axis: its height has a term r_T s^2 cos^2(theta) / 2, which a
+    cubic fit of spacing h follows to about A (h / rho)^4 with A = r_T s^2 / 2, so the zone
+    reaches rho = h (A / AXIS_TOLERANCE_MM)^(1/4). A rake angle moves every tool center about
+    r_T sin(beta) off the axis (a hole). Zero when none applies; else the largest of the three
+    plus ``AXIS_ZONE_SPACINGS`` point spacings.
+    """
+    crossed = np.einsum("ij,ij->i", centers[:, :2], points[:, :2]) < 0
+    fold = float(np.hypot(*centers[crossed, :2].T).max()) if crossed.any() else 0.0
+    hole = tool.radius * abs(np.sin(np.radians(tool.rake_angle)))
+    spacing = np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points))
+    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]))[:9]
+    tilt = normals[nearest, :2].mean(axis=0)  # the tangent plane's slope at the axis
+    slope2 = float(tilt @ tilt)
+    singular = spacing * (0.5 * tool.radius * slope2 / AXIS_TOLERANCE_MM) ** 0.25
+    if max(fold, hole) == 0.0 and slope2 < 1e-12:
+        return 0.0
+    return max(fold, hole, singular) + AXIS_ZONE_SPACINGS * spacing

@@ -33,21 +33,27 @@ def polar_angle(x: ti.f64, y: ti.f64) -> ti.f64:
 @ti.kernel
 def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           point_normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                          tool_radius: ti.f64, rake_angle_rad: ti.f64,
+                          tool_radius: ti.f64, rake_angle_rad: ti.f64, center_angle_steps: ti.i32,
                           center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """v = w + r_T n_tilde; with ``center_angle_steps`` > 0 the rake plane is re-taken at the
+    polar angle of v that many times (the tool sits at the center's angle: for beta != 0 the
+    center lies off the point's radial plane; for beta = 0 nothing changes)."""
     cos_beta = ti.cos(rake_angle_rad)
     sin_beta = ti.sin(rake_angle_rad)
     for i in range(point_xyz.shape[0]):
         w = ti.Vector([point_xyz[i, 0], point_xyz[i, 1], point_xyz[i, 2]])
         n = ti.Vector([point_normal[i, 0], point_normal[i, 1], point_normal[i, 2]])
-        n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
-        n_hat = n - n.dot(n_t) * n_t
-        length = n_hat.norm()
-        if length < 1e-12:
-            point_flags[i] |= FLAG_NORMAL_IN_RAKE_NORMAL
-            length = 1.0
-        v = w + (tool_radius / length) * n_hat
+        v = w
+        for step in range(center_angle_steps + 1):
+            theta = polar_angle(w[0], w[1]) if step == 0 else polar_angle(v[0], v[1])
+            n_t = rake_normal(theta, cos_beta, sin_beta)
+            n_hat = n - n.dot(n_t) * n_t
+            length = n_hat.norm()
+            if length < 1e-12:
+                point_flags[i] |= FLAG_NORMAL_IN_RAKE_NORMAL
+                length = 1.0
+            v = w + (tool_radius / length) * n_hat
         for c in ti.static(range(3)):
             center_xyz[i, c] = v[c]
 

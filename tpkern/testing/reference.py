@@ -67,3 +67,57 @@ def faithful_toolpath_z(points: np.ndarray, xy: np.ndarray, radius: float = 1.0,
     _, idx = cKDTree(points[:, :2]).query(points[:, :2], k=k)
     centers = tool_center_numpy(points, normals_numpy(points, idx), radius)
     return linear_scipy(centers, centers[:, 2], xy)
+
+
+def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
+                          rake_angle: float = 0.0, samples: int = 181,
+                          iterations: int = 60) -> np.ndarray:
+    """Exact tool-center height over an analytic surface, independently of the method.
+
+    The nose is the circle of radius r_T about the center c = (p, z_c) in the rake-face plane
+    of the spindle angle C = -theta(p) (normal n_T of the conventions); it spans the radial
+    unit vector u and e2 = n_T x u = (-sin b sin t, sin b cos t, cos b). z_c is the lowest
+    height at which no point of the circle dips below the surface:
+    z_c = max over phi in (-pi, 0) of f(p + r cos(phi) u + r sin(phi) e2_xy) - r sin(phi) e2_z,
+    found on a grid of ``samples`` angles and refined by golden-section search (to ~1e-13 rad).
+    For rake angle 0 this is max_s f(p + s u) + sqrt(r^2 - s^2).
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    theta = np.where((xy[:, 0] == 0) & (xy[:, 1] == 0), 0.0, np.arctan2(xy[:, 1], xy[:, 0]))
+    beta = np.radians(rake_angle)
+    u = np.column_stack([np.cos(theta), np.sin(theta)])
+    e2 = np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+    e2z = np.cos(beta)
+
+    def g(phi):
+        x = xy[:, 0, None] + tool_radius * (np.cos(phi) * u[:, 0, None]
+                                            + np.sin(phi) * e2[:, 0, None])
+        y = xy[:, 1, None] + tool_radius * (np.cos(phi) * u[:, 1, None]
+                                            + np.sin(phi) * e2[:, 1, None])
+        return surface.height(x, y) - tool_radius * np.sin(phi) * e2z
+
+    out = np.empty(xy.shape[0])
+    step = np.pi / (samples - 1)
+    grid = np.linspace(-np.pi, 0.0, samples)
+    for start in range(0, xy.shape[0], 20_000):
+        part = slice(start, start + 20_000)
+        sub = xy[part]
+        xy_full, u_full, e2_full = xy, u, e2
+        xy, u, e2 = sub, u_full[part], e2_full[part]
+        values = g(grid[None, :])
+        best = grid[values.argmax(axis=1)]
+        lo, hi = np.maximum(best - step, -np.pi), np.minimum(best + step, 0.0)
+        ratio = (np.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
+        for _ in range(iterations):
+            left = ga > gb  # the maximum lies in [lo, b]
+            hi = np.where(left, b, hi)
+            lo = np.where(left, lo, a)
+            a_new = hi - ratio * (hi - lo)
+            b_new = lo + ratio * (hi - lo)
+            a, b = a_new, b_new
+            ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
+        out[part] = np.maximum(ga, gb)
+        xy, u, e2 = xy_full, u_full, e2_full
+    return out

@@ -1,0 +1,83 @@
+"""Cubic interpolation of the tool-center cloud by local cubic least squares, edge included.
+
+At each spiral point q the tool-center height is the value at q of the cubic polynomial
+(10 coefficients) fitted by weighted least squares to the ``CUBIC_NEIGHBOURS`` nearest
+tool-center points, in coordinates centred on q and scaled by the farthest neighbour's distance
+d_k, with weights exp(-d^2 / d_k^2) (they favour the near side of a one-sided neighbourhood
+at the edge: z1 b = 3, 1E6, whole spiral: e_max 10.53 nm against 10.80 unweighted). The
+value is a fixed linear combination of the neighbours' heights, sum_i a_i z_i, with
+a = Q R^-T e_0 from the QR factors of the design matrix; the contact points use the same
+weights on the surface points. Scipy's Clough-Tocher (and the seed's cubic) lose accuracy
+near the convex hull, where their triangles are long and thin; a local fit needs no hull and
+stays cubic-accurate up to the cloud's edge (its neighbourhood there is one-sided, which the
+least-squares fit tolerates). Error ~ h^4 |f''''| instead of the linear mode's k h^2 / 4.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .errors import BeyondCloudError
+from .neighbours import CellIndex, build_cell_index, nearest_neighbours
+
+CUBIC_NEIGHBOURS = 20  # twice the 10 coefficients of a bivariate cubic (16, 24, 32 tried)
+WEIGHT_DECAY = 1.0     # weights exp(-WEIGHT_DECAY d^2 / d_k^2); 0, 2 and 4 did worse
+CHUNK = 50_000
+POWERS = [(i, d - i) for d in range(4) for i in range(d, -1, -1)]  # (px, py), degree <= 3
+
+
+@dataclass(frozen=True)
+class CubicWeights:
+    """Neighbour indices and least-squares weights of every query point."""
+
+    index: np.ndarray   # (M, k) int32
+    weight: np.ndarray  # (M, k) float64, each row sums to 1
+
+    def apply(self, values: np.ndarray) -> np.ndarray:
+        """Evaluate per-point values (N,) or (N, d) at the query points."""
+        picked = values[self.index]
+        if values.ndim == 1:
+            return np.einsum("mk,mk->m", picked, self.weight)
+        return np.einsum("mkd,mk->md", picked, self.weight)
+
+
+def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,
+                  index: Optional[CellIndex] = None, covered: Optional[float] = None,
+                  k: int = CUBIC_NEIGHBOURS) -> CubicWeights:
+    """Weights of the local cubic fit at every query point (see the module docs).
+
+    ``covered`` (mm): queries beyond this radius raise BeyondCloudError (an extrapolated fit
+    is not an interpolation).
+    """
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    if covered is not None:
+        rho = np.hypot(query_xy[:, 0], query_xy[:, 1])
+        beyond = np.flatnonzero(rho > covered * (1 + 1e-12))
+        if beyond.size:
+            raise BeyondCloudError(
+                f"{beyond.size} spiral point(s) lie outside the tool-center cloud, the first "
+                f"at radius {rho[beyond[0]]:.6f} mm; the cloud covers radius {covered:.6f} mm")
+    index = index or build_cell_index(centers)
+    m = query_xy.shape[0]
+    out_index = np.empty((m, k), dtype=np.int32)
+    out_weight = np.empty((m, k))
+    e0 = np.zeros(len(POWERS))
+    e0[0] = 1.0
+    for start in range(0, m, CHUNK):
+        q = query_xy[start:start + CHUNK]
+        idx, dist = nearest_neighbours(centers, k, query=q, index=index)
+        scale = dist[:, -1:] + 1e-300
+        u = (centers[idx, 0] - q[:, :1]) / scale
+        v = (centers[idx, 1] - q[:, 1:2]) / scale
+        root_w = np.exp(-0.5 * WEIGHT_DECAY * (u * u + v * v))
+        design = np.stack([u ** px * v ** py for px, py in POWERS], axis=-1) * root_w[..., None]
+        qmat, rmat = np.linalg.qr(design)
+        # value at q = coefficient 0 = e0 . R^-1 Q^T (W^1/2 z)  ->  weights W^1/2 Q R^-T e0
+        y = np.linalg.solve(np.swapaxes(rmat, 1, 2), np.broadcast_to(e0, (len(q), len(e0)))
+                            [..., None])[..., 0]
+        out_index[start:start + CHUNK] = idx
+        out_weight[start:start + CHUNK] = np.einsum("mki,mi->mk", qmat, y) * root_w
+    return CubicWeights(out_index, out_weight)
