@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -20,6 +21,13 @@ def validate(
              "2.5e5, 1e6, 4e6, 16e6 (Table 2 is at 4e6).")] = 2.5e5,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
     arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto.")] = "cpu",
+    all_tables: Annotated[bool, typer.Option(
+        "--all", help="Recompute Tables 1-5, Figs. 6, 9, 10 and the noise study at the "
+             "paper's sizes into a Markdown report with PNG figures (about 15 min on 2 "
+             "cores).")] = False,
+    quick: Annotated[bool, typer.Option(
+        help="With --all: small clouds, for a check in a minute.")] = False,
+    out: Annotated[Path, typer.Option("-o", "--out", help="Folder of the --all report.")] = Path("docs"),
 ) -> None:
     """Recompute the seed paper's Tables 2 and 3 beside its figures.
 
@@ -29,6 +37,15 @@ def validate(
     Errors are |Z - exact| over the whole spiral in nm; the paper's figures are shown where it
     gives them for that N.
     """
+    if all_tables:
+        from tpkern.report import write_report
+
+        with handle_errors():
+            runtime.init(arch)
+            with progress_bar(False) as progress:
+                report = write_report(out, quick=quick, progress=progress)
+        typer.echo(f"wrote {report}")
+        return
     with handle_errors():
         runtime.init(arch)
         with progress_bar(as_json) as progress:

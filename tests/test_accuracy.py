@@ -168,18 +168,19 @@ def test_contact_solve_is_exact_on_a_quartic(arch):
 
 
 def test_smoothing_is_exact_on_quadratics_and_matches_weighted_least_squares(arch):
-    from tpkern.smoothing import smooth_heights
+    from tpkern.neighbours import build_cell_index
+    from tpkern.smoothing import quadratic_regression, smooth_heights
 
     xy = tpkern.sampling.halton_disc(2.0, 20_000)
     surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
                                             (1, 0): 0.1})
     points = surface.sample(xy)
     smoothed = smooth_heights(points, 0.1)
-    assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-13  # 1e-7 nm
-    # on noise, against a weighted numpy least squares at a few points
+    assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-13  # 1e-7 nm, rim included
+    # one fit of the kernel against a weighted numpy least squares at a few points
     noisy = points.copy()
     noisy[:, 2] += np.random.default_rng(5).normal(0, 2e-6, len(points))
-    smoothed = smooth_heights(noisy, 0.1)
+    fitted, _, count = quadratic_regression(noisy, build_cell_index(noisy), 0.1)
     for i in (0, 17, 4000):
         d = noisy[:, :2] - noisy[i, :2]
         inside = (d ** 2).sum(1) < 0.01
@@ -187,6 +188,29 @@ def test_smoothing_is_exact_on_quadratics_and_matches_weighted_least_squares(arc
         w = np.sqrt((1 - u * u - v * v) ** 2)
         design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v]) * w[:, None]
         coef = np.linalg.lstsq(design, (noisy[inside, 2] - noisy[i, 2]) * w, rcond=None)[0]
-        assert abs(noisy[i, 2] + coef[0] - smoothed[i, 2]) < 1e-15
-    # and the noise falls
-    assert np.std(smoothed[:, 2] - points[:, 2]) < 0.5 * np.std(noisy[:, 2] - points[:, 2])
+        assert count[i] == inside.sum()
+        assert abs(noisy[i, 2] + coef[0] - fitted[i]) < 1e-15
+    # the noise falls, and a curved surface keeps its shape (Richardson: bias O(R^6))
+    smoothed = smooth_heights(noisy, 0.1)
+    assert np.std(smoothed[:, 2] - points[:, 2]) < 0.6 * np.std(noisy[:, 2] - points[:, 2])
+    cosine = tpkern.surfaces.CosineSurface(1.0)
+    curved = cosine.sample(xy)
+    bias = np.abs(smooth_heights(curved, 0.1)[:, 2] - curved[:, 2])
+    inside = np.hypot(xy[:, 0], xy[:, 1]) < 1.8
+    assert bias[inside].mean() < 5e-8 and bias.max() < 5e-7  # 0.05 nm mean, 0.5 nm at most
+
+
+def test_validate_all_writes_every_table_and_figure(tmp_path):
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    result = CliRunner().invoke(app, ["validate", "--all", "--quick", "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    text = (tmp_path / "validation.md").read_text()
+    for heading in ("Table 1", "Fig. 6", "Table 2", "Fig. 9", "Fig. 10", "Table 3", "Table 4",
+                    "Table 5", "Noise"):
+        assert f"## {heading}" in text
+    for picture in ("fig6_normals_vs_k.png", "fig9_z0_loops_4e4.png", "fig10_z0_loops_4e4.png"):
+        assert (tmp_path / picture).read_bytes()[:4] == b"\x89PNG"
+    assert "834.7" in text and "4.1599e-05" in text  # the paper's figures beside ours

@@ -10,12 +10,15 @@ angle moves every tool center off the axis, leaving a hole no interpolation may 
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .neighbours import build_cell_index, nearest_neighbours
 from .types import Tool
 
 FIT_NEIGHBOURS = 28   # points per degree-4 fit (15 coefficients)
+WINDOW_SCALES = 3.0   # contact search: this many fit radii of arc either side of the estimate
 DEGREE = 4
 CHUNK = 40_000
 POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
@@ -60,7 +63,8 @@ def _eval(coef, scale, z0, centers, xy, direction):
 
 
 def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
-                    index=None, refits: int = 3) -> tuple[np.ndarray, np.ndarray]:
+                    contact_guess: Optional[np.ndarray] = None, index=None,
+                    refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Tool-center heights at ``query_xy`` by an exact contact solve on local surface fits.
 
     The nose is the circle of radius r_T about (p, z_c) in the rake plane of C = -theta(p),
@@ -69,6 +73,9 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     lower half circle, f the degree-4 fit of the 28 surface points nearest the contact
     estimate. The maximum is bracketed on a grid of angles and refined by golden-section
     search; the fit is re-centred on the contact and the solve repeated ``refits`` times.
+    With ``contact_guess`` (XY of an estimate of each contact) the search keeps to
+    WINDOW_SCALES fit radii of arc around it: a local fit extrapolated along the whole nose
+    (noisy data make its top coefficients noisy) must not be searched far from its points.
     Returns the heights and the contact points.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
@@ -89,7 +96,12 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
         def at(phi):
             return p + r * (np.cos(phi)[:, None] * uu + np.sin(phi)[:, None] * ee)
 
-        centre = p.copy()
+        if contact_guess is None:
+            centre, phi = p.copy(), None
+        else:
+            centre = np.asarray(contact_guess[part, :2], dtype=np.float64)
+            radial = np.clip(np.einsum("ij,ij->i", centre - p, uu) / r, -1.0, 1.0)
+            phi = -np.arccos(radial)
         for _ in range(refits + 1):
             fit_at = centre
             coef, scale, z0 = _fit(points, index, fit_at)
@@ -98,11 +110,19 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
                 f, _, _ = _eval(coef, scale, z0, fit_at, at(phi), uu)
                 return f - r * np.sin(phi) * np.cos(beta)
 
-            values = np.stack([g(np.full(len(p), a)) for a in grid], axis=1)
-            best = grid[values.argmax(axis=1)]
-            lo = np.maximum(best - grid[1] + grid[0], -np.pi)
-            hi = np.minimum(best + grid[1] - grid[0], 0.0)
-            for _ in range(48):  # (0.618)^48 of 0.07 rad: ~1e-11 rad
+            if phi is None:  # no estimate: search the whole lower half of the nose
+                angles = np.broadcast_to(grid, (len(p), grid.size))
+            else:
+                half = np.maximum(WINDOW_SCALES * scale / r, 0.02)
+                angles = np.clip(phi[:, None] + half[:, None] * np.linspace(-1, 1, 17),
+                                 -np.pi, 0.0)
+            values = np.stack([g(angles[:, j]) for j in range(angles.shape[1])], axis=1)
+            pick = values.argmax(axis=1)
+            best = angles[np.arange(len(p)), pick]
+            step = np.abs(angles[:, 1] - angles[:, 0]) + 1e-15
+            lo = np.maximum(best - step, -np.pi)
+            hi = np.minimum(best + step, 0.0)
+            for _ in range(32):  # (0.618)^32 of the bracket: ~1e-9 rad, ~1e-18 mm of height
                 a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
                 left = g(a) > g(b)
                 hi = np.where(left, b, hi)

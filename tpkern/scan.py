@@ -95,8 +95,9 @@ def resample_to_grid(points: np.ndarray, spacing: float, radius: float | None = 
     spacing : float
         Grid spacing h, mm (the scan's dr is a natural choice).
     radius : float, optional
-        Disc to fill, mm; default: the scan's largest radius less one spacing, so that no node
-        is extrapolated.
+        Disc to fill, mm; default: the radius the scan covers in every direction
+        (:func:`tpkern.interpolation.covered_radius`) less one spacing, so that no node is
+        extrapolated (a scan's outline need not be a circle).
 
     Returns
     -------
@@ -110,7 +111,9 @@ def resample_to_grid(points: np.ndarray, spacing: float, radius: float | None = 
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if radius is None:
-        radius = float(np.hypot(points[:, 0], points[:, 1]).max()) - spacing
+        from .interpolation import covered_radius
+
+        radius = covered_radius(points) - spacing
     xy, grid = cartesian_disc(radius, spacing=spacing)
     index = build_cell_index(points)
     z = np.empty(len(xy))

@@ -170,7 +170,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         reach = axis_zone_radius(points, normal, centers, tool)
         near = np.flatnonzero(np.hypot(xy[:, 0], xy[:, 1]) < reach)
         if near.size:
-            z[near], contact[near] = contact_heights(points, xy[near], tool)
+            z[near], contact[near] = contact_heights(points, xy[near], tool,
+                                                     contact_guess=contact[near])
         axis_zone = int(near.size)
     timings["interpolation"] = time.perf_counter() - t
 

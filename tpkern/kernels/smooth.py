@@ -21,8 +21,10 @@ def smooth_heights(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), radius: ti
                    cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                    point_z: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                   point_count: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """Smoothed height of every point, and how many points its fit used."""
+                   point_count: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   point_offset: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """Smoothed height of every point, how many points its fit used, and how far the weighted
+    centroid of those points lies from it, in units of R (near 0 inside, large at an edge)."""
     for i in range(point_xyz.shape[0]):
         qx = point_xyz[i, 0]
         qy = point_xyz[i, 1]
@@ -32,6 +34,9 @@ def smooth_heights(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), radius: ti
         a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
         b = ti.Vector.zero(ti.f64, TERMS)
         count = 0
+        sw = 0.0
+        su = 0.0
+        sv = 0.0
         for cy in range(y0, y1 + 1):
             for cx in range(x0, x1 + 1):
                 cell = cy * nx + cx
@@ -45,8 +50,12 @@ def smooth_heights(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), radius: ti
                         a += w * basis.outer_product(basis)
                         b += w * (point_xyz[cell_point[slot], 2] - z0) * basis
                         count += 1
+                        sw += w
+                        su += w * u
+                        sv += w * v
         z = z0
         if count >= 12:  # twice the coefficients, else the point keeps its height
             z = z0 + solve6(a, b)[0]
         point_z[i] = z
         point_count[i] = count
+        point_offset[i] = ti.sqrt(su * su + sv * sv) / ti.max(sw, 1e-300)
