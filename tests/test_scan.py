@@ -44,7 +44,12 @@ def test_triangulation_normals_of_a_plane_are_exact(scan_xy):
     pts = np.column_stack([scan_xy, 0.3 * scan_xy[:, 0] - 0.2 * scan_xy[:, 1]])
     n = triangulation_normals(pts)
     exact = np.array([-0.3, 0.2, 1.0]) / np.sqrt(1.13)
-    assert np.abs(n[:-30] - exact).max() < 1e-13  # the last points at the axis have no faces
+    # near the axis the innermost turns' faces make no proper fan: those points take a
+    # quadratic fit's normal (exact for a plane to the 6 x 6 solve's ~1e-9)
+    spacing = np.sqrt(np.ptp(pts[:, 0]) * np.ptp(pts[:, 1]) / len(pts))
+    away = np.hypot(pts[:, 0], pts[:, 1]) >= 20 * spacing
+    assert np.abs(n[away] - exact).max() < 1e-13
+    assert np.abs(n - exact).max() < 1e-8
 
 
 def test_triangulation_normals_converge_on_z1():

@@ -20,6 +20,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import BeyondCloudError
+from .interpolation import weighted_sum
 from .neighbours import CellIndex, build_cell_index, nearest_neighbours
 
 CUBIC_NEIGHBOURS = 20  # twice the 10 coefficients of a bivariate cubic (16, 24, 32 tried)
@@ -37,10 +38,7 @@ class CubicWeights:
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """Evaluate per-point values (N,) or (N, d) at the query points."""
-        picked = values[self.index]
-        if values.ndim == 1:
-            return np.einsum("mk,mk->m", picked, self.weight)
-        return np.einsum("mkd,mk->md", picked, self.weight)
+        return weighted_sum(values, self.index, self.weight)
 
 
 def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,

@@ -29,10 +29,15 @@ class LinearWeights:
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """Interpolate per-vertex values (N,) or (N, d) at the query points."""
-        picked = values[self.triangle]
-        if values.ndim == 1:
-            return np.einsum("mk,mk->m", picked, self.weight)
-        return np.einsum("mkd,mk->md", picked, self.weight)
+        return weighted_sum(values, self.triangle, self.weight)
+
+
+def weighted_sum(values: np.ndarray, index: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """sum_k weight[m, k] values[index[m, k]] for per-point values (N,) or (N, d)."""
+    picked = values[index]
+    if values.ndim == 1:
+        return np.einsum("mk,mk->m", picked, weight)
+    return np.einsum("mkd,mk->md", picked, weight)
 
 
 def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,

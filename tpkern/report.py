@@ -193,8 +193,11 @@ def figure6(sizes: Sizes, out_dir: Path) -> list[str]:
     lines += ["", "k_n = 3 on the Cartesian grid picks collinear stencils (no plane), k_n = 6...8 "
               "stencils that admit no quadratic: those are left out. "
               "The Cartesian plane fit has its minima at the symmetric stencils k_n = 5, 9 "
-              "and 13, as in the paper; the Halton set has none. The quadratic fit is better "
-              "by orders of magnitude on both and needs no special stencil.", ""]
+              "and 13, as in the paper (central differences), and there it matches or beats "
+              "the quadratic fit in the mean; the Halton set has no such stencil, and there "
+              "the quadratic fit is better by about two orders of magnitude at every k_n. "
+              "What the mean hides is the rim, where every plane-fit stencil is one-sided and "
+              "off by O(h): that is where a cubic path's error came from (Table 4).", ""]
     return lines
 
 

@@ -59,11 +59,13 @@ def triangulation_normals(points: np.ndarray, triangles: np.ndarray | None = Non
     angle at the point, the angle measured in the XY plane: the surface is a height field over
     XY, and there an inner point's angles make up exactly 360 degrees. (Measured on z1 b = 3,
     dr = ds = 8.7 um: XY angles 3.283E-3 deg mean error, 3-D angles 3.421E-3, Max's weights
-    3.975E-3, areas 9.28E-3.)
+    3.975E-3, areas 9.28E-3.) Slivers are left out, and the few points whose faces make no
+    proper fan (the innermost turns, at the axis) take a local quadratic fit's normal.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     tri = zipper_triangles(points) if triangles is None else triangles
     normal = np.zeros_like(points)
+    fan = np.zeros(len(points))  # the XY angles at each point: 360 deg inside, 180 at the rim
     for corner in range(3):
         i = tri[:, corner]
         e1 = points[tri[:, (corner + 1) % 3]] - points[i]
@@ -72,16 +74,29 @@ def triangulation_normals(points: np.ndarray, triangles: np.ndarray | None = Non
         face /= np.linalg.norm(face, axis=1, keepdims=True) * np.sign(face[:, 2:3])
         angle = np.abs(np.arctan2(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0],
                                   e1[:, 0] * e2[:, 0] + e1[:, 1] * e2[:, 1]))
+        # a sliver (collinear in XY: the last turns at the axis) has no height-field normal
+        angle[~(face[:, 2] > MIN_FACE_NZ)] = 0.0
+        fan += np.bincount(i, weights=angle, minlength=len(points))
         for axis in range(3):
             normal[:, axis] += np.bincount(i, weights=face[:, axis] * angle, minlength=len(points))
     length = np.linalg.norm(normal, axis=1)
-    lonely = length == 0
-    if lonely.any():  # scan points no face reaches (the very last ones at the axis)
-        normal[lonely] = [0.0, 0.0, 1.0]
-        length[lonely] = 1.0
+    # a point whose faces do not make a proper fan (the innermost turns at the axis, where
+    # the triangles degenerate) takes a local quadratic fit's normal instead
+    proper = (np.abs(fan - 2 * np.pi) < FAN_TOLERANCE) | (np.abs(fan - np.pi) < FAN_TOLERANCE)
+    spacing = np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points))
+    at_axis = np.hypot(points[:, 0], points[:, 1]) < AXIS_SPACINGS * spacing
+    odd = (~proper & at_axis) | (length == 0)
+    if odd.any():
+        from .normals import quadratic_fit_normals
+
+        normal[odd] = quadratic_fit_normals(points)[odd]
+        length[odd] = 1.0
     return normal / length[:, None]
 
 
+MIN_FACE_NZ = 0.05     # faces steeper than ~87 deg are slivers, not the surface
+FAN_TOLERANCE = 0.02   # rad: a point's face angles must sum to 2 pi (inside) or pi (rim)
+AXIS_SPACINGS = 20.0   # ... checked within this many point spacings of the axis
 RESAMPLE_NEIGHBOURS = 16  # points per quadratic fit: 6 unknowns, well over-determined
 
 
