@@ -59,6 +59,35 @@ def test_toolpath_cli_on_independent_z1_cloud(tmp_path):
     assert "points read 249,989" in result.output
 
 
+@pytest.mark.parametrize("mode, limit", [("cubic", 32.0), ("high-order", 0.2)])
+def test_toolpath_cli_cubic_and_high_order_modes(tmp_path, mode, limit):
+    # the same independent 2.5E5 cloud: linear 209 nm; cubic 30.49 nm, high-order 0.12 nm
+    # (measured over the whole spiral to the covered radius)
+    np.save(tmp_path / "z1.npy", independent_z1_cloud(3.0, 2.5e5))
+    result = run("toolpath", tmp_path / "z1.npy", "-o", tmp_path / "p.csv", "--interp", mode)
+    assert result.exit_code == 0, result.output
+    p = read_path(tmp_path / "p.csv")
+    error = np.abs(p["z"] - 3.0 * np.cos(math.pi * p["x"] / 8) * np.cos(math.pi * p["y"] / 8)) * 1e6
+    assert error.max() < limit
+    assert np.hypot(p["x"], p["y"]).max() > 11.9  # to the edge of the 12 mm disc
+
+
+def test_toolpath_cli_smoothing_lowers_noise(tmp_path):
+    rng = np.random.default_rng(11)
+    cloud = independent_z1_cloud(1.0, 2.5e5)
+    cloud[:, 2] += rng.normal(0.0, 5e-6, len(cloud))  # 5 nm of height noise
+    np.save(tmp_path / "noisy.npy", cloud)
+    errors = []
+    for extra in ([], ["--smooth", "0.3"]):
+        result = run("toolpath", tmp_path / "noisy.npy", "-o", tmp_path / "p.csv", "--interp",
+                     "high-order", "--r-out", 11, *extra)
+        assert result.exit_code == 0, result.output
+        p = read_path(tmp_path / "p.csv")
+        errors.append(np.abs(p["z"] - np.cos(math.pi * p["x"] / 8)
+                             * np.cos(math.pi * p["y"] / 8)) * 1e6)
+    assert errors[1].mean() < 0.6 * errors[0].mean()
+
+
 def test_toolpath_cli_on_independent_z0_cloud(tmp_path):
     a = math.tan(math.radians(10.0))
     x, y = disc_grid(2.5e5)
