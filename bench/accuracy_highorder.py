@@ -15,10 +15,9 @@ import time
 import numpy as np
 
 import tpkern
-from tpkern.accuracy import path_errors, z1_cloud
+from tpkern.accuracy import inverse_offset, path_errors, z1_cloud
 from tpkern.sampling import cartesian_disc, halton_disc
-from tpkern.surfaces import (CosineSurface, EvenAsphere, OffAxis, XYPolynomial,
-                             rake_projected_normal)
+from tpkern.surfaces import CosineSurface, EvenAsphere, OffAxis, XYPolynomial
 from tpkern.testing.reference import exact_envelope_height
 
 HELD_OUT = {
@@ -61,7 +60,7 @@ def main() -> None:
     # 12 mm disc, the cloud its exact inverse offset (rake angle 0)
     xy = halton_disc(12.0, int(args.points))
     surface = CosineSurface(3.0)
-    cloud = surface.sample(xy) - rake_projected_normal(surface.normal(*xy.T), *xy.T)
+    cloud = inverse_offset(surface, xy)
     t = time.perf_counter()
     path = tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(feed=0.01), interp="high-order")
     report(f"z1 b = 3, {args.points:.2g} Halton, high-order", path,

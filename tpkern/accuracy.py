@@ -42,10 +42,14 @@ def z1_cloud(b: float, n_points: float, tool_radius: float = 1.0,
     """The seed's Test B cloud: z1 is the tool-center surface on a Cartesian disc grid, and
     the surface to cut is its exact inverse offset w = v - r_T n_tilde(v) (rake angle 0)."""
     xy, _ = cartesian_disc(radius, n_points=n_points)
-    surface = CosineSurface(b)
-    v = surface.sample(xy)
+    return inverse_offset(CosineSurface(b), xy, tool_radius)
+
+
+def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndarray:
+    """The surface a tool of radius r_T cuts when its center runs on ``surface`` at ``xy``:
+    w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""
     n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
-    return v - tool_radius * n_tilde
+    return surface.sample(xy) - tool_radius * n_tilde
 
 
 # The seed paper's figures (nm): Table 2 (z0, 4E6, linear, rho >= 0.5 mm) and Table 3 (z1,

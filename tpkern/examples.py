@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .accuracy import inverse_offset
 from .errors import ToolpathParameterError
 from .sampling import cartesian_disc, halton_disc, spiral_scan
 from .surfaces import SURFACES, CosineSurface, EvenAsphere, Sphere, TiltedPlane, XYPolynomial
-from .surfaces import Surface, rake_projected_normal
+from .surfaces import Surface
 from .types import Cloud
 
 GRIDS = ("cartesian", "halton", "spiral")
@@ -70,8 +71,7 @@ def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12
         xy = spiral_scan(aperture, dr=dr, ds=ds)
     points = surface.sample(xy)
     if tool_center_radius is not None:
-        n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
-        points = points - tool_center_radius * n_tilde
+        points = inverse_offset(surface, xy, tool_center_radius)
     kind = {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]
     if tool_center_radius is not None:
         kind, info = "scattered", None  # the inverse offset moves points off the lattice

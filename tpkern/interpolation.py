@@ -9,7 +9,7 @@ import numpy as np
 from . import runtime
 from .errors import BeyondCloudError
 from .kernels import interpolate, offset
-from .neighbours import CellIndex, build_cell_index
+from .neighbours import CellIndex, build_cell_index, typical_spacing
 from .progress import ProgressCallback, chunks
 
 INTERPOLATIONS = ("linear", "cubic", "high-order")
@@ -135,8 +135,7 @@ def _settle_in_local_delaunay(centers, query_xy, queries, triangle, weight, stat
     from scipy.spatial import Delaunay
 
     if spacing is None:
-        spacing = np.sqrt(max(np.ptp(centers[:, 0]) * np.ptp(centers[:, 1]), 1e-300)
-                          / centers.shape[0])
+        spacing = typical_spacing(centers)
     bin_size, margin = 64.0 * spacing, 20.0 * spacing
     keys = np.floor(query_xy[queries] / bin_size).astype(np.int64)
     outside = []

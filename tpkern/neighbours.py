@@ -67,6 +67,12 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
                      cell_point, cell_xy)
 
 
+def typical_spacing(points: np.ndarray) -> float:
+    """Mean point spacing of a cloud, mm: sqrt(bounding-box area / N)."""
+    area = float(np.ptp(points[:, 0]) * np.ptp(points[:, 1]))
+    return float(np.sqrt(max(area, 1e-300) / points.shape[0]))
+
+
 def check_k(k: int, n_points: int) -> None:
     if not K_MIN <= k <= K_MAX:
         raise CloudGeometryError(f"neighbours k_n must lie in {K_MIN}...{K_MAX}, got {k}")

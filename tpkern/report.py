@@ -14,7 +14,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .accuracy import SEED_TABLES, path_errors, z0_cloud, z0_tool_center_height, z1_cloud
+from .accuracy import (SEED_TABLES, inverse_offset, path_errors, z0_cloud,
+                       z0_tool_center_height, z1_cloud)
 from .atomic import atomic_path
 from .errors import CloudGeometryError
 from .normals import estimate_normals, quadratic_fit_normals
@@ -257,8 +258,7 @@ def table4(sizes: Sizes) -> list[str]:
 
 
 def _test_b(xy: np.ndarray, b: float = 3.0) -> np.ndarray:
-    surface = CosineSurface(b)
-    return surface.sample(xy) - rake_projected_normal(surface.normal(*xy.T), *xy.T)
+    return inverse_offset(CosineSurface(b), xy)
 
 
 def table5(sizes: Sizes) -> list[str]:
@@ -324,7 +324,7 @@ def noise_table(sizes: Sizes) -> list[str]:
     surface = CosineSurface(1.0)
     xy, _ = cartesian_disc(12.0, n_points=sizes.noise)
     exact_normal = rake_projected_normal(surface.normal(*xy.T), *xy.T)
-    clean = surface.sample(xy) - exact_normal
+    clean = inverse_offset(surface, xy)
     inner = np.hypot(*clean[:, :2].T) < 11.0
     radius = sizes.smooth_radius
     lines = [f"## Noise — z1 b = 1, {sizes.noise:.2g} points, Gaussian height noise σ", "",

@@ -83,8 +83,9 @@ def triangulation_normals(points: np.ndarray, triangles: np.ndarray | None = Non
     # a point whose faces do not make a proper fan (the innermost turns at the axis, where
     # the triangles degenerate) takes a local quadratic fit's normal instead
     proper = (np.abs(fan - 2 * np.pi) < FAN_TOLERANCE) | (np.abs(fan - np.pi) < FAN_TOLERANCE)
-    spacing = np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points))
-    at_axis = np.hypot(points[:, 0], points[:, 1]) < AXIS_SPACINGS * spacing
+    from .neighbours import typical_spacing
+
+    at_axis = np.hypot(points[:, 0], points[:, 1]) < AXIS_SPACINGS * typical_spacing(points)
     odd = (~proper & at_axis) | (length == 0)
     if odd.any():
         from .normals import quadratic_fit_normals

@@ -19,7 +19,7 @@ import numpy as np
 from . import runtime
 from .errors import CloudGeometryError
 from .kernels import smooth
-from .neighbours import build_cell_index
+from .neighbours import build_cell_index, typical_spacing
 
 EDGE_OFFSET = 0.02      # weighted centroid this far off (in R): the disc is cut by an edge
 EDGE_MIN_SPACINGS = 5.0  # smallest edge radius: its narrow half disc still holds ~12 points
@@ -52,7 +52,7 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
         raise CloudGeometryError(f"the smoothing radius must be > 0 mm, got {radius}")
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
-    spacing = np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / points.shape[0])
+    spacing = typical_spacing(points)
     z, offset, count = _richardson(points, index, radius)
     pending = np.flatnonzero(offset > EDGE_OFFSET)
     level = radius

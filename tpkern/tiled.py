@@ -339,7 +339,7 @@ class TiledRun:
     def _run(self, writer, options) -> PathSummary:
         t0 = time.perf_counter()
         timings = {}
-        work, resumed = self._open_work()
+        work, _ = self._open_work()
         done = np.asarray(work["done"][...])
         n = len(self.tiles)
         self.resumed["normals"] = int(done.sum())
@@ -451,9 +451,11 @@ class TiledRun:
                         tool=self.tool, spiral=spiral)
 
     def _summary(self, spiral, checkpoints, path_rows, total, stats) -> PathSummary:
-        # the median step needs every step: one column of the path, 8 bytes a point
-        c = np.concatenate([block.c for block in self._blocks(spiral, checkpoints, path_rows,
-                                                              total)])
+        # the median step needs every step: C alone, regenerated block by block (8 B a point)
+        counts = np.diff(checkpoints[:, 0]).astype(int)
+        c = np.concatenate([
+            angles_to_points(spiral, swept_angles(spiral, checkpoints[j, 1:].copy(), count))[0]
+            for j, count in enumerate(counts)])
         step = typical_angle_step(c, spiral.angle_step)
         del c
         j = int(np.searchsorted(checkpoints[:, 0], total - 1, side="right") - 1)

@@ -10,7 +10,7 @@ from .errors import CloudGeometryError, ToolpathParameterError
 from .cubic import cubic_weights
 from .highorder import contact_heights
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
-from .neighbours import build_cell_index, check_k
+from .neighbours import build_cell_index, check_k, typical_spacing
 from .checks import check_cut
 from .normals import QUADRATIC_NEIGHBOURS, estimate_normals, quadratic_fit_normals
 from .scan import triangulation_normals
@@ -218,7 +218,7 @@ def axis_zone_radius(points: np.ndarray, normals: np.ndarray, centers: np.ndarra
     crossed = np.einsum("ij,ij->i", centers[:, :2], points[:, :2]) < 0
     fold = float(np.hypot(*centers[crossed, :2].T).max()) if crossed.any() else 0.0
     hole = tool.radius * abs(np.sin(np.radians(tool.rake_angle)))
-    spacing = np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points))
+    spacing = typical_spacing(points)
     nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]))[:9]
     tilt = normals[nearest, :2].mean(axis=0)  # the tangent plane's slope at the axis
     slope2 = float(tilt @ tilt)
