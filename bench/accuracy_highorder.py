@@ -52,8 +52,8 @@ def main() -> None:
     parser.add_argument("--skip-held-out", action="store_true")
     args = parser.parse_args()
     for n in args.cubic_points:
-        z1_case(n, "cubic")
-        z1_case(n, "cubic", "quadratic-fit")
+        z1_case(n, "cubic", "plane-fit")  # the seed's normals
+        z1_case(n, "cubic")  # tpkern's default for cubic: quadratic-fit normals
     z1_case(args.points, "high-order")
 
     # Halton: the seed's z1 as the tool-center surface over the first N Halton points in the

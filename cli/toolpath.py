@@ -51,8 +51,9 @@ def toolpath(
              "the cubic fit, an exact contact solve near the axis for a rake angle: ~0.01 nm "
              "where linear gives ~50 nm at 1E6 points).")] = "linear",
     normals: Annotated[Optional[str], typer.Option(
-        help="plane-fit (the k_n nearest points; default for linear and cubic), quadratic-fit "
-             "(gradient of a local quadratic, O(h^2) up to the edge; default for high-order) or "
+        help="plane-fit (the k_n nearest points; default for linear), quadratic-fit "
+             "(gradient of a local quadratic, O(h^2) up to the edge; default for cubic and "
+             "high-order) or "
              "scan-triangulation (a spiral probe scan in scan order: angle-weighted normals of "
              "its own triangulation).", show_default=False)] = None,
     arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
@@ -74,9 +75,10 @@ def toolpath(
     strict: Annotated[bool, typer.Option(
         help="Make any gouging or clearance finding an error (implies --check): no output.")] = False,
     smooth: Annotated[Optional[float], typer.Option(
-        help="Smooth measured height noise first: each height becomes a local quadratic "
-             "regression over this radius, mm (e.g. 0.1 at 20 um spacing; its bias, about "
-             "R^4/48 times the fourth derivatives, is ~0.1 nm on z1 b = 1 at 0.1 mm).",
+        help="Smooth measured height noise first: each height becomes a biweight local "
+             "polynomial fit over this radius, mm (degree 4; degree 6 over 3x the radius where "
+             "the disc is cut by an edge). 15-20 point spacings, e.g. 0.4 at 21 um spacing: "
+             "sigma = 2 nm noise leaves 0.9 nm in the path there, bias 0.04 nm (z1 b = 1).",
         show_default=False)] = None,
     tiled: Annotated[Optional[bool], typer.Option(
         "--tiled/--in-memory", help="Process a chunked store (tpkern ingest --chunked) tile by "
@@ -123,16 +125,16 @@ def toolpath(
                                   spindle_rpm, str(cloud)) if writer else None
         limit = parse_bytes(memory_limit)
         if use_tiles(cloud, tiled, limit, scheduler):
-            if interp != "linear" or normals not in (None, "plane-fit") or check or strict \
-                    or clearance_angle or smooth:
-                raise ValueError("tiled runs compute linear paths from plane-fit normals; "
-                                 "--interp cubic/high-order, other --normals, --smooth and the cut "
-                                 "checks need --in-memory")
+            if normals == "scan-triangulation" or check or strict or clearance_angle or smooth:
+                raise ValueError("tiled runs take plane-fit or quadratic-fit normals; "
+                                 "--normals scan-triangulation, --smooth and the cut checks "
+                                 "need --in-memory")
             with progress_bar(quiet) as progress:
                 summary = generate_toolpath_tiled(
-                    cloud, out, tool=tool, spiral=spiral, neighbors=neighbors or 5,
+                    cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
                     memory_limit=limit, scheduler=scheduler, halo=halo, writer=writer,
-                    options=options, arch=arch, tile_units=tile_chunks, progress=progress)
+                    options=options, arch=arch, tile_units=tile_chunks, interp=interp,
+                    normals=normals, progress=progress)
             rotary_hint(writer, summary.points)
             if not quiet:
                 print_tiled_summary(summary, out, time.perf_counter() - started)
@@ -163,7 +165,7 @@ def toolpath(
         steps = {"read": read_s, **s["seconds"], "write": write_s}
         err_console.print(
             f"points read {s['points_read']:,}, dropped (NaN/inf) {s['points_dropped']:,}; "
-            f"spiral {s['spiral_points']:,} points, r_out {path.spiral.r_out:.6f} mm "
+            f"{s['interp']} from {s['normals']} normals; spiral {s['spiral_points']:,} points, r_out {path.spiral.r_out:.6f} mm "
             f"(cloud covers {s['covered_radius']:.6f} mm)", highlight=False)
         err_console.print(f"Z (tool tip) {path.Z.min():.6f} ... {path.Z.max():.6f} mm; "
                           f"wrote {out}", highlight=False)

@@ -91,12 +91,12 @@ def test_cubic_mode_beats_linear_to_the_edge(arch):
     # r_T d^2 / 2), with quadratic-fit normals far less
     cloud = z1_cloud(3.0, 2.5e5)
     spiral = tpkern.Spiral(feed=0.01)
-    plane = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic")
+    plane = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic", normals="plane-fit")
     assert plane.spiral.r_out > 11.9
     exact = tpkern.surfaces.CosineSurface(3.0).height(plane.x, plane.y)
     assert path_errors(plane.z, exact)["e_max"] < 32.0
-    quadratic = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic",
-                                         normals="quadratic-fit")
+    quadratic = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic")  # the default
+    assert quadratic.stats["normals"] == "quadratic-fit"
     exact = tpkern.surfaces.CosineSurface(3.0).height(quadratic.x, quadratic.y)
     assert path_errors(quadratic.z, exact)["e_max"] < 0.2
 
@@ -130,6 +130,39 @@ def test_high_order_mode_meets_the_exact_envelope_with_a_rake_angle(arch, rake):
                                                 0.5, rake)
         assert path_errors(path.z, exact)["e_max"] < 0.5, surface
         assert np.abs(path.cz - surface.height(path.cx, path.cy)).max() < 1e-5  # 10 nm
+
+
+def cubic_weights_numpy(centers, query, idx, dist, decay=1.0):
+    """Twin of the cubic-fit kernel: numpy.linalg.qr of each weighted design matrix."""
+    scale = dist[:, -1:] + 1e-300
+    u = (centers[idx, 0] - query[:, :1]) / scale
+    v = (centers[idx, 1] - query[:, 1:2]) / scale
+    root_w = np.exp(-0.5 * decay * (u * u + v * v))
+    powers = [(i, d - i) for d in range(4) for i in range(d, -1, -1)]
+    design = np.stack([u ** px * v ** py for px, py in powers], axis=-1) * root_w[..., None]
+    qmat, rmat = np.linalg.qr(design)
+    e0 = np.broadcast_to(np.eye(10)[0], (len(query), 10))[..., None]
+    y = np.linalg.solve(np.swapaxes(rmat, 1, 2), e0)[..., 0]
+    return np.einsum("mki,mi->mk", qmat, y) * root_w
+
+
+def test_cubic_fit_kernel_matches_numpy_qr_and_reproduces_cubics(arch):
+    from tpkern.cubic import cubic_weights
+    from tpkern.neighbours import nearest_neighbours
+
+    xy = tpkern.sampling.halton_disc(3.0, 5000)
+    cubic = tpkern.surfaces.XYPolynomial({(0, 0): 2.0, (1, 0): 0.3, (1, 1): -2e-2,
+                                          (3, 0): 1e-3, (1, 2): -2e-3, (0, 3): 5e-4})
+    centers = cubic.sample(xy)
+    angle = np.linspace(0, 2 * np.pi, 50)
+    query = np.vstack([np.random.default_rng(2).uniform(-2, 2, (200, 2)),
+                       2.98 * np.column_stack([np.cos(angle), np.sin(angle)])])  # the rim
+    fit = cubic_weights(centers, query)
+    idx, dist = nearest_neighbours(centers, 20, query=query)
+    assert np.array_equal(fit.index, idx)
+    assert np.abs(fit.weight - cubic_weights_numpy(centers, query, idx, dist)).max() < 1e-12
+    exact = cubic.height(*query.T)
+    assert np.abs(fit.apply(centers[:, 2]) - exact).max() < 1e-13  # 1e-7 nm, rim included
 
 
 def test_the_seeds_rake_plane_is_off_by_tens_of_nanometres_at_5_degrees(arch):
@@ -167,37 +200,43 @@ def test_contact_solve_is_exact_on_a_quartic(arch):
         assert np.abs(contact[:, 2] - surface.height(contact[:, 0], contact[:, 1])).max() < 1e-12
 
 
-def test_smoothing_is_exact_on_quadratics_and_matches_weighted_least_squares(arch):
+def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch):
     from tpkern.neighbours import build_cell_index
-    from tpkern.smoothing import quadratic_regression, smooth_heights
+    from tpkern.smoothing import polynomial_regression, smooth_heights
 
     xy = tpkern.sampling.halton_disc(2.0, 20_000)
     surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
-                                            (1, 0): 0.1})
+                                            (1, 0): 0.1, (3, 1): 2e-3, (0, 4): -1e-3})
     points = surface.sample(xy)
-    smoothed = smooth_heights(points, 0.1)
-    assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-13  # 1e-7 nm, rim included
-    # one fit of the kernel against a weighted numpy least squares at a few points
+    smoothed = smooth_heights(points, 0.15)
+    assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-12  # 1e-6 nm, rim included
+    # fits of the kernel against a weighted numpy least squares, inside and at the rim
     noisy = points.copy()
     noisy[:, 2] += np.random.default_rng(5).normal(0, 2e-6, len(points))
-    fitted, _, count = quadratic_regression(noisy, build_cell_index(noisy), 0.1)
-    for i in (0, 17, 4000):
-        d = noisy[:, :2] - noisy[i, :2]
-        inside = (d ** 2).sum(1) < 0.01
-        u, v = d[inside].T / 0.1
-        w = np.sqrt((1 - u * u - v * v) ** 2)
-        design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v]) * w[:, None]
-        coef = np.linalg.lstsq(design, (noisy[inside, 2] - noisy[i, 2]) * w, rcond=None)[0]
-        assert count[i] == inside.sum()
-        assert abs(noisy[i, 2] + coef[0] - fitted[i]) < 1e-15
-    # the noise falls, and a curved surface keeps its shape (Richardson: bias O(R^6))
-    smoothed = smooth_heights(noisy, 0.1)
-    assert np.std(smoothed[:, 2] - points[:, 2]) < 0.6 * np.std(noisy[:, 2] - points[:, 2])
+    index = build_cell_index(noisy)
+    rim = int(np.argmax(np.hypot(*xy.T)))
+    for degree, radius in ((4, 0.15), (6, 0.45)):
+        fitted, offset, enough = polynomial_regression(noisy, index, radius, degree,
+                                                       np.array([0, 17, 4000, rim]))
+        assert enough.all()
+        for i, value in zip((0, 17, 4000, rim), fitted):
+            d = noisy[:, :2] - noisy[i, :2]
+            inside = (d ** 2).sum(1) < radius ** 2
+            u, v = d[inside].T / radius
+            w = 1 - u * u - v * v  # sqrt of the biweight
+            design = np.column_stack([u ** (n - b) * v ** b for n in range(degree + 1)
+                                      for b in range(n + 1)]) * w[:, None]
+            coef = np.linalg.lstsq(design, (noisy[inside, 2] - noisy[i, 2]) * w, rcond=None)[0]
+            assert abs(noisy[i, 2] + coef[0] - value) < 1e-12  # 1e-6 nm
+        assert offset[-1] > 0.2 > offset[0]  # the rim point's disc is cut
+    # the noise falls to a third, and a curved surface keeps its shape
+    smoothed = smooth_heights(noisy, 0.15)
+    assert np.std(smoothed[:, 2] - points[:, 2]) < 0.33 * np.std(noisy[:, 2] - points[:, 2])
     cosine = tpkern.surfaces.CosineSurface(1.0)
     curved = cosine.sample(xy)
-    bias = np.abs(smooth_heights(curved, 0.1)[:, 2] - curved[:, 2])
-    inside = np.hypot(xy[:, 0], xy[:, 1]) < 1.8
-    assert bias[inside].mean() < 5e-8 and bias.max() < 5e-7  # 0.05 nm mean, 0.5 nm at most
+    bias = np.abs(smooth_heights(curved, 0.15)[:, 2] - curved[:, 2])
+    inside = np.hypot(xy[:, 0], xy[:, 1]) < 1.5
+    assert bias[inside].max() < 2e-10 and bias.max() < 4e-10  # 0.0002 nm inside, 0.0004 at most
 
 
 def test_validate_all_writes_every_table_and_figure(tmp_path):

@@ -59,10 +59,11 @@ def test_toolpath_cli_on_independent_z1_cloud(tmp_path):
     assert "points read 249,989" in result.output
 
 
-@pytest.mark.parametrize("mode, limit", [("cubic", 32.0), ("high-order", 0.2)])
+@pytest.mark.parametrize("mode, limit", [("cubic", 0.2), ("high-order", 0.2)])
 def test_toolpath_cli_cubic_and_high_order_modes(tmp_path, mode, limit):
-    # the same independent 2.5E5 cloud: linear 209 nm; cubic 30.49 nm, high-order 0.12 nm
-    # (measured over the whole spiral to the covered radius)
+    # the same independent 2.5E5 cloud: linear 209 nm; cubic 0.12 nm (quadratic-fit normals,
+    # its default; 30.49 nm with plane-fit), high-order 0.12 nm (whole spiral to the covered
+    # radius)
     np.save(tmp_path / "z1.npy", independent_z1_cloud(3.0, 2.5e5))
     result = run("toolpath", tmp_path / "z1.npy", "-o", tmp_path / "p.csv", "--interp", mode)
     assert result.exit_code == 0, result.output

@@ -71,6 +71,40 @@ def test_height_map_tiles_give_the_in_memory_path(grid_store, tmp_path):
     assert not out.with_name(f".{out.name}.tpkern-work.zarr").exists()  # cleaned up
 
 
+@pytest.mark.parametrize("interp, rake", [("cubic", 0.0), ("high-order", 5.0)])
+def test_cubic_and_high_order_tiles_give_the_in_memory_path(grid_store, tmp_path, interp, rake):
+    # quadratic-fit normals, cubic fits; high-order with a rake angle also has an axis zone,
+    # solved from the points around the axis
+    tool = Tool(radius=0.5, rake_angle=rake)
+    out = tmp_path / "tiled.zarr"
+    summary = generate_toolpath_tiled(grid_store, out, tool=tool, spiral=SPIRAL, tile_units=1,
+                                      interp=interp)
+    in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=tool, spiral=SPIRAL,
+                                         interp=interp)
+    assert summary.stats["normals"] == in_memory.stats["normals"] == "quadratic-fit"
+    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"]
+    assert (summary.stats["axis_contact_points"] > 0) == (interp == "high-order")
+    assert_same_path(read_toolpath(out), in_memory)
+    surface = CosineSurface(1.0)  # the contact points lie on the surface (1 nm)
+    assert np.abs(in_memory.cz - surface.height(in_memory.cx, in_memory.cy)).max() < 1e-6
+
+
+def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path):
+    # a surface tilted at the axis folds the tool-center cloud there: the axis zone is wide
+    xy = halton_disc(3.0, 40_000)
+    points = tpkern.surfaces.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02}).sample(xy)
+    store = tmp_path / "tilted.zarr"
+    write_binned(store, lambda: iter([points]), bin_points=2_000)
+    out = tmp_path / "tiled.csv"
+    summary = generate_toolpath_tiled(store, out, tool=TOOL, spiral=SPIRAL, tile_units=1,
+                                      interp="high-order")
+    in_memory = tpkern.generate_toolpath(read_cloud(store), tool=TOOL, spiral=SPIRAL,
+                                         interp="high-order")
+    assert summary.stats["tiles"][0] >= 9
+    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"] > 0
+    assert_same_path(read_toolpath(out), in_memory)
+
+
 def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
     import zarr
 

@@ -49,7 +49,7 @@ def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
     """Gouging and clearance of a surface cloud for a tool (rake angle 0)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
-    jet = np.empty((len(points), 5))
+    jet = np.empty((len(points), 6))
     resample.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet)
     rho = np.hypot(points[:, 0], points[:, 1])
     safe = np.where(rho > 0, rho, 1.0)

@@ -6,7 +6,8 @@ tool-center points, in coordinates centred on q and scaled by the farthest neigh
 d_k, with weights exp(-d^2 / d_k^2) (they favour the near side of a one-sided neighbourhood
 at the edge: z1 b = 3, 1E6, whole spiral: e_max 10.53 nm against 10.80 unweighted). The
 value is a fixed linear combination of the neighbours' heights, sum_i a_i z_i, with
-a = Q R^-T e_0 from the QR factors of the design matrix; the contact points use the same
+a = W^1/2 Q R^-T e_0 from the QR factors of the design matrix (kernel
+:mod:`tpkern.kernels.cubicfit`); the contact points use the same
 weights on the surface points. Scipy's Clough-Tocher (and the seed's cubic) lose accuracy
 near the convex hull, where their triangles are long and thin; a local fit needs no hull and
 stays cubic-accurate up to the cloud's edge (its neighbourhood there is one-sided, which the
@@ -21,12 +22,13 @@ import numpy as np
 
 from .errors import BeyondCloudError
 from .interpolation import weighted_sum
+from .kernels import cubicfit
 from .neighbours import CellIndex, build_cell_index, nearest_neighbours
+from .types import Tool
 
 CUBIC_NEIGHBOURS = 20  # twice the 10 coefficients of a bivariate cubic (16, 24, 32 tried)
 WEIGHT_DECAY = 1.0     # weights exp(-WEIGHT_DECAY d^2 / d_k^2); 0, 2 and 4 did worse
 CHUNK = 50_000
-POWERS = [(i, d - i) for d in range(4) for i in range(d, -1, -1)]  # (px, py), degree <= 3
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,7 @@ class CubicWeights:
 
     index: np.ndarray   # (M, k) int32
     weight: np.ndarray  # (M, k) float64, each row sums to 1
+    reach: np.ndarray   # (M,) float64: the farthest neighbour's distance, mm
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """Evaluate per-point values (N,) or (N, d) at the query points."""
@@ -62,20 +65,26 @@ def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     m = query_xy.shape[0]
     out_index = np.empty((m, k), dtype=np.int32)
     out_weight = np.empty((m, k))
-    e0 = np.zeros(len(POWERS))
-    e0[0] = 1.0
+    out_reach = np.empty(m)
     for start in range(0, m, CHUNK):
         q = query_xy[start:start + CHUNK]
         idx, dist = nearest_neighbours(centers, k, query=q, index=index)
-        scale = dist[:, -1:] + 1e-300
-        u = (centers[idx, 0] - q[:, :1]) / scale
-        v = (centers[idx, 1] - q[:, 1:2]) / scale
-        root_w = np.exp(-0.5 * WEIGHT_DECAY * (u * u + v * v))
-        design = np.stack([u ** px * v ** py for px, py in POWERS], axis=-1) * root_w[..., None]
-        qmat, rmat = np.linalg.qr(design)
-        # value at q = coefficient 0 = e0 . R^-1 Q^T (W^1/2 z)  ->  weights W^1/2 Q R^-T e0
-        y = np.linalg.solve(np.swapaxes(rmat, 1, 2), np.broadcast_to(e0, (len(q), len(e0)))
-                            [..., None])[..., 0]
+        weight = np.empty((len(q), k))
+        cubicfit.cubic_fit_weights(centers, q, idx, dist, WEIGHT_DECAY, weight)
         out_index[start:start + CHUNK] = idx
-        out_weight[start:start + CHUNK] = np.einsum("mki,mi->mk", qmat, y) * root_w
-    return CubicWeights(out_index, out_weight)
+        out_weight[start:start + CHUNK] = weight
+        out_reach[start:start + CHUNK] = dist[:, -1]
+    return CubicWeights(out_index, out_weight, out_reach)
+
+
+def fitted_heights(weights: CubicWeights, centers: np.ndarray, points: np.ndarray,
+                   xy: np.ndarray, tool: Tool) -> tuple[np.ndarray, np.ndarray]:
+    """Tool-center heights (M,) and contact points (M, 3) of the fitted spiral points.
+
+    The contact lies r_T from the center, against the interpolated offset direction (the
+    surface points' own positions would be a linear interpolation again).
+    """
+    z = weights.apply(centers[:, 2])
+    offset = weights.apply(centers - points)
+    offset *= tool.radius / np.linalg.norm(offset, axis=1)[:, None]
+    return z, np.column_stack([xy, z]) - offset

@@ -97,7 +97,8 @@ QUADRATIC_NEIGHBOURS = 9  # a 6-coefficient fit; 9 on a grid is the point and it
 
 
 def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
-                          index: Optional[CellIndex] = None) -> np.ndarray:
+                          index: Optional[CellIndex] = None,
+                          reach: Optional[np.ndarray] = None) -> np.ndarray:
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
@@ -105,7 +106,8 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     by O(h * curvature), worst at the cloud's edge where the neighbourhood is one-sided; the
     quadratic's by O(h^2) everywhere, edge included. Since a normal error d enters the tool
     center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
-    0.007 nm on z1 b = 3 at 1E6 points.
+    0.007 nm on z1 b = 3 at 1E6 points. ``reach`` (N,), if given, receives each point's
+    k-th neighbour distance (a tiled run checks it against its halo).
     """
     from .kernels import resample
 
@@ -114,8 +116,10 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
-    jet = np.empty((points.shape[0], 5))
+    jet = np.empty((points.shape[0], 6))
     resample.quadratic_jets(points, k, *index.kernel_args(), jet)
+    if reach is not None:
+        reach[:] = jet[:, 5]
     normal = np.empty_like(points)
     normal[:, 0], normal[:, 1], normal[:, 2] = -jet[:, 0], -jet[:, 1], 1.0
     normal /= np.linalg.norm(normal, axis=1)[:, None]

@@ -57,7 +57,7 @@ class Sizes:
     spiral_step: float = 0.0087
     noise: float = 1e6
     noise_sigmas: tuple = (0.0, 1.0, 2.0, 5.0)
-    smooth_radius: float = 0.3
+    smooth_radius: float = 0.4
     feed: float = 0.01
     angle_step: float = 1.0
 
@@ -68,7 +68,7 @@ class Sizes:
 QUICK = Sizes(table1=4e4, table1_skewed=(0.5, 0.01), table2=4e4, table3=(2.5e4,),
               table4=(2.5e4,), table5=4e4, fig6=(4e4,), fig6_k=(3, 5, 9), fig9=4e4,
               fig10=4e4, spiral_step=0.09, noise=4e4, noise_sigmas=(0.0, 2.0),
-              smooth_radius=0.4, feed=0.1, angle_step=4.0)
+              smooth_radius=0.8, feed=0.1, angle_step=4.0)
 
 
 def _fmt(value: float) -> str:
@@ -245,11 +245,11 @@ def table4(sizes: Sizes) -> list[str]:
              "tpkern's over the **whole** spiral up to the covered radius (≈ 11.95–11.99 mm of "
              "the 12 mm disc; the paper's R_out is 10 mm).", "",
              _row("points", "paper cubic", "tpkern cubic, plane-fit normals",
-                  "tpkern cubic, quadratic-fit normals", "tpkern high-order"),
+                  "tpkern cubic (quadratic-fit normals, the default)", "tpkern high-order"),
              _row("---", "---", "---", "---", "---")]
     for n in sizes.table4:
-        plane, r_out = _z1_whole(sizes, n, "cubic")
-        quad, _ = _z1_whole(sizes, n, "cubic", "quadratic-fit")
+        plane, r_out = _z1_whole(sizes, n, "cubic", "plane-fit")
+        quad, _ = _z1_whole(sizes, n, "cubic")
         high, _ = _z1_whole(sizes, n, "high-order")
         paper = TABLE4.get(n)
         lines.append(_row(f"{n:.2g} (R_out {r_out:.3f})", _triple(paper) if paper else "—",
@@ -332,10 +332,10 @@ def noise_table(sizes: Sizes) -> list[str]:
              "mm. The normals' error d only slides a tool center along the tool-center "
              "surface, so it enters the path height at second order, r_T d² / 2 (column 3, "
              "from the largest d), while the height noise enters about 1:1 (σ = 2 nm gives "
-             f"e_mean ≈ 0.4 σ, e_max ≈ 2.4 σ). `--smooth {radius}` (Richardson pair of biweight "
-             "quadratic fits, radius halved where the disc is cut by the rim) removes most of "
-             "the noise inside; at the rim the one-sided fits must shrink, and the rim keeps "
-             "more of it.", "",
+             f"e_mean ≈ 0.4 σ, e_max ≈ 2.4 σ). `--smooth {radius}` (biweight local "
+             "polynomial fits: degree 4 over R inside, bias O(R⁶); degree 6 over 3R where the "
+             "disc is cut by the rim, bias O((3R)⁷)) removes most of the noise up to the rim; "
+             "the σ = 0 row is the smoothing's own bias.", "",
              _row("σ [nm]", "mean normal error [deg]", "r_T d_max² / 2 [nm]",
                   "high-order e_max (inner) / e_mean [nm]",
                   f"smoothed R = {radius} mm e_max (inner) / e_mean [nm]",

@@ -1,16 +1,20 @@
-"""Smoothing a measured cloud's height noise before the tool path (local quadratic regression).
+"""Smoothing a measured cloud's height noise before the tool path (local polynomial regression).
 
 A measurement's height noise (interferometers: sigma of 1-5 nm) goes into the tool path about
 1:1, while a normal's error only slides the tool center along the tool-center surface and enters
 the path at second order (r_T d^2 / 2). Smoothing the heights therefore pays where the normals
-need nothing. Each height becomes a Richardson combination of two biweight quadratic fits
-(:func:`smooth_heights`, kernel :mod:`tpkern.kernels.smooth`).
+need nothing. Each height becomes the value at its XY of a biweight local polynomial fit
+(:func:`smooth_heights`, kernel :mod:`tpkern.kernels.smooth`):
 
-Bias: one quadratic fit is exact for quadratics and biased by about -R^4/48 times
-(f_xxxx + 2 f_xxyy + f_yyyy) (biweight, uniform cloud): 3.2 nm on z1 b = 1 at R = 0.2 mm.
-The Richardson pair cancels that term; what is left is O(R^6) inside and, at an edge, the
-O(R^3) bias of the shrunken one-sided fit (bench/noise_study.py measures it with sigma = 0).
-The noise falls as sigma sqrt(c / n), n the points in the disc.
+- inside, degree 4 over radius R. It is exact for quartics and, the disc being symmetric, for
+  the odd quintic terms too, so its bias is O(R^6): 0.004 nm on z1 b = 1 at R = 0.4 mm. Its
+  noise falls as sigma sqrt(c / n), n the points in the disc (sigma = 2 nm, 1E6 points in the
+  12 mm disc, R = 0.4 mm: 0.22 nm rms).
+- where the disc is cut by an edge (the rim, a dropout), a one-sided fit keeps less of the
+  noise only if it reaches further, so there the fit is of degree 6 over 3 R: its bias is
+  O((3R)^7), 0.03 nm on z1 b = 1 at R = 0.4 mm, and its noise at the very rim is 0.33 nm rms
+  where a degree-4 fit over R would keep 0.60 nm.
+bench/noise_study.py measures both with sigma = 0 and sigma > 0.
 """
 from __future__ import annotations
 
@@ -19,70 +23,94 @@ import numpy as np
 from . import runtime
 from .errors import CloudGeometryError
 from .kernels import smooth
-from .neighbours import build_cell_index, typical_spacing
+from .neighbours import build_cell_index
 
-EDGE_OFFSET = 0.02      # weighted centroid this far off (in R): the disc is cut by an edge
-EDGE_MIN_SPACINGS = 5.0  # smallest edge radius: its narrow half disc still holds ~12 points
+INNER_DEGREE = 4
+EDGE_DEGREE = 6
+EDGE_REACH = 3.0     # edge fits reach this many R
+EDGE_OFFSET = 0.02   # weighted centroid this far off (in R): the disc is cut by an edge,
+                     # about 2/3 R from the point
+MIN_POINTS_PER_TERM = 2
+BATCH = 1 << 16      # query points per kernel launch (moments: BATCH x 91 doubles at most)
 
 
 def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     """The cloud with every height replaced by its local regression over ``radius``.
 
-    Two biweight quadratic fits, over R and R / sqrt(2), combined as (4 S(R/sqrt 2) - S(R)) / 3
-    (Richardson): their leading bias, proportional to R^4, cancels and what is left is of
-    order R^6. Where a point's neighbourhood is one-sided (the cloud's edge, a dropout) the
-    bias of a one-sided fit grows like R^3, so there the radius is halved until the
-    neighbourhood is balanced again (its weighted centroid within EDGE_OFFSET R of the point)
-    or down to EDGE_MIN_SPACINGS point spacings.
+    A biweight degree-4 fit over R at every point; where the point's disc is cut by an edge
+    (its weighted centroid more than EDGE_OFFSET R away), a degree-6 fit over 3 R instead
+    (see the module docstring for both biases and noise gains).
 
     Parameters
     ----------
     points : ndarray (N, 3)
         Finite surface points, mm.
     radius : float
-        Fit radius R, mm; a few times the point spacing at least (12+ points a disc).
+        Fit radius R, mm: 15-20 point spacings (a disc of 700+ points) takes most of the
+        noise out; the bias grows as R^6 inside and (3R)^7 at an edge.
 
     Returns
     -------
     ndarray (N, 3)
         Same XY, smoothed Z.
+
+    Raises
+    ------
+    CloudGeometryError
+        When more than 1% of the points have too few neighbours for their fit.
     """
     runtime.ensure_initialized()
     if not radius > 0:
         raise CloudGeometryError(f"the smoothing radius must be > 0 mm, got {radius}")
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
-    spacing = typical_spacing(points)
-    z, offset, count = _richardson(points, index, radius)
-    pending = np.flatnonzero(offset > EDGE_OFFSET)
-    level = radius
-    while pending.size and level > EDGE_MIN_SPACINGS * spacing:
-        # near an edge: halve the radius until the neighbourhood is balanced again
-        level = max(level / 2.0, EDGE_MIN_SPACINGS * spacing)
-        small, small_offset, small_count = _richardson(points, index, level)
-        z[pending], count[pending] = small[pending], small_count[pending]
-        pending = pending[small_offset[pending] > EDGE_OFFSET]
-    thin = np.flatnonzero(count < 12)
+    z, offset, enough = polynomial_regression(points, index, radius, INNER_DEGREE)
+    edge = np.flatnonzero(offset > EDGE_OFFSET)
+    if edge.size:
+        z_edge, _, enough_edge = polynomial_regression(points, index, EDGE_REACH * radius,
+                                                       EDGE_DEGREE, edge)
+        z[edge], enough[edge] = z_edge, enough_edge
+    thin = np.flatnonzero(~enough)
     if thin.size > 0.01 * points.shape[0]:
         x, y, _ = points[thin[0]]
         raise CloudGeometryError(
-            f"smoothing radius {radius:.4g} mm holds fewer than 12 points around {thin.size} "
+            f"smoothing radius {radius:.4g} mm holds too few points around {thin.size} "
             f"point(s) (first at x = {x:.6f}, y = {y:.6f} mm); use a larger radius")
     out = points.copy()
     out[:, 2] = z
     return out
 
 
-def quadratic_regression(points: np.ndarray, index, radius: float):
-    """One biweight quadratic fit over ``radius`` at every point: heights, centroid offsets
-    and the points each fit used (a point with fewer than 12 keeps its height)."""
-    n = points.shape[0]
-    z, count, offset = np.empty(n), np.empty(n, dtype=np.int32), np.empty(n)
-    smooth.smooth_heights(points, float(radius), *index.kernel_args(), z, count, offset)
-    return z, offset, count
+def polynomial_regression(points: np.ndarray, index, radius: float, degree: int,
+                          query: np.ndarray | None = None):
+    """One biweight polynomial fit of ``degree`` over ``radius`` at each query point.
 
-
-def _richardson(points, index, radius):
-    wide, offset, _ = quadratic_regression(points, index, radius)
-    narrow, _, count = quadratic_regression(points, index, radius / np.sqrt(2.0))
-    return (4.0 * narrow - wide) / 3.0, offset, count
+    Returns the fitted heights, the weighted centroid offsets (in units of R) and whether each
+    fit had enough points (MIN_POINTS_PER_TERM per coefficient; a point without keeps its
+    height).
+    """
+    if query is None:
+        query = np.arange(points.shape[0])
+    query = np.ascontiguousarray(query, dtype=np.int32)
+    kernel = smooth.moments_kernel(degree)
+    fit_terms = smooth.exponents(degree)
+    moment_of = {ab: t for t, ab in enumerate(smooth.exponents(2 * degree))}
+    # normal matrix entry (s, t) is the moment of u^(a_s + a_t) v^(b_s + b_t)
+    table = np.array([[moment_of[(a + c, b + d)] for c, d in fit_terms] for a, b in fit_terms])
+    n_terms = len(fit_terms)
+    z = points[query, 2].copy()
+    offset = np.empty(query.size)
+    enough = np.empty(query.size, dtype=bool)
+    for start in range(0, query.size, BATCH):
+        part = query[start:start + BATCH]
+        moments = np.empty((part.size, len(moment_of)))
+        rhs = np.empty((part.size, n_terms))
+        count = np.empty(part.size, dtype=np.int32)
+        kernel(points, part, float(radius), *index.kernel_args(), moments, rhs, count,
+               offset[start:start + BATCH])
+        ok = count >= MIN_POINTS_PER_TERM * n_terms
+        if ok.any():
+            solved = np.linalg.solve(moments[ok][:, table], rhs[ok][:, :, None])[:, 0, 0]
+            z[start:start + BATCH][ok] += solved
+        enough[start:start + BATCH] = ok
+    return z, offset, enough

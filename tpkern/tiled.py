@@ -37,18 +37,23 @@ import numpy as np
 from . import runtime
 from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
-from .interpolation import linear_weights, radius_from_sectors, sector_count
+from .cubic import cubic_weights, fitted_heights
+from .highorder import contact_heights
+from .interpolation import INTERPOLATIONS, linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
 from .neighbours import build_cell_index, check_k
-from .normals import estimate_normals, raise_for_flags
+from .normals import estimate_normals, quadratic_fit_normals, raise_for_flags
 from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
 from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
+from .toolpath import DEFAULT_NEIGHBOURS, axis_slope2, axis_zone_from, folded_reach
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
 HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
+AXIS_WINDOW_SPACINGS = 16.0   # the axis zone's points reach this far beyond what it needs
+TILED_NORMALS = ("plane-fit", "quadratic-fit")
 BYTES_NORMALS = 300           # peak bytes per window point in pass 1
 BYTES_HEIGHTS = 200           # ... and in pass 2
 BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
@@ -72,6 +77,8 @@ class TileJob:
     sectors: int
     spacing: float
     memory_limit: float
+    interp: str = "linear"
+    normals: str = "plane-fit"
 
 
 def work_path_for(out: Path) -> Path:
@@ -121,7 +128,8 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     window = cloud.window(tile, job.halo_normals)
     points = window.points
     owned = window.owned
-    stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors)}
+    stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
+             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf])}
     if stats["owned"]:
         check_k(job.neighbors, max(points.shape[0], job.neighbors))
         if points.shape[0] < job.neighbors:
@@ -133,8 +141,12 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
         reach = np.empty(points.shape[0])
         flags = np.zeros(points.shape[0], dtype=np.int32)
         with KERNEL_LOCK:
-            normals = estimate_normals(points, job.neighbors, index=build_cell_index(points),
-                                       reach=reach, flags=flags)
+            cells = build_cell_index(points)
+            if job.normals == "quadratic-fit":
+                normals = quadratic_fit_normals(points, job.neighbors, index=cells, reach=reach)
+            else:
+                normals = estimate_normals(points, job.neighbors, index=cells, reach=reach,
+                                           flags=flags)
         mine = points[owned]
         raise_for_flags(mine, flags[owned])
         room = window.inside_distance(mine)
@@ -149,10 +161,13 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
                 f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with --halo "
                 f"{job.halo_normals + need + job.spacing:.4f} or more")
         with KERNEL_LOCK:
-            centers = tool_center_cloud(mine, normals[owned], job.tool)
+            centers = tool_center_cloud(mine, normals[owned], job.tool,
+                                        center_rake_plane=job.interp == "high-order")
             offset.sector_reach(centers, stats["reach"])
         shift2 = (centers[:, 0] - mine[:, 0]) ** 2 + (centers[:, 1] - mine[:, 1]) ** 2
         stats["shift"] = float(np.sqrt(shift2.max()))
+        stats["fold"] = folded_reach(mine, centers)
+        stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
     else:
         centers = np.empty((0, 3))
     cloud.write_centers(_work(job), tile, window, centers)
@@ -212,8 +227,11 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
             with KERNEL_LOCK:
                 cells = build_cell_index(centers)
         with KERNEL_LOCK:
-            weights = linear_weights(centers, xy, index=cells, outside="nan",
-                                     patch_spacing=job.spacing)
+            if job.interp == "linear":
+                weights = linear_weights(centers, xy, index=cells, outside="nan",
+                                         patch_spacing=job.spacing)
+            else:
+                weights = cubic_weights(centers, xy, index=cells)
         lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
         if lost.size:
             rho = np.hypot(xy[lost, 0], xy[lost, 1])
@@ -233,10 +251,14 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
                 f"y = {q[1]:.6f} mm; rerun with --halo "
                 f"{job.halo_centers + need + job.spacing:.4f} or more")
         values = np.empty((index.size, 4))
-        values[:, 0] = weights.apply(centers[:, 2])
-        values[:, 1:] = weights.apply(window.points)
+        if job.interp == "linear":
+            values[:, 0] = weights.apply(centers[:, 2])
+            values[:, 1:] = weights.apply(window.points)
+            non_delaunay += int((weights.status != 0).sum())
+        else:
+            values[:, 0], values[:, 1:] = fitted_heights(weights, centers, window.points, xy,
+                                                         job.tool)
         results.append((index, values))
-        non_delaunay += int((weights.status != 0).sum())
     if not results:
         return np.empty(0, np.int64), np.empty((0, 4)), 0
     index, values = (np.concatenate(p) for p in zip(*results))
@@ -261,10 +283,21 @@ class TiledRun:
     """One tiled tool-path job: its tiles, its work store, and how far it has got."""
 
     def __init__(self, store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
-                 neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
+                 neighbors: Optional[int] = None, memory_limit: float = 2e9, scheduler=None,
                  halo: Optional[float] = None, arch: Optional[str] = None,
-                 tile_units: Optional[int] = None,
+                 tile_units: Optional[int] = None, interp: str = "linear",
+                 normals: Optional[str] = None,
                  progress: Optional[ProgressCallback] = None):
+        if interp not in INTERPOLATIONS:
+            raise ToolpathParameterError(
+                f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
+        normals = normals or ("plane-fit" if interp == "linear" else "quadratic-fit")
+        if normals not in TILED_NORMALS:
+            raise ToolpathParameterError(
+                f"tiled runs estimate normals by {' or '.join(TILED_NORMALS)}, not {normals!r} "
+                "(a scan's own triangulation needs the whole scan: use --in-memory)")
+        neighbors = neighbors or DEFAULT_NEIGHBOURS[normals]
+        self.interp, self.normals = interp, normals
         self.store, self.out = Path(store), Path(out)
         self.cloud = open_chunked(self.store)
         self.tool, self.spiral_given, self.neighbors = tool, spiral, neighbors
@@ -281,7 +314,7 @@ class TiledRun:
         self.work_path = work_path_for(self.out)
         self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
                            neighbors, float(halo_normals), float(halo_centers), arch, per,
-                           sectors, spacing, float(memory_limit))
+                           sectors, spacing, float(memory_limit), interp, normals)
         self.resumed = {"normals": 0, "heights": 0}
 
     # -- the work store -----------------------------------------------------------------------
@@ -291,7 +324,8 @@ class TiledRun:
                     "store_mtime_ns": marker.stat().st_mtime_ns if marker.exists() else 0,
                     "tool": dataclasses.asdict(self.tool),
                     "spiral": dataclasses.asdict(self.spiral_given),
-                    "neighbors": self.neighbors, "halo": [self.job.halo_normals,
+                    "neighbors": self.neighbors, "interp": self.interp,
+                    "normals": self.normals, "halo": [self.job.halo_normals,
                                                           self.job.halo_centers],
                     "per_side": self.job.per_side, "tiles": len(self.tiles),
                     "memory_limit": self.job.memory_limit, "tile_units": self.tile_units,
@@ -319,6 +353,9 @@ class TiledRun:
         work.create_array("owned", shape=(n,), dtype="int64", chunks=(1,), fill_value=0)
         work.create_array("sector_reach", shape=(n, self.job.sectors), dtype="float64",
                           chunks=(1, self.job.sectors), fill_value=0.0)
+        work.create_array("fold", shape=(n,), dtype="float64", chunks=(1,), fill_value=0.0)
+        work.create_array("box", shape=(n, 4), dtype="float64", chunks=(1, 4),
+                          fill_value=np.nan)
         self.cloud.create_center_array(work)
         work.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 1, "job": fingerprint,
                                 "output": str(self.out)}
@@ -351,6 +388,8 @@ class TiledRun:
             work["shift"][tile.number] = stats["shift"]
             work["owned"][tile.number] = stats["owned"]
             work["sector_reach"][tile.number] = stats["reach"]
+            work["fold"][tile.number] = stats["fold"]
+            work["box"][tile.number] = stats["box"]
             work["done"][tile.number] = 1
             finished[0] += 1
             self._report("tiles: normals", finished[0], n)
@@ -400,9 +439,15 @@ class TiledRun:
         timings["interpolation"] = time.perf_counter() - t
 
         used = int(np.asarray(work["owned"][...]).sum())
+        axis_points = 0
+        if self.interp == "high-order":
+            t = time.perf_counter()
+            axis_points = self._axis_zone(work, spiral, checkpoints, path_rows, used)
+            timings["axis_zone"] = time.perf_counter() - t
         read = self.cloud.shape[0] * self.cloud.shape[1] if self.cloud.kind == "grid" else used
         stats = {"points_read": read, "points_dropped": read - used, "points_used": used,
-                 "neighbors": self.neighbors, "normals": "plane-fit", "interp": "linear",
+                 "neighbors": self.neighbors, "normals": self.normals, "interp": self.interp,
+                 "axis_contact_points": axis_points,
                  "covered_radius": covered, "spiral_points": total,
                  "non_delaunay_points": int(np.asarray(work["non_delaunay"][...]).sum()),
                  "tiles": [len(self.tiles), len(tiles)],
@@ -425,6 +470,51 @@ class TiledRun:
         stats["seconds_total"] = time.perf_counter() - t0
         shutil.rmtree(self.work_path, ignore_errors=True)
         return summary
+
+    # -- the axis zone (high-order) ---------------------------------------------------------
+    def _axis_window(self, half_width: float):
+        """The cloud's points in whole units covering the square |x|, |y| <= half_width."""
+        corners = np.array([[-half_width, -half_width], [half_width, half_width]])
+        (uy0, uy1), (ux0, ux1) = self.cloud.unit_of(corners)
+        return self.cloud.window(Tile(-1, int(uy0), int(uy1) + 1, int(ux0), int(ux1) + 1),
+                                 0.0).points
+
+    def _axis_zone(self, work, spiral, checkpoints, path_rows, used: int) -> int:
+        """Exact contact solves near the axis, as in memory (:func:`axis_zone_radius`).
+
+        The zone is small (a few r_T sin(beta) and point spacings), so its surface points
+        are read into memory whole: the tangent plane at the axis from the 9 points nearest
+        it, then the contact solve of every spiral point in the zone on the points around it.
+        """
+        box = np.asarray(work["box"][...])
+        lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
+        spacing = float(np.sqrt(max(float(np.prod(hi - lo)), 1e-300) / used))
+        near_axis = self._axis_window(AXIS_WINDOW_SPACINGS * spacing)
+        with KERNEL_LOCK:
+            normals = quadratic_fit_normals(near_axis, self.neighbors)
+        fold = float(np.asarray(work["fold"][...]).max())
+        zone = axis_zone_from(fold, axis_slope2(near_axis, normals), spacing, self.tool)
+        if zone == 0.0:
+            return 0
+        rows, xy = [], []
+        for j in reversed(range(checkpoints.shape[0] - 1)):  # the path ends at the axis
+            first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
+            _, part = angles_to_points(spiral, swept_angles(spiral, checkpoints[j, 1:].copy(),
+                                                            last - first))
+            inside = np.flatnonzero(np.hypot(part[:, 0], part[:, 1]) < zone)
+            rows.append(first + inside)
+            xy.append(part[inside])
+            if inside.size < part.shape[0]:
+                break
+        rows, xy = np.concatenate(rows[::-1]), np.concatenate(xy[::-1])
+        if rows.size == 0:
+            return 0
+        points = self._axis_window(zone + self.tool.radius + AXIS_WINDOW_SPACINGS * spacing)
+        guess = np.asarray(path_rows.get_orthogonal_selection((rows, slice(1, 3))))
+        with KERNEL_LOCK:
+            z, contact = contact_heights(points, xy, self.tool, contact_guess=guess)
+        write_rows(path_rows, rows, np.column_stack([z, contact]))
+        return int(rows.size)
 
     # -- assembling the path ------------------------------------------------------------------
     def _blocks(self, spiral, checkpoints, path_rows, total):
@@ -468,9 +558,11 @@ class TiledRun:
 
 
 def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
-                            neighbors: int = 5, memory_limit: float = 2e9, scheduler=None,
-                            halo: Optional[float] = None, writer=None, options=None,
-                            arch: Optional[str] = None, tile_units: Optional[int] = None,
+                            neighbors: Optional[int] = None, memory_limit: float = 2e9,
+                            scheduler=None, halo: Optional[float] = None, writer=None,
+                            options=None, arch: Optional[str] = None,
+                            tile_units: Optional[int] = None, interp: str = "linear",
+                            normals: Optional[str] = None,
                             progress: Optional[ProgressCallback] = None) -> PathSummary:
     """Compute the tool path of a tiled cloud store and write it to ``out``.
 
@@ -489,6 +581,9 @@ def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral =
         the largest tool-center shift).
     tile_units : int, optional
         Tiles of this many chunks (bins) a side, instead of the size the memory limit picks.
+    interp, normals, neighbors
+        As for :func:`tpkern.generate_toolpath` (plane-fit or quadratic-fit normals); the
+        high-order mode's axis zone is solved in memory from the points around the axis.
 
     Returns
     -------
@@ -497,5 +592,5 @@ def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral =
     """
     run = TiledRun(store, out, tool=tool, spiral=spiral, neighbors=neighbors,
                    memory_limit=memory_limit, scheduler=scheduler, halo=halo, arch=arch,
-                   tile_units=tile_units, progress=progress)
+                   tile_units=tile_units, interp=interp, normals=normals, progress=progress)
     return run.run(writer=writer, options=options)

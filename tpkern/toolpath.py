@@ -7,7 +7,7 @@ from typing import Optional, Union
 import numpy as np
 
 from .errors import CloudGeometryError, ToolpathParameterError
-from .cubic import cubic_weights
+from .cubic import cubic_weights, fitted_heights
 from .highorder import contact_heights
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k, typical_spacing
@@ -71,8 +71,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         k_n for the normals, 3...32 (default 5 for plane fits, 9 for quadratic fits).
     normals : {"plane-fit", "quadratic-fit", "scan-triangulation"}, optional
         How normals are estimated: a plane fitted to the k_n nearest points (the seed's, the
-        default for linear and cubic), the gradient of a quadratic fitted to them (the default
-        for high-order; O(h^2) accurate up to the edge), or, for a spiral probe scan in scan
+        default for linear), the gradient of a quadratic fitted to them (the default for cubic
+        and high-order: O(h^2) accurate up to the edge, where a plane fit's one-sided normals
+        are off by O(h) and cost a cubic path r_T d^2 / 2), or, for a spiral probe scan in scan
         order, the angle-weighted face normals of the scan's own triangulation
         (:mod:`tpkern.scan`).
     check : bool
@@ -106,7 +107,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     if interp not in INTERPOLATIONS:
         raise ToolpathParameterError(
             f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
-    normals = normals or ("quadratic-fit" if interp == "high-order" else "plane-fit")
+    normals = normals or ("plane-fit" if interp == "linear" else "quadratic-fit")
     if normals not in NORMAL_METHODS:
         raise ToolpathParameterError(
             f"normal method {normals!r} is not available; choose one of {NORMAL_METHODS}")
@@ -157,14 +158,11 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     else:
         weights = cubic_weights(centers, xy, covered=covered)
         non_delaunay = 0
-    z = weights.apply(centers[:, 2])
     if interp == "linear":
+        z = weights.apply(centers[:, 2])
         contact = weights.apply(points)  # the seed's: the same triangle on the surface points
     else:
-        # the contact lies r_T from the center, against the interpolated offset direction
-        offset = weights.apply(centers - points)
-        offset *= tool.radius / np.linalg.norm(offset, axis=1)[:, None]
-        contact = np.column_stack([xy, z]) - offset
+        z, contact = fitted_heights(weights, centers, points, xy, tool)
     axis_zone = 0
     if interp == "high-order":
         reach = axis_zone_radius(points, normal, centers, tool)
@@ -215,13 +213,26 @@ def axis_zone_radius(points: np.ndarray, normals: np.ndarray, centers: np.ndarra
     r_T sin(beta) off the axis (a hole). Zero when none applies; else the largest of the three
     plus ``AXIS_ZONE_SPACINGS`` point spacings.
     """
+    return axis_zone_from(folded_reach(points, centers), axis_slope2(points, normals),
+                          typical_spacing(points), tool)
+
+
+def folded_reach(points: np.ndarray, centers: np.ndarray) -> float:
+    """How far from the axis tool centers carried across it reach (0 when none is)."""
     crossed = np.einsum("ij,ij->i", centers[:, :2], points[:, :2]) < 0
-    fold = float(np.hypot(*centers[crossed, :2].T).max()) if crossed.any() else 0.0
+    return float(np.hypot(*centers[crossed, :2].T).max()) if crossed.any() else 0.0
+
+
+def axis_slope2(points: np.ndarray, normals: np.ndarray) -> float:
+    """Squared slope of the tangent plane at the axis: mean normal of the 9 nearest points."""
+    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:9]
+    tilt = normals[nearest, :2].mean(axis=0)
+    return float(tilt @ tilt)
+
+
+def axis_zone_from(fold: float, slope2: float, spacing: float, tool: Tool) -> float:
+    """The axis zone's radius from its three causes (see :func:`axis_zone_radius`)."""
     hole = tool.radius * abs(np.sin(np.radians(tool.rake_angle)))
-    spacing = typical_spacing(points)
-    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]))[:9]
-    tilt = normals[nearest, :2].mean(axis=0)  # the tangent plane's slope at the axis
-    slope2 = float(tilt @ tilt)
     singular = spacing * (0.5 * tool.radius * slope2 / AXIS_TOLERANCE_MM) ** 0.25
     if max(fold, hole) == 0.0 and slope2 < 1e-12:
         return 0.0

@@ -92,7 +92,8 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                    cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                    nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-    """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point."""
+    """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point,
+    and (column 5) the distance to its k-th neighbour: nothing farther changed the fit."""
     for q in range(point_xyz.shape[0]):
         c, scale, _z0 = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
                                         cell_xy, cell_start, cell_point, origin_x, origin_y,
@@ -102,3 +103,4 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         jet[q, 2] = 2.0 * c[3] / (scale * scale)
         jet[q, 3] = c[4] / (scale * scale)
         jet[q, 4] = 2.0 * c[5] / (scale * scale)
+        jet[q, 5] = scale
