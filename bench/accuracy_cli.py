@@ -45,7 +45,8 @@ def run_cli(points, tmp, name):
     np.save(Path(tmp) / f"{name}.npy", points)
     out = Path(tmp) / f"{name}.csv"
     subprocess.run([sys.executable, "-m", "tpkern_cli", "toolpath", str(Path(tmp) / f"{name}.npy"),
-                    "-o", str(out), "--r-out", "10", "--quiet"], check=True)
+                    "-o", str(out), "--r-out", "10", "--interp", "linear", "--quiet"],
+                   check=True)
     t = np.loadtxt(out, delimiter=",", skiprows=1)
     return t[:, 1], t[:, 2], t[:, 3]
 

@@ -74,7 +74,8 @@ def main():
             cloud_path = Path(tmp) / "cloud.npy"
             np.save(cloud_path, pts)
             tp_cmd = [sys.executable, "-m", "tpkern_cli", "toolpath", str(cloud_path), "-o",
-                      str(Path(tmp) / "tp.csv"), "--r-out", "10", "--quiet"]
+                      str(Path(tmp) / "tp.csv"), "--r-out", "10", "--interp", "linear",
+                      "--quiet"]
             wall(tp_cmd)  # warm the kernel cache
             t_path = min(wall(tp_cmd) for _ in range(2))
             t_scipy_path = float("nan")

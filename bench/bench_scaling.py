@@ -6,7 +6,7 @@ aperture), written as a chunked store. Each run is a separate `tpkern toolpath` 
 writes a Power PMAC program; its peak resident memory is the child's ru_maxrss. The in-memory
 path (`--in-memory`) runs beside it where it fits, as the baseline a user has without tiles.
 
-    python bench/bench_scaling.py --sizes 1000 2000 4000 10000 [--keep DIR]
+    python bench/bench_scaling.py --sizes 1000 2000 4000 10000 [--interp linear] [--keep DIR]
 """
 from __future__ import annotations
 
@@ -64,7 +64,9 @@ def main() -> None:
     parser.add_argument("--in-memory-max", type=int, default=4000,
                         help="largest n also run in memory")
     parser.add_argument("--keep", type=Path, help="folder to keep the stores in")
+    parser.add_argument("--interp", default="high-order", help="tpkern toolpath --interp")
     args = parser.parse_args()
+    tool = [*TOOL, "--interp", args.interp]
     folder = args.keep or Path(tempfile.mkdtemp(prefix="tpkern-scaling-"))
     folder.mkdir(parents=True, exist_ok=True)
     print("| grid | points | store write | tiled: time | per point | peak RSS | "
@@ -80,13 +82,13 @@ def main() -> None:
 
             points = open_chunked(store).points_valid
         tiled_s, tiled_gb = run([str(store), "-o", str(folder / f"tiled_{n}.pmc"), "--tiled",
-                                 "--memory-limit", args.memory_limit, *TOOL])
+                                 "--memory-limit", args.memory_limit, *tool])
         wrote = f"{written:.1f} s" if written > 0.05 or not args.keep else "(kept)"
         line = (f"| {n} x {n} | {points:.3g} | {wrote} | {tiled_s:.1f} s | "
                 f"{tiled_s / points * 1e6:.3f} µs | {tiled_gb:.2f} GB |")
         if n <= args.in_memory_max:
             mem_s, mem_gb = run([str(store), "-o", str(folder / f"memory_{n}.pmc"),
-                                 "--in-memory", *TOOL])
+                                 "--in-memory", *tool])
             same = (folder / f"tiled_{n}.pmc").read_bytes() == \
                 (folder / f"memory_{n}.pmc").read_bytes()
             line += (f" {mem_s:.1f} s | {mem_s / points * 1e6:.3f} µs | {mem_gb:.2f} GB | "

@@ -49,7 +49,8 @@ def demo(
         errors = path_errors(path.z, exact)
         plot_toolpath_z(path, directory / "toolpath_z.png", title=f"z1, b = {b} mm")
         plot_toolpath_error(path, exact, directory / "toolpath_error.png",
-                            title=f"z1, b = {b} mm, {len(cloud):,} points, linear")
+                            title=f"z1, b = {b} mm, {len(cloud):,} points, "
+                                  f"{path.stats['interp']}")
         (directory / "summary.json").write_text(json.dumps(
             {"errors_nm": errors, "stats": path.stats}, indent=2))
     err_console.print(

@@ -45,11 +45,12 @@ def toolpath(
              "plane-fit: on a grid the point and its 4 axial neighbours; 9 for "
              "quadratic-fit).", show_default=False)] = None,
     interp: Annotated[str, typer.Option(
-        help="linear (the seed's method: the tool-center cloud on its Delaunay triangles), "
-             "cubic (local cubic least-squares fits of the tool-center cloud, up to its edge) "
-             "or high-order (quadratic-fit normals, each tool center in its own rake plane, "
-             "the cubic fit, an exact contact solve near the axis for a rake angle: ~0.01 nm "
-             "where linear gives ~50 nm at 1E6 points).")] = "linear",
+        help="high-order (quadratic-fit normals, each tool center in its own rake plane, "
+             "local cubic fits of the tool-center cloud up to its edge, an exact contact solve "
+             "near the axis: ~0.01 nm where linear gives ~50 nm at 1E6 points, in ~4x "
+             "linear's time), cubic (the same fits without the rake-plane and axis "
+             "refinements) or linear (the seed's method: the tool-center cloud on its "
+             "Delaunay triangles).")] = "high-order",
     normals: Annotated[Optional[str], typer.Option(
         help="plane-fit (the k_n nearest points; default for linear), quadratic-fit "
              "(gradient of a local quadratic, O(h^2) up to the edge; default for cubic and "
@@ -99,10 +100,12 @@ def toolpath(
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
-    Normals come from a plane fitted to the k_n nearest points, the tool center is offset by
-    the nose radius in the rake plane, and the tool-center height is interpolated linearly at
-    every point of a steady-X spiral. Rows with NaN are dropped and counted. Z in the output
-    is the tool tip (center - r_T); z is the tool center.
+    Normals come from a quadratic fitted to the k_n nearest points, each tool center is offset
+    by the nose radius in its rake plane, and the tool-center height at every point of a
+    steady-X spiral is a local cubic fit of the tool centers (near the axis an exact contact
+    solve): --interp high-order, the default. --interp linear is the seed paper's method.
+    Rows with NaN are dropped and counted. Z in the output is the tool tip (center - r_T);
+    z is the tool center.
 
     A chunked store (tpkern ingest --chunked) too large for --memory-limit is processed in
     tiles with halos; a killed tiled run started again with the same options resumes where

@@ -17,7 +17,7 @@ def test_z1_linear_error_is_the_interpolation_bound(arch, b):
     # linear e_max is k h^2 / 4 with k = b (pi/8)^2 (CONVENTIONS); the seed's 2.5E5 figures
     # are 209.34 nm (b = 3) and 69.80 nm (b = 1); ours must sit on the bound within 0.5 %
     n = 2.5e5
-    path = tpkern.generate_toolpath(z1_cloud(b, n), spiral=SPIRAL)
+    path = tpkern.generate_toolpath(z1_cloud(b, n), spiral=SPIRAL, interp="linear")
     exact = tpkern.surfaces.CosineSurface(b).height(path.x, path.y)
     e = path_errors(path.z, exact)
     bound = b * (math.pi / 8) ** 2 * seed_spacing(n, 12.0) ** 2 / 4 * 1e6

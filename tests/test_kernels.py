@@ -168,3 +168,17 @@ def test_point_outside_the_cloud_is_an_error(arch):
     centers = grid_points(11, 0.1)
     with pytest.raises(tpkern.BeyondCloudError, match="covers radius"):
         linear_weights(centers, np.array([[0.0, 0.0], [2.0, 0.0]]))
+
+
+def test_cubic_fit_beyond_the_cloud_is_an_error_inside_its_hull_is_not(arch):
+    from tpkern.cubic import cubic_weights
+    from tpkern.interpolation import covered_radius
+
+    centers = grid_points(41, 0.06)  # the square [-1.2, 1.2]^2
+    covered = covered_radius(centers)
+    assert covered < 1.15  # a conservative estimate: the square's corners reach 1.7
+    corner = np.array([[1.15, 1.15], [-1.1, 1.19]])  # beyond covered, inside the square
+    fit = cubic_weights(centers, corner, covered=covered)
+    assert np.abs(fit.apply(centers[:, 0] * centers[:, 1]) - corner[:, 0] * corner[:, 1]).max() < 1e-12
+    with pytest.raises(tpkern.BeyondCloudError, match="covers radius"):
+        cubic_weights(centers, np.array([[0.0, 0.0], [1.25, 0.0]]), covered=covered)

@@ -2,7 +2,6 @@
 import hashlib
 import re
 import sys
-import warnings
 import zipfile
 from pathlib import Path
 
@@ -13,7 +12,7 @@ from typer.testing import CliRunner
 import tpkern
 from tpkern import hookspecs
 from tpkern.errors import CloudFormatError
-from tpkern.registry import Registry, reset_registry
+from tpkern.registry import Registry
 from tpkern.testing.conformance import AXES, GridSourceTests, NCDialectTests
 from tpkern_plugins.dialects.gcode import GCode, GCodeG94
 from tpkern_plugins.dialects.power_pmac import PowerPMAC, PowerPMACRotary

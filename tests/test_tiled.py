@@ -60,10 +60,13 @@ def assert_same_path(a, b):
 
 
 def test_height_map_tiles_give_the_in_memory_path(grid_store, tmp_path):
+    # the seed's linear interpolation (Delaunay candidates); the fits are tested below
     out = tmp_path / "tiled.zarr"
-    summary = generate_toolpath_tiled(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
+    summary = generate_toolpath_tiled(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1,
+                                      interp="linear")
     assert summary.stats["tiles"][0] >= 16 and summary.stats["tiles"][1] >= 16
-    in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=TOOL, spiral=SPIRAL)
+    in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=TOOL, spiral=SPIRAL,
+                                         interp="linear")
     tiled = read_toolpath(out)
     assert_same_path(tiled, in_memory)
     assert summary.stats["points_used"] == in_memory.stats["points_used"]
@@ -108,7 +111,8 @@ def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path):
 def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
     import zarr
 
-    run = TiledRun(grid_store, tmp_path / "p.csv", tool=TOOL, spiral=SPIRAL, tile_units=1)
+    run = TiledRun(grid_store, tmp_path / "p.csv", tool=TOOL, spiral=SPIRAL, tile_units=1,
+                   interp="linear")
     run._open_work()
     for tile in run.tiles:
         normals_task(run.job, tile)

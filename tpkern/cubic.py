@@ -49,18 +49,13 @@ def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,
                   k: int = CUBIC_NEIGHBOURS) -> CubicWeights:
     """Weights of the local cubic fit at every query point (see the module docs).
 
-    ``covered`` (mm): queries beyond this radius raise BeyondCloudError (an extrapolated fit
-    is not an interpolation).
+    ``covered`` (mm, the radius the cloud covers in every direction): a query beyond it must
+    lie inside the convex hull of its own k neighbours, else BeyondCloudError (an
+    extrapolated fit is not an interpolation). The test is local, so a tile with its halo
+    decides as the whole cloud does.
     """
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
-    if covered is not None:
-        rho = np.hypot(query_xy[:, 0], query_xy[:, 1])
-        beyond = np.flatnonzero(rho > covered * (1 + 1e-12))
-        if beyond.size:
-            raise BeyondCloudError(
-                f"{beyond.size} spiral point(s) lie outside the tool-center cloud, the first "
-                f"at radius {rho[beyond[0]]:.6f} mm; the cloud covers radius {covered:.6f} mm")
     index = index or build_cell_index(centers)
     m = query_xy.shape[0]
     out_index = np.empty((m, k), dtype=np.int32)
@@ -74,7 +69,30 @@ def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,
         out_index[start:start + CHUNK] = idx
         out_weight[start:start + CHUNK] = weight
         out_reach[start:start + CHUNK] = dist[:, -1]
+    if covered is not None:
+        _raise_if_extrapolated(centers, query_xy, out_index, covered)
     return CubicWeights(out_index, out_weight, out_reach)
+
+
+def _raise_if_extrapolated(centers, query_xy, neighbour, covered: float) -> None:
+    """BeyondCloudError for queries beyond ``covered`` outside their neighbours' hull.
+
+    A point lies outside the convex hull of a set exactly when the set's directions seen from
+    it leave a gap wider than half a turn.
+    """
+    rho = np.hypot(query_xy[:, 0], query_xy[:, 1])
+    beyond = np.flatnonzero(rho > covered * (1 + 1e-12))
+    if not beyond.size:
+        return
+    d = centers[neighbour[beyond], :2] - query_xy[beyond, None, :]
+    angle = np.sort(np.arctan2(d[..., 1], d[..., 0]), axis=1)
+    gaps = np.diff(np.concatenate([angle, angle[:, :1] + 2 * np.pi], axis=1), axis=1)
+    outside = beyond[gaps.max(axis=1) > np.pi * (1 + 1e-9)]
+    if outside.size:
+        raise BeyondCloudError(
+            f"{outside.size} spiral point(s) lie outside the tool-center cloud, the first at "
+            f"radius {rho[outside[0]]:.6f} mm; the cloud covers radius {covered:.6f} mm in "
+            "every direction")
 
 
 def fitted_heights(weights: CubicWeights, centers: np.ndarray, points: np.ndarray,

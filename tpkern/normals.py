@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import CloudGeometryError
 from .kernels import covariance
-from .neighbours import K_MAX, CellIndex, build_cell_index, check_k
+from .neighbours import K_MAX, CellIndex, build_cell_index, check_k, nearest_neighbours
 from .progress import ProgressCallback, chunks
 
 
@@ -116,6 +116,13 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
+    # a repeated XY is a merged or corrupt file: the same error as the plane fit's
+    _, nearest = nearest_neighbours(points, 3, index=index)
+    twin = np.flatnonzero(nearest[:, 1] == 0.0)
+    if twin.size:
+        x, y, _ = points[twin[0]]
+        raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
+                                 f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
     jet = np.empty((points.shape[0], 6))
     resample.quadratic_jets(points, k, *index.kernel_args(), jet)
     if reach is not None:

@@ -226,7 +226,7 @@ def table3(sizes: Sizes) -> list[str]:
              _row("b", "points", "tpkern", "paper"), _row("---", "---", "---", "---")]
     for b in (3.0, 1.0, 0.1):
         for n in sizes.table3:
-            path = generate_toolpath(z1_cloud(b, n), spiral=sizes.spiral())
+            path = generate_toolpath(z1_cloud(b, n), spiral=sizes.spiral(), interp="linear")
             errors = _errors(path, CosineSurface(b).height(path.x, path.y))
             paper = SEED_TABLES.get(("z1", b, n))
             lines.append(_row(f"{b:g}", f"{n:.2g}", _triple(errors),

@@ -4,14 +4,18 @@ The cloud is a tiled store (:mod:`tpkern.chunked`). The work runs in two passes 
 tiles, each tile read with a halo, as dask's ``map_overlap`` does:
 
 1. **normals** — each tile's points with a halo of ``halo_normals`` mm: normals from the k_n
-   nearest neighbours, tool centers of the points the tile owns, written to the work store.
+   nearest neighbours (plane or quadratic fits), tool centers of the points the tile owns,
+   written to the work store.
    Every owned point's farthest neighbour must lie closer than the window's open edge (else a
    :class:`~tpkern.errors.HaloError`): then its normal is the one the whole cloud gives.
 2. **heights** — the spiral points whose XY falls in the tile, interpolated from the tool
    centers of the tile's points with a halo of s + ``halo_centers`` mm, s the largest XY
    shift between a point and its tool center over the whole cloud (known after pass 1, at
    most r_T). Each spiral point's answer depends on no tool center farther than its
-   candidate reach; that reach plus s must lie inside the window, or it is a HaloError.
+   candidate reach (linear: its Delaunay candidates; cubic and high-order: its 20th-nearest
+   tool center); that reach plus s must lie inside the window, or it is a HaloError.
+3. **axis zone** (high-order) — the few spiral points near the spindle axis that take an
+   exact contact solve, done at the end from the points around the axis, read whole.
 
 Points keep the cloud's order inside every window, so ties break as in one piece: a tiled
 run gives the in-memory tool path to the last bit. Each finished tile is recorded in the work
@@ -231,7 +235,7 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
                 weights = linear_weights(centers, xy, index=cells, outside="nan",
                                          patch_spacing=job.spacing)
             else:
-                weights = cubic_weights(centers, xy, index=cells)
+                weights = cubic_weights(centers, xy, index=cells, covered=covered)
         lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
         if lost.size:
             rho = np.hypot(xy[lost, 0], xy[lost, 1])
@@ -285,7 +289,7 @@ class TiledRun:
     def __init__(self, store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
                  neighbors: Optional[int] = None, memory_limit: float = 2e9, scheduler=None,
                  halo: Optional[float] = None, arch: Optional[str] = None,
-                 tile_units: Optional[int] = None, interp: str = "linear",
+                 tile_units: Optional[int] = None, interp: str = "high-order",
                  normals: Optional[str] = None,
                  progress: Optional[ProgressCallback] = None):
         if interp not in INTERPOLATIONS:
@@ -561,7 +565,7 @@ def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral =
                             neighbors: Optional[int] = None, memory_limit: float = 2e9,
                             scheduler=None, halo: Optional[float] = None, writer=None,
                             options=None, arch: Optional[str] = None,
-                            tile_units: Optional[int] = None, interp: str = "linear",
+                            tile_units: Optional[int] = None, interp: str = "high-order",
                             normals: Optional[str] = None,
                             progress: Optional[ProgressCallback] = None) -> PathSummary:
     """Compute the tool path of a tiled cloud store and write it to ``out``.

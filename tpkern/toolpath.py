@@ -39,7 +39,7 @@ def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
-                      spiral: Spiral = Spiral(), interp: str = "linear",
+                      spiral: Spiral = Spiral(), interp: str = "high-order",
                       neighbors: Optional[int] = None, normals: Optional[str] = None,
                       check: bool = False,
                       clearance_angle: Optional[float] = None,
@@ -66,7 +66,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         spiral point (:mod:`tpkern.cubic`), accurate up to the cloud's edge. "high-order":
         quadratic-fit normals, every tool center offset in its own rake plane, the cubic fit,
         and, for a rake angle, an exact contact solve on local surface fits near the spindle
-        axis (:mod:`tpkern.highorder`); sub-0.01 nm on smooth surfaces at 1E6 points.
+        axis (:mod:`tpkern.highorder`); sub-0.01 nm on smooth surfaces at 1E6 points. The
+        default: it is the most accurate on every case measured, at ~4x linear's time.
     neighbors : int, optional
         k_n for the normals, 3...32 (default 5 for plane fits, 9 for quadratic fits).
     normals : {"plane-fit", "quadratic-fit", "scan-triangulation"}, optional
@@ -101,7 +102,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     >>> flat = np.column_stack([x, y, np.zeros_like(x)])
     >>> path = tpkern.generate_toolpath(flat, tool=tpkern.Tool(radius=0.5),
     ...                                 spiral=tpkern.Spiral(r_out=1.0, feed=0.1))
-    >>> float(abs(path.Z).max()) < 1e-12, float(path.z[0])
+    >>> float(abs(path.Z).max()) < 1e-12, round(float(path.z[0]), 12)
     (True, 0.5)
     """
     if interp not in INTERPOLATIONS:

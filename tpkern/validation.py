@@ -21,7 +21,8 @@ def validate_case(surface: str, parameter: float, n_points: float, progress=None
         cloud = z0_cloud(parameter, n_points)
     else:
         cloud = z1_cloud(parameter, n_points, tool_radius=tool.radius)
-    path = generate_toolpath(cloud, tool=tool, spiral=spiral, progress=progress)
+    path = generate_toolpath(cloud, tool=tool, spiral=spiral, interp="linear",
+                             progress=progress)
     if surface == "z0":
         exact = z0_tool_center_height(path.x, path.y, parameter, tool.radius)
         mask = np.hypot(path.x, path.y) >= EXCLUDED_RADIUS_Z0

@@ -12,7 +12,6 @@ on whole clouds, and the trigonometric closed form loses digits when two eigenva
 Reference: Hoppe et al. (1992) plane fitting; Golub & Van Loan 8.5 (Jacobi); D. Eberly,
 "Robust eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is :func:`tpkern.testing.reference.normals_numpy`.
 """
-import math
 
 import taichi as ti
 
