@@ -63,6 +63,7 @@ BYTES_HEIGHTS = 200           # ... and in pass 2
 BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
 CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
 BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
+FIT_BATCH_POINTS = 1 << 17    # spiral points per cubic-fit batch (~150 MB of temporaries)
 WORK_FORMAT = "tpkern.work"
 
 
@@ -224,7 +225,9 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     halo = shift + job.halo_centers
     window = None
     results, non_delaunay = [], 0
-    for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints):
+    # a cubic fit holds 20 neighbours and their values per spiral point: smaller batches
+    batch = BLOCK_POINTS if job.interp == "linear" else FIT_BATCH_POINTS
+    for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
         if window is None:  # read the window only for tiles the spiral reaches
             window = cloud.window(tile, halo)
             centers = cloud.read_centers(_work(job), window)
