@@ -2,6 +2,9 @@
 
     python bench/accuracy_highorder.py [--points 1e6] [--cubic-points 1e6 4e6] [--skip-held-out]
 
+First the baseline a user would reach for, scipy's Clough-Tocher interpolant of the same
+tool centers, timed beside tpkern's whole high-order path on the same spiral.
+
 Every e_max is over the whole spiral, r_out = the covered radius (disc-12 convention) for z1,
 or 9 mm inside a 10 mm disc for the held-out surfaces, whose exact path is the envelope
 solution of :func:`tpkern.testing.reference.exact_envelope_height` (a 1-D maximisation on
@@ -45,12 +48,39 @@ def z1_case(n, interp, normals=None):
            CosineSurface(3.0).height(path.x, path.y), time.perf_counter() - t)
 
 
+def scipy_baseline(n):
+    """What a user would write instead: tpkern's tool centers (quadratic-fit normals, each in
+    its own rake plane) through scipy's Clough-Tocher interpolant, beside tpkern's own fit."""
+    from scipy.interpolate import CloughTocher2DInterpolator
+
+    cloud = z1_cloud(3.0, n)
+    normals = tpkern.normals.quadratic_fit_normals(cloud)
+    centers = tpkern.tool_center_cloud(cloud, normals, tpkern.Tool(1.0), center_rake_plane=True)
+    t = time.perf_counter()
+    path = tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(feed=0.01))
+    ours = time.perf_counter() - t
+    xy = np.column_stack([path.x, path.y])
+    t = time.perf_counter()
+    z = CloughTocher2DInterpolator(centers[:, :2], centers[:, 2])(xy)
+    theirs = time.perf_counter() - t
+    exact = CosineSurface(3.0).height(path.x, path.y)
+    inside = np.isfinite(z)
+    e_ours = path_errors(path.z, exact)["e_max"]
+    e_theirs = path_errors(z[inside], exact[inside])["e_max"]
+    print(f"z1 b = 3, {n:.2g}, same spiral ({len(path):,} points, r_out "
+          f"{path.spiral.r_out:.4f} mm): tpkern high-order {ours:.2f} s (whole path) e_max "
+          f"{e_ours:.4g} nm; scipy Clough-Tocher on the same tool centers {theirs:.2f} s "
+          f"(interpolation alone) e_max {e_theirs:.4g} nm over {inside.sum():,} points, "
+          f"{(~inside).sum():,} outside its hull; time ratio {theirs / ours:.2f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=float, default=1e6)
     parser.add_argument("--cubic-points", type=float, nargs="*", default=[1e6, 4e6])
     parser.add_argument("--skip-held-out", action="store_true")
     args = parser.parse_args()
+    scipy_baseline(args.points)
     for n in args.cubic_points:
         z1_case(n, "cubic", "plane-fit")  # the seed's normals
         z1_case(n, "cubic")  # tpkern's default for cubic: quadratic-fit normals
