@@ -69,6 +69,12 @@ def main() -> None:
     tool = [*TOOL, "--interp", args.interp]
     folder = args.keep or Path(tempfile.mkdtemp(prefix="tpkern-scaling-"))
     folder.mkdir(parents=True, exist_ok=True)
+    # warm Taichi's kernel cache, so that no timed run compiles
+    warm = folder / "warm.zarr"
+    make_store(warm, 200)
+    for mode in ("--tiled", "--in-memory"):
+        run([str(warm), "-o", str(folder / "warm.pmc"), mode, *tool])
+    shutil.rmtree(warm)
     print("| grid | points | store write | tiled: time | per point | peak RSS | "
           "in memory: time | per point | peak RSS | tiled / in-memory per point |")
     print("|---|---|---|---|---|---|---|---|---|---|")

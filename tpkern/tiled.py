@@ -490,17 +490,15 @@ class TiledRun:
         """Exact contact solves near the axis, as in memory (:func:`axis_zone_radius`).
 
         The zone is small (a few r_T sin(beta) and point spacings), so its surface points
-        are read into memory whole: the tangent plane at the axis from the 9 points nearest
-        it, then the contact solve of every spiral point in the zone on the points around it.
+        are read into memory whole: the slope on the axis from the points nearest it, then
+        the contact solve of every spiral point in the zone on the points around it.
         """
         box = np.asarray(work["box"][...])
         lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
         spacing = float(np.sqrt(max(float(np.prod(hi - lo)), 1e-300) / used))
         near_axis = self._axis_window(AXIS_WINDOW_SPACINGS * spacing)
-        with KERNEL_LOCK:
-            normals = quadratic_fit_normals(near_axis, self.neighbors)
         fold = float(np.asarray(work["fold"][...]).max())
-        zone = axis_zone_from(fold, axis_slope2(near_axis, normals), spacing, self.tool)
+        zone = axis_zone_from(fold, axis_slope2(near_axis), spacing, self.tool)
         if zone == 0.0:
             return 0
         rows, xy = [], []

@@ -25,6 +25,7 @@ DEFAULT_NEIGHBOURS = {"plane-fit": 5, "quadratic-fit": QUADRATIC_NEIGHBOURS,
                       "scan-triangulation": 5}
 AXIS_ZONE_SPACINGS = 12.0    # high-order: margin of the axis zone's contact solve, spacings
 AXIS_TOLERANCE_MM = 1e-8     # ... sized so the cubic fit outside it errs by < ~0.01 nm
+AXIS_FIT_POINTS = 12         # points of the quadratic that gives the slope on the axis
 
 
 def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
@@ -166,7 +167,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         z, contact = fitted_heights(weights, centers, points, xy, tool)
     axis_zone = 0
     if interp == "high-order":
-        reach = axis_zone_radius(points, normal, centers, tool)
+        reach = axis_zone_radius(points, centers, tool)
         near = np.flatnonzero(np.hypot(xy[:, 0], xy[:, 1]) < reach)
         if near.size:
             z[near], contact[near] = contact_heights(points, xy[near], tool,
@@ -202,8 +203,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                     cz=contact[:, 2].copy(), tool=tool, spiral=spiral, stats=stats)
 
 
-def axis_zone_radius(points: np.ndarray, normals: np.ndarray, centers: np.ndarray,
-                     tool: Tool) -> float:
+def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool) -> float:
     """Radius about the spindle axis where the tool-center cloud cannot be interpolated.
 
     Three things spoil it there. A surface sloped at the axis (slope sine s) folds the cloud
@@ -214,7 +214,7 @@ def axis_zone_radius(points: np.ndarray, normals: np.ndarray, centers: np.ndarra
     r_T sin(beta) off the axis (a hole). Zero when none applies; else the largest of the three
     plus ``AXIS_ZONE_SPACINGS`` point spacings.
     """
-    return axis_zone_from(folded_reach(points, centers), axis_slope2(points, normals),
+    return axis_zone_from(folded_reach(points, centers), axis_slope2(points),
                           typical_spacing(points), tool)
 
 
@@ -224,11 +224,18 @@ def folded_reach(points: np.ndarray, centers: np.ndarray) -> float:
     return float(np.hypot(*centers[crossed, :2].T).max()) if crossed.any() else 0.0
 
 
-def axis_slope2(points: np.ndarray, normals: np.ndarray) -> float:
-    """Squared slope of the tangent plane at the axis: mean normal of the 9 nearest points."""
-    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:9]
-    tilt = normals[nearest, :2].mean(axis=0)
-    return float(tilt @ tilt)
+def axis_slope2(points: np.ndarray) -> float:
+    """Squared slope of the surface on the axis: the gradient at (0, 0) of a quadratic fitted
+    to the AXIS_FIT_POINTS nearest points (their mean normal would take a curved surface's
+    slope around the axis for a tilt, and open a needless zone)."""
+    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:AXIS_FIT_POINTS]
+    x, y, z = points[nearest].T
+    scale = float(np.hypot(x, y).max()) or 1.0
+    u, v = x / scale, y / scale
+    design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
+    coef = np.linalg.lstsq(design, z - z.mean(), rcond=None)[0]
+    slope = coef[1:3] / scale
+    return float(slope @ slope)
 
 
 def axis_zone_from(fold: float, slope2: float, spacing: float, tool: Tool) -> float:
