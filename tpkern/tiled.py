@@ -43,7 +43,7 @@ from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
 from .highorder import contact_heights
-from .interpolation import INTERPOLATIONS, linear_weights, radius_from_sectors, sector_count
+from .interpolation import linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
 from .neighbours import build_cell_index, check_k
 from .normals import estimate_normals, quadratic_fit_normals, raise_for_flags
@@ -51,7 +51,7 @@ from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
 from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
-from .toolpath import DEFAULT_NEIGHBOURS, axis_slope2, axis_zone_from, folded_reach
+from .toolpath import axis_slope2, axis_zone_from, folded_reach, resolve_methods
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
@@ -295,15 +295,8 @@ class TiledRun:
                  tile_units: Optional[int] = None, interp: str = "high-order",
                  normals: Optional[str] = None,
                  progress: Optional[ProgressCallback] = None):
-        if interp not in INTERPOLATIONS:
-            raise ToolpathParameterError(
-                f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
-        normals = normals or ("plane-fit" if interp == "linear" else "quadratic-fit")
-        if normals not in TILED_NORMALS:
-            raise ToolpathParameterError(
-                f"tiled runs estimate normals by {' or '.join(TILED_NORMALS)}, not {normals!r} "
-                "(a scan's own triangulation needs the whole scan: use --in-memory)")
-        neighbors = neighbors or DEFAULT_NEIGHBOURS[normals]
+        # a scan's own triangulation needs the whole scan
+        normals, neighbors = resolve_methods(interp, normals, neighbors, TILED_NORMALS)
         self.interp, self.normals = interp, normals
         self.store, self.out = Path(store), Path(out)
         self.cloud = open_chunked(self.store)

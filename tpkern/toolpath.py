@@ -106,14 +106,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     >>> float(abs(path.Z).max()) < 1e-12, round(float(path.z[0]), 12)
     (True, 0.5)
     """
-    if interp not in INTERPOLATIONS:
-        raise ToolpathParameterError(
-            f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
-    normals = normals or ("plane-fit" if interp == "linear" else "quadratic-fit")
-    if normals not in NORMAL_METHODS:
-        raise ToolpathParameterError(
-            f"normal method {normals!r} is not available; choose one of {NORMAL_METHODS}")
-    neighbors = neighbors or DEFAULT_NEIGHBOURS[normals]
+    normals, neighbors = resolve_methods(interp, normals, neighbors)
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -201,6 +194,20 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     return ToolPath(c=c, x=xy[:, 0].copy(), y=xy[:, 1].copy(), z=z, X=x_machine,
                     Z=z - tool.radius, cx=contact[:, 0].copy(), cy=contact[:, 1].copy(),
                     cz=contact[:, 2].copy(), tool=tool, spiral=spiral, stats=stats)
+
+
+def resolve_methods(interp: str, normals: Optional[str], neighbors: Optional[int],
+                    available: tuple = NORMAL_METHODS) -> tuple[str, int]:
+    """Check the interpolation and normal method and fill in the defaults: plane fits for
+    linear, quadratic fits for the others, and their k_n."""
+    if interp not in INTERPOLATIONS:
+        raise ToolpathParameterError(
+            f"interpolation {interp!r} is not available; choose one of {INTERPOLATIONS}")
+    normals = normals or ("plane-fit" if interp == "linear" else "quadratic-fit")
+    if normals not in available:
+        raise ToolpathParameterError(
+            f"normal method {normals!r} is not available here; choose one of {available}")
+    return normals, neighbors or DEFAULT_NEIGHBOURS[normals]
 
 
 def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool) -> float:
