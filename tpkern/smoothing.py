@@ -7,13 +7,13 @@ need nothing. Each height becomes the value at its XY of a biweight local polyno
 (:func:`smooth_heights`, kernel :mod:`tpkern.kernels.smooth`):
 
 - inside, degree 4 over radius R. It is exact for quartics and, the disc being symmetric, for
-  the odd quintic terms too, so its bias is O(R^6): 0.004 nm on z1 b = 1 at R = 0.4 mm. Its
-  noise falls as sigma sqrt(c / n), n the points in the disc (sigma = 2 nm, 1E6 points in the
-  12 mm disc, R = 0.4 mm: 0.22 nm rms).
+  the odd quintic terms too, so its bias is O(R^6): <= 0.012 nm on z1 b = 1 at R = 0.4 mm.
+  Its noise falls as sigma sqrt(c / n), n the points in the disc (sigma = 2 nm, 1E6 points in
+  the 12 mm disc, R = 0.4 mm: 0.22 nm rms).
 - where the disc is cut by an edge (the rim, a dropout), a one-sided fit keeps less of the
   noise only if it reaches further, so there the fit is of degree 6 over 3 R: its bias is
-  O((3R)^7), 0.03 nm on z1 b = 1 at R = 0.4 mm, and its noise at the very rim is 0.33 nm rms
-  where a degree-4 fit over R would keep 0.60 nm.
+  O((3R)^7), <= 0.036 nm on z1 b = 1 at R = 0.4 mm, and its noise at the very rim is
+  0.33 nm rms where a degree-4 fit over R would keep 0.60 nm.
 bench/noise_study.py measures both with sigma = 0 and sigma > 0.
 """
 from __future__ import annotations
