@@ -108,6 +108,27 @@ def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path):
     assert_same_path(read_toolpath(out), in_memory)
 
 
+def test_a_dropout_at_the_axis_in_tiles_gives_the_in_memory_path(tmp_path):
+    # a central obstruction wider than the first axis window (small chunks): the window must
+    # grow to the points the whole cloud uses for the slope on the axis and the contact solves
+    n, radius = 301, 3.0
+    h = 2 * radius / (n - 1)
+    x = -radius + np.arange(n) * h
+    surface = tpkern.surfaces.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02})
+    z = surface.height(x[None, :], x[:, None])
+    r = np.hypot(x[None, :], x[:, None])
+    z[(r > radius) | (r < 0.8)] = np.nan
+    store = tmp_path / "obstructed.zarr"
+    write_height_map(store, iter([z]), GridInfo((-radius, -radius), (h, h), (n, n)), chunk=16)
+    tool = Tool(radius=0.5, rake_angle=5.0)
+    out = tmp_path / "tiled.csv"
+    summary = generate_toolpath_tiled(store, out, tool=tool, spiral=SPIRAL, tile_units=4,
+                                      halo=0.8)  # the hole: spiral points see across it
+    in_memory = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=SPIRAL)
+    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"] > 0
+    assert_same_path(read_toolpath(out), in_memory)
+
+
 def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
     import zarr
 

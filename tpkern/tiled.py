@@ -42,16 +42,17 @@ from . import runtime
 from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
-from .highorder import contact_heights
+from .highorder import FIT_NEIGHBOURS, WINDOW_SCALES, contact_heights
 from .interpolation import linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
-from .neighbours import build_cell_index, check_k
+from .neighbours import build_cell_index, check_k, nearest_neighbours
 from .normals import estimate_normals, quadratic_fit_normals, raise_for_flags
 from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
 from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
-from .toolpath import axis_slope2, axis_zone_from, folded_reach, resolve_methods
+from .toolpath import (AXIS_FIT_POINTS, axis_slope2, axis_zone_from, folded_reach,
+                       resolve_methods)
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
@@ -472,12 +473,27 @@ class TiledRun:
         return summary
 
     # -- the axis zone (high-order) ---------------------------------------------------------
-    def _axis_window(self, half_width: float):
-        """The cloud's points in whole units covering the square |x|, |y| <= half_width."""
-        corners = np.array([[-half_width, -half_width], [half_width, half_width]])
-        (uy0, uy1), (ux0, ux1) = self.cloud.unit_of(corners)
-        return self.cloud.window(Tile(-1, int(uy0), int(uy1) + 1, int(ux0), int(ux1) + 1),
-                                 0.0).points
+    def _axis_window(self, half_width: float, around: np.ndarray, k: int,
+                     reaches: float = 1.0) -> np.ndarray:
+        """The cloud's points in whole units covering the square |x|, |y| <= half_width,
+        widened until each XY of ``around`` sees its k nearest points, ``reaches`` times
+        over, inside it (a dropout at the axis pushes them out), as the whole cloud would."""
+        while True:
+            corners = np.array([[-half_width, -half_width], [half_width, half_width]])
+            (uy0, uy1), (ux0, ux1) = self.cloud.unit_of(corners)
+            tile = Tile(-1, int(uy0), int(uy1) + 1, int(ux0), int(ux1) + 1)
+            points = self.cloud.window(tile, 0.0).points
+            whole = (tile.uy0 == 0 and tile.ux0 == 0 and tile.uy1 >= self.cloud.units[0]
+                     and tile.ux1 >= self.cloud.units[1])
+            if points.shape[0] >= k:
+                with KERNEL_LOCK:
+                    _, dist = nearest_neighbours(points, k, query=around)
+                need = float((np.abs(around).max(axis=1) + reaches * dist[:, -1]).max())
+                if need < half_width or whole:
+                    return points
+            elif whole:
+                return points
+            half_width *= 2.0
 
     def _axis_zone(self, work, spiral, checkpoints, path_rows, used: int) -> int:
         """Exact contact solves near the axis, as in memory (:func:`axis_zone_radius`).
@@ -489,7 +505,8 @@ class TiledRun:
         box = np.asarray(work["box"][...])
         lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
         spacing = float(np.sqrt(max(float(np.prod(hi - lo)), 1e-300) / used))
-        near_axis = self._axis_window(AXIS_WINDOW_SPACINGS * spacing)
+        near_axis = self._axis_window(AXIS_WINDOW_SPACINGS * spacing, np.zeros((1, 2)),
+                                      AXIS_FIT_POINTS)
         fold = float(np.asarray(work["fold"][...]).max())
         zone = axis_zone_from(fold, axis_slope2(near_axis), spacing, self.tool)
         if zone == 0.0:
@@ -507,8 +524,10 @@ class TiledRun:
         rows, xy = np.concatenate(rows[::-1]), np.concatenate(xy[::-1])
         if rows.size == 0:
             return 0
-        points = self._axis_window(zone + self.tool.radius + AXIS_WINDOW_SPACINGS * spacing)
         guess = np.asarray(path_rows.get_orthogonal_selection((rows, slice(1, 3))))
+        # the search moves a contact up to WINDOW_SCALES fit radii, then refits around it
+        points = self._axis_window(zone + self.tool.radius + AXIS_WINDOW_SPACINGS * spacing,
+                                   guess, FIT_NEIGHBOURS, WINDOW_SCALES + 1.0)
         with KERNEL_LOCK:
             z, contact = contact_heights(points, xy, self.tool, contact_guess=guess)
         write_rows(path_rows, rows, np.column_stack([z, contact]))
