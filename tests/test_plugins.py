@@ -10,12 +10,13 @@ import pytest
 from typer.testing import CliRunner
 
 import tpkern
+import tpkern.trajectory
 from tpkern import hookspecs
 from tpkern.errors import CloudFormatError
 from tpkern.registry import Registry
-from tpkern.testing.conformance import AXES, GridSourceTests, NCDialectTests
+from tpkern.testing.conformance import AXES, PVT_AXES, GridSourceTests, NCDialectTests
 from tpkern_plugins.dialects.gcode import GCode, GCodeG94
-from tpkern_plugins.dialects.power_pmac import PowerPMAC, PowerPMACRotary
+from tpkern_plugins.dialects.power_pmac import PowerPMAC, PowerPMACPVT, PowerPMACRotary
 from tpkern_plugins.sources.interferometer import GriddedNpySource, X3PSource
 
 DATA = Path(__file__).parent / "data"
@@ -23,11 +24,20 @@ DATA = Path(__file__).parent / "data"
 
 # --- NC dialects ------------------------------------------------------------------------------
 
-def parse_pmac(text):
-    """Cutting moves: the X Z C lines between `spline...` and the closing `linear`."""
-    section = text.split("\nspline", 1)[1].split("\nlinear", 1)[0].splitlines()[1:]
-    rows = [AXES.fullmatch(line.strip()).groups() for line in section]
-    return tuple(np.array(col, float) for col in zip(*rows))
+def parse_pmac(text, mode="spline", pattern=AXES):
+    """The interpolated section: the plunge's end point, then the lines between `spline...`
+    (or `pvt...`) and the closing `linear`."""
+    plunge = re.search(r"^(.*)  // plunge$", text, re.M).group(1)
+    section = text.split(f"\n{mode}", 1)[1].split("\nlinear", 1)[0].splitlines()[1:]
+    rows = [pattern.fullmatch(line.strip()).groups() for line in section]
+    start = [float(v) for v in AXES.fullmatch(plunge).groups()]
+    columns = [np.array(col, float) for col in zip(*rows)]
+    if pattern is AXES:
+        return tuple(np.concatenate([[s], col]) for s, col in zip(start, columns))
+    # PVT: X:VX Z:VZ C:VC; the section starts at rest from the plunge
+    positions = [np.concatenate([[s], col]) for s, col in zip(start, columns[0::2])]
+    velocities = [np.concatenate([[0.0], col]) for col in columns[1::2]]
+    return tuple(positions + velocities)
 
 
 def parse_gcode(text):
@@ -42,7 +52,7 @@ class TestPowerPMAC(NCDialectTests):
     dialect_class = PowerPMAC
 
     def parse(self, text):
-        assert text.splitlines()[7] == "open prog 1" and text.rstrip().endswith("close")
+        assert "\nopen prog 1\n" in text and text.rstrip().endswith("close")
         assert re.search(r"^spline\d+\.\d+$", text, re.M)
         return parse_pmac(text)
 
@@ -53,6 +63,14 @@ class TestPowerPMACRotary(NCDialectTests):
     def parse(self, text):
         assert "\nopen rotary\n" in text
         return parse_pmac(text)
+
+
+class TestPowerPMACPVT(NCDialectTests):
+    dialect_class = PowerPMACPVT
+
+    def parse(self, text):
+        assert re.search(r"^pvt\d+\.\d+$", text, re.M) and "\nspline" not in text
+        return parse_pmac(text, mode="pvt", pattern=PVT_AXES)
 
 
 class TestGCode(NCDialectTests):
@@ -246,7 +264,8 @@ def test_duplicate_name_warns_and_first_wins(monkeypatch, tmp_path):
 def test_load_restriction_by_environment(monkeypatch):
     monkeypatch.setenv("TPKERN_LOAD_PLUGINS", "tpkern_plugins.dialects.power_pmac")
     registry = Registry()
-    assert set(registry.dialects) == {"power-pmac", "power-pmac-rotary"} and not registry.sources
+    assert set(registry.dialects) == {"power-pmac", "power-pmac-rotary", "power-pmac-pvt"}
+    assert not registry.sources
 
 
 def test_trace_by_environment(monkeypatch, capsys):
@@ -296,7 +315,11 @@ def test_cli_plugins_export_and_ingest(tmp_path):
     assert result.exit_code == 0, result.output
     path = tpkern.io.read_toolpath(tmp_path / "p.zarr")
     x_, z_, c_ = parse_pmac((tmp_path / "p.pmc").read_text())
-    assert np.abs(z_ - path.Z).max() <= 0.5e-7 * (1 + 1e-9) and len(c_) == len(path)
+    # the controller's way points (duplicated ends) over the cut equal the path to the last digit
+    lead = tpkern.trajectory.LEAD_POINTS
+    way = tpkern.trajectory.way_points(z_)[lead:lead + len(path)]
+    assert len(c_) == len(path) + 2 * lead
+    assert np.abs(way - path.Z).max() <= 0.5e-7 * (1 + 1e-9)
     result = runner.invoke(app, ["export", str(tmp_path / "p.zarr"), "--dialect", "heidenhain",
                                  "-o", str(tmp_path / "p.h")])
     assert result.exit_code == 1 and "installed: gcode" in result.output

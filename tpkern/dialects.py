@@ -36,6 +36,11 @@ class NCOptions:
         feed-based ones.
     source : str
         The file the path came from, for the header.
+    precompensate : {"exact", "3pt", "none"}
+        For dialects whose controller runs a B-spline through the points (``trajectory ==
+        "bspline"``): program the points whose way points equal the path (``exact``), the
+        local 3-point pre-filter (``3pt``), or the path itself (``none``: the controller cuts
+        inside it by about the second difference / 6). Ignored by other dialects.
     """
 
     decimals: int = 6
@@ -45,9 +50,13 @@ class NCOptions:
     z_offset: float = 0.0
     spindle_rpm: float = 20.0
     source: str = ""
+    precompensate: str = "exact"
 
     def __post_init__(self):
         from .errors import ToolpathParameterError
+        from .trajectory import check_precompensation
+
+        check_precompensation(self.precompensate)
 
         if self.decimals not in range(3, 10):
             raise ToolpathParameterError(f"decimals must lie in 3...9, got {self.decimals}")
@@ -66,6 +75,16 @@ def machine_axes(path: ToolPath, options: NCOptions):
     return options.x_sign * path.X, z + options.z_offset, options.c_sign * path.c
 
 
+def machine_program(program, tool_radius: float, options: NCOptions):
+    """Positions (and velocities, or None) of an interpolated section as the controller sees
+    them: X, Z, C and VX, VZ, VC with the signs, Z reference and offset applied."""
+    z_shift = options.z_offset + (tool_radius if options.z_reference == "center" else 0.0)
+    positions = (options.x_sign * program.X, program.Z + z_shift, options.c_sign * program.C)
+    if program.VX is None:
+        return positions, None
+    return positions, (options.x_sign * program.VX, program.VZ, options.c_sign * program.VC)
+
+
 class NCDialect(ABC):
     """Writes a tool path as a program for one controller family."""
 
@@ -73,6 +92,11 @@ class NCDialect(ABC):
     description: ClassVar[str] = ""  # one line for `tpkern plugins`
     suffix: ClassVar[str] = ".nc"    # default file suffix of its programs
     comment_prefix: ClassVar[str] = ""  # how a comment line starts, for readers and tests
+    # how the controller moves between the programmed points (tpkern.trajectory): "linear"
+    # (G01), "bspline" (a uniform cubic B-spline with the points as control points) or
+    # "hermite" (PVT: cubics through the points with the programmed velocities). tpkern builds
+    # the points (pre-compensation, leads, velocities) and predicts the cut from it.
+    trajectory: ClassVar[str] = "linear"
     supports_spline: ClassVar[bool] = False  # cutting section as a spline through the points
     supports_inverse_time: ClassVar[bool] = False  # feed given as inverse time per block
     supports_streaming: ClassVar[bool] = False  # a form for programs beyond a program buffer

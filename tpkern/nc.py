@@ -4,6 +4,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Iterable, Union
 
+import numpy as np
+
 from .atomic import atomic_path
 from .dialects import NCDialect, NCOptions
 from .types import PathSummary, ToolPath
@@ -36,6 +38,46 @@ def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list
         f"{f', Z offset {options.z_offset} mm' if options.z_offset else ''}",
         f"signs: X {'+' if options.x_sign > 0 else '-'}, C {'+' if options.c_sign > 0 else '-'}",
     ]
+
+
+def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int = 0) -> list[str]:
+    """Header lines that say how the controller moves through the section, and why."""
+    lead = lead_points
+    facts = {"linear": ["motion: straight lines between the points (G01), the cut is the "
+                        "chord of the path between them"],
+             "bspline": [f"motion: uniform cubic B-spline through way points (P(n-1) + 4 P(n) "
+                         f"+ P(n+1)) / 6; pre-compensation {precompensate}"
+                         + {"exact": ": the way points equal the tool path",
+                            "3pt": ": local (-P(n-1) + 8 P(n) - P(n+1)) / 6",
+                            "none": ": the cut passes inside the points"}[precompensate]],
+             "hermite": ["motion: PVT cubics through every point with velocities of the C2 "
+                         "spline through the points (mm/s and deg/s: Coord[x].FeedTime = "
+                         "1000 ms)"]}[trajectory]
+    if lead:
+        facts.append(f"lead-in and lead-out: {lead} points each on the spiral continued "
+                     "beyond the cut ends, Z lifted above the path, so the controller's start "
+                     "and stop curves run in the air")
+    return facts
+
+
+def program_for(path: ToolPath, dialect: NCDialect, options: NCOptions):
+    """The interpolated section ``dialect`` writes for ``path`` (tpkern.trajectory)."""
+    from .trajectory import programmed_axes
+
+    return programmed_axes(path, dialect.trajectory, segment_time_ms(path, options) / 1000.0,
+                           options.precompensate)
+
+
+def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect: NCDialect,
+                       options: NCOptions):
+    """As :func:`program_for`, for a path given as consecutive blocks (X, Z and C held whole:
+    the exact pre-compensation and the C2 velocities are global solves)."""
+    from .trajectory import axis_program
+
+    parts = list(blocks)
+    axes = [np.concatenate([getattr(p, name) for p in parts]) for name in ("X", "Z", "c")]
+    return axis_program(*axes, summary.spiral.feed, dialect.trajectory,
+                        segment_time_ms(summary, options) / 1000.0, options.precompensate)
 
 
 def segment_time_ms(path: Union[ToolPath, PathSummary], options: NCOptions) -> float:

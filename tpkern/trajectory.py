@@ -90,8 +90,10 @@ class AxisProgram:
         """Number of knots of the executed motion, lead segments and stop S-curves included."""
         return len(self) + (2 if self.trajectory == "bspline" else 0)
 
-    def knot_of_point(self, i: np.ndarray) -> np.ndarray:
-        return self.cut[0] + np.asarray(i)
+    @property
+    def lead_points(self) -> int:
+        """Points of the lead-in (and of the lead-out) around the cut."""
+        return self.cut[0] - (1 if self.trajectory == "bspline" else 0)
 
 
 def check_trajectory(name: str) -> str:
@@ -166,7 +168,7 @@ def spline_velocities(positions: np.ndarray, segment_s: float) -> np.ndarray:
 
 # --- the sequence a dialect writes ---------------------------------------------------------------
 
-def lead_in_out(path: ToolPath) -> tuple[dict, dict]:
+def lead_in_out(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float) -> tuple[dict, dict]:
     """Lead-in and lead-out positions around the cut, for controllers that start and stop
     with their own curves (B-spline, PVT).
 
@@ -180,13 +182,14 @@ def lead_in_out(path: ToolPath) -> tuple[dict, dict]:
     curves run in the air, and the exact pre-compensation, which rings where a sequence
     changes law (it decays by 2 - sqrt(3) per point), sees no corner at the cut's ends.
     """
-    n = len(path)
-    step = float(np.abs(path.c[1] - path.c[0])) if n > 1 else 0.0
-    step = step or path.spiral.angle_step
+    n = C.shape[0]
+    if n < 2:
+        raise ToolpathParameterError("a program needs at least 2 path points")
+    step = float(np.abs(C[1] - C[0]))
     count = LEAD_POINTS
     j = np.arange(1, count + 1, dtype=np.float64)
-    sense = np.sign(path.c[-1] - path.c[0]) if n > 1 else 1.0
-    radial_per_step = path.spiral.feed * step / 360.0
+    sense = np.sign(C[-1] - C[0])
+    radial_per_step = feed * step / 360.0
 
     def beyond(z: np.ndarray) -> np.ndarray:
         """Z continued past z[0] (z runs away from the end) and lifted."""
@@ -199,18 +202,26 @@ def lead_in_out(path: ToolPath) -> tuple[dict, dict]:
         # Newton's backward form: the quadratic through z[2], z[1], z[0], continued
         return z[0] + d1 * j + 0.5 * d2 * j * (j + 1) + lift * (j / count) ** 3
 
-    lead_in = {"X": (path.X[0] + radial_per_step * j)[::-1],
-               "C": (path.c[0] - sense * step * j)[::-1],
-               "Z": beyond(path.Z)[::-1]}
-    lead_out = {"X": np.full(count, float(path.X[-1])),
-                "C": path.c[-1] + sense * step * j,
-                "Z": beyond(path.Z[::-1])}
+    lead_in = {"X": (X[0] + radial_per_step * j)[::-1],
+               "C": (C[0] - sense * step * j)[::-1],
+               "Z": beyond(Z)[::-1]}
+    lead_out = {"X": np.full(count, float(X[-1])),
+                "C": C[-1] + sense * step * j,
+                "Z": beyond(Z[::-1])}
     return lead_in, lead_out
 
 
 def programmed_axes(path: ToolPath, trajectory: str, segment_s: float,
                     precompensation: str = "exact") -> AxisProgram:
-    """The interpolated section a dialect of ``trajectory`` writes for ``path``.
+    """The interpolated section a dialect of ``trajectory`` writes for ``path``
+    (see :func:`axis_program`)."""
+    return axis_program(path.X, path.Z, path.c, path.spiral.feed, trajectory, segment_s,
+                        precompensation)
+
+
+def axis_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float, trajectory: str,
+                 segment_s: float, precompensation: str = "exact") -> AxisProgram:
+    """The interpolated section a dialect of ``trajectory`` writes for the path X, Z, C.
 
     ``linear``: the path's points themselves. ``bspline``: lead-in + path + lead-out,
     pre-compensated as asked (``exact``, ``3pt`` or ``none``). ``hermite``: lead-in + path +
@@ -219,12 +230,11 @@ def programmed_axes(path: ToolPath, trajectory: str, segment_s: float,
     check_trajectory(trajectory)
     if not segment_s > 0:
         raise ToolpathParameterError(f"segment time must be > 0 s, got {segment_s}")
-    columns = {"X": np.asarray(path.X, float), "Z": np.asarray(path.Z, float),
-               "C": np.asarray(path.c, float)}
-    n = len(path)
+    columns = {"X": np.asarray(X, float), "Z": np.asarray(Z, float), "C": np.asarray(C, float)}
+    n = columns["C"].shape[0]
     if trajectory == "linear":
         return AxisProgram(**columns, segment_s=segment_s, trajectory=trajectory, cut=(0, n - 1))
-    lead_in, lead_out = lead_in_out(path)
+    lead_in, lead_out = lead_in_out(columns["X"], columns["Z"], columns["C"], feed)
     first = lead_in["X"].shape[0]
     sequence = {a: np.concatenate([lead_in[a], columns[a], lead_out[a]]) for a in AXES}
     if trajectory == "bspline":

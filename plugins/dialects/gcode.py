@@ -13,7 +13,7 @@ import numpy as np
 
 from tpkern import hookimpl
 from tpkern.dialects import NCDialect, NCOptions, machine_axes
-from tpkern.nc import header_facts, segment_time_ms
+from tpkern.nc import header_facts, motion_facts, segment_time_ms
 from tpkern.types import PathSummary, ToolPath
 
 RETRACT_MM = 1.0
@@ -26,6 +26,7 @@ class GCode(NCDialect):
     description = "Generic RS-274 G-code: G93 inverse-time G01 X Z C blocks, M30"
     suffix = ".nc"
     comment_prefix = "("
+    trajectory = "linear"
     supports_inverse_time = True
     inverse_time = True  # subclass flag: G94 units-per-minute instead
 
@@ -37,7 +38,7 @@ class GCode(NCDialect):
         d = options.decimals
         x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
         z1 = float(machine_axes(summary.last, options)[1][0])
-        for fact in header_facts(summary, options):
+        for fact in header_facts(summary, options) + motion_facts(self.trajectory):
             stream.write(f"({fact.replace('(', '[').replace(')', ']')})\n")
         stream.write("G90 G21 G18 (absolute, mm, ZX plane)\n")
         stream.write(f"G00 X{x0:.{d}f} Z{z0 + RETRACT_MM:.{d}f} C{c0:.{d}f}\n")

@@ -1,9 +1,16 @@
 """Power PMAC motion programs (Delta Tau / Omron), as on many diamond-turning lathes.
 
 Layout: ``//`` header comments, ``open prog N`` (or ``open rotary`` for programs larger than
-a program buffer), ``abs``, a ``linear`` approach above the start and a plunge at a feed, the
-cutting section in ``spline{t}`` mode with t the segment time in ms (angle step / spindle
-speed), one ``X.. Z.. C..`` line per point, a ``linear`` retract, ``close``.
+a program buffer), ``abs``, a ``linear`` approach above the section's start S_0 and a plunge
+to it at a feed, the interpolated section, a ``linear`` retract, ``close``.
+
+- ``power-pmac``: ``spline{T}`` (T the segment time in ms: angle step / spindle speed) and one
+  ``X.. Z.. C..`` line per point S_1 ... S_n. The controller runs the uniform cubic B-spline of
+  the points, so tpkern programs the pre-compensated points (``--precompensate``, default
+  ``exact``: the way points equal the tool path) with a lead-in and lead-out (tpkern.trajectory).
+- ``power-pmac-pvt``: ``pvt{T}`` and ``X{x}:{vx} Z{z}:{vz} C{c}:{vc}`` per point: cubics through
+  every point with the velocities of the C2 spline through them, in units per second
+  (``Coord[x].FeedTime`` = 1000 ms, the default).
 """
 from __future__ import annotations
 
@@ -12,24 +19,32 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, NCOptions, machine_axes
-from tpkern.nc import header_facts, segment_time_ms
+from tpkern.dialects import NCDialect, NCOptions, machine_program
+from tpkern.nc import header_facts, motion_facts, program_for_blocks, segment_time_ms
 from tpkern.types import PathSummary, ToolPath
 
 PROGRAM_NUMBER = 1
-RETRACT_MM = 1.0           # height of the approach and retract above the path, mm
+RETRACT_MM = 1.0           # height of the approach and retract above the section's ends, mm
 APPROACH_FEED_MM_MIN = 50.0
 LINES_PER_WRITE = 50_000    # lines formatted per string operation
 
 
 class PowerPMAC(NCDialect):
     name = "power-pmac"
-    description = "Power PMAC motion program: spline{t} cutting section, X Z C per line"
+    description = ("Power PMAC motion program: spline{t} cutting section (pre-compensated "
+                   "B-spline), X Z C per line")
     suffix = ".pmc"
     comment_prefix = "//"
+    trajectory = "bspline"
     supports_spline = True
     supports_streaming = True  # the rotary-buffer form
     rotary = False             # subclass flag: write `open rotary` instead of a program
+
+    def move_mode(self, segment_ms: float) -> str:
+        return f"spline{segment_ms:.4f}"
+
+    def move_format(self, decimals: int) -> str:
+        return f"X%.{decimals}f Z%.{decimals}f C%.{decimals}f\n"
 
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
         self.write_stream(path.summary(), [path], stream, options=options)
@@ -37,24 +52,29 @@ class PowerPMAC(NCDialect):
     def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
                      options: NCOptions) -> None:
         d = options.decimals
-        line = f"X%.{d}f Z%.{d}f C%.{d}f\n"
-        x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
-        x1, z1, c1 = (float(v[0]) for v in machine_axes(summary.last, options))
-        for fact in header_facts(summary, options):
+        program = program_for_blocks(summary, blocks, self, options)
+        positions, velocities = machine_program(program, summary.tool.radius, options)
+        columns = list(positions) if velocities is None else [
+            v for pair in zip(positions, velocities) for v in pair]
+        table = np.column_stack(columns)
+        point = f"X%.{d}f Z%.{d}f C%.{d}f"
+        x0, z0, c0 = (float(v[0]) for v in positions)
+        x1, z1, c1 = (float(v[-1]) for v in positions)
+        for fact in header_facts(summary, options) + motion_facts(
+                program.trajectory, program.precompensate, program.lead_points):
             stream.write(f"// {fact}\n")
         stream.write("open rotary\n" if self.rotary else f"open prog {PROGRAM_NUMBER}\n")
         stream.write("abs\nlinear\n")
         stream.write(f"F{APPROACH_FEED_MM_MIN:g}\n")
-        stream.write((line % (x0, z0 + RETRACT_MM, c0)).replace("\n", "  // approach\n"))
-        stream.write((line % (x0, z0, c0)).replace("\n", "  // plunge\n"))
-        stream.write(f"spline{segment_time_ms(summary, options):.4f}\n")
-        for part in blocks:
-            x, z, c = machine_axes(part, options)
-            for start in range(0, len(x), LINES_PER_WRITE):
-                rows = np.column_stack([x, z, c])[start:start + LINES_PER_WRITE]
-                stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
+        stream.write(point % (x0, z0 + RETRACT_MM, c0) + "  // approach\n")
+        stream.write(point % (x0, z0, c0) + "  // plunge\n")
+        stream.write(self.move_mode(segment_time_ms(summary, options)) + "\n")
+        line = self.move_format(d)
+        for start in range(1, table.shape[0], LINES_PER_WRITE):
+            rows = table[start:start + LINES_PER_WRITE]
+            stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
         stream.write("linear\n")
-        stream.write((line % (x1, z1 + RETRACT_MM, c1)).replace("\n", "  // retract\n"))
+        stream.write(point % (x1, z1 + RETRACT_MM, c1) + "  // retract\n")
         stream.write("close\n")
 
 
@@ -64,6 +84,21 @@ class PowerPMACRotary(PowerPMAC):
     rotary = True
 
 
+class PowerPMACPVT(PowerPMAC):
+    name = "power-pmac-pvt"
+    description = ("Power PMAC PVT program: pvt{t}, X{x}:{v} Z{z}:{v} C{c}:{v} per line "
+                   "(C2 path through every point)")
+    trajectory = "hermite"
+    supports_spline = False
+
+    def move_mode(self, segment_ms: float) -> str:
+        return f"pvt{segment_ms:.4f}"
+
+    def move_format(self, decimals: int) -> str:
+        return (f"X%.{decimals}f:%.{decimals}f Z%.{decimals}f:%.{decimals}f "
+                f"C%.{decimals}f:%.{decimals}f\n")
+
+
 @hookimpl
 def register_nc_dialects():
-    return [PowerPMAC, PowerPMACRotary]
+    return [PowerPMAC, PowerPMACRotary, PowerPMACPVT]

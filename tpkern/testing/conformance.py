@@ -37,12 +37,21 @@ def sample_toolpath(n_turns: float = 3.0, step: float = 7.0) -> ToolPath:
 
 
 class NCDialectTests:
-    """Checks every NC dialect must pass. Set ``dialect_class``; implement ``parse``."""
+    """Checks every NC dialect must pass. Set ``dialect_class``; implement ``parse``.
+
+    ``parse`` returns the interpolated section as the program holds it: the point it starts
+    from (where the plunge ends) and every move after it, in order, as X, Z, C arrays, plus
+    VX, VZ, VC for a dialect that programs velocities (``trajectory == "hermite"``). tpkern
+    builds that sequence from the path (:func:`tpkern.nc.program_for`: pre-compensation for a
+    B-spline controller, leads, velocities); the suite checks the program holds it and that
+    the controller's motion through it (the dialect's declared ``trajectory``) follows the
+    path.
+    """
 
     dialect_class: type = None
 
-    def parse(self, text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """X, Z, C of the cutting moves of a program, in order."""
+    def parse(self, text: str) -> tuple[np.ndarray, ...]:
+        """X, Z, C (and VX, VZ, VC for PVT dialects) of the interpolated section, in order."""
         raise NotImplementedError
 
     def write(self, path: ToolPath, **options) -> str:
@@ -50,32 +59,71 @@ class NCDialectTests:
         self.dialect_class().write(path, stream, options=NCOptions(**options))
         return stream.getvalue()
 
+    def expected(self, path: ToolPath, **options):
+        from ..nc import program_for
+
+        return program_for(path, self.dialect_class(), NCOptions(**options))
+
     def test_metadata(self):
+        from ..trajectory import TRAJECTORIES
+
         cls = self.dialect_class
         assert isinstance(cls.name, str) and cls.name and " " not in cls.name
         assert cls.suffix.startswith(".") and cls.description
+        assert cls.trajectory in TRAJECTORIES, (
+            f"{cls.__name__}.trajectory must name how the controller moves: {TRAJECTORIES}")
 
     @pytest.mark.parametrize("decimals", [6, 7])
     def test_round_trip_within_half_a_unit(self, decimals):
         path = sample_toolpath()
-        x, z, c = self.parse(self.write(path, decimals=decimals))
-        assert len(x) == len(path), "every point appears once, nothing missing"
+        parsed = self.parse(self.write(path, decimals=decimals))
+        program = self.expected(path, decimals=decimals)
         half = 0.5 * 10.0 ** -decimals * (1 + 1e-9)
-        assert np.abs(x - path.X).max() <= half
-        assert np.abs(z - path.Z).max() <= half
-        assert np.abs(c - path.c).max() <= half
-        assert np.all(np.diff(c) > 0), "C is continuous and in order"
+        assert len(parsed[0]) == len(program), "every programmed point appears once"
+        for values, axis in zip(parsed[:3], ("X", "Z", "C")):
+            assert np.abs(values - program.positions(axis)).max() <= half, axis
+        if program.VX is not None:
+            assert len(parsed) == 6, "a PVT dialect's parse returns the velocities too"
+            for values, axis in zip(parsed[3:], ("X", "Z", "C")):
+                assert np.abs(values - program.velocities(axis)).max() <= half, "V" + axis
+        assert np.all(np.diff(parsed[2]) > 0), "C is continuous and in order"
+
+    @pytest.mark.parametrize("decimals", [6, 7])
+    def test_executed_motion_meets_every_path_point(self, decimals):
+        """The controller's motion through the parsed program (the declared trajectory
+        model) passes through the path's points within the written rounding."""
+        import dataclasses
+
+        from ..trajectory import executed
+
+        path = sample_toolpath()
+        parsed = self.parse(self.write(path, decimals=decimals))
+        program = self.expected(path, decimals=decimals)
+        fields = dict(zip(("X", "Z", "C"), parsed[:3]))
+        if program.VX is not None:
+            fields.update(zip(("VX", "VZ", "VC"), parsed[3:]))
+        as_written = dataclasses.replace(program, **fields)
+        knots = np.arange(program.cut[0], program.cut[1] + 1, dtype=np.float64)
+        half = 0.5 * 10.0 ** -decimals * (1 + 1e-9)
+        for axis, values in (("X", path.X), ("Z", path.Z), ("C", path.c)):
+            assert np.abs(executed(as_written, knots, axis) - values).max() <= half, axis
 
     def test_machine_conventions(self):
         path = sample_toolpath()
-        x, z, c = self.parse(self.write(path, x_sign=-1, c_sign=-1, z_reference="center",
+        parsed = self.parse(self.write(path, x_sign=-1, c_sign=-1, z_reference="center",
                                         z_offset=0.25))
-        assert np.allclose(x, -path.X, atol=1e-6) and np.allclose(c, -path.c, atol=1e-6)
-        assert np.allclose(z, path.z + 0.25, atol=1e-6)
+        program = self.expected(path)
+        assert np.allclose(parsed[0], -program.X, atol=1e-6)
+        assert np.allclose(parsed[2], -program.C, atol=1e-6)
+        assert np.allclose(parsed[1], program.Z + path.tool.radius + 0.25, atol=1e-6)
+        if program.VX is not None:
+            assert np.allclose(parsed[3], -program.VX, atol=1e-6)
+            assert np.allclose(parsed[4], program.VZ, atol=1e-6)
+            assert np.allclose(parsed[5], -program.VC, atol=1e-6)
 
     def test_header_states_the_facts(self):
         text = self.write(sample_toolpath(), source="part.zarr")
-        for fact in ("tpkern", "part.zarr", "0.300000 mm", "tip"):
+        for fact in ("tpkern", "part.zarr", "0.300000 mm", "tip", "motion:"):
             assert fact in text
 
 
@@ -123,3 +171,5 @@ class GridSourceTests:
 
 NUMBER = r"(-?\d+(?:\.\d+)?)"
 AXES = re.compile(rf"X{NUMBER}\s+Z{NUMBER}\s+C{NUMBER}")
+# a PVT move: X{pos}:{vel} Z{pos}:{vel} C{pos}:{vel}
+PVT_AXES = re.compile(rf"X{NUMBER}:{NUMBER}\s+Z{NUMBER}:{NUMBER}\s+C{NUMBER}:{NUMBER}")
