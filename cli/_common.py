@@ -76,11 +76,13 @@ def load_cloud(path, source: str | None = None, **options):
 
 
 def nc_options_from(decimals: int, x_sign: int, c_sign: int, z_reference: str,
-                    z_offset: float, spindle_rpm: float, source: str):
+                    z_offset: float, spindle_rpm: float, source: str,
+                    precompensate: str = "exact"):
     from tpkern.dialects import NCOptions
 
     return NCOptions(decimals=decimals, x_sign=x_sign, c_sign=c_sign, z_reference=z_reference,
-                     z_offset=z_offset, spindle_rpm=spindle_rpm, source=source)
+                     z_offset=z_offset, spindle_rpm=spindle_rpm, source=source,
+                     precompensate=precompensate)
 
 
 def save_cloud(cloud, out) -> None:

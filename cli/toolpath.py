@@ -1,6 +1,7 @@
 """tpkern toolpath: a cloud in, a steady-X tool path out."""
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -8,16 +9,18 @@ from typing import Annotated, Optional
 import typer
 
 from tpkern import runtime
-from tpkern.errors import CutCheckError
+from tpkern.errors import CutCheckError, ToolpathParameterError
 from tpkern.io import write_toolpath
-from tpkern.nc import write_program
+from tpkern.nc import execution_report, write_program
 from tpkern.registry import get_registry
 from tpkern.tiled import generate_toolpath_tiled
+from tpkern.tolerance import fit_to_tolerance
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
 from ._common import err_console, handle_errors, load_cloud, nc_options_from, progress_bar
-from .nc import CSignOpt, DecimalsOpt, RpmOpt, XSignOpt, ZOffsetOpt, ZRefOpt
+from .nc import (CSignOpt, DecimalsOpt, MachineOpt, PrecompOpt, Precompensation, RpmOpt, ToleranceOpt, XSignOpt,
+                 ZOffsetOpt, ZRefOpt, check_strict, load_profile, print_execution)
 
 
 def toolpath(
@@ -68,13 +71,17 @@ def toolpath(
         help="Grid spacing, mm, for sources that need it (gridded .npy).")] = None,
     decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
     z_reference: ZRefOpt = "tip", z_offset: ZOffsetOpt = 0.0, spindle_rpm: RpmOpt = 20.0,
+    precompensate: PrecompOpt = Precompensation.exact,
+    tolerance: ToleranceOpt = None,
+    machine: MachineOpt = None,
     check: Annotated[bool, typer.Option(
         help="Look for gouging: concave stretches with a radius of curvature below the nose "
              "radius (reported with positions).")] = False,
     clearance_angle: Annotated[Optional[float], typer.Option(
         help="The tool's clearance angle, degrees: report slopes beyond it (implies --check).")] = None,
     strict: Annotated[bool, typer.Option(
-        help="Make any gouging or clearance finding an error (implies --check): no output.")] = False,
+        help="Make any gouging or clearance finding, or an excess of the --machine profile, "
+             "an error (implies --check): no output.")] = False,
     smooth: Annotated[Optional[float], typer.Option(
         help="Smooth measured height noise first: each height becomes a biweight local "
              "polynomial fit over this radius, mm (degree 4; degree 6 over 3x the radius where "
@@ -111,7 +118,14 @@ def toolpath(
     tiles with halos; a killed tiled run started again with the same options resumes where
     it stopped (the work store .OUT.tpkern-work.zarr sits beside OUT until the end).
 
+    With --dialect the summary says what the controller will cut: its motion between the
+    points (straight lines for gcode, a pre-compensated B-spline for power-pmac, PVT cubics
+    for power-pmac-pvt) against the path, and --tolerance NM picks the angle step, arc limit
+    and decimals that keep it within NM.
+
     Example: tpkern toolpath part.npy -o part_path.csv --tool-radius 0.5 --feed 0.005
+
+    Example: tpkern toolpath part.npy -o part.nc --dialect gcode --tolerance 1 --feed 0.1
     """
     with handle_errors():
         started = time.perf_counter()
@@ -125,13 +139,19 @@ def toolpath(
             raise ValueError(f"{out}: unknown suffix {out.suffix!r} for a tool path; use .csv or "
                              ".zarr, or give --dialect for an NC program")
         options = nc_options_from(decimals, x_sign, c_sign, z_reference, z_offset,
-                                  spindle_rpm, str(cloud)) if writer else None
+                                  spindle_rpm, str(cloud),
+                                  Precompensation(precompensate).value) if writer else None
+        if (tolerance is not None or machine is not None) and writer is None:
+            raise ToolpathParameterError("--tolerance and --machine judge a program: give "
+                                         "--dialect (and an NC program as --out)")
+        profile = load_profile(machine)
         limit = parse_bytes(memory_limit)
         if use_tiles(cloud, tiled, limit, scheduler):
-            if normals == "scan-triangulation" or check or strict or clearance_angle or smooth:
+            if (normals == "scan-triangulation" or check or strict or clearance_angle or smooth
+                    or tolerance is not None or machine is not None):
                 raise ValueError("tiled runs take plane-fit or quadratic-fit normals; "
-                                 "--normals scan-triangulation, --smooth and the cut checks "
-                                 "need --in-memory")
+                                 "--normals scan-triangulation, --smooth, the cut checks, "
+                                 "--tolerance and --machine need --in-memory")
             with progress_bar(quiet) as progress:
                 summary = generate_toolpath_tiled(
                     cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
@@ -146,14 +166,27 @@ def toolpath(
         data = load_cloud(cloud, source, spacing=spacing)
         read_s = time.perf_counter() - t
         with progress_bar(quiet) as progress:
-            path = generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
-                                     neighbors=neighbors, normals=normals,
-                                     check=check or strict, clearance_angle=clearance_angle,
-                                     smooth_radius=smooth,
-                                     progress=progress)
+            def generate(spiral: Spiral):
+                return generate_toolpath(data, tool=tool, spiral=spiral, interp=interp,
+                                         neighbors=neighbors, normals=normals,
+                                         check=check or strict,
+                                         clearance_angle=clearance_angle,
+                                         smooth_radius=smooth, progress=progress)
+
+            if tolerance is not None:
+                fitted = fit_to_tolerance(generate, spiral, writer.trajectory,
+                                          options.precompensate, tolerance, options.decimals,
+                                          writer.name)
+                path = fitted.path
+                options = dataclasses.replace(options, decimals=fitted.decimals)
+            else:
+                path = generate(spiral)
         findings = (path.stats.get("check") or {}).get("messages", [])
         if strict and findings:
             raise CutCheckError("; ".join(findings) + " (--strict: nothing written)")
+        report = execution_report(path, writer, options, profile) if writer else None
+        if report:
+            check_strict(report, strict)
         t = time.perf_counter()
         if writer:
             write_program(path, writer, out, options)
@@ -174,6 +207,8 @@ def toolpath(
                           f"wrote {out}", highlight=False)
         err_console.print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items())
                           + f"; total {time.perf_counter() - started:.2f}", highlight=False)
+        if report:
+            print_execution(report, tolerance)
 
 
 def parse_bytes(text: str) -> float:

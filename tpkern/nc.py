@@ -80,6 +80,33 @@ def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect
                         segment_time_ms(summary, options) / 1000.0, options.precompensate)
 
 
+def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
+                     profile=None) -> dict:
+    """What the controller will cut with ``dialect``'s program for ``path``: the predicted
+    executed error (nm, over the cut, to the written decimals), program lines, the path's
+    noise and, with a machine ``profile`` (tpkern.machine), the axis dynamics."""
+    from .machine import dynamics_report
+    from .trajectory import NOISE_WARN_NM, executed_errors, path_noise_nm
+
+    program = program_for(path, dialect, options)
+    predicted = executed_errors(path, program, decimals=options.decimals)
+    report = {"dialect": dialect.name, "trajectory": dialect.trajectory,
+              "precompensate": program.precompensate, "decimals": options.decimals,
+              "predicted_executed": predicted, "program_points": len(program),
+              "lead_points": program.lead_points, "angle_step": angle_step(path),
+              "max_arc_length": path.spiral.max_arc_length, "warnings": []}
+    noise = path_noise_nm(path.Z)
+    report["path_noise_nm"] = noise
+    if program.precompensate == "exact" and noise > NOISE_WARN_NM:
+        report["warnings"].append(
+            f"the path carries ~{noise:.2g} nm of point-to-point noise; exact "
+            "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
+            "Z accelerations grow): smooth the cloud first (--smooth) or use --precompensate 3pt")
+    if profile is not None or dialect.trajectory != "linear":
+        report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
+    return report
+
+
 def segment_time_ms(path: Union[ToolPath, PathSummary], options: NCOptions) -> float:
     """Time per segment at the typical angle step and the spindle speed, ms."""
     return angle_step(path) / (360.0 * options.spindle_rpm / 60.0) * 1000.0

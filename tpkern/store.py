@@ -152,3 +152,20 @@ def read_toolpath_store(path: Path) -> ToolPath:
         raise CloudFormatError(f"{path}: tool-path arrays differ in length {sorted(lengths)}")
     return ToolPath(**columns, tool=Tool(**meta.get("tool", {})),
                     spiral=Spiral(**meta.get("spiral", {})), stats=meta.get("stats", {}))
+
+
+def record_program(path: Path, record: dict) -> None:
+    """Add to a tool-path store the record of a program written from it (dialect, options,
+    predicted executed error); the latest program wins."""
+    import zarr
+
+    group, meta = _open_group(Path(path), TOOLPATH_FORMAT)
+    meta = dict(meta)
+    meta["program"] = record
+    zarr.open_group(str(path), mode="r+").attrs["tpkern"] = meta
+
+
+def recorded_program(path: Path) -> dict | None:
+    """The record of the last program written from a tool-path store, or None."""
+    _, meta = _open_group(Path(path), TOOLPATH_FORMAT)
+    return meta.get("program")

@@ -27,6 +27,7 @@ the cut for B-spline and PVT (see :func:`lead_in_out`), and C^2-spline velocitie
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -353,22 +354,44 @@ def path_between_points(c: np.ndarray, z: np.ndarray, c_query: np.ndarray) -> np
     return out
 
 
-def executed_errors(path: ToolPath, program: AxisProgram, subsamples: int = 8,
-                    decimals: Optional[int] = None, skip_degrees: float = 0.0) -> dict:
-    """Predicted executed error of a program: the executed Z minus the path's height at the
-    executed C, over the cut, ``subsamples`` per segment; nm.
+def segment_errors(path: ToolPath, program: AxisProgram, subsamples: int = 8,
+                   decimals: Optional[int] = None) -> np.ndarray:
+    """Largest |executed Z - path height at the executed C| in each cut segment, nm.
 
     With ``decimals`` the program's positions are rounded first, as the written program holds
-    them. Returns e_max, e_mean (nm) and where the largest error lies (radius, mm).
+    them. Segment i runs from the path's point i to point i + 1.
     """
     if decimals is not None:
         program = rounded(program, decimals)
+    k0, k1 = program.cut
+    out = np.empty(k1 - k0)
+    block = 1 << 16  # segments per pass
+    for first in range(0, k1 - k0, block):
+        count = min(block, k1 - k0 - first)
+        knots = (k0 + first + np.arange(count)[:, None]
+                 + np.arange(subsamples + 1)[None, :] / subsamples).ravel()
+        e = executed(program, knots, "Z") - path_between_points(
+            path.c, path.Z, executed(program, knots, "C"))
+        out[first:first + count] = np.abs(e).reshape(count, subsamples + 1).max(axis=1)
+    return out * 1e6
+
+
+def executed_errors(path: ToolPath, program: AxisProgram, subsamples: int = 8,
+                    decimals: Optional[int] = None, skip_degrees: float = 0.0) -> dict:
+    """Predicted executed error of a program over the cut, nm: the executed Z minus the path's
+    height at the executed C, ``subsamples`` per segment, the first ``skip_degrees`` of
+    spindle angle left out. Returns e_max, e_mean, where the largest lies (radius, mm) and
+    how many samples were taken."""
+    if decimals is not None:
+        program = rounded(program, decimals)
     knots = cut_knots(program, subsamples, skip_degrees, path.c)
-    z_exec = executed(program, knots, "Z")
-    c_exec = executed(program, knots, "C")
-    e = (z_exec - path_between_points(path.c, path.Z, c_exec)) * 1e6
-    worst = int(np.argmax(np.abs(e)))
-    return {"e_max": float(np.abs(e).max()), "e_mean": float(np.abs(e).mean()),
+    e = np.empty(knots.shape[0])
+    for start in range(0, knots.shape[0], 1 << 20):
+        part = knots[start:start + (1 << 20)]
+        e[start:start + part.shape[0]] = np.abs(executed(program, part, "Z") - path_between_points(
+            path.c, path.Z, executed(program, part, "C"))) * 1e6
+    worst = int(np.argmax(e))
+    return {"e_max": float(e.max()), "e_mean": float(e.mean()),
             "worst_radius_mm": float(executed(program, knots[worst:worst + 1], "X")[0]),
             "samples": int(e.size)}
 
@@ -381,6 +404,21 @@ def rounded(program: AxisProgram, decimals: int) -> AxisProgram:
     if program.VX is not None:
         fields.update({"V" + a: np.round(program.velocities(a), decimals) for a in AXES})
     return dataclasses.replace(program, **fields)
+
+
+NOISE_WARN_NM = 1.0  # point-to-point noise in a path above which exact pre-compensation warns
+
+
+def path_noise_nm(z: np.ndarray) -> float:
+    """Point-to-point noise of a path's Z, nm: the robust spread of its sixth difference
+    scaled to white noise (std(D6) = sqrt(924) sigma). A smooth path's sixth difference is
+    ~(k h)^6 of its amplitude, far below; measurement noise that went into the path is not."""
+    z = np.asarray(z, float)
+    if z.shape[0] < 16:
+        return 0.0
+    d6 = np.diff(z, 6)
+    mad = np.median(np.abs(d6 - np.median(d6)))
+    return float(1.4826 * mad / math.sqrt(924.0) * 1e6)
 
 
 # how the executed error falls with the angle step, by model: linear and the raw B-spline
