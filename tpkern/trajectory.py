@@ -176,10 +176,10 @@ def lead_in_out(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float) -> tup
     Each lead has :data:`LEAD_POINTS` points at the path's angle step. Lead-in: the spiral
     continued outward before the first cut point (radius beyond r_out, C before its start);
     lead-out: C turning on at the same rate with X held at the last radius (beyond it the
-    spiral would cross the axis). Z follows the path's own Taylor expansion at its end to
-    second order (first and second differences), so Z joins the cut with its slope and
-    curvature, and rises above it by lift (j / N)^3, lift = max(LEAD_LIFT_MM, twice the
-    third-order term the expansion leaves out over the lead). The controller's start and stop
+    spiral would cross the axis). Z follows the path's own expansion at its end to third
+    order (the cubic through its last four points), so Z joins the cut with its slope,
+    curvature and third derivative, and rises above it by lift (j / N)^4, lift =
+    max(LEAD_LIFT_MM, twice the fourth-order term the expansion leaves out over the lead). The controller's start and stop
     curves run in the air, and the exact pre-compensation, which rings where a sequence
     changes law (it decays by 2 - sqrt(3) per point), sees no corner at the cut's ends.
     """
@@ -193,15 +193,16 @@ def lead_in_out(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float) -> tup
     radial_per_step = feed * step / 360.0
 
     def beyond(z: np.ndarray) -> np.ndarray:
-        """Z continued past z[0] (z runs away from the end) and lifted."""
-        d = np.zeros(4)
-        d[:min(4, z.shape[0])] = z[:4]
-        d1 = d[0] - d[1] if z.shape[0] > 1 else 0.0
-        d2 = d[0] - 2 * d[1] + d[2] if z.shape[0] > 2 else 0.0
-        d3 = abs(d[0] - 3 * d[1] + 3 * d[2] - d[3]) if z.shape[0] > 3 else 0.0
-        lift = max(LEAD_LIFT_MM, 2.0 * d3 * count ** 3 / 6.0)
-        # Newton's backward form: the quadratic through z[2], z[1], z[0], continued
-        return z[0] + d1 * j + 0.5 * d2 * j * (j + 1) + lift * (j / count) ** 3
+        """Z continued past z[0] (z runs away from the end) and lifted: the cubic through
+        z[3] ... z[0] continued (Newton's backward form) plus lift (j / N)^4, the lift twice
+        the fourth-order term the cubic leaves out over the lead."""
+        d = np.zeros(5)
+        d[:min(5, z.shape[0])] = z[:5]
+        nabla = [np.diff(d[::-1], m)[-1] if z.shape[0] > m else 0.0 for m in range(5)]
+        fourth = abs(nabla[4]) * (count + 3) * (count + 2) * (count + 1) * count / 24.0
+        lift = max(LEAD_LIFT_MM, 2.0 * fourth)
+        return (z[0] + nabla[1] * j + nabla[2] * j * (j + 1) / 2.0
+                + nabla[3] * j * (j + 1) * (j + 2) / 6.0 + lift * (j / count) ** 4)
 
     lead_in = {"X": (X[0] + radial_per_step * j)[::-1],
                "C": (C[0] - sense * step * j)[::-1],
