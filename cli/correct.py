@@ -1,6 +1,7 @@
 """tpkern correct, error, simulate: the corrective-machining loop on the command line."""
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import time
@@ -17,11 +18,17 @@ from tpkern.nc import write_program
 from tpkern.plots import plot_form_error
 from tpkern.registry import get_registry
 from tpkern.sampling import cartesian_disc
-from tpkern.simulate import scallop_height, simulate_cut
+from tpkern.errors import ToolpathParameterError
+from tpkern.nc import execution_report, program_for
+from tpkern.simulate import executed_deviation, scallop_height, simulate_cut
+from tpkern.tolerance import decimals_for, fit_to_tolerance
+from tpkern.trajectory import rounded
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
 from ._common import err_console, handle_errors, load_cloud, nc_options_from
+from .nc import (MachineOpt, PrecompOpt, Precompensation, ToleranceOpt, check_strict,
+                 load_profile, print_execution, record_program)
 
 AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
 
@@ -71,13 +78,20 @@ def correct(
     r_out: Annotated[Optional[float], typer.Option(help="Spiral start radius, mm.")] = None,
     dialect: Annotated[Optional[str], typer.Option(help="Also write an NC program.")] = None,
     spindle_rpm: Annotated[float, typer.Option(help="Spindle speed for the program.")] = 20.0,
+    precompensate: PrecompOpt = Precompensation.exact,
+    tolerance: ToleranceOpt = None,
+    machine: MachineOpt = None,
+    strict: Annotated[bool, typer.Option(
+        help="Make an excess of the --machine profile an error: nothing written.")] = False,
     arch: Annotated[str, typer.Option(help="cpu, cuda or auto.")] = "cpu",
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 
     corrected = nominal - gain * filtered(measured - nominal). The report gives PV and RMS of
     the measured error, of the filtered error, and the predicted residual (what stays when
-    the machine repeats its error), outside 0.5 mm of the axis.
+    the machine repeats its error), outside 0.5 mm of the axis. With --dialect the program's
+    executed motion is predicted too (--tolerance picks the step for a budget), and the
+    residual is also given with what the controller adds between the points.
 
     Example: tpkern correct nominal.zarr scan.x3p -o pass2 --cutoff 0.8 --dialect power-pmac
     """
@@ -85,18 +99,38 @@ def correct(
         started = time.perf_counter()
         runtime.init(arch)
         writer = get_registry().dialect(dialect) if dialect else None
+        if (tolerance is not None or machine is not None) and writer is None:
+            raise ToolpathParameterError("--tolerance and --machine judge a program: give "
+                                         "--dialect")
+        profile = load_profile(machine)
+        options = nc_options_from(decimals_for(tolerance, 6) if tolerance else 6, 1, 1, "tip",
+                                  0.0, spindle_rpm, str(nominal),
+                                  Precompensation(precompensate).value)
         nom = load_cloud(nominal)
         result = form_error(load_cloud(measured), nom, remove=_remove(remove), register=register)
         filtered, filter_report = filter_error(nom, result.error, cutoff, filter, order)
         corrected = compensate(nom, filtered, gain)
-        path = generate_toolpath(corrected, tool=Tool(radius=tool_radius),
-                                 spiral=Spiral(r_out=r_out, feed=feed, angle_step=angle_step))
+        spiral = Spiral(r_out=r_out, feed=feed, angle_step=angle_step)
+
+        def generate(spiral: Spiral):
+            return generate_toolpath(corrected, tool=Tool(radius=tool_radius), spiral=spiral)
+
+        if tolerance is not None:
+            fitted = fit_to_tolerance(generate, spiral, writer.trajectory, options.precompensate,
+                                      tolerance, options.decimals, writer.name)
+            path, options = fitted.path, dataclasses.replace(options, decimals=fitted.decimals)
+        else:
+            path = generate(spiral)
+        execution = execution_report(path, writer, options, profile) if writer else None
+        if execution:
+            check_strict(execution, strict)
         out.mkdir(parents=True, exist_ok=True)
         write_cloud(corrected, out / "corrected.zarr")
         write_toolpath(path, out / "toolpath.zarr")
         if writer:
-            write_program(path, writer, out / f"program{writer.suffix}",
-                          nc_options_from(6, 1, 1, "tip", 0.0, spindle_rpm, str(nominal)))
+            program_file = out / f"program{writer.suffix}"
+            write_program(path, writer, program_file, options)
+            record_program(out / "toolpath.zarr", program_file, options, execution)
         rejected = filter_report.pop("rejected")
         # figures over the measured area, outside the axis; the residual without the points
         # the robust filter rejected (outliers): what the next pass leaves if the machine
@@ -112,6 +146,19 @@ def correct(
             "filter": filter_report, "gain": gain,
             "toolpath_points": len(path), "seconds": time.perf_counter() - started,
         }
+        if execution:
+            # what the controller adds between the points, cut by the nose at the nominal
+            # points of the measured area, on top of the residual
+            program = rounded(program_for(path, writer, options), options.decimals)
+            where = np.flatnonzero(measured_area & ~rejected)
+            added = np.full(residual.shape, np.nan)
+            added[where] = executed_deviation(path, program, result.xy[where])
+            report["executed"] = {k: execution[k] for k in (
+                "dialect", "trajectory", "precompensate", "decimals", "predicted_executed",
+                "program_points", "angle_step", "max_arc_length")}
+            report["predicted_residual_executed"] = pv_rms(residual + added,
+                                                           measured_area & ~rejected)
+            report["seconds"] = time.perf_counter() - started
         pictures = {"form_error.png": (result.error, "Measured form error"),
                     "filtered_error.png": (np.where(np.isfinite(result.error), filtered, np.nan),
                                            f"Filtered ({filter}, lc {cutoff} mm)"),
@@ -121,6 +168,8 @@ def correct(
             plot_form_error(result.xy, values, out / name, title=title)
         (out / "report.json").write_text(json.dumps(report, indent=2))
         (out / "report.html").write_text(_html(report, nominal, measured, list(pictures)))
+    if execution:
+        print_execution(execution, tolerance)
     m, r = report["measured_error"], report["predicted_residual"]
     err_console.print(f"measured error PV {m['pv_nm']:.1f} nm, RMS {m['rms_nm']:.1f} nm -> "
                       f"predicted residual PV {r['pv_nm']:.1f} nm, RMS {r['rms_nm']:.1f} nm "
@@ -147,22 +196,69 @@ def simulate(
     nominal: Annotated[Optional[Path], typer.Option(help="Nominal cloud to compare with.")] = None,
     spacing: Annotated[float, typer.Option(help="Grid spacing of the simulated surface, mm.")] = 0.05,
     out: Annotated[Optional[Path], typer.Option("-o", "--out", help="PNG of the error map.")] = None,
+    dialect: Annotated[Optional[str], typer.Option(
+        help="Cut with this dialect's executed motion (its controller's interpolation between "
+             "the points). Default: the dialect `tpkern export` recorded in a .zarr tool "
+             "path, else straight lines through the points.", show_default=False)] = None,
+    precompensate: Annotated[Optional[Precompensation], typer.Option(
+        help="Pre-compensation the program was written with (default: as recorded, else "
+             "exact).", show_default=False)] = None,
+    decimals: Annotated[Optional[int], typer.Option(
+        help="Decimals the program was written with (default: as recorded, else 6).",
+        show_default=False)] = None,
 ) -> None:
     """Cut the tool path in simulation: the nose envelope, feed marks included.
 
-    With --nominal the simulated surface is compared with the nominal one (PV, RMS outside
-    0.5 mm of the axis) beside the theoretical scallop height.
+    With a dialect (given, or recorded by `tpkern export` and `tpkern correct`) the tool
+    moves as that controller moves it between the points: form_error is then the executed
+    cut, form_error_points the cut of straight lines through the points, and
+    executed_minus_points what the controller adds (PV, RMS, largest, nm).
+    With --nominal both are compared with the nominal surface (outside 0.5 mm of the axis)
+    beside the theoretical scallop height.
     """
+    from tpkern.nc import program_for
+    from tpkern.simulate import executed_toolpath, ideal_toolpath
+    from tpkern.store import recorded_program
+    from tpkern.trajectory import rounded
+
     with handle_errors():
         path = read_toolpath(toolpath)
+        record = recorded_program(toolpath) if toolpath.suffix.lower() == ".zarr" else None
+        recorded = (record or {}).get("options", {})
+        name = dialect or (record or {}).get("dialect")
         xy, _ = cartesian_disc(0.98 * float(np.max(path.X)), spacing=spacing)
-        cut = simulate_cut(path, xy)
+        # without a dialect: straight lines through the points, as before; with one, the
+        # path itself between its points is the reference the executed cut is held to
+        cut = simulate_cut(path if name is None else ideal_toolpath(path), xy)
         report = {"points": len(xy), "scallop_flat_nm": scallop_height(
             path.spiral.feed, path.tool.radius) * 1e6}
-        if nominal:
-            reference = measured_at(load_cloud(nominal).points, xy)
-            diff = cut - reference
-            report["form_error"] = pv_rms(diff, np.hypot(*xy.T) >= AXIS_EXCLUSION_MM)
-            if out:
-                plot_form_error(xy, diff, out, title="Simulated cut - nominal")
+        outside_axis = np.hypot(*xy.T) >= AXIS_EXCLUSION_MM
+        reference = measured_at(load_cloud(nominal).points, xy) if nominal else None
+        if reference is not None:
+            # form_error: what the machine cuts (the executed motion where a dialect is known)
+            report["form_error" if name is None else "form_error_points"] = pv_rms(
+                cut - reference, outside_axis)
+        shown = cut
+        if name is not None:
+            writer = get_registry().dialect(name)
+            options = nc_options_from(
+                decimals if decimals is not None else recorded.get("decimals", 6), 1, 1, "tip",
+                0.0, recorded.get("spindle_rpm", 20.0), str(toolpath),
+                Precompensation(precompensate).value if precompensate is not None
+                else recorded.get("precompensate", "exact"))
+            program = rounded(program_for(path, writer, options), options.decimals)
+            executed_cut = simulate_cut(executed_toolpath(path, program), xy)
+            report["dialect"] = {"name": name, "trajectory": writer.trajectory,
+                                 "precompensate": program.precompensate,
+                                 "decimals": options.decimals,
+                                 "from": "given" if dialect else "recorded by export"}
+            added = (executed_cut - cut)[outside_axis & np.isfinite(cut)]
+            report["executed_minus_points"] = {**pv_rms(executed_cut - cut, outside_axis),
+                                               "max_abs_nm": float(np.abs(added).max() * 1e6)}
+            if reference is not None:
+                report["form_error"] = pv_rms(executed_cut - reference, outside_axis)
+            shown = executed_cut
+        if out and reference is not None:
+            plot_form_error(xy, shown - reference, out, title="Simulated cut - nominal"
+                            + (f" ({name})" if name else ""))
     typer.echo(json.dumps(report, indent=2))

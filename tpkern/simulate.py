@@ -29,6 +29,49 @@ def simulate_cut(path: ToolPath, xy: np.ndarray) -> np.ndarray:
     return z
 
 
+EXECUTED_SUBSAMPLES = 8  # executed positions per program segment fed to the cut
+
+
+def executed_toolpath(path: ToolPath, program, subsamples: int = EXECUTED_SUBSAMPLES) -> ToolPath:
+    """The tool path as the controller moves it: the executed X, Z, C of ``program``
+    (tpkern.trajectory) over the cut, ``subsamples`` per segment. Straight lines between
+    these samples differ from the executed cubics by < (1 / subsamples)^2 of the path's own
+    chord error."""
+    from .trajectory import cut_knots, executed
+
+    knots = cut_knots(program, subsamples)
+    X, Z, C = (executed(program, knots, axis) for axis in ("X", "Z", "C"))
+    theta = -np.radians(C)
+    x, y, z = X * np.cos(theta), X * np.sin(theta), Z + path.tool.radius
+    nan = np.full_like(X, np.nan)
+    return ToolPath(c=C, x=x, y=y, z=z, X=X, Z=Z, cx=nan, cy=nan, cz=nan, tool=path.tool,
+                    spiral=path.spiral, stats={"executed_from": program.trajectory})
+
+
+def ideal_toolpath(path: ToolPath, subsamples: int = EXECUTED_SUBSAMPLES) -> ToolPath:
+    """The path itself between its points, ``subsamples`` per segment: X and C along the
+    spiral (X is affine in C), Z the degree-7 polynomial through the 8 path points around
+    (tpkern.trajectory.path_between_points): the motion the points promise."""
+    from .trajectory import path_between_points
+
+    f = np.arange(subsamples) / subsamples
+    C = np.concatenate([(path.c[:-1, None] + f * np.diff(path.c)[:, None]).ravel(), path.c[-1:]])
+    X = np.concatenate([(path.X[:-1, None] + f * np.diff(path.X)[:, None]).ravel(), path.X[-1:]])
+    Z = path_between_points(path.c, path.Z, C)
+    theta = -np.radians(C)
+    nan = np.full_like(X, np.nan)
+    return ToolPath(c=C, x=X * np.cos(theta), y=X * np.sin(theta), z=Z + path.tool.radius, X=X,
+                    Z=Z, cx=nan, cy=nan, cz=nan, tool=path.tool, spiral=path.spiral,
+                    stats={"executed_from": "path"})
+
+
+def executed_deviation(path: ToolPath, program, xy: np.ndarray) -> np.ndarray:
+    """What the controller's motion adds to the cut surface at ``xy``, mm: the surface the
+    executed motion cuts minus the one the path itself (between its points) would cut."""
+    return (simulate_cut(executed_toolpath(path, program), xy)
+            - simulate_cut(ideal_toolpath(path), xy))
+
+
 def scallop_height(feed: float, tool_radius: float, surface_radius: float = np.inf,
                    slope_deg: float = 0.0) -> float:
     """Theoretical feed-mark height, mm.
