@@ -14,10 +14,13 @@ from typing import Optional
 
 import numpy as np
 
-from .neighbours import build_cell_index, nearest_neighbours
+from .neighbours import build_cell_index, nearest_neighbours, typical_spacing
 from .types import Tool
 
 FIT_NEIGHBOURS = 28   # points per degree-4 fit (15 coefficients)
+COARSE_SAMPLES = 64   # global search: nose angles scanned over the whole lower half circle
+CANDIDATES = 2        # ... and the best local maxima of that scan refined
+GLOBAL_REFITS = 1     # ... each by a degree-4 fit at the guess and one at the contact
 WINDOW_SCALES = 3.0   # contact search: this many fit radii of arc either side of the estimate
 DEGREE = 4
 CHUNK = 40_000
@@ -25,7 +28,16 @@ POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (p
 
 
 def _design(u, v):
-    return np.stack([u ** px * v ** py for px, py in POWERS], axis=-1)
+    """Columns u^px v^py of the degree-4 fit, from powers built once (no pow calls)."""
+    up = [np.ones_like(u), u]
+    vp = [np.ones_like(v), v]
+    for _ in range(DEGREE - 1):
+        up.append(up[-1] * u)
+        vp.append(vp[-1] * v)
+    out = np.empty(u.shape + (len(POWERS),))
+    for k, (px, py) in enumerate(POWERS):
+        np.multiply(up[px], vp[py], out=out[..., k])
+    return out
 
 
 def _fit(points, index, centers):
@@ -60,6 +72,22 @@ def _eval(coef, scale, z0, centers, xy, direction):
         hxy = px * py * u ** (px - 1) * v ** (py - 1) if px and py else 0.0
         fss += c * (hxx * dx * dx + 2 * hxy * dx * dy + hyy * dy * dy) / scale ** 2
     return f + z0, fs, fss
+
+
+def _value(coef, scale, z0, centers, xy):
+    """The fit's height at ``xy`` (what the searches need: no derivatives), by powers built
+    once per call."""
+    u = (xy[:, 0] - centers[:, 0]) / scale
+    v = (xy[:, 1] - centers[:, 1]) / scale
+    up = [np.ones_like(u), u]
+    vp = [np.ones_like(v), v]
+    for _ in range(DEGREE - 1):
+        up.append(up[-1] * u)
+        vp.append(vp[-1] * v)
+    f = np.zeros_like(u)
+    for k, (px, py) in enumerate(POWERS):
+        f += coef[:, k] * up[px] * vp[py]
+    return f + z0
 
 
 def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
@@ -102,13 +130,12 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
             centre = np.asarray(contact_guess[part, :2], dtype=np.float64)
             radial = np.clip(np.einsum("ij,ij->i", centre - p, uu) / r, -1.0, 1.0)
             phi = -np.arccos(radial)
-        for _ in range(refits + 1):
+        for attempt in range(refits + 1):
             fit_at = centre
             coef, scale, z0 = _fit(points, index, fit_at)
 
             def g(phi):
-                f, _, _ = _eval(coef, scale, z0, fit_at, at(phi), uu)
-                return f - r * np.sin(phi) * np.cos(beta)
+                return _value(coef, scale, z0, fit_at, at(phi)) - r * np.sin(phi) * np.cos(beta)
 
             if phi is None:  # no estimate: search the whole lower half of the nose
                 angles = np.broadcast_to(grid, (len(p), grid.size))
@@ -122,14 +149,87 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
             step = np.abs(angles[:, 1] - angles[:, 0]) + 1e-15
             lo = np.maximum(best - step, -np.pi)
             hi = np.minimum(best + step, 0.0)
-            for _ in range(32):  # (0.618)^32 of the bracket: ~1e-9 rad, ~1e-18 mm of height
-                a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-                left = g(a) > g(b)
+            # golden section, one evaluation a step: (0.618)^24 of the bracket, ~1e-7 rad
+            # (~1e-14 mm of height at the maximum); 12 steps where the fit is only re-centred
+            a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+            ga, gb = g(a), g(b)
+            for _ in range(24 if attempt == refits else 12):
+                left = ga > gb  # the maximum lies in [lo, b]: b becomes a's old place
                 hi = np.where(left, b, hi)
                 lo = np.where(left, lo, a)
+                a_next = np.where(left, hi - ratio * (hi - lo), b)
+                b_next = np.where(left, a, lo + ratio * (hi - lo))
+                fresh = g(np.where(left, a_next, b_next))
+                ga, gb = np.where(left, fresh, gb), np.where(left, ga, fresh)
+                a, b = a_next, b_next
             phi = 0.5 * (lo + hi)
             centre = at(phi)  # the contact's XY: the next fit is centred there
         heights[part] = g(phi)
         f, _, _ = _eval(coef, scale, z0, fit_at, centre, uu)
         contact[part] = np.column_stack([centre, f])
     return heights, contact
+
+
+def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np.ndarray,
+                           tool: Tool, index=None,
+                           spacing: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Tool-center heights at ``query_xy`` by the **global** contact over the whole nose.
+
+    The lower half of the nose circle (in the rake plane of C = -theta(p)) is scanned at
+    COARSE_SAMPLES angles, the surface under each sample taken from the tangent plane of the
+    nearest cloud point (its normal): a few nm off, enough to rank the contacts. The
+    CANDIDATES best local maxima of that scan (distinct ones: a sloped surface can touch
+    both ends of the nose) are each refined by :func:`contact_heights` on degree-4 fits
+    centred there, and the highest wins: the tool may not dip below the surface anywhere
+    along its edge, so a local search that starts at the wrong end would gouge.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    index = index or build_cell_index(points)
+    r, beta = tool.radius, np.radians(tool.rake_angle)
+    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
+                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
+    u = np.column_stack([np.cos(theta), np.sin(theta)])
+    e2 = np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+    grid = np.linspace(-np.pi, 0.0, COARSE_SAMPLES)
+    # ``spacing``: the whole cloud's (a window of it, as tiles read, has its own)
+    margin = (typical_spacing(points) if spacing is None else spacing) ** 2 + 1e-9
+    m = len(query_xy)
+    best_z = np.full(m, -np.inf)
+    best_contact = np.empty((m, 3))
+    guesses = np.empty((CANDIDATES, m, 2))
+    valid = np.zeros((CANDIDATES, m), dtype=bool)
+    for start in range(0, m, CHUNK // 4):
+        part = slice(start, start + CHUNK // 4)
+        p, uu, ee = query_xy[part], u[part], e2[part]
+        arc = (p[:, None, :] + r * (np.cos(grid)[None, :, None] * uu[:, None, :]
+                                    + np.sin(grid)[None, :, None] * ee[:, None, :]))
+        flat = arc.reshape(-1, 2)
+        near, _ = nearest_neighbours(points, 3, query=flat, index=index)
+        q, n = points[near[:, 0]], normals[near[:, 0]]
+        f = q[:, 2] - (n[:, 0] * (flat[:, 0] - q[:, 0]) + n[:, 1] * (flat[:, 1] - q[:, 1])) / n[:, 2]
+        g = f.reshape(arc.shape[:2]) - r * np.sin(grid)[None, :] * np.cos(beta)
+        padded = np.pad(g, ((0, 0), (1, 1)), constant_values=-np.inf)
+        peak = (g >= padded[:, :-2]) & (g >= padded[:, 2:])
+        ranked = np.argsort(np.where(peak, -g, np.inf), axis=1, kind="stable")[:, :CANDIDATES]
+        rows = np.arange(g.shape[0])
+        top = g[rows, ranked[:, 0]]
+        for c in range(CANDIDATES):
+            # a lower peak is refined only when the scan's error could hide the order:
+            # tangent planes err by ~h^2 / 2 per unit curvature, taken as 1/mm (a surface
+            # curved more than that is beyond a nose of r_T >= 1 mm anyway) with margin 2
+            close = g[rows, ranked[:, c]] >= top - margin
+            valid[c, part] = peak[rows, ranked[:, c]] & close
+            guesses[c, part] = arc[rows, ranked[:, c]]
+    for c in range(CANDIDATES):
+        which = np.flatnonzero(valid[c])
+        if not which.size:
+            continue
+        guess = np.column_stack([guesses[c, which], np.zeros(which.size)])
+        # one refit: the scan's guess lies within a sample of the contact already
+        z, contact = contact_heights(points, query_xy[which], tool, contact_guess=guess,
+                                     index=index, refits=GLOBAL_REFITS)
+        better = z > best_z[which]
+        best_z[which[better]] = z[better]
+        best_contact[which[better]] = contact[better]
+    return best_z, best_contact

@@ -42,7 +42,7 @@ from . import runtime
 from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
-from .highorder import FIT_NEIGHBOURS, WINDOW_SCALES, contact_heights
+from .highorder import FIT_NEIGHBOURS, global_contact_heights
 from .interpolation import linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
 from .neighbours import build_cell_index, check_k, nearest_neighbours
@@ -51,7 +51,7 @@ from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
 from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
-from .toolpath import (AXIS_FIT_POINTS, axis_slope2, axis_zone_from, folded_reach,
+from .toolpath import (AXIS_FIT_POINTS, axis_slope2, axis_zone_from, folded_reach, grown_zone,
                        resolve_methods)
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
@@ -167,12 +167,19 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
                 f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with --halo "
                 f"{job.halo_normals + need + job.spacing:.4f} or more")
         with KERNEL_LOCK:
-            centers = tool_center_cloud(mine, normals[owned], job.tool,
-                                        center_rake_plane=job.interp == "high-order")
-            offset.sector_reach(centers, stats["reach"])
-        shift2 = (centers[:, 0] - mine[:, 0]) ** 2 + (centers[:, 1] - mine[:, 1]) ** 2
-        stats["shift"] = float(np.sqrt(shift2.max()))
-        stats["fold"] = folded_reach(mine, centers)
+            if job.interp == "high-order":
+                centers, own_plane = tool_center_cloud(mine, normals[owned], job.tool,
+                                                       center_rake_plane=True,
+                                                       with_own_plane=True)
+                centers[~own_plane] = np.nan  # the rake angle's hole: left out, as in memory
+            else:
+                centers, own_plane = tool_center_cloud(mine, normals[owned], job.tool), None
+            real = slice(None) if own_plane is None else own_plane
+            offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
+        shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
+                  + (centers[real, 1] - mine[real, 1]) ** 2)
+        stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
+        stats["fold"] = folded_reach(mine[real], centers[real])
         stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
     else:
         centers = np.empty((0, 3))
@@ -232,6 +239,10 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
         if window is None:  # read the window only for tiles the spiral reaches
             window = cloud.window(tile, halo)
             centers = cloud.read_centers(_work(job), window)
+            surface = window.points
+            real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane
+            if not real.all():
+                centers, surface = centers[real], surface[real]
             with KERNEL_LOCK:
                 cells = build_cell_index(centers)
         with KERNEL_LOCK:
@@ -264,7 +275,7 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
             values[:, 1:] = weights.apply(window.points)
             non_delaunay += int((weights.status != 0).sum())
         else:
-            values[:, 0], values[:, 1:] = fitted_heights(weights, centers, window.points, xy,
+            values[:, 0], values[:, 1:] = fitted_heights(weights, centers, surface, xy,
                                                          job.tool)
         results.append((index, values))
     if not results:
@@ -496,11 +507,12 @@ class TiledRun:
             half_width *= 2.0
 
     def _axis_zone(self, work, spiral, checkpoints, path_rows, used: int) -> int:
-        """Exact contact solves near the axis, as in memory (:func:`axis_zone_radius`).
+        """Exact contact solves near the axis, as in memory (:func:`grown_zone`).
 
-        The zone is small (a few r_T sin(beta) and point spacings), so its surface points
-        are read into memory whole: the slope on the axis from the points nearest it, then
-        the contact solve of every spiral point in the zone on the points around it.
+        The zone is small (around the rake angle's hole, the fold and the band where the
+        tool-center surface is singular), so the points around the axis are read into memory
+        whole, with their normals: the zone grows ring by ring as in memory, on a window that
+        is doubled until it holds everything the rings read.
         """
         box = np.asarray(work["box"][...])
         lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
@@ -508,30 +520,50 @@ class TiledRun:
         near_axis = self._axis_window(AXIS_WINDOW_SPACINGS * spacing, np.zeros((1, 2)),
                                       AXIS_FIT_POINTS)
         fold = float(np.asarray(work["fold"][...]).max())
-        zone = axis_zone_from(fold, axis_slope2(near_axis), spacing, self.tool)
-        if zone == 0.0:
+        start = axis_zone_from(fold, axis_slope2(near_axis), spacing, self.tool)
+        if start == 0.0:
             return 0
+        gather = 2.0 * start + self.tool.radius
+        while True:
+            rows, xy = self._spiral_within(spiral, checkpoints, gather)
+            z_fit = np.asarray(path_rows.get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
+            width = self.tool.radius + AXIS_WINDOW_SPACINGS * spacing
+            points = self._axis_window(gather + width, np.zeros((1, 2)), FIT_NEIGHBOURS)
+            with KERNEL_LOCK:
+                normals = quadratic_fit_normals(points, self.neighbors)
+                index = build_cell_index(points)
+
+            def solve(query):
+                with KERNEL_LOCK:
+                    return global_contact_heights(points, normals, query, self.tool,
+                                                  index=index, spacing=spacing)
+
+            rho = np.hypot(xy[:, 0], xy[:, 1])
+            zone, reach = grown_zone(rho, z_fit, lambda r: solve(xy[r])[0], start, spacing,
+                                     spiral.r_out)
+            if reach < gather or gather >= 0.5 * spiral.r_out:
+                break
+            gather *= 2.0
+        inside = np.flatnonzero(rho < zone)
+        if inside.size == 0:
+            return 0
+        z, contact = solve(xy[inside])
+        write_rows(path_rows, rows[inside], np.column_stack([z, contact]))
+        return int(inside.size)
+
+    def _spiral_within(self, spiral, checkpoints, radius: float):
+        """Path rows and XY of the spiral points within ``radius`` of the axis."""
         rows, xy = [], []
         for j in reversed(range(checkpoints.shape[0] - 1)):  # the path ends at the axis
             first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
             _, part = angles_to_points(spiral, swept_angles(spiral, checkpoints[j, 1:].copy(),
                                                             last - first))
-            inside = np.flatnonzero(np.hypot(part[:, 0], part[:, 1]) < zone)
+            inside = np.flatnonzero(np.hypot(part[:, 0], part[:, 1]) < radius)
             rows.append(first + inside)
             xy.append(part[inside])
             if inside.size < part.shape[0]:
                 break
-        rows, xy = np.concatenate(rows[::-1]), np.concatenate(xy[::-1])
-        if rows.size == 0:
-            return 0
-        guess = np.asarray(path_rows.get_orthogonal_selection((rows, slice(1, 3))))
-        # the search moves a contact up to WINDOW_SCALES fit radii, then refits around it
-        points = self._axis_window(zone + self.tool.radius + AXIS_WINDOW_SPACINGS * spacing,
-                                   guess, FIT_NEIGHBOURS, WINDOW_SCALES + 1.0)
-        with KERNEL_LOCK:
-            z, contact = contact_heights(points, xy, self.tool, contact_guess=guess)
-        write_rows(path_rows, rows, np.column_stack([z, contact]))
-        return int(rows.size)
+        return np.concatenate(rows[::-1]), np.concatenate(xy[::-1])
 
     # -- assembling the path ------------------------------------------------------------------
     def _blocks(self, spiral, checkpoints, path_rows, total):

@@ -9,11 +9,15 @@ from .kernels import offset
 from .types import Tool
 
 
-CENTER_ANGLE_STEPS = 4  # fixed-point steps to the center's own rake plane (beta != 0)
+# fixed-point steps to the center's own rake plane (beta != 0), until v stops moving: each
+# step contracts the angle's error by ~r_T |n_xy| / rho, so a sloped surface at 30 deg rake
+# needs ~10 at rho = 5 mm (4 steps had left 1.9 nm there); the cap bounds the steps near the
+# axis, where the contact solve takes over
+CENTER_ANGLE_STEPS = 64
 
 
 def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool(), *,
-                      center_rake_plane: bool = False) -> np.ndarray:
+                      center_rake_plane: bool = False, with_own_plane: bool = False):
     """Tool-center points v_i = w_i + r_T * n_tilde_i.
 
     n_tilde_i is the unit normal projected onto the rake-face plane of the spindle angle
@@ -35,10 +39,15 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
     tool : Tool
         Nose radius (mm) and rake angle (degrees).
 
+    with_own_plane : bool
+        Also return a boolean mask (N,): False where no tool center has the point in its own
+        rake plane (within about r_T sin(beta) of the axis the steps find none); the
+        interpolation must leave those centers out, the contact solve covers them.
+
     Returns
     -------
     ndarray (N, 3)
-        Tool centers, mm.
+        Tool centers, mm (and the mask, with ``with_own_plane``).
 
     Examples
     --------
@@ -58,10 +67,12 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
     steps = CENTER_ANGLE_STEPS if center_rake_plane and tool.rake_angle != 0 else 0
     offset.offset_to_tool_center(points, normals, float(tool.radius),
                                  float(np.deg2rad(tool.rake_angle)), steps, centers, flags)
-    bad = np.flatnonzero(flags)
+    bad = np.flatnonzero(flags & offset.FLAG_NORMAL_IN_RAKE_NORMAL)
     if bad.size:
         x, y, _ = points[bad[0]]
         raise CloudGeometryError(
             f"{bad.size} normal(s) parallel to the rake-face normal, no offset direction; "
             f"first at x = {x:.6f} mm, y = {y:.6f} mm")
+    if with_own_plane:
+        return centers, (flags & offset.FLAG_NO_OWN_RAKE_PLANE) == 0
     return centers

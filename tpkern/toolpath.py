@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import CloudGeometryError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
-from .highorder import contact_heights
+from .highorder import global_contact_heights
 from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
 from .neighbours import build_cell_index, check_k, typical_spacing
 from .checks import check_cut
@@ -137,7 +137,14 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         timings["checks"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    centers = tool_center_cloud(points, normal, tool, center_rake_plane=interp == "high-order")
+    surface = points  # the contact solves work on the surface itself
+    if interp == "high-order":
+        centers, own_plane = tool_center_cloud(points, normal, tool, center_rake_plane=True,
+                                               with_own_plane=True)
+        if not own_plane.all():  # the rake angle's hole: centers that are none
+            points, centers = points[own_plane], centers[own_plane]
+    else:
+        centers = tool_center_cloud(points, normal, tool)
     timings["tool_center"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -158,13 +165,22 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         contact = weights.apply(points)  # the seed's: the same triangle on the surface points
     else:
         z, contact = fitted_heights(weights, centers, points, xy, tool)
-    axis_zone = 0
+    axis_zone, zone_radius = 0, 0.0
     if interp == "high-order":
-        reach = axis_zone_radius(points, centers, tool)
-        near = np.flatnonzero(np.hypot(xy[:, 0], xy[:, 1]) < reach)
+        index = build_cell_index(surface)
+        spacing = typical_spacing(surface)
+
+        def solve(query):
+            return global_contact_heights(surface, normal, query, tool, index=index,
+                                          spacing=spacing)
+
+        rho = np.hypot(xy[:, 0], xy[:, 1])
+        zone_radius, _ = grown_zone(rho, z, lambda rows: solve(xy[rows])[0],
+                                    axis_zone_radius(surface, centers, tool, points),
+                                    spacing, spiral.r_out)
+        near = np.flatnonzero(rho < zone_radius)
         if near.size:
-            z[near], contact[near] = contact_heights(points, xy[near], tool,
-                                                     contact_guess=contact[near])
+            z[near], contact[near] = solve(xy[near])
         axis_zone = int(near.size)
     timings["interpolation"] = time.perf_counter() - t
 
@@ -173,7 +189,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     stats = {
         "points_read": int(raw.shape[0]),
         "points_dropped": dropped,
-        "points_used": int(points.shape[0]),
+        "points_used": int(surface.shape[0]),
         "neighbors": neighbors,
         "normals": normals,
         "interp": interp,
@@ -182,6 +198,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         "spiral_points": int(c.shape[0]),
         "non_delaunay_points": non_delaunay,
         "axis_contact_points": axis_zone,
+        "axis_zone_radius": zone_radius,
         "seconds": timings,
         "check": None if findings is None else {
             "gouge_points": int(len(findings.gouge)),
@@ -210,7 +227,56 @@ def resolve_methods(interp: str, normals: Optional[str], neighbors: Optional[int
     return normals, neighbors or DEFAULT_NEIGHBOURS[normals]
 
 
-def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool) -> float:
+ZONE_TOLERANCE_NM = 0.02   # the cubic fit may differ from the exact solve by this much
+ZONE_NOISE_FACTOR = 4.0    # ... or by this many times the path's point-to-point noise
+ZONE_STRIDE = 3            # ring checks solve every 3rd spiral point of the ring
+ZONE_CLEAN_RINGS = 2       # ... and stop after this many clean rings in a row
+
+
+def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing: float,
+               outer: float) -> tuple[float, float]:
+    """Radius about the axis inside which the exact contact solve replaces the cubic fit.
+
+    ``start`` is the radius its known causes give (:func:`axis_zone_radius`; 0: none, no
+    zone); ``rho`` and ``z_fit`` are the spiral points' radii (in path order, the path ending
+    at the axis) and cubic-fit heights, ``solve(rows)`` the exact global contact heights of
+    those spiral points. The zone grows ring by ring while the cubic fit differs from the
+    exact solve on the ring's points (every ZONE_STRIDE-th) by more than ZONE_TOLERANCE_NM
+    or ZONE_NOISE_FACTOR times the path's point-to-point noise there (a measured cloud's
+    noise makes the two fits differ by that much, and must not inflate the zone); it stops
+    after ZONE_CLEAN_RINGS clean rings in a row. Measured on the cloud, this catches what a
+    formula of the causes misses: the hole a rake angle leaves, folds of the tool-center
+    cloud, the band where its height field is singular near the axis. ``outer`` is the
+    spiral's r_out (the rings stop at half of it). Returns the zone's radius and the radius
+    up to which it read spiral points (a tiled run reads that far around the axis).
+    """
+    if start <= 0.0:
+        return 0.0, 0.0
+    from .trajectory import path_noise_nm
+
+    radius, clean, settled = start, 0, start
+    while clean < ZONE_CLEAN_RINGS and radius < 0.5 * outer:
+        width = max(0.25 * radius, 16.0 * spacing)
+        members = np.flatnonzero((rho >= radius) & (rho < radius + width))
+        ring = members[::ZONE_STRIDE]
+        bad = np.zeros(0, dtype=bool)
+        if ring.size:
+            noise = path_noise_nm(z_fit[members]) * 1e-6
+            threshold = max(ZONE_TOLERANCE_NM * 1e-6, ZONE_NOISE_FACTOR * noise)
+            bad = np.abs(solve(ring) - z_fit[ring]) > threshold
+        if bad.any():
+            clean = 0
+            radius = float(rho[ring[bad]].max()) + width
+        else:
+            if clean == 0:
+                settled = radius
+            clean += 1
+            radius += width
+    return (settled if clean else radius), radius
+
+
+def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool,
+                     center_points: Optional[np.ndarray] = None) -> float:
     """Radius about the spindle axis where the tool-center cloud cannot be interpolated.
 
     Three things spoil it there. A surface sloped at the axis (slope sine s) folds the cloud
@@ -221,7 +287,8 @@ def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool) -> flo
     r_T sin(beta) off the axis (a hole). Zero when none applies; else the largest of the three
     plus ``AXIS_ZONE_SPACINGS`` point spacings.
     """
-    return axis_zone_from(folded_reach(points, centers), axis_slope2(points),
+    sources = points if center_points is None else center_points  # each center's point
+    return axis_zone_from(folded_reach(sources, centers), axis_slope2(points),
                           typical_spacing(points), tool)
 
 

@@ -14,6 +14,7 @@ import math
 import taichi as ti
 
 FLAG_NORMAL_IN_RAKE_NORMAL = 8  # n parallel to n_T: the projection vanishes
+FLAG_NO_OWN_RAKE_PLANE = 16     # no tool center lies in its own rake plane (the rake's hole)
 
 
 @ti.func
@@ -37,8 +38,9 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """v = w + r_T n_tilde; with ``center_angle_steps`` > 0 the rake plane is re-taken at the
-    polar angle of v that many times (the tool sits at the center's angle: for beta != 0 the
-    center lies off the point's radial plane; for beta = 0 nothing changes)."""
+    polar angle of v until v stops moving, at most that many times (the tool sits at the
+    center's angle: for beta != 0 the center lies off the point's radial plane; for beta = 0
+    nothing changes)."""
     cos_beta = ti.cos(rake_angle_rad)
     sin_beta = ti.sin(rake_angle_rad)
     for i in range(point_xyz.shape[0]):
@@ -53,7 +55,16 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
             if length < 1e-12:
                 point_flags[i] |= FLAG_NORMAL_IN_RAKE_NORMAL
                 length = 1.0
-            v = w + (tool_radius / length) * n_hat
+            moved = w + (tool_radius / length) * n_hat
+            change = (moved - v).norm()
+            v = moved
+            # the steps contract by ~r_T |n_xy| / rho: converged to the last bit, stop
+            if step > 0 and change <= 1e-15 * (1.0 + v.norm()):
+                break
+            if step == center_angle_steps and step > 0:
+                # within ~r_T sin(beta) of the axis the steps need not converge: no tool
+                # center there has this point in its own rake plane
+                point_flags[i] |= FLAG_NO_OWN_RAKE_PLANE
         for c in ti.static(range(3)):
             center_xyz[i, c] = v[c]
 
