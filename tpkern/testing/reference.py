@@ -69,6 +69,9 @@ def faithful_toolpath_z(points: np.ndarray, xy: np.ndarray, radius: float = 1.0,
     return linear_scipy(centers, centers[:, 2], xy)
 
 
+REFINED = 3  # local maxima of the envelope scan refined
+
+
 def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
                           rake_angle: float = 0.0, samples: int = 181,
                           iterations: int = 60) -> np.ndarray:
@@ -79,7 +82,10 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
     unit vector u and e2 = n_T x u = (-sin b sin t, sin b cos t, cos b). z_c is the lowest
     height at which no point of the circle dips below the surface:
     z_c = max over phi in (-pi, 0) of f(p + r cos(phi) u + r sin(phi) e2_xy) - r sin(phi) e2_z,
-    found on a grid of ``samples`` angles and refined by golden-section search (to ~1e-13 rad).
+    found on a grid of ``samples`` angles over the whole lower half circle, its REFINED best
+    local maxima each refined by golden-section search (to ~1e-13 rad): the global maximum,
+    which a search kept near one contact would miss where a sloped surface meets the far end
+    of the nose.
     For rake angle 0 this is max_s f(p + s u) + sqrt(r^2 - s^2).
     """
     xy = np.asarray(xy, dtype=np.float64)
@@ -105,19 +111,29 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
         xy_full, u_full, e2_full = xy, u, e2
         xy, u, e2 = sub, u_full[part], e2_full[part]
         values = g(grid[None, :])
-        best = grid[values.argmax(axis=1)]
-        lo, hi = np.maximum(best - step, -np.pi), np.minimum(best + step, 0.0)
-        ratio = (np.sqrt(5.0) - 1.0) / 2.0
-        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-        ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
-        for _ in range(iterations):
-            left = ga > gb  # the maximum lies in [lo, b]
-            hi = np.where(left, b, hi)
-            lo = np.where(left, lo, a)
-            a_new = hi - ratio * (hi - lo)
-            b_new = lo + ratio * (hi - lo)
-            a, b = a_new, b_new
+        # the global maximum: every one of the REFINED best local maxima of the scan is
+        # refined (two peaks closer than the scan can tell apart are both tried)
+        padded = np.pad(values, ((0, 0), (1, 1)), constant_values=-np.inf)
+        peaks = (values >= padded[:, :-2]) & (values >= padded[:, 2:])
+        ranked = np.argsort(np.where(peaks, -values, np.inf), axis=1, kind="stable")
+        result = np.full(sub.shape[0], -np.inf)
+        for c in range(REFINED):
+            best = grid[ranked[:, c]]
+            lo, hi = np.maximum(best - step, -np.pi), np.minimum(best + step, 0.0)
+            ratio = (np.sqrt(5.0) - 1.0) / 2.0
+            a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
             ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
-        out[part] = np.maximum(ga, gb)
+            for _ in range(iterations):
+                left = ga > gb  # the maximum lies in [lo, b]
+                hi = np.where(left, b, hi)
+                lo = np.where(left, lo, a)
+                a_new = hi - ratio * (hi - lo)
+                b_new = lo + ratio * (hi - lo)
+                a, b = a_new, b_new
+                ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
+            found = np.maximum(ga, gb)
+            real = peaks[np.arange(sub.shape[0]), ranked[:, c]] | (c == 0)
+            result = np.where(real, np.maximum(result, found), result)
+        out[part] = result
         xy, u, e2 = xy_full, u_full, e2_full
     return out
