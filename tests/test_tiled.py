@@ -92,16 +92,20 @@ def test_cubic_and_high_order_tiles_give_the_in_memory_path(grid_store, tmp_path
     assert np.abs(in_memory.cz - surface.height(in_memory.cx, in_memory.cy)).max() < 1e-6
 
 
-def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path):
-    # a surface tilted at the axis folds the tool-center cloud there: the axis zone is wide
+@pytest.mark.parametrize("rake", [0.0, -25.0])
+def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path, rake):
+    # a surface tilted at the axis folds the tool-center cloud there: the axis zone is wide;
+    # a negative rake adds the hole of centers with no point in their own rake plane, and
+    # the zone grows ring by ring on the window around the axis as on the whole cloud
     xy = halton_disc(3.0, 40_000)
     points = tpkern.surfaces.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02}).sample(xy)
     store = tmp_path / "tilted.zarr"
     write_binned(store, lambda: iter([points]), bin_points=2_000)
     out = tmp_path / "tiled.csv"
-    summary = generate_toolpath_tiled(store, out, tool=TOOL, spiral=SPIRAL, tile_units=1,
+    tool = Tool(radius=0.5, rake_angle=rake)
+    summary = generate_toolpath_tiled(store, out, tool=tool, spiral=SPIRAL, tile_units=1,
                                       interp="high-order")
-    in_memory = tpkern.generate_toolpath(read_cloud(store), tool=TOOL, spiral=SPIRAL,
+    in_memory = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=SPIRAL,
                                          interp="high-order")
     assert summary.stats["tiles"][0] >= 9
     assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"] > 0

@@ -97,16 +97,17 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     return LinearWeights(triangle, weight, status, reach)
 
 
-def covered_radius(centers: np.ndarray) -> float:
+def covered_radius(centers: np.ndarray, points_for_sectors: Optional[int] = None) -> float:
     """Largest radius such that the disc of that radius is covered in every direction.
 
     The points are binned in angular sectors around the spindle axis (about sqrt(N) / 2 of
     them, at most 720, so that every sector of a filled disc holds points); the smallest of
     the sectors' largest radii, less the sagitta of two sectors' chord, is a safe estimate for
-    a filled disc or square.
+    a filled disc or square. ``points_for_sectors``: the cloud's size where some centers are
+    left out (the sectors follow the cloud, as tiles count them).
     """
     runtime.ensure_initialized()
-    outer = np.zeros(sector_count(centers.shape[0]))
+    outer = np.zeros(sector_count(points_for_sectors or centers.shape[0]))
     offset.sector_reach(np.ascontiguousarray(centers, dtype=np.float64), outer)
     return radius_from_sectors(outer)
 

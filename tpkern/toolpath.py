@@ -148,7 +148,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     timings["tool_center"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    covered = covered_radius(centers)
+    covered = covered_radius(centers, surface.shape[0])
     spiral = with_r_out(spiral, covered)
     c, xy = spiral_points(spiral)
     timings["spiral"] = time.perf_counter() - t
