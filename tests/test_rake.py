@@ -71,3 +71,22 @@ def test_default_path_meets_the_global_envelope_near_the_axis(sloped_cloud, surf
     e = np.abs(path.z[keep] - exact) * 1e6
     assert e.max() <= 0.1, (e.max(), rho[keep][np.argmax(e)])
     assert path.stats["axis_zone_radius"] > 0
+
+
+def test_contact_kernel_is_the_numpy_solve():
+    """The Taichi contact kernel against its NumPy twin (numpy.linalg.qr, vectorised golden
+    section): heights within 1e-12 mm; the contacts' XY within 1e-6 mm (the maximum is flat
+    in the nose angle, so its place is set to ~1e-7 rad only)."""
+    from tpkern.highorder import contact_heights, contact_heights_kernel
+
+    tpkern.init("cpu")
+    surface = OffAxis(Sphere(-30.0), 10.0, 0.0)
+    points = surface.sample(cartesian_disc(4.0, spacing=0.04)[0])
+    query = cartesian_disc(2.0, spacing=0.1)[0]
+    guess = np.column_stack([query + np.array([0.2, 0.0]), np.zeros(len(query))])
+    for rake in (-25.0, 0.0, 5.0):
+        tool = tpkern.Tool(1.0, rake)
+        z_numpy, c_numpy = contact_heights(points, query, tool, contact_guess=guess, refits=1)
+        z_kernel, c_kernel = contact_heights_kernel(points, query, tool, guess, refits=1)
+        assert np.abs(z_numpy - z_kernel).max() < 1e-12
+        assert np.abs(c_numpy - c_kernel).max() < 1e-6

@@ -14,6 +14,7 @@ from typing import Optional
 
 import numpy as np
 
+from .kernels import contact as contact_kernels
 from .neighbours import build_cell_index, nearest_neighbours, typical_spacing
 from .types import Tool
 
@@ -170,6 +171,38 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     return heights, contact
 
 
+def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
+                           contact_guess: np.ndarray, index=None,
+                           refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`contact_heights` with a contact estimate, the fits and searches in the Taichi
+    kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    index = index or build_cell_index(points)
+    r, beta = tool.radius, float(np.radians(tool.rake_angle))
+    m = query_xy.shape[0]
+    heights, contact = np.empty(m), np.empty((m, 3))
+    if m == 0:
+        return heights, contact
+    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
+                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
+    uu = np.column_stack([np.cos(theta), np.sin(theta)])
+    centre = np.ascontiguousarray(contact_guess[:, :2], dtype=np.float64)
+    radial = np.clip(np.einsum("ij,ij->i", centre - query_xy, uu) / r, -1.0, 1.0)
+    phi = -np.arccos(radial)
+    for attempt in range(refits + 1):
+        idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centre, index=index)
+        half = np.maximum(WINDOW_SCALES * (dist[:, -1] + 1e-300) / r, 0.02)
+        out_phi = np.empty(m)
+        contact_kernels.fit_and_search(points, idx, dist, centre, query_xy,
+                                       np.ascontiguousarray(phi), half, float(r), beta,
+                                       24 if attempt == refits else 12, out_phi, heights,
+                                       contact)
+        phi = out_phi
+        centre = np.ascontiguousarray(contact[:, :2])
+    return heights, contact
+
+
 def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np.ndarray,
                            tool: Tool, index=None,
                            spacing: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
@@ -227,8 +260,8 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
             continue
         guess = np.column_stack([guesses[c, which], np.zeros(which.size)])
         # one refit: the scan's guess lies within a sample of the contact already
-        z, contact = contact_heights(points, query_xy[which], tool, contact_guess=guess,
-                                     index=index, refits=GLOBAL_REFITS)
+        z, contact = contact_heights_kernel(points, query_xy[which], tool, guess, index=index,
+                                            refits=GLOBAL_REFITS)
         better = z > best_z[which]
         best_z[which[better]] = z[better]
         best_contact[which[better]] = contact[better]

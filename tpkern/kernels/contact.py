@@ -1,0 +1,159 @@
+"""Exact contact of the nose with a local degree-4 surface fit, one query per thread.
+
+For query q: the k nearest surface points around the fit centre c, at offsets (u, v) over
+the k-th distance, give the least-squares degree-4 polynomial (15 coefficients) of z - z_0
+by Householder QR of the k x 15 design (the reflections applied to the heights as they are
+made, then back substitution). The nose is the circle of radius r about (p, z_c) in the rake
+plane of C = -theta(p), spanned by u_r = (cos t, sin t, 0) and e2 = (-sin b sin t,
+sin b cos t, cos b); z_c is the largest g(phi) = f(p + r cos(phi) u_r + r sin(phi) e2_xy)
+- r sin(phi) cos(b) over a window phi_start +- half (17 samples, inside [-pi, 0]), refined by
+golden-section steps (one evaluation each) around the best sample. Reference: Golub & Van
+Loan, Matrix Computations, 5.2 (QR least squares); the NumPy twin is
+:func:`tpkern.highorder.contact_heights` (numpy.linalg.qr) in the tests.
+"""
+import math
+
+import taichi as ti
+
+from .hashgrid import KMAX
+
+TERMS = 15  # degree 4 in u, v
+WINDOW_SAMPLES = 17
+
+
+@ti.func
+def degree4_row(u: ti.f64, v: ti.f64):
+    """u^px v^py in the order of tpkern.highorder.POWERS (by degree, x powers falling)."""
+    u2 = u * u
+    v2 = v * v
+    return ti.Vector([1.0, u, v, u2, u * v, v2, u2 * u, u2 * v, u * v2, v2 * v,
+                      u2 * u2, u2 * u * v, u2 * v2, u * v2 * v, v2 * v2])
+
+
+@ti.func
+def nose_height(coef, z0: ti.f64, cx: ti.f64, cy: ti.f64, scale: ti.f64, px: ti.f64, py: ti.f64,
+                ux: ti.f64, uy: ti.f64, ex: ti.f64, ey: ti.f64, ez: ti.f64, r: ti.f64,
+                phi: ti.f64):
+    x = px + r * (ti.cos(phi) * ux + ti.sin(phi) * ex)
+    y = py + r * (ti.cos(phi) * uy + ti.sin(phi) * ey)
+    row = degree4_row((x - cx) / scale, (y - cy) / scale)
+    return z0 + coef.dot(row) - r * ti.sin(phi) * ez
+
+
+@ti.kernel
+def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   neighbour: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                   neighbour_distance: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   fit_centre: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   phi_start: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   half_window: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   tool_radius: ti.f64, rake_angle_rad: ti.f64, golden_steps: ti.i32,
+                   out_phi: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    k = neighbour.shape[1]
+    sin_b = ti.sin(rake_angle_rad)
+    cos_b = ti.cos(rake_angle_rad)
+    ratio = (ti.sqrt(5.0) - 1.0) / 2.0
+    for q in range(query_xy.shape[0]):
+        scale = neighbour_distance[q, k - 1] + 1e-300
+        cx = fit_centre[q, 0]
+        cy = fit_centre[q, 1]
+        z0 = point_xyz[neighbour[q, 0], 2]
+        d = ti.Matrix.zero(ti.f64, KMAX, TERMS)
+        b = ti.Vector.zero(ti.f64, KMAX)
+        for i in range(k):
+            j = neighbour[q, i]
+            row = degree4_row((point_xyz[j, 0] - cx) / scale, (point_xyz[j, 1] - cy) / scale)
+            for c in ti.static(range(TERMS)):
+                d[i, c] = row[c]
+            b[i] = point_xyz[j, 2] - z0
+        # Householder QR, the reflections applied to b as well: b becomes Q^T b
+        diag = ti.Vector.zero(ti.f64, TERMS)
+        for j in range(TERMS):
+            norm2 = 0.0
+            for i in range(j, k):
+                norm2 += d[i, j] * d[i, j]
+            alpha = -ti.sqrt(norm2)
+            if d[j, j] < 0:
+                alpha = -alpha
+            d[j, j] -= alpha
+            diag[j] = alpha
+            vv = norm2 - 2.0 * alpha * (d[j, j] + alpha) + alpha * alpha
+            for c in range(j + 1, TERMS):
+                s = 0.0
+                for i in range(j, k):
+                    s += d[i, j] * d[i, c]
+                f = 2.0 * s / vv
+                for i in range(j, k):
+                    d[i, c] -= f * d[i, j]
+            s = 0.0
+            for i in range(j, k):
+                s += d[i, j] * b[i]
+            f = 2.0 * s / vv
+            for i in range(j, k):
+                b[i] -= f * d[i, j]
+        # R coef = (Q^T b)[:15] by back substitution
+        coef = ti.Vector.zero(ti.f64, TERMS)
+        for step in range(TERMS):
+            c = TERMS - 1 - step
+            s = b[c]
+            for i in range(c + 1, TERMS):
+                s -= d[c, i] * coef[i]
+            coef[c] = s / diag[c]
+        px = query_xy[q, 0]
+        py = query_xy[q, 1]
+        theta = 0.0
+        if px != 0.0 or py != 0.0:
+            theta = ti.atan2(py, px)
+        ux = ti.cos(theta)
+        uy = ti.sin(theta)
+        ex = -sin_b * uy
+        ey = sin_b * ux
+        # the window: 17 samples of phi_start + half [-1, 1] (clamped to [-pi, 0]), the best
+        # one bracketed by the samples' spacing
+        best_phi = 0.0
+        best_g = -ti.math.inf
+        for s_i in range(WINDOW_SAMPLES):
+            phi = phi_start[q] + half_window[q] * (-1.0 + 2.0 * s_i / (WINDOW_SAMPLES - 1))
+            phi = ti.min(ti.max(phi, -math.pi), 0.0)
+            g = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                            tool_radius, phi)
+            if g > best_g:
+                best_g = g
+                best_phi = phi
+        p0 = ti.min(ti.max(phi_start[q] - half_window[q], -math.pi), 0.0)
+        p1 = ti.min(ti.max(phi_start[q] - half_window[q] * (1.0 - 2.0 / (WINDOW_SAMPLES - 1)),
+                           -math.pi), 0.0)
+        spacing = ti.abs(p1 - p0) + 1e-15
+        lo = ti.max(best_phi - spacing, -math.pi)
+        hi = ti.min(best_phi + spacing, 0.0)
+        a = hi - ratio * (hi - lo)
+        bb = lo + ratio * (hi - lo)
+        ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, a)
+        gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, bb)
+        for _ in range(golden_steps):
+            if ga > gb:  # the maximum lies in [lo, bb]
+                hi = bb
+                bb = a
+                gb = ga
+                a = hi - ratio * (hi - lo)
+                ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                                 tool_radius, a)
+            else:
+                lo = a
+                a = bb
+                ga = gb
+                bb = lo + ratio * (hi - lo)
+                gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                                 tool_radius, bb)
+        phi = 0.5 * (lo + hi)
+        out_phi[q] = phi
+        out_height[q] = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                                    tool_radius, phi)
+        x = px + tool_radius * (ti.cos(phi) * ux + ti.sin(phi) * ex)
+        y = py + tool_radius * (ti.cos(phi) * uy + ti.sin(phi) * ey)
+        out_contact[q, 0] = x
+        out_contact[q, 1] = y
+        out_contact[q, 2] = z0 + coef.dot(degree4_row((x - cx) / scale, (y - cy) / scale))
