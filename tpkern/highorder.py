@@ -4,9 +4,12 @@ At a spiral point p the nose is the circle of radius r_T about the tool center i
 plane of the spindle angle that brings p under the tool; the tool-center height is the lowest
 at which no point of that circle dips below the surface. Near the contact the surface is a
 degree-4 least-squares polynomial of the 28 nearest points, centred on the contact estimate
-(so the odd error terms cancel) and found by QR. The high-order mode uses this where the
-tool-center cloud cannot serve: within a few r_T sin(beta) of the spindle axis a nonzero rake
-angle moves every tool center off the axis, leaving a hole no interpolation may bridge.
+(so the odd error terms cancel) and found by QR. :func:`global_contact_heights` takes the
+**global** maximum: a scan of the whole lower half of the nose ranks the contacts, and the
+best local maxima are refined (in the Taichi kernel :mod:`tpkern.kernels.contact`, with
+:func:`contact_heights` its NumPy twin). The high-order mode uses it where the tool-center
+cloud cannot serve: around the spindle axis, where a rake angle leaves a hole no
+interpolation may bridge and a sloped surface folds the cloud and makes it singular.
 """
 from __future__ import annotations
 
@@ -26,6 +29,15 @@ WINDOW_SCALES = 3.0   # contact search: this many fit radii of arc either side o
 DEGREE = 4
 CHUNK = 40_000
 POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
+
+
+def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """The nose's plane at each query: the radial unit vector u and the XY of e2 =
+    (-sin b sin t, sin b cos t, cos b), t the query's polar angle (0 on the axis)."""
+    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
+                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
+    u = np.column_stack([np.cos(theta), np.sin(theta)])
+    return u, np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
 
 
 def _design(u, v):
@@ -110,10 +122,7 @@ def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = index or build_cell_index(points)
     r, beta = tool.radius, np.radians(tool.rake_angle)
-    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
-                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
-    u = np.column_stack([np.cos(theta), np.sin(theta)])
-    e2 = np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+    u, e2 = nose_frame(query_xy, beta)
     grid = np.linspace(-np.pi, 0.0, 91)
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
     heights = np.empty(len(query_xy))
@@ -184,9 +193,7 @@ def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     heights, contact = np.empty(m), np.empty((m, 3))
     if m == 0:
         return heights, contact
-    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
-                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
-    uu = np.column_stack([np.cos(theta), np.sin(theta)])
+    uu, _ = nose_frame(query_xy, beta)
     centre = np.ascontiguousarray(contact_guess[:, :2], dtype=np.float64)
     radial = np.clip(np.einsum("ij,ij->i", centre - query_xy, uu) / r, -1.0, 1.0)
     phi = -np.arccos(radial)
@@ -220,10 +227,7 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
     index = index or build_cell_index(points)
     r, beta = tool.radius, np.radians(tool.rake_angle)
-    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
-                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
-    u = np.column_stack([np.cos(theta), np.sin(theta)])
-    e2 = np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+    u, e2 = nose_frame(query_xy, beta)
     grid = np.linspace(-np.pi, 0.0, COARSE_SAMPLES)
     # ``spacing``: the whole cloud's (a window of it, as tiles read, has its own)
     margin = (typical_spacing(points) if spacing is None else spacing) ** 2 + 1e-9

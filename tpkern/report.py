@@ -60,6 +60,8 @@ class Sizes:
     smooth_radius: float = 0.4
     feed: float = 0.01
     angle_step: float = 1.0
+    rake_points: float = 1e6
+    rakes: tuple = (-30.0, -25.0, -10.0, -5.0, 0.0, 5.0)
 
     def spiral(self, r_out: Optional[float] = 10.0) -> Spiral:
         return Spiral(r_out=r_out, feed=self.feed, angle_step=self.angle_step)
@@ -68,7 +70,8 @@ class Sizes:
 QUICK = Sizes(table1=4e4, table1_skewed=(0.5, 0.01), table2=4e4, table3=(2.5e4,),
               table4=(2.5e4,), table5=4e4, fig6=(4e4,), fig6_k=(3, 5, 9), fig9=4e4,
               fig10=4e4, spiral_step=0.09, noise=4e4, noise_sigmas=(0.0, 2.0),
-              smooth_radius=0.8, feed=0.1, angle_step=4.0)
+              smooth_radius=0.8, feed=0.1, angle_step=4.0, rake_points=4e4,
+              rakes=(-25.0, 0.0, 5.0))
 
 
 def _fmt(value: float) -> str:
@@ -363,9 +366,70 @@ def noise_table(sizes: Sizes) -> list[str]:
     return lines + [""]
 
 
+def rake_surfaces() -> dict:
+    """The surfaces of the rake-angle table: smooth ones and ones sloped at the axis."""
+    import math
+
+    from .surfaces import EvenAsphere, OffAxis, Sphere, TiltedPlane, XYPolynomial
+
+    return {
+        "even asphere R -60, k -0.5, A4 1e-6": EvenAsphere(-60.0, -0.5, (1e-6,)),
+        "XY polynomial": XYPolynomial({(2, 0): 4e-3, (0, 2): -2e-3, (3, 0): 1e-5,
+                                       (1, 2): -2e-5, (2, 2): 1e-7, (4, 0): -3e-7}),
+        "off-axis paraboloid R -60, 10 deg at the axis": OffAxis(
+            EvenAsphere(-60.0, -1.0), 60.0 * math.tan(math.radians(10.0)), 0.0),
+        "off-axis paraboloid R -60, 20 deg at the axis": OffAxis(
+            EvenAsphere(-60.0, -1.0), 60.0 * math.tan(math.radians(20.0)), 0.0),
+        "spherical segment R -30, 20 deg at the axis": OffAxis(
+            Sphere(-30.0), 30.0 * math.sin(math.radians(20.0)), 0.0),
+        "tilted plane 10 deg": TiltedPlane(10.0),
+    }
+
+
+def rake_table(sizes: Sizes, echo: Optional[Callable[[str], None]] = None) -> list[str]:
+    """Rake angles on surfaces sloped at the axis, default mode, against the global envelope."""
+    from .testing.reference import exact_envelope_height
+    from .types import Tool
+
+    surfaces = rake_surfaces()
+    xy, _ = cartesian_disc(12.0, n_points=sizes.rake_points)
+    warm = cartesian_disc(3.0, n_points=2e4)[0]
+    for rake in (0.0, -25.0):  # the kernels compiled before anything is timed
+        generate_toolpath(surfaces["tilted plane 10 deg"].sample(warm), tool=Tool(1.0, rake),
+                          spiral=Spiral(r_out=1.0, feed=sizes.feed))
+    lines = [f"## Rake angles — {len(xy):,} grid points, surfaces sloped at the axis", "",
+             "Default mode (high-order), r_T = 1 mm, the spiral to the covered radius; e_max / "
+             "e_mean [nm] over the whole spiral except ρ < 0.05 mm against the global envelope "
+             "(`tpkern.testing.reference.exact_envelope_height`: the maximum over the whole "
+             "nose arc in the tilted rake plane, on the analytic surface); then the whole "
+             "path's time and its ratio to β = 0 on the same cloud.", "",
+             _row("surface", *(f"β {r:+g}°" for r in sizes.rakes)),
+             _row("---", *("---" for _ in sizes.rakes))]
+    for line in lines:
+        echo and echo(line)
+    for name, surface in surfaces.items():
+        points = surface.sample(xy)
+        cells, base = {}, None
+        for rake in sorted(sizes.rakes, key=lambda r: r != 0):  # beta = 0 first: the base
+            t = time.perf_counter()
+            path = generate_toolpath(points, tool=Tool(1.0, rake), spiral=sizes.spiral(None))
+            seconds = time.perf_counter() - t
+            base = seconds if rake == 0 else base
+            keep = np.hypot(path.x, path.y) >= 0.05
+            exact = exact_envelope_height(surface, np.column_stack([path.x, path.y])[keep],
+                                          1.0, rake)
+            e = np.abs(path.z[keep] - exact) * 1e6
+            ratio = f" ({seconds / base:.2f}×)" if base and rake != 0 else ""
+            cells[rake] = f"{e.max():.4f} / {e.mean():.5f}, {seconds:.1f} s{ratio}"
+        lines.append(_row(name, *(cells[r] for r in sizes.rakes)))
+        echo and echo(lines[-1])
+    return lines + [""]
+
+
 SECTIONS: dict[str, Callable] = {
     "table1": table1, "fig6": figure6, "table2": table2, "figs9_10": figures9_10,
     "table3": table3, "table4": table4, "table5": table5, "noise": noise_table,
+    "rake": rake_table,
 }
 NEEDS_FOLDER = ("fig6", "figs9_10")
 
