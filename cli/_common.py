@@ -7,6 +7,7 @@ from typing import Iterator
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from tpkern.errors import TpkernError
@@ -21,7 +22,9 @@ def handle_errors() -> Iterator[None]:
         yield
     except (TpkernError, OSError, ValueError) as exc:
         message = str(exc) or exc.__class__.__name__
-        err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+        # the message verbatim: brackets in it ("tpkern[cad]") are text, not console markup
+        err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False,
+                          soft_wrap=True)
         raise typer.Exit(code=1) from None
 
 

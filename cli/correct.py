@@ -83,7 +83,8 @@ def correct(
     machine: MachineOpt = None,
     strict: Annotated[bool, typer.Option(
         help="Make an excess of the --machine profile an error: nothing written.")] = False,
-    arch: Annotated[str, typer.Option(help="cpu, cuda or auto.")] = "cpu",
+    arch: Annotated[Optional[str], typer.Option(help="cpu, cuda or auto (default: env "
+                                                "TPKERN_ARCH, else cpu).")] = None,
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
@@ -23,7 +23,8 @@ def demo(
     directory: Annotated[Path, typer.Argument(help="Folder for the outputs.")] = Path("tpkern-demo"),
     points: Annotated[float, typer.Option(help="Cloud size in the 12 mm disc.")] = 2.5e5,
     b: Annotated[float, typer.Option(help="Amplitude of z1 = b cos(pi x/8) cos(pi y/8), mm.")] = 1.0,
-    arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto.")] = "cpu",
+    arch: Annotated[Optional[str], typer.Option(
+        help="Kernel backend: cpu, cuda or auto (default: env TPKERN_ARCH, else cpu).")] = None,
 ) -> None:
     """Run the whole chain on a built-in freeform and write the cloud, path and plots.
 

@@ -10,6 +10,8 @@ from typing import Optional
 
 from enum import Enum
 
+from rich.markup import escape
+
 from tpkern.errors import CutCheckError, ToolpathParameterError
 from tpkern.io import read_toolpath
 from tpkern.nc import execution_report, write_program
@@ -90,7 +92,7 @@ def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
         for line in describe(report["dynamics"]):
             err_console.print(line, highlight=False)
     for line in report["warnings"]:
-        err_console.print(f"[bold yellow]warning:[/] {line}", highlight=False)
+        err_console.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False)
     if tolerance is None and e["e_max"] > 1.0:
         err_console.print(
             f"[bold yellow]note:[/] the controller will cut up to {e['e_max']:.3g} nm off the "

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+from rich.markup import escape
 
 from tpkern import runtime
 from tpkern.errors import CutCheckError, ToolpathParameterError
@@ -60,8 +61,8 @@ def toolpath(
              "high-order) or "
              "scan-triangulation (a spiral probe scan in scan order: angle-weighted normals of "
              "its own triangulation).", show_default=False)] = None,
-    arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto "
-                                      "(env TPKERN_ARCH).")] = "cpu",
+    arch: Annotated[Optional[str], typer.Option(
+        help="Kernel backend: cpu, cuda or auto (default: env TPKERN_ARCH, else cpu).")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")] = False,
     dialect: Annotated[Optional[str], typer.Option(
         help="Write OUT as an NC program of this dialect (`tpkern plugins` lists them).")] = None,
@@ -129,7 +130,7 @@ def toolpath(
     """
     with handle_errors():
         started = time.perf_counter()
-        runtime.init(arch)
+        arch = runtime.init(arch)  # resolved: --arch, else TPKERN_ARCH, else cpu
         tool = Tool(radius=tool_radius, rake_angle=rake_angle)
         spiral = Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
                         max_arc_length=max_arc, start_angle=start_angle,
@@ -195,7 +196,7 @@ def toolpath(
         write_s = time.perf_counter() - t
     rotary_hint(writer, len(path))
     for line in findings:
-        err_console.print(f"[bold yellow]warning:[/] {line}", highlight=False)
+        err_console.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False)
     if not quiet:
         s = path.stats
         steps = {"read": read_s, **s["seconds"], "write": write_s}

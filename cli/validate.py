@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
@@ -20,7 +20,8 @@ def validate(
         help="Cloud size N (disc of radius 12 mm, h = sqrt(144 pi / N)). The paper's sizes: "
              "2.5e5, 1e6, 4e6, 16e6 (Table 2 is at 4e6).")] = 2.5e5,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
-    arch: Annotated[str, typer.Option(help="Kernel backend: cpu, cuda or auto.")] = "cpu",
+    arch: Annotated[Optional[str], typer.Option(
+        help="Kernel backend: cpu, cuda or auto (default: env TPKERN_ARCH, else cpu).")] = None,
     all_tables: Annotated[bool, typer.Option(
         "--all", help="Recompute Tables 1-5, Figs. 6, 9, 10 and the noise study at the "
              "paper's sizes into a Markdown report with PNG figures (about 15 min on 2 "

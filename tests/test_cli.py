@@ -244,3 +244,27 @@ def test_help_and_version():
 def test_unknown_arch_is_a_clean_error(small_cloud, tmp_path):
     result = run("toolpath", small_cloud, "-o", tmp_path / "p.csv", "--arch", "tpu")
     assert result.exit_code == 1 and "arch must be one of" in result.output
+
+
+def test_tpkern_arch_is_read_when_arch_is_not_given(tmp_path):
+    """--arch used to default to "cpu", which always won over TPKERN_ARCH."""
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    np.save(tmp_path / "flat.npy", np.zeros((10, 3)))
+    result = CliRunner().invoke(app, ["toolpath", str(tmp_path / "flat.npy"), "-o",
+                                      str(tmp_path / "p.csv")], env={"TPKERN_ARCH": "abacus"})
+    assert result.exit_code == 1
+    assert "'abacus'" in result.output and "TPKERN_ARCH" in result.output
+
+
+def test_error_messages_keep_their_brackets(tmp_path):
+    """The console's markup ate "[cad]" from "pip install 'tpkern[cad]'"."""
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    result = CliRunner().invoke(app, ["toolpath", str(tmp_path / "part[cad].xyz"), "-o",
+                                      str(tmp_path / "p.csv")])
+    assert result.exit_code == 1 and "part[cad].xyz" in " ".join(result.output.split())

@@ -367,3 +367,30 @@ def test_failing_dialect_leaves_no_program(tmp_path):
     with pytest.raises(RuntimeError):
         write_program(sample_toolpath(), Broken(), tmp_path / "part.pmc", NCOptions())
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("dialect_class", [GCode, GCodeG94])
+def test_every_gcode_line_passes_an_independent_rs274_parser(dialect_class):
+    """pygcode reads every line of the program; ';' inside a comment (which ends a block on
+    ISO/Fanuc-style controllers) had made it reject the header."""
+    import io
+
+    from pygcode import Line
+
+    from tpkern.dialects import NCOptions
+    from tpkern.testing.conformance import sample_toolpath
+
+    path = sample_toolpath()
+    stream = io.StringIO()
+    dialect_class().write(path, stream, options=NCOptions(decimals=7, source="a;b(c)%.zarr"))
+    moves = []
+    for text in stream.getvalue().splitlines():
+        line = Line(text)  # raises on anything it cannot read
+        words = {w.letter: float(w.value) for w in line.block.words}
+        if "G01" in text and "X" in words:
+            moves.append((words["X"], words["Z"], words["C"]))
+    moves = np.array(moves)
+    assert len(moves) == len(path)
+    assert np.abs(moves[:, 0] - path.X).max() <= 0.5e-7 * (1 + 1e-9)
+    assert np.abs(moves[:, 1] - path.Z).max() <= 0.5e-7 * (1 + 1e-9)
+    assert np.abs(moves[:, 2] - path.c).max() <= 0.5e-7 * (1 + 1e-9)

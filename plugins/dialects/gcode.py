@@ -21,6 +21,13 @@ APPROACH_FEED_MM_MIN = 50.0
 LINES_PER_WRITE = 50_000  # lines formatted per string operation
 
 
+def comment_text(text: str) -> str:
+    """Text safe inside a ( ) comment: no nested parentheses, and none of the characters
+    that end a block or a program on common controllers (';' on ISO/Fanuc-style ones, '%')."""
+    return (text.replace("(", "[").replace(")", "]").replace(";", ",")
+            .replace("%", " percent"))
+
+
 class GCode(NCDialect):
     name = "gcode"
     description = "Generic RS-274 G-code: G93 inverse-time G01 X Z C blocks, M30"
@@ -39,7 +46,7 @@ class GCode(NCDialect):
         x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
         z1 = float(machine_axes(summary.last, options)[1][0])
         for fact in header_facts(summary, options) + motion_facts(self.trajectory):
-            stream.write(f"({fact.replace('(', '[').replace(')', ']')})\n")
+            stream.write(f"({comment_text(fact)})\n")
         stream.write("G90 G21 G18 (absolute, mm, ZX plane)\n")
         stream.write(f"G00 X{x0:.{d}f} Z{z0 + RETRACT_MM:.{d}f} C{c0:.{d}f}\n")
         stream.write(f"G94 G01 Z{z0:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
