@@ -47,7 +47,7 @@ def run_cli(points, tmp, name):
     subprocess.run([sys.executable, "-m", "tpkern_cli", "toolpath", str(Path(tmp) / f"{name}.npy"),
                     "-o", str(out), "--r-out", "10", "--interp", "linear", "--quiet"],
                    check=True)
-    t = np.loadtxt(out, delimiter=",", skiprows=1)
+    t = np.loadtxt(out, delimiter=",", skiprows=2)  # the record line, the header
     return t[:, 1], t[:, 2], t[:, 3]
 
 

@@ -27,8 +27,8 @@ from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
 from ._common import err_console, handle_errors, load_cloud, nc_options_from
-from .nc import (MachineOpt, PrecompOpt, Precompensation, ToleranceOpt, check_strict,
-                 load_profile, print_execution, record_program)
+from .nc import (CsvRakeOpt, CsvToolOpt, MachineOpt, PrecompOpt, Precompensation,
+                 ToleranceOpt, check_strict, load_profile, print_execution, record_program)
 
 AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
 
@@ -207,6 +207,8 @@ def simulate(
     decimals: Annotated[Optional[int], typer.Option(
         help="Decimals the program was written with (default: as recorded, else 6).",
         show_default=False)] = None,
+    tool_radius: CsvToolOpt = None,
+    rake_angle: CsvRakeOpt = None,
 ) -> None:
     """Cut the tool path in simulation: the nose envelope, feed marks included.
 
@@ -223,7 +225,7 @@ def simulate(
     from tpkern.trajectory import rounded
 
     with handle_errors():
-        path = read_toolpath(toolpath)
+        path = read_toolpath(toolpath, tool_radius, rake_angle)
         record = recorded_program(toolpath) if toolpath.suffix.lower() == ".zarr" else None
         recorded = (record or {}).get("options", {})
         name = dialect or (record or {}).get("dialect")

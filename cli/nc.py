@@ -48,6 +48,13 @@ ToleranceOpt = Annotated[Optional[float], typer.Option(
          "from the exact path by at most this. Picks the angle step and arc limit (never "
          "coarser than --angle-step / --max-arc) and the decimals; the summary prints the "
          "predicted figures.", show_default=False)]
+CsvToolOpt = Annotated[Optional[float], typer.Option(
+    "--tool-radius", help="Nose radius, mm, for a CSV tool path that does not record its tool "
+    "(written by another program or an older tpkern); tpkern's own files say it.",
+    show_default=False)]
+CsvRakeOpt = Annotated[Optional[float], typer.Option(
+    "--rake-angle", help="Rake angle, degrees, with --tool-radius (default 0).",
+    show_default=False)]
 MachineOpt = Annotated[Optional[Path], typer.Option(
     help="Machine profile (TOML: per-axis velocity, acceleration, jerk, bandwidth; spindle "
          "rpm range): report the program's peaks against it and the highest spindle speed "
@@ -120,6 +127,8 @@ def export(
     strict: Annotated[bool, typer.Option(
         help="Make an excess of the machine profile an error: nothing written.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    tool_radius: CsvToolOpt = None,
+    rake_angle: CsvRakeOpt = None,
 ) -> None:
     """Write a tool path as an NC program for a controller, and say what it will cut.
 
@@ -135,7 +144,7 @@ def export(
 
     with handle_errors():
         writer = get_registry().dialect(dialect)
-        path = read_toolpath(toolpath)
+        path = read_toolpath(toolpath, tool_radius, rake_angle)
         if tolerance is not None:
             decimals = decimals_for(tolerance, decimals)
         options = nc_options_from(decimals, x_sign, c_sign, z_reference, z_offset,

@@ -41,8 +41,9 @@ def independent_z1_cloud(b, n_points, r_tool=1.0):
 
 def read_path(path):
     with open(path) as f:
+        assert f.readline().startswith("# tpkern tool path {")  # the tool and spiral record
         assert f.readline().strip() == COLUMNS
-    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    table = np.loadtxt(path, delimiter=",", skiprows=2)
     return dict(zip(COLUMNS.split(","), table.T))
 
 
@@ -116,7 +117,7 @@ def test_nan_rows_are_dropped_and_counted(tmp_path):
     assert result.exit_code == 0, result.output
     dropped = int(np.sum(~np.isfinite(pts).all(axis=1)))
     assert f"dropped (NaN/inf) {dropped:,}" in result.output
-    assert np.isfinite(np.loadtxt(tmp_path / "p.csv", delimiter=",", skiprows=1)).all()
+    assert np.isfinite(np.loadtxt(tmp_path / "p.csv", delimiter=",", skiprows=2)).all()
 
 
 @pytest.fixture

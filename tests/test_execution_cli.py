@@ -121,3 +121,35 @@ def test_tolerance_without_a_dialect_is_an_error(cloud, tmp_path):
     result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "p.csv", "--tolerance", "1",
                  *COMMON)
     assert result.exit_code == 1 and "give --dialect" in " ".join(result.output.split())
+
+
+def test_csv_paths_carry_their_tool_to_export_and_simulate(cloud, tmp_path):
+    """A CSV path used to come back with a 1 mm nose and a 0.01 mm feed whatever it was
+    computed for (export's header said so; simulate cut with it: a 12.5 nm scallop)."""
+    result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "p.csv", "--tool-radius", "0.5",
+                 "--feed", "0.2", "--r-out", "6")
+    assert result.exit_code == 0, result.output
+    path = read_toolpath(tmp_path / "p.csv")
+    assert path.tool.radius == 0.5 and path.spiral.feed == 0.2 and path.spiral.r_out == 6.0
+    export = run("export", tmp_path / "p.csv", "--dialect", "gcode", "-o", tmp_path / "p.nc",
+                 "-q")
+    assert export.exit_code == 0, export.output
+    header = (tmp_path / "p.nc").read_text()
+    assert "nose radius 0.500000 mm" in header and "feed 0.2 mm/rev" in header
+    assert "r_out 6.0 mm" in header
+    report = json.loads(run("simulate", tmp_path / "p.csv", "--spacing", "0.2").output)
+    # the flat scallop of a 0.5 mm nose at 0.2 mm/rev: 0.5 - sqrt(0.25 - 0.01) = 10.1 um
+    assert report["scallop_flat_nm"] == pytest.approx((0.5 - np.sqrt(0.25 - 0.01)) * 1e6)
+    # a CSV without the record is refused unless the tool is given, and then read
+    lines = (tmp_path / "p.csv").read_text().splitlines(keepends=True)
+    (tmp_path / "bare.csv").write_text("".join(lines[1:]))
+    refused = run("export", tmp_path / "bare.csv", "--dialect", "gcode", "-o", tmp_path / "b.nc")
+    assert refused.exit_code == 1 and "--tool-radius" in " ".join(refused.output.split())
+    given = run("export", tmp_path / "bare.csv", "--dialect", "gcode", "-o", tmp_path / "b.nc",
+                "--tool-radius", "0.5", "-q")
+    assert given.exit_code == 0, given.output
+    bare = read_toolpath(tmp_path / "bare.csv", 0.5)
+    assert bare.spiral.feed == pytest.approx(0.2, rel=1e-9) and bare.spiral.r_out == 6.0
+    wrong = run("export", tmp_path / "p.csv", "--dialect", "gcode", "-o", tmp_path / "w.nc",
+                "--tool-radius", "1.0")
+    assert wrong.exit_code == 1 and "computed for tool radius 0.5" in " ".join(wrong.output.split())

@@ -51,7 +51,7 @@ def test_toolpath_round_trip(tmp_path):
     write_toolpath(path, tmp_path / "p.csv")
     exact = read_toolpath(tmp_path / "p.zarr")
     fixed = read_toolpath(tmp_path / "p.csv")
-    assert open(tmp_path / "p.csv").readline().strip() == "c,x,y,z,X,Z,cx,cy,cz"
+    assert open(tmp_path / "p.csv").readlines()[1].strip() == "c,x,y,z,X,Z,cx,cy,cz"
     for name in "c x y z X Z cx cy cz".split():
         assert np.array_equal(getattr(exact, name), getattr(path, name))
         assert np.abs(getattr(fixed, name) - getattr(path, name)).max() <= 5e-13

@@ -2,8 +2,9 @@
 
 Clouds: ``.npy`` (N, 3) float; ASCII ``.xyz``, ``.csv``, ``.txt`` with x y z per row (commas,
 semicolons or white space; ``#`` comment lines and a header of column names allowed); ``.zarr`` the
-tpkern store (see :mod:`tpkern.store`). Tool paths: ``.csv`` with the header
-``c,x,y,z,X,Z,cx,cy,cz`` (12 decimals) and ``.zarr`` (float64 exactly). Every writer writes to a temporary name and renames.
+tpkern store (see :mod:`tpkern.store`). Tool paths: ``.csv`` with a first comment line
+``# tpkern tool path {json}`` that records the tool and the spiral, the header
+``c,x,y,z,X,Z,cx,cy,cz`` and rows of 12 decimals, and ``.zarr`` (float64 exactly). Every writer writes to a temporary name and renames.
 """
 from __future__ import annotations
 
@@ -165,8 +166,20 @@ def write_cloud(cloud: Cloud, path) -> None:
                        comments="" if suffix == ".csv" else "# ")
 
 
+CSV_RECORD = "# tpkern tool path "  # the first line of a CSV tool path, then JSON
+
+
+def _csv_record(tool, spiral) -> str:
+    import dataclasses
+    import json
+
+    return CSV_RECORD + json.dumps({"tool": dataclasses.asdict(tool),
+                                    "spiral": dataclasses.asdict(spiral)}) + "\n"
+
+
 def write_toolpath(path_data: ToolPath, path) -> None:
-    """Write a tool path by suffix (.csv with header c,x,y,z,X,Z,cx,cy,cz, or .zarr)."""
+    """Write a tool path by suffix (.csv: the record line of its tool and spiral, the header
+    c,x,y,z,X,Z,cx,cy,cz and the rows; or .zarr)."""
     path = Path(path)
     suffix = _suffix(path, TOOLPATH_SUFFIXES, "tool path")
     if suffix == ".zarr":
@@ -174,6 +187,7 @@ def write_toolpath(path_data: ToolPath, path) -> None:
         return
     table = np.column_stack(list(path_data.columns().values()))
     with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(_csv_record(path_data.tool, path_data.spiral))
         f.write(",".join(TOOLPATH_COLUMNS) + "\n")
         _write_fixed(f, table)
 
@@ -191,6 +205,7 @@ def write_toolpath_blocks(summary: PathSummary, blocks: Callable[[], Iterable[To
         write_toolpath_store_blocks(summary, blocks(), path)
         return
     with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(_csv_record(summary.tool, summary.spiral))
         f.write(",".join(TOOLPATH_COLUMNS) + "\n")
         for part in blocks():
             _write_fixed(f, np.column_stack(list(part.columns().values())))
@@ -208,20 +223,66 @@ def _write_fixed(f, table: np.ndarray) -> None:
         f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
 
 
-def read_toolpath(path) -> ToolPath:
-    """Read a tool path written by :func:`write_toolpath`."""
+def read_toolpath(path, tool_radius: float | None = None,
+                  rake_angle: float | None = None) -> ToolPath:
+    """Read a tool path written by :func:`write_toolpath`.
+
+    A CSV without the record line (written by another program or an older tpkern) has no
+    tool: ``tool_radius`` (and ``rake_angle``, default 0) must then be given, and the spiral
+    is read off the points (r_out, r_in, the feed from the first step). Given where the file
+    records a different tool, they are an error: the path was computed for its own tool.
+    """
+    import dataclasses
+    import json
+
+    from .types import Spiral, Tool, typical_angle_step
+
     path, suffix = _existing(path, TOOLPATH_SUFFIXES, "tool path")
     if suffix == ".zarr":
-        return read_toolpath_store(path)
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        missing = [c for c in TOOLPATH_COLUMNS if c not in header]
-        if missing:
-            raise CloudFormatError(f"{path}: header lacks column(s) {', '.join(missing)}")
-        try:
-            table = np.loadtxt(f, delimiter=",", ndmin=2)
-        except ValueError as exc:
-            raise CloudFormatError(f"{path}: {exc}") from None
-    if table.shape[1] != len(header):
-        raise CloudFormatError(f"{path}: rows have {table.shape[1]} fields, header has {len(header)}")
-    return ToolPath(**{c: table[:, header.index(c)].copy() for c in TOOLPATH_COLUMNS})
+        found = read_toolpath_store(path)
+        record = {"tool": dataclasses.asdict(found.tool)}
+    else:
+        with open(path) as f:
+            first = f.readline()
+            record = None
+            if first.startswith(CSV_RECORD.rstrip()):
+                try:
+                    record = json.loads(first[len(CSV_RECORD):])
+                    tool, spiral = Tool(**record["tool"]), Spiral(**record["spiral"])
+                except (ValueError, KeyError, TypeError) as exc:
+                    raise CloudFormatError(f"{path}: line 1: the tool path record cannot be "
+                                           f"read ({exc})") from None
+                first = f.readline()
+            header = first.strip().split(",")
+            missing = [c for c in TOOLPATH_COLUMNS if c not in header]
+            if missing:
+                raise CloudFormatError(f"{path}: header lacks column(s) {', '.join(missing)}")
+            try:
+                table = np.loadtxt(f, delimiter=",", ndmin=2)
+            except ValueError as exc:
+                raise CloudFormatError(f"{path}: {exc}") from None
+        if table.shape[1] != len(header):
+            raise CloudFormatError(
+                f"{path}: rows have {table.shape[1]} fields, header has {len(header)}")
+        columns = {c: table[:, header.index(c)].copy() for c in TOOLPATH_COLUMNS}
+        if record is None:
+            if tool_radius is None:
+                raise CloudFormatError(
+                    f"{path}: a CSV tool path without tpkern's record line (line 1, "
+                    f"'{CSV_RECORD.strip()} {{...}}') does not say its tool: give "
+                    "--tool-radius (and --rake-angle)")
+            tool = Tool(tool_radius, rake_angle or 0.0)
+            c, X = columns["c"], columns["X"]
+            step = typical_angle_step(c, 1.0)
+            feed = (float(X[0] - X[1]) * 360.0 / abs(float(c[1] - c[0]))
+                    if len(c) > 1 and c[1] != c[0] else 0.01)
+            spiral = Spiral(r_out=float(X[0]), r_in=float(X[-1]), feed=max(feed, 1e-12),
+                            angle_step=step)
+        found = ToolPath(**columns, tool=tool, spiral=spiral)
+    given = {"radius": tool_radius, "rake_angle": rake_angle}
+    for name, value in given.items():
+        if record is not None and value is not None and value != record["tool"][name]:
+            raise CloudFormatError(
+                f"{path}: the path was computed for tool {name.replace('_', ' ')} "
+                f"{record['tool'][name]}, not {value}: compute it again for that tool")
+    return found
