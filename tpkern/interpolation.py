@@ -112,6 +112,24 @@ def covered_radius(centers: np.ndarray, points_for_sectors: Optional[int] = None
     return radius_from_sectors(outer)
 
 
+def check_r_out(r_out, covered: float, sectors: int) -> None:
+    """Refuse a given r_out beyond the tool-center cloud before anything is interpolated.
+
+    ``covered`` is :func:`covered_radius`; its sector that reaches least reaches
+    covered / cos(4 pi / sectors): a spiral whose first turn starts beyond that leaves the
+    cloud in that sector, and would be refused only after every spiral point was fitted.
+    """
+    if r_out is None:
+        return
+    reach = covered / np.cos(4 * np.pi / sectors)
+    if r_out > reach * (1 + 1e-9):
+        raise BeyondCloudError(
+            f"r_out = {r_out} mm lies beyond the tool-center cloud, which covers radius "
+            f"{covered:.6f} mm in every direction (its shortest sector ends at {reach:.6f} "
+            f"mm); give --r-out {covered:.4f} or less, or leave it out to take the covered "
+            "radius")
+
+
 def sector_count(n_points: int) -> int:
     """Angular sectors of :func:`covered_radius` for a cloud of ``n_points``."""
     return int(np.clip(np.sqrt(n_points) / 2, 8, 720))

@@ -43,7 +43,7 @@ from .chunked import Tile, open_chunked, plan_tiles, tile_index
 from .errors import BeyondCloudError, HaloError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
 from .highorder import FIT_NEIGHBOURS, global_contact_heights
-from .interpolation import linear_weights, radius_from_sectors, sector_count
+from .interpolation import check_r_out, linear_weights, radius_from_sectors, sector_count
 from .kernels import offset
 from .neighbours import build_cell_index, check_k, nearest_neighbours
 from .normals import estimate_normals, quadratic_fit_normals, raise_for_flags
@@ -413,6 +413,7 @@ class TiledRun:
         shift = float(np.asarray(work["shift"][...]).max())
         reach = np.asarray(work["sector_reach"][...]).max(axis=0)
         covered = radius_from_sectors(reach)
+        check_r_out(self.spiral_given.r_out, covered, reach.shape[0])
         spiral = with_r_out(self.spiral_given, covered)
         checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
         total = int(checkpoints[-1, 0])

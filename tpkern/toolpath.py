@@ -9,7 +9,8 @@ import numpy as np
 from .errors import CloudGeometryError, ToolpathParameterError
 from .cubic import cubic_weights, fitted_heights
 from .highorder import global_contact_heights
-from .interpolation import INTERPOLATIONS, covered_radius, linear_weights
+from .interpolation import (INTERPOLATIONS, check_r_out, covered_radius, linear_weights,
+                            sector_count)
 from .neighbours import build_cell_index, check_k, typical_spacing
 from .checks import check_cut
 from .normals import QUADRATIC_NEIGHBOURS, estimate_normals, quadratic_fit_normals
@@ -149,6 +150,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
 
     t = time.perf_counter()
     covered = covered_radius(centers, surface.shape[0])
+    check_r_out(spiral.r_out, covered, sector_count(surface.shape[0]))
     spiral = with_r_out(spiral, covered)
     c, xy = spiral_points(spiral)
     timings["spiral"] = time.perf_counter() - t
