@@ -101,24 +101,34 @@ def test_pmac_segment_time_follows_spindle_speed():
 # --- grid sources -----------------------------------------------------------------------------
 
 def independent_x3p(path, z_m, dx_m, offset_m=(0.0, 0.0), dtype="<f4", md5_ok=True,
-                    main_name="main.xml"):
-    """An X3P written by hand from the ISO 5436-2 layout, not by tpkern."""
+                    main_name="main.xml", folder="", namespace=True, empty_offset=False,
+                    extras=()):
+    """An X3P written by hand from the ISO 5436-2 layout, not by tpkern; the options make
+    the variants other writers produce: every member inside ``folder`` (zipping a folder),
+    a root without the namespace, empty <Offset/> elements, extra members (__MACOSX/ forks,
+    a mask.png)."""
     raw = np.asarray(z_m, dtype=dtype).tobytes()
     code = {"<f4": "F", "<f8": "D"}[dtype]
     ny, nx = z_m.shape
     md5 = hashlib.md5(raw).hexdigest() if md5_ok else "0" * 32
+    root = ('p:ISO5436_2 xmlns:p="http://www.opengps.eu/2008/ISO5436_2"' if namespace
+            else "ISO5436_2")
+    off_x, off_y = (("<Offset/>", "<Offset/>") if empty_offset else
+                    (f"<Offset>{offset_m[0]}</Offset>", f"<Offset>{offset_m[1]}</Offset>"))
     main = f"""<?xml version="1.0" encoding="UTF-8"?>
-<p:ISO5436_2 xmlns:p="http://www.opengps.eu/2008/ISO5436_2"><Record1><Revision>ISO5436 - 2000</Revision>
+<{root}><Record1><Revision>ISO5436 - 2000</Revision>
 <FeatureType>SUR</FeatureType><Axes>
-<CX><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment><Offset>{offset_m[0]}</Offset></CX>
-<CY><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment><Offset>{offset_m[1]}</Offset></CY>
+<CX><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment>{off_x}</CX>
+<CY><AxisType>I</AxisType><DataType>D</DataType><Increment>{dx_m}</Increment>{off_y}</CY>
 <CZ><AxisType>A</AxisType><DataType>{code}</DataType></CZ></Axes></Record1>
 <Record3><MatrixDimension><SizeX>{nx}</SizeX><SizeY>{ny}</SizeY><SizeZ>1</SizeZ></MatrixDimension>
 <DataLink><PointDataLink>bindata/data.bin</PointDataLink><MD5ChecksumPointData>{md5}</MD5ChecksumPointData></DataLink></Record3>
-</p:ISO5436_2>""".encode()
+</{root.split()[0]}>""".encode()
     with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr(main_name, main)
-        archive.writestr("bindata/data.bin", raw)
+        for name in extras:
+            archive.writestr(name, b"\x00\x05\x16\x07 not a surface")
+        archive.writestr(folder + main_name, main)
+        archive.writestr(folder + "bindata/data.bin", raw)
     return path
 
 
@@ -168,6 +178,28 @@ def test_vendor_format_without_surfalize_says_how_to_install(tmp_path, monkeypat
     (tmp_path / "scan.datx").write_bytes(b"\x89HDF")
     with pytest.raises(CloudFormatError, match=r"scan.datx: .*pip install 'tpkern\[vendor\]'"):
         VendorSource().open(tmp_path / "scan.datx")
+
+
+@pytest.mark.parametrize("variant", [
+    {"folder": "scan_001/"},                                    # a zipped folder
+    {"namespace": False},                                       # root ISO5436_2, no namespace
+    {"empty_offset": True},                                     # <Offset/>: origin 0
+    {"folder": "scan_001/", "extras": ("__MACOSX/scan_001/._main.xml", "__MACOSX/._scan_001",
+                                       "scan_001/mask.png")},   # macOS forks, a mask
+])
+def test_x3p_as_other_programs_write_it(tmp_path, variant):
+    """Each variant reads with the heights of an independent parse of the same archive (the
+    data member read straight with numpy); before, a folder gave "main.xml is missing"."""
+    z_m = np.random.default_rng(3).normal(size=(5, 7)) * 1e-7
+    path = independent_x3p(tmp_path / "v.x3p", z_m, 2e-5, (1e-4, -2e-4), **variant)
+    cloud = X3PSource().open(path)
+    with zipfile.ZipFile(path) as archive:
+        data = next(n for n in archive.namelist() if n.endswith("bindata/data.bin"))
+        heights = np.frombuffer(archive.read(data), "<f4").astype(np.float64) * 1e3
+    assert np.array_equal(cloud.points[:, 2], heights)
+    origin = (0.0, 0.0) if variant.get("empty_offset") else (0.1, -0.2)
+    assert np.allclose(cloud.points[0, :2], origin, atol=1e-15)
+    assert np.allclose(cloud.points[1, :2] - cloud.points[0, :2], (0.02, 0.0), atol=1e-15)
 
 
 @pytest.mark.parametrize("make, message", [

@@ -83,6 +83,7 @@ class X3PSource(GridSource):
             if h["code"] in "IL":
                 z = z * (self._optional_float(h["axes"]["CZ"], "Increment") or 1.0)
                 valid = self._optional_text(h["root"], "ValidPointsLink")
+                valid = valid and self._member(valid, h["folder"], h["names"])
                 if valid and valid in h["names"]:
                     bits = np.unpackbits(np.frombuffer(archive.read(valid), np.uint8),
                                          bitorder="little")[: nx * ny]
@@ -128,10 +129,10 @@ class X3PSource(GridSource):
     def _header(self, archive, path: Path) -> dict:
         """main.xml checked and read: the grid, the data type and where the data lie."""
         names = archive.namelist()
-        if "main.xml" not in names:
-            raise CloudFormatError(f"{path}: main.xml is missing from the X3P archive")
-        xml_bytes = archive.read("main.xml")
-        self._check_main_checksum(archive, names, xml_bytes, path)
+        main_name = self._main_xml(names, path)
+        folder = main_name[:-len("main.xml")]  # "" in the standard's layout
+        xml_bytes = archive.read(main_name)
+        self._check_main_checksum(archive, names, xml_bytes, path, folder)
         try:
             root = ET.fromstring(xml_bytes)
         except ET.ParseError as exc:
@@ -159,20 +160,43 @@ class X3PSource(GridSource):
         if nx < 1 or ny < 1 or nz != 1:
             raise CloudFormatError(f"{path}: MatrixDimension {nx} x {ny} x {nz} is not a "
                                    "single height map")
-        link = _text(root, "PointDataLink", path, "Record3/DataLink")
+        link = self._member(_text(root, "PointDataLink", path, "Record3/DataLink"), folder,
+                            names)
         if link not in names:
             raise CloudFormatError(f"{path}: point data {link!r} named in main.xml is "
                                    "missing from the archive")
-        return {"names": names, "root": root, "axes": axes, "code": dtype_code,
+        return {"names": names, "root": root, "axes": axes, "code": dtype_code, "folder": folder,
                 "dtype": np.dtype(X3P_DTYPES[dtype_code]), "nx": nx, "ny": ny, "link": link,
                 "md5": self._optional_text(root, "MD5ChecksumPointData"),
                 "origin": (x0 * M_TO_MM, y0 * M_TO_MM), "spacing": (dx * M_TO_MM, dy * M_TO_MM)}
 
     @staticmethod
-    def _check_main_checksum(archive, names, xml_bytes, path):
-        if "md5checksum.hex" not in names:
+    def _main_xml(names, path: Path) -> str:
+        """main.xml at the archive's root (the standard's layout) or inside one folder (what
+        zipping a folder gives); macOS's resource forks (__MACOSX/, ._*) are not it."""
+        found = [n for n in names if n.rsplit("/", 1)[-1] == "main.xml"
+                 and not n.startswith("__MACOSX/") and "/._" not in "/" + n]
+        if "main.xml" in found:
+            return "main.xml"
+        if len(found) == 1:
+            return found[0]
+        if not found:
+            raise CloudFormatError(f"{path}: main.xml is missing from the X3P archive")
+        raise CloudFormatError(f"{path}: the X3P archive holds {len(found)} main.xml files "
+                               f"({', '.join(found)}); expected one")
+
+    @staticmethod
+    def _member(link: str, folder: str, names) -> str:
+        """An archive member main.xml names: beside main.xml's folder first, as written."""
+        link = link.lstrip("/").replace("\\", "/")
+        return folder + link if folder + link in names else link
+
+    @classmethod
+    def _check_main_checksum(cls, archive, names, xml_bytes, path, folder=""):
+        name = cls._member("md5checksum.hex", folder, names)
+        if name not in names:
             return
-        stated = archive.read("md5checksum.hex").decode("ascii", "replace").split()[:1]
+        stated = archive.read(name).decode("ascii", "replace").split()[:1]
         if stated and stated[0].lower() != hashlib.md5(xml_bytes).hexdigest():
             raise CloudFormatError(f"{path}: checksum mismatch: main.xml has MD5 "
                                    f"{hashlib.md5(xml_bytes).hexdigest()}, md5checksum.hex "
