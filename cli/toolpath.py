@@ -97,7 +97,7 @@ def toolpath(
         help="Memory the tiled run may use, all workers together (e.g. 2GB, 800MB); sets the "
              "tile size.")] = "2GB",
     scheduler: Annotated[Optional[str], typer.Option(
-        help="Where tiles run: threads or processes (Dask's local schedulers) or a Dask "
+        help="Where tiles run: processes (Dask's local process scheduler) or a Dask "
              "scheduler address (tcp://host:8786). Default: one after the other, here.")] = None,
     halo: Annotated[Optional[float], typer.Option(
         help="Tile halo, mm (default: 8 point spacings for the normals, 12 beyond the largest "

@@ -258,15 +258,87 @@ def test_local_cluster_equals_in_process(grid_store, tmp_path):
     assert_same_path(read_toolpath(out_there), read_toolpath(out_here))
 
 
-@pytest.mark.parametrize("scheduler", ["threads", "processes"])
-def test_dask_local_schedulers_equal_in_process(grid_store, tmp_path, scheduler):
+def test_dask_processes_equal_in_process_and_threads_are_refused(grid_store, tmp_path):
     pytest.importorskip("dask")
+    from tpkern.errors import ToolpathParameterError
+
     here = tmp_path / "here.csv"
-    there = tmp_path / f"{scheduler}.csv"
+    there = tmp_path / "processes.csv"
     generate_toolpath_tiled(grid_store, here, tool=TOOL, spiral=SPIRAL, tile_units=2)
     generate_toolpath_tiled(grid_store, there, tool=TOOL, spiral=SPIRAL, tile_units=2,
-                            scheduler=scheduler)
+                            scheduler="processes")
     assert there.read_bytes() == here.read_bytes()
+    # Taichi asserts its kernels compile on the main thread: a fresh process running tiles
+    # on Dask's threads died with that assertion; now it is one clear line
+    with pytest.raises(ToolpathParameterError, match="main thread only"):
+        generate_toolpath_tiled(grid_store, tmp_path / "t.csv", tool=TOOL, spiral=SPIRAL,
+                                tile_units=2, scheduler="threads")
+    assert not (tmp_path / "t.csv").exists()
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_real_dask_cluster_through_the_cli_equals_the_inline_run(grid_store, tmp_path):
+    """`dask scheduler` and `dask worker --nworkers 2` as processes of their own, the CLI as
+    a user runs it: this ended in "No clients found" (as_completed looked for a default
+    client; ours is not the default)."""
+    pytest.importorskip("distributed")
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    dask_cli = shutil.which("dask", path=str(Path(sys.executable).parent))
+    tpkern_cli = shutil.which("tpkern", path=str(Path(sys.executable).parent))
+    if not dask_cli or not tpkern_cli:
+        pytest.skip("the dask and tpkern commands are not installed beside this Python")
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        from distributed import Client
+
+        worker = subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2",
+                                   "--nthreads", "1", "--no-dashboard"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while True:  # until both workers have joined
+            try:
+                with Client(address, timeout="5s") as client:
+                    if len(client.scheduler_info()["workers"]) >= 2:
+                        break
+            except OSError:
+                pass
+            assert time.monotonic() < deadline, "the Dask workers did not start"
+            time.sleep(0.5)
+        common = ["--tiled", "--tile-chunks", "2", "--feed", "0.05", "--tool-radius", "0.5",
+                  "-q"]
+        there = subprocess.run([tpkern_cli, "toolpath", str(grid_store), "-o",
+                                str(tmp_path / "cluster.csv"), "--scheduler", address, *common],
+                               capture_output=True, text=True, timeout=300)
+        assert there.returncode == 0, there.stderr
+        here = subprocess.run([tpkern_cli, "toolpath", str(grid_store), "-o",
+                               str(tmp_path / "inline.csv"), *common],
+                              capture_output=True, text=True, timeout=300)
+        assert here.returncode == 0, here.stderr
+        assert (tmp_path / "cluster.csv").read_bytes() == (tmp_path / "inline.csv").read_bytes()
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.terminate()
+                try:
+                    process.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    process.kill()
 
 
 def test_memory_limit_sets_the_tile_size(grid_store, tmp_path):

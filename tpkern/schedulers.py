@@ -2,8 +2,7 @@
 
 The tile tasks are plain functions of picklable arguments; results come back to the caller,
 which records them in the work store one by one, so a run stopped at any moment keeps every
-tile it had finished. Dask is optional: only ``threads``, ``processes`` and a cluster address
-import it.
+tile it had finished. Dask is optional: only ``processes`` and a cluster address import it.
 """
 from __future__ import annotations
 
@@ -21,9 +20,10 @@ class Scheduler:
 
     Parameters
     ----------
-    spec : None, "inline", "threads", "processes", an address, or a distributed.Client
+    spec : None, "inline", "processes", an address, or a distributed.Client
         None / "inline": here, one tile after the other (the default; needs no Dask).
-        "threads" / "processes": Dask's local schedulers, in waves of twice the cores.
+        "processes": Dask's local process scheduler, in waves of twice the cores ("threads"
+        is refused: Taichi kernels compile on the main thread only).
         "tcp://host:8786" (any Dask scheduler address) or a ``distributed.Client``: the
         cluster's workers, which must see the cloud and the output folder at the same paths.
     """
@@ -34,7 +34,14 @@ class Scheduler:
         self._owns_client = False
         if spec in (None, "inline"):
             self.name, self.workers = "inline", 1
-        elif spec in ("threads", "processes"):
+        elif spec == "threads":
+            # Taichi builds a kernel's code on the thread that first launches it and asserts
+            # that it is the main one: any Dask worker thread stops the run with that assert
+            raise ToolpathParameterError(
+                "--scheduler threads: Taichi compiles its kernels on the main thread only, so "
+                "tiles cannot run on Dask's threads; use --scheduler processes (the same "
+                "result, bit for bit) or a Dask scheduler address")
+        elif spec == "processes":
             _import_dask(spec)
             self.name, self.workers = spec, max(os.cpu_count() or 1, 1)
         else:
@@ -81,8 +88,10 @@ class Scheduler:
             from distributed import as_completed
 
             futures = {self.client.submit(function, item, pure=False): item for item in items}
-            for future, result in as_completed(futures, with_results=True):
-                on_result(futures[future], result)
+            # as_completed takes the default client's loop unless it is given one, and ours is
+            # not made the default (the library must not change the caller's Dask setup)
+            for future in as_completed(list(futures), loop=self.client.loop):
+                on_result(futures[future], future.result())
 
     def close(self) -> None:
         if self._owns_client:
