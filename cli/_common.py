@@ -20,6 +20,12 @@ def handle_errors() -> Iterator[None]:
     """Turn tpkern's errors (and unreadable files) into one line and exit code 1."""
     try:
         yield
+    except MemoryError as exc:  # numpy's names the size it could not allocate
+        detail = str(exc) or "an allocation failed"
+        err_console.print(f"[bold red]error:[/] out of memory: {escape(detail)}; use fewer "
+                          "points, or a chunked store (tpkern ingest --chunked) processed in "
+                          "tiles (tpkern toolpath --tiled)", highlight=False, soft_wrap=True)
+        raise typer.Exit(code=1) from None
     except (TpkernError, OSError, ValueError) as exc:
         message = str(exc) or exc.__class__.__name__
         # the message verbatim: brackets in it ("tpkern[cad]") are text, not console markup

@@ -288,3 +288,25 @@ def test_r_out_beyond_the_cloud_is_refused_before_any_interpolation(tmp_path):
                                  str(tmp_path / "p.csv"), "--r-out", "50"])
     assert result.exit_code == 1 and "--r-out 11." in " ".join(result.output.split())
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_a_cloud_beyond_memory_is_refused_in_one_line(tmp_path, monkeypatch):
+    """`tpkern surface z1 --points 3e9` ended in a traceback (_ArrayMemoryError, 28.5 GiB)."""
+    result = runner.invoke(app, ["surface", "z1", "--points", "3e9", "-o",
+                                 str(tmp_path / "big.npy")])
+    flat = " ".join(result.output.split())
+    assert result.exit_code == 1 and "GiB in memory" in flat and "ask for at most" in flat
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert not (tmp_path / "big.npy").exists()
+    # an allocation that fails anyway (estimates are estimates) is one line too
+    import tpkern_cli.surface
+
+    def fail(*args, **kwargs):
+        raise MemoryError("Unable to allocate 28.5 GiB for an array with shape (3000000000,)")
+
+    monkeypatch.setattr(tpkern_cli.surface, "sample_cloud", fail)
+    result = runner.invoke(app, ["surface", "z1", "--points", "1e4", "-o",
+                                 str(tmp_path / "s.npy")])
+    flat = " ".join(result.output.split())
+    assert result.exit_code == 1 and "out of memory: Unable to allocate 28.5 GiB" in flat
+    assert "Traceback" not in result.output

@@ -6,6 +6,7 @@ column; by construction (same points in the same order in every window) it is bi
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -347,8 +348,11 @@ def test_memory_limit_sets_the_tile_size(grid_store, tmp_path):
     assert len(small.tiles) > len(large.tiles) >= 1
     from tpkern.errors import ToolpathParameterError
 
-    with pytest.raises(ToolpathParameterError, match="memory-limit"):
+    # the message says what the fixed part needs and what limit would do, and that limit does
+    with pytest.raises(ToolpathParameterError, match=r"0.50 GB fixed") as info:
         TiledRun(grid_store, tmp_path / "c.csv", memory_limit=0.3e9)
+    enough = float(re.search(r"--memory-limit ([0-9.]+)GB or more", str(info.value)).group(1))
+    assert len(TiledRun(grid_store, tmp_path / "d.csv", memory_limit=enough * 1e9).tiles) >= 1
 
 
 def test_memory_sizes_parse():

@@ -50,6 +50,49 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
     return surface
 
 
+SAMPLE_BYTES_PER_POINT = 120.0  # xy, the points and the temporaries of a surface's heights
+
+
+def estimated_points(grid: str, aperture: float, n_points, spacing, dr: float,
+                     ds: float) -> float:
+    """How many points a sampling will hold, before any is made."""
+    import math
+
+    if grid == "cartesian" and spacing:
+        return math.pi * aperture ** 2 / spacing ** 2
+    if grid == "spiral":
+        return math.pi * aperture ** 2 / (dr * ds)
+    return float(n_points or 2.5e5)
+
+
+def available_bytes() -> float:
+    """Memory this process may still take: MemAvailable (Linux), else the physical size."""
+    import os
+
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return float("inf")
+
+
+def check_memory(points: float, bytes_per_point: float) -> None:
+    """Refuse, in one line, a sampling that cannot fit in memory (before allocating it)."""
+    need, have = points * bytes_per_point, available_bytes()
+    if need > have:
+        raise ToolpathParameterError(
+            f"{points:.3g} points need about {need / 2 ** 30:.1f} GiB in memory and "
+            f"{have / 2 ** 30:.1f} GiB are available: ask for at most "
+            f"{have / bytes_per_point:.2g} points, or sample tiles of the surface and "
+            "ingest them as a chunked store")
+
+
 def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12.0,
                  n_points: float | None = None, spacing: float | None = None,
                  dr: float = 0.0087, ds: float = 0.0087,
@@ -61,6 +104,8 @@ def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12
     """
     if grid not in GRIDS:
         raise ToolpathParameterError(f"unknown grid {grid!r}; choose one of {', '.join(GRIDS)}")
+    check_memory(estimated_points(grid, aperture, n_points, spacing, dr, ds),
+                 SAMPLE_BYTES_PER_POINT * (2 if tool_center_radius is not None else 1))
     info = None
     if grid == "cartesian":
         xy, info = cartesian_disc(aperture, spacing=spacing, n_points=None if spacing else

@@ -108,11 +108,16 @@ def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
         if np.prod(nxt * unit + 2 * halo_pts) * bytes_per_point > budget:
             break
         per = nxt
-    if np.prod(unit + 2 * halo_pts) * bytes_per_point > budget:
+    tile = float(np.prod(unit + 2 * halo_pts) * bytes_per_point)
+    if tile > budget:
+        workers = max(workers, 1)
+        need = workers * (BASE_BYTES + tile)
         raise ToolpathParameterError(
-            f"--memory-limit {memory_limit / 1e9:.2f} GB leaves no room for one chunk and its "
-            f"halo per worker ({np.prod(unit + 2 * halo_pts) * bytes_per_point / 1e9:.2f} GB "
-            f"with {workers} worker(s)); raise it or re-ingest with smaller chunks")
+            f"--memory-limit {memory_limit / 1e9:.2f} GB is too small: each of {workers} "
+            f"worker(s) needs {BASE_BYTES / 1e9:.2f} GB fixed (the interpreter, Taichi, "
+            f"zarr) + {tile / 1e9:.2f} GB for one store chunk and its halo; give "
+            f"--memory-limit {np.ceil(need / 1e8) / 10:.1f}GB or more, or re-ingest with "
+            "smaller chunks (tpkern ingest --chunked --chunk N)")
     return per
 
 
