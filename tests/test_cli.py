@@ -299,12 +299,12 @@ def test_a_cloud_beyond_memory_is_refused_in_one_line(tmp_path, monkeypatch):
     assert result.exception is None or isinstance(result.exception, SystemExit)
     assert not (tmp_path / "big.npy").exists()
     # an allocation that fails anyway (estimates are estimates) is one line too
-    import tpkern_cli.surface
+    import sys
 
     def fail(*args, **kwargs):
         raise MemoryError("Unable to allocate 28.5 GiB for an array with shape (3000000000,)")
 
-    monkeypatch.setattr(tpkern_cli.surface, "sample_cloud", fail)
+    monkeypatch.setattr(sys.modules["tpkern_cli.surface"], "sample_cloud", fail)
     result = runner.invoke(app, ["surface", "z1", "--points", "1e4", "-o",
                                  str(tmp_path / "s.npy")])
     flat = " ".join(result.output.split())
