@@ -12,7 +12,8 @@ import numpy as np
 import typer
 
 from tpkern import runtime
-from tpkern.correction import compensate, filter_error, form_error, measured_at, pv_rms
+from tpkern.correction import (compensate, correction_on_part, filter_error, form_error,
+                               measured_at, pv_rms)
 from tpkern.io import read_toolpath, write_cloud, write_toolpath
 from tpkern.nc import write_program
 from tpkern.plots import plot_form_error
@@ -88,7 +89,10 @@ def correct(
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 
-    corrected = nominal - gain * filtered(measured - nominal). The report gives PV and RMS of
+    corrected = nominal - gain * filtered(measured - nominal) on the part: NaN nodes of a
+    nominal height map are outside it, and part points beyond the measurement keep their
+    height with the correction faded to zero over one cut-off (the report gives the
+    corrected and the uncovered area, correction.png shows them). The report gives PV and RMS of
     the measured error, of the filtered error, and the predicted residual (what stays when
     the machine repeats its error), outside 0.5 mm of the axis. With --dialect the program's
     executed motion is predicted too (--tolerance picks the step for a budget), and the
@@ -110,7 +114,10 @@ def correct(
         nom = load_cloud(nominal)
         result = form_error(load_cloud(measured), nom, remove=_remove(remove), register=register)
         filtered, filter_report = filter_error(nom, result.error, cutoff, filter, order)
-        corrected = compensate(nom, filtered, gain)
+        # NaN nodes of the nominal lie outside the part; part points the measurement misses
+        # keep their height, the correction fading to zero over one cut-off from its edge
+        correction, coverage = correction_on_part(nom, result.error, filtered, cutoff)
+        corrected = compensate(nom, correction, gain)
         spiral = Spiral(r_out=r_out, feed=feed, angle_step=angle_step)
 
         def generate(spiral: Spiral):
@@ -142,7 +149,7 @@ def correct(
             "measured_error": pv_rms(result.error, measured_area),
             "filtered_error": pv_rms(filtered, measured_area),
             "predicted_residual": pv_rms(residual, measured_area & ~rejected),
-            "rejected_points": int(rejected.sum()),
+            "rejected_points": int(rejected.sum()), "coverage": coverage,
             "removed": result.removed, "registration": result.registration,
             "filter": filter_report, "gain": gain,
             "toolpath_points": len(path), "seconds": time.perf_counter() - started,
@@ -161,6 +168,9 @@ def correct(
                                                            measured_area & ~rejected)
             report["seconds"] = time.perf_counter() - started
         pictures = {"form_error.png": (result.error, "Measured form error"),
+                    "correction.png": (correction, "Correction taken off (faded beyond the "
+                                       f"measured area, {coverage['uncovered_area_mm2']:.3g} "
+                                       "mm^2)"),
                     "filtered_error.png": (np.where(np.isfinite(result.error), filtered, np.nan),
                                            f"Filtered ({filter}, lc {cutoff} mm)"),
                     "predicted_residual.png": (np.where(rejected, np.nan, residual),
@@ -175,6 +185,11 @@ def correct(
     err_console.print(f"measured error PV {m['pv_nm']:.1f} nm, RMS {m['rms_nm']:.1f} nm -> "
                       f"predicted residual PV {r['pv_nm']:.1f} nm, RMS {r['rms_nm']:.1f} nm "
                       f"(outside {AXIS_EXCLUSION_MM} mm of the axis); wrote {out}/",
+                      highlight=False)
+    c = report["coverage"]
+    err_console.print(f"measured {100 * c['measured_fraction']:.1f} % of the part: corrected "
+                      f"{c['corrected_area_mm2']:.4g} mm^2, uncovered {c['uncovered_area_mm2']:.4g}"
+                      f" mm^2 (kept nominal, the correction faded over {c['taper_mm']:g} mm)",
                       highlight=False)
 
 

@@ -141,3 +141,74 @@ def test_error_and_simulate_commands(loop):
     # the corrected path cuts the corrected surface within its feed marks (0.05 mm feed,
     # 0.5 mm nose: 0.63 um) plus the curvature of the asphere
     assert report["form_error"]["pv_nm"] < 1.2 * report["scallop_flat_nm"] + 1.0
+
+
+def trefoil_error(x, y):
+    """A machine error the other tests do not use: trefoil with a radial ripple, ~0.8 um PV."""
+    rho, theta = np.hypot(x, y), np.arctan2(y, x)
+    return 0.3e-3 * (rho / 10) ** 3 * np.cos(3 * theta) + 0.1e-3 * np.cos(2 * np.pi * rho / 4)
+
+
+def test_correction_on_a_real_aperture_with_a_partial_spiral_scan(tmp_path):
+    """A nominal height map with NaN outside its circular aperture (the layout of bench/),
+    measured by a spiral probe scan over 95 % of the aperture's area: this ended in "82801
+    nominal point(s) have no filtered error" (the NaN nodes counted as unmeasured)."""
+    from tpkern.chunked import write_height_map
+    from tpkern.sampling import spiral_scan
+    from tpkern.types import GridInfo
+    from tpkern_cli import app
+
+    radius, h = 10.0, 0.05
+    n = int(round(2 * radius / h)) + 1
+    x = -radius + h * np.arange(n)
+    gx, gy = np.meshgrid(x, x)
+    z = NOMINAL.height(gx, gy)
+    z[np.hypot(gx, gy) > radius] = np.nan
+    write_height_map(tmp_path / "nominal.zarr", iter([z]), GridInfo((-radius, -radius), (h, h),
+                                                                    (n, n)), chunk=64)
+    scan_radius = radius * np.sqrt(0.95)
+    scan = spiral_scan(scan_radius, dr=0.04, ds=0.04)
+    measured = np.column_stack([scan, NOMINAL.height(*scan.T) + trefoil_error(*scan.T)])
+    np.save(tmp_path / "probe.npy", measured)
+    result = CliRunner().invoke(app, ["correct", str(tmp_path / "nominal.zarr"),
+                                      str(tmp_path / "probe.npy"), "-o", str(tmp_path / "pass2"),
+                                      "--cutoff", "0.8", "--tool-radius", "0.5", "--feed", "0.1",
+                                      "--r-out", "9", "--remove", "none", "--dialect", "gcode"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "pass2" / "report.json").read_text())
+    coverage = report["coverage"]
+    assert coverage["measured_fraction"] == pytest.approx(0.95, abs=0.01)
+    assert coverage["uncovered_area_mm2"] == pytest.approx(0.05 * np.pi * radius ** 2, rel=0.1)
+    corrected = read_cloud(tmp_path / "pass2" / "corrected.zarr").points
+    part = np.isfinite(z.ravel())
+    assert np.isfinite(corrected[part]).all() and np.isnan(corrected[~part, 2]).all()
+    text = (tmp_path / "pass2" / "program.nc").read_text()
+    assert "nan" not in text.lower()
+    # the next pass: the machine repeats its error on the corrected target
+    cx, cy, cz = corrected[part].T
+    measured_area = (np.hypot(cx, cy) <= scan_radius - 0.05) & (np.hypot(cx, cy) >= 0.5)
+    before = trefoil_error(cx, cy)[measured_area]
+    after = (cz + trefoil_error(cx, cy) - NOMINAL.height(cx, cy))[measured_area]
+    assert np.ptp(after) <= 0.1 * np.ptp(before), (np.ptp(before) * 1e6, np.ptp(after) * 1e6)
+    assert (tmp_path / "pass2" / "correction.png").stat().st_size > 1000
+
+
+def test_correction_fades_to_zero_over_one_cutoff_beyond_the_measurement():
+    from tpkern.correction import correction_on_part
+
+    nominal = grid_cloud(5.0, 0.1, NOMINAL.height)
+    x, y = nominal.points[:, 0], nominal.points[:, 1]
+    error = np.where(x < 0.0, 1e-4, np.nan)          # measured on the left half only
+    filtered = np.where(x < 0.0, 1e-4, np.nan)
+    correction, report = correction_on_part(nominal, error, filtered, taper=0.8)
+    assert np.isfinite(correction).all()
+    assert np.all(correction[x < 0.0] == 1e-4)
+    from scipy.spatial.distance import cdist
+
+    beyond = x >= 0.0
+    gap = np.zeros(len(x))                            # distance to the nearest measured point
+    gap[beyond] = cdist(nominal.points[beyond, :2], nominal.points[~beyond, :2]).min(axis=1)
+    expected = np.where(gap < 0.8, 0.5 * (1 + np.cos(np.pi * gap / 0.8)), 0.0) * 1e-4
+    assert np.allclose(correction[beyond], expected[beyond], atol=1e-15)
+    assert np.all(correction[gap >= 0.8] == 0.0)      # one cut-off out: the nominal height
+    assert report["measured_fraction"] == pytest.approx(0.5, abs=0.02)

@@ -139,13 +139,54 @@ def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str =
     return mean[row, col], report
 
 
-def compensate(nominal: Cloud, filtered_error: np.ndarray, gain: float = 1.0) -> Cloud:
-    """corrected = nominal - gain * filtered error (Z only); no NaN may reach it."""
-    if not np.isfinite(filtered_error).all():
-        raise CloudGeometryError(f"{int((~np.isfinite(filtered_error)).sum())} nominal point(s) "
-                                 "have no filtered error (no measurement near them)")
+def correction_on_part(nominal: Cloud, error: np.ndarray, filtered: np.ndarray,
+                       taper: float) -> tuple[np.ndarray, dict]:
+    """The correction to take off every point of the part, and where it was measured.
+
+    The part is the nominal's finite points: a NaN node of a nominal height map lies outside
+    the part (the layout of a circular aperture on a square map), not in a dropout, and stays
+    as it is. Part points the measurement covers take the filtered error; part points beyond
+    it keep their nominal height with the correction tapered from its value at the measured
+    edge to zero over ``taper`` mm (one filter cut-off), by a raised cosine of the distance
+    to the nearest measured point (so the next pass has no step at the edge). Returns the
+    correction (mm, NaN only outside the part) and the coverage report (areas in mm^2).
+    """
+    from scipy.spatial import cKDTree
+
+    part = np.isfinite(nominal.points[:, 2])
+    measured = part & np.isfinite(error)
+    if not measured.any():
+        raise CloudGeometryError("the measurement covers no point of the nominal part")
+    usable = measured & np.isfinite(filtered)
+    correction = np.full(len(error), np.nan)
+    correction[usable] = filtered[usable]
+    rest = np.flatnonzero(part & ~usable)
+    xy = nominal.points[:, :2]
+    if rest.size:
+        # the value at the nearest measured point, faded by the distance to it
+        distance, nearest = cKDTree(xy[usable]).query(xy[rest])
+        fade = np.where(distance < taper, 0.5 * (1.0 + np.cos(np.pi * distance / taper)), 0.0)
+        correction[rest] = fade * filtered[np.flatnonzero(usable)[nearest]]
+    cell = (float(np.prod(nominal.grid.spacing)) if nominal.grid is not None
+            else float(np.pi * np.ptp(xy[part, 0]) * np.ptp(xy[part, 1]) / 4 / part.sum()))
+    report = {"part_points": int(part.sum()), "measured_points": int(measured.sum()),
+              "uncovered_points": int((part & ~measured).sum()),
+              "corrected_area_mm2": float(measured.sum() * cell),
+              "uncovered_area_mm2": float((part & ~measured).sum() * cell),
+              "measured_fraction": float(measured.sum() / part.sum()),
+              "taper_mm": float(taper)}
+    return correction, report
+
+
+def compensate(nominal: Cloud, correction: np.ndarray, gain: float = 1.0) -> Cloud:
+    """corrected = nominal - gain * correction (Z only) on the part (the nominal's finite
+    points); the points outside the part stay as they are; no NaN may reach the part."""
+    part = np.isfinite(nominal.points[:, 2])
+    if not np.isfinite(correction[part]).all():
+        raise CloudGeometryError(f"{int((~np.isfinite(correction[part])).sum())} nominal "
+                                 "point(s) have no correction (no measurement near them)")
     points = nominal.points.copy()
-    points[:, 2] -= gain * filtered_error
+    points[part, 2] -= gain * correction[part]
     attrs = dict(nominal.attrs, compensated_with_gain=gain)
     return Cloud(points, kind=nominal.kind, grid=nominal.grid, attrs=attrs)
 
