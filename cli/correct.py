@@ -12,6 +12,7 @@ import numpy as np
 import typer
 
 from tpkern import runtime
+from tpkern.atomic import atomic_path
 from tpkern.correction import (compensate, correction_on_part, filter_error, form_error,
                                measured_at, pv_rms)
 from tpkern.io import read_toolpath, write_cloud, write_toolpath
@@ -28,8 +29,9 @@ from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
 from ._common import err_console, handle_errors, load_cloud, nc_options_from
-from .nc import (CsvRakeOpt, CsvToolOpt, MachineOpt, PrecompOpt, Precompensation,
-                 ToleranceOpt, check_strict, load_profile, print_execution, record_program)
+from .nc import (CSignOpt, CsvRakeOpt, CsvToolOpt, DecimalsOpt, MachineOpt, PrecompOpt,
+                 Precompensation, ToleranceOpt, XSignOpt, ZOffsetOpt, ZRefOpt, check_strict,
+                 load_profile, print_execution, record_program)
 
 AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
 
@@ -74,10 +76,18 @@ def correct(
     remove: Annotated[str, typer.Option(help="'piston,tilt', 'piston' or 'none'.")] = "piston,tilt",
     register: Annotated[bool, typer.Option(help="Fit an x/y shift and rotation first.")] = False,
     tool_radius: Annotated[float, typer.Option(help="Nose radius, mm.")] = 1.0,
+    rake_angle: Annotated[float, typer.Option(help="Tool rake angle beta, degrees.")] = 0.0,
     feed: Annotated[float, typer.Option(help="Feed per revolution, mm/rev.")] = 0.01,
     angle_step: Annotated[float, typer.Option(help="Degrees between points.")] = 1.0,
     r_out: Annotated[Optional[float], typer.Option(help="Spiral start radius, mm.")] = None,
+    r_in: Annotated[float, typer.Option(help="Spiral end radius, mm (0: on the axis).")] = 0.0,
+    max_arc: Annotated[Optional[float], typer.Option(
+        help="Cap on the arc length between points, mm.")] = None,
+    interp: Annotated[str, typer.Option(
+        help="high-order (default), cubic or linear, as for `tpkern toolpath`.")] = "high-order",
     dialect: Annotated[Optional[str], typer.Option(help="Also write an NC program.")] = None,
+    decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
+    z_reference: ZRefOpt = "tip", z_offset: ZOffsetOpt = 0.0,
     spindle_rpm: Annotated[float, typer.Option(help="Spindle speed for the program.")] = 20.0,
     precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None,
@@ -108,9 +118,9 @@ def correct(
             raise ToolpathParameterError("--tolerance and --machine judge a program: give "
                                          "--dialect")
         profile = load_profile(machine)
-        options = nc_options_from(decimals_for(tolerance, 6) if tolerance else 6, 1, 1, "tip",
-                                  0.0, spindle_rpm, str(nominal),
-                                  Precompensation(precompensate).value)
+        options = nc_options_from(decimals_for(tolerance, decimals) if tolerance else decimals,
+                                  x_sign, c_sign, z_reference, z_offset, spindle_rpm,
+                                  str(nominal), Precompensation(precompensate).value)
         nom = load_cloud(nominal)
         result = form_error(load_cloud(measured), nom, remove=_remove(remove), register=register)
         filtered, filter_report = filter_error(nom, result.error, cutoff, filter, order)
@@ -118,10 +128,12 @@ def correct(
         # keep their height, the correction fading to zero over one cut-off from its edge
         correction, coverage = correction_on_part(nom, result.error, filtered, cutoff)
         corrected = compensate(nom, correction, gain)
-        spiral = Spiral(r_out=r_out, feed=feed, angle_step=angle_step)
+        spiral = Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
+                        max_arc_length=max_arc)
+        tool = Tool(radius=tool_radius, rake_angle=rake_angle)
 
         def generate(spiral: Spiral):
-            return generate_toolpath(corrected, tool=Tool(radius=tool_radius), spiral=spiral)
+            return generate_toolpath(corrected, tool=tool, spiral=spiral, interp=interp)
 
         if tolerance is not None:
             fitted = fit_to_tolerance(generate, spiral, writer.trajectory, options.precompensate,
@@ -132,13 +144,6 @@ def correct(
         execution = execution_report(path, writer, options, profile) if writer else None
         if execution:
             check_strict(execution, strict)
-        out.mkdir(parents=True, exist_ok=True)
-        write_cloud(corrected, out / "corrected.zarr")
-        write_toolpath(path, out / "toolpath.zarr")
-        if writer:
-            program_file = out / f"program{writer.suffix}"
-            write_program(path, writer, program_file, options)
-            record_program(out / "toolpath.zarr", program_file, options, execution)
         rejected = filter_report.pop("rejected")
         # figures over the measured area, outside the axis; the residual without the points
         # the robust filter rejected (outliers): what the next pass leaves if the machine
@@ -175,10 +180,20 @@ def correct(
                                            f"Filtered ({filter}, lc {cutoff} mm)"),
                     "predicted_residual.png": (np.where(rejected, np.nan, residual),
                                                "Predicted residual")}
-        for name, (values, title) in pictures.items():
-            plot_form_error(result.xy, values, out / name, title=title)
-        (out / "report.json").write_text(json.dumps(report, indent=2))
-        (out / "report.html").write_text(_html(report, nominal, measured, list(pictures)))
+        # everything into a temporary folder renamed at the end: never a half-written pass
+        with atomic_path(out, directory=True) as folder:
+            folder.mkdir()
+            write_cloud(corrected, folder / "corrected.zarr")
+            write_toolpath(path, folder / "toolpath.zarr")
+            if writer:
+                name = f"program{writer.suffix}"
+                write_program(path, writer, folder / name, options)
+                record_program(folder / "toolpath.zarr", out / name, options, execution)
+            for name, (values, title) in pictures.items():
+                plot_form_error(result.xy, values, folder / name, title=title)
+            (folder / "report.json").write_text(json.dumps(report, indent=2))
+            (folder / "report.html").write_text(_html(report, nominal, measured,
+                                                      list(pictures)))
     if execution:
         print_execution(execution, tolerance)
     m, r = report["measured_error"], report["predicted_residual"]

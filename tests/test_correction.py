@@ -212,3 +212,24 @@ def test_correction_fades_to_zero_over_one_cutoff_beyond_the_measurement():
     assert np.allclose(correction[beyond], expected[beyond], atol=1e-15)
     assert np.all(correction[gap >= 0.8] == 0.0)      # one cut-off out: the nominal height
     assert report["measured_fraction"] == pytest.approx(0.5, abs=0.02)
+
+
+def test_a_pass_that_fails_while_writing_leaves_no_folder(loop, monkeypatch):
+    """The output folder used to be filled file by file: a failure left half a pass."""
+    import sys
+
+    from tpkern_cli import app
+
+    tmp, _ = loop
+
+    def broken_plot(*args, **kwargs):
+        raise RuntimeError("the disc is full")
+
+    monkeypatch.setattr(sys.modules["tpkern_cli.correct"], "plot_form_error", broken_plot)
+    result = CliRunner().invoke(app, ["correct", str(tmp / "nominal.zarr"),
+                                      str(tmp / "measured.zarr"), "-o", str(tmp / "pass3"),
+                                      "--tool-radius", "0.5", "--feed", "0.05", "--r-out", "10",
+                                      "--rake-angle", "2", "--interp", "cubic", "--decimals", "7"])
+    assert result.exit_code != 0 and "the disc is full" in str(result.exception)
+    assert not (tmp / "pass3").exists()
+    assert not [p for p in tmp.iterdir() if p.name.startswith(".pass3")]

@@ -68,8 +68,9 @@ def ideal_toolpath(path: ToolPath, subsamples: int = EXECUTED_SUBSAMPLES) -> Too
 def executed_deviation(path: ToolPath, program, xy: np.ndarray) -> np.ndarray:
     """What the controller's motion adds to the cut surface at ``xy``, mm: the surface the
     executed motion cuts minus the one the path itself (between its points) would cut."""
-    return (simulate_cut(executed_toolpath(path, program), xy)
-            - simulate_cut(ideal_toolpath(path), xy))
+    with np.errstate(invalid="ignore"):  # inf - inf beyond the path: NaN, no cut there
+        return (simulate_cut(executed_toolpath(path, program), xy)
+                - simulate_cut(ideal_toolpath(path), xy))
 
 
 def scallop_height(feed: float, tool_radius: float, surface_radius: float = np.inf,
