@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from typing import Iterator
+from typing import Annotated, Iterator, Optional
 
 import typer
 from rich.console import Console
@@ -13,6 +13,30 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from tpkern.errors import TpkernError
 
 err_console = Console(stderr=True)
+
+CenterOpt = Annotated[Optional[str], typer.Option(
+    "--center", help="Put the part's axis at x = y = 0: auto (the centre of the smallest "
+    "circle enclosing the valid points) or X,Y in mm. Vendor maps start at a corner.",
+    show_default=False)]
+ApertureOpt = Annotated[Optional[float], typer.Option(
+    "--aperture", help="Clear aperture radius, mm (after --center): points beyond it become "
+    "NaN.", show_default=False)]
+FlipZOpt = Annotated[bool, typer.Option(
+    "--flip-z", help="z -> -z: a departure map against heights.")]
+UnitsOpt = Annotated[Optional[str], typer.Option(
+    "--units", help="The file's length unit where it states none: mm, um, nm, m or in.",
+    show_default=False)]
+
+
+def placed(cloud, center, aperture, flip_z, units, quiet: bool = False):
+    """The cloud placed on the spindle axis (tpkern.placement), the summary line printed."""
+    from tpkern.placement import describe, parse_center, place
+
+    cloud = place(cloud, parse_center(center), aperture, flip_z, units)
+    line = describe(cloud)
+    if line and not quiet:
+        err_console.print(line, highlight=False)
+    return cloud
 
 
 @contextlib.contextmanager

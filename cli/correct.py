@@ -28,7 +28,8 @@ from tpkern.trajectory import rounded
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
-from ._common import err_console, handle_errors, load_cloud, nc_options_from
+from ._common import (ApertureOpt, CenterOpt, FlipZOpt, UnitsOpt, err_console, handle_errors,
+                      load_cloud, nc_options_from, placed)
 from .nc import (CSignOpt, CsvRakeOpt, CsvToolOpt, DecimalsOpt, MachineOpt, PrecompOpt,
                  Precompensation, ToleranceOpt, XSignOpt, ZOffsetOpt, ZRefOpt, check_strict,
                  load_profile, print_execution, record_program)
@@ -47,14 +48,20 @@ def error(
                                         "'piston' or 'none'.")] = "piston,tilt",
     register: Annotated[bool, typer.Option(help="Fit an x/y shift and rotation first.")] = False,
     out: Annotated[Optional[Path], typer.Option("-o", "--out", help="PNG map of the error.")] = None,
+    center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
+    units: UnitsOpt = None,
 ) -> None:
     """Form error of a measurement against the nominal cloud: PV and RMS in nm.
+
+    The placement options (--center, --aperture, --flip-z, --units) act on the measurement,
+    to put it in the nominal's frame.
 
     Example: tpkern error scan.x3p nominal.zarr -o form_error.png
     """
     with handle_errors():
         nom = load_cloud(nominal)
-        result = form_error(load_cloud(measured), nom, remove=_remove(remove), register=register)
+        meas = placed(load_cloud(measured), center, aperture, flip_z, units)
+        result = form_error(meas, nom, remove=_remove(remove), register=register)
         stats = pv_rms(result.error, np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM)
         if out:
             plot_form_error(result.xy, result.error, out, title="Form error")
@@ -96,6 +103,8 @@ def correct(
         help="Make an excess of the --machine profile an error: nothing written.")] = False,
     arch: Annotated[Optional[str], typer.Option(help="cpu, cuda or auto (default: env "
                                                 "TPKERN_ARCH, else cpu).")] = None,
+    center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
+    units: UnitsOpt = None,
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 
@@ -122,7 +131,8 @@ def correct(
                                   x_sign, c_sign, z_reference, z_offset, spindle_rpm,
                                   str(nominal), Precompensation(precompensate).value)
         nom = load_cloud(nominal)
-        result = form_error(load_cloud(measured), nom, remove=_remove(remove), register=register)
+        meas = placed(load_cloud(measured), center, aperture, flip_z, units)  # its frame
+        result = form_error(meas, nom, remove=_remove(remove), register=register)
         filtered, filter_report = filter_error(nom, result.error, cutoff, filter, order)
         # NaN nodes of the nominal lie outside the part; part points the measurement misses
         # keep their height, the correction fading to zero over one cut-off from its edge

@@ -12,7 +12,8 @@ from rich.table import Table
 
 from tpkern.registry import get_registry
 
-from ._common import err_console, handle_errors, load_cloud, progress_bar, save_cloud
+from ._common import (ApertureOpt, CenterOpt, FlipZOpt, UnitsOpt, err_console, handle_errors,
+                      load_cloud, placed, progress_bar, save_cloud)
 
 
 def ingest(
@@ -37,6 +38,8 @@ def ingest(
         help="Height-map chunk side, nodes (--chunked).")] = 1024,
     bin_points: Annotated[int, typer.Option(
         help="Points per XY bin of a scattered cloud (--chunked).")] = 65536,
+    center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
+    units: UnitsOpt = None,
 ) -> None:
     """Read a measurement with a grid source and store it as a tpkern cloud.
 
@@ -49,9 +52,10 @@ def ingest(
         from tpkern.ingest import ingest_chunked
 
         with handle_errors():
-            if columns or resample:
-                raise ValueError("--chunked streams grids and point lists; --columns and "
-                                 "--resample need a whole-file ingest")
+            if columns or resample or center or aperture or flip_z or units:
+                raise ValueError("--chunked streams grids and point lists; --columns, "
+                                 "--resample and the placement options need a whole-file "
+                                 "ingest")
             with progress_bar(False) as progress:
                 done = ingest_chunked(src, out, source=source, chunk=chunk,
                                       bin_points=bin_points, progress=progress,
@@ -62,8 +66,9 @@ def ingest(
                           highlight=False)
         return
     with handle_errors():
-        cloud = load_cloud(src, source, spacing=spacing, columns=columns, resample=resample)
-        save_cloud(cloud, out)
+        cloud = placed(load_cloud(src, source, spacing=spacing, columns=columns,
+                                  resample=resample), center, aperture, flip_z, units)
+        save_cloud(cloud, out)  # the placement rides in the cloud's attributes
     dropouts = int((~np.isfinite(cloud.points).all(axis=1)).sum())
     err_console.print(f"read {len(cloud):,} points ({dropouts:,} dropouts) as {cloud.kind}; "
                       f"wrote {out}", highlight=False)

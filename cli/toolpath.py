@@ -19,7 +19,8 @@ from tpkern.tolerance import fit_to_tolerance
 from tpkern.toolpath import generate_toolpath
 from tpkern.types import Spiral, Tool
 
-from ._common import err_console, handle_errors, load_cloud, nc_options_from, progress_bar
+from ._common import (ApertureOpt, CenterOpt, FlipZOpt, UnitsOpt, err_console, handle_errors,
+                      load_cloud, nc_options_from, placed, progress_bar)
 from .nc import (CSignOpt, DecimalsOpt, MachineOpt, PrecompOpt, Precompensation, RpmOpt, ToleranceOpt, XSignOpt,
                  ZOffsetOpt, ZRefOpt, check_strict, load_profile, print_execution)
 
@@ -102,6 +103,8 @@ def toolpath(
     halo: Annotated[Optional[float], typer.Option(
         help="Tile halo, mm (default: 8 point spacings for the normals, 12 beyond the largest "
              "tool-center shift for the heights). Too small is an error, never a seam.")] = None,
+    center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
+    units: UnitsOpt = None,
     tile_chunks: Annotated[Optional[int], typer.Option(
         help="Tiles of this many store chunks a side, instead of what --memory-limit "
              "picks.")] = None,
@@ -149,10 +152,12 @@ def toolpath(
         limit = parse_bytes(memory_limit)
         if use_tiles(cloud, tiled, limit, scheduler):
             if (normals == "scan-triangulation" or check or strict or clearance_angle or smooth
-                    or tolerance is not None or machine is not None):
+                    or tolerance is not None or machine is not None or center or aperture
+                    or flip_z or units):
                 raise ValueError("tiled runs take plane-fit or quadratic-fit normals; "
                                  "--normals scan-triangulation, --smooth, the cut checks, "
-                                 "--tolerance and --machine need --in-memory")
+                                 "--tolerance, --machine and the placement options need "
+                                 "--in-memory (or place the cloud when ingesting it)")
             with progress_bar(quiet) as progress:
                 summary = generate_toolpath_tiled(
                     cloud, out, tool=tool, spiral=spiral, neighbors=neighbors,
@@ -164,7 +169,8 @@ def toolpath(
                 print_tiled_summary(summary, out, time.perf_counter() - started)
             return
         t = time.perf_counter()
-        data = load_cloud(cloud, source, spacing=spacing)
+        data = placed(load_cloud(cloud, source, spacing=spacing), center, aperture, flip_z,
+                      units, quiet)
         read_s = time.perf_counter() - t
         with progress_bar(quiet) as progress:
             def generate(spiral: Spiral):
