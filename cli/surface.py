@@ -14,13 +14,14 @@ from ._common import err_console, handle_errors
 
 def surface(
     name: Annotated[str, typer.Argument(help="z0 (tilted plane), z1 (b cos cos), sphere, "
-                                        "asphere or xypoly.")],
+                                        "asphere, xypoly or zernike.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Cloud to write: .npy, .xyz, .csv, "
                                       ".txt or .zarr.")],
     param: Annotated[Optional[list[str]], typer.Option(
         "--param", "-p", help="Surface parameter KEY=VALUE, repeatable. z0: alpha (deg); z1: b "
         "(mm); sphere: radius (mm, >0 concave, <0 convex); asphere: radius, conic, a4...a12; "
-        "xypoly: cIJ for the x^I y^J coefficient.")] = None,
+        "xypoly: cIJ for the x^I y^J coefficient; zernike: zJ (mm) for term J, ordering "
+        "(fringe or noll), norm_radius (mm) and a base conic radius, conic.")] = None,
     points: Annotated[Optional[float], typer.Option(
         help="Number of points in the aperture (cartesian: sets h = sqrt(pi R^2 / N)).")] = None,
     spacing: Annotated[Optional[float], typer.Option(help="Cartesian grid spacing, mm.")] = None,

@@ -6,7 +6,8 @@ import numpy as np
 from .accuracy import inverse_offset
 from .errors import ToolpathParameterError
 from .sampling import cartesian_disc, halton_disc, spiral_scan
-from .surfaces import SURFACES, CosineSurface, EvenAsphere, Sphere, TiltedPlane, XYPolynomial
+from .surfaces import (SURFACES, CosineSurface, EvenAsphere, Sphere, TiltedPlane, XYPolynomial,
+                       ZernikeSurface)
 from .surfaces import Surface
 from .types import Cloud
 
@@ -17,7 +18,9 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
     """An analytic surface by name with parameters given as strings (from the command line).
 
     z0: alpha (deg). z1: b (mm). sphere: radius (mm, > 0 concave). asphere: radius, conic,
-    a4, a6, a8, a10, a12. xypoly: terms "c20=1e-3,c02=-1e-3,c21=..." as keys cIJ.
+    a4, a6, a8, a10, a12. xypoly: terms "c20=1e-3,c02=-1e-3,c21=..." as keys cIJ. zernike:
+    zJ (mm, term J), ordering (fringe or noll), norm_radius (mm), and a base conic: radius,
+    conic.
     """
     def number(key, default):
         try:
@@ -43,6 +46,19 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
             if len(key) == 3 and key[0] == "c" and key[1:].isdigit():
                 terms[(int(key[1]), int(key[2]))] = number(key, 0.0)
         surface = XYPolynomial(terms) if terms else XYPolynomial()
+    elif name == "zernike":
+        terms = {}
+        for key in list(params):
+            if key[0] == "z" and key[1:].isdigit():
+                terms[int(key[1:])] = number(key, 0.0)
+        base = params.pop("radius", None)
+        ordering = params.pop("ordering", "fringe").lower()
+        try:
+            surface = ZernikeSurface(terms, number("norm_radius", 10.0), ordering,
+                                     None if base is None else float(base),
+                                     number("conic", 0.0))
+        except ValueError as exc:
+            raise ToolpathParameterError(f"zernike surface: {exc}") from None
     else:
         raise ToolpathParameterError(f"unknown surface {name!r}; choose one of {', '.join(SURFACES)}")
     if params:

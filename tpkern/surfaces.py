@@ -167,8 +167,127 @@ def rake_projected_normal(normal: np.ndarray, x, y, rake_angle: float = 0.0) -> 
     return n_hat / np.linalg.norm(n_hat, axis=-1, keepdims=True)
 
 
+def zernike_index(j: int, ordering: str) -> tuple[int, int]:
+    """(n, m) of Zernike term j (1-based): m > 0 cos(m theta), m < 0 sin(|m| theta).
+
+    "fringe" (University of Arizona / Fringe: by (n + |m|) / 2, then |m| falling, cos before
+    sin: Z4 = 2 rho^2 - 1 focus, Z9 = 6 rho^4 - 6 rho^2 + 1 spherical) or "noll" (the
+    Standard ordering, Noll 1976: by n, then |m| rising; even j cos, odd j sin)."""
+    if j < 1:
+        raise ValueError(f"Zernike index must be >= 1, got {j}")
+    if ordering == "fringe":
+        k = 0
+        d = 0
+        while True:
+            for am in range(d, -1, -1):
+                n = 2 * d - am
+                for m in ((am, -am) if am else (0,)):
+                    k += 1
+                    if k == j:
+                        return n, m
+            d += 1
+    if ordering == "noll":
+        n = 0
+        while (n + 1) * (n + 2) // 2 < j:
+            n += 1
+        first = n * (n + 1) // 2 + 1
+        slots = []
+        for am in range(n % 2, n + 1, 2):
+            slots += [am] if am == 0 else [am, am]
+        am = slots[j - first]
+        return n, (0 if am == 0 else (am if j % 2 == 0 else -am))
+    raise ValueError(f"Zernike ordering must be 'fringe' or 'noll', got {ordering!r}")
+
+
+def _zernike_terms(n: int, m: int, normalised: bool):
+    """Z_n^m as sum_k a_k (rho^2)^p_k Re/Im((u + i v)^|m|): a polynomial in u, v (exact at
+    the centre, where the polar form's derivatives are singular)."""
+    am = abs(m)
+    terms = []
+    for k in range((n - am) // 2 + 1):
+        a = ((-1) ** k * math.factorial(n - k)
+             / (math.factorial(k) * math.factorial((n + am) // 2 - k)
+                * math.factorial((n - am) // 2 - k)))
+        terms.append((a, (n - am) // 2 - k))
+    scale = math.sqrt(2 * (n + 1) / (1 + (m == 0))) if normalised else 1.0
+    return [(scale * a, p) for a, p in terms], am, m < 0
+
+
+def zernike_value_and_gradient(n: int, m: int, u, v, normalised: bool):
+    """Z_n^m at (u, v) (unit-disc coordinates) and its u and v derivatives."""
+    terms, am, use_sin = _zernike_terms(n, m, normalised)
+    w = u + 1j * v
+    r2 = u * u + v * v
+    power = w ** am
+    dpower = am * w ** (am - 1) if am else np.zeros_like(w)
+    angular = power.imag if use_sin else power.real
+    d_ang_du = (dpower.imag if use_sin else dpower.real)
+    d_ang_dv = ((1j * dpower).imag if use_sin else (1j * dpower).real)
+    radial = np.zeros_like(r2)
+    d_radial = np.zeros_like(r2)   # d radial / d(r2)
+    for a, p in terms:
+        radial = radial + a * r2 ** p
+        if p:
+            d_radial = d_radial + a * p * r2 ** (p - 1)
+    value = radial * angular
+    du = 2 * u * d_radial * angular + radial * d_ang_du
+    dv = 2 * v * d_radial * angular + radial * d_ang_dv
+    return value, du, dv
+
+
+@dataclass(frozen=True)
+class ZernikeSurface(Surface):
+    """A base conic plus Zernike terms, as optical design programs define most freeforms:
+    z = conic(radius, conic)(x, y) + sum_j c_j Z_j(x / R_n, y / R_n).
+
+    ``coefficients`` maps the index j to c_j (mm) in ``ordering`` "fringe" (unnormalised,
+    peak 1) or "noll" (the Standard ordering, RMS-normalised: sqrt(2 (n + 1) / (1 + d_m0)));
+    ``norm_radius`` R_n is the normalisation radius, mm. ``radius`` None: no base (a flat).
+    """
+
+    coefficients: dict = field(default_factory=dict)
+    norm_radius: float = 10.0
+    ordering: str = "fringe"
+    radius: float = None
+    conic: float = 0.0
+    name = "zernike"
+
+    def __post_init__(self):
+        if not self.norm_radius > 0:
+            raise ValueError(f"normalisation radius must be > 0 mm, got {self.norm_radius}")
+        if self.ordering not in ("fringe", "noll"):
+            raise ValueError(f"Zernike ordering must be 'fringe' or 'noll', got "
+                             f"{self.ordering!r}")
+        for j in self.coefficients:
+            zernike_index(int(j), self.ordering)
+
+    def _terms(self, x, y):
+        u = np.asarray(x, float) / self.norm_radius
+        v = np.asarray(y, float) / self.norm_radius
+        z = np.zeros(np.broadcast(u, v).shape)
+        du, dv = np.zeros_like(z), np.zeros_like(z)
+        for j, c in self.coefficients.items():
+            n, m = zernike_index(int(j), self.ordering)
+            value, gu, gv = zernike_value_and_gradient(n, m, u, v, self.ordering == "noll")
+            z, du, dv = z + c * value, du + c * gu, dv + c * gv
+        return z, du / self.norm_radius, dv / self.norm_radius
+
+    def height(self, x, y):
+        z, _, _ = self._terms(x, y)
+        if self.radius is not None:
+            z = z + EvenAsphere(self.radius, self.conic).height(x, y)
+        return z
+
+    def gradient(self, x, y):
+        _, fx, fy = self._terms(x, y)
+        if self.radius is not None:
+            bx, by = EvenAsphere(self.radius, self.conic).gradient(x, y)
+            fx, fy = fx + bx, fy + by
+        return fx, fy
+
+
 SURFACES = {"z0": TiltedPlane, "z1": CosineSurface, "sphere": Sphere, "asphere": EvenAsphere,
-            "xypoly": XYPolynomial}
+            "xypoly": XYPolynomial, "zernike": ZernikeSurface}
 
 
 @dataclass(frozen=True)
