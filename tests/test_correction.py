@@ -233,3 +233,21 @@ def test_a_pass_that_fails_while_writing_leaves_no_folder(loop, monkeypatch):
     assert result.exit_code != 0 and "the disc is full" in str(result.exception)
     assert not (tmp / "pass3").exists()
     assert not [p for p in tmp.iterdir() if p.name.startswith(".pass3")]
+
+
+def test_a_scattered_nominal_is_filtered_on_an_internal_lattice():
+    """Filtering needed a gridded nominal: a CAD export's scattered points were refused."""
+    from tpkern.correction import correction_on_part, filter_error
+    from tpkern.sampling import halton_disc
+
+    xy = halton_disc(5.0, 20_000)
+    nominal = tpkern.Cloud(np.column_stack([xy, NOMINAL.height(*xy.T)]), kind="scattered")
+    smooth = 1e-4 * (xy[:, 0] / 5.0) ** 2 + 5e-5 * xy[:, 1] / 5.0   # long waves: kept
+    ripple = 2e-5 * np.sin(2 * np.pi * xy[:, 0] / 0.3)             # 0.3 mm: taken out
+    filtered, report = filter_error(nominal, smooth + ripple, cutoff=0.8, method="gaussian",
+                                    order=2)
+    inner = np.hypot(*xy.T) < 4.0
+    assert np.abs(filtered[inner] - smooth[inner]).max() < 2e-6   # 2 nm of the 20 nm ripple
+    assert report["scattered"]["lattice_spacing_mm"] > 0
+    correction, coverage = correction_on_part(nominal, smooth + ripple, filtered, 0.8)
+    assert np.isfinite(correction).all() and coverage["measured_fraction"] == 1.0

@@ -123,6 +123,8 @@ def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str =
         raise ToolpathParameterError(f"filter {method!r} unknown; choose one of {FILTERS}")
     if method == "none":
         return error.copy(), {"filter": "none", "rejected": np.zeros(len(error), bool)}
+    if nominal.grid is None:
+        return _filter_scattered(nominal, error, cutoff, method, order)
     row, col, shape = grid_indices(nominal)
     image = np.full(shape, np.nan)
     image[row, col] = error
@@ -137,6 +139,42 @@ def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str =
     report.update(cutoff_mm=cutoff, order=order,
                   dropouts=int(np.isnan(error).sum()), dropouts_filled=True)
     return mean[row, col], report
+
+
+def _filter_scattered(nominal: Cloud, error: np.ndarray, cutoff: float, method: str,
+                      order: int) -> tuple[np.ndarray, dict]:
+    """A scattered nominal's error filtered on a lattice: the error interpolated linearly
+    onto a Cartesian lattice at the cloud's point spacing (NaN where no measured nominal
+    point surrounds a node), filtered there like a gridded nominal's, and read back at the
+    nominal points by bilinear interpolation of the filtered lattice."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from .neighbours import typical_spacing
+    from .types import GridInfo
+
+    finite = np.isfinite(nominal.points).all(axis=1)
+    xy = nominal.points[finite, :2]
+    h = typical_spacing(nominal.points[finite])
+    lo = xy.min(axis=0) - h
+    shape = (int(np.ceil((xy[:, 1].max() + h - lo[1]) / h)) + 1,
+             int(np.ceil((xy[:, 0].max() + h - lo[0]) / h)) + 1)
+    gx, gy = np.meshgrid(lo[0] + h * np.arange(shape[1]), lo[1] + h * np.arange(shape[0]))
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    known = finite & np.isfinite(error)
+    samples = np.column_stack([nominal.points[known, :2], error[known]])
+    lattice_error = measured_at(samples, nodes)
+    lattice = Cloud(np.column_stack([nodes, np.zeros(len(nodes))]), kind="grid",
+                    grid=GridInfo((float(lo[0]), float(lo[1])), (h, h), shape))
+    filtered_nodes, report = filter_error(lattice, lattice_error, cutoff, method, order)
+    image = filtered_nodes.reshape(shape)
+    back = RegularGridInterpolator((gy[:, 0], gx[0]), image, bounds_error=False,
+                                   fill_value=np.nan)
+    filtered = np.full(len(error), np.nan)
+    filtered[finite] = back(nominal.points[finite][:, [1, 0]])
+    rejected = np.zeros(len(error), bool)
+    report["rejected"] = rejected
+    report["scattered"] = {"lattice_spacing_mm": h, "lattice_shape": list(shape)}
+    return filtered, report
 
 
 def correction_on_part(nominal: Cloud, error: np.ndarray, filtered: np.ndarray,
