@@ -70,7 +70,8 @@ def error(
 
 
 def correct(
-    nominal: Annotated[Path, typer.Argument(help="Nominal cloud (gridded, for filtering).")],
+    nominal: Annotated[Path, typer.Argument(help="Nominal cloud: a height map (NaN outside the "
+                                            "part) or scattered points (filtered on a lattice).")],
     measured: Annotated[Path, typer.Argument(help="Measured cloud (any grid source).")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the corrected cloud, "
                                       "tool path, program, pictures and report.")],

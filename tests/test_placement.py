@@ -84,3 +84,23 @@ def test_toolpath_of_a_corner_map_with_center_auto(tmp_path):
     # about the map's centre the valid region would cover a fraction of that
     r_out = float(re.search(r"r_out\s+([0-9.]+)\s+mm", result.output).group(1))
     assert 0.15 < r_out <= 0.2
+
+
+def test_vendor_map_through_surfalize_is_centred_within_a_pixel(tmp_path):
+    """Vendor files come with their origin at a corner; --center auto puts the valid region
+    on the axis."""
+    surfalize = pytest.importorskip("surfalize")
+    n, h_um = 120, 2.0
+    x = np.arange(n) * h_um
+    gx, gy = np.meshgrid(x, x)
+    z_um = 0.01 + 1e-5 * (gx - 70.0) ** 2
+    z_um[np.hypot(gx - 70.0, gy - 150.0) > 60.0] = np.nan  # a valid disc off the map's centre
+    surfalize.Surface(z_um, h_um, h_um).save(str(tmp_path / "scan.sdf"))
+    result = RUNNER.invoke(app, ["ingest", str(tmp_path / "scan.sdf"), "-o",
+                                 str(tmp_path / "placed.zarr"), "--center", "auto"])
+    assert result.exit_code == 0, result.output
+    cloud = read_cloud(tmp_path / "placed.zarr")
+    xy = cloud.points[np.isfinite(cloud.points[:, 2]), :2]
+    middle = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+    assert np.abs(middle).max() <= h_um * 1e-3  # one pixel, mm
+    assert np.allclose(cloud.attrs["placement"]["center_mm"], (0.070, 0.150), atol=h_um * 1e-3)
