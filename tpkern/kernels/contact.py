@@ -16,6 +16,7 @@ import math
 import taichi as ti
 
 from .hashgrid import KMAX
+from .householder import reflect_column
 
 TERMS = 15  # degree 4 in u, v
 WINDOW_SAMPLES = 17
@@ -72,22 +73,8 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         # Householder QR, the reflections applied to b as well: b becomes Q^T b
         diag = ti.Vector.zero(ti.f64, TERMS)
         for j in range(TERMS):
-            norm2 = 0.0
-            for i in range(j, k):
-                norm2 += d[i, j] * d[i, j]
-            alpha = -ti.sqrt(norm2)
-            if d[j, j] < 0:
-                alpha = -alpha
-            d[j, j] -= alpha
+            alpha, vv = reflect_column(d, j, k, TERMS)
             diag[j] = alpha
-            vv = norm2 - 2.0 * alpha * (d[j, j] + alpha) + alpha * alpha
-            for c in range(j + 1, TERMS):
-                s = 0.0
-                for i in range(j, k):
-                    s += d[i, j] * d[i, c]
-                f = 2.0 * s / vv
-                for i in range(j, k):
-                    d[i, c] -= f * d[i, j]
             s = 0.0
             for i in range(j, k):
                 s += d[i, j] * b[i]

@@ -12,6 +12,7 @@ number whose square would cost digits. Reference: Golub & Van Loan, Matrix Compu
 import taichi as ti
 
 from .hashgrid import KMAX
+from .householder import reflect_column
 
 TERMS = 10
 
@@ -42,23 +43,9 @@ def cubic_fit_weights(center_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         diag = ti.Vector.zero(ti.f64, TERMS)
         vnorm2 = ti.Vector.zero(ti.f64, TERMS)
         for j in range(TERMS):
-            norm2 = 0.0
-            for i in range(j, k):
-                norm2 += d[i, j] * d[i, j]
-            alpha = -ti.sqrt(norm2)
-            if d[j, j] < 0:
-                alpha = -alpha
-            d[j, j] -= alpha
+            alpha, vv = reflect_column(d, j, k, TERMS)
             diag[j] = alpha
-            vv = norm2 - 2.0 * alpha * (d[j, j] + alpha) + alpha * alpha  # |d[j:, j]|^2 now
             vnorm2[j] = vv
-            for c in range(j + 1, TERMS):
-                s = 0.0
-                for i in range(j, k):
-                    s += d[i, j] * d[i, c]
-                f = 2.0 * s / vv
-                for i in range(j, k):
-                    d[i, c] -= f * d[i, j]
         # R^T y = e0 (R[i, c] = d[i, c] above the diagonal, diag[i] on it)
         y = ti.Vector.zero(ti.f64, KMAX)
         for c in range(TERMS):
