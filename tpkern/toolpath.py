@@ -230,7 +230,7 @@ def resolve_methods(interp: str, normals: Optional[str], neighbors: Optional[int
 
 
 ZONE_TOLERANCE_NM = 0.02   # the cubic fit may differ from the exact solve by this much
-ZONE_NOISE_FACTOR = 4.0    # ... or by this many times the path's point-to-point noise
+ZONE_NOISE_FACTOR = 5.0    # ... or by this many times the two estimates' noise
 ZONE_STRIDE = 3            # ring checks solve every 3rd spiral point of the ring
 ZONE_CLEAN_RINGS = 2       # ... and stop after this many clean rings in a row
 
@@ -244,8 +244,8 @@ def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing:
     at the axis) and cubic-fit heights, ``solve(rows)`` the exact global contact heights of
     those spiral points. The zone grows ring by ring while the cubic fit differs from the
     exact solve on the ring's points (every ZONE_STRIDE-th) by more than ZONE_TOLERANCE_NM
-    or ZONE_NOISE_FACTOR times the path's point-to-point noise there (a measured cloud's
-    noise makes the two fits differ by that much, and must not inflate the zone); it stops
+    or ZONE_NOISE_FACTOR times the two estimates' point-to-point noise there (a measured
+    cloud's noise makes the two fits differ by that much, and must not inflate the zone); it stops
     after ZONE_CLEAN_RINGS clean rings in a row. Measured on the cloud, this catches what a
     formula of the causes misses: the hole a rake angle leaves, folds of the tool-center
     cloud, the band where its height field is singular near the axis. ``outer`` is the
@@ -263,9 +263,12 @@ def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing:
         ring = members[::ZONE_STRIDE]
         bad = np.zeros(0, dtype=bool)
         if ring.size:
-            noise = path_noise_nm(z_fit[members]) * 1e-6
+            exact = solve(ring)
+            # the two estimates' own noise (the fit's along the path, the solve's along the
+            # ring's points): their difference spreads by the root sum of squares
+            noise = np.hypot(path_noise_nm(z_fit[members]), path_noise_nm(exact)) * 1e-6
             threshold = max(ZONE_TOLERANCE_NM * 1e-6, ZONE_NOISE_FACTOR * noise)
-            bad = np.abs(solve(ring) - z_fit[ring]) > threshold
+            bad = np.abs(exact - z_fit[ring]) > threshold
         if bad.any():
             clean = 0
             radius = float(rho[ring[bad]].max()) + width
