@@ -51,8 +51,8 @@ from .progress import ProgressCallback
 from .schedulers import KERNEL_LOCK, Scheduler
 from .spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
 from .tool_center import tool_center_cloud
-from .toolpath import (AXIS_FIT_POINTS, axis_slope2, axis_zone_from, folded_reach, grown_zone,
-                       resolve_methods)
+from .toolpath import (AXIS_FIT_POINTS, SolvedRows, axis_slope2, axis_zone_from, folded_reach,
+                       grown_zone, resolve_methods)
 from .types import PathSummary, Spiral, Tool, ToolPath, typical_angle_step
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
@@ -545,15 +545,15 @@ class TiledRun:
                                                   index=index, spacing=spacing)
 
             rho = np.hypot(xy[:, 0], xy[:, 1])
-            zone, reach = grown_zone(rho, z_fit, lambda r: solve(xy[r])[0], start, spacing,
-                                     spiral.r_out)
+            solved = SolvedRows(solve, xy)
+            zone, reach = grown_zone(rho, z_fit, solved.heights, start, spacing, spiral.r_out)
             if reach < gather or gather >= 0.5 * spiral.r_out:
                 break
             gather *= 2.0
         inside = np.flatnonzero(rho < zone)
         if inside.size == 0:
             return 0
-        z, contact = solve(xy[inside])
+        z, contact = solved(inside)
         write_rows(path_rows, rows[inside], np.column_stack([z, contact]))
         return int(inside.size)
 

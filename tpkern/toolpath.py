@@ -177,12 +177,13 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                                           spacing=spacing)
 
         rho = np.hypot(xy[:, 0], xy[:, 1])
-        zone_radius, _ = grown_zone(rho, z, lambda rows: solve(xy[rows])[0],
+        solved = SolvedRows(solve, xy)
+        zone_radius, _ = grown_zone(rho, z, solved.heights,
                                     axis_zone_radius(surface, centers, tool, points),
                                     spacing, spiral.r_out)
         near = np.flatnonzero(rho < zone_radius)
         if near.size:
-            z[near], contact[near] = solve(xy[near])
+            z[near], contact[near] = solved(near)
         axis_zone = int(near.size)
     timings["interpolation"] = time.perf_counter() - t
 
@@ -233,6 +234,28 @@ ZONE_TOLERANCE_NM = 0.02   # the cubic fit may differ from the exact solve by th
 ZONE_NOISE_FACTOR = 5.0    # ... or by this many times the two estimates' noise
 ZONE_STRIDE = 3            # ring checks solve every 3rd spiral point of the ring
 ZONE_CLEAN_RINGS = 2       # ... and stop after this many clean rings in a row
+
+
+class SolvedRows:
+    """Exact contact solves of spiral points by row, each point solved once: the zone's ring
+    checks solve some of the points the zone then holds (a point's solve does not depend on
+    the others solved with it)."""
+
+    def __init__(self, solve, xy: np.ndarray):
+        self.solve, self.xy = solve, xy
+        self.z = np.full(len(xy), np.nan)
+        self.contact = np.full((len(xy), 3), np.nan)
+        self.done = np.zeros(len(xy), dtype=bool)
+
+    def __call__(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        todo = rows[~self.done[rows]]
+        if todo.size:
+            self.z[todo], self.contact[todo] = self.solve(self.xy[todo])
+            self.done[todo] = True
+        return self.z[rows], self.contact[rows]
+
+    def heights(self, rows: np.ndarray) -> np.ndarray:
+        return self(rows)[0]
 
 
 def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing: float,
