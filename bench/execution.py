@@ -1,6 +1,7 @@
 """What the machine cuts: each dialect's program, as written, executed as its controller runs it.
 
-    python bench/execution.py [--points 1e6] [--steps 2 1 0.5 0.25] [--plot docs/execution_vs_radius.png]
+    python bench/execution.py [--points 1e6] [--steps 2 1 0.5 0.25]
+                              [--plot docs/execution_vs_radius.png]
 
 The case of the issue: z1 b = 1 (the seed's Test B: z1 is the tool-center surface, the cloud
 its exact inverse offset), a disc-12 grid, r_T = 1 mm, r_out = 10 mm, feed 0.1 mm/rev. For
@@ -56,7 +57,8 @@ def read_back(text: str, dialect: str):
         positions = np.column_stack([first, rows[0::2]])
         velocities = np.column_stack([np.zeros(3), rows[1::2]])
         return positions, velocities
-    return np.column_stack([first, np.array([XZC.fullmatch(l).groups() for l in body], float).T]), None
+    rows = np.array([XZC.fullmatch(line).groups() for line in body], float).T
+    return np.column_stack([first, rows]), None
 
 
 def evaluate(path, dialect, precompensate, decimals, folder: Path):

@@ -104,3 +104,14 @@ def test_vendor_map_through_surfalize_is_centred_within_a_pixel(tmp_path):
     middle = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
     assert np.abs(middle).max() <= h_um * 1e-3  # one pixel, mm
     assert np.allclose(cloud.attrs["placement"]["center_mm"], (0.070, 0.150), atol=h_um * 1e-3)
+
+
+def test_bad_placement_options_name_the_option(tmp_path):
+    path, h = corner_map(tmp_path)
+    for args, message in ((["--center", "middle"], "--center 'middle'"),
+                          (["--aperture", "-1"], "--aperture must be > 0"),
+                          (["--units", "furlong"], "--units 'furlong'")):
+        result = RUNNER.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "x.zarr"),
+                                     "--spacing", str(h), *args])
+        assert result.exit_code == 1 and message in " ".join(result.output.split()), args
+        assert not (tmp_path / "x.zarr").exists()

@@ -88,19 +88,10 @@ def _eval(coef, scale, z0, centers, xy, direction):
 
 
 def _value(coef, scale, z0, centers, xy):
-    """The fit's height at ``xy`` (what the searches need: no derivatives), by powers built
-    once per call."""
+    """The fit's height at ``xy`` (what the searches need: no derivatives)."""
     u = (xy[:, 0] - centers[:, 0]) / scale
     v = (xy[:, 1] - centers[:, 1]) / scale
-    up = [np.ones_like(u), u]
-    vp = [np.ones_like(v), v]
-    for _ in range(DEGREE - 1):
-        up.append(up[-1] * u)
-        vp.append(vp[-1] * v)
-    f = np.zeros_like(u)
-    for k, (px, py) in enumerate(POWERS):
-        f += coef[:, k] * up[px] * vp[py]
-    return f + z0
+    return np.einsum("mk,mk->m", _design(u, v), coef) + z0
 
 
 def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
@@ -219,8 +210,8 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
     COARSE_SAMPLES angles, the surface under each sample taken from the tangent plane of the
     nearest cloud point (its normal): a few nm off, enough to rank the contacts. The
     CANDIDATES best local maxima of that scan (distinct ones: a sloped surface can touch
-    both ends of the nose) are each refined by :func:`contact_heights` on degree-4 fits
-    centred there, and the highest wins: the tool may not dip below the surface anywhere
+    both ends of the nose) are each refined by :func:`contact_heights_kernel` on degree-4
+    fits centred there, and the highest wins: the tool may not dip below the surface anywhere
     along its edge, so a local search that starts at the wrong end would gouge.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
@@ -253,8 +244,8 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
         top = g[rows, ranked[:, 0]]
         for c in range(CANDIDATES):
             # a lower peak is refined only when the scan's error could hide the order:
-            # tangent planes err by ~h^2 / 2 per unit curvature, taken as 1/mm (a surface
-            # curved more than that is beyond a nose of r_T >= 1 mm anyway) with margin 2
+            # tangent planes err by ~h^2 / 2 per unit curvature; margin = h^2 allows twice
+            # that at a curvature of 1/mm
             close = g[rows, ranked[:, c]] >= top - margin
             valid[c, part] = peak[rows, ranked[:, c]] & close
             guesses[c, part] = arc[rows, ranked[:, c]]

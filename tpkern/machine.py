@@ -16,8 +16,8 @@ whose numbers are placeholders, not any vendor's):
 From the executed trajectory (tpkern.trajectory) the peak velocity, acceleration and jerk of
 every axis are measured over the cut, where the limits are checked, and apart over the
 lead-in and lead-out, which start from and stop at rest in the air (reported, not checked:
-the controller's own limits shape a start). At spindle speed n the times scale as 1/n, so velocity grows as n, acceleration as
-n^2 and jerk as n^3: the highest speed within every limit follows in closed form. The band a
+the controller's own limits shape a start). At spindle speed n the times scale as 1/n, so
+velocity grows as n, acceleration as n^2 and jerk as n^3: the highest speed within every limit follows in closed form. The band a
 program needs is the frequency below which 99.9 % of Z's motion energy lies (Z sampled at the
 knots over the cut, its mean and linear trend removed).
 """

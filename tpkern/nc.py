@@ -42,7 +42,6 @@ def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list
 
 def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int = 0) -> list[str]:
     """Header lines that say how the controller moves through the section, and why."""
-    lead = lead_points
     facts = {"linear": ["motion: straight lines between the points (G01), the cut is the "
                         "chord of the path between them"],
              "bspline": [f"motion: uniform cubic B-spline through way points (P(n-1) + 4 P(n) "
@@ -53,8 +52,8 @@ def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int 
              "hermite": ["motion: PVT cubics through every point with velocities of the C2 "
                          "spline through the points (mm/s and deg/s: Coord[x].FeedTime = "
                          "1000 ms)"]}[trajectory]
-    if lead:
-        facts.append(f"lead-in and lead-out: {lead} points each on the spiral continued "
+    if lead_points:
+        facts.append(f"lead-in and lead-out: {lead_points} points each on the spiral continued "
                      "beyond the cut ends, Z lifted above the path, so the controller's start "
                      "and stop curves run in the air")
     return facts

@@ -405,8 +405,9 @@ def rake_table(sizes: Sizes, echo: Optional[Callable[[str], None]] = None) -> li
              "path's time and its ratio to β = 0 on the same cloud.", "",
              _row("surface", *(f"β {r:+g}°" for r in sizes.rakes)),
              _row("---", *("---" for _ in sizes.rakes))]
-    for line in lines:
-        echo and echo(line)
+    if echo:
+        for line in lines:
+            echo(line)
     for name, surface in surfaces.items():
         points = surface.sample(xy)
         cells, base = {}, None
@@ -422,7 +423,8 @@ def rake_table(sizes: Sizes, echo: Optional[Callable[[str], None]] = None) -> li
             ratio = f" ({seconds / base:.2f}×)" if base and rake != 0 else ""
             cells[rake] = f"{e.max():.4f} / {e.mean():.5f}, {seconds:.1f} s{ratio}"
         lines.append(_row(name, *(cells[r] for r in sizes.rakes)))
-        echo and echo(lines[-1])
+        if echo:
+            echo(lines[-1])
     return lines + [""]
 
 

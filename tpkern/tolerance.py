@@ -19,7 +19,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .errors import ToolpathParameterError
-from .trajectory import error_order, programmed_axes, segment_errors
+from .trajectory import error_order, executed_errors, programmed_axes, segment_errors
 from .types import Spiral, ToolPath
 
 TARGET_FRACTION = 0.7      # aim the model's error at this fraction of the budget
@@ -102,7 +102,7 @@ def fit_to_tolerance(generate: Callable[[Spiral], ToolPath], spiral: Spiral, tra
         errors = segment_errors(path, program, decimals=decimals)
         worst = float(errors.max()) if errors.size else 0.0
         if worst <= tolerance_nm:
-            mean = float(segment_mean(path, program, decimals))
+            mean = executed_errors(path, program, decimals=decimals)["e_mean"]
             return ToleranceResult(path, decimals, {"e_max": worst, "e_mean": mean}, rounds)
         if rounds == MAX_ROUNDS:
             break
@@ -138,8 +138,3 @@ def order_key(trajectory: str, precompensation: str) -> str:
         return "bspline-none"
     return "other"
 
-
-def segment_mean(path: ToolPath, program, decimals: int) -> float:
-    from .trajectory import executed_errors
-
-    return executed_errors(path, program, decimals=decimals)["e_mean"]

@@ -179,8 +179,8 @@ def lead_in_out(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float) -> tup
     spiral would cross the axis). Z follows the path's own expansion at its end to third
     order (the cubic through its last four points), so Z joins the cut with its slope,
     curvature and third derivative, and rises above it by lift (j / N)^4, lift =
-    max(LEAD_LIFT_MM, twice the fourth-order term the expansion leaves out over the lead). The controller's start and stop
-    curves run in the air, and the exact pre-compensation, which rings where a sequence
+    max(LEAD_LIFT_MM, twice the fourth-order term the expansion leaves out over the lead).
+    The controller's start and stop curves run in the air, and the exact pre-compensation, which rings where a sequence
     changes law (it decays by 2 - sqrt(3) per point), sees no corner at the cut's ends.
     """
     n = C.shape[0]
