@@ -44,7 +44,7 @@ def z1_case(n, interp, normals=None):
     t = time.perf_counter()
     path = tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(feed=0.01), interp=interp,
                                     normals=normals)
-    report(f"z1 b = 3, {n:.2g} Cartesian, {interp}, {path.stats['normals']} normals", path,
+    report(f"z1 b = 3, {n:.2g} Cartesian, {interp}, {path.stats.normals} normals", path,
            CosineSurface(3.0).height(path.x, path.y), time.perf_counter() - t)
 
 

@@ -4,24 +4,25 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Optional
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from tpkern.ingest import ingest_file
+from tpkern.placement import Placement
 from tpkern.registry import get_registry
 
-from ._common import (ApertureOpt, CenterOpt, FlipZOpt, UnitsOpt, err_console, handle_errors,
-                      load_cloud, placed, progress_bar, save_cloud)
+from ._common import handle_errors, progress_bar
+from .options import ApertureOpt, CenterOpt, FlipZOpt, SourceOpt, UnitsOpt
+from .summary import say
 
 
 def ingest(
     src: Annotated[Path, typer.Argument(help="Measurement or CAD file (X3P, gridded .npy, ...).")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Cloud to write: .zarr (or .npy, "
                                       ".xyz, .csv, .txt, or .x3p for gridded clouds).")],
-    source: Annotated[Optional[str], typer.Option(
-        help="Grid source to read with; default: guessed from the file.")] = None,
+    source: SourceOpt = None,
     spacing: Annotated[Optional[float], typer.Option(
         help="Grid spacing, mm, for sources that need it (gridded .npy).")] = None,
     columns: Annotated[Optional[str], typer.Option(
@@ -29,7 +30,7 @@ def ingest(
              "header.")] = None,
     resample: Annotated[Optional[float], typer.Option(
         help="Spiral probe: resample the scan onto a Cartesian grid of this spacing, mm (then "
-             "use --neighbors 13 for the tool path).")] = None,
+             "use --neighbours 13 for the tool path).")] = None,
     chunked: Annotated[bool, typer.Option(
         help="Write a chunked store for tiled processing, streaming the input (.npy rows "
              "and ASCII lines in blocks, X3P rows): grids become a height map, point lists "
@@ -48,30 +49,19 @@ def ingest(
 
     Example: tpkern ingest scan.x3p -o scan.zarr --chunked
     """
+    with handle_errors(), progress_bar(not chunked) as progress:
+        done = ingest_file(src, out, source=source, chunked=chunked,
+                           placement=Placement(center, aperture, flip_z, units), chunk=chunk,
+                           bin_points=bin_points, progress=progress, spacing=spacing,
+                           columns=columns, resample=resample)
+    if done["placement"]:
+        say(done["placement"])
     if chunked:
-        from tpkern.ingest import ingest_chunked
-
-        with handle_errors():
-            if columns or resample or center or aperture or flip_z or units:
-                raise ValueError("--chunked streams grids and point lists; --columns, "
-                                 "--resample and the placement options need a whole-file "
-                                 "ingest")
-            with progress_bar(False) as progress:
-                done = ingest_chunked(src, out, source=source, chunk=chunk,
-                                      bin_points=bin_points, progress=progress,
-                                      spacing=spacing)
-        err_console.print(f"wrote {done['points']:,} points to {out} as a "
-                          f"{done['layout']} store"
-                          + ("" if done["streamed"] else " (the source was read whole)"),
-                          highlight=False)
-        return
-    with handle_errors():
-        cloud = placed(load_cloud(src, source, spacing=spacing, columns=columns,
-                                  resample=resample), center, aperture, flip_z, units)
-        save_cloud(cloud, out)  # the placement rides in the cloud's attributes
-    dropouts = int((~np.isfinite(cloud.points).all(axis=1)).sum())
-    err_console.print(f"read {len(cloud):,} points ({dropouts:,} dropouts) as {cloud.kind}; "
-                      f"wrote {out}", highlight=False)
+        say(f"wrote {done['points']:,} points to {out} as a {done['layout']} store"
+            + ("" if done["streamed"] else " (the source was read whole)"))
+    else:
+        say(f"read {done['points']:,} points ({done['dropouts']:,} dropouts) as "
+            f"{done['kind']}; wrote {out}")
 
 
 def plugins() -> None:

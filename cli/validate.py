@@ -3,16 +3,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from tpkern import runtime
 from tpkern.validation import validate_tables
 
-from ._common import handle_errors, progress_bar
+from ._common import handle_errors, progress_bar, start_backend
+from .options import ArchOpt
 
 
 def validate(
@@ -20,8 +20,7 @@ def validate(
         help="Cloud size N (disc of radius 12 mm, h = sqrt(144 pi / N)). The paper's sizes: "
              "2.5e5, 1e6, 4e6, 16e6 (Table 2 is at 4e6).")] = 2.5e5,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
-    arch: Annotated[Optional[str], typer.Option(
-        help="Kernel backend: cpu, cuda or auto (default: env TPKERN_ARCH, else cpu).")] = None,
+    arch: ArchOpt = None,
     all_tables: Annotated[bool, typer.Option(
         "--all", help="Recompute Tables 1-5, Figs. 6, 9, 10 and the noise study at the "
              "paper's sizes into a Markdown report with PNG figures (about 15 min on 2 "
@@ -42,13 +41,13 @@ def validate(
         from tpkern.report import write_report
 
         with handle_errors():
-            runtime.init(arch)
+            start_backend(arch)
             with progress_bar(False) as progress:
                 report = write_report(out, quick=quick, progress=progress)
         typer.echo(f"wrote {report}")
         return
     with handle_errors():
-        runtime.init(arch)
+        start_backend(arch)
         with progress_bar(as_json) as progress:
             rows = validate_tables(points, progress=progress)
     if as_json:

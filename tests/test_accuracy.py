@@ -24,7 +24,7 @@ def test_z1_linear_error_is_the_interpolation_bound(arch, b):
     assert abs(e["e_max"] - bound) / bound < 0.005
     # e_mean within 2 % of the faithful scipy implementation (70.52 and 24.53 nm)
     assert e["e_mean"] == pytest.approx({3.0: 70.52, 1.0: 24.53}[b], rel=0.02)
-    assert len(path) == 360001 and path.stats["points_dropped"] == 0
+    assert len(path) == 360001 and path.stats.points_dropped == 0
 
 
 def test_z0_tilted_plane_linear(arch):
@@ -96,7 +96,7 @@ def test_cubic_mode_beats_linear_to_the_edge(arch):
     exact = tpkern.surfaces.CosineSurface(3.0).height(plane.x, plane.y)
     assert path_errors(plane.z, exact)["e_max"] < 32.0
     quadratic = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic")  # the default
-    assert quadratic.stats["normals"] == "quadratic-fit"
+    assert quadratic.stats.normals == "quadratic-fit"
     exact = tpkern.surfaces.CosineSurface(3.0).height(quadratic.x, quadratic.y)
     assert path_errors(quadratic.z, exact)["e_max"] < 0.2
 
@@ -107,7 +107,7 @@ def test_high_order_mode_is_sub_nanometre_where_linear_is_209_nm(arch):
     exact = tpkern.surfaces.CosineSurface(3.0).height(path.x, path.y)
     e = path_errors(path.z, exact)
     assert e["e_max"] < 0.2 and e["e_mean"] < 0.05
-    assert path.stats["normals"] == "quadratic-fit" and path.stats["neighbors"] == 9
+    assert path.stats.normals == "quadratic-fit" and path.stats.neighbours == 9
     # the contact points lie r_T from the tool center
     dist = np.sqrt((path.x - path.cx) ** 2 + (path.y - path.cy) ** 2 + (path.z - path.cz) ** 2)
     assert np.abs(dist - 1.0).max() < 1e-12

@@ -133,7 +133,6 @@ def small_cloud(tmp_path):
     (["--feed", "-0.01"], "feed must be > 0"),
     (["--neighbors", "2"], "neighbours k_n must lie in 3...32"),
     (["--r-out", "5"], "covers radius"),
-    (["--interp", "quintic"], "interpolation 'quintic' is not available"),
 ])
 def test_bad_parameters_fail_cleanly(tmp_path, small_cloud, args, message):
     out = tmp_path / "p.csv"
@@ -242,9 +241,27 @@ def test_help_and_version():
     assert "--tool-radius" in run("toolpath", "--help").output
 
 
-def test_unknown_arch_is_a_clean_error(small_cloud, tmp_path):
-    result = run("toolpath", small_cloud, "-o", tmp_path / "p.csv", "--arch", "tpu")
-    assert result.exit_code == 1 and "arch must be one of" in result.output
+@pytest.mark.parametrize("option, value", [("--arch", "tpu"), ("--interp", "quintic"),
+                                           ("--normals", "guess"), ("--z-reference", "top")])
+def test_a_choice_outside_its_list_is_a_usage_error(small_cloud, tmp_path, option, value):
+    """The method and backend options were free strings, checked deep in the library."""
+    result = run("toolpath", small_cloud, "-o", tmp_path / "p.csv", option, value)
+    flat = " ".join(result.output.split())
+    assert result.exit_code == 2 and f"'{value}' is not one of" in flat
+    assert not (tmp_path / "p.csv").exists()
+
+
+def test_the_library_refuses_unknown_methods_and_backends():
+    from tpkern import runtime
+    from tpkern.errors import BackendError, ToolpathParameterError
+    from tpkern.method import resolve_method
+
+    with pytest.raises(ToolpathParameterError, match="interpolation 'quintic' is not available"):
+        resolve_method("quintic")
+    with pytest.raises(ToolpathParameterError, match="normal method 'guess' is not available"):
+        resolve_method("cubic", "guess")
+    with pytest.raises(BackendError, match="arch must be one of"):
+        runtime.init("tpu")
 
 
 def test_tpkern_arch_is_read_when_arch_is_not_given(tmp_path):

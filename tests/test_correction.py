@@ -225,7 +225,7 @@ def test_a_pass_that_fails_while_writing_leaves_no_folder(loop, monkeypatch):
     def broken_plot(*args, **kwargs):
         raise RuntimeError("the disc is full")
 
-    monkeypatch.setattr(sys.modules["tpkern_cli.correct"], "plot_form_error", broken_plot)
+    monkeypatch.setattr(sys.modules["tpkern.plots"], "plot_form_error", broken_plot)
     result = CliRunner().invoke(app, ["correct", str(tmp / "nominal.zarr"),
                                       str(tmp / "measured.zarr"), "-o", str(tmp / "pass3"),
                                       "--tool-radius", "0.5", "--feed", "0.05", "--r-out", "10",

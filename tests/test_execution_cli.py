@@ -73,7 +73,7 @@ def test_export_refuses_a_program_over_the_budget_and_writes_nothing(cloud):
                   "--tolerance", "1")
     flat = " ".join(refused.output.split())
     assert refused.exit_code == 1 and "over the 1 nm budget" in flat
-    assert "--tolerance 1" in flat and not (cloud / "p.nc").exists()
+    assert "a tolerance of 1 nm" in flat and not (cloud / "p.nc").exists()
 
 
 def test_export_records_the_program_and_simulate_cuts_with_its_motion(cloud):
@@ -120,7 +120,7 @@ def test_machine_profile_report_and_strict(cloud, tmp_path):
 def test_tolerance_without_a_dialect_is_an_error(cloud, tmp_path):
     result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "p.csv", "--tolerance", "1",
                  *COMMON)
-    assert result.exit_code == 1 and "give --dialect" in " ".join(result.output.split())
+    assert result.exit_code == 1 and "name a dialect" in " ".join(result.output.split())
 
 
 def test_csv_paths_carry_their_tool_to_export_and_simulate(cloud, tmp_path):

@@ -68,7 +68,7 @@ def test_center_given_aperture_flip_and_units():
                        -xy[:, 0][np.hypot(*(xy * 1e3 - 1.0).T) <= 0.5] * 1e-3 * 1e3)
     assert np.isnan(placed.points[np.hypot(*placed.points[:, :2].T) > 0.5, 2]).all()
     assert placed.attrs["placement"]["units"] == "m"
-    with pytest.raises(tpkern.ToolpathParameterError, match="--units"):
+    with pytest.raises(tpkern.ToolpathParameterError, match="units 'furlong'"):
         place(cloud, units="furlong")
 
 
@@ -108,9 +108,9 @@ def test_vendor_map_through_surfalize_is_centred_within_a_pixel(tmp_path):
 
 def test_bad_placement_options_name_the_option(tmp_path):
     path, h = corner_map(tmp_path)
-    for args, message in ((["--center", "middle"], "--center 'middle'"),
-                          (["--aperture", "-1"], "--aperture must be > 0"),
-                          (["--units", "furlong"], "--units 'furlong'")):
+    for args, message in ((["--center", "middle"], "center 'middle'"),
+                          (["--aperture", "-1"], "aperture must be > 0"),
+                          (["--units", "furlong"], "units 'furlong'")):
         result = RUNNER.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "x.zarr"),
                                      "--spacing", str(h), *args])
         assert result.exit_code == 1 and message in " ".join(result.output.split()), args

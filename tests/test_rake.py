@@ -70,7 +70,7 @@ def test_default_path_meets_the_global_envelope_near_the_axis(sloped_cloud, surf
     exact = exact_envelope_height(surface, np.column_stack([path.x, path.y])[keep], 1.0, rake)
     e = np.abs(path.z[keep] - exact) * 1e6
     assert e.max() <= 0.1, (e.max(), rho[keep][np.argmax(e)])
-    assert path.stats["axis_zone_radius"] > 0
+    assert path.stats.axis_zone_radius > 0
 
 
 def test_contact_kernel_is_the_numpy_solve():

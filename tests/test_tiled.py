@@ -65,13 +65,13 @@ def test_height_map_tiles_give_the_in_memory_path(grid_store, tmp_path):
     out = tmp_path / "tiled.zarr"
     summary = generate_toolpath_tiled(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1,
                                       interp="linear")
-    assert summary.stats["tiles"][0] >= 16 and summary.stats["tiles"][1] >= 16
+    assert summary.stats.tiles["tiles"][0] >= 16 and summary.stats.tiles["tiles"][1] >= 16
     in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=TOOL, spiral=SPIRAL,
                                          interp="linear")
     tiled = read_toolpath(out)
     assert_same_path(tiled, in_memory)
-    assert summary.stats["points_used"] == in_memory.stats["points_used"]
-    assert summary.stats["covered_radius"] == in_memory.stats["covered_radius"]
+    assert summary.stats.points_used == in_memory.stats.points_used
+    assert summary.stats.covered_radius == in_memory.stats.covered_radius
     assert not out.with_name(f".{out.name}.tpkern-work.zarr").exists()  # cleaned up
 
 
@@ -85,9 +85,9 @@ def test_cubic_and_high_order_tiles_give_the_in_memory_path(grid_store, tmp_path
                                       interp=interp)
     in_memory = tpkern.generate_toolpath(read_cloud(grid_store), tool=tool, spiral=SPIRAL,
                                          interp=interp)
-    assert summary.stats["normals"] == in_memory.stats["normals"] == "quadratic-fit"
-    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"]
-    assert (summary.stats["axis_contact_points"] > 0) == (interp == "high-order")
+    assert summary.stats.normals == in_memory.stats.normals == "quadratic-fit"
+    assert summary.stats.axis_contact_points == in_memory.stats.axis_contact_points
+    assert (summary.stats.axis_contact_points > 0) == (interp == "high-order")
     assert_same_path(read_toolpath(out), in_memory)
     surface = CosineSurface(1.0)  # the contact points lie on the surface (1 nm)
     assert np.abs(in_memory.cz - surface.height(in_memory.cx, in_memory.cy)).max() < 1e-6
@@ -108,8 +108,8 @@ def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path, rake):
                                       interp="high-order")
     in_memory = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=SPIRAL,
                                          interp="high-order")
-    assert summary.stats["tiles"][0] >= 9
-    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"] > 0
+    assert summary.stats.tiles["tiles"][0] >= 9
+    assert summary.stats.axis_contact_points == in_memory.stats.axis_contact_points > 0
     assert_same_path(read_toolpath(out), in_memory)
 
 
@@ -130,7 +130,7 @@ def test_a_dropout_at_the_axis_in_tiles_gives_the_in_memory_path(tmp_path):
     summary = generate_toolpath_tiled(store, out, tool=tool, spiral=SPIRAL, tile_units=4,
                                       halo=0.8)  # the hole: spiral points see across it
     in_memory = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=SPIRAL)
-    assert summary.stats["axis_contact_points"] == in_memory.stats["axis_contact_points"] > 0
+    assert summary.stats.axis_contact_points == in_memory.stats.axis_contact_points > 0
     assert_same_path(read_toolpath(out), in_memory)
 
 
@@ -139,7 +139,7 @@ def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
 
     run = TiledRun(grid_store, tmp_path / "p.csv", tool=TOOL, spiral=SPIRAL, tile_units=1,
                    interp="linear")
-    run._open_work()
+    run.open_work()
     for tile in run.tiles:
         normals_task(run.job, tile)
     tiled = np.asarray(zarr.open_group(run.job.work)["center"][...]).reshape(-1, 3)
@@ -158,7 +158,7 @@ def test_scattered_bins_give_the_in_memory_path(tmp_path):
     assert open_chunked(store).units[0] * open_chunked(store).units[1] >= 16
     out = tmp_path / "tiled.csv"
     summary = generate_toolpath_tiled(store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
-    assert summary.stats["tiles"][0] >= 16
+    assert summary.stats.tiles["tiles"][0] >= 16
     cloud = read_cloud(store)
     assert len(cloud) == len(points)  # every point kept, in bin order
     in_memory = tpkern.generate_toolpath(cloud, tool=TOOL, spiral=SPIRAL)
@@ -197,7 +197,7 @@ def test_halo_check_catches_a_sparse_neighbourhood(tmp_path):
     xy = np.vstack([xy, [[6.0, 0.0]]])
     store = tmp_path / "sparse.zarr"
     write_binned(store, lambda: iter([CosineSurface(1.0).sample(xy)]), bin_points=500)
-    with pytest.raises(HaloError, match="--halo") as caught:
+    with pytest.raises(HaloError, match="rerun with a halo") as caught:
         generate_toolpath_tiled(store, tmp_path / "p.csv", tool=TOOL,
                                 spiral=Spiral(feed=0.05, r_out=0.5), tile_units=1, halo=0.05)
     assert "x = 6.000000" in str(caught.value)
@@ -238,11 +238,11 @@ def test_a_killed_run_resumes_and_ends_identical(tmp_path):
 def test_a_changed_option_starts_the_work_over(grid_store, tmp_path):
     out = tmp_path / "p.csv"
     run = TiledRun(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1)
-    run._open_work()
+    run.open_work()
     normals_task(run.job, run.tiles[0])
+    assert TiledRun(grid_store, out, tool=TOOL, spiral=SPIRAL, tile_units=1).open_work().reopened
     other = TiledRun(grid_store, out, tool=Tool(radius=0.6), spiral=SPIRAL, tile_units=1)
-    _, resumed = other._open_work()
-    assert not resumed
+    assert not other.open_work().reopened
 
 
 def test_local_cluster_equals_in_process(grid_store, tmp_path):
@@ -255,7 +255,7 @@ def test_local_cluster_equals_in_process(grid_store, tmp_path):
         out_there = tmp_path / "cluster.zarr"
         summary = generate_toolpath_tiled(grid_store, out_there, tool=TOOL, spiral=SPIRAL,
                                           tile_units=2, scheduler=client)
-    assert summary.stats["scheduler"].startswith("dask cluster")
+    assert summary.stats.tiles["scheduler"].startswith("dask cluster")
     assert_same_path(read_toolpath(out_there), read_toolpath(out_here))
 
 
@@ -351,12 +351,12 @@ def test_memory_limit_sets_the_tile_size(grid_store, tmp_path):
     # the message says what the fixed part needs and what limit would do, and that limit does
     with pytest.raises(ToolpathParameterError, match=r"0.50 GB fixed") as info:
         TiledRun(grid_store, tmp_path / "c.csv", memory_limit=0.3e9)
-    enough = float(re.search(r"--memory-limit ([0-9.]+)GB or more", str(info.value)).group(1))
+    enough = float(re.search(r"memory_limit of ([0-9.]+) GB or more", str(info.value)).group(1))
     assert len(TiledRun(grid_store, tmp_path / "d.csv", memory_limit=enough * 1e9).tiles) >= 1
 
 
 def test_memory_sizes_parse():
-    from tpkern_cli.toolpath import parse_bytes
+    from tpkern_cli._common import parse_bytes
 
     assert parse_bytes("2GB") == 2e9
     assert parse_bytes("800MB") == 8e8

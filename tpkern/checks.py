@@ -43,6 +43,13 @@ class CutCheck:
                          f"x = {x:.4f}, y = {y:.4f} mm")
         return lines
 
+    def as_stats(self, tool_radius: float, clearance_deg: float | None) -> dict:
+        """The findings as a run's statistics record them."""
+        return {"gouge_points": int(len(self.gouge)),
+                "min_concave_radius_mm": self.min_concave_radius,
+                "steep_points": int(len(self.steep)), "max_slope_deg": self.max_slope_deg,
+                "messages": self.messages(tool_radius, clearance_deg)}
+
 
 def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
               clearance_deg: float | None = None) -> CutCheck:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar, Iterable, TextIO
+from typing import ClassVar, Iterable, Optional, TextIO
 
 import numpy as np
 
@@ -100,6 +100,10 @@ class NCDialect(ABC):
     supports_spline: ClassVar[bool] = False  # cutting section as a spline through the points
     supports_inverse_time: ClassVar[bool] = False  # feed given as inverse time per block
     supports_streaming: ClassVar[bool] = False  # a form for programs beyond a program buffer
+    # programs longer than this may not fit the controller's program buffer (None: no limit
+    # known); ``streaming_form`` names the dialect that streams them instead
+    program_buffer_lines: ClassVar[Optional[int]] = None
+    streaming_form: ClassVar[Optional[str]] = None
 
     @abstractmethod
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:

@@ -35,3 +35,7 @@ class CutCheckError(TpkernError, ValueError):
 
 class HaloError(CloudGeometryError):
     """A tile's halo is too small for the data: a result would depend on points outside it."""
+
+
+class OutputError(TpkernError, OSError):
+    """An output cannot be written where asked (no permission, no space, not a folder)."""

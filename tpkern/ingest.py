@@ -14,8 +14,8 @@ from typing import Iterator, Optional
 import numpy as np
 
 from .chunked import BIN_POINTS, HEIGHT_CHUNK, write_binned, write_height_map
-from .errors import CloudFormatError
-from .io import ASCII_SUFFIXES, iter_npy_rows, npy_header
+from .errors import CloudFormatError, ToolpathParameterError
+from .io import ASCII_SUFFIXES, CLOUD_SUFFIXES, iter_npy_rows, npy_header
 
 BLOCK_ROWS = 1 << 20  # points read per block from point lists
 
@@ -32,16 +32,20 @@ def ingest_chunked(src, out, *, source: Optional[str] = None, chunk: int = HEIGH
         raise CloudFormatError(f"{out}: a chunked store is a .zarr folder")
     if not src.exists():
         raise CloudFormatError(f"{src}: no such file")
-    blocks = _point_blocks(src) if source is None else None
-    if blocks is not None:
+    from .registry import get_registry
+
+    given = {k: v for k, v in options.items() if v is not None}
+    # the one rule of tpkern.io.open_cloud: a source that recognises the file, else our own
+    reader = get_registry().select_source(src, source,
+                                          own_suffixes=() if given else CLOUD_SUFFIXES)
+    if reader is None:
+        blocks = _point_blocks(src)
+        if blocks is None:
+            raise CloudFormatError(f"{src}: not a point list (N, 3) nor a file an installed "
+                                   "grid source reads")
         count = write_binned(out, blocks, bin_points=bin_points,
                              attrs={"source": str(src)}, progress=progress)
         return {"layout": "binned", "points": count, "streamed": True}
-    from .registry import get_registry
-
-    registry = get_registry()
-    reader = registry.source(source) if source else registry.guess_source(src)
-    given = {k: v for k, v in options.items() if v is not None}
     streamed = reader.open_rows(src, **given)
     if streamed is None:  # the source reads only whole files
         cloud = reader.open(src, **given)
@@ -143,3 +147,31 @@ def _renumber(message: str, offset: int) -> str:
     import re
 
     return re.sub(r"line (\d+)", lambda m: f"line {int(m.group(1)) + offset}", message, count=1)
+
+
+def ingest_file(src, out, *, source: Optional[str] = None, chunked: bool = False,
+                placement=None, chunk: int = HEIGHT_CHUNK, bin_points: int = BIN_POINTS,
+                progress=None, **options) -> dict:
+    """Store a measurement as a tpkern cloud: whole (placed as asked, any cloud format) or,
+    with ``chunked``, streamed into a chunked store. Returns what was written: ``points``,
+    ``dropouts``, ``kind`` or ``layout``, ``streamed``, ``placement`` (a summary line)."""
+    from .io import open_cloud, save_cloud
+    from .placement import Placement, describe
+
+    placement = placement or Placement()
+    given = {k: v for k, v in options.items() if v is not None}
+    if chunked:
+        whole_only = [k for k in given if k != "spacing"] + (["placement"] if placement.given
+                                                               else [])
+        if whole_only:
+            raise ToolpathParameterError(
+                f"a chunked ingest streams grids and point lists; {', '.join(whole_only)} "
+                "need a whole-file ingest")
+        done = ingest_chunked(src, out, source=source, chunk=chunk, bin_points=bin_points,
+                              progress=progress, **given)
+        return {**done, "dropouts": None, "kind": None, "placement": None}
+    cloud = placement.apply(open_cloud(src, source, **given))
+    save_cloud(cloud, out)  # the placement rides in the cloud's attributes
+    return {"points": len(cloud), "dropouts": int((~np.isfinite(cloud.points).all(axis=1)).sum()),
+            "kind": cloud.kind, "layout": None, "streamed": False,
+            "placement": describe(cloud)}

@@ -11,7 +11,7 @@ from __future__ import annotations
 import io as _io
 import re
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Optional
 
 import numpy as np
 
@@ -286,3 +286,51 @@ def read_toolpath(path, tool_radius: float | None = None,
                 f"{path}: the path was computed for tool {name.replace('_', ' ')} "
                 f"{record['tool'][name]}, not {value}: compute it again for that tool")
     return found
+
+
+def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
+    """Read a cloud from any file: the reader is the one
+    :meth:`tpkern.registry.Registry.select_source` picks (a named source; else a source that
+    recognises the file; else tpkern's own formats). ``options`` go to the source (None:
+    not given); tpkern's own formats take none."""
+    import inspect
+
+    from .registry import get_registry
+
+    path = Path(path)
+    given = {k: v for k, v in options.items() if v is not None}
+    if not path.exists() and not source:
+        return read_cloud(path)  # its error names the file
+    reader = get_registry().select_source(path, source,
+                                          own_suffixes=() if given else CLOUD_SUFFIXES)
+    if reader is None:
+        try:
+            return read_cloud(path)
+        except OSError as exc:
+            raise CloudFormatError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    accepted = inspect.signature(reader.open).parameters
+    unknown = [k for k in given if k not in accepted]
+    if unknown:
+        raise CloudFormatError(f"{path}: grid source {reader.name!r} takes no option(s) "
+                               f"{', '.join(unknown)}")
+    try:
+        return reader.open(path, **given)
+    except OSError as exc:  # a permission, a folder where a file should be
+        raise CloudFormatError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+
+
+def save_cloud(cloud: Cloud, out) -> None:
+    """Write a cloud: tpkern's own formats directly, else through a source that writes the
+    suffix."""
+    from .registry import get_registry
+
+    out = Path(out)
+    if out.suffix.lower() in CLOUD_SUFFIXES:
+        write_cloud(cloud, out)
+        return
+    for entry in get_registry().sources.values():
+        if entry.cls.can_write and out.suffix.lower() in entry.cls.suffixes:
+            entry.cls().write(cloud, out)
+            return
+    raise CloudFormatError(f"{out}: unknown suffix {out.suffix!r} for a cloud; use one of "
+                           f"{', '.join(CLOUD_SUFFIXES)} or a format a grid source writes")

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, Iterable, Union
+from typing import Callable, Iterable, Optional, Union
 
 import numpy as np
 
 from .atomic import atomic_path
 from .dialects import NCDialect, NCOptions
+from .errors import CutCheckError, ToolpathParameterError
 from .types import PathSummary, ToolPath
 
 
@@ -100,7 +101,7 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
         report["warnings"].append(
             f"the path carries ~{noise:.2g} nm of point-to-point noise; exact "
             "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
-            "Z accelerations grow): smooth the cloud first (--smooth) or use --precompensate 3pt")
+            "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate with '3pt'")
     if profile is not None or dialect.trajectory != "linear":
         report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
     return report
@@ -126,3 +127,70 @@ def write_program_blocks(summary: PathSummary, blocks: Callable[[], Iterable[Too
     """
     with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
         dialect.write_stream(summary, blocks(), stream, options=options)
+
+
+def check_tolerance(report: dict, tolerance: Optional[float], out) -> None:
+    """Refuse a program whose predicted executed error exceeds the budget."""
+    e = report["predicted_executed"]["e_max"]
+    if tolerance is not None and e > tolerance:
+        raise ToolpathParameterError(
+            f"{out}: the {report['dialect']} program would cut {e:.3g} nm off the path, over the "
+            f"{tolerance:g} nm budget (nothing written); compute the path with this dialect "
+            f"and a tolerance of {tolerance:g} nm, which picks the step")
+
+
+def check_strict(report: dict, strict: bool) -> None:
+    """With ``strict``, an excess of the machine profile is an error."""
+    excess = (report.get("dynamics") or {}).get("excess") or []
+    if strict and excess:
+        raise CutCheckError("the program exceeds the machine profile: " + "; ".join(excess)
+                            + " (strict: nothing written)")
+
+
+def buffer_note(dialect: Optional[NCDialect], points: int) -> Optional[str]:
+    """A note where the program may not fit the controller's program buffer, naming the
+    dialect's streaming form (read from the dialect's capabilities, not its name)."""
+    limit = getattr(dialect, "program_buffer_lines", None)
+    streaming = getattr(dialect, "streaming_form", None)
+    if dialect is None or not limit or not streaming or points <= limit:
+        return None
+    return (f"the program has {points:,} point lines; if the controller's program buffer "
+            f"cannot hold it, write it as {streaming} and stream it")
+
+
+def record_program(toolpath: Path, out: Path, options: NCOptions, report: dict) -> None:
+    """Note in a .zarr tool path which dialect and options wrote a program from it, so a
+    simulation cuts with the same motion."""
+    import dataclasses
+
+    from .store import record_program as record
+
+    if Path(toolpath).suffix.lower() == ".zarr":
+        record(Path(toolpath), {"file": str(out), "dialect": report["dialect"],
+                                "options": dataclasses.asdict(options),
+                                "predicted_executed": report["predicted_executed"]})
+
+
+def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOptions, *,
+                   tolerance: Optional[float] = None, machine: Optional[Path] = None,
+                   strict: bool = False, tool_radius: Optional[float] = None,
+                   rake_angle: Optional[float] = None) -> tuple[dict, int]:
+    """Write a tool-path file as a program of ``dialect``; returns the execution report and
+    the number of points. With ``tolerance`` (nm) the decimals follow the budget and a
+    program over it is refused: the points are fixed here."""
+    import dataclasses
+
+    from .io import read_toolpath
+    from .machine import read_profile
+    from .tolerance import decimals_for
+
+    path = read_toolpath(toolpath, tool_radius, rake_angle)
+    if tolerance is not None:
+        options = dataclasses.replace(options, decimals=decimals_for(tolerance,
+                                                                     options.decimals))
+    report = execution_report(path, dialect, options, read_profile(machine) if machine else None)
+    check_tolerance(report, tolerance, out)
+    check_strict(report, strict)
+    write_program(path, dialect, out, options)
+    record_program(toolpath, out, options, report)
+    return report, len(path)

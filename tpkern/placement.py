@@ -21,13 +21,13 @@ Center = Union[None, str, Sequence[float]]
 
 
 def parse_center(text: Optional[str]) -> Center:
-    """--center: "auto", "X,Y" (mm) or None."""
+    """The center option: "auto", "X,Y" (mm) or None."""
     if text is None or text == "auto":
         return text
     try:
         x, y = (float(v) for v in text.split(","))
     except ValueError:
-        raise ToolpathParameterError(f"--center {text!r}: expected auto or X,Y in mm "
+        raise ToolpathParameterError(f"center {text!r}: expected auto or X,Y in mm "
                                      "(e.g. 0.35,0.36)") from None
     return (x, y)
 
@@ -101,7 +101,7 @@ def place(cloud: Cloud, center: Center = None, aperture: Optional[float] = None,
     done: dict = {}
     if units is not None:
         if units not in UNITS_TO_MM:
-            raise ToolpathParameterError(f"--units {units!r}: expected one of "
+            raise ToolpathParameterError(f"units {units!r}: expected one of "
                                          f"{', '.join(UNITS_TO_MM)}")
         scale = UNITS_TO_MM[units]
         points *= scale
@@ -129,7 +129,7 @@ def place(cloud: Cloud, center: Center = None, aperture: Optional[float] = None,
         done["center"] = center if isinstance(center, str) else "given"
     if aperture is not None:
         if not aperture > 0:
-            raise ToolpathParameterError(f"--aperture must be > 0 mm, got {aperture}")
+            raise ToolpathParameterError(f"aperture must be > 0 mm, got {aperture}")
         outside = np.hypot(points[:, 0], points[:, 1]) > aperture
         points[outside, 2] = np.nan
         done["aperture_mm"] = float(aperture)
@@ -156,3 +156,22 @@ def describe(cloud: Cloud) -> Optional[str]:
     if "units" in done:
         parts.append(f"units {done['units']} -> mm")
     return "placement: " + "; ".join(parts)
+
+
+@dataclasses.dataclass(frozen=True)
+class Placement:
+    """The placement options of a command: ``center`` ("auto", "X,Y" or None), ``aperture``
+    (mm), ``flip_z``, ``units`` (see :func:`place`)."""
+
+    center: Optional[str] = None
+    aperture: Optional[float] = None
+    flip_z: bool = False
+    units: Optional[str] = None
+
+    @property
+    def given(self) -> bool:
+        return (self.center is not None or self.aperture is not None or self.flip_z
+                or self.units is not None)
+
+    def apply(self, cloud: Cloud) -> Cloud:
+        return place(cloud, parse_center(self.center), self.aperture, self.flip_z, self.units)

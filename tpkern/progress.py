@@ -1,7 +1,9 @@
 """Progress reporting without printing: the library calls a callback, the CLI draws the bar."""
 from __future__ import annotations
 
-from typing import Callable, Optional
+import contextlib
+import time
+from typing import Callable, Iterator, Optional
 
 ProgressCallback = Callable[[str, int, int], None]
 """progress(step, done, total): ``done`` of ``total`` units of ``step`` are finished."""
@@ -19,3 +21,22 @@ def chunks(total: int, progress: Optional[ProgressCallback], step: str):
         if progress is not None:
             progress(step, last, total)
         first = last
+
+
+class StepTimer:
+    """Seconds per step of a run: ``with timer("normals"): ...`` adds to ``timer.seconds``."""
+
+    def __init__(self):
+        self.started = time.perf_counter()
+        self.seconds: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, step: str) -> Iterator[None]:
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[step] = self.seconds.get(step, 0.0) + time.perf_counter() - t
+
+    def total(self) -> float:
+        return time.perf_counter() - self.started

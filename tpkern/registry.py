@@ -128,6 +128,22 @@ class Registry:
                                      f"{', '.join(sorted(self.dialects)) or 'none'}")
         return self.dialects[name].cls()
 
+    def select_source(self, path: Path, source: Optional[str] = None,
+                      own_suffixes: tuple = ()) -> Optional[GridSource]:
+        """The one rule that picks a file's reader, for every command: the named ``source``;
+        else an installed source that recognises the file (magic bytes, a header) wins;
+        else None where tpkern reads the suffix itself (``own_suffixes``); else an error
+        that lists the installed sources."""
+        if source:
+            return self.source(source)
+        for entry in self.sources.values():
+            candidate = entry.cls()
+            if candidate.guess_can_open(Path(path)):
+                return candidate
+        if Path(path).suffix.lower() in own_suffixes:
+            return None
+        return self.guess_source(path)
+
     def guess_source(self, path: Path) -> GridSource:
         """The first source whose ``guess_can_open`` accepts ``path``."""
         for entry in self.sources.values():
@@ -137,7 +153,7 @@ class Registry:
         listing = "; ".join(f"{n} ({', '.join(e.cls.suffixes) or 'no suffix'})"
                             for n, e in sorted(self.sources.items()))
         raise UnknownPluginError(f"{path}: no installed grid source can open this file. "
-                                 f"Installed sources: {listing or 'none'}. Name one with --source.")
+                                 f"Installed sources: {listing or 'none'}; name the source to use.")
 
 
 _registry: Optional[Registry] = None

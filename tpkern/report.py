@@ -282,7 +282,7 @@ def table5(sizes: Sizes) -> list[str]:
     for name, (cloud, normals) in cases.items():
         k = 13 if name == "Cartesian from spiral" else None
         cubic = generate_toolpath(cloud, spiral=sizes.spiral(None), interp="cubic",
-                                  normals=normals, neighbors=k)
+                                  normals=normals, neighbours=k)
         high = generate_toolpath(cloud, spiral=sizes.spiral(None), interp="high-order")
         lines.append(_row(name, _triple(TABLE5[name]),
                           _triple(_errors(cubic, surface.height(cubic.x, cubic.y))),

@@ -45,7 +45,7 @@ def executed_toolpath(path: ToolPath, program, subsamples: int = EXECUTED_SUBSAM
     x, y, z = X * np.cos(theta), X * np.sin(theta), Z + path.tool.radius
     nan = np.full_like(X, np.nan)
     return ToolPath(c=C, x=x, y=y, z=z, X=X, Z=Z, cx=nan, cy=nan, cz=nan, tool=path.tool,
-                    spiral=path.spiral, stats={"executed_from": program.trajectory})
+                    spiral=path.spiral)
 
 
 def ideal_toolpath(path: ToolPath, subsamples: int = EXECUTED_SUBSAMPLES) -> ToolPath:
@@ -61,8 +61,7 @@ def ideal_toolpath(path: ToolPath, subsamples: int = EXECUTED_SUBSAMPLES) -> Too
     theta = -np.radians(C)
     nan = np.full_like(X, np.nan)
     return ToolPath(c=C, x=X * np.cos(theta), y=X * np.sin(theta), z=Z + path.tool.radius, X=X,
-                    Z=Z, cx=nan, cy=nan, cz=nan, tool=path.tool, spiral=path.spiral,
-                    stats={"executed_from": "path"})
+                    Z=Z, cx=nan, cy=nan, cz=nan, tool=path.tool, spiral=path.spiral)
 
 
 def executed_deviation(path: ToolPath, program, xy: np.ndarray) -> np.ndarray:
@@ -85,3 +84,75 @@ def scallop_height(feed: float, tool_radius: float, surface_radius: float = np.i
         return tool_radius - np.sqrt(tool_radius ** 2 - feed ** 2 / 4.0)
     spacing = feed / np.cos(np.radians(slope_deg))
     return spacing ** 2 / 8.0 * (1.0 / tool_radius + 1.0 / surface_radius)
+
+
+def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None,
+                  precompensate=None, decimals=None, tool_radius=None, rake_angle=None,
+                  picture=None) -> dict:
+    """Cut a tool-path file in simulation on a grid of ``spacing`` mm; the report (nm).
+
+    With a dialect (given, or recorded in a .zarr tool path by an export) the tool moves as
+    that controller moves it: ``form_error`` is then the executed cut, ``form_error_points``
+    the cut of the path itself between its points, ``executed_minus_points`` what the
+    controller adds. With a ``nominal`` cloud both are compared with it, outside 0.5 mm of
+    the axis; ``picture``: a PNG of the cut minus the nominal.
+    """
+    from pathlib import Path
+
+    from .correction import measured_at, pv_rms
+    from .corrective_pass import AXIS_EXCLUSION_MM
+    from .io import open_cloud, read_toolpath
+    from .sampling import cartesian_disc
+    from .store import recorded_program
+
+    toolpath = Path(toolpath)
+    path = read_toolpath(toolpath, tool_radius, rake_angle)
+    record = (recorded_program(toolpath) if toolpath.suffix.lower() == ".zarr" else None) or {}
+    name = dialect or record.get("dialect")
+    xy, _ = cartesian_disc(0.98 * float(np.max(path.X)), spacing=spacing)
+    # without a dialect: straight lines through the points; with one, the path itself
+    # between its points is the reference the executed cut is held to
+    cut = simulate_cut(path if name is None else ideal_toolpath(path), xy)
+    report = {"points": len(xy),
+              "scallop_flat_nm": scallop_height(path.spiral.feed, path.tool.radius) * 1e6}
+    outside_axis = np.hypot(*xy.T) >= AXIS_EXCLUSION_MM
+    reference = measured_at(open_cloud(nominal).points, xy) if nominal else None
+    if reference is not None:
+        report["form_error" if name is None else "form_error_points"] = pv_rms(
+            cut - reference, outside_axis)
+    shown = cut
+    if name is not None:
+        shown = _executed_cut(path, name, record.get("options", {}), precompensate, decimals,
+                              xy, cut, outside_axis, report, given=dialect is not None)
+        if reference is not None:
+            report["form_error"] = pv_rms(shown - reference, outside_axis)
+    if picture and reference is not None:
+        from .plots import plot_form_error
+
+        plot_form_error(xy, shown - reference, picture, title="Simulated cut - nominal"
+                        + (f" ({name})" if name else ""))
+    return report
+
+
+def _executed_cut(path, name, recorded, precompensate, decimals, xy, cut, outside_axis,
+                  report, given: bool) -> np.ndarray:
+    """The cut of ``name``'s executed motion; its facts and what it adds go to ``report``."""
+    from .correction import pv_rms
+    from .dialects import NCOptions
+    from .nc import program_for
+    from .registry import get_registry
+    from .trajectory import rounded
+
+    writer = get_registry().dialect(name)
+    options = NCOptions(decimals=decimals if decimals is not None else recorded.get("decimals", 6),
+                        spindle_rpm=recorded.get("spindle_rpm", 20.0),
+                        precompensate=precompensate or recorded.get("precompensate", "exact"))
+    program = rounded(program_for(path, writer, options), options.decimals)
+    executed_cut = simulate_cut(executed_toolpath(path, program), xy)
+    report["dialect"] = {"name": name, "trajectory": writer.trajectory,
+                         "precompensate": program.precompensate, "decimals": options.decimals,
+                         "from": "given" if given else "recorded by export"}
+    added = (executed_cut - cut)[outside_axis & np.isfinite(cut)]
+    report["executed_minus_points"] = {**pv_rms(executed_cut - cut, outside_axis),
+                                       "max_abs_nm": float(np.abs(added).max() * 1e6)}
+    return executed_cut

@@ -38,8 +38,8 @@ import numpy as np
 
 from .atomic import atomic_path
 from .errors import CloudFormatError
-from .types import (CLOUD_KINDS, TOOLPATH_COLUMNS, Cloud, GridInfo, PathSummary, Spiral, Tool,
-                    ToolPath)
+from .types import (CLOUD_KINDS, TOOLPATH_COLUMNS, Cloud, GridInfo, PathSummary, RunStats, Spiral,
+                    Tool, ToolPath)
 
 FORMAT_VERSION = 1
 CHUNK_ROWS = 1 << 20
@@ -126,7 +126,7 @@ def write_toolpath_store_blocks(summary: PathSummary, blocks: Iterable[ToolPath]
     meta = {"format": TOOLPATH_FORMAT, "version": FORMAT_VERSION, "units": "mm",
             "angle_units": "deg", "z_reference": "tool tip",
             "tool": dataclasses.asdict(summary.tool),
-            "spiral": dataclasses.asdict(summary.spiral), "stats": summary.stats}
+            "spiral": dataclasses.asdict(summary.spiral), "stats": summary.stats.as_dict()}
     with atomic_path(path, directory=True) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         group.attrs["tpkern"] = meta
@@ -151,7 +151,8 @@ def read_toolpath_store(path: Path) -> ToolPath:
     if len(lengths) != 1:
         raise CloudFormatError(f"{path}: tool-path arrays differ in length {sorted(lengths)}")
     return ToolPath(**columns, tool=Tool(**meta.get("tool", {})),
-                    spiral=Spiral(**meta.get("spiral", {})), stats=meta.get("stats", {}))
+                    spiral=Spiral(**meta.get("spiral", {})),
+                    stats=RunStats.from_dict(meta.get("stats")))
 
 
 def record_program(path: Path, record: dict) -> None:

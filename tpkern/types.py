@@ -4,6 +4,7 @@ Lengths are in mm and angles in degrees, as in the project conventions.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Literal, Optional
 
@@ -146,6 +147,48 @@ TOOLPATH_COLUMNS = ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz")
 
 
 @dataclass
+class RunStats:
+    """What a tool-path run did, the same for in-memory and tiled runs.
+
+    Counts of points (read, dropped as NaN/inf, used), the method (``interp``, ``normals``,
+    ``neighbours``), the spiral (its points, the radius the cloud covers), how the heights were
+    found (``non_delaunay_points``: linear queries settled by a local Delaunay patch;
+    ``axis_contact_points`` within ``axis_zone_radius`` mm of the axis: exact contact solves),
+    seconds per step and in all; ``check``: the cut check's findings, when asked; ``tiles``:
+    a tiled run's tiles, halos, scheduler and resumed work.
+    """
+
+    points_read: int = 0
+    points_dropped: int = 0
+    points_used: int = 0
+    interp: str = ""
+    normals: str = ""
+    neighbours: int = 0
+    smooth_radius: Optional[float] = None
+    covered_radius: float = 0.0
+    spiral_points: int = 0
+    non_delaunay_points: int = 0
+    axis_contact_points: int = 0
+    axis_zone_radius: float = 0.0
+    seconds: dict = field(default_factory=dict)
+    seconds_total: float = 0.0
+    check: Optional[dict] = None
+    tiles: Optional[dict] = None
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Optional[dict]) -> "RunStats":
+        """From a store's record (older files spell ``neighbors``; unknown keys are dropped)."""
+        values = dict(values or {})
+        if "neighbors" in values:
+            values.setdefault("neighbours", values.pop("neighbors"))
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in known})
+
+
+@dataclass
 class ToolPath:
     """A steady-X tool path and its cutter contact points.
 
@@ -163,7 +206,7 @@ class ToolPath:
     tool : Tool
     spiral : Spiral
         The spiral with r_out resolved.
-    stats : dict
+    stats : RunStats
         Points read and dropped, time per step (s), and the like.
     """
 
@@ -178,7 +221,7 @@ class ToolPath:
     cz: np.ndarray
     tool: Tool = field(default_factory=Tool)
     spiral: Spiral = field(default_factory=Spiral)
-    stats: dict = field(default_factory=dict)
+    stats: RunStats = field(default_factory=RunStats)
 
     def __len__(self) -> int:
         return self.c.shape[0]
@@ -220,4 +263,4 @@ class PathSummary:
     angle_step: float
     first: "ToolPath"
     last: "ToolPath"
-    stats: dict = field(default_factory=dict)
+    stats: RunStats = field(default_factory=RunStats)

@@ -33,7 +33,7 @@ def validate_case(surface: str, parameter: float, n_points: float, progress=None
            "nominal_points": n_points, **path_errors(path.z, exact, mask)}
     paper = SEED_TABLES.get((surface, parameter, n_points))
     row["paper"] = dict(zip(("e_max", "e_mean", "sigma"), paper)) if paper else None
-    row["seconds"] = path.stats["seconds_total"]
+    row["seconds"] = path.stats.seconds_total
     return row
 
 

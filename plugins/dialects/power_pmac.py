@@ -38,6 +38,10 @@ class PowerPMAC(NCDialect):
     trajectory = "bspline"
     supports_spline = True
     supports_streaming = True  # the rotary-buffer form
+    # a program buffer holds about this many lines (it depends on the controller's memory
+    # setup); beyond it the rotary buffer streams the same moves
+    program_buffer_lines = 1_000_000
+    streaming_form = "power-pmac-rotary"
     rotary = False             # subclass flag: write `open rotary` instead of a program
 
     def move_mode(self, segment_ms: float) -> str:
@@ -82,6 +86,8 @@ class PowerPMACRotary(PowerPMAC):
     name = "power-pmac-rotary"
     description = "Power PMAC rotary-buffer program (open rotary), for paths beyond a buffer"
     rotary = True
+    program_buffer_lines = None  # it streams
+    streaming_form = None
 
 
 class PowerPMACPVT(PowerPMAC):
@@ -90,6 +96,7 @@ class PowerPMACPVT(PowerPMAC):
                    "(C2 path through every point)")
     trajectory = "hermite"
     supports_spline = False
+    streaming_form = None  # no PVT form of the rotary buffer here
 
     def move_mode(self, segment_ms: float) -> str:
         return f"pvt{segment_ms:.4f}"

@@ -1,0 +1,75 @@
+"""The summary lines commands print on stderr: one for every run, tiled or in memory."""
+from __future__ import annotations
+
+from typing import Optional
+
+from rich.markup import escape
+
+from ._common import err_console
+
+
+def say(line: str) -> None:
+    err_console.print(line, highlight=False)
+
+
+def warn(line: str, kind: str = "warning") -> None:
+    err_console.print(f"[bold yellow]{kind}:[/] {escape(line)}", highlight=False)
+
+
+def print_run(result, quiet: bool = False, tolerance: Optional[float] = None) -> None:
+    """What a tool-path run read, did and wrote (:class:`tpkern.pipeline.run.ToolpathResult`)."""
+    for line in result.notes:
+        warn(line, "note")
+    for line in result.findings:
+        warn(line)
+    if quiet:
+        return
+    for line in result.info:
+        say(line)
+    s, spiral = result.summary.stats, result.summary.spiral
+    say(f"points read {s.points_read:,}, dropped (NaN/inf) {s.points_dropped:,}; "
+        f"{s.interp} from {s.normals} normals" + tiles_line(s.tiles))
+    say(f"spiral {s.spiral_points:,} points, r_out {spiral.r_out:.6f} mm (cloud covers "
+        f"{s.covered_radius:.6f} mm)" + (f"; Z (tool tip) {result.path.Z.min():.6f} ... "
+                                         f"{result.path.Z.max():.6f} mm" if result.path else "")
+        + f"; wrote {result.out}")
+    seconds = {k: v for k, v in result.seconds.items() if k != "total"}
+    say("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items())
+        + f"; total {result.seconds['total']:.2f}")
+    if result.execution:
+        print_execution(result.execution, tolerance)
+
+
+def tiles_line(tiles: Optional[dict]) -> str:
+    if not tiles:
+        return ""
+    resumed = tiles["resumed"]
+    return (f"; tiles {tiles['tiles'][0]} (normals) and {tiles['tiles'][1]} (heights) on "
+            f"{tiles['scheduler']}, largest tool-center shift {tiles['largest_shift_mm']:.6f} mm"
+            + (f", resumed with {resumed['normals']} + {resumed['heights']} done"
+               if resumed["normals"] or resumed["heights"] else ""))
+
+
+def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
+    """The summary lines of what the machine will cut."""
+    from tpkern.machine import describe
+
+    e = report["predicted_executed"]
+    how = {"linear": "straight lines", "bspline": f"B-spline, pre-compensation "
+           f"{report['precompensate']}", "hermite": "PVT cubics"}[report["trajectory"]]
+    step = f"angle step {report['angle_step']:.4g} deg"
+    if report.get("max_arc_length"):
+        step += f", arc <= {report['max_arc_length'] * 1e3:.4g} um"
+    say(f"executed as {report['dialect']} ({how}): e_max {e['e_max']:.3g} nm, e_mean "
+        f"{e['e_mean']:.3g} nm (predicted over the cut, {report['decimals']} decimals"
+        + (f", budget {tolerance:g} nm" if tolerance is not None else "")
+        + f"); {report['program_points']:,} program points, {step}")
+    for line in describe(report.get("dynamics") or {}) if "dynamics" in report else []:
+        say(line)
+    for line in report["warnings"]:
+        warn(line)
+    if tolerance is None and e["e_max"] > 1.0:
+        warn(f"the controller will cut up to {e['e_max']:.3g} nm off the path between the "
+             "points; give --tolerance NM to pick a step that keeps within a budget"
+             + (", or --precompensate exact" if report["precompensate"] == "none"
+                and report["trajectory"] == "bspline" else ""), "note")

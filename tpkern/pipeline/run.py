@@ -1,0 +1,200 @@
+"""A tool-path job from files to files: what ``tpkern toolpath`` runs, as one library call.
+
+The policy lives here, not in the command line: which reader opens the cloud
+(:func:`tpkern.io.open_cloud`), whether the run goes in tiles (:func:`should_tile`), what a tiled
+run supports (:func:`check_tiled`), the tolerance's choice of step, the machine profile, the
+strict checks, and the atomic write of the tool path or program.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Union
+
+from ..dialects import NCDialect, NCOptions
+from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError
+from ..method import Method
+from ..placement import Placement, describe
+from ..progress import ProgressCallback, StepTimer
+from ..types import PathSummary, Spiral, Tool, ToolPath
+
+TOOLPATH_SUFFIXES = (".csv", ".zarr")
+
+
+@dataclass(frozen=True)
+class ToolpathJob:
+    """Everything a tool-path run is asked: the cloud file and its reading, the method, the
+    output (a tool path, or a program of ``dialect``), the program's judging (``tolerance``
+    nm, ``machine`` profile, ``strict``) and, for chunked stores, the tiling."""
+
+    cloud: Path
+    out: Path
+    tool: Tool = Tool()
+    spiral: Spiral = Spiral()
+    method: Method = Method()
+    source: Optional[str] = None
+    source_options: dict = field(default_factory=dict)
+    placement: Placement = Placement()
+    dialect: Optional[str] = None
+    nc: NCOptions = NCOptions()
+    tolerance: Optional[float] = None
+    machine: Optional[Path] = None
+    check: bool = False
+    clearance_angle: Optional[float] = None
+    strict: bool = False
+    smooth_radius: Optional[float] = None
+    tiled: Optional[bool] = None
+    memory_limit: float = 2e9
+    scheduler: Optional[str] = None
+    halo: Optional[float] = None
+    tile_units: Optional[int] = None
+    arch: Optional[str] = None
+
+    @property
+    def judges_program(self) -> bool:
+        return self.tolerance is not None or self.machine is not None
+
+    def writer(self) -> Optional[NCDialect]:
+        from ..registry import get_registry
+
+        return get_registry().dialect(self.dialect) if self.dialect else None
+
+
+@dataclass
+class ToolpathResult:
+    """What a run wrote and found: the path (in memory) or its summary (tiled), the
+    execution report of a program, the cut check's findings, notes for the user (a program
+    beyond the controller's buffer), what was done to the cloud (``info``: its placement),
+    seconds per step."""
+
+    out: Path
+    summary: PathSummary
+    path: Optional[ToolPath] = None
+    execution: Optional[dict] = None
+    findings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    info: list = field(default_factory=list)
+    seconds: dict = field(default_factory=dict)
+    tiled: bool = False
+
+
+def should_tile(cloud: Path, tiled: Optional[bool], memory_limit: float,
+                scheduler=None) -> bool:
+    """Tiled when asked, or for a chunked store too big for the memory limit (or with a
+    scheduler); a file that is not a chunked store cannot be."""
+    from ..chunked import is_chunked, open_chunked
+    from ..tiled import BASE_BYTES, BYTES_NORMALS
+
+    chunked = is_chunked(cloud)
+    if tiled and not chunked:
+        raise CloudFormatError(f"{cloud}: a tiled run needs a chunked store; make one with "
+                               f"`tpkern ingest {cloud} -o {Path(cloud).stem}.zarr --chunked`")
+    if tiled is not None:
+        return tiled
+    if not chunked:
+        return False
+    return (scheduler is not None
+            or open_chunked(cloud).points_valid * BYTES_NORMALS + BASE_BYTES > memory_limit)
+
+
+def check_tiled(job: ToolpathJob) -> None:
+    """The one check of what a tiled run supports."""
+    job.method.check_tiled()
+    unsupported = [name for name, asked in (
+        ("smooth_radius", job.smooth_radius), ("check", job.check or job.strict),
+        ("clearance_angle", job.clearance_angle is not None),
+        ("tolerance", job.tolerance is not None), ("machine", job.machine is not None),
+        ("placement", job.placement.given)) if asked]
+    if unsupported:
+        raise ToolpathParameterError(
+            f"tiled runs do not take {', '.join(unsupported)}: run in memory (or place the "
+            "cloud when ingesting it)")
+
+
+def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
+                  ) -> ToolpathResult:
+    """Run the job: read, compute, judge and write; returns what it wrote and found."""
+    from ..nc import buffer_note
+
+    writer = job.writer()
+    if writer is None and job.out.suffix.lower() not in TOOLPATH_SUFFIXES:
+        raise ToolpathParameterError(
+            f"{job.out}: unknown suffix {job.out.suffix!r} for a tool path; use .csv or "
+            ".zarr, or name a dialect for an NC program")
+    if job.judges_program and writer is None:
+        raise ToolpathParameterError("tolerance and machine judge a program: name a dialect "
+                                     "(and an NC program as the output)")
+    timer = StepTimer()
+    if should_tile(job.cloud, job.tiled, job.memory_limit, job.scheduler):
+        result = _tiled(job, writer, progress)
+    else:
+        result = _in_memory(job, writer, timer, progress)
+    note = buffer_note(writer, result.summary.points)
+    if note:
+        result.notes.append(note)
+    result.seconds["total"] = timer.total()
+    return result
+
+
+def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
+    from ..tiled import generate_toolpath_tiled
+
+    check_tiled(job)
+    summary = generate_toolpath_tiled(
+        job.cloud, job.out, tool=job.tool, spiral=job.spiral, method=job.method,
+        memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
+        writer=writer, options=job.nc if writer else None, arch=job.arch,
+        tile_units=job.tile_units, progress=progress)
+    return ToolpathResult(job.out, summary, seconds=dict(summary.stats.seconds), tiled=True)
+
+
+def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
+    from ..io import open_cloud, write_toolpath
+    from ..nc import check_strict, execution_report, write_program
+    from ..toolpath import generate_toolpath
+
+    with timer("read"):
+        cloud = job.placement.apply(open_cloud(job.cloud, job.source, **job.source_options))
+    info = [line for line in [describe(cloud)] if line]
+
+    def generate(spiral: Spiral) -> ToolPath:
+        return generate_toolpath(cloud, tool=job.tool, spiral=spiral, method=job.method,
+                                 check=job.check or job.strict,
+                                 clearance_angle=job.clearance_angle,
+                                 smooth_radius=job.smooth_radius, progress=progress)
+
+    path, options = path_within_tolerance(job, writer, generate)
+    findings = (path.stats.check or {}).get("messages", [])
+    if job.strict and findings:
+        raise CutCheckError("; ".join(findings) + " (strict: nothing written)")
+    execution = None
+    if writer is not None:
+        execution = execution_report(path, writer, options, machine_profile(job.machine))
+        check_strict(execution, job.strict)
+    timer.seconds.update(path.stats.seconds)
+    with timer("write"):
+        if writer is not None:
+            write_program(path, writer, job.out, options)
+        else:
+            write_toolpath(path, job.out)
+    return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
+                          seconds=timer.seconds)
+
+
+def path_within_tolerance(job: ToolpathJob, writer, generate):
+    """The path, and the NC options it is written with (a tolerance picks the step and the
+    decimals)."""
+    from ..tolerance import fit_to_tolerance
+
+    if job.tolerance is None:
+        return generate(job.spiral), job.nc
+    fitted = fit_to_tolerance(generate, job.spiral, writer.trajectory, job.nc.precompensate,
+                              job.tolerance, job.nc.decimals, writer.name)
+    return fitted.path, dataclasses.replace(job.nc, decimals=fitted.decimals)
+
+
+def machine_profile(machine: Union[Path, str, None]):
+    from ..machine import read_profile
+
+    return read_profile(machine) if machine else None

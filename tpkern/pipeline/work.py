@@ -1,0 +1,119 @@
+"""The work store of a tiled run: what each finished tile found, and the path rows so far.
+
+It sits beside the output (``.<name>.tpkern-work.zarr``) and carries a fingerprint of the job
+(store, its modification time, tool, spiral, method, halos, tiling): a run started again with
+the same options reopens it and skips the finished tiles; any other run starts it afresh.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import HaloError
+
+WORK_FORMAT = "tpkern.work"
+TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
+                "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan)}
+
+
+def work_path_for(out: Path) -> Path:
+    return out.with_name(f".{out.name}.tpkern-work.zarr")
+
+
+def fingerprint(identity: dict) -> str:
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+class WorkStore:
+    """The zarr group of one job: per-tile records of pass 1, done flags of both passes, the
+    path rows (z, cx, cy, cz) of pass 2. ``reopened``: the store of an interrupted run of the
+    same job was found (its finished tiles are kept)."""
+
+    def __init__(self, path: Path, cloud, tiles: int, sectors: int, job: str, output: Path):
+        import zarr
+
+        self.path = Path(path)
+        if self.path.exists():
+            try:
+                group = zarr.open_group(str(self.path), mode="r+")
+                meta = dict(group.attrs).get("tpkern", {})
+                if meta.get("format") == WORK_FORMAT and meta.get("job") == job:
+                    self.group, self.reopened = group, True
+                    return
+            except Exception:  # a damaged or foreign folder: start again
+                pass
+            shutil.rmtree(self.path)
+        group = zarr.open_group(str(self.path), mode="w", zarr_format=3)
+        group.create_array("done", shape=(tiles,), dtype="int8", chunks=(1,), fill_value=0)
+        for name, (shape, dtype, fill) in TILE_RECORDS.items():
+            group.create_array(name, shape=(tiles, *shape), dtype=dtype,
+                               chunks=(1, *shape), fill_value=fill)
+        group.create_array("sector_reach", shape=(tiles, sectors), dtype="float64",
+                           chunks=(1, sectors), fill_value=0.0)
+        cloud.create_center_array(group)
+        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 2, "job": job,
+                                 "output": str(output)}
+        self.group, self.reopened = group, False
+
+    def __getitem__(self, name: str):
+        return self.group[name]
+
+    def whole(self, name: str) -> np.ndarray:
+        return np.asarray(self.group[name][...])
+
+    # -- pass 1 -------------------------------------------------------------------------------
+    def record_tile(self, number: int, stats: dict) -> None:
+        for name in TILE_RECORDS:
+            self.group[name][number] = stats[name]
+        self.group["sector_reach"][number] = stats["reach"]
+        self.group["done"][number] = 1
+
+    # -- pass 2 -------------------------------------------------------------------------------
+    def start_heights(self, tiles: int, total: int, chunk: int) -> None:
+        """The path rows and pass 2's records (kept when resuming the same job)."""
+        if "path" not in self.group:
+            self.group.create_array("path", shape=(total, 4), dtype="float64",
+                                    chunks=(chunk, 4), fill_value=np.nan, compressors=None)
+        if "done_heights" not in self.group:
+            self.group.create_array("done_heights", shape=(tiles,), dtype="int8", chunks=(1,),
+                                    fill_value=0)
+            self.group.create_array("non_delaunay", shape=(tiles,), dtype="int64",
+                                    chunks=(1,), fill_value=0)
+
+    def record_heights(self, number: int, index: np.ndarray, values: np.ndarray,
+                       non_delaunay: int) -> None:
+        self.write_rows(index, values)
+        self.group["non_delaunay"][number] = non_delaunay
+        self.group["done_heights"][number] = 1
+
+    def write_rows(self, index: np.ndarray, values: np.ndarray) -> None:
+        """Put path rows (``index`` ascending) into the path array, chunk by chunk."""
+        path_rows = self.group["path"]
+        chunk = path_rows.chunks[0]
+        cuts = np.flatnonzero(np.diff(index // chunk)) + 1
+        for rows, vals in zip(np.split(index, cuts), np.split(values, cuts)):
+            if not rows.size:
+                continue
+            first = int(rows[0]) // chunk * chunk
+            last = min(first + chunk, path_rows.shape[0])
+            block = np.asarray(path_rows[first:last])
+            block[rows - first] = vals
+            path_rows[first:last] = block
+
+    def path_rows(self, first: int, last: int) -> np.ndarray:
+        values = np.asarray(self.group["path"][first:last])
+        missing = np.flatnonzero(np.isnan(values).any(axis=1))
+        if missing.size:
+            raise HaloError(f"{self.path}: spiral point {first + missing[0]} was never "
+                            "computed; the work store is inconsistent (remove it and rerun)")
+        return values
+
+    def heights_at(self, rows: np.ndarray) -> np.ndarray:
+        return np.asarray(self.group["path"].get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
+
+    def remove(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
