@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 
+pytest_plugins = ["pytester"]  # the arch fixture is tested on a small suite of its own
+
 
 @pytest.fixture
 def rng():

@@ -8,6 +8,7 @@ import tpkern
 from tpkern.accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
 from tpkern.sampling import seed_spacing
 from tpkern.testing import reference
+from tpkern.testing.reference import cubic_weights_numpy, local_polynomial_numpy
 
 SPIRAL = tpkern.Spiral(r_out=10.0, feed=0.01, angle_step=1.0)
 
@@ -132,20 +133,6 @@ def test_high_order_mode_meets_the_exact_envelope_with_a_rake_angle(arch, rake):
         assert np.abs(path.cz - surface.height(path.cx, path.cy)).max() < 1e-5  # 10 nm
 
 
-def cubic_weights_numpy(centers, query, idx, dist, decay=1.0):
-    """Twin of the cubic-fit kernel: numpy.linalg.qr of each weighted design matrix."""
-    scale = dist[:, -1:] + 1e-300
-    u = (centers[idx, 0] - query[:, :1]) / scale
-    v = (centers[idx, 1] - query[:, 1:2]) / scale
-    root_w = np.exp(-0.5 * decay * (u * u + v * v))
-    powers = [(i, d - i) for d in range(4) for i in range(d, -1, -1)]
-    design = np.stack([u ** px * v ** py for px, py in powers], axis=-1) * root_w[..., None]
-    qmat, rmat = np.linalg.qr(design)
-    e0 = np.broadcast_to(np.eye(10)[0], (len(query), 10))[..., None]
-    y = np.linalg.solve(np.swapaxes(rmat, 1, 2), e0)[..., 0]
-    return np.einsum("mki,mi->mk", qmat, y) * root_w
-
-
 def test_cubic_fit_kernel_matches_numpy_qr_and_reproduces_cubics(arch):
     from tpkern.cubic import cubic_weights
     from tpkern.neighbours import nearest_neighbours
@@ -187,7 +174,7 @@ def test_the_seeds_rake_plane_is_off_by_tens_of_nanometres_at_5_degrees(arch):
 
 def test_contact_solve_is_exact_on_a_quartic(arch):
     # a degree-4 fit reproduces a quartic, so the contact solve meets the envelope to 1e-6 nm
-    from tpkern.highorder import contact_heights
+    from tpkern.testing.reference import contact_heights_numpy as contact_heights
 
     surface = tpkern.surfaces.XYPolynomial({(2, 0): 4e-3, (0, 2): -2e-3, (3, 1): 1e-5,
                                             (4, 0): -3e-6})
@@ -220,14 +207,7 @@ def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch)
                                                        np.array([0, 17, 4000, rim]))
         assert enough.all()
         for i, value in zip((0, 17, 4000, rim), fitted):
-            d = noisy[:, :2] - noisy[i, :2]
-            inside = (d ** 2).sum(1) < radius ** 2
-            u, v = d[inside].T / radius
-            w = 1 - u * u - v * v  # sqrt of the biweight
-            design = np.column_stack([u ** (n - b) * v ** b for n in range(degree + 1)
-                                      for b in range(n + 1)]) * w[:, None]
-            coef = np.linalg.lstsq(design, (noisy[inside, 2] - noisy[i, 2]) * w, rcond=None)[0]
-            assert abs(noisy[i, 2] + coef[0] - value) < 1e-12  # 1e-6 nm
+            assert abs(local_polynomial_numpy(noisy, i, radius, degree) - value) < 1e-12
         assert offset[-1] > 0.2 > offset[0]  # the rim point's disc is cut
     # the noise falls to a third, and a curved surface keeps its shape
     smoothed = smooth_heights(noisy, 0.15)

@@ -182,3 +182,67 @@ def test_cubic_fit_beyond_the_cloud_is_an_error_inside_its_hull_is_not(arch):
     assert np.abs(fit.apply(centers[:, 0] * centers[:, 1]) - corner[:, 0] * corner[:, 1]).max() < 1e-12
     with pytest.raises(tpkern.BeyondCloudError, match="covers radius"):
         cubic_weights(centers, np.array([[0.0, 0.0], [1.25, 0.0]]), covered=covered)
+
+
+def test_the_arch_fixture_resets_taichi_after_each_test(pytester):
+    """Its docstring promised a reset after each test; it used to leave Taichi running."""
+    pytester.makepyfile("""
+        from tpkern import runtime
+
+        def test_runs_on_its_arch(arch):
+            assert runtime.current_arch() == arch
+
+        def test_after_it_nothing_runs():
+            assert runtime.current_arch() is None
+    """)
+    from tpkern import runtime
+
+    runtime.reset()
+    result = pytester.runpytest_inprocess("-p", "no:cacheprovider", "-q")
+    result.assert_outcomes(passed=2)
+
+
+def test_cut_kernel_matches_its_numpy_twin(arch, rng):
+    """The nose envelope of a wavy spiral path at scattered positions, against the NumPy
+    twin (np.interp at every pass): within 1e-12 mm, inf where the nose never reaches."""
+    from tpkern.kernels import cutting
+
+    c = np.arange(0.0, 5 * 360.0 + 1e-9, 3.0)
+    X = 1.0 - 0.15 * c / 360.0
+    z = 0.3 + 0.01 * np.sin(np.radians(7 * c)) + 0.002 * X
+    xy = rng.uniform(-1.2, 1.2, (4000, 2))
+    cut = np.empty(len(xy))
+    cutting.cut_heights(xy, c, X, z, 0.2, cut)
+    twin = reference.cut_heights_numpy(xy, c, X, z, 0.2)
+    assert np.array_equal(np.isinf(cut), np.isinf(twin)) and np.isinf(cut).any()
+    finite = np.isfinite(cut)
+    assert np.abs(cut[finite] - twin[finite]).max() < 1e-12
+
+
+def test_sector_reach_kernel_matches_its_numpy_twin(arch, rng):
+    from tpkern.kernels import offset
+
+    centers = np.column_stack([rng.normal(size=(5000, 2)), np.zeros(5000)])
+    centers[0, :2] = 0.0  # the axis: polar angle 0 by the documented choice
+    outer = np.zeros(97)
+    offset.sector_reach(centers, outer)
+    # the same sector for every point; the radii to the last bit of sqrt (1e-15 mm)
+    assert np.abs(outer - reference.sector_reach_numpy(centers, 97)).max() < 1e-15 * 4
+
+
+def test_quadratic_jets_match_numpy_lstsq(arch, rng):
+    """The jets behind quadratic-fit normals and the cut checks: the uniform quadratic of
+    the k nearest points, against numpy.linalg.lstsq, within 1e-9 of each derivative."""
+    from tpkern.kernels import resample
+    from tpkern.neighbours import build_cell_index
+
+    xy = rng.uniform(-1, 1, (3000, 2))
+    pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
+    index = build_cell_index(pts)
+    jet = np.empty((len(pts), 6))
+    resample.quadratic_jets(pts, 12, *index.kernel_args(), jet)
+    idx, _ = tpkern.nearest_neighbours(pts, 12)
+    rows = rng.choice(len(pts), 50, replace=False)
+    twin = reference.quadratic_fit_numpy(pts, idx[rows], pts[rows, :2])
+    # the kernel's jet: f_x, f_y, f_xx, f_xy, f_yy, then the k-th neighbour's distance
+    assert np.abs(jet[rows, :5] - twin[:, 1:]).max() < 1e-9

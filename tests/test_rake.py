@@ -77,7 +77,8 @@ def test_contact_kernel_is_the_numpy_solve():
     """The Taichi contact kernel against its NumPy twin (numpy.linalg.qr, vectorised golden
     section): heights within 1e-12 mm; the contacts' XY within 1e-6 mm (the maximum is flat
     in the nose angle, so its place is set to ~1e-7 rad only)."""
-    from tpkern.highorder import contact_heights, contact_heights_kernel
+    from tpkern.highorder import contact_heights_kernel
+    from tpkern.testing.reference import contact_heights_numpy as contact_heights
 
     tpkern.init("cpu")
     surface = OffAxis(Sphere(-30.0), 10.0, 0.0)

@@ -7,6 +7,7 @@ import tpkern
 from tpkern.sampling import spiral_scan
 from tpkern.scan import resample_to_grid, triangulation_normals, zipper_triangles
 from tpkern.testing.conformance import GridSourceTests
+from tpkern.testing.reference import quadratic_fit_numpy
 from tpkern_plugins.sources.spiral_probe import SpiralProbeSource
 
 
@@ -77,11 +78,9 @@ def test_resample_matches_lstsq_and_is_exact_for_quadratics(rng):
     pts = tpkern.surfaces.CosineSurface(2.0).sample(xy)
     grid = resample_to_grid(pts, 0.05)
     idx, _ = tpkern.nearest_neighbours(pts, 16, query=grid.points[:, :2])
-    for q in rng.choice(len(grid), 20, replace=False):
-        u, v = (pts[idx[q], :2] - grid.points[q, :2]).T
-        basis = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
-        coef = np.linalg.lstsq(basis, pts[idx[q], 2], rcond=None)[0]
-        assert abs(coef[0] - grid.points[q, 2]) < 1e-12
+    rows = rng.choice(len(grid), 20, replace=False)
+    fit = quadratic_fit_numpy(pts, idx[rows], grid.points[rows, :2])
+    assert np.abs(fit[:, 0] - grid.points[rows, 2]).max() < 1e-12
 
 
 class TestSpiralProbe(GridSourceTests):

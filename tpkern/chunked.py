@@ -27,6 +27,7 @@ it depends on lies closer than that distance.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator, Optional
@@ -115,7 +116,7 @@ def is_chunked(path) -> bool:
     return meta.get("layout") in ("height-map", "binned")
 
 
-def open_chunked(path) -> "HeightMapCloud | BinnedCloud":
+def open_chunked(path) -> "ChunkedCloud":
     """Open a tiled cloud store for reading windows."""
     path = Path(path)
     group, meta = _read_meta(path)
@@ -136,7 +137,56 @@ def _field(meta: dict, path: Path, name: str, length: int) -> list:
     return list(value)
 
 
-class HeightMapCloud:
+class ChunkedCloud(ABC):
+    """A cloud store in a tiled layout: the one interface the tiled pipeline reads.
+
+    Attributes every layout sets: ``path``, ``meta``, ``kind`` ("grid" or "scattered"),
+    ``units`` (rows and columns of its units: chunks or bins), ``points_valid`` (finite
+    points), ``typical_spacing`` (mm).
+    """
+
+    path: Path
+    meta: dict
+    kind: str
+    units: tuple
+    points_valid: int
+    typical_spacing: float
+
+    @property
+    @abstractmethod
+    def points_stored(self) -> int:
+        """Points a whole read sees, dropouts included (a height map's NaN nodes)."""
+
+    @abstractmethod
+    def window_points(self, per_side: int, halo: float) -> float:
+        """Points in the window of a tile of ``per_side`` units a side with ``halo`` mm."""
+
+    @abstractmethod
+    def unit_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit row and column of each XY, clamped (border units reach out)."""
+
+    @abstractmethod
+    def unit_bounds(self, tile: Tile) -> tuple[np.ndarray, np.ndarray]:
+        """The XY box a tile owns (inf where it is a border tile)."""
+
+    @abstractmethod
+    def window(self, tile: Tile, halo: float) -> Window:
+        """The tile's points with ``halo`` mm around them, in the store's point order."""
+
+    @abstractmethod
+    def create_center_array(self, work) -> None:
+        """The work store's array of per-point tool centers."""
+
+    @abstractmethod
+    def write_centers(self, work, tile: Tile, window: Window, centers: np.ndarray) -> None:
+        """Store the tool centers of the tile's own points (whole chunks only)."""
+
+    @abstractmethod
+    def read_centers(self, work, window: Window) -> np.ndarray:
+        """The tool centers of a window's points."""
+
+
+class HeightMapCloud(ChunkedCloud):
     """A gridded cloud stored as a chunked 2-D height map."""
 
     kind = "grid"
@@ -163,6 +213,14 @@ class HeightMapCloud:
                       math.ceil(self.shape[1] / self.chunk[1]))
         self.points_valid = int(meta.get("points_valid", self.shape[0] * self.shape[1]))
         self.typical_spacing = float(np.sqrt(self.spacing.prod()))
+
+    @property
+    def points_stored(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    def window_points(self, per_side: int, halo: float) -> float:
+        nodes = per_side * np.array(self.chunk, dtype=float) + 2 * halo / self.spacing[::-1]
+        return float(np.prod(nodes))
 
     # -- geometry ---------------------------------------------------------------------------
     def _node_range(self, tile: Tile) -> tuple[int, int, int, int]:
@@ -228,7 +286,7 @@ class HeightMapCloud:
         return np.asarray(work["center"][r0:r1, c0:c1])[finite]
 
 
-class BinnedCloud:
+class BinnedCloud(ChunkedCloud):
     """A scattered cloud stored sorted into square XY bins."""
 
     kind = "scattered"
@@ -254,6 +312,14 @@ class BinnedCloud:
         self.points_valid = int(meta.get("points_valid", self.bin_count.sum()))
         self.typical_spacing = float(np.sqrt(self.size * self.size * nb
                                              / max(self.points_valid, 1)))
+
+    @property
+    def points_stored(self) -> int:
+        return self.points_valid
+
+    def window_points(self, per_side: int, halo: float) -> float:
+        side = per_side * self.size / self.typical_spacing + 2 * halo / self.typical_spacing
+        return side * side
 
     def unit_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b = np.floor((xy[:, :2] - self.origin) / self.size)

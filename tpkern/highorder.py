@@ -7,7 +7,7 @@ degree-4 least-squares polynomial of the 28 nearest points, centred on the conta
 (so the odd error terms cancel) and found by QR. :func:`global_contact_heights` takes the
 **global** maximum: a scan of the whole lower half of the nose ranks the contacts, and the
 best local maxima are refined (in the Taichi kernel :mod:`tpkern.kernels.contact`, with
-:func:`contact_heights` its NumPy twin). The high-order mode uses it where the tool-center
+:func:`tpkern.testing.reference.contact_heights_numpy` its NumPy twin). The high-order mode uses it where the tool-center
 cloud cannot serve: around the spindle axis, where a rake angle leaves a hole no
 interpolation may bridge and a sloped surface folds the cloud and makes it singular.
 """
@@ -28,7 +28,6 @@ GLOBAL_REFITS = 1     # ... each by a degree-4 fit at the guess and one at the c
 WINDOW_SCALES = 3.0   # contact search: this many fit radii of arc either side of the estimate
 DEGREE = 4
 CHUNK = 40_000
-POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
 
 
 def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -40,141 +39,10 @@ def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarra
     return u, np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
 
 
-def _design(u, v):
-    """Columns u^px v^py of the degree-4 fit, from powers built once (no pow calls)."""
-    up = [np.ones_like(u), u]
-    vp = [np.ones_like(v), v]
-    for _ in range(DEGREE - 1):
-        up.append(up[-1] * u)
-        vp.append(vp[-1] * v)
-    out = np.empty(u.shape + (len(POWERS),))
-    for k, (px, py) in enumerate(POWERS):
-        np.multiply(up[px], vp[py], out=out[..., k])
-    return out
-
-
-def _fit(points, index, centers):
-    """Polynomial coefficients around each centre (M, 2): local coords over a scale."""
-    idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centers, index=index)
-    scale = dist[:, -1:] + 1e-300
-    nb = points[idx]
-    u = (nb[:, :, 0] - centers[:, :1]) / scale
-    v = (nb[:, :, 1] - centers[:, 1:2]) / scale
-    z0 = nb[:, :1, 2]
-    q, r = np.linalg.qr(_design(u, v))
-    coef = np.linalg.solve(r, np.einsum("mki,mk->mi", q, nb[:, :, 2] - z0)[..., None])[..., 0]
-    return coef, scale[:, 0], z0[:, 0]
-
-
-def _eval(coef, scale, z0, centers, xy, direction):
-    """f, df/ds and d2f/ds2 along ``direction`` at ``xy``."""
-    u = (xy[:, 0] - centers[:, 0]) / scale
-    v = (xy[:, 1] - centers[:, 1]) / scale
-    dx, dy = direction[:, 0], direction[:, 1]
-    f = np.zeros(len(xy))
-    fs = np.zeros(len(xy))
-    fss = np.zeros(len(xy))
-    for k, (px, py) in enumerate(POWERS):
-        c = coef[:, k]
-        f += c * u ** px * v ** py
-        gx = px * u ** (px - 1) * v ** py if px else 0.0
-        gy = py * u ** px * v ** (py - 1) if py else 0.0
-        fs += c * (gx * dx + gy * dy) / scale
-        hxx = px * (px - 1) * u ** (px - 2) * v ** py if px > 1 else 0.0
-        hyy = py * (py - 1) * u ** px * v ** (py - 2) if py > 1 else 0.0
-        hxy = px * py * u ** (px - 1) * v ** (py - 1) if px and py else 0.0
-        fss += c * (hxx * dx * dx + 2 * hxy * dx * dy + hyy * dy * dy) / scale ** 2
-    return f + z0, fs, fss
-
-
-def _value(coef, scale, z0, centers, xy):
-    """The fit's height at ``xy`` (what the searches need: no derivatives)."""
-    u = (xy[:, 0] - centers[:, 0]) / scale
-    v = (xy[:, 1] - centers[:, 1]) / scale
-    return np.einsum("mk,mk->m", _design(u, v), coef) + z0
-
-
-def contact_heights(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
-                    contact_guess: Optional[np.ndarray] = None, index=None,
-                    refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """Tool-center heights at ``query_xy`` by an exact contact solve on local surface fits.
-
-    The nose is the circle of radius r_T about (p, z_c) in the rake plane of C = -theta(p),
-    spanned by the radial unit vector u and e2 = (-sin b sin t, sin b cos t, cos b); z_c is
-    the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_xy) - r sin(phi) cos(b) over the
-    lower half circle, f the degree-4 fit of the 28 surface points nearest the contact
-    estimate. The maximum is bracketed on a grid of angles and refined by golden-section
-    search; the fit is re-centred on the contact and the solve repeated ``refits`` times.
-    With ``contact_guess`` (XY of an estimate of each contact) the search keeps to
-    WINDOW_SCALES fit radii of arc around it: a local fit extrapolated along the whole nose
-    (noisy data make its top coefficients noisy) must not be searched far from its points.
-    Returns the heights and the contact points.
-    """
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    index = index or build_cell_index(points)
-    r, beta = tool.radius, np.radians(tool.rake_angle)
-    u, e2 = nose_frame(query_xy, beta)
-    grid = np.linspace(-np.pi, 0.0, 91)
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    heights = np.empty(len(query_xy))
-    contact = np.empty((len(query_xy), 3))
-    for start in range(0, len(query_xy), CHUNK):
-        part = slice(start, start + CHUNK)
-        p, uu, ee = query_xy[part], u[part], e2[part]
-
-        def at(phi):
-            return p + r * (np.cos(phi)[:, None] * uu + np.sin(phi)[:, None] * ee)
-
-        if contact_guess is None:
-            centre, phi = p.copy(), None
-        else:
-            centre = np.asarray(contact_guess[part, :2], dtype=np.float64)
-            radial = np.clip(np.einsum("ij,ij->i", centre - p, uu) / r, -1.0, 1.0)
-            phi = -np.arccos(radial)
-        for attempt in range(refits + 1):
-            fit_at = centre
-            coef, scale, z0 = _fit(points, index, fit_at)
-
-            def g(phi):
-                return _value(coef, scale, z0, fit_at, at(phi)) - r * np.sin(phi) * np.cos(beta)
-
-            if phi is None:  # no estimate: search the whole lower half of the nose
-                angles = np.broadcast_to(grid, (len(p), grid.size))
-            else:
-                half = np.maximum(WINDOW_SCALES * scale / r, 0.02)
-                angles = np.clip(phi[:, None] + half[:, None] * np.linspace(-1, 1, 17),
-                                 -np.pi, 0.0)
-            values = np.stack([g(angles[:, j]) for j in range(angles.shape[1])], axis=1)
-            pick = values.argmax(axis=1)
-            best = angles[np.arange(len(p)), pick]
-            step = np.abs(angles[:, 1] - angles[:, 0]) + 1e-15
-            lo = np.maximum(best - step, -np.pi)
-            hi = np.minimum(best + step, 0.0)
-            # golden section, one evaluation a step: (0.618)^24 of the bracket, ~1e-7 rad
-            # (~1e-14 mm of height at the maximum); 12 steps where the fit is only re-centred
-            a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-            ga, gb = g(a), g(b)
-            for _ in range(24 if attempt == refits else 12):
-                left = ga > gb  # the maximum lies in [lo, b]: b becomes a's old place
-                hi = np.where(left, b, hi)
-                lo = np.where(left, lo, a)
-                a_next = np.where(left, hi - ratio * (hi - lo), b)
-                b_next = np.where(left, a, lo + ratio * (hi - lo))
-                fresh = g(np.where(left, a_next, b_next))
-                ga, gb = np.where(left, fresh, gb), np.where(left, ga, fresh)
-                a, b = a_next, b_next
-            phi = 0.5 * (lo + hi)
-            centre = at(phi)  # the contact's XY: the next fit is centred there
-        heights[part] = g(phi)
-        f, _, _ = _eval(coef, scale, z0, fit_at, centre, uu)
-        contact[part] = np.column_stack([centre, f])
-    return heights, contact
-
-
 def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
                            contact_guess: np.ndarray, index=None,
                            refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`contact_heights` with a contact estimate, the fits and searches in the Taichi
+    """The exact contact solve (:func:`tpkern.testing.reference.contact_heights_numpy`) with a contact estimate, the fits and searches in the Taichi
     kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)

@@ -85,20 +85,12 @@ def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
                    bytes_per_point: float) -> int:
     """The largest tile (in units a side) whose window fits the memory limit per worker."""
     budget = memory_limit / max(workers, 1) - BASE_BYTES
-    if isinstance(getattr(cloud, "chunk", None), tuple):
-        unit = np.array(cloud.chunk, dtype=float)
-        halo_pts = halo / cloud.spacing[::-1]
-    else:
-        side = cloud.size / cloud.typical_spacing
-        unit = np.array([side, side])
-        halo_pts = np.full(2, halo / cloud.typical_spacing)
     per = 1
     while per < max(cloud.units):
-        nxt = per + 1
-        if np.prod(nxt * unit + 2 * halo_pts) * bytes_per_point > budget:
+        if cloud.window_points(per + 1, halo) * bytes_per_point > budget:
             break
-        per = nxt
-    tile = float(np.prod(unit + 2 * halo_pts) * bytes_per_point)
+        per += 1
+    tile = cloud.window_points(1, halo) * bytes_per_point
     if tile > budget:
         workers = max(workers, 1)
         need = workers * (BASE_BYTES + tile)
@@ -383,7 +375,7 @@ class TiledRun:
             with timer("axis_zone"):
                 axis_points = tiled_axis_zone(self.cloud, work, spiral, checkpoints,
                                               self.method, self.tool, used)
-        read = self.cloud.shape[0] * self.cloud.shape[1] if self.cloud.kind == "grid" else used
+        read = self.cloud.points_stored
         stats = RunStats(
             points_read=read, points_dropped=read - used, points_used=used,
             interp=self.method.interpolation.value, normals=self.method.normals.value,

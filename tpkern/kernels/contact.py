@@ -9,7 +9,7 @@ sin b cos t, cos b); z_c is the largest g(phi) = f(p + r cos(phi) u_r + r sin(ph
 - r sin(phi) cos(b) over a window phi_start +- half (17 samples, inside [-pi, 0]), refined by
 golden-section steps (one evaluation each) around the best sample. Reference: Golub & Van
 Loan, Matrix Computations, 5.2 (QR least squares); the NumPy twin is
-:func:`tpkern.highorder.contact_heights` (numpy.linalg.qr) in the tests.
+:func:`tpkern.testing.reference.contact_heights_numpy` (numpy.linalg.qr).
 """
 import math
 

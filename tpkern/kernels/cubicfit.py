@@ -7,7 +7,7 @@ q is coefficient 0 = e0 . R^-1 Q^T W^1/2 z, so the neighbours' weights are W^1/2
 R^T y = e0 by forward substitution, then the reflections applied in reverse to [y, 0].
 QR, not the normal equations: at the cloud's edge the one-sided design has a condition
 number whose square would cost digits. Reference: Golub & Van Loan, Matrix Computations,
-5.2; the NumPy twin (numpy.linalg.qr) is in the tests.
+5.2; the NumPy twin (numpy.linalg.qr) is :func:`tpkern.testing.reference.cubic_weights_numpy`.
 """
 import taichi as ti
 

@@ -5,7 +5,8 @@ center. A surface point at polar angle theta is passed by the tool whenever the 
 angle is C = -theta (mod 360), once per turn; on each pass the path is interpolated linearly
 at that C (binary search in the continuous C of the path), and the nose bottom there is
 z_c - sqrt(r_T^2 - (rho_p - X)^2). The cut surface is the lowest of all passes within
-r_T of the point: the feed marks (scallops) included.
+r_T of the point: the feed marks (scallops) included. NumPy twin:
+:func:`tpkern.testing.reference.cut_heights_numpy`.
 """
 import math
 

@@ -12,7 +12,8 @@ cloud can lie in the circle. Returned per query: the triangle's vertex indices, 
 weights, and a status (0: proven Delaunay; 1: empty among the candidates only, or only a
 containing triangle was found -- the host retries with more candidates; 2: no candidate
 triangle contains p, the point lies outside the cloud).
-Reference: Delaunay (1934); scipy's ``LinearNDInterpolator`` is the twin in the tests.
+Reference: Delaunay (1934); scipy's ``LinearNDInterpolator`` is the twin
+(:func:`tpkern.testing.reference.linear_scipy`).
 """
 import taichi as ti
 

@@ -7,7 +7,8 @@ projected on the rake plane, n_hat = n - <n, n_T> n_T, normalised, and v_i = w_i
 On the spindle axis (x = y = 0) the polar angle is undefined; tpkern takes theta = 0 there
 (C = 0, the rake plane through the +x half of W), the value atan2(0, 0) gives, and says so in
 its docs. Reference: the seed paper, Eqs. (5)-(8); NumPy twin
-:func:`tpkern.testing.reference.tool_center_numpy`.
+:func:`tpkern.testing.reference.tool_center_numpy` (sector reach:
+:func:`tpkern.testing.reference.sector_reach_numpy`).
 """
 import math
 

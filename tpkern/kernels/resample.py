@@ -5,7 +5,8 @@ At every node the k nearest points are fitted with z = c0 + c1 u + c2 v + c3 u^2
 conditioned) and c0 is the node's height. The 6 x 6 normal equations are solved by Gaussian
 elimination with partial pivoting. The error falls as h^3, where linear interpolation's
 falls as h^2. Reference: the moving least-squares fit of Lancaster & Salkauskas (1981), here
-with uniform weights; the NumPy twin is numpy.linalg.lstsq in the tests.
+with uniform weights; the NumPy twin (numpy.linalg.lstsq) is
+:func:`tpkern.testing.reference.quadratic_fit_numpy`.
 """
 import taichi as ti
 

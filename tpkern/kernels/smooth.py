@@ -7,8 +7,8 @@ these moments) and w (z - z0) u^a v^b with a + b <= p (its right-hand side); u, 
 offsets over R and z0 the query's own height, so the sums stay well scaled. The normal
 equations are assembled and solved in NumPy (:func:`tpkern.smoothing.polynomial_regression`):
 15 x 15 for p = 4, 28 x 28 for p = 6. One kernel is compiled per degree. Reference: LOESS
-(Cleveland & Devlin 1988) with a fixed bandwidth; the NumPy twin is a weighted
-numpy.linalg.lstsq in the tests.
+(Cleveland & Devlin 1988) with a fixed bandwidth; the NumPy twin (a weighted
+numpy.linalg.lstsq) is :func:`tpkern.testing.reference.local_polynomial_numpy`.
 """
 from functools import cache
 

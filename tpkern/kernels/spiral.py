@@ -4,6 +4,7 @@ The swept angle phi (degrees) advances by the angle step, or by less where the a
 rho * step would pass the cap. The recurrence is serial (one pass to count, one to fill); where
 the cap does not bind, phi = phi_base + m * step is formed by multiplication so no rounding
 accumulates over 10^6 steps. The radius rho = r_out - feed * phi / 360 ends exactly at r_in.
+NumPy twin: :func:`tpkern.testing.reference.spiral_numpy`.
 """
 import math
 

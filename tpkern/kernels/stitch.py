@@ -3,7 +3,8 @@
 Two polylines, the outer turn o[0..n_o) and the inner turn i[0..n_i), are stitched by the
 shortest-diagonal rule (Christiansen & Sederberg 1978): from the edge (o[a], i[b]) the next
 triangle adds whichever of o[a+1] and i[b+1] closes the shorter new edge. The walk is serial
-(one pass over both turns); it is O(N) and runs once per scan.
+(one pass over both turns); it is O(N) and runs once per scan. Its twin is scipy's Delaunay
+triangulation of the scan, whose triangles inside the scan it must reproduce (the tests).
 """
 import taichi as ti
 

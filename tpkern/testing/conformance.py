@@ -126,6 +126,19 @@ class NCDialectTests:
         for fact in ("tpkern", "part.zarr", "0.300000 mm", "tip", "motion:"):
             assert fact in text
 
+    @pytest.mark.parametrize("block", [1, 7, 50])
+    def test_streamed_blocks_write_the_same_program(self, block):
+        """A path written block by block (a tiled run's output) is the program the whole
+        path gives, to the character, whatever the block size."""
+        path = sample_toolpath()
+        options = NCOptions(decimals=7, source="part.zarr")
+        blocks = (path.rows(i, min(i + block, len(path))) for i in range(0, len(path), block))
+        streamed = io.StringIO()
+        self.dialect_class().write_stream(path.summary(), blocks, streamed, options=options)
+        whole = io.StringIO()
+        self.dialect_class().write(path, whole, options=options)
+        assert streamed.getvalue() == whole.getvalue()
+
 
 class GridSourceTests:
     """Checks every grid source must pass. Set ``source_class``; implement ``make_file``."""
@@ -150,6 +163,31 @@ class GridSourceTests:
         cloud = source.open(path, **self.open_options)
         assert isinstance(cloud, Cloud)
         assert np.array_equal(cloud.points, expected, equal_nan=True)
+
+    def test_streamed_rows_are_the_whole_file(self, tmp_path):
+        """``open_rows`` (a chunked ingest) must give the lattice ``open`` gives, bit for
+        bit: the same grid, the same heights, NaN where ``open`` has no point."""
+        path, _ = self.make_file(tmp_path)
+        source = self.source_class()
+        streamed = source.open_rows(path, **self.open_options)
+        if streamed is None:
+            pytest.skip("source does not stream rows")
+        grid, rows, _ = streamed
+        heights = np.concatenate([np.asarray(r, dtype=np.float64) for r in rows])
+        cloud = source.open(path, **self.open_options)
+        assert cloud.grid is not None and heights.shape == tuple(grid.shape)
+        assert np.allclose(grid.origin, cloud.grid.origin, rtol=0, atol=1e-12)
+        assert np.allclose(grid.spacing, cloud.grid.spacing, rtol=1e-12, atol=0)
+        ny, nx = grid.shape
+        node_x = grid.origin[0] + np.arange(nx) * grid.spacing[0]
+        node_y = grid.origin[1] + np.arange(ny) * grid.spacing[1]
+        xx, yy = np.meshgrid(node_x, node_y)
+        finite = np.isfinite(heights)
+        whole = cloud.points[np.isfinite(cloud.points).all(axis=1)]
+        assert whole.shape[0] == int(finite.sum())
+        assert np.array_equal(whole[:, 2], heights[finite])
+        assert np.allclose(whole[:, :2], np.column_stack([xx[finite], yy[finite]]),
+                           rtol=0, atol=1e-9)
 
     def test_declines_other_files(self, tmp_path):
         other = tmp_path / "notes.txt"

@@ -30,4 +30,7 @@ def arch(request):
         pytest.skip(f"arch {name} unavailable: {exc}")
     if name != "cpu" and runtime.current_arch() != name:
         pytest.skip(f"arch {name} unavailable")
-    yield name
+    try:
+        yield name
+    finally:
+        runtime.reset()  # the next test starts Taichi afresh (no fields or arch carried over)

@@ -1,10 +1,32 @@
 """NumPy / SciPy twins of tpkern's kernels: the independent references of the tests.
 
-They are written for clarity, not speed, and share no code with the kernels.
+They are written for clarity, not speed, and share no code with the kernels (the contact
+solve's neighbour search excepted, see :func:`contact_heights_numpy`). Each kernel module's
+banner names its twin here:
+
+=========================  ============================================================
+kernel                     twin
+=========================  ============================================================
+hashgrid (kNN)             :func:`knn_brute_force`
+covariance (plane fits)    :func:`normals_numpy`
+offset (tool centers)      :func:`tool_center_numpy`; sector reach :func:`sector_reach_numpy`
+spiral                     :func:`spiral_numpy`
+interpolate (Delaunay)     :func:`linear_scipy`
+cubicfit                   :func:`cubic_weights_numpy`
+resample (quadratic jets)  :func:`quadratic_fit_numpy`
+smooth (local regression)  :func:`local_polynomial_numpy`
+contact (exact solve)      :func:`contact_heights_numpy`
+cutting (nose envelope)    :func:`cut_heights_numpy`
+stitch (scan triangles)    scipy's Delaunay in the tests (the same faces inside the scan)
+=========================  ============================================================
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
+
+from ..types import Tool
 
 
 def knn_brute_force(points: np.ndarray, k: int, query: np.ndarray | None = None) -> np.ndarray:
@@ -137,3 +159,229 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
         out[part] = result
         xy, u, e2 = xy_full, u_full, e2_full
     return out
+
+
+# -- the exact contact solve (twin of tpkern.kernels.contact) --------------------------------
+FIT_NEIGHBOURS = 28   # as tpkern.highorder: a degree-4 fit of the 28 nearest points
+DEGREE = 4
+CHUNK = 40_000
+POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
+WINDOW_SCALES = 3.0
+
+
+def _nose_frame(query_xy, beta):
+    theta = np.where((query_xy[:, 0] == 0) & (query_xy[:, 1] == 0), 0.0,
+                     np.arctan2(query_xy[:, 1], query_xy[:, 0]))
+    u = np.column_stack([np.cos(theta), np.sin(theta)])
+    return u, np.column_stack([-np.sin(beta) * np.sin(theta), np.sin(beta) * np.cos(theta)])
+
+
+def _design(u, v):
+    """Columns u^px v^py of the degree-4 fit, from powers built once (no pow calls)."""
+    up = [np.ones_like(u), u]
+    vp = [np.ones_like(v), v]
+    for _ in range(DEGREE - 1):
+        up.append(up[-1] * u)
+        vp.append(vp[-1] * v)
+    out = np.empty(u.shape + (len(POWERS),))
+    for k, (px, py) in enumerate(POWERS):
+        np.multiply(up[px], vp[py], out=out[..., k])
+    return out
+
+
+def _fit(points, centers):
+    """Polynomial coefficients around each centre (M, 2): local coords over a scale. The
+    neighbours are tpkern's (itself tested against :func:`knn_brute_force`), so that ties on
+    a grid break as the kernel's do."""
+    from ..neighbours import nearest_neighbours
+
+    idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centers)
+    scale = dist[:, -1:] + 1e-300
+    nb = points[idx]
+    u = (nb[:, :, 0] - centers[:, :1]) / scale
+    v = (nb[:, :, 1] - centers[:, 1:2]) / scale
+    z0 = nb[:, :1, 2]
+    q, r = np.linalg.qr(_design(u, v))
+    coef = np.linalg.solve(r, np.einsum("mki,mk->mi", q, nb[:, :, 2] - z0)[..., None])[..., 0]
+    return coef, scale[:, 0], z0[:, 0]
+
+
+def _eval(coef, scale, z0, centers, xy, direction):
+    """f, df/ds and d2f/ds2 along ``direction`` at ``xy``."""
+    u = (xy[:, 0] - centers[:, 0]) / scale
+    v = (xy[:, 1] - centers[:, 1]) / scale
+    dx, dy = direction[:, 0], direction[:, 1]
+    f = np.zeros(len(xy))
+    fs = np.zeros(len(xy))
+    fss = np.zeros(len(xy))
+    for k, (px, py) in enumerate(POWERS):
+        c = coef[:, k]
+        f += c * u ** px * v ** py
+        gx = px * u ** (px - 1) * v ** py if px else 0.0
+        gy = py * u ** px * v ** (py - 1) if py else 0.0
+        fs += c * (gx * dx + gy * dy) / scale
+        hxx = px * (px - 1) * u ** (px - 2) * v ** py if px > 1 else 0.0
+        hyy = py * (py - 1) * u ** px * v ** (py - 2) if py > 1 else 0.0
+        hxy = px * py * u ** (px - 1) * v ** (py - 1) if px and py else 0.0
+        fss += c * (hxx * dx * dx + 2 * hxy * dx * dy + hyy * dy * dy) / scale ** 2
+    return f + z0, fs, fss
+
+
+def _value(coef, scale, z0, centers, xy):
+    """The fit's height at ``xy`` (what the searches need: no derivatives)."""
+    u = (xy[:, 0] - centers[:, 0]) / scale
+    v = (xy[:, 1] - centers[:, 1]) / scale
+    return np.einsum("mk,mk->m", _design(u, v), coef) + z0
+
+
+def contact_heights_numpy(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
+                          contact_guess: Optional[np.ndarray] = None,
+                    refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Tool-center heights at ``query_xy`` by an exact contact solve on local surface fits.
+
+    The nose is the circle of radius r_T about (p, z_c) in the rake plane of C = -theta(p),
+    spanned by the radial unit vector u and e2 = (-sin b sin t, sin b cos t, cos b); z_c is
+    the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_xy) - r sin(phi) cos(b) over the
+    lower half circle, f the degree-4 fit of the 28 surface points nearest the contact
+    estimate. The maximum is bracketed on a grid of angles and refined by golden-section
+    search; the fit is re-centred on the contact and the solve repeated ``refits`` times.
+    With ``contact_guess`` (XY of an estimate of each contact) the search keeps to
+    WINDOW_SCALES fit radii of arc around it: a local fit extrapolated along the whole nose
+    (noisy data make its top coefficients noisy) must not be searched far from its points.
+    Returns the heights and the contact points.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    r, beta = tool.radius, np.radians(tool.rake_angle)
+    u, e2 = _nose_frame(query_xy, beta)
+    grid = np.linspace(-np.pi, 0.0, 91)
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    heights = np.empty(len(query_xy))
+    contact = np.empty((len(query_xy), 3))
+    for start in range(0, len(query_xy), CHUNK):
+        part = slice(start, start + CHUNK)
+        p, uu, ee = query_xy[part], u[part], e2[part]
+
+        def at(phi):
+            return p + r * (np.cos(phi)[:, None] * uu + np.sin(phi)[:, None] * ee)
+
+        if contact_guess is None:
+            centre, phi = p.copy(), None
+        else:
+            centre = np.asarray(contact_guess[part, :2], dtype=np.float64)
+            radial = np.clip(np.einsum("ij,ij->i", centre - p, uu) / r, -1.0, 1.0)
+            phi = -np.arccos(radial)
+        for attempt in range(refits + 1):
+            fit_at = centre
+            coef, scale, z0 = _fit(points, fit_at)
+
+            def g(phi):
+                return _value(coef, scale, z0, fit_at, at(phi)) - r * np.sin(phi) * np.cos(beta)
+
+            if phi is None:  # no estimate: search the whole lower half of the nose
+                angles = np.broadcast_to(grid, (len(p), grid.size))
+            else:
+                half = np.maximum(WINDOW_SCALES * scale / r, 0.02)
+                angles = np.clip(phi[:, None] + half[:, None] * np.linspace(-1, 1, 17),
+                                 -np.pi, 0.0)
+            values = np.stack([g(angles[:, j]) for j in range(angles.shape[1])], axis=1)
+            pick = values.argmax(axis=1)
+            best = angles[np.arange(len(p)), pick]
+            step = np.abs(angles[:, 1] - angles[:, 0]) + 1e-15
+            lo = np.maximum(best - step, -np.pi)
+            hi = np.minimum(best + step, 0.0)
+            # golden section, one evaluation a step: (0.618)^24 of the bracket, ~1e-7 rad
+            # (~1e-14 mm of height at the maximum); 12 steps where the fit is only re-centred
+            a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+            ga, gb = g(a), g(b)
+            for _ in range(24 if attempt == refits else 12):
+                left = ga > gb  # the maximum lies in [lo, b]: b becomes a's old place
+                hi = np.where(left, b, hi)
+                lo = np.where(left, lo, a)
+                a_next = np.where(left, hi - ratio * (hi - lo), b)
+                b_next = np.where(left, a, lo + ratio * (hi - lo))
+                fresh = g(np.where(left, a_next, b_next))
+                ga, gb = np.where(left, fresh, gb), np.where(left, ga, fresh)
+                a, b = a_next, b_next
+            phi = 0.5 * (lo + hi)
+            centre = at(phi)  # the contact's XY: the next fit is centred there
+        heights[part] = g(phi)
+        f, _, _ = _eval(coef, scale, z0, fit_at, centre, uu)
+        contact[part] = np.column_stack([centre, f])
+    return heights, contact
+
+
+# -- fits ---------------------------------------------------------------------------------
+def cubic_weights_numpy(centers, query, idx, dist, decay=1.0):
+    """Twin of the cubic-fit kernel: numpy.linalg.qr of each weighted design matrix; the
+    weights that give the fitted height at each query from its neighbours' values."""
+    scale = dist[:, -1:] + 1e-300
+    u = (centers[idx, 0] - query[:, :1]) / scale
+    v = (centers[idx, 1] - query[:, 1:2]) / scale
+    root_w = np.exp(-0.5 * decay * (u * u + v * v))
+    powers = [(i, d - i) for d in range(4) for i in range(d, -1, -1)]
+    design = np.stack([u ** px * v ** py for px, py in powers], axis=-1) * root_w[..., None]
+    qmat, rmat = np.linalg.qr(design)
+    e0 = np.broadcast_to(np.eye(10)[0], (len(query), 10))[..., None]
+    y = np.linalg.solve(np.swapaxes(rmat, 1, 2), e0)[..., 0]
+    return np.einsum("mki,mi->mk", qmat, y) * root_w
+
+
+def quadratic_fit_numpy(points: np.ndarray, neighbours: np.ndarray,
+                        at_xy: np.ndarray) -> np.ndarray:
+    """Twin of the quadratic jets: the uniform least-squares quadratic of each row's
+    neighbours about ``at_xy``, by numpy.linalg.lstsq; columns f, f_x, f_y, f_xx, f_xy, f_yy
+    (f_xx = 2 * the u^2 coefficient)."""
+    out = np.empty((len(at_xy), 6))
+    for q in range(len(at_xy)):
+        u, v = (points[neighbours[q], :2] - at_xy[q]).T
+        basis = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
+        c = np.linalg.lstsq(basis, points[neighbours[q], 2], rcond=None)[0]
+        out[q] = c[0], c[1], c[2], 2 * c[3], c[4], 2 * c[5]
+    return out
+
+
+def local_polynomial_numpy(points: np.ndarray, row: int, radius: float, degree: int) -> float:
+    """Twin of the smoothing kernel at one point: the biweight-weighted least-squares
+    polynomial of ``degree`` over the disc of ``radius`` around the point, its value there."""
+    d = points[:, :2] - points[row, :2]
+    inside = (d ** 2).sum(1) < radius ** 2
+    u, v = d[inside].T / radius
+    w = 1 - u * u - v * v  # the square root of the biweight
+    design = np.column_stack([u ** (n - b) * v ** b for n in range(degree + 1)
+                              for b in range(n + 1)]) * w[:, None]
+    coef = np.linalg.lstsq(design, (points[inside, 2] - points[row, 2]) * w, rcond=None)[0]
+    return float(points[row, 2] + coef[0])
+
+
+# -- offsets and coverage -----------------------------------------------------------------
+def sector_reach_numpy(centers: np.ndarray, sectors: int) -> np.ndarray:
+    """Twin of the sector-reach kernel: the largest radius of the points in each of
+    ``sectors`` equal angular sectors (0 where a sector is empty)."""
+    angle = np.arctan2(centers[:, 1], centers[:, 0])
+    sector = np.minimum(((angle + np.pi) / (2 * np.pi) * sectors).astype(int), sectors - 1)
+    outer = np.zeros(sectors)
+    np.maximum.at(outer, sector, np.hypot(centers[:, 0], centers[:, 1]))
+    return outer
+
+
+# -- the cut ------------------------------------------------------------------------------
+def cut_heights_numpy(xy: np.ndarray, c: np.ndarray, X: np.ndarray, z: np.ndarray,
+                      tool_radius: float) -> np.ndarray:
+    """Twin of the cutting kernel: for each position, every pass of the path over it (C =
+    -theta + k 360 within the path, the path linear in C between its points), the nose
+    bottom z - sqrt(r^2 - (rho - X)^2) where it reaches; the lowest of them (inf: none)."""
+    rho = np.hypot(xy[:, 0], xy[:, 1])
+    theta = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
+    lowest = np.full(len(xy), np.inf)
+    first = c[0] + np.mod(-theta - c[0], 360.0)
+    for turn in range(int(np.ceil((c[-1] - c[0]) / 360.0)) + 1):
+        at = first + 360.0 * turn
+        inside = at <= c[-1]
+        x_at = np.interp(at[inside], c, X)
+        z_at = np.interp(at[inside], c, z)
+        d = rho[inside] - x_at
+        reach = np.abs(d) < tool_radius
+        bottom = np.full(inside.sum(), np.inf)
+        bottom[reach] = z_at[reach] - np.sqrt(tool_radius ** 2 - d[reach] ** 2)
+        lowest[inside] = np.minimum(lowest[inside], bottom)
+    return lowest
