@@ -57,8 +57,9 @@ def report(label, e_nm):
 
 
 def normal_angle_errors(n_points=4e6, b=3.0, k=5):
-    import tpkern
     from scipy.spatial import cKDTree
+
+    import tpkern
 
     x, y, h = disc_grid(n_points, 10.0)
     kz = math.pi / 8
@@ -79,7 +80,8 @@ def normal_angle_errors(n_points=4e6, b=3.0, k=5):
 
     a_ours, a_faith = angle(ours), angle(faithful)
     print(f"normals z1 b={b:g}, {len(pts):,} points in r <= 10, k_n = {k}: mean angle error "
-          f"tpkern {a_ours[complete].mean():.4e} deg, faithful numpy {a_faith[complete].mean():.4e} deg "
+          f"tpkern {a_ours[complete].mean():.4e} deg, "
+          f"faithful numpy {a_faith[complete].mean():.4e} deg "
           f"(complete stencils; with the rim {a_ours.mean():.4e} / {a_faith.mean():.4e}); "
           f"seed Table 1: 4.1599e-05 deg")
 
@@ -121,7 +123,8 @@ def main():
         x, y, z = run_cli(np.column_stack([gx, gy, a * gx]), tmp, "z0")
         r2 = x * x + y * y
         exact = a * x + np.sqrt(1 + a * a * np.where(r2 > 0, x * x / np.where(r2 > 0, r2, 1), 1))
-        report(f"z0 alpha=10, {args.z0_points:g} points, rho >= 0.5 mm (seed 4E6: 3.9002 / 0.0390 nm)",
+        report(f"z0 alpha=10, {args.z0_points:g} points, rho >= 0.5 mm "
+               "(seed 4E6: 3.9002 / 0.0390 nm)",
                (np.abs(z - exact) * 1e6)[r2 >= 0.25])
     normal_angle_errors(args.normal_points)
     spiral_probe_normals()

@@ -49,9 +49,10 @@ def main():
                              "points takes minutes and ~14 GB)")
     args = parser.parse_args()
 
+    from scipy_pipeline import normals_scipy
+
     import tpkern
     from tpkern.accuracy import z1_cloud
-    from scipy_pipeline import normals_scipy
 
     try:
         import open3d as o3d

@@ -95,8 +95,8 @@ def main() -> None:
     cloud = z1_cloud(1.0, args.points)
     print(f"z1 b = 1, {len(cloud):,} grid points, r_T 1 mm, r_out 10 mm, feed 0.1 mm/rev, "
           f"{args.decimals} decimals; executed vs exact over the cut except the first turn")
-    print(f"| dialect | pre-comp. | step (deg) | executed e_max (nm) | e_mean (nm) | "
-          f"predicted e_max / e_mean (nm) | program lines |")
+    print("| dialect | pre-comp. | step (deg) | executed e_max (nm) | e_mean (nm) | "
+          "predicted e_max / e_mean (nm) | program lines |")
     print("|---|---|---|---|---|---|---|")
     curves = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -48,8 +48,10 @@ def compare(args, interp: str) -> None:
                                          interp=interp)
         whole_s = time.perf_counter() - t
         tiled = read_toolpath(Path(folder) / "tiled.zarr")
-    print(f"{interp}, rake {args.rake_angle:g} deg: {points:,} points, tiles {summary.stats.tiles['tiles'][0]} (normals) and "
-          f"{summary.stats.tiles['tiles'][1]} (heights); {len(tiled):,} spiral points; "
+    tiles = summary.stats.tiles["tiles"]
+    print(f"{interp}, rake {args.rake_angle:g} deg: {points:,} points, tiles {tiles[0]} "
+          "(normals) and "
+          f"{tiles[1]} (heights); {len(tiled):,} spiral points; "
           f"tiled {tiled_s:.1f} s, in memory {whole_s:.1f} s")
     for name in ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz"):
         diff = np.max(np.abs(getattr(tiled, name) - getattr(whole, name)))

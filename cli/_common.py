@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from tpkern.errors import TpkernError, ToolpathParameterError
+from tpkern.errors import ToolpathParameterError, TpkernError
 
 from .options import Arch, arch_value
 

@@ -7,19 +7,49 @@ from typing import Annotated, Optional
 
 import typer
 
-from tpkern.corrective_pass import (AXIS_EXCLUSION_MM, CorrectiveJob, corrective_pass,
-                                    form_error_report)
+from tpkern.corrective_pass import (
+    AXIS_EXCLUSION_MM,
+    CorrectiveJob,
+    corrective_pass,
+    form_error_report,
+)
 from tpkern.method import Interpolation, resolve_method
 from tpkern.placement import Placement
 from tpkern.simulate import simulate_file
 from tpkern.types import Spiral, Tool
 
 from ._common import handle_errors, start_backend
-from .options import (AngleStepOpt, ApertureOpt, ArchOpt, CenterOpt, CsvRakeOpt, CsvToolOpt,
-                      CSignOpt, DecimalsOpt, DialectOpt, FeedOpt, FilterKind, FlipZOpt,
-                      InterpOpt, MachineOpt, MaxArcOpt, PrecompOpt, Precompensation, RakeOpt,
-                      RInOpt, ROutOpt, RpmOpt, ToleranceOpt, ToolRadiusOpt, UnitsOpt, XSignOpt,
-                      ZOffsetOpt, ZReference, ZRefOpt, nc_options)
+from .options import (
+    AngleStepOpt,
+    ApertureOpt,
+    ArchOpt,
+    CenterOpt,
+    CSignOpt,
+    CsvRakeOpt,
+    CsvToolOpt,
+    DecimalsOpt,
+    DialectOpt,
+    FeedOpt,
+    FilterKind,
+    FlipZOpt,
+    InterpOpt,
+    MachineOpt,
+    MaxArcOpt,
+    Precompensation,
+    PrecompOpt,
+    RakeOpt,
+    RInOpt,
+    ROutOpt,
+    RpmOpt,
+    ToleranceOpt,
+    ToolRadiusOpt,
+    UnitsOpt,
+    XSignOpt,
+    ZOffsetOpt,
+    ZReference,
+    ZRefOpt,
+    nc_options,
+)
 from .summary import print_execution, say
 
 RemoveOpt = Annotated[str, typer.Option(help="Remove piston and/or tilt: 'piston,tilt', "
@@ -35,7 +65,8 @@ def removed(option: str) -> tuple[str, ...]:
 def error(
     measured: MeasuredArg, nominal: Annotated[Path, typer.Argument(help="Nominal cloud.")],
     remove: RemoveOpt = "piston,tilt", register: RegisterOpt = False,
-    out: Annotated[Optional[Path], typer.Option("-o", "--out", help="PNG map of the error.")] = None,
+    out: Annotated[Optional[Path], typer.Option("-o", "--out",
+                                                help="PNG map of the error.")] = None,
     center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
     units: UnitsOpt = None,
 ) -> None:
@@ -117,8 +148,10 @@ def correct(
 def simulate(
     toolpath: Annotated[Path, typer.Argument(help="Tool path (.csv or .zarr).")],
     nominal: Annotated[Optional[Path], typer.Option(help="Nominal cloud to compare with.")] = None,
-    spacing: Annotated[float, typer.Option(help="Grid spacing of the simulated surface, mm.")] = 0.05,
-    out: Annotated[Optional[Path], typer.Option("-o", "--out", help="PNG of the error map.")] = None,
+    spacing: Annotated[float, typer.Option(
+        help="Grid spacing of the simulated surface, mm.")] = 0.05,
+    out: Annotated[Optional[Path], typer.Option("-o", "--out",
+                                                help="PNG of the error map.")] = None,
     dialect: Annotated[Optional[str], typer.Option(
         help="Cut with this dialect's executed motion (its controller's interpolation between "
              "the points). Default: the dialect `tpkern export` recorded in a .zarr tool "

@@ -15,9 +15,11 @@ from .summary import say
 
 
 def demo(
-    directory: Annotated[Path, typer.Argument(help="Folder for the outputs.")] = Path("tpkern-demo"),
+    directory: Annotated[Path, typer.Argument(
+        help="Folder for the outputs.")] = Path("tpkern-demo"),
     points: Annotated[float, typer.Option(help="Cloud size in the 12 mm disc.")] = 2.5e5,
-    b: Annotated[float, typer.Option(help="Amplitude of z1 = b cos(pi x/8) cos(pi y/8), mm.")] = 1.0,
+    b: Annotated[float, typer.Option(
+        help="Amplitude of z1 = b cos(pi x/8) cos(pi y/8), mm.")] = 1.0,
     arch: ArchOpt = None,
 ) -> None:
     """Run the whole chain on a built-in freeform and write the cloud, path and plots.

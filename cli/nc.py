@@ -10,9 +10,22 @@ from tpkern.nc import export_program
 from tpkern.registry import get_registry
 
 from ._common import err_console, handle_errors
-from .options import (CsvRakeOpt, CsvToolOpt, CSignOpt, DecimalsOpt, MachineOpt, PrecompOpt,
-                      Precompensation, RpmOpt, ToleranceOpt, XSignOpt, ZOffsetOpt, ZReference,
-                      ZRefOpt, nc_options)
+from .options import (
+    CSignOpt,
+    CsvRakeOpt,
+    CsvToolOpt,
+    DecimalsOpt,
+    MachineOpt,
+    Precompensation,
+    PrecompOpt,
+    RpmOpt,
+    ToleranceOpt,
+    XSignOpt,
+    ZOffsetOpt,
+    ZReference,
+    ZRefOpt,
+    nc_options,
+)
 from .summary import print_execution
 
 

@@ -53,23 +53,21 @@ def tiles_line(tiles: Optional[dict]) -> str:
 def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
     """The summary lines of what the machine will cut."""
     from tpkern.machine import describe
+    from tpkern.trajectory import advice, describe_motion
 
     e = report["predicted_executed"]
-    how = {"linear": "straight lines", "bspline": f"B-spline, pre-compensation "
-           f"{report['precompensate']}", "hermite": "PVT cubics"}[report["trajectory"]]
     step = f"angle step {report['angle_step']:.4g} deg"
     if report.get("max_arc_length"):
         step += f", arc <= {report['max_arc_length'] * 1e3:.4g} um"
-    say(f"executed as {report['dialect']} ({how}): e_max {e['e_max']:.3g} nm, e_mean "
-        f"{e['e_mean']:.3g} nm (predicted over the cut, {report['decimals']} decimals"
+    say(f"executed as {report['dialect']} "
+        f"({describe_motion(report['trajectory'], report['precompensate'])}): e_max "
+        f"{e['e_max']:.3g} nm, e_mean {e['e_mean']:.3g} nm (predicted over the cut, "
+        f"{report['decimals']} decimals"
         + (f", budget {tolerance:g} nm" if tolerance is not None else "")
         + f"); {report['program_points']:,} program points, {step}")
-    for line in describe(report.get("dynamics") or {}) if "dynamics" in report else []:
+    for line in describe(report["dynamics"]) if "dynamics" in report else []:
         say(line)
     for line in report["warnings"]:
         warn(line)
-    if tolerance is None and e["e_max"] > 1.0:
-        warn(f"the controller will cut up to {e['e_max']:.3g} nm off the path between the "
-             "points; give --tolerance NM to pick a step that keeps within a budget"
-             + (", or --precompensate exact" if report["precompensate"] == "none"
-                and report["trajectory"] == "bspline" else ""), "note")
+    for line in advice(report["trajectory"], report["precompensate"], e["e_max"], tolerance):
+        warn(line, "note")

@@ -12,12 +12,41 @@ from tpkern.placement import Placement
 from tpkern.types import Spiral, Tool
 
 from ._common import handle_errors, parse_bytes, progress_bar, start_backend
-from .options import (AngleStepOpt, ApertureOpt, ArchOpt, CenterOpt, CSignOpt, DecimalsOpt,
-                      DialectOpt, FeedOpt, FlipZOpt, GridSpacingOpt, InterpOpt, MachineOpt,
-                      MaxArcOpt, NeighboursOpt, NormalsOpt, PrecompOpt, Precompensation,
-                      QuietOpt, RakeOpt, ReverseOpt, RInOpt, ROutOpt, RpmOpt, SourceOpt,
-                      StartAngleOpt, ToleranceOpt, ToolRadiusOpt, UnitsOpt, XSignOpt,
-                      ZOffsetOpt, ZReference, ZRefOpt, nc_options)
+from .options import (
+    AngleStepOpt,
+    ApertureOpt,
+    ArchOpt,
+    CenterOpt,
+    CSignOpt,
+    DecimalsOpt,
+    DialectOpt,
+    FeedOpt,
+    FlipZOpt,
+    GridSpacingOpt,
+    InterpOpt,
+    MachineOpt,
+    MaxArcOpt,
+    NeighboursOpt,
+    NormalsOpt,
+    Precompensation,
+    PrecompOpt,
+    QuietOpt,
+    RakeOpt,
+    ReverseOpt,
+    RInOpt,
+    ROutOpt,
+    RpmOpt,
+    SourceOpt,
+    StartAngleOpt,
+    ToleranceOpt,
+    ToolRadiusOpt,
+    UnitsOpt,
+    XSignOpt,
+    ZOffsetOpt,
+    ZReference,
+    ZRefOpt,
+    nc_options,
+)
 from .summary import print_run
 
 CloudArg = Annotated[Path, typer.Argument(

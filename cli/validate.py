@@ -27,7 +27,8 @@ def validate(
              "cores).")] = False,
     quick: Annotated[bool, typer.Option(
         help="With --all: small clouds, for a check in a minute.")] = False,
-    out: Annotated[Path, typer.Option("-o", "--out", help="Folder of the --all report.")] = Path("docs"),
+    out: Annotated[Path, typer.Option("-o", "--out",
+                                      help="Folder of the --all report.")] = Path("docs"),
 ) -> None:
     """Recompute the seed paper's Tables 2 and 3 beside its figures.
 
@@ -62,5 +63,6 @@ def validate(
         paper = r["paper"] or {}
         table.add_row(r["surface"], f"{label}={r['parameter']:g}", f"{r['e_max']:.4f}",
                       f"{r['e_mean']:.4f}", f"{r['sigma']:.4f}",
-                      *(f"{paper[k]:.4f}" if k in paper else "-" for k in ("e_max", "e_mean", "sigma")))
+                      *(f"{paper[k]:.4f}" if k in paper else "-"
+                        for k in ("e_max", "e_mean", "sigma")))
     Console(width=120).print(table)  # the eight columns need more than 80

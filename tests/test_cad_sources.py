@@ -5,8 +5,12 @@ import pytest
 from tpkern.errors import CloudFormatError
 from tpkern.surfaces import EvenAsphere
 from tpkern.testing.conformance import GridSourceTests
-from tpkern_plugins.sources.cad_export import (PLYSource, STLSource, SurfaceDefinitionSource,
-                                               XYZSource)
+from tpkern_plugins.sources.cad_export import (
+    PLYSource,
+    STLSource,
+    SurfaceDefinitionSource,
+    XYZSource,
+)
 
 POINTS = np.array([[0.0, 0.0, 0.5], [1.0, 0.0, 0.25], [0.0, 1.0, -0.125], [1.0, 1.0, 2.0]])
 
@@ -16,7 +20,8 @@ class TestXYZ(GridSourceTests):
 
     def make_file(self, tmp_path):
         path = tmp_path / "part.asc"
-        path.write_text("# exported\n" + "\n".join(" ".join(repr(float(v)) for v in p) for p in POINTS))
+        rows = (" ".join(repr(float(v)) for v in p) for p in POINTS)
+        path.write_text("# exported\n" + "\n".join(rows))
         return path, POINTS
 
 

@@ -32,7 +32,8 @@ def independent_z1_cloud(b, n_points, r_tool=1.0):
     fx = -b * k * np.sin(k * x) * np.cos(k * y)
     fy = -b * k * np.cos(k * x) * np.sin(k * y)
     rho = np.hypot(x, y)
-    ux, uy = np.where(rho > 0, x / np.where(rho > 0, rho, 1), 1.0), np.where(rho > 0, y / np.where(rho > 0, rho, 1), 0.0)
+    safe = np.where(rho > 0, rho, 1)
+    ux, uy = np.where(rho > 0, x / safe, 1.0), np.where(rho > 0, y / safe, 0.0)
     radial = -(fx * ux + fy * uy)  # normal (-fx, -fy, 1) projected on the radial-Z plane
     norm = np.hypot(radial, 1.0)
     return np.column_stack([x - r_tool * radial / norm * ux, y - r_tool * radial / norm * uy,

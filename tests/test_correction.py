@@ -197,7 +197,7 @@ def test_correction_fades_to_zero_over_one_cutoff_beyond_the_measurement():
     from tpkern.correction import correction_on_part
 
     nominal = grid_cloud(5.0, 0.1, NOMINAL.height)
-    x, y = nominal.points[:, 0], nominal.points[:, 1]
+    x = nominal.points[:, 0]
     error = np.where(x < 0.0, 1e-4, np.nan)          # measured on the left half only
     filtered = np.where(x < 0.0, 1e-4, np.nan)
     correction, report = correction_on_part(nominal, error, filtered, taper=0.8)

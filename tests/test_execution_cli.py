@@ -42,7 +42,7 @@ def test_summary_predicts_what_the_spline_controller_cuts(cloud):
     assert raw.exit_code == 0, raw.output
     e_raw, _ = predicted(raw.output)
     flat = " ".join(raw.output.split())
-    assert e_raw > 100 and "will cut up to" in flat and "--precompensate exact" in flat
+    assert e_raw > 100 and "will cut up to" in flat and "pre-compensate 'exact'" in flat
     exact = run("toolpath", cloud / "z1.npy", "-o", cloud / "exact.pmc", "--dialect",
                 "power-pmac", "--decimals", "7", *COMMON)
     assert exact.exit_code == 0, exact.output
@@ -108,13 +108,15 @@ def test_machine_profile_report_and_strict(cloud, tmp_path):
     strict = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "s.pmc", "--dialect",
                  "power-pmac-pvt", "--machine", EXAMPLE_PROFILE, "--strict",
                  "--spindle-rpm", str(3 * top), *COMMON)
-    assert strict.exit_code == 1 and "exceeds the machine profile" in " ".join(strict.output.split())
+    flat = " ".join(strict.output.split())
+    assert strict.exit_code == 1 and "exceeds the machine profile" in flat
     assert not (tmp_path / "s.pmc").exists()
     bad = tmp_path / "bad.toml"
     bad.write_text("[axes.Z]\njerk = 'fast'\n")
     result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "b.pmc", "--dialect",
                  "power-pmac", "--machine", bad, *COMMON)
-    assert result.exit_code == 1 and "axes.Z.jerk must be a number" in " ".join(result.output.split())
+    flat = " ".join(result.output.split())
+    assert result.exit_code == 1 and "axes.Z.jerk must be a number" in flat
 
 
 def test_tolerance_without_a_dialect_is_an_error(cloud, tmp_path):

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import tpkern
-from tpkern.kernels import covariance
 from tpkern.interpolation import linear_weights
+from tpkern.kernels import covariance
 from tpkern.testing import reference
 
 NM = 1e-6  # mm
@@ -179,7 +179,8 @@ def test_cubic_fit_beyond_the_cloud_is_an_error_inside_its_hull_is_not(arch):
     assert covered < 1.15  # a conservative estimate: the square's corners reach 1.7
     corner = np.array([[1.15, 1.15], [-1.1, 1.19]])  # beyond covered, inside the square
     fit = cubic_weights(centers, corner, covered=covered)
-    assert np.abs(fit.apply(centers[:, 0] * centers[:, 1]) - corner[:, 0] * corner[:, 1]).max() < 1e-12
+    product = fit.apply(centers[:, 0] * centers[:, 1])
+    assert np.abs(product - corner[:, 0] * corner[:, 1]).max() < 1e-12
     with pytest.raises(tpkern.BeyondCloudError, match="covers radius"):
         cubic_weights(centers, np.array([[0.0, 0.0], [1.25, 0.0]]), covered=covered)
 

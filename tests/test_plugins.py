@@ -262,9 +262,10 @@ def test_entry_point_discovery_from_an_installed_distribution(monkeypatch, tmp_p
     registry = Registry()
     assert registry.dialects["fake-csv"].package == "tpkern-fake"
     assert registry.dialects["fake-csv"].version == "0.1"
-    from tpkern.testing.conformance import sample_toolpath
-    from tpkern.dialects import NCOptions
     import io
+
+    from tpkern.dialects import NCOptions
+    from tpkern.testing.conformance import sample_toolpath
 
     out = io.StringIO()
     registry.dialect("fake-csv").write(sample_toolpath(), out, options=NCOptions())

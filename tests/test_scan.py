@@ -99,6 +99,7 @@ class TestSpiralProbe(GridSourceTests):
 
 def test_toolpath_from_a_probe_scan_with_its_own_triangulation(tmp_path):
     from typer.testing import CliRunner
+
     from tpkern_cli import app
 
     surface = tpkern.surfaces.Sphere(20.0)

@@ -10,8 +10,13 @@ import tpkern
 from tpkern import trajectory as tr
 from tpkern.accuracy import z1_cloud
 from tpkern.errors import ToolpathParameterError
-from tpkern.machine import (EXAMPLE_PROFILE, closed_form_sine, dynamics_report, peak_dynamics,
-                            read_profile)
+from tpkern.machine import (
+    EXAMPLE_PROFILE,
+    closed_form_sine,
+    dynamics_report,
+    peak_dynamics,
+    read_profile,
+)
 from tpkern.surfaces import CosineSurface
 from tpkern.testing.conformance import sample_toolpath
 from tpkern.tolerance import decimals_for, fit_to_tolerance

@@ -5,12 +5,17 @@ k_n nearest neighbours, the tool-center cloud offset in the rake plane, a steady
 the tool-center height interpolated at every spiral point. Every step runs in Taichi kernels
 (CPU by default; ``TPKERN_ARCH=cuda``), float64 throughout. Nothing initialises at import.
 """
-from .errors import (BeyondCloudError, CloudFormatError, CloudGeometryError, ToolpathParameterError,
-                     TpkernError)
+from . import sampling, surfaces
+from .errors import (
+    BeyondCloudError,
+    CloudFormatError,
+    CloudGeometryError,
+    ToolpathParameterError,
+    TpkernError,
+)
+from .hookspecs import hookimpl, hookspec
 from .neighbours import build_cell_index, nearest_neighbours
 from .normals import estimate_normals
-from . import surfaces
-from .hookspecs import hookimpl, hookspec
 from .runtime import init
 from .spiral import spiral_points
 from .tool_center import tool_center_cloud
@@ -22,7 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "BeyondCloudError", "Cloud", "CloudFormatError", "CloudGeometryError", "GridInfo", "Spiral",
     "Tool", "ToolPath", "ToolpathParameterError", "TpkernError", "__version__", "hookimpl",
-    "hookspec",
+    "hookspec", "sampling", "surfaces",
     "build_cell_index", "clean_points", "estimate_normals", "generate_toolpath", "init",
     "nearest_neighbours", "spiral_points", "tool_center_cloud",
 ]

@@ -60,7 +60,8 @@ def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
     resample.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet)
     rho = np.hypot(points[:, 0], points[:, 1])
     safe = np.where(rho > 0, rho, 1.0)
-    ux, uy = np.where(rho > 0, points[:, 0] / safe, 1.0), np.where(rho > 0, points[:, 1] / safe, 0.0)
+    ux = np.where(rho > 0, points[:, 0] / safe, 1.0)
+    uy = np.where(rho > 0, points[:, 1] / safe, 0.0)
     f_r = jet[:, 0] * ux + jet[:, 1] * uy
     f_rr = jet[:, 2] * ux * ux + 2 * jet[:, 3] * ux * uy + jet[:, 4] * uy * uy
     kappa = f_rr / (1.0 + f_r ** 2) ** 1.5

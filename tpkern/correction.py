@@ -234,4 +234,5 @@ def pv_rms(values: np.ndarray, mask=None) -> dict:
     v = np.asarray(values, float)
     keep = np.isfinite(v) if mask is None else (np.isfinite(v) & mask)
     v = v[keep] * 1e6
-    return {"pv_nm": float(v.max() - v.min()), "rms_nm": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
+    return {"pv_nm": float(v.max() - v.min()),
+            "rms_nm": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}

@@ -6,9 +6,16 @@ import numpy as np
 from .accuracy import inverse_offset
 from .errors import ToolpathParameterError
 from .sampling import cartesian_disc, halton_disc, spiral_scan
-from .surfaces import (SURFACES, CosineSurface, EvenAsphere, Sphere, TiltedPlane, XYPolynomial,
-                       ZernikeSurface)
-from .surfaces import Surface
+from .surfaces import (
+    SURFACES,
+    CosineSurface,
+    EvenAsphere,
+    Sphere,
+    Surface,
+    TiltedPlane,
+    XYPolynomial,
+    ZernikeSurface,
+)
 from .types import Cloud
 
 GRIDS = ("cartesian", "halton", "spiral")
@@ -60,7 +67,8 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
         except ValueError as exc:
             raise ToolpathParameterError(f"zernike surface: {exc}") from None
     else:
-        raise ToolpathParameterError(f"unknown surface {name!r}; choose one of {', '.join(SURFACES)}")
+        raise ToolpathParameterError(f"unknown surface {name!r}; choose one of "
+                                     f"{', '.join(SURFACES)}")
     if params:
         raise ToolpathParameterError(f"surface {name} has no parameter(s) {', '.join(params)}")
     return surface

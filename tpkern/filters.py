@@ -108,7 +108,7 @@ def robust_gaussian_filter(z: np.ndarray, spacing, cutoff: float, *, order: int 
     mean = plain = _regression(z, weight, cutoff, spacing, order)
     scale = None
     iterations = 0
-    for iterations in range(1, MAX_ITERATIONS + 1):
+    for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (reported after the loop)
         residual = np.abs(z - mean)[valid & np.isfinite(mean)]
         new_scale = BIWEIGHT_C * float(np.median(residual)) if residual.size else 0.0
         if new_scale <= 0:
@@ -134,7 +134,8 @@ def _check(z, spacing, cutoff, order):
     z = np.asarray(z, dtype=np.float64)
     if z.ndim != 2:
         raise ToolpathParameterError(f"the height map must be 2-D z[ny, nx], got {z.shape}")
-    spacing = (float(spacing), float(spacing)) if np.isscalar(spacing) else tuple(map(float, spacing))
+    spacing = ((float(spacing), float(spacing)) if np.isscalar(spacing)
+               else tuple(map(float, spacing)))
     if not (cutoff > 0 and min(spacing) > 0):
         raise ToolpathParameterError("cut-off wavelength and spacing must be > 0 mm")
     if order not in (0, 2):

@@ -7,9 +7,10 @@ degree-4 least-squares polynomial of the 28 nearest points, centred on the conta
 (so the odd error terms cancel) and found by QR. :func:`global_contact_heights` takes the
 **global** maximum: a scan of the whole lower half of the nose ranks the contacts, and the
 best local maxima are refined (in the Taichi kernel :mod:`tpkern.kernels.contact`, with
-:func:`tpkern.testing.reference.contact_heights_numpy` its NumPy twin). The high-order mode uses it where the tool-center
-cloud cannot serve: around the spindle axis, where a rake angle leaves a hole no
-interpolation may bridge and a sloped surface folds the cloud and makes it singular.
+:func:`tpkern.testing.reference.contact_heights_numpy` its NumPy twin). The high-order mode
+uses it where the tool-center cloud cannot serve: around the spindle axis, where a rake angle
+leaves a hole no interpolation may bridge and a sloped surface folds the cloud and makes it
+singular.
 """
 from __future__ import annotations
 
@@ -42,7 +43,8 @@ def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarra
 def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
                            contact_guess: np.ndarray, index=None,
                            refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The exact contact solve (:func:`tpkern.testing.reference.contact_heights_numpy`) with a contact estimate, the fits and searches in the Taichi
+    """The exact contact solve (:func:`tpkern.testing.reference.contact_heights_numpy`)
+    with a contact estimate, the fits and searches in the Taichi
     kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
@@ -103,7 +105,8 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
         flat = arc.reshape(-1, 2)
         near, _ = nearest_neighbours(points, 3, query=flat, index=index)
         q, n = points[near[:, 0]], normals[near[:, 0]]
-        f = q[:, 2] - (n[:, 0] * (flat[:, 0] - q[:, 0]) + n[:, 1] * (flat[:, 1] - q[:, 1])) / n[:, 2]
+        tangent = n[:, 0] * (flat[:, 0] - q[:, 0]) + n[:, 1] * (flat[:, 1] - q[:, 1])
+        f = q[:, 2] - tangent / n[:, 2]
         g = f.reshape(arc.shape[:2]) - r * np.sin(grid)[None, :] * np.cos(beta)
         padded = np.pad(g, ((0, 0), (1, 1)), constant_values=-np.inf)
         peak = (g >= padded[:, :-2]) & (g >= padded[:, 2:])

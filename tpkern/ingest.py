@@ -2,7 +2,8 @@
 
 Gridded inputs (a 2-D ``.npy`` height map, X3P, any grid source with ``open_rows``) become a
 ``height-map`` store, a block of rows at a time. Point lists (``.npy`` (N, 3) read a block of
-rows at a time, ASCII x y z read in blocks of lines, a tpkern ``.zarr`` store chunk by chunk) become a
+rows at a time, ASCII x y z read in blocks of lines, a tpkern ``.zarr`` store chunk by chunk)
+become a
 ``binned`` store (:mod:`tpkern.chunked`).
 """
 from __future__ import annotations

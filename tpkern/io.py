@@ -4,7 +4,8 @@ Clouds: ``.npy`` (N, 3) float; ASCII ``.xyz``, ``.csv``, ``.txt`` with x y z per
 semicolons or white space; ``#`` comment lines and a header of column names allowed); ``.zarr`` the
 tpkern store (see :mod:`tpkern.store`). Tool paths: ``.csv`` with a first comment line
 ``# tpkern tool path {json}`` that records the tool and the spiral, the header
-``c,x,y,z,X,Z,cx,cy,cz`` and rows of 12 decimals, and ``.zarr`` (float64 exactly). Every writer writes to a temporary name and renames.
+``c,x,y,z,X,Z,cx,cy,cz`` and rows of 12 decimals, and ``.zarr`` (float64 exactly). Every
+writer writes to a temporary name and renames.
 """
 from __future__ import annotations
 
@@ -17,8 +18,13 @@ import numpy as np
 
 from .atomic import atomic_path
 from .errors import CloudFormatError
-from .store import (read_cloud_store, read_toolpath_store, write_cloud_store,
-                    write_toolpath_store, write_toolpath_store_blocks)
+from .store import (
+    read_cloud_store,
+    read_toolpath_store,
+    write_cloud_store,
+    write_toolpath_store,
+    write_toolpath_store_blocks,
+)
 from .types import TOOLPATH_COLUMNS, Cloud, PathSummary, ToolPath
 
 CLOUD_SUFFIXES = (".npy", ".xyz", ".csv", ".txt", ".zarr")

@@ -17,9 +17,10 @@ From the executed trajectory (tpkern.trajectory) the peak velocity, acceleration
 every axis are measured over the cut, where the limits are checked, and apart over the
 lead-in and lead-out, which start from and stop at rest in the air (reported, not checked:
 the controller's own limits shape a start). At spindle speed n the times scale as 1/n, so
-velocity grows as n, acceleration as n^2 and jerk as n^3: the highest speed within every limit follows in closed form. The band a
-program needs is the frequency below which 99.9 % of Z's motion energy lies (Z sampled at the
-knots over the cut, its mean and linear trend removed).
+velocity grows as n, acceleration as n^2 and jerk as n^3: the highest speed within every
+limit follows in closed form. The band a program needs is the frequency below which 99.9 % of
+Z's motion energy lies (Z sampled at the knots over the cut, its mean and linear trend
+removed).
 """
 from __future__ import annotations
 
@@ -110,7 +111,7 @@ def peak_dynamics(program: AxisProgram, span: tuple[float, float], subsamples: i
     first, last = span
     out = {}
     for axis in AXES:
-        if program.trajectory == "linear":
+        if program.stepped:
             s = program.positions(axis)[int(first):int(last) + 1]
             v = np.diff(s) / program.segment_s
             a = np.diff(v) / program.segment_s if v.size > 1 else np.zeros(1)
@@ -130,7 +131,7 @@ def peak_dynamics(program: AxisProgram, span: tuple[float, float], subsamples: i
 def lead_dynamics(program: AxisProgram) -> Optional[dict]:
     """Peaks over the lead-in and lead-out (their start and stop from rest), or None."""
     k0, k1 = program.cut
-    if program.trajectory == "linear" or k0 == 0:
+    if program.stepped or k0 == 0:
         return None
     before = peak_dynamics(program, (0.0, float(k0)))
     after = peak_dynamics(program, (float(k1), float(program.knots - 1)))
@@ -201,7 +202,8 @@ def unit(axis: str, power: int) -> str:
 def describe(report: dict) -> list[str]:
     """Summary lines of a dynamics report."""
     z = report["peaks"]["Z"]
-    lines = [f"Z peaks over the cut at {report['spindle_rpm']:g} rpm: velocity {z['velocity']:.4g} mm/s, "
+    lines = [f"Z peaks over the cut at {report['spindle_rpm']:g} rpm: velocity "
+             f"{z['velocity']:.4g} mm/s, "
              f"acceleration {z['acceleration']:.4g} mm/s^2"
              + ("" if z.get("stepped") else f", jerk {z['jerk']:.4g} mm/s^3")
              + f"; Z motion band {report['z_band_hz']:.3g} Hz"

@@ -97,11 +97,12 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
               "max_arc_length": path.spiral.max_arc_length, "warnings": []}
     noise = path_noise_nm(path.Z)
     report["path_noise_nm"] = noise
-    if program.precompensate == "exact" and noise > NOISE_WARN_NM:
+    if program.amplifies_noise and noise > NOISE_WARN_NM:
         report["warnings"].append(
             f"the path carries ~{noise:.2g} nm of point-to-point noise; exact "
             "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
-            "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate with '3pt'")
+            "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate "
+            "with '3pt'")
     if profile is not None or dialect.trajectory != "linear":
         report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
     return report

@@ -10,7 +10,8 @@ from .errors import CloudGeometryError
 from .kernels import hashgrid
 
 K_MIN, K_MAX = 3, hashgrid.KMAX
-POINTS_PER_CELL = 0.75  # measured fastest for k = 5 on grids (0.5...3 tried); the 3 x 3 block holds ~7
+# measured fastest for k = 5 on grids (0.5...3 tried); the 3 x 3 block holds ~7
+POINTS_PER_CELL = 0.75
 
 
 @dataclass(frozen=True)

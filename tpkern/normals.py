@@ -71,8 +71,9 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
     if reach is None:
         reach = np.empty(points.shape[0], dtype=np.float64)
     for first, last in chunks(points.shape[0], progress, "normals"):
-        covariance.estimate_normals_knn(points, k, index.cell_xy, index.cell_start, index.cell_point,
-                                        index.origin_x, index.origin_y, index.cell_size,
+        covariance.estimate_normals_knn(points, k, index.cell_xy, index.cell_start,
+                                        index.cell_point, index.origin_x, index.origin_y,
+                                        index.cell_size,
                                         index.nx, index.ny, first, last, normals, flags, reach)
     if raise_on_flags:
         raise_for_flags(points, flags)

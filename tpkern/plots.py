@@ -54,7 +54,8 @@ def plot_toolpath_error(path: ToolPath, exact_z: np.ndarray, out: Path,
     rho = np.hypot(path.x, path.y)
     ax_r.plot(rho[pick], np.abs(error_nm[pick]), ",", color="tab:blue", alpha=0.5)
     ax_r.set(xlabel="radius [mm]", ylabel="|Z - exact| [nm]",
-             title=f"e_max {np.abs(error_nm).max():.3f} nm, e_mean {np.abs(error_nm).mean():.3f} nm")
+             title=f"e_max {np.abs(error_nm).max():.3f} nm, "
+                   f"e_mean {np.abs(error_nm).mean():.3f} nm")
     ax_r.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, out)

@@ -95,7 +95,8 @@ class Registry:
                 classes = list(impl.function() or [])
             except Exception as exc:
                 warnings.warn(f"tpkern plugin {impl.plugin_name!r}: {hook} raised "
-                              f"{exc.__class__.__name__}: {exc}; skipped", RuntimeWarning)
+                              f"{exc.__class__.__name__}: {exc}; skipped", RuntimeWarning,
+                              stacklevel=2)
                 continue
             if self.trace:
                 sys.stderr.write(f"tpkern plugins: {impl.plugin_name}.{hook}() -> "
@@ -104,11 +105,12 @@ class Registry:
                 name = getattr(cls, "name", None)
                 if not (isinstance(cls, type) and issubclass(cls, base) and name):
                     warnings.warn(f"tpkern plugin {impl.plugin_name!r} registered {cls!r}, "
-                                  f"not a named {base.__name__}; skipped", RuntimeWarning)
+                                  f"not a named {base.__name__}; skipped", RuntimeWarning,
+                                  stacklevel=2)
                 elif name in found:
                     warnings.warn(f"tpkern plugin {impl.plugin_name!r}: {what} {name!r} is "
                                   f"already registered by {found[name].plugin!r}; skipped",
-                                  RuntimeWarning)
+                                  RuntimeWarning, stacklevel=2)
                 else:
                     package, version = self._origin.get(impl.plugin_name, ("?", "?"))
                     found[name] = Registered(cls, impl.plugin_name, package, version)

@@ -14,8 +14,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .accuracy import (SEED_TABLES, inverse_offset, path_errors, z0_cloud,
-                       z0_tool_center_height, z1_cloud)
+from .accuracy import (
+    SEED_TABLES,
+    inverse_offset,
+    path_errors,
+    z0_cloud,
+    z0_tool_center_height,
+    z1_cloud,
+)
 from .atomic import atomic_path
 from .errors import CloudGeometryError
 from .normals import estimate_normals, quadratic_fit_normals

@@ -38,8 +38,17 @@ import numpy as np
 
 from .atomic import atomic_path
 from .errors import CloudFormatError
-from .types import (CLOUD_KINDS, TOOLPATH_COLUMNS, Cloud, GridInfo, PathSummary, RunStats, Spiral,
-                    Tool, ToolPath)
+from .types import (
+    CLOUD_KINDS,
+    TOOLPATH_COLUMNS,
+    Cloud,
+    GridInfo,
+    PathSummary,
+    RunStats,
+    Spiral,
+    Tool,
+    ToolPath,
+)
 
 FORMAT_VERSION = 1
 CHUNK_ROWS = 1 << 20
@@ -57,14 +66,16 @@ def _open_group(path: Path, expected: str):
     meta = dict(group.attrs).get("tpkern")
     if not isinstance(meta, dict) or meta.get("format") != expected:
         raise CloudFormatError(
-            f"{path}: attribute 'tpkern.format' is {meta.get('format') if isinstance(meta, dict) else None!r}, "
+            f"{path}: attribute 'tpkern.format' is "
+            f"{meta.get('format') if isinstance(meta, dict) else None!r}, "
             f"expected {expected!r}")
     if meta.get("version", 0) > FORMAT_VERSION:
         raise CloudFormatError(
             f"{path}: store format version {meta['version']} is newer than this tpkern reads "
             f"({FORMAT_VERSION})")
     if meta.get("units", "mm") != "mm":
-        raise CloudFormatError(f"{path}: attribute 'tpkern.units' is {meta['units']!r}, expected 'mm'")
+        raise CloudFormatError(f"{path}: attribute 'tpkern.units' is {meta['units']!r}, "
+                               "expected 'mm'")
     return group, meta
 
 
@@ -89,7 +100,8 @@ def read_cloud_store(path: Path) -> Cloud:
     points = _array(group, path, "points", 2, 3)
     kind = meta.get("kind", "scattered")
     if kind not in CLOUD_KINDS:
-        raise CloudFormatError(f"{path}: attribute 'tpkern.kind' is {kind!r}, expected one of {CLOUD_KINDS}")
+        raise CloudFormatError(f"{path}: attribute 'tpkern.kind' is {kind!r}, expected one "
+                               f"of {CLOUD_KINDS}")
     grid = None
     if meta.get("grid"):
         g = meta["grid"]

@@ -119,7 +119,7 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     _init(job)
     cloud = open_chunked(job.store)
     window = cloud.window(tile, job.halo_normals)
-    points, owned = window.points, window.owned
+    owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
              "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf])}
     centers = np.empty((0, 3))

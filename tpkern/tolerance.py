@@ -19,7 +19,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .errors import ToolpathParameterError
-from .trajectory import error_order, executed_errors, programmed_axes, segment_errors
+from .trajectory import error_kind, error_order, executed_errors, programmed_axes, segment_errors
 from .types import Spiral, ToolPath
 
 TARGET_FRACTION = 0.7      # aim the model's error at this fraction of the budget
@@ -113,7 +113,7 @@ def fit_to_tolerance(generate: Callable[[Spiral], ToolPath], spiral: Spiral, tra
                 f"{dialect_name or trajectory}: a {tolerance_nm:g} nm executed budget needs "
                 f"~{count:.3g} program lines (angle step {angle_step:.3g} deg"
                 f"{f', arc {max_arc * 1e3:.3g} um' if max_arc else ''}), beyond "
-                f"{MAX_PROGRAM_LINES:.0e}: " + WHY[order_key(trajectory, precompensation)])
+                f"{MAX_PROGRAM_LINES:.0e}: " + WHY[error_kind(trajectory, precompensation)])
         spiral = dataclasses.replace(spiral, angle_step=angle_step, max_arc_length=max_arc)
         path = generate(spiral)
         target *= 0.8  # a round that missed aims lower next time
@@ -129,12 +129,3 @@ WHY = {"linear": "straight-line moves err by the chord of the path (h^2); "
                        "second difference (h^2); --precompensate exact removes that",
        "other": "the surface varies faster than the path's points can follow; check the "
                 "cloud for noise (--smooth) or steps"}
-
-
-def order_key(trajectory: str, precompensation: str) -> str:
-    if trajectory == "linear":
-        return "linear"
-    if trajectory == "bspline" and precompensation == "none":
-        return "bspline-none"
-    return "other"
-

@@ -8,7 +8,6 @@ from .errors import CloudGeometryError
 from .kernels import offset
 from .types import Tool
 
-
 # fixed-point steps to the center's own rake plane (beta != 0), until v stops moving: each
 # step contracts the angle's error by ~r_T |n_xy| / rho, so a sloped surface at 30 deg rake
 # needs ~10 at rho = 5 mm (4 steps had left 1.9 nm there); the cap bounds the steps near the

@@ -80,6 +80,18 @@ class AxisProgram:
     def __len__(self) -> int:
         return self.X.shape[0]
 
+    @property
+    def amplifies_noise(self) -> bool:
+        """Exact pre-compensation inverts the B-spline's smoothing: point-to-point noise of
+        the path comes out up to 3x larger in the programmed points."""
+        return self.precompensate == "exact"
+
+    @property
+    def stepped(self) -> bool:
+        """Straight lines between the points: each segment at its own constant velocity (the
+        velocity steps at every point; the axes' acceleration limits decide the rest)."""
+        return self.trajectory == "linear"
+
     def positions(self, axis: str) -> np.ndarray:
         return getattr(self, axis)
 
@@ -180,8 +192,9 @@ def lead_in_out(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float) -> tup
     order (the cubic through its last four points), so Z joins the cut with its slope,
     curvature and third derivative, and rises above it by lift (j / N)^4, lift =
     max(LEAD_LIFT_MM, twice the fourth-order term the expansion leaves out over the lead).
-    The controller's start and stop curves run in the air, and the exact pre-compensation, which rings where a sequence
-    changes law (it decays by 2 - sqrt(3) per point), sees no corner at the cut's ends.
+    The controller's start and stop curves run in the air, and the exact pre-compensation,
+    which rings where a sequence changes law (it decays by 2 - sqrt(3) per point), sees no
+    corner at the cut's ends.
     """
     n = C.shape[0]
     if n < 2:
@@ -430,3 +443,33 @@ ERROR_ORDER = {("linear", "none"): 2, ("bspline", "none"): 2, ("bspline", "3pt")
 
 def error_order(trajectory: str, precompensation: str) -> int:
     return ERROR_ORDER[(trajectory, precompensation if trajectory == "bspline" else "none")]
+
+
+def error_kind(trajectory: str, precompensation: str) -> str:
+    """Why a model's executed error falls as it does with the step: "linear" (the chord,
+    h^2), "bspline-none" (a B-spline through the raw points, h^2), "other"."""
+    if trajectory == "linear":
+        return "linear"
+    if trajectory == "bspline" and precompensation == "none":
+        return "bspline-none"
+    return "other"
+
+
+MOTION_WORDS = {"linear": "straight lines", "bspline": "B-spline", "hermite": "PVT cubics"}
+
+
+def describe_motion(trajectory: str, precompensate: str = "none") -> str:
+    """How a controller of this model moves between the points, in words."""
+    words = MOTION_WORDS[trajectory]
+    return f"{words}, pre-compensation {precompensate}" if trajectory == "bspline" else words
+
+
+def advice(trajectory: str, precompensate: str, e_max_nm: float,
+           tolerance: Optional[float]) -> list:
+    """What to change where the executed error is above 1 nm and no budget was given."""
+    if tolerance is not None or e_max_nm <= 1.0:
+        return []
+    better = (" or pre-compensate 'exact'" if trajectory == "bspline"
+              and precompensate == "none" else "")
+    return [f"the controller will cut up to {e_max_nm:.3g} nm off the path between the "
+            f"points; give a tolerance (nm) to pick a step that keeps within a budget{better}"]

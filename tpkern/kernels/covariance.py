@@ -10,13 +10,13 @@ collinear ones) go to cyclic Jacobi rotations. Jacobi alone is as accurate but w
 on whole clouds, and the trigonometric closed form loses digits when two eigenvalues are close.
 
 Reference: Hoppe et al. (1992) plane fitting; Golub & Van Loan 8.5 (Jacobi); D. Eberly,
-"Robust eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is :func:`tpkern.testing.reference.normals_numpy`.
+"Robust eigen-decomposition of a 3x3 symmetric matrix" (2014). The NumPy twin is
+:func:`tpkern.testing.reference.normals_numpy`.
 """
 
 import taichi as ti
 
 from .hashgrid import nearest_neighbours
-
 
 # flags per point
 FLAG_COLLINEAR = 1   # the neighbourhood is (nearly) collinear in XY: the plane is undefined

@@ -5,10 +5,10 @@ points: a counting sort (count per cell, prefix sum on the host, scatter) yields
 and ``cell_point`` so the points of cell c are ``cell_point[cell_start[c]:cell_start[c + 1]]``;
 ``cell_xy`` holds their XY in the same order, so a query reads contiguous memory.
 A query visits the 3 x 3 block of cells around its home cell, then rings at Chebyshev distance
-r = 2, 3, ... and stops
-once it holds k points whose k-th distance is below the distance from the query to the nearest
-side of the visited block (sides on the grid's edge do not count: nothing lies beyond them). Neighbours are ordered by (distance, index), so ties are broken by the
-point index whatever order the scatter left inside a cell.
+r = 2, 3, ... and stops once it holds k points whose k-th distance is below the distance from
+the query to the nearest side of the visited block (sides on the grid's edge do not count:
+nothing lies beyond them). Neighbours are ordered by (distance, index), so ties are broken by
+the point index whatever order the scatter left inside a cell.
 
 Reference: the counting-sort hash grid of NVIDIA warp's ``HashGrid`` and of SPH codes; the
 brute-force twin is :func:`tpkern.testing.reference.knn_brute_force`.

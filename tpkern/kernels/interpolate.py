@@ -2,7 +2,8 @@
 
 For a query point p (a spiral point's XY) the k nearest tool-center points are gathered, and
 among the triangles they form the one that contains p and whose circumcircle holds none of the
-other candidates is taken: the Delaunay triangle containing p. No global triangulation is built, so the work is O(k^3) per query and O(N) to index.
+other candidates is taken: the Delaunay triangle containing p. No global triangulation is
+built, so the work is O(k^3) per query and O(N) to index.
 Near-cocircular cells (exact grids) leave two Delaunay diagonals; the one whose end-point
 indices are the smaller pair is taken, so every query inside a cell sees the same triangle.
 
