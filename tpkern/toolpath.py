@@ -38,10 +38,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                       progress: Optional[ProgressCallback] = None, *,
                       method: Optional[Method] = None,
                       neighbors: Optional[int] = None) -> ToolPath:
-    """Compute the steady-X tool path that cuts the surface a cloud samples.
-
-    Steps: drop non-finite points, normals from k_n neighbours, tool-center cloud, spiral,
-    the tool-center height at every spiral point, contact points.
+    """Compute the steady-X tool path that cuts the surface a cloud samples: drop non-finite
+    points, normals, tool-center cloud, spiral, the tool-center height at every spiral point.
 
     Parameters
     ----------
@@ -61,15 +59,12 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     smooth_radius : float, optional
         Smooth measured height noise first over this radius, mm (:mod:`tpkern.smoothing`).
     progress : callable, optional
-        ``progress(step, done, total)``.
-    neighbors
-        Deprecated spelling of ``neighbours``.
+        ``progress(step, done, total)``. (``neighbors``: the old spelling of ``neighbours``.)
 
     Returns
     -------
     ToolPath
-        Its ``stats`` (:class:`~tpkern.types.RunStats`) hold points read and dropped, seconds
-        per step, the resolved r_out.
+        With ``stats`` (:class:`~tpkern.types.RunStats`): points, seconds per step, r_out.
 
     Examples
     --------
@@ -85,17 +80,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timer = StepTimer()
-    points, dropped = clean_points(raw)
-    check_k(method.neighbours, points.shape[0])
-    if smooth_radius:
-        with timer("smoothing"):
-            points = smooth_heights(points, smooth_radius)
-    with timer("normals"):
-        normal = method.surface_normals(points, dropped=dropped, progress=progress)
-    findings = None
-    if check or clearance_angle is not None:
-        with timer("checks"):
-            findings = check_cut(points, normal, tool.radius, clearance_angle)
+    points, dropped, normal, findings = _surface(method, raw, tool, smooth_radius,
+                                                 check or clearance_angle is not None,
+                                                 clearance_angle, timer, progress)
     with timer("tool_center"):
         centers, kept = method.tool_centers(points, normal, tool)
         center_points = points
@@ -109,13 +96,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     with timer("interpolation"):
         weights = method.weights(centers, xy, covered=covered, progress=progress)
         values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
-        zone_points, zone_radius = 0, 0.0
-        if method.solves_axis_zone:
-            start = axis_zone_radius(points, centers, tool, center_points)
-            zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
-                                   typical_spacing(points), spiral.r_out)
-            values[zone.rows] = zone.values
-            zone_points, zone_radius = int(zone.rows.size), zone.radius
+        zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
+                                              xy, values, tool, spiral)
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -126,6 +108,36 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
         seconds_total=timer.total())
     return assemble_path(c, xy, values, tool, spiral, stats)
+
+
+def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,
+             timer: StepTimer, progress):
+    """The finite points (smoothed where asked), how many were dropped, their normals and,
+    with ``check``, the cut check's findings."""
+    points, dropped = clean_points(raw)
+    check_k(method.neighbours, points.shape[0])
+    if smooth_radius:
+        with timer("smoothing"):
+            points = smooth_heights(points, smooth_radius)
+    with timer("normals"):
+        normal = method.surface_normals(points, dropped=dropped, progress=progress)
+    findings = None
+    if check:
+        with timer("checks"):
+            findings = check_cut(points, normal, tool.radius, clearance_angle)
+    return points, dropped, normal, findings
+
+
+def _axis_zone(method: Method, points, normal, centers, center_points, xy, values, tool,
+               spiral) -> tuple[int, float]:
+    """The exact contact solve near the axis, in place in ``values``; its points and radius."""
+    if not method.solves_axis_zone:
+        return 0, 0.0
+    start = axis_zone_radius(points, centers, tool, center_points)
+    zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
+                           typical_spacing(points), spiral.r_out)
+    values[zone.rows] = zone.values
+    return int(zone.rows.size), zone.radius
 
 
 def renamed(neighbours: Optional[int], neighbors: Optional[int]) -> Optional[int]:

@@ -41,6 +41,88 @@ def nose_height(coef, z0: ti.f64, cx: ti.f64, cy: ti.f64, scale: ti.f64, px: ti.
     return z0 + coef.dot(row) - r * ti.sin(phi) * ez
 
 
+@ti.func
+def degree4_fit(point_xyz: ti.template(), neighbour: ti.template(), q, k, cx, cy, scale, z0):
+    """Coefficients of the degree-4 least-squares fit of query q's k neighbours about
+    (cx, cy) over ``scale``, heights taken from z0: Householder QR with the reflections
+    applied to the right-hand side as well, then back substitution."""
+    d = ti.Matrix.zero(ti.f64, KMAX, TERMS)
+    b = ti.Vector.zero(ti.f64, KMAX)
+    for i in range(k):
+        j = neighbour[q, i]
+        row = degree4_row((point_xyz[j, 0] - cx) / scale, (point_xyz[j, 1] - cy) / scale)
+        for c in ti.static(range(TERMS)):
+            d[i, c] = row[c]
+        b[i] = point_xyz[j, 2] - z0
+    diag = ti.Vector.zero(ti.f64, TERMS)
+    for j in range(TERMS):
+        alpha, vv = reflect_column(d, j, k, TERMS)
+        diag[j] = alpha
+        s = 0.0
+        for i in range(j, k):
+            s += d[i, j] * b[i]
+        f = 2.0 * s / vv
+        for i in range(j, k):
+            b[i] -= f * d[i, j]
+    coef = ti.Vector.zero(ti.f64, TERMS)  # R coef = (Q^T b)[:15]
+    for step in range(TERMS):
+        c = TERMS - 1 - step
+        s = b[c]
+        for i in range(c + 1, TERMS):
+            s -= d[c, i] * coef[i]
+        coef[c] = s / diag[c]
+    return coef
+
+
+@ti.func
+def window_bracket(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius,
+                   phi_start, half):
+    """The best of 17 samples of phi_start + half [-1, 1] (clamped to [-pi, 0]), bracketed
+    by the samples' spacing: (lo, hi)."""
+    best_phi = 0.0
+    best_g = -ti.math.inf
+    for s_i in range(WINDOW_SAMPLES):
+        phi = phi_start + half * (-1.0 + 2.0 * s_i / (WINDOW_SAMPLES - 1))
+        phi = ti.min(ti.max(phi, -math.pi), 0.0)
+        g = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius,
+                        phi)
+        if g > best_g:
+            best_g = g
+            best_phi = phi
+    p0 = ti.min(ti.max(phi_start - half, -math.pi), 0.0)
+    p1 = ti.min(ti.max(phi_start - half * (1.0 - 2.0 / (WINDOW_SAMPLES - 1)), -math.pi), 0.0)
+    spacing = ti.abs(p1 - p0) + 1e-15
+    return ti.max(best_phi - spacing, -math.pi), ti.min(best_phi + spacing, 0.0)
+
+
+@ti.func
+def golden_maximum(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius,
+                   lo, hi, steps):
+    """Golden-section search of the nose height's maximum in [lo, hi], one evaluation a
+    step; the bracket's middle after ``steps`` steps."""
+    ratio = (ti.sqrt(5.0) - 1.0) / 2.0
+    a = hi - ratio * (hi - lo)
+    bb = lo + ratio * (hi - lo)
+    ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, a)
+    gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, bb)
+    for _ in range(steps):
+        if ga > gb:  # the maximum lies in [lo, bb]
+            hi = bb
+            bb = a
+            gb = ga
+            a = hi - ratio * (hi - lo)
+            ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                             tool_radius, a)
+        else:
+            lo = a
+            a = bb
+            ga = gb
+            bb = lo + ratio * (hi - lo)
+            gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                             tool_radius, bb)
+    return 0.5 * (lo + hi)
+
+
 @ti.kernel
 def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    neighbour: ti.types.ndarray(dtype=ti.i32, ndim=2),
@@ -56,39 +138,12 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
     k = neighbour.shape[1]
     sin_b = ti.sin(rake_angle_rad)
     cos_b = ti.cos(rake_angle_rad)
-    ratio = (ti.sqrt(5.0) - 1.0) / 2.0
     for q in range(query_xy.shape[0]):
         scale = neighbour_distance[q, k - 1] + 1e-300
         cx = fit_centre[q, 0]
         cy = fit_centre[q, 1]
         z0 = point_xyz[neighbour[q, 0], 2]
-        d = ti.Matrix.zero(ti.f64, KMAX, TERMS)
-        b = ti.Vector.zero(ti.f64, KMAX)
-        for i in range(k):
-            j = neighbour[q, i]
-            row = degree4_row((point_xyz[j, 0] - cx) / scale, (point_xyz[j, 1] - cy) / scale)
-            for c in ti.static(range(TERMS)):
-                d[i, c] = row[c]
-            b[i] = point_xyz[j, 2] - z0
-        # Householder QR, the reflections applied to b as well: b becomes Q^T b
-        diag = ti.Vector.zero(ti.f64, TERMS)
-        for j in range(TERMS):
-            alpha, vv = reflect_column(d, j, k, TERMS)
-            diag[j] = alpha
-            s = 0.0
-            for i in range(j, k):
-                s += d[i, j] * b[i]
-            f = 2.0 * s / vv
-            for i in range(j, k):
-                b[i] -= f * d[i, j]
-        # R coef = (Q^T b)[:15] by back substitution
-        coef = ti.Vector.zero(ti.f64, TERMS)
-        for step in range(TERMS):
-            c = TERMS - 1 - step
-            s = b[c]
-            for i in range(c + 1, TERMS):
-                s -= d[c, i] * coef[i]
-            coef[c] = s / diag[c]
+        coef = degree4_fit(point_xyz, neighbour, q, k, cx, cy, scale, z0)
         px = query_xy[q, 0]
         py = query_xy[q, 1]
         theta = 0.0
@@ -98,44 +153,10 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         uy = ti.sin(theta)
         ex = -sin_b * uy
         ey = sin_b * ux
-        # the window: 17 samples of phi_start + half [-1, 1] (clamped to [-pi, 0]), the best
-        # one bracketed by the samples' spacing
-        best_phi = 0.0
-        best_g = -ti.math.inf
-        for s_i in range(WINDOW_SAMPLES):
-            phi = phi_start[q] + half_window[q] * (-1.0 + 2.0 * s_i / (WINDOW_SAMPLES - 1))
-            phi = ti.min(ti.max(phi, -math.pi), 0.0)
-            g = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
-                            tool_radius, phi)
-            if g > best_g:
-                best_g = g
-                best_phi = phi
-        p0 = ti.min(ti.max(phi_start[q] - half_window[q], -math.pi), 0.0)
-        p1 = ti.min(ti.max(phi_start[q] - half_window[q] * (1.0 - 2.0 / (WINDOW_SAMPLES - 1)),
-                           -math.pi), 0.0)
-        spacing = ti.abs(p1 - p0) + 1e-15
-        lo = ti.max(best_phi - spacing, -math.pi)
-        hi = ti.min(best_phi + spacing, 0.0)
-        a = hi - ratio * (hi - lo)
-        bb = lo + ratio * (hi - lo)
-        ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, a)
-        gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b, tool_radius, bb)
-        for _ in range(golden_steps):
-            if ga > gb:  # the maximum lies in [lo, bb]
-                hi = bb
-                bb = a
-                gb = ga
-                a = hi - ratio * (hi - lo)
-                ga = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
-                                 tool_radius, a)
-            else:
-                lo = a
-                a = bb
-                ga = gb
-                bb = lo + ratio * (hi - lo)
-                gb = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
-                                 tool_radius, bb)
-        phi = 0.5 * (lo + hi)
+        lo, hi = window_bracket(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                                tool_radius, phi_start[q], half_window[q])
+        phi = golden_maximum(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
+                             tool_radius, lo, hi, golden_steps)
         out_phi[q] = phi
         out_height[q] = nose_height(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
                                     tool_radius, phi)

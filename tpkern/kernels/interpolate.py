@@ -54,6 +54,67 @@ def circumcircle(ax, ay, bx, by, cx, cy):
     return ux, uy, (ux - ax) ** 2 + (uy - ay) ** 2
 
 
+@ti.func
+def barycentric(px, py, a, b, c, area_tol):
+    """Weights of the query (the origin) in triangle (a, b, c), and twice its signed area;
+    a degenerate triangle gets weights that no containment test accepts."""
+    ori = (cross2(px[a], py[a], px[b], py[b]) + cross2(px[b], py[b], px[c], py[c])
+           + cross2(px[c], py[c], px[a], py[a]))
+    wa = 0.0
+    wb = 0.0
+    wc = -1.0
+    if ti.abs(ori) > area_tol:
+        wa = cross2(px[b], py[b], px[c], py[c]) / ori
+        wb = cross2(px[c], py[c], px[a], py[a]) / ori
+        wc = 1.0 - wa - wb
+    return wa, wb, wc, ori
+
+
+@ti.func
+def circle_is_empty(px, py, n, a, b, c, sense, circle_tol):
+    """Whether no other candidate lies inside the circumcircle of (a, b, c), and whether one
+    lies on it within the tolerance (a cocircular tie)."""
+    empty = True
+    near_tie = False
+    for d in range(n):
+        if empty and d != a and d != b and d != c:
+            det = sense * lifted_incircle(px[a] - px[d], py[a] - py[d], px[b] - px[d],
+                                          py[b] - py[d], px[c] - px[d], py[c] - py[d])
+            if det > circle_tol:
+                empty = False
+            elif det > -circle_tol:
+                near_tie = True
+    return empty, near_tie
+
+
+@ti.func
+def longest_edge_key(px, py, a, b, c, ia, ib, ic):
+    """Tie-break between cocircular diagonals: the longest edge's sorted end-point indices
+    (the smallest pair wins)."""
+    lab = (px[a] - px[b]) ** 2 + (py[a] - py[b]) ** 2
+    lbc = (px[b] - px[c]) ** 2 + (py[b] - py[c]) ** 2
+    lca = (px[c] - px[a]) ** 2 + (py[c] - py[a]) ** 2
+    e0 = ia
+    e1 = ib
+    if lbc >= lab and lbc >= lca:
+        e0 = ib
+        e1 = ic
+    elif lca >= lab and lca >= lbc:
+        e0 = ic
+        e1 = ia
+    return ti.min(e0, e1), ti.max(e0, e1)
+
+
+@ti.func
+def status_of(found):
+    result = STATUS_OUTSIDE
+    if found == 3:
+        result = STATUS_DELAUNAY
+    elif found > 0:
+        result = STATUS_CONTAINING
+    return result
+
+
 @ti.kernel
 def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                      point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -85,7 +146,6 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
         reach = ti.math.inf
         if n == k:
             reach = ti.sqrt(d2[n - 1])
-
         best = ti.Vector([-1, -1, -1], dt=ti.i32)
         best_w = ti.Vector([0.0, 0.0, 0.0])
         best_key0 = 2147483647
@@ -100,65 +160,30 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
             while b < c and not done:
                 a = 0
                 while a < b and not done:
-                    ori = (cross2(px[a], py[a], px[b], py[b]) + cross2(px[b], py[b], px[c], py[c])
-                           + cross2(px[c], py[c], px[a], py[a]))
-                    wa = 0.0
-                    wb = 0.0
-                    wc = -1.0
-                    if ti.abs(ori) > area_tol:
-                        wa = cross2(px[b], py[b], px[c], py[c]) / ori
-                        wb = cross2(px[c], py[c], px[a], py[a]) / ori
-                        wc = 1.0 - wa - wb
+                    wa, wb, wc, ori = barycentric(px, py, a, b, c, area_tol)
                     if wa >= -BARY_TOL and wb >= -BARY_TOL and wc >= -BARY_TOL:
                         sense = 1.0 if ori > 0.0 else -1.0
-                        empty = True
-                        near_tie = False
-                        for d in range(n):
-                            if empty and d != a and d != b and d != c:
-                                det = sense * lifted_incircle(
-                                    px[a] - px[d], py[a] - py[d], px[b] - px[d],
-                                    py[b] - py[d], px[c] - px[d], py[c] - py[d])
-                                if det > circle_tol:
-                                    empty = False
-                                elif det > -circle_tol:
-                                    near_tie = True
+                        empty, near_tie = circle_is_empty(px, py, n, a, b, c, sense, circle_tol)
                         ux, uy, r2 = circumcircle(px[a], py[a], px[b], py[b], px[c], py[c])
-                        ia = idx[a]
-                        ib = idx[b]
-                        ic = idx[c]
                         if empty:
                             # the circle lies inside the candidates' disc: emptiness is proven
                             level = 2
                             if ti.sqrt(ux * ux + uy * uy) + ti.sqrt(r2) < reach:
                                 level = 3
-                            # tie-break between cocircular diagonals: the longest edge's
-                            # sorted end-point indices, smallest pair wins
-                            lab = (px[a] - px[b]) ** 2 + (py[a] - py[b]) ** 2
-                            lbc = (px[b] - px[c]) ** 2 + (py[b] - py[c]) ** 2
-                            lca = (px[c] - px[a]) ** 2 + (py[c] - py[a]) ** 2
-                            e0 = ia
-                            e1 = ib
-                            if lbc >= lab and lbc >= lca:
-                                e0 = ib
-                                e1 = ic
-                            elif lca >= lab and lca >= lbc:
-                                e0 = ic
-                                e1 = ia
-                            k0 = ti.min(e0, e1)
-                            k1 = ti.max(e0, e1)
+                            k0, k1 = longest_edge_key(px, py, a, b, c, idx[a], idx[b], idx[c])
                             if level > found or (level == found and (
                                     k0 < best_key0 or (k0 == best_key0 and k1 < best_key1))):
                                 found = level
                                 best_key0 = k0
                                 best_key1 = k1
-                                best = ti.Vector([ia, ib, ic])
+                                best = ti.Vector([idx[a], idx[b], idx[c]])
                                 best_w = ti.Vector([wa, wb, wc])
                             if level == 3 and not near_tie:
                                 done = True  # unique: no other triangle can be Delaunay here
                         elif found < 2 and r2 < fallback_r2:
                             fallback_r2 = r2
                             found = 1
-                            best = ti.Vector([ia, ib, ic])
+                            best = ti.Vector([idx[a], idx[b], idx[c]])
                             best_w = ti.Vector([wa, wb, wc])
                     a += 1
                 b += 1
@@ -166,10 +191,5 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
         for m in ti.static(range(3)):
             tri_index[q, m] = best[m]
             tri_weight[q, m] = best_w[m]
-        result = STATUS_OUTSIDE
-        if found == 3:
-            result = STATUS_DELAUNAY
-        elif found > 0:
-            result = STATUS_CONTAINING
-        status[q] = result
+        status[q] = status_of(found)
         candidate_reach[q] = reach
