@@ -89,8 +89,8 @@ def normal_angle_errors(n_points=4e6, b=3.0, k=5):
 def spiral_probe_normals(dr=0.0087, b=3.0):
     """Seed Table 1's spiral rows: scan of z1 in r <= 10, dr = ds = 8.7 um, 10 deg at most."""
     import tpkern
+    from tpkern.method.scan import resample_to_grid, triangulation_normals
     from tpkern.sampling import spiral_scan
-    from tpkern.scan import resample_to_grid, triangulation_normals
 
     surface = tpkern.surfaces.CosineSurface(b)
     pts = surface.sample(spiral_scan(10.0, dr, dr))

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 import tpkern
-from tpkern.accuracy import inverse_offset, path_errors, z1_cloud
+from tpkern.paper.accuracy import inverse_offset, path_errors, z1_cloud
 from tpkern.sampling import cartesian_disc, halton_disc
 from tpkern.surfaces import CosineSurface, EvenAsphere, OffAxis, XYPolynomial
 from tpkern.testing.reference import exact_envelope_height
@@ -54,7 +54,7 @@ def scipy_baseline(n):
     from scipy.interpolate import CloughTocher2DInterpolator
 
     cloud = z1_cloud(3.0, n)
-    normals = tpkern.normals.quadratic_fit_normals(cloud)
+    normals = tpkern.method.normals.quadratic_fit_normals(cloud)
     centers = tpkern.tool_center_cloud(cloud, normals, tpkern.Tool(1.0), center_rake_plane=True)
     t = time.perf_counter()
     path = tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(feed=0.01))

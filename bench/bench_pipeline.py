@@ -52,7 +52,7 @@ def main():
     from scipy_pipeline import normals_scipy
 
     import tpkern
-    from tpkern.accuracy import z1_cloud
+    from tpkern.paper.accuracy import z1_cloud
 
     try:
         import open3d as o3d

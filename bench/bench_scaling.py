@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tpkern.chunked import write_height_map
+from tpkern.io.chunked import write_height_map
 from tpkern.surfaces import CosineSurface
 from tpkern.types import GridInfo
 
@@ -84,7 +84,7 @@ def main() -> None:
         points = make_store(store, n) if not store.exists() else None
         written = time.perf_counter() - t
         if points is None:
-            from tpkern.chunked import open_chunked
+            from tpkern.io.chunked import open_chunked
 
             points = open_chunked(store).points_valid
         tiled_s, tiled_gb = run([str(store), "-o", str(folder / f"tiled_{n}.pmc"), "--tiled",

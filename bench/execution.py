@@ -7,7 +7,7 @@ The case of the issue: z1 b = 1 (the seed's Test B: z1 is the tool-center surfac
 its exact inverse offset), a disc-12 grid, r_T = 1 mm, r_out = 10 mm, feed 0.1 mm/rev. For
 every dialect and pre-compensation and every angle step the program is written to a file,
 read back with a regex parser of this script (not tpkern's writer), run through the
-controller's documented motion (tpkern.trajectory: G01 lines, the uniform B-spline of the
+controller's documented motion (tpkern.controller.trajectory: G01 lines, the uniform B-spline of the
 programmed points with duplicated ends, PVT Hermite cubics with the programmed velocities),
 and the executed Z is compared with the exact tool-center height at the executed X and C,
 8 samples per segment, over the whole cut except the first turn. Beside it: the figure tpkern
@@ -26,13 +26,13 @@ from pathlib import Path
 import numpy as np
 
 import tpkern
-from tpkern import trajectory as tr
-from tpkern.accuracy import z1_cloud
+from tpkern.controller import trajectory as tr
+from tpkern.controller.tolerance import fit_to_tolerance
 from tpkern.dialects import NCOptions
 from tpkern.nc import program_for, write_program
+from tpkern.paper.accuracy import z1_cloud
 from tpkern.registry import get_registry
 from tpkern.surfaces import CosineSurface
-from tpkern.tolerance import fit_to_tolerance
 
 NUMBER = r"(-?\d+(?:\.\d+)?)"
 XZC = re.compile(rf"X{NUMBER} Z{NUMBER} C{NUMBER}")

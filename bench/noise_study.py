@@ -4,14 +4,14 @@
 
 The seed's z1 b = 1 Test B cloud (disc-12 grid, the cloud the exact inverse offset of the
 tool-center surface z1) with seeded Gaussian height noise; the same table as the noise section
-of `tpkern validate --all` (tpkern.report.noise_table).
+of `tpkern validate --all` (tpkern.paper.report.noise_table).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 
-from tpkern.report import Sizes, noise_table
+from tpkern.paper.report import Sizes, noise_table
 
 
 def main() -> None:

@@ -2,7 +2,7 @@
 
     python bench/rake_angles.py [--points 1e6] [--rakes -30 -25 -10 -5 0 5] [--out table.md]
 
-The rake section of `tpkern validate --all` (:func:`tpkern.report.rake_table`) on its own:
+The rake section of `tpkern validate --all` (:func:`tpkern.paper.report.rake_table`) on its own:
 default mode (high-order), default spiral (feed 0.01 mm/rev, 1 deg, r_out = the covered
 radius), r_T = 1 mm, a Cartesian grid in the 12 mm disc. e_max and e_mean are over the whole
 spiral except rho < 0.05 mm, against :func:`tpkern.testing.reference.exact_envelope_height`
@@ -17,7 +17,7 @@ import dataclasses
 from pathlib import Path
 
 import tpkern
-from tpkern.report import Sizes, rake_table
+from tpkern.paper.report import Sizes, rake_table
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ from bench_scaling import make_store  # the same z1 b = 1 height map
 
 import tpkern
 from tpkern.io import read_cloud, read_toolpath
-from tpkern.tiled import generate_toolpath_tiled
+from tpkern.pipeline.tiled import generate_toolpath_tiled
 from tpkern.types import Spiral, Tool
 
 

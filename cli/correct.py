@@ -7,15 +7,15 @@ from typing import Annotated, Optional
 
 import typer
 
-from tpkern.corrective_pass import (
+from tpkern.correction.corrective_pass import (
     AXIS_EXCLUSION_MM,
     CorrectiveJob,
     corrective_pass,
     form_error_report,
 )
+from tpkern.correction.simulate import simulate_file
+from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
-from tpkern.placement import Placement
-from tpkern.simulate import simulate_file
 from tpkern.types import Spiral, Tool
 
 from ._common import handle_errors, start_backend

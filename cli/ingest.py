@@ -9,8 +9,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from tpkern.ingest import ingest_file
-from tpkern.placement import Placement
+from tpkern.io.ingest import ingest_file
+from tpkern.io.placement import Placement
 from tpkern.registry import get_registry
 
 from ._common import handle_errors, progress_bar

@@ -52,8 +52,8 @@ def tiles_line(tiles: Optional[dict]) -> str:
 
 def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
     """The summary lines of what the machine will cut."""
-    from tpkern.machine import describe
-    from tpkern.trajectory import advice, describe_motion
+    from tpkern.controller.machine import describe
+    from tpkern.controller.trajectory import advice, describe_motion
 
     e = report["predicted_executed"]
     step = f"angle step {report['angle_step']:.4g} deg"

@@ -6,9 +6,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
-from tpkern.placement import Placement
 from tpkern.types import Spiral, Tool
 
 from ._common import handle_errors, parse_bytes, progress_bar, start_backend

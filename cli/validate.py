@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tpkern.validation import validate_tables
+from tpkern.paper.validation import validate_tables
 
 from ._common import handle_errors, progress_bar, start_backend
 from .options import ArchOpt
@@ -39,7 +39,7 @@ def validate(
     gives them for that N.
     """
     if all_tables:
-        from tpkern.report import write_report
+        from tpkern.paper.report import write_report
 
         with handle_errors():
             start_backend(arch)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import tpkern
-from tpkern.accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
+from tpkern.paper.accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
 from tpkern.sampling import seed_spacing
 from tpkern.testing import reference
 from tpkern.testing.reference import cubic_weights_numpy, local_polynomial_numpy
@@ -134,8 +134,8 @@ def test_high_order_mode_meets_the_exact_envelope_with_a_rake_angle(arch, rake):
 
 
 def test_cubic_fit_kernel_matches_numpy_qr_and_reproduces_cubics(arch):
-    from tpkern.cubic import cubic_weights
-    from tpkern.neighbours import nearest_neighbours
+    from tpkern.method.cubic import cubic_weights
+    from tpkern.method.neighbours import nearest_neighbours
 
     xy = tpkern.sampling.halton_disc(3.0, 5000)
     cubic = tpkern.surfaces.XYPolynomial({(0, 0): 2.0, (1, 0): 0.3, (1, 1): -2e-2,
@@ -155,8 +155,8 @@ def test_cubic_fit_kernel_matches_numpy_qr_and_reproduces_cubics(arch):
 def test_the_seeds_rake_plane_is_off_by_tens_of_nanometres_at_5_degrees(arch):
     # the seed takes the rake plane at the surface point's angle; the nose lies in the plane
     # at the tool center's. At beta = 5 deg, r_T = 0.5 on an asphere that is ~47 nm
-    from tpkern.cubic import cubic_weights
-    from tpkern.normals import quadratic_fit_normals
+    from tpkern.method.cubic import cubic_weights
+    from tpkern.method.normals import quadratic_fit_normals
 
     surface = tpkern.surfaces.EvenAsphere(-40.0, -0.7, (2e-6,))
     xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
@@ -188,8 +188,8 @@ def test_contact_solve_is_exact_on_a_quartic(arch):
 
 
 def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch):
-    from tpkern.neighbours import build_cell_index
-    from tpkern.smoothing import polynomial_regression, smooth_heights
+    from tpkern.method.neighbours import build_cell_index
+    from tpkern.method.smoothing import polynomial_regression, smooth_heights
 
     xy = tpkern.sampling.halton_disc(2.0, 20_000)
     surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,

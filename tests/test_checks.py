@@ -4,7 +4,7 @@ import pytest
 from typer.testing import CliRunner
 
 import tpkern
-from tpkern.checks import check_cut
+from tpkern.method.checks import check_cut
 from tpkern.sampling import cartesian_disc
 
 

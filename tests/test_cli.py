@@ -294,7 +294,7 @@ def test_r_out_beyond_the_cloud_is_refused_before_any_interpolation(tmp_path):
     import time
 
     import tpkern
-    from tpkern.accuracy import z1_cloud
+    from tpkern.paper.accuracy import z1_cloud
 
     cloud = z1_cloud(1.0, 2.5e4)
     started = time.perf_counter()

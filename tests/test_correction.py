@@ -89,7 +89,7 @@ def test_corrected_path_moves_by_minus_gain_times_the_filtered_error(loop):
     spiral = tpkern.Spiral(r_out=10.0, feed=0.05)
     tool = tpkern.Tool(radius=0.5)
     before = tpkern.generate_toolpath(nominal, tool=tool, spiral=spiral)
-    after = tpkern.io.read_toolpath(tmp / "pass2" / "toolpath.zarr")
+    after = tpkern.io.files.read_toolpath(tmp / "pass2" / "toolpath.zarr")
     shift = corrected.points[:, 2] - nominal.points[:, 2]  # = -gain * filtered error
     from tpkern.correction import measured_at
 
@@ -153,7 +153,7 @@ def test_correction_on_a_real_aperture_with_a_partial_spiral_scan(tmp_path):
     """A nominal height map with NaN outside its circular aperture (the layout of bench/),
     measured by a spiral probe scan over 95 % of the aperture's area: this ended in "82801
     nominal point(s) have no filtered error" (the NaN nodes counted as unmeasured)."""
-    from tpkern.chunked import write_height_map
+    from tpkern.io.chunked import write_height_map
     from tpkern.sampling import spiral_scan
     from tpkern.types import GridInfo
     from tpkern_cli import app

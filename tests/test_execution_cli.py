@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tpkern.accuracy import z1_cloud
+from tpkern.controller.machine import EXAMPLE_PROFILE
 from tpkern.io import read_toolpath
-from tpkern.machine import EXAMPLE_PROFILE
-from tpkern.store import recorded_program
+from tpkern.io.store import recorded_program
+from tpkern.paper.accuracy import z1_cloud
 from tpkern.testing.conformance import AXES
 from tpkern_cli import app
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tpkern.filters import gaussian_filter, robust_gaussian_filter
+from tpkern.correction.filters import gaussian_filter, robust_gaussian_filter
 
 
 def sine_map(wavelength, n=400, h=0.01, amplitude=1.0):

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import tpkern
-from tpkern.interpolation import linear_weights
 from tpkern.kernels import covariance
+from tpkern.method.linear import linear_weights
 from tpkern.testing import reference
 
 NM = 1e-6  # mm
@@ -171,8 +171,8 @@ def test_point_outside_the_cloud_is_an_error(arch):
 
 
 def test_cubic_fit_beyond_the_cloud_is_an_error_inside_its_hull_is_not(arch):
-    from tpkern.cubic import cubic_weights
-    from tpkern.interpolation import covered_radius
+    from tpkern.method.cubic import cubic_weights
+    from tpkern.method.linear import covered_radius
 
     centers = grid_points(41, 0.06)  # the square [-1.2, 1.2]^2
     covered = covered_radius(centers)
@@ -235,7 +235,7 @@ def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     """The jets behind quadratic-fit normals and the cut checks: the uniform quadratic of
     the k nearest points, against numpy.linalg.lstsq, within 1e-9 of each derivative."""
     from tpkern.kernels import resample
-    from tpkern.neighbours import build_cell_index
+    from tpkern.method.neighbours import build_cell_index
 
     xy = rng.uniform(-1, 1, (3000, 2))
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])

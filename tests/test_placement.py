@@ -5,7 +5,7 @@ from typer.testing import CliRunner
 
 import tpkern
 from tpkern.io import read_cloud
-from tpkern.placement import enclosing_circle, place
+from tpkern.io.placement import enclosing_circle, place
 from tpkern_cli import app
 
 RUNNER = CliRunner()

@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 import tpkern
-import tpkern.trajectory
+import tpkern.controller.trajectory
 from tpkern import hookspecs
 from tpkern.errors import CloudFormatError
 from tpkern.registry import Registry
@@ -334,7 +334,7 @@ def test_cli_plugins_export_and_ingest(tmp_path):
     assert result.exit_code == 0, result.output
     result = runner.invoke(app, ["ingest", str(tmp_path / "h.x3p"), "-o", str(tmp_path / "h.zarr")])
     assert result.exit_code == 0, result.output
-    x3p = tpkern.io.read_cloud(tmp_path / "h.zarr")
+    x3p = tpkern.io.files.read_cloud(tmp_path / "h.zarr")
     # X3P stores metres: mm -> m -> mm is exact to the last bit or two
     assert np.allclose(x3p.points[:, 2], (0.001 * gx * gy).ravel(), rtol=1e-15, atol=0)
     result = runner.invoke(app, ["ingest", str(tmp_path / "h.npy"), "-o", str(tmp_path / "h.dxf"),
@@ -346,11 +346,11 @@ def test_cli_plugins_export_and_ingest(tmp_path):
     result = runner.invoke(app, ["export", str(tmp_path / "p.zarr"), "--dialect", "power-pmac",
                                  "-o", str(tmp_path / "p.pmc"), "--decimals", "7"])
     assert result.exit_code == 0, result.output
-    path = tpkern.io.read_toolpath(tmp_path / "p.zarr")
+    path = tpkern.io.files.read_toolpath(tmp_path / "p.zarr")
     x_, z_, c_ = parse_pmac((tmp_path / "p.pmc").read_text())
     # the controller's way points (duplicated ends) over the cut equal the path to the last digit
-    lead = tpkern.trajectory.LEAD_POINTS
-    way = tpkern.trajectory.way_points(z_)[lead:lead + len(path)]
+    lead = tpkern.controller.trajectory.LEAD_POINTS
+    way = tpkern.controller.trajectory.way_points(z_)[lead:lead + len(path)]
     assert len(c_) == len(path) + 2 * lead
     assert np.abs(way - path.Z).max() <= 0.5e-7 * (1 + 1e-9)
     result = runner.invoke(app, ["export", str(tmp_path / "p.zarr"), "--dialect", "heidenhain",

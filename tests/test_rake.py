@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 import tpkern
+from tpkern.method.tool_center import tool_center_cloud
 from tpkern.sampling import cartesian_disc
 from tpkern.surfaces import OffAxis, Sphere, TiltedPlane, rake_projected_normal
 from tpkern.testing.reference import exact_envelope_height
-from tpkern.tool_center import tool_center_cloud
 
 SLOPED_20 = OffAxis(Sphere(-30.0), 30.0 * np.sin(np.radians(20.0)), 0.0)  # 20 deg at the axis
 
@@ -77,7 +77,7 @@ def test_contact_kernel_is_the_numpy_solve():
     """The Taichi contact kernel against its NumPy twin (numpy.linalg.qr, vectorised golden
     section): heights within 1e-12 mm; the contacts' XY within 1e-6 mm (the maximum is flat
     in the nose angle, so its place is set to ~1e-7 rad only)."""
-    from tpkern.highorder import contact_heights_kernel
+    from tpkern.method.contact import contact_heights_kernel
     from tpkern.testing.reference import contact_heights_numpy as contact_heights
 
     tpkern.init("cpu")

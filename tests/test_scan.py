@@ -4,8 +4,8 @@ import pytest
 from scipy.spatial import Delaunay
 
 import tpkern
+from tpkern.method.scan import resample_to_grid, triangulation_normals, zipper_triangles
 from tpkern.sampling import spiral_scan
-from tpkern.scan import resample_to_grid, triangulation_normals, zipper_triangles
 from tpkern.testing.conformance import GridSourceTests
 from tpkern.testing.reference import quadratic_fit_numpy
 from tpkern_plugins.sources.spiral_probe import SpiralProbeSource
@@ -113,11 +113,11 @@ def test_toolpath_from_a_probe_scan_with_its_own_triangulation(tmp_path):
                                       "--normals", "scan-triangulation", "--tool-radius", "0.5",
                                       "--r-out", "2.0", "--feed", "0.02", "-q"])
     assert result.exit_code == 0, result.output
-    path = tpkern.io.read_toolpath(out)
+    path = tpkern.io.files.read_toolpath(out)
     # rotational symmetry: the exact center is the sphere of radius R - r_T about (0, 0, R)
     exact = 20.0 - np.sqrt(19.5 ** 2 - path.x ** 2 - path.y ** 2)
     assert np.abs(path.z - exact).max() * 1e6 < 10.0  # nm; linear in h = 10 um
     result = CliRunner().invoke(app, ["ingest", str(tmp_path / "scan.csv"), "-o",
                                       str(tmp_path / "grid.zarr"), "--resample", "0.01"])
     assert result.exit_code == 0, result.output
-    assert tpkern.io.read_cloud(tmp_path / "grid.zarr").kind == "grid"
+    assert tpkern.io.files.read_cloud(tmp_path / "grid.zarr").kind == "grid"

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import tpkern
-from tpkern.simulate import scallop_height, simulate_cut
+from tpkern.correction.simulate import scallop_height, simulate_cut
 
 
 def test_flat_cut_has_the_theoretical_scallop(arch):

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 import tpkern
-from tpkern.chunked import open_chunked, write_binned, write_height_map
 from tpkern.errors import HaloError
 from tpkern.io import read_cloud, read_toolpath
+from tpkern.io.chunked import open_chunked, write_binned, write_height_map
+from tpkern.pipeline.tiled import TiledRun, generate_toolpath_tiled, normals_task
 from tpkern.sampling import halton_disc
 from tpkern.surfaces import CosineSurface
-from tpkern.tiled import TiledRun, generate_toolpath_tiled, normals_task
 from tpkern.types import GridInfo, Spiral, Tool
 
 TOL_MM = 1e-12
@@ -368,7 +368,7 @@ def test_memory_sizes_parse():
 
 # -- ingest at scale -------------------------------------------------------------------------
 def test_chunked_ingest_streams_grids_and_point_lists(tmp_path):
-    from tpkern.ingest import ingest_chunked
+    from tpkern.io.ingest import ingest_chunked
 
     g = np.linspace(-2.0, 2.0, 301)
     x, y = np.meshgrid(g, g)
@@ -397,7 +397,7 @@ def test_chunked_ingest_streams_grids_and_point_lists(tmp_path):
 
 
 def test_chunked_ingest_of_x3p_streams_rows_and_checks_the_checksum(tmp_path):
-    from tpkern.ingest import ingest_chunked
+    from tpkern.io.ingest import ingest_chunked
     from tpkern.registry import get_registry
 
     g = np.linspace(-1.0, 1.0, 201)
@@ -415,7 +415,7 @@ def test_chunked_ingest_of_x3p_streams_rows_and_checks_the_checksum(tmp_path):
 
 def test_chunked_ingest_names_a_bad_line(tmp_path):
     from tpkern.errors import CloudFormatError
-    from tpkern.ingest import ingest_chunked
+    from tpkern.io.ingest import ingest_chunked
 
     lines = ["x y z"] + [f"{i} {i % 7} 0.5" for i in range(50)]
     lines[31] = "4 oops 0.5"

@@ -7,19 +7,19 @@ import pytest
 from scipy.interpolate import BSpline, CubicHermiteSpline
 
 import tpkern
-from tpkern import trajectory as tr
-from tpkern.accuracy import z1_cloud
-from tpkern.errors import ToolpathParameterError
-from tpkern.machine import (
+from tpkern.controller import trajectory as tr
+from tpkern.controller.machine import (
     EXAMPLE_PROFILE,
     closed_form_sine,
     dynamics_report,
     peak_dynamics,
     read_profile,
 )
+from tpkern.controller.tolerance import decimals_for, fit_to_tolerance
+from tpkern.errors import ToolpathParameterError
+from tpkern.paper.accuracy import z1_cloud
 from tpkern.surfaces import CosineSurface
 from tpkern.testing.conformance import sample_toolpath
-from tpkern.tolerance import decimals_for, fit_to_tolerance
 
 RNG = np.random.default_rng(7)
 

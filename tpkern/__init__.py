@@ -14,12 +14,12 @@ from .errors import (
     TpkernError,
 )
 from .hookspecs import hookimpl, hookspec
-from .neighbours import build_cell_index, nearest_neighbours
-from .normals import estimate_normals
+from .method.neighbours import build_cell_index, nearest_neighbours
+from .method.normals import estimate_normals
+from .method.spiral import spiral_points
+from .method.tool_center import tool_center_cloud
+from .pipeline.memory import clean_points, generate_toolpath
 from .runtime import init
-from .spiral import spiral_points
-from .tool_center import tool_center_cloud
-from .toolpath import clean_points, generate_toolpath
 from .types import Cloud, GridInfo, Spiral, Tool, ToolPath
 
 __version__ = "0.1.0"

@@ -53,8 +53,8 @@ class NCOptions:
     precompensate: str = "exact"
 
     def __post_init__(self):
+        from .controller.trajectory import check_precompensation
         from .errors import ToolpathParameterError
-        from .trajectory import check_precompensation
 
         check_precompensation(self.precompensate)
 
@@ -92,8 +92,8 @@ class NCDialect(ABC):
     description: ClassVar[str] = ""  # one line for `tpkern plugins`
     suffix: ClassVar[str] = ".nc"    # default file suffix of its programs
     comment_prefix: ClassVar[str] = ""  # how a comment line starts, for readers and tests
-    # how the controller moves between the programmed points (tpkern.trajectory): "linear"
-    # (G01), "bspline" (a uniform cubic B-spline with the points as control points) or
+    # how the controller moves between the programmed points (tpkern.controller.trajectory):
+    # "linear" (G01), "bspline" (a uniform cubic B-spline with the points as control points) or
     # "hermite" (PVT: cubics through the points with the programmed velocities). tpkern builds
     # the points (pre-compensation, leads, velocities) and predicts the cut from it.
     trajectory: ClassVar[str] = "linear"

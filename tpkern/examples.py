@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .accuracy import inverse_offset
 from .errors import ToolpathParameterError
+from .paper.accuracy import inverse_offset
 from .sampling import cartesian_disc, halton_disc, spiral_scan
 from .surfaces import (
     SURFACES,
@@ -157,11 +157,11 @@ def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None) ->
     import json
     from pathlib import Path
 
-    from .accuracy import path_errors, z1_cloud
-    from .io import write_cloud, write_toolpath
+    from .io.files import write_cloud, write_toolpath
+    from .paper.accuracy import path_errors, z1_cloud
+    from .pipeline.memory import generate_toolpath
     from .plots import plot_toolpath_error, plot_toolpath_z
     from .surfaces import CosineSurface
-    from .toolpath import generate_toolpath
     from .types import Cloud, Spiral, Tool
 
     directory = Path(directory)

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from .io.atomic import atomic_path
 from .types import ToolPath
 
 MAX_DOTS = 60_000  # a scatter of more dots only slows the drawing

@@ -7,7 +7,8 @@ to it at a feed, the interpolated section, a ``linear`` retract, ``close``.
 - ``power-pmac``: ``spline{T}`` (T the segment time in ms: angle step / spindle speed) and one
   ``X.. Z.. C..`` line per point S_1 ... S_n. The controller runs the uniform cubic B-spline of
   the points, so tpkern programs the pre-compensated points (``--precompensate``, default
-  ``exact``: the way points equal the tool path) with a lead-in and lead-out (tpkern.trajectory).
+  ``exact``: the way points equal the tool path) with a lead-in and lead-out
+  (tpkern.controller.trajectory).
 - ``power-pmac-pvt``: ``pvt{T}`` and ``X{x}:{vx} Z{z}:{vz} C{c}:{vc}`` per point: cubics through
   every point with the velocities of the C2 spline through them, in units per second
   (``Coord[x].FeedTime`` = 1000 ms, the default).

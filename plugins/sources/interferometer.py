@@ -18,9 +18,9 @@ from typing import Optional
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.atomic import atomic_path
 from tpkern.errors import CloudFormatError
 from tpkern.io import iter_npy_rows, npy_header
+from tpkern.io.atomic import atomic_path
 from tpkern.sources import GridSource
 from tpkern.types import Cloud, GridInfo
 

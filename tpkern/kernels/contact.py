@@ -24,7 +24,7 @@ WINDOW_SAMPLES = 17
 
 @ti.func
 def degree4_row(u: ti.f64, v: ti.f64):
-    """u^px v^py in the order of tpkern.highorder.POWERS (by degree, x powers falling)."""
+    """u^px v^py in the order of tpkern.method.contact.POWERS (by degree, x powers falling)."""
     u2 = u * u
     v2 = v * v
     return ti.Vector([1.0, u, v, u2, u * v, v2, u2 * u, u2 * v, u * v2, v2 * v,

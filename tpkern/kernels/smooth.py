@@ -5,7 +5,7 @@ w = (1 - d^2 / R^2)^2 (smooth, so the result varies smoothly from point to point
 monomials u^a v^b with a + b <= 2p (the entries of the normal matrix of a degree-p fit are
 these moments) and w (z - z0) u^a v^b with a + b <= p (its right-hand side); u, v are the
 offsets over R and z0 the query's own height, so the sums stay well scaled. The normal
-equations are assembled and solved in NumPy (:func:`tpkern.smoothing.polynomial_regression`):
+equations are assembled and solved in NumPy (:func:`tpkern.method.smoothing.polynomial_regression`):
 15 x 15 for p = 4, 28 x 28 for p = 6. One kernel is compiled per degree. Reference: LOESS
 (Cleveland & Devlin 1988) with a fixed bandwidth; the NumPy twin (a weighted
 numpy.linalg.lstsq) is :func:`tpkern.testing.reference.local_polynomial_numpy`.

@@ -5,7 +5,7 @@ a rake angle leaves a hole there, a surface sloped at the axis folds the cloud a
 tool-center height singular on the axis. The zone's radius starts from those causes
 (:func:`axis_zone_from`) and grows ring by ring while the interpolation differs from the exact
 solve (:func:`grown_zone`); inside it every spiral point takes the exact solve
-(:func:`tpkern.highorder.global_contact_heights`). The in-memory and the tiled run both call
+(:func:`tpkern.method.contact.global_contact_heights`). The in-memory and the tiled run both call
 :func:`solve_axis_zone`.
 """
 from __future__ import annotations
@@ -16,10 +16,10 @@ from typing import Optional
 
 import numpy as np
 
-from ..highorder import global_contact_heights
-from ..neighbours import build_cell_index, typical_spacing
-from ..trajectory import path_noise_nm
+from ..controller.trajectory import path_noise_nm
 from ..types import Tool
+from .contact import global_contact_heights
+from .neighbours import build_cell_index, typical_spacing
 
 AXIS_ZONE_SPACINGS = 12.0    # margin of the axis zone's contact solve, spacings
 AXIS_TOLERANCE_MM = 1e-8     # ... sized so the cubic fit outside it errs by < ~0.01 nm

@@ -12,13 +12,13 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..cubic import cubic_weights, fitted_heights
 from ..errors import CloudGeometryError, ToolpathParameterError
-from ..interpolation import linear_weights
-from ..normals import estimate_normals, quadratic_fit_normals
-from ..scan import triangulation_normals
-from ..tool_center import tool_center_cloud
 from ..types import Tool
+from .cubic import cubic_weights, fitted_heights
+from .linear import linear_weights
+from .normals import estimate_normals, quadratic_fit_normals
+from .scan import triangulation_normals
+from .tool_center import tool_center_cloud
 
 
 class Interpolation(str, Enum):

@@ -1,8 +1,8 @@
 """A tool-path job from files to files: what ``tpkern toolpath`` runs, as one library call.
 
 The policy lives here, not in the command line: which reader opens the cloud
-(:func:`tpkern.io.open_cloud`), whether the run goes in tiles (:func:`should_tile`), what a tiled
-run supports (:func:`check_tiled`), the tolerance's choice of step, the machine profile, the
+(:func:`tpkern.io.files.open_cloud`), whether the run goes in tiles (:func:`should_tile`), what a
+tiled run supports (:func:`check_tiled`), the tolerance's choice of step, the machine profile, the
 strict checks, and the atomic write of the tool path or program.
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Optional, Union
 
 from ..dialects import NCDialect, NCOptions
 from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError
+from ..io.placement import Placement, describe
 from ..method import Method
-from ..placement import Placement, describe
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, Spiral, Tool, ToolPath
 
@@ -83,8 +83,8 @@ def should_tile(cloud: Path, tiled: Optional[bool], memory_limit: float,
                 scheduler=None) -> bool:
     """Tiled when asked, or for a chunked store too big for the memory limit (or with a
     scheduler); a file that is not a chunked store cannot be."""
-    from ..chunked import is_chunked, open_chunked
-    from ..tiled import BASE_BYTES, BYTES_NORMALS
+    from ..io.chunked import is_chunked, open_chunked
+    from .tiled import BASE_BYTES, BYTES_NORMALS
 
     chunked = is_chunked(cloud)
     if tiled and not chunked:
@@ -115,7 +115,7 @@ def check_tiled(job: ToolpathJob) -> None:
 def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
                   ) -> ToolpathResult:
     """Run the job: read, compute, judge and write; returns what it wrote and found."""
-    from ..nc import buffer_note
+    from ..io.nc import buffer_note
 
     writer = job.writer()
     if writer is None and job.out.suffix.lower() not in TOOLPATH_SUFFIXES:
@@ -138,7 +138,7 @@ def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
 
 
 def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
-    from ..tiled import generate_toolpath_tiled
+    from .tiled import generate_toolpath_tiled
 
     check_tiled(job)
     summary = generate_toolpath_tiled(
@@ -150,9 +150,9 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
 
 
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
-    from ..io import open_cloud, write_toolpath
-    from ..nc import check_strict, execution_report, write_program
-    from ..toolpath import generate_toolpath
+    from ..io.files import open_cloud, write_toolpath
+    from ..io.nc import check_strict, execution_report, write_program
+    from .memory import generate_toolpath
 
     with timer("read"):
         cloud = job.placement.apply(open_cloud(job.cloud, job.source, **job.source_options))
@@ -185,7 +185,7 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
 def path_within_tolerance(job: ToolpathJob, writer, generate):
     """The path, and the NC options it is written with (a tolerance picks the step and the
     decimals)."""
-    from ..tolerance import fit_to_tolerance
+    from ..controller.tolerance import fit_to_tolerance
 
     if job.tolerance is None:
         return generate(job.spiral), job.nc
@@ -195,6 +195,6 @@ def path_within_tolerance(job: ToolpathJob, writer, generate):
 
 
 def machine_profile(machine: Union[Path, str, None]):
-    from ..machine import read_profile
+    from ..controller.machine import read_profile
 
     return read_profile(machine) if machine else None

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..chunked import Tile
-from ..highorder import FIT_NEIGHBOURS
+from ..io.chunked import Tile
 from ..method.axis_zone import AXIS_FIT_POINTS, axis_slope2, axis_zone_from, solve_axis_zone
-from ..neighbours import nearest_neighbours
-from ..schedulers import KERNEL_LOCK
-from ..spiral import angles_to_points, swept_angles
+from ..method.contact import FIT_NEIGHBOURS
+from ..method.neighbours import nearest_neighbours
+from ..method.spiral import angles_to_points, swept_angles
+from .schedulers import KERNEL_LOCK
 
 AXIS_WINDOW_SPACINGS = 16.0   # the axis zone's points reach this far beyond what it needs
 

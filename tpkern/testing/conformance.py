@@ -42,7 +42,7 @@ class NCDialectTests:
     ``parse`` returns the interpolated section as the program holds it: the point it starts
     from (where the plunge ends) and every move after it, in order, as X, Z, C arrays, plus
     VX, VZ, VC for a dialect that programs velocities (``trajectory == "hermite"``). tpkern
-    builds that sequence from the path (:func:`tpkern.nc.program_for`: pre-compensation for a
+    builds that sequence from the path (:func:`tpkern.io.nc.program_for`: pre-compensation for a
     B-spline controller, leads, velocities); the suite checks the program holds it and that
     the controller's motion through it (the dialect's declared ``trajectory``) follows the
     path.
@@ -60,12 +60,12 @@ class NCDialectTests:
         return stream.getvalue()
 
     def expected(self, path: ToolPath, **options):
-        from ..nc import program_for
+        from ..io.nc import program_for
 
         return program_for(path, self.dialect_class(), NCOptions(**options))
 
     def test_metadata(self):
-        from ..trajectory import TRAJECTORIES
+        from ..controller.trajectory import TRAJECTORIES
 
         cls = self.dialect_class
         assert isinstance(cls.name, str) and cls.name and " " not in cls.name
@@ -94,7 +94,7 @@ class NCDialectTests:
         model) passes through the path's points within the written rounding."""
         import dataclasses
 
-        from ..trajectory import executed
+        from ..controller.trajectory import executed
 
         path = sample_toolpath()
         parsed = self.parse(self.write(path, decimals=decimals))

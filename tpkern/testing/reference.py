@@ -162,7 +162,7 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
 
 
 # -- the exact contact solve (twin of tpkern.kernels.contact) --------------------------------
-FIT_NEIGHBOURS = 28   # as tpkern.highorder: a degree-4 fit of the 28 nearest points
+FIT_NEIGHBOURS = 28   # as tpkern.method.contact: a degree-4 fit of the 28 nearest points
 DEGREE = 4
 CHUNK = 40_000
 POWERS = [(i, d - i) for d in range(DEGREE + 1) for i in range(d, -1, -1)]  # (px, py)
@@ -193,7 +193,7 @@ def _fit(points, centers):
     """Polynomial coefficients around each centre (M, 2): local coords over a scale. The
     neighbours are tpkern's (itself tested against :func:`knn_brute_force`), so that ties on
     a grid break as the kernel's do."""
-    from ..neighbours import nearest_neighbours
+    from ..method.neighbours import nearest_neighbours
 
     idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centers)
     scale = dist[:, -1:] + 1e-300

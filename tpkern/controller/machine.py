@@ -1,0 +1,230 @@
+"""Machine profiles and the dynamics a program asks of the axes.
+
+A profile is a TOML file of the machine's limits (see ``tpkern/data/machine-example.toml``,
+whose numbers are placeholders, not any vendor's):
+
+    name = "my lathe"
+    [axes.Z]                 # also [axes.X] and [axes.C] (deg/s, deg/s^2, deg/s^3)
+    velocity = 20.0          # mm/s
+    acceleration = 500.0     # mm/s^2
+    jerk = 50000.0           # mm/s^3
+    bandwidth = 70.0         # Hz: the servo's bandwidth
+    [spindle]
+    rpm_min = 1.0
+    rpm_max = 1000.0
+
+From the executed trajectory (tpkern.controller.trajectory) the peak velocity, acceleration and
+jerk of every axis are measured over the cut, where the limits are checked, and apart over the
+lead-in and lead-out, which start from and stop at rest in the air (reported, not checked:
+the controller's own limits shape a start). At spindle speed n the times scale as 1/n, so
+velocity grows as n, acceleration as n^2 and jerk as n^3: the highest speed within every
+limit follows in closed form. The band a program needs is the frequency below which 99.9 % of
+Z's motion energy lies (Z sampled at the knots over the cut, its mean and linear trend
+removed).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import CloudFormatError
+from .trajectory import AxisProgram, executed
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+AXES = ("X", "Z", "C")
+LIMITS = ("velocity", "acceleration", "jerk")
+EXAMPLE_PROFILE = Path(__file__).parent.parent / "data" / "machine-example.toml"
+BAND_ENERGY = 0.999
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    velocity: Optional[float] = None      # mm/s (C: deg/s)
+    acceleration: Optional[float] = None  # mm/s^2
+    jerk: Optional[float] = None          # mm/s^3
+    bandwidth: Optional[float] = None     # Hz
+
+
+@dataclass(frozen=True)
+class MachineProfile:
+    name: str = ""
+    axes: dict = field(default_factory=dict)   # "X" | "Z" | "C" -> AxisLimits
+    rpm_min: Optional[float] = None
+    rpm_max: Optional[float] = None
+    source: str = ""
+
+
+def read_profile(path) -> MachineProfile:
+    """Read a machine profile; errors name the file and the field."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CloudFormatError(f"{path}: no such machine profile") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CloudFormatError(f"{path}: not a TOML file ({exc})") from None
+    known = {"name", "axes", "spindle"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise CloudFormatError(f"{path}: unknown field(s) {', '.join(unknown)}; a profile has "
+                               f"{', '.join(sorted(known))}")
+    axes = {}
+    for axis, limits in dict(data.get("axes", {})).items():
+        if axis not in AXES:
+            raise CloudFormatError(f"{path}: axes.{axis}: unknown axis (X, Z or C)")
+        bad = sorted(set(limits) - set(LIMITS) - {"bandwidth"})
+        if bad:
+            raise CloudFormatError(f"{path}: axes.{axis}.{bad[0]}: unknown limit (velocity, "
+                                   "acceleration, jerk, bandwidth)")
+        for key, value in limits.items():
+            if not isinstance(value, (int, float)) or not value > 0:
+                raise CloudFormatError(f"{path}: axes.{axis}.{key} must be a number > 0, "
+                                       f"got {value!r}")
+        axes[axis] = AxisLimits(**{k: float(v) for k, v in limits.items()})
+    spindle = dict(data.get("spindle", {}))
+    for key, value in spindle.items():
+        if key not in ("rpm_min", "rpm_max"):
+            raise CloudFormatError(f"{path}: spindle.{key}: unknown field (rpm_min, rpm_max)")
+        if not isinstance(value, (int, float)) or not value > 0:
+            raise CloudFormatError(f"{path}: spindle.{key} must be a number > 0, got {value!r}")
+    return MachineProfile(name=str(data.get("name", path.stem)), axes=axes,
+                          rpm_min=spindle.get("rpm_min"), rpm_max=spindle.get("rpm_max"),
+                          source=str(path))
+
+
+def peak_dynamics(program: AxisProgram, span: tuple[float, float], subsamples: int = 8) -> dict:
+    """Peak |velocity|, |acceleration| and |jerk| of every axis over the knots ``span``.
+
+    For straight-line moves (G01) the velocity steps at every point: acceleration and jerk
+    are then those of spreading each step over one segment time (the controller's own
+    acceleration limits decide what really happens), reported with ``"stepped": True``.
+    """
+    first, last = span
+    out = {}
+    for axis in AXES:
+        if program.stepped:
+            s = program.positions(axis)[int(first):int(last) + 1]
+            v = np.diff(s) / program.segment_s
+            a = np.diff(v) / program.segment_s if v.size > 1 else np.zeros(1)
+            j = np.diff(a) / program.segment_s if a.size > 1 else np.zeros(1)
+            out[axis] = {"velocity": float(np.abs(v).max(initial=0.0)),
+                         "acceleration": float(np.abs(a).max(initial=0.0)),
+                         "jerk": float(np.abs(j).max(initial=0.0)), "stepped": True}
+            continue
+        knots = first + np.arange(int(round((last - first) * subsamples)) + 1) / subsamples
+        mids = np.arange(first, last) + 0.5  # jerk is constant per segment (knots sit on jumps)
+        out[axis] = {name: float(np.abs(executed(program, knots if order < 3 else mids, axis,
+                                                 order)).max(initial=0.0))
+                     for name, order in zip(LIMITS, (1, 2, 3))}
+    return out
+
+
+def lead_dynamics(program: AxisProgram) -> Optional[dict]:
+    """Peaks over the lead-in and lead-out (their start and stop from rest), or None."""
+    k0, k1 = program.cut
+    if program.stepped or k0 == 0:
+        return None
+    before = peak_dynamics(program, (0.0, float(k0)))
+    after = peak_dynamics(program, (float(k1), float(program.knots - 1)))
+    return {axis: {name: max(before[axis][name], after[axis][name]) for name in LIMITS}
+            for axis in AXES}
+
+
+def z_band(program: AxisProgram) -> float:
+    """Frequency (Hz) below which BAND_ENERGY of Z's motion over the cut lies."""
+    k0, k1 = program.cut
+    z = executed(program, np.arange(k0, k1 + 1, dtype=np.float64), "Z")
+    if z.size < 8:
+        return 0.0
+    t = np.arange(z.size)
+    z = z - np.polyval(np.polyfit(t, z, 1), t)
+    power = np.abs(np.fft.rfft(z)) ** 2
+    power[0] = 0.0
+    total = power.sum()
+    if total <= 0:
+        return 0.0
+    cumulative = np.cumsum(power) / total
+    index = int(np.searchsorted(cumulative, BAND_ENERGY))
+    return float(np.fft.rfftfreq(z.size, d=program.segment_s)[index])
+
+
+def dynamics_report(program: AxisProgram, spindle_rpm: float,
+                    profile: Optional[MachineProfile] = None) -> dict:
+    """Peaks per axis, Z's band, and with a profile the limits exceeded and the highest
+    spindle speed within all of them."""
+    peaks = peak_dynamics(program, (float(program.cut[0]), float(program.cut[1])))
+    report = {"spindle_rpm": spindle_rpm, "peaks": peaks, "z_band_hz": z_band(program),
+              "lead_peaks": lead_dynamics(program)}
+    if profile is None:
+        return report
+    excess, ceilings = [], []
+    for axis, limits in profile.axes.items():
+        for name, power in zip(LIMITS, (1, 2, 3)):
+            limit, peak = getattr(limits, name), peaks[axis][name]
+            if limit is None or peak <= 0:
+                continue
+            if peaks[axis].get("stepped") and name != "velocity":
+                continue  # G01: the controller's acceleration limits govern the steps
+            ceilings.append(spindle_rpm * (limit / peak) ** (1.0 / power))
+            if peak > limit:
+                excess.append(f"{axis} {name} {peak:.4g} > {limit:.4g} "
+                              f"{unit(axis, power)}")
+        if axis == "Z" and limits.bandwidth is not None and report["z_band_hz"] > limits.bandwidth:
+            excess.append(f"Z motion reaches {report['z_band_hz']:.4g} Hz > the servo's "
+                          f"{limits.bandwidth:.4g} Hz bandwidth")
+            ceilings.append(spindle_rpm * limits.bandwidth / report["z_band_hz"])
+    if profile.rpm_max is not None:
+        ceilings.append(profile.rpm_max)
+        if spindle_rpm > profile.rpm_max:
+            excess.append(f"spindle {spindle_rpm:g} rpm > the profile's {profile.rpm_max:g}")
+    if profile.rpm_min is not None and spindle_rpm < profile.rpm_min:
+        excess.append(f"spindle {spindle_rpm:g} rpm < the profile's {profile.rpm_min:g}")
+    report["profile"] = profile.source or profile.name
+    report["excess"] = excess
+    report["max_spindle_rpm"] = float(min(ceilings)) if ceilings else None
+    return report
+
+
+def unit(axis: str, power: int) -> str:
+    base = "deg" if axis == "C" else "mm"
+    return f"{base}/s" + ("" if power == 1 else f"^{power}")
+
+
+def describe(report: dict) -> list[str]:
+    """Summary lines of a dynamics report."""
+    z = report["peaks"]["Z"]
+    lines = [f"Z peaks over the cut at {report['spindle_rpm']:g} rpm: velocity "
+             f"{z['velocity']:.4g} mm/s, "
+             f"acceleration {z['acceleration']:.4g} mm/s^2"
+             + ("" if z.get("stepped") else f", jerk {z['jerk']:.4g} mm/s^3")
+             + f"; Z motion band {report['z_band_hz']:.3g} Hz"
+             + (" (G01: velocity steps at every point)" if z.get("stepped") else "")]
+    lead = report.get("lead_peaks")
+    if lead:
+        lines.append(f"lead-in/out (start and stop from rest, in the air): Z acceleration up to "
+                     f"{lead['Z']['acceleration']:.4g} mm/s^2, C up to "
+                     f"{lead['C']['acceleration']:.4g} deg/s^2")
+    if "excess" in report:
+        top = report["max_spindle_rpm"]
+        lines.append(f"machine profile {report['profile']}: "
+                     + (f"highest spindle speed within it {top:.4g} rpm" if top else
+                        "no limit applies")
+                     + (f"; exceeded: {'; '.join(report['excess'])}" if report["excess"]
+                        else "; all limits kept"))
+    return lines
+
+
+def closed_form_sine(amplitude: float, harmonic_hz: float) -> dict:
+    """Peaks of z = A sin(2 pi f t): A w, A w^2, A w^3 (w = 2 pi f), for tests and docs."""
+    w = 2.0 * math.pi * harmonic_hz
+    return {"velocity": amplitude * w, "acceleration": amplitude * w * w,
+            "jerk": amplitude * w ** 3}

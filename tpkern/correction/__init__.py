@@ -1,0 +1,45 @@
+"""Corrective machining: the form error of a measurement (:mod:`.form_error`), its robust
+Gaussian filters (:mod:`.filters`), the cutting simulation (:mod:`.simulate`), and one
+corrective pass from files to a report (:mod:`.corrective_pass`).
+"""
+from .corrective_pass import (
+    AXIS_EXCLUSION_MM,
+    CorrectiveJob,
+    CorrectiveResult,
+    corrective_pass,
+    form_error_report,
+    report_html,
+)
+from .form_error import (
+    FILTERS,
+    REMOVABLE,
+    FormError,
+    compensate,
+    correction_on_part,
+    filter_error,
+    form_error,
+    grid_indices,
+    measured_at,
+    pv_rms,
+    register_laterally,
+)
+
+__all__ = [
+    "AXIS_EXCLUSION_MM",
+    "CorrectiveJob",
+    "CorrectiveResult",
+    "corrective_pass",
+    "report_html",
+    "form_error_report",
+    "REMOVABLE",
+    "FILTERS",
+    "FormError",
+    "measured_at",
+    "register_laterally",
+    "form_error",
+    "grid_indices",
+    "filter_error",
+    "correction_on_part",
+    "compensate",
+    "pv_rms",
+]

@@ -1,0 +1,194 @@
+"""One corrective pass, files to files: form error, filter, compensated cloud, new tool path,
+program, pictures and report, written into one folder atomically.
+
+corrected = nominal - gain * filtered(measured - nominal) on the part: NaN nodes of a nominal
+height map are outside it, and part points beyond the measurement keep their height with the
+correction faded to zero over one cut-off. The report gives PV and RMS of the measured error,
+of the filtered error and the predicted residual (what stays when the machine repeats its
+error), outside :data:`AXIS_EXCLUSION_MM` of the axis; with a dialect also what the
+controller adds between the points.
+"""
+from __future__ import annotations
+
+import html
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..dialects import NCOptions
+from ..errors import ToolpathParameterError
+from ..io.atomic import atomic_path
+from ..io.placement import Placement
+from ..method import Method
+from ..types import Spiral, Tool
+from .form_error import compensate, correction_on_part, filter_error, form_error, pv_rms
+
+AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
+
+
+@dataclass(frozen=True)
+class CorrectiveJob:
+    """What a corrective pass is asked (see the module's docs)."""
+
+    nominal: Path
+    measured: Path
+    out: Path
+    gain: float = 1.0
+    cutoff: float = 0.8
+    filter: str = "robust"
+    order: int = 2
+    remove: tuple = ("piston", "tilt")
+    register: bool = False
+    tool: Tool = Tool()
+    spiral: Spiral = Spiral()
+    method: Method = Method()
+    placement: Placement = Placement()  # of the measurement, into the nominal's frame
+    dialect: Optional[str] = None
+    nc: NCOptions = NCOptions()
+    tolerance: Optional[float] = None
+    machine: Optional[Path] = None
+    strict: bool = False
+
+
+@dataclass
+class CorrectiveResult:
+    report: dict
+    execution: Optional[dict] = None
+    pictures: list = field(default_factory=list)
+
+
+def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
+    """Run the pass and write its folder (``corrected.zarr``, ``toolpath.zarr``, a program with
+    a dialect, PNG maps, ``report.json``, ``report.html``); returns the report."""
+    from ..io.files import open_cloud
+
+    started = time.perf_counter()
+    if (job.tolerance is not None or job.machine is not None) and job.dialect is None:
+        raise ToolpathParameterError("tolerance and machine judge a program: name a dialect")
+    nominal = open_cloud(job.nominal)
+    measured = job.placement.apply(open_cloud(job.measured))  # into the nominal's frame
+    error = form_error(measured, nominal, remove=job.remove, register=job.register)
+    filtered, filter_report = filter_error(nominal, error.error, job.cutoff, job.filter,
+                                           job.order)
+    correction, coverage = correction_on_part(nominal, error.error, filtered, job.cutoff)
+    corrected = compensate(nominal, correction, job.gain)
+    path, writer, options, execution = _new_path(job, corrected)
+    rejected = filter_report.pop("rejected")
+    # figures over the measured area, outside the axis; the residual without the points the
+    # robust filter rejected (outliers): what the next pass leaves if the machine repeats its
+    # error and the rest is measurement noise
+    area = np.isfinite(error.error) & (np.hypot(*error.xy.T) >= AXIS_EXCLUSION_MM)
+    residual = error.error - job.gain * filtered
+    report = {
+        "measured_error": pv_rms(error.error, area),
+        "filtered_error": pv_rms(filtered, area),
+        "predicted_residual": pv_rms(residual, area & ~rejected),
+        "rejected_points": int(rejected.sum()), "coverage": coverage,
+        "removed": error.removed, "registration": error.registration,
+        "filter": filter_report, "gain": job.gain, "toolpath_points": len(path)}
+    if execution:
+        report.update(_executed_residual(path, writer, options, execution, error.xy,
+                                         residual, area & ~rejected))
+    report["seconds"] = time.perf_counter() - started
+    pictures = {
+        "form_error.png": (error.error, "Measured form error"),
+        "correction.png": (correction, "Correction taken off (faded beyond the measured "
+                           f"area, {coverage['uncovered_area_mm2']:.3g} mm^2)"),
+        "filtered_error.png": (np.where(np.isfinite(error.error), filtered, np.nan),
+                               f"Filtered ({job.filter}, lc {job.cutoff} mm)"),
+        "predicted_residual.png": (np.where(rejected, np.nan, residual), "Predicted residual")}
+    _write_folder(job, corrected, path, writer, options, execution, error.xy, pictures, report)
+    return CorrectiveResult(report, execution, list(pictures))
+
+
+def _new_path(job: CorrectiveJob, corrected):
+    """The corrected cloud's tool path, and its program's writer, options and report."""
+    from ..io.nc import check_strict, execution_report
+    from ..pipeline.memory import generate_toolpath
+    from ..pipeline.run import machine_profile, path_within_tolerance
+    from ..registry import get_registry
+
+    writer = get_registry().dialect(job.dialect) if job.dialect else None
+
+    def generate(spiral: Spiral):
+        return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method)
+
+    path, options = path_within_tolerance(job, writer, generate)
+    execution = None
+    if writer is not None:
+        execution = execution_report(path, writer, options, machine_profile(job.machine))
+        check_strict(execution, job.strict)
+    return path, writer, options, execution
+
+
+def _executed_residual(path, writer, options, execution, xy, residual, where) -> dict:
+    """What the controller adds between the points, cut by the nose at the nominal points of
+    the measured area, on top of the residual."""
+    from ..controller.trajectory import rounded
+    from ..io.nc import program_for
+    from .simulate import executed_deviation
+
+    program = rounded(program_for(path, writer, options), options.decimals)
+    rows = np.flatnonzero(where)
+    added = np.full(residual.shape, np.nan)
+    added[rows] = executed_deviation(path, program, xy[rows])
+    return {"executed": {k: execution[k] for k in (
+                "dialect", "trajectory", "precompensate", "decimals", "predicted_executed",
+                "program_points", "angle_step", "max_arc_length")},
+            "predicted_residual_executed": pv_rms(residual + added, where)}
+
+
+def _write_folder(job, corrected, path, writer, options, execution, xy, pictures, report):
+    """Everything into a temporary folder renamed at the end: never a half-written pass."""
+    from ..io.files import write_cloud, write_toolpath
+    from ..io.nc import record_program, write_program
+    from ..plots import plot_form_error
+
+    with atomic_path(job.out, directory=True) as folder:
+        folder.mkdir()
+        write_cloud(corrected, folder / "corrected.zarr")
+        write_toolpath(path, folder / "toolpath.zarr")
+        if writer:
+            name = f"program{writer.suffix}"
+            write_program(path, writer, folder / name, options)
+            record_program(folder / "toolpath.zarr", job.out / name, options, execution)
+        for name, (values, title) in pictures.items():
+            plot_form_error(xy, values, folder / name, title=title)
+        (folder / "report.json").write_text(json.dumps(report, indent=2))
+        (folder / "report.html").write_text(report_html(report, job.nominal, job.measured,
+                                                        list(pictures)))
+
+
+def report_html(report: dict, nominal, measured, pictures) -> str:
+    """A one-page HTML report: the PV/RMS table and the pictures."""
+    rows = "".join(f"<tr><td>{html.escape(k.replace('_', ' '))}</td><td>{v['pv_nm']:.1f}</td>"
+                   f"<td>{v['rms_nm']:.1f}</td></tr>"
+                   for k, v in report.items() if isinstance(v, dict) and "pv_nm" in v)
+    images = "".join(f'<img src="{p}" style="width:32%">' for p in pictures)
+    return (f"<!doctype html><meta charset=utf-8><title>tpkern corrective pass</title>"
+            f"<body style='font-family:sans-serif;max-width:1100px'>"
+            f"<h1>Corrective pass</h1><p>nominal <code>{html.escape(str(nominal))}</code>, "
+            f"measured <code>{html.escape(str(measured))}</code>, gain {report['gain']}, "
+            f"filter {html.escape(str(report['filter']))}</p>"
+            f"<table border=1 cellpadding=4><tr><th></th><th>PV nm</th><th>RMS nm</th></tr>"
+            f"{rows}</table><p>outside {AXIS_EXCLUSION_MM} mm of the axis</p>{images}</body>")
+
+
+def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"),
+                      register: bool = False, placement: Placement = Placement(),
+                      picture: Optional[Path] = None) -> dict:
+    """Form error of a measurement file against the nominal one: PV and RMS in nm outside
+    the axis, what was removed, the registration; ``picture``: a PNG map of it."""
+    from ..io.files import open_cloud
+    from ..plots import plot_form_error
+
+    result = form_error(placement.apply(open_cloud(measured)), open_cloud(nominal),
+                        remove=remove, register=register)
+    if picture:
+        plot_form_error(result.xy, result.error, picture, title="Form error")
+    return {"form_error": pv_rms(result.error, np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM),
+            "removed": result.removed, "registration": result.registration}

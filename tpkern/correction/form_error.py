@@ -1,0 +1,238 @@
+"""Corrective machining: form error of a measurement, its filtering, the compensated cloud.
+
+measured - nominal in Z at the nominal points (the measurement interpolated linearly onto
+them, after an optional lateral registration), with optional piston and tilt removal; the
+error filtered on the nominal grid; corrected cloud = nominal - gain * filtered error.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import CloudGeometryError, ToolpathParameterError
+from ..method.linear import linear_weights
+from ..pipeline.memory import clean_points
+from ..types import Cloud
+from .filters import gaussian_filter, robust_gaussian_filter
+
+REMOVABLE = ("piston", "tilt")
+FILTERS = ("robust", "gaussian", "none")
+
+
+@dataclass
+class FormError:
+    """Form error at the nominal points (mm), NaN where the measurement has no data."""
+
+    xy: np.ndarray
+    error: np.ndarray
+    removed: dict = field(default_factory=dict)       # piston (mm), tilt_x, tilt_y (mm/mm)
+    # where the measurement sits relative to the nominal: m(R x + (dx, dy)) matches n(x)
+    registration: dict = field(default_factory=dict)  # dx, dy (mm), rotation_deg
+
+
+def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """The measured heights interpolated linearly at ``xy``; NaN outside the measurement."""
+    return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
+
+
+def _transform(xy, params):
+    dx, dy, rotation = params
+    c, s = np.cos(rotation), np.sin(rotation)
+    return np.column_stack([c * xy[:, 0] - s * xy[:, 1] + dx, s * xy[:, 0] + c * xy[:, 1] + dy])
+
+
+def register_laterally(measured: np.ndarray, nominal: np.ndarray, iterations: int = 8) -> dict:
+    """x/y shift and rotation about Z of the measurement that best fits the nominal (LSQ).
+
+    Gauss-Newton on r(p) = m(R(p) x + t(p)) - n(x), the Jacobian by central differences.
+    """
+    params = np.zeros(3)
+    steps = np.array([1e-4, 1e-4, 1e-5])  # mm, mm, rad
+    for _ in range(iterations):
+        base = measured_at(measured, _transform(nominal[:, :2], params)) - nominal[:, 2]
+        columns = []
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = steps[k]
+            plus = measured_at(measured, _transform(nominal[:, :2], params + d))
+            minus = measured_at(measured, _transform(nominal[:, :2], params - d))
+            columns.append((plus - minus) / (2 * steps[k]))
+        jac = np.column_stack(columns)
+        ok = np.isfinite(base) & np.isfinite(jac).all(axis=1)
+        delta = np.linalg.lstsq(jac[ok], -(base[ok] - base[ok].mean()), rcond=None)[0]
+        params += delta
+        if np.abs(delta / steps).max() < 1e-3:
+            break
+    return {"dx": float(params[0]), "dy": float(params[1]),
+            "rotation_deg": float(np.degrees(params[2])), "_params": params}
+
+
+def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = False) -> FormError:
+    """measured - nominal (mm) at the nominal points."""
+    unknown = [r for r in remove if r not in REMOVABLE]
+    if unknown:
+        raise ToolpathParameterError(f"cannot remove {', '.join(unknown)}; choose from "
+                                     f"{', '.join(REMOVABLE)}")
+    meas, _ = clean_points(measured.points)
+    nom = nominal.points
+    xy = nom[:, :2]
+    registration = {}
+    if register:
+        registration = register_laterally(meas, nom)
+        xy_m = _transform(xy, registration.pop("_params"))
+    else:
+        xy_m = xy
+    error = measured_at(meas, xy_m) - nom[:, 2]
+    removed = {}
+    ok = np.isfinite(error)
+    if not ok.any():
+        raise CloudGeometryError("the measurement does not overlap the nominal cloud")
+    if "tilt" in remove:
+        basis = np.column_stack([np.ones(ok.sum()), xy[ok]])
+        coef = np.linalg.lstsq(basis, error[ok], rcond=None)[0]
+        error = error - (coef[0] + xy[:, 0] * coef[1] + xy[:, 1] * coef[2])
+        removed.update(piston=float(coef[0]), tilt_x=float(coef[1]), tilt_y=float(coef[2]))
+    elif "piston" in remove:
+        removed["piston"] = float(np.nanmean(error))
+        error = error - removed["piston"]
+    return FormError(xy, error, removed, registration)
+
+
+def grid_indices(nominal: Cloud) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Row and column of every point of a gridded cloud on its lattice."""
+    if nominal.grid is None:
+        raise ToolpathParameterError("filtering needs a gridded nominal cloud (kind grid with "
+                                     "its lattice); resample scattered clouds first")
+    (x0, y0), (dx, dy), shape = nominal.grid.origin, nominal.grid.spacing, nominal.grid.shape
+    col = np.rint((nominal.points[:, 0] - x0) / dx).astype(int)
+    row = np.rint((nominal.points[:, 1] - y0) / dy).astype(int)
+    if (col.min() < 0 or row.min() < 0 or col.max() >= shape[1] or row.max() >= shape[0]
+            or np.abs(x0 + col * dx - nominal.points[:, 0]).max() > 1e-6 * dx):
+        raise CloudGeometryError("the nominal cloud's points are not on its stated lattice")
+    return row, col, shape
+
+
+def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str = "robust",
+                 order: int = 0) -> tuple[np.ndarray, dict]:
+    """The form error filtered on the nominal lattice, dropouts filled; and a report.
+
+    The report's ``rejected`` (not JSON) marks the points the robust filter gave no weight.
+    """
+    if method not in FILTERS:
+        raise ToolpathParameterError(f"filter {method!r} unknown; choose one of {FILTERS}")
+    if method == "none":
+        return error.copy(), {"filter": "none", "rejected": np.zeros(len(error), bool)}
+    if nominal.grid is None:
+        return _filter_scattered(nominal, error, cutoff, method, order)
+    row, col, shape = grid_indices(nominal)
+    image = np.full(shape, np.nan)
+    image[row, col] = error
+    if method == "gaussian":
+        mean = gaussian_filter(image, nominal.grid.spacing, cutoff, order=order, fill=True)
+        report = {"filter": "gaussian", "rejected": np.zeros(len(error), bool)}
+    else:
+        mean, report = robust_gaussian_filter(image, nominal.grid.spacing, cutoff, order=order,
+                                              fill=True)
+        report["filter"] = "robust"
+        report["rejected"] = (report.pop("weights")[row, col] == 0) & np.isfinite(error)
+    report.update(cutoff_mm=cutoff, order=order,
+                  dropouts=int(np.isnan(error).sum()), dropouts_filled=True)
+    return mean[row, col], report
+
+
+def _filter_scattered(nominal: Cloud, error: np.ndarray, cutoff: float, method: str,
+                      order: int) -> tuple[np.ndarray, dict]:
+    """A scattered nominal's error filtered on a lattice: the error interpolated linearly
+    onto a Cartesian lattice at the cloud's point spacing (NaN where no measured nominal
+    point surrounds a node), filtered there like a gridded nominal's, and read back at the
+    nominal points by bilinear interpolation of the filtered lattice."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from ..method.neighbours import typical_spacing
+    from ..types import GridInfo
+
+    finite = np.isfinite(nominal.points).all(axis=1)
+    xy = nominal.points[finite, :2]
+    h = typical_spacing(nominal.points[finite])
+    lo = xy.min(axis=0) - h
+    shape = (int(np.ceil((xy[:, 1].max() + h - lo[1]) / h)) + 1,
+             int(np.ceil((xy[:, 0].max() + h - lo[0]) / h)) + 1)
+    gx, gy = np.meshgrid(lo[0] + h * np.arange(shape[1]), lo[1] + h * np.arange(shape[0]))
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    known = finite & np.isfinite(error)
+    samples = np.column_stack([nominal.points[known, :2], error[known]])
+    lattice_error = measured_at(samples, nodes)
+    lattice = Cloud(np.column_stack([nodes, np.zeros(len(nodes))]), kind="grid",
+                    grid=GridInfo((float(lo[0]), float(lo[1])), (h, h), shape))
+    filtered_nodes, report = filter_error(lattice, lattice_error, cutoff, method, order)
+    image = filtered_nodes.reshape(shape)
+    back = RegularGridInterpolator((gy[:, 0], gx[0]), image, bounds_error=False,
+                                   fill_value=np.nan)
+    filtered = np.full(len(error), np.nan)
+    filtered[finite] = back(nominal.points[finite][:, [1, 0]])
+    rejected = np.zeros(len(error), bool)
+    report["rejected"] = rejected
+    report["scattered"] = {"lattice_spacing_mm": h, "lattice_shape": list(shape)}
+    return filtered, report
+
+
+def correction_on_part(nominal: Cloud, error: np.ndarray, filtered: np.ndarray,
+                       taper: float) -> tuple[np.ndarray, dict]:
+    """The correction to take off every point of the part, and where it was measured.
+
+    The part is the nominal's finite points: a NaN node of a nominal height map lies outside
+    the part (the layout of a circular aperture on a square map), not in a dropout, and stays
+    as it is. Part points the measurement covers take the filtered error; part points beyond
+    it keep their nominal height with the correction tapered from its value at the measured
+    edge to zero over ``taper`` mm (one filter cut-off), by a raised cosine of the distance
+    to the nearest measured point (so the next pass has no step at the edge). Returns the
+    correction (mm, NaN only outside the part) and the coverage report (areas in mm^2).
+    """
+    from scipy.spatial import cKDTree
+
+    part = np.isfinite(nominal.points[:, 2])
+    measured = part & np.isfinite(error)
+    if not measured.any():
+        raise CloudGeometryError("the measurement covers no point of the nominal part")
+    usable = measured & np.isfinite(filtered)
+    correction = np.full(len(error), np.nan)
+    correction[usable] = filtered[usable]
+    rest = np.flatnonzero(part & ~usable)
+    xy = nominal.points[:, :2]
+    if rest.size:
+        # the value at the nearest measured point, faded by the distance to it
+        distance, nearest = cKDTree(xy[usable]).query(xy[rest])
+        fade = np.where(distance < taper, 0.5 * (1.0 + np.cos(np.pi * distance / taper)), 0.0)
+        correction[rest] = fade * filtered[np.flatnonzero(usable)[nearest]]
+    cell = (float(np.prod(nominal.grid.spacing)) if nominal.grid is not None
+            else float(np.pi * np.ptp(xy[part, 0]) * np.ptp(xy[part, 1]) / 4 / part.sum()))
+    report = {"part_points": int(part.sum()), "measured_points": int(measured.sum()),
+              "uncovered_points": int((part & ~measured).sum()),
+              "corrected_area_mm2": float(measured.sum() * cell),
+              "uncovered_area_mm2": float((part & ~measured).sum() * cell),
+              "measured_fraction": float(measured.sum() / part.sum()),
+              "taper_mm": float(taper)}
+    return correction, report
+
+
+def compensate(nominal: Cloud, correction: np.ndarray, gain: float = 1.0) -> Cloud:
+    """corrected = nominal - gain * correction (Z only) on the part (the nominal's finite
+    points); the points outside the part stay as they are; no NaN may reach the part."""
+    part = np.isfinite(nominal.points[:, 2])
+    if not np.isfinite(correction[part]).all():
+        raise CloudGeometryError(f"{int((~np.isfinite(correction[part])).sum())} nominal "
+                                 "point(s) have no correction (no measurement near them)")
+    points = nominal.points.copy()
+    points[part, 2] -= gain * correction[part]
+    attrs = dict(nominal.attrs, compensated_with_gain=gain)
+    return Cloud(points, kind=nominal.kind, grid=nominal.grid, attrs=attrs)
+
+
+def pv_rms(values: np.ndarray, mask=None) -> dict:
+    """PV and RMS in nm of finite values (mm) within ``mask``."""
+    v = np.asarray(values, float)
+    keep = np.isfinite(v) if mask is None else (np.isfinite(v) & mask)
+    v = v[keep] * 1e6
+    return {"pv_nm": float(v.max() - v.min()),
+            "rms_nm": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}

@@ -1,0 +1,197 @@
+"""Writing NC programs: the dialect-independent part (header facts, atomic files)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Iterable, Optional, Union
+
+import numpy as np
+
+from ..dialects import NCDialect, NCOptions
+from ..errors import CutCheckError, ToolpathParameterError
+from ..types import PathSummary, ToolPath
+from .atomic import atomic_path
+
+
+def _summary(path: Union[ToolPath, PathSummary]) -> PathSummary:
+    return path.summary() if isinstance(path, ToolPath) else path
+
+
+def angle_step(path: Union[ToolPath, PathSummary]) -> float:
+    """The path's typical spindle-angle step, degrees (the median: an arc cap varies it)."""
+    return _summary(path).angle_step
+
+
+def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list[str]:
+    """The lines every program header states, without comment markers."""
+    from .. import __version__
+
+    path = _summary(path)
+    step = path.angle_step
+    return [
+        f"tool path by tpkern {__version__}",
+        f"source: {options.source or 'unknown'}",
+        f"tool: nose radius {path.tool.radius:.6f} mm, rake angle {path.tool.rake_angle:.4f} deg",
+        f"spiral: r_out {path.spiral.r_out} mm, r_in {path.spiral.r_in} mm, feed "
+        f"{path.spiral.feed} mm/rev, angle step {step:.6g} deg, {path.points} points",
+        f"spindle: {options.spindle_rpm:g} rpm",
+        f"units: mm and degrees; C continuous; Z reference: tool "
+        f"{'tip (center - r_T)' if options.z_reference == 'tip' else 'center'}"
+        f"{f', Z offset {options.z_offset} mm' if options.z_offset else ''}",
+        f"signs: X {'+' if options.x_sign > 0 else '-'}, C {'+' if options.c_sign > 0 else '-'}",
+    ]
+
+
+def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int = 0) -> list[str]:
+    """Header lines that say how the controller moves through the section, and why."""
+    facts = {"linear": ["motion: straight lines between the points (G01), the cut is the "
+                        "chord of the path between them"],
+             "bspline": [f"motion: uniform cubic B-spline through way points (P(n-1) + 4 P(n) "
+                         f"+ P(n+1)) / 6; pre-compensation {precompensate}"
+                         + {"exact": ": the way points equal the tool path",
+                            "3pt": ": local (-P(n-1) + 8 P(n) - P(n+1)) / 6",
+                            "none": ": the cut passes inside the points"}[precompensate]],
+             "hermite": ["motion: PVT cubics through every point with velocities of the C2 "
+                         "spline through the points (mm/s and deg/s: Coord[x].FeedTime = "
+                         "1000 ms)"]}[trajectory]
+    if lead_points:
+        facts.append(f"lead-in and lead-out: {lead_points} points each on the spiral continued "
+                     "beyond the cut ends, Z lifted above the path, so the controller's start "
+                     "and stop curves run in the air")
+    return facts
+
+
+def program_for(path: ToolPath, dialect: NCDialect, options: NCOptions):
+    """The interpolated section ``dialect`` writes for ``path`` (tpkern.controller.trajectory)."""
+    from ..controller.trajectory import programmed_axes
+
+    return programmed_axes(path, dialect.trajectory, segment_time_ms(path, options) / 1000.0,
+                           options.precompensate)
+
+
+def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect: NCDialect,
+                       options: NCOptions):
+    """As :func:`program_for`, for a path given as consecutive blocks (X, Z and C held whole:
+    the exact pre-compensation and the C2 velocities are global solves)."""
+    from ..controller.trajectory import axis_program
+
+    parts = list(blocks)
+    axes = [np.concatenate([getattr(p, name) for p in parts]) for name in ("X", "Z", "c")]
+    return axis_program(*axes, summary.spiral.feed, dialect.trajectory,
+                        segment_time_ms(summary, options) / 1000.0, options.precompensate)
+
+
+def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
+                     profile=None) -> dict:
+    """What the controller will cut with ``dialect``'s program for ``path``: the predicted
+    executed error (nm, over the cut, to the written decimals), program lines, the path's
+    noise and, with a machine ``profile`` (tpkern.controller.machine), the axis dynamics."""
+    from ..controller.machine import dynamics_report
+    from ..controller.trajectory import NOISE_WARN_NM, executed_errors, path_noise_nm
+
+    program = program_for(path, dialect, options)
+    predicted = executed_errors(path, program, decimals=options.decimals)
+    report = {"dialect": dialect.name, "trajectory": dialect.trajectory,
+              "precompensate": program.precompensate, "decimals": options.decimals,
+              "predicted_executed": predicted, "program_points": len(program),
+              "lead_points": program.lead_points, "angle_step": angle_step(path),
+              "max_arc_length": path.spiral.max_arc_length, "warnings": []}
+    noise = path_noise_nm(path.Z)
+    report["path_noise_nm"] = noise
+    if program.amplifies_noise and noise > NOISE_WARN_NM:
+        report["warnings"].append(
+            f"the path carries ~{noise:.2g} nm of point-to-point noise; exact "
+            "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
+            "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate "
+            "with '3pt'")
+    if profile is not None or dialect.trajectory != "linear":
+        report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
+    return report
+
+
+def segment_time_ms(path: Union[ToolPath, PathSummary], options: NCOptions) -> float:
+    """Time per segment at the typical angle step and the spindle speed, ms."""
+    return angle_step(path) / (360.0 * options.spindle_rpm / 60.0) * 1000.0
+
+
+def write_program(path: ToolPath, dialect: NCDialect, out: Path, options: NCOptions) -> None:
+    """Write ``path`` as a program of ``dialect`` to ``out``: temporary name, then rename."""
+    with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
+        dialect.write(path, stream, options=options)
+
+
+def write_program_blocks(summary: PathSummary, blocks: Callable[[], Iterable[ToolPath]],
+                         dialect: NCDialect, out: Path, options: NCOptions) -> None:
+    """Write a program from consecutive blocks of a path that is not held in memory.
+
+    ``blocks()`` yields the path's points in order as tool paths of a few thousand to a few
+    million points. Dialects that stream (``write_stream``) never see the whole path.
+    """
+    with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
+        dialect.write_stream(summary, blocks(), stream, options=options)
+
+
+def check_tolerance(report: dict, tolerance: Optional[float], out) -> None:
+    """Refuse a program whose predicted executed error exceeds the budget."""
+    e = report["predicted_executed"]["e_max"]
+    if tolerance is not None and e > tolerance:
+        raise ToolpathParameterError(
+            f"{out}: the {report['dialect']} program would cut {e:.3g} nm off the path, over the "
+            f"{tolerance:g} nm budget (nothing written); compute the path with this dialect "
+            f"and a tolerance of {tolerance:g} nm, which picks the step")
+
+
+def check_strict(report: dict, strict: bool) -> None:
+    """With ``strict``, an excess of the machine profile is an error."""
+    excess = (report.get("dynamics") or {}).get("excess") or []
+    if strict and excess:
+        raise CutCheckError("the program exceeds the machine profile: " + "; ".join(excess)
+                            + " (strict: nothing written)")
+
+
+def buffer_note(dialect: Optional[NCDialect], points: int) -> Optional[str]:
+    """A note where the program may not fit the controller's program buffer, naming the
+    dialect's streaming form (read from the dialect's capabilities, not its name)."""
+    limit = getattr(dialect, "program_buffer_lines", None)
+    streaming = getattr(dialect, "streaming_form", None)
+    if dialect is None or not limit or not streaming or points <= limit:
+        return None
+    return (f"the program has {points:,} point lines; if the controller's program buffer "
+            f"cannot hold it, write it as {streaming} and stream it")
+
+
+def record_program(toolpath: Path, out: Path, options: NCOptions, report: dict) -> None:
+    """Note in a .zarr tool path which dialect and options wrote a program from it, so a
+    simulation cuts with the same motion."""
+    import dataclasses
+
+    from .store import record_program as record
+
+    if Path(toolpath).suffix.lower() == ".zarr":
+        record(Path(toolpath), {"file": str(out), "dialect": report["dialect"],
+                                "options": dataclasses.asdict(options),
+                                "predicted_executed": report["predicted_executed"]})
+
+
+def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOptions, *,
+                   tolerance: Optional[float] = None, machine: Optional[Path] = None,
+                   strict: bool = False, tool_radius: Optional[float] = None,
+                   rake_angle: Optional[float] = None) -> tuple[dict, int]:
+    """Write a tool-path file as a program of ``dialect``; returns the execution report and
+    the number of points. With ``tolerance`` (nm) the decimals follow the budget and a
+    program over it is refused: the points are fixed here."""
+    import dataclasses
+
+    from ..controller.machine import read_profile
+    from ..controller.tolerance import decimals_for
+    from .files import read_toolpath
+
+    path = read_toolpath(toolpath, tool_radius, rake_angle)
+    if tolerance is not None:
+        options = dataclasses.replace(options, decimals=decimals_for(tolerance,
+                                                                     options.decimals))
+    report = execution_report(path, dialect, options, read_profile(machine) if machine else None)
+    check_tolerance(report, tolerance, out)
+    check_strict(report, strict)
+    write_program(path, dialect, out, options)
+    record_program(toolpath, out, options, report)
+    return report, len(path)

@@ -1,0 +1,116 @@
+"""Host side of the XY cell index and k-nearest-neighbour queries."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import runtime
+from ..errors import CloudGeometryError
+from ..kernels import hashgrid
+
+K_MIN, K_MAX = 3, hashgrid.KMAX
+# measured fastest for k = 5 on grids (0.5...3 tried); the 3 x 3 block holds ~7
+POINTS_PER_CELL = 0.75
+
+
+@dataclass(frozen=True)
+class CellIndex:
+    """Counting-sorted uniform XY cells over a point set (see :mod:`tpkern.kernels.hashgrid`)."""
+
+    points: np.ndarray      # (N, 3) float64, the indexed points
+    origin_x: float
+    origin_y: float
+    cell_size: float
+    nx: int
+    ny: int
+    cell_start: np.ndarray  # (nx * ny + 1,) int32
+    cell_point: np.ndarray  # (N,) int32, point indices in cell order
+    cell_xy: np.ndarray     # (N, 2) float64, their XY in the same order
+
+    def kernel_args(self) -> tuple:
+        return (self.cell_xy, self.cell_start, self.cell_point, self.origin_x, self.origin_y,
+                self.cell_size, self.nx, self.ny)
+
+
+def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CELL) -> CellIndex:
+    """Bin points (N, 3) into XY cells holding about ``points_per_cell`` points on average."""
+    runtime.ensure_initialized()
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    n = points.shape[0]
+    if n == 0:
+        raise CloudGeometryError("cannot index an empty cloud")
+    # column by column: numpy reduces a strided (N, 2) view about 7x slower
+    lo = np.array([points[:, 0].min(), points[:, 1].min()])
+    hi = np.array([points[:, 0].max(), points[:, 1].max()])
+    extent = hi - lo
+    area = float(extent[0] * extent[1])
+    if area > 0:
+        cell = np.sqrt(area * points_per_cell / n)
+    else:  # all points on one line or one spot: fall back to 1-D binning
+        cell = max(float(extent.max()) * points_per_cell / n, 1e-12)
+    # never more cells than ~4 per point, whatever the shape of the bounding box
+    while (int(extent[0] / cell) + 1) * (int(extent[1] / cell) + 1) > 4 * n + 16:
+        cell *= 1.5
+    nx = int(extent[0] / cell) + 1
+    ny = int(extent[1] / cell) + 1
+    point_cell = np.empty(n, dtype=np.int32)
+    cell_count = np.zeros(nx * ny, dtype=np.int32)
+    hashgrid.count_cells(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, point_cell,
+                         cell_count)
+    cell_start = np.zeros(nx * ny + 1, dtype=np.int32)
+    np.cumsum(cell_count, out=cell_start[1:])
+    cell_fill = np.zeros(nx * ny, dtype=np.int32)
+    cell_point = np.empty(n, dtype=np.int32)
+    cell_xy = np.empty((n, 2), dtype=np.float64)
+    hashgrid.scatter_points(points, point_cell, cell_start, cell_fill, cell_point, cell_xy)
+    return CellIndex(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, cell_start,
+                     cell_point, cell_xy)
+
+
+def typical_spacing(points: np.ndarray) -> float:
+    """Mean point spacing of a cloud, mm: sqrt(bounding-box area / N)."""
+    area = float(np.ptp(points[:, 0]) * np.ptp(points[:, 1]))
+    return float(np.sqrt(max(area, 1e-300) / points.shape[0]))
+
+
+def check_k(k: int, n_points: int) -> None:
+    if not K_MIN <= k <= K_MAX:
+        raise CloudGeometryError(f"neighbours k_n must lie in {K_MIN}...{K_MAX}, got {k}")
+    if n_points < k:
+        raise CloudGeometryError(
+            f"the cloud has {n_points} valid points, fewer than k_n = {k} neighbours")
+
+
+def nearest_neighbours(points: np.ndarray, k: int, query: np.ndarray | None = None,
+                       index: CellIndex | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The k nearest points in XY of every query point (default: the points themselves).
+
+    Parameters
+    ----------
+    points : ndarray (N, 3)
+        Indexed points, mm.
+    k : int
+        Neighbours per query, 3...32; a query point of the cloud is its own first neighbour.
+    query : ndarray (M, 2 or 3), optional
+        Query positions, mm (only x, y are used).
+    index : CellIndex, optional
+        A prebuilt index of ``points``.
+
+    Returns
+    -------
+    index : ndarray (M, k) int32
+        Neighbour indices sorted by (distance, index).
+    distance : ndarray (M, k) float64
+        XY distances, mm.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    check_k(k, points.shape[0])
+    index = index or build_cell_index(points)
+    query = points if query is None else np.ascontiguousarray(query, dtype=np.float64)
+    if query.shape[1] == 2:
+        query = np.column_stack([query, np.zeros(len(query))])
+    out_index = np.empty((query.shape[0], k), dtype=np.int32)
+    out_d2 = np.empty((query.shape[0], k), dtype=np.float64)
+    hashgrid.query_knn(query, k, *index.kernel_args(), out_index, out_d2)
+    return out_index, np.sqrt(out_d2)

@@ -1,0 +1,140 @@
+"""Surface normals by plane fitting to the k_n nearest neighbours in XY (method step 3)."""
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from ..errors import CloudGeometryError
+from ..kernels import covariance
+from ..progress import ProgressCallback, chunks
+from .neighbours import K_MAX, CellIndex, build_cell_index, check_k, nearest_neighbours
+
+
+def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
+                     progress: Optional[ProgressCallback] = None,
+                     reach: Optional[np.ndarray] = None,
+                     flags: Optional[np.ndarray] = None) -> np.ndarray:
+    """Unit normals of a surface cloud, oriented n_z > 0.
+
+    Each point's normal is the eigenvector of the smallest eigenvalue of the covariance of its k
+    nearest neighbours in XY (itself included), computed in Taichi kernels.
+
+    Parameters
+    ----------
+    points : ndarray (N, 3)
+        Surface points x, y, z in mm, all finite.
+    k : int
+        Neighbours k_n, 3...32. 5 on a Cartesian grid is the point and its four axial
+        neighbours; 9 adds the diagonals; 13 the points at two spacings.
+    index : CellIndex, optional
+        A prebuilt cell index of ``points``.
+    progress : callable, optional
+        ``progress(step, done, total)`` after each chunk of points.
+    reach : ndarray (N,), optional
+        Filled with each point's distance to its farthest neighbour, mm (tiled processing
+        checks its halo against it).
+    flags : ndarray (N,) int32, optional
+        Filled with the per-point flags of :mod:`tpkern.kernels.covariance` instead of
+        raising (a tile judges only the points it owns).
+
+    Returns
+    -------
+    ndarray (N, 3)
+        Unit normals.
+
+    Raises
+    ------
+    CloudGeometryError
+        Fewer points than k, duplicate XY points, or a neighbourhood collinear in XY.
+
+    Examples
+    --------
+    >>> import numpy as np, tpkern
+    >>> g = np.arange(-2.0, 3.0)
+    >>> x, y = [a.ravel() for a in np.meshgrid(g, g)]
+    >>> pts = np.column_stack([x, y, 0.1 * x])
+    >>> n = tpkern.estimate_normals(pts, k=5)
+    >>> np.allclose(n, np.array([-0.1, 0.0, 1.0]) / np.sqrt(1.01))
+    True
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise CloudGeometryError(f"points must have shape (N, 3), got {points.shape}")
+    if not np.isfinite(points).all():
+        raise CloudGeometryError("points contain NaN or inf; drop them first (tpkern.clean_points)")
+    check_k(k, points.shape[0])
+    index = index or build_cell_index(points)
+    normals = np.empty_like(points)
+    raise_on_flags = flags is None
+    flags = np.zeros(points.shape[0], dtype=np.int32) if flags is None else flags
+    if reach is None:
+        reach = np.empty(points.shape[0], dtype=np.float64)
+    for first, last in chunks(points.shape[0], progress, "normals"):
+        covariance.estimate_normals_knn(points, k, index.cell_xy, index.cell_start,
+                                        index.cell_point, index.origin_x, index.origin_y,
+                                        index.cell_size,
+                                        index.nx, index.ny, first, last, normals, flags, reach)
+    if raise_on_flags:
+        raise_for_flags(points, flags)
+    return normals
+
+
+def raise_for_flags(points: np.ndarray, flags: np.ndarray) -> None:
+    """Turn per-point kernel flags into one clear error."""
+    for flag, what in ((covariance.FLAG_DUPLICATE, "duplicate XY points (same x, y twice)"),
+                       (covariance.FLAG_COLLINEAR,
+                        "neighbourhoods collinear in XY, so no plane can be fitted "
+                        "(collinear points; try more --neighbors)"),
+                       (covariance.FLAG_VERTICAL, "normals lying in the XY plane (vertical)")):
+        bad = np.flatnonzero(flags & flag)
+        if bad.size:
+            x, y, _ = points[bad[0]]
+            raise CloudGeometryError(
+                f"{bad.size} point(s) with {what}; first at x = {x:.6f} mm, y = {y:.6f} mm")
+
+
+QUADRATIC_NEIGHBOURS = 9  # a 6-coefficient fit; 9 on a grid is the point and its 8 neighbours
+
+
+def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
+                          index: Optional[CellIndex] = None,
+                          reach: Optional[np.ndarray] = None) -> np.ndarray:
+    """Unit normals from a local quadratic least-squares fit of the k nearest points.
+
+    n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
+    (Taichi kernel :func:`tpkern.kernels.resample.quadratic_jets`). A plane fit's normal is off
+    by O(h * curvature), worst at the cloud's edge where the neighbourhood is one-sided; the
+    quadratic's by O(h^2) everywhere, edge included. Since a normal error d enters the tool
+    center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
+    0.007 nm on z1 b = 3 at 1E6 points. ``reach`` (N,), if given, receives each point's
+    k-th neighbour distance (a tiled run checks it against its halo).
+    """
+    from ..kernels import resample
+
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if not 6 <= k <= K_MAX:
+        raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
+    check_k(k, points.shape[0])
+    index = index or build_cell_index(points)
+    # a repeated XY is a merged or corrupt file: the same error as the plane fit's
+    _, nearest = nearest_neighbours(points, 3, index=index)
+    twin = np.flatnonzero(nearest[:, 1] == 0.0)
+    if twin.size:
+        x, y, _ = points[twin[0]]
+        raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
+                                 f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
+    jet = np.empty((points.shape[0], 6))
+    resample.quadratic_jets(points, k, *index.kernel_args(), jet)
+    if reach is not None:
+        reach[:] = jet[:, 5]
+    normal = np.empty_like(points)
+    normal[:, 0], normal[:, 1], normal[:, 2] = -jet[:, 0], -jet[:, 1], 1.0
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    if not np.isfinite(normal).all():
+        bad = np.flatnonzero(~np.isfinite(normal).all(axis=1))
+        x, y, _ = points[bad[0]]
+        raise CloudGeometryError(f"{bad.size} point(s) whose neighbours admit no quadratic fit "
+                                 f"(collinear or duplicate XY); first at x = {x:.6f} mm, "
+                                 f"y = {y:.6f} mm")
+    return normal

@@ -1,0 +1,73 @@
+"""Accuracy figures as the seed paper reports them, and the exact paths of its test surfaces."""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from ..sampling import cartesian_disc
+from ..surfaces import CosineSurface, TiltedPlane, rake_projected_normal
+
+NM_PER_MM = 1e6
+
+
+def path_errors(z: np.ndarray, z_exact: np.ndarray,
+                mask: Optional[np.ndarray] = None) -> dict[str, float]:
+    """e_max, e_mean and sigma of |z - z_exact| in nm (inputs in mm), over ``mask``."""
+    e = np.abs(np.asarray(z) - np.asarray(z_exact)) * NM_PER_MM
+    if mask is not None:
+        e = e[mask]
+    return {"e_max": float(e.max()), "e_mean": float(e.mean()), "sigma": float(e.std()),
+            "points": int(e.size)}
+
+
+def z0_tool_center_height(x, y, alpha: float, tool_radius: float) -> np.ndarray:
+    """Exact tool-center height over the tilted plane z0 (seed Eq. 13), rake angle 0."""
+    a = math.tan(math.radians(alpha))
+    r2 = np.asarray(x) ** 2 + np.asarray(y) ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        radial = np.where(r2 > 0, np.asarray(x) ** 2 / r2, 1.0)  # axis: theta = 0
+    return a * np.asarray(x) + tool_radius * np.sqrt(1.0 + a * a * radial)
+
+
+def z0_cloud(alpha: float, n_points: float, radius: float = 12.0) -> np.ndarray:
+    """The seed's Test A cloud: a Cartesian disc grid on the tilted plane z0."""
+    xy, _ = cartesian_disc(radius, n_points=n_points)
+    return TiltedPlane(alpha).sample(xy)
+
+
+def z1_cloud(b: float, n_points: float, tool_radius: float = 1.0,
+             radius: float = 12.0) -> np.ndarray:
+    """The seed's Test B cloud: z1 is the tool-center surface on a Cartesian disc grid, and
+    the surface to cut is its exact inverse offset w = v - r_T n_tilde(v) (rake angle 0)."""
+    xy, _ = cartesian_disc(radius, n_points=n_points)
+    return inverse_offset(CosineSurface(b), xy, tool_radius)
+
+
+def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndarray:
+    """The surface a tool of radius r_T cuts when its center runs on ``surface`` at ``xy``:
+    w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""
+    n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
+    return surface.sample(xy) - tool_radius * n_tilde
+
+
+# The seed paper's figures (nm): Table 2 (z0, 4E6, linear, rho >= 0.5 mm) and Table 3 (z1,
+# linear). Keys: (surface, parameter, points).
+SEED_TABLES = {
+    ("z0", 2.0, 4e6): (0.1051, 0.0015, 0.0005),
+    ("z0", 5.0, 4e6): (0.6611, 0.0096, 0.0304),
+    ("z0", 10.0, 4e6): (3.9002, 0.0390, 0.1302),
+    ("z1", 3.0, 2.5e5): (209.3377, 70.3936, 49.6146),
+    ("z1", 3.0, 1e6): (52.2725, 17.7716, 12.4963),
+    ("z1", 3.0, 4e6): (13.0668, 4.3925, 3.0956),
+    ("z1", 3.0, 16e6): (3.2657, 1.0981, 0.7736),
+    ("z1", 1.0, 2.5e5): (69.7992, 24.2664, 16.8613),
+    ("z1", 1.0, 1e6): (17.4218, 6.1277, 4.2409),
+    ("z1", 1.0, 4e6): (4.3554, 1.5153, 1.0514),
+    ("z1", 1.0, 16e6): (1.0885, 0.3789, 0.2628),
+    ("z1", 0.1, 2.5e5): (6.9807, 2.5928, 1.7739),
+    ("z1", 0.1, 1e6): (1.7422, 0.6543, 0.4452),
+    ("z1", 0.1, 4e6): (0.4355, 0.1618, 0.1106),
+    ("z1", 0.1, 16e6): (0.1089, 0.0405, 0.0277),
+}

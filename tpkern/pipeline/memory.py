@@ -1,0 +1,151 @@
+"""From a surface cloud to a steady-X tool path in memory: the whole chain of the method."""
+from __future__ import annotations
+
+import warnings
+from typing import Optional, Union
+
+import numpy as np
+
+from ..errors import CloudGeometryError
+from ..method import Method, resolve_method
+from ..method.axis_zone import axis_zone_radius, solve_axis_zone
+from ..method.checks import check_cut
+from ..method.linear import check_r_out, covered_radius, sector_count
+from ..method.neighbours import check_k, typical_spacing
+from ..method.smoothing import smooth_heights
+from ..method.spiral import spiral_points, with_r_out
+from ..progress import ProgressCallback, StepTimer
+from ..types import Cloud, RunStats, Spiral, Tool, ToolPath
+from .assembly import assemble_path
+
+
+def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
+    """Drop rows with NaN or inf (measurement dropouts); return the rest and how many went."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise CloudGeometryError(f"points must have shape (N, 3), got {points.shape}")
+    finite = np.isfinite(points).all(axis=1)
+    dropped = int(points.shape[0] - finite.sum())
+    kept = points if dropped == 0 else points[finite]
+    return np.ascontiguousarray(kept), dropped
+
+
+def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
+                      spiral: Spiral = Spiral(), interp: str = "high-order",
+                      neighbours: Optional[int] = None, normals: Optional[str] = None,
+                      check: bool = False, clearance_angle: Optional[float] = None,
+                      smooth_radius: Optional[float] = None,
+                      progress: Optional[ProgressCallback] = None, *,
+                      method: Optional[Method] = None,
+                      neighbors: Optional[int] = None) -> ToolPath:
+    """Compute the steady-X tool path that cuts the surface a cloud samples: drop non-finite
+    points, normals, tool-center cloud, spiral, the tool-center height at every spiral point.
+
+    Parameters
+    ----------
+    cloud : Cloud or ndarray (N, 3)
+        Surface points, mm. Rows with NaN or inf are dropped and counted.
+    tool, spiral : Tool, Spiral
+        The nose (mm, degrees) and the spiral; ``r_out=None`` takes the largest radius the
+        tool-center cloud covers.
+    interp, normals, neighbours
+        The method (:func:`tpkern.method.resolve_method`): ``interp`` is "high-order" (the
+        default, sub-0.01 nm on smooth surfaces at 1E6 points), "cubic" or "linear" (the
+        seed's); ``normals`` "plane-fit", "quadratic-fit" (the default but for linear) or
+        "scan-triangulation"; ``neighbours`` k_n, 3...32. Or give ``method`` itself.
+    check, clearance_angle
+        Look for gouging (concave radius below the nose radius) and, with the tool's
+        clearance angle (degrees), for slopes beyond it; findings in ``stats.check``.
+    smooth_radius : float, optional
+        Smooth measured height noise first over this radius, mm (:mod:`tpkern.method.smoothing`).
+    progress : callable, optional
+        ``progress(step, done, total)``. (``neighbors``: the old spelling of ``neighbours``.)
+
+    Returns
+    -------
+    ToolPath
+        With ``stats`` (:class:`~tpkern.types.RunStats`): points, seconds per step, r_out.
+
+    Examples
+    --------
+    >>> import numpy as np, tpkern
+    >>> g = np.linspace(-1.2, 1.2, 61)
+    >>> x, y = [a.ravel() for a in np.meshgrid(g, g)]
+    >>> flat = np.column_stack([x, y, np.zeros_like(x)])
+    >>> path = tpkern.generate_toolpath(flat, tool=tpkern.Tool(radius=0.5),
+    ...                                 spiral=tpkern.Spiral(r_out=1.0, feed=0.1))
+    >>> float(abs(path.Z).max()) < 1e-12, round(float(path.z[0]), 12)
+    (True, 0.5)
+    """
+    method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
+    raw = cloud.points if isinstance(cloud, Cloud) else cloud
+    timer = StepTimer()
+    points, dropped, normal, findings = _surface(method, raw, tool, smooth_radius,
+                                                 check or clearance_angle is not None,
+                                                 clearance_angle, timer, progress)
+    with timer("tool_center"):
+        centers, kept = method.tool_centers(points, normal, tool)
+        center_points = points
+        if kept is not None and not kept.all():  # the rake angle's hole: centers that are none
+            center_points, centers = points[kept], centers[kept]
+    with timer("spiral"):
+        covered = covered_radius(centers, points.shape[0])
+        check_r_out(spiral.r_out, covered, sector_count(points.shape[0]))
+        spiral = with_r_out(spiral, covered)
+        c, xy = spiral_points(spiral)
+    with timer("interpolation"):
+        weights = method.weights(centers, xy, covered=covered, progress=progress)
+        values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
+        zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
+                                              xy, values, tool, spiral)
+    stats = RunStats(
+        points_read=int(raw.shape[0]), points_dropped=dropped,
+        points_used=int(points.shape[0]), interp=method.interpolation.value,
+        normals=method.normals.value, neighbours=method.neighbours,
+        smooth_radius=smooth_radius, covered_radius=covered, spiral_points=int(c.shape[0]),
+        non_delaunay_points=non_delaunay, axis_contact_points=zone_points,
+        axis_zone_radius=zone_radius, seconds=timer.seconds,
+        check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
+        seconds_total=timer.total())
+    return assemble_path(c, xy, values, tool, spiral, stats)
+
+
+def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,
+             timer: StepTimer, progress):
+    """The finite points (smoothed where asked), how many were dropped, their normals and,
+    with ``check``, the cut check's findings."""
+    points, dropped = clean_points(raw)
+    check_k(method.neighbours, points.shape[0])
+    if smooth_radius:
+        with timer("smoothing"):
+            points = smooth_heights(points, smooth_radius)
+    with timer("normals"):
+        normal = method.surface_normals(points, dropped=dropped, progress=progress)
+    findings = None
+    if check:
+        with timer("checks"):
+            findings = check_cut(points, normal, tool.radius, clearance_angle)
+    return points, dropped, normal, findings
+
+
+def _axis_zone(method: Method, points, normal, centers, center_points, xy, values, tool,
+               spiral) -> tuple[int, float]:
+    """The exact contact solve near the axis, in place in ``values``; its points and radius."""
+    if not method.solves_axis_zone:
+        return 0, 0.0
+    start = axis_zone_radius(points, centers, tool, center_points)
+    zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
+                           typical_spacing(points), spiral.r_out)
+    values[zone.rows] = zone.values
+    return int(zone.rows.size), zone.radius
+
+
+def renamed(neighbours: Optional[int], neighbors: Optional[int]) -> Optional[int]:
+    """``neighbors``, the old spelling, still works for a while."""
+    if neighbors is not None:
+        warnings.warn("neighbors= is deprecated; spell it neighbours=", DeprecationWarning,
+                      stacklevel=3)
+        return neighbours if neighbours is not None else neighbors
+    return neighbours
+
+

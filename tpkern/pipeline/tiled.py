@@ -1,0 +1,478 @@
+"""Tool paths from clouds larger than memory: tiles with halos, restartable, here or on Dask.
+
+The cloud is a tiled store (:mod:`tpkern.io.chunked`). The work runs in two passes over its
+tiles, each tile read with a halo, as dask's ``map_overlap`` does:
+
+1. **normals** — each tile's points with a halo of ``halo_normals`` mm: normals from the k_n
+   nearest neighbours (plane or quadratic fits), tool centers of the points the tile owns,
+   written to the work store.
+   Every owned point's farthest neighbour must lie closer than the window's open edge (else a
+   :class:`~tpkern.errors.HaloError`): then its normal is the one the whole cloud gives.
+2. **heights** — the spiral points whose XY falls in the tile, interpolated from the tool
+   centers of the tile's points with a halo of s + ``halo_centers`` mm, s the largest XY
+   shift between a point and its tool center over the whole cloud (known after pass 1, at
+   most r_T). Each spiral point's answer depends on no tool center farther than its
+   candidate reach (linear: its Delaunay candidates; cubic and high-order: its 20th-nearest
+   tool center); that reach plus s must lie inside the window, or it is a HaloError.
+3. **axis zone** (high-order) — the few spiral points near the spindle axis that take an
+   exact contact solve, done at the end from the points around the axis, read whole.
+
+Both passes go through :meth:`TiledRun.run_pass`; the work store is
+:class:`~tpkern.pipeline.work.WorkStore`, the axis zone :mod:`tpkern.pipeline.tiled_axis`, and
+the path is assembled block by block as in memory (:func:`tpkern.pipeline.assembly.assemble_path`).
+Points keep the cloud's order inside every window, so ties break as in one piece: a tiled
+run gives the in-memory tool path to the last bit. Each finished tile is recorded in the work
+store beside the output (``.<name>.tpkern-work.zarr``); a run stopped at any point and
+started again with the same options skips the finished tiles. The output (tool path or NC
+program) is written block by block under a temporary name and renamed when complete; then
+the work store is removed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from .. import runtime
+from ..errors import BeyondCloudError, HaloError, ToolpathParameterError
+from ..io.chunked import Tile, open_chunked
+from ..kernels import offset
+from ..method import Method, resolve_method
+from ..method.axis_zone import folded_reach
+from ..method.linear import check_r_out, radius_from_sectors, sector_count
+from ..method.neighbours import build_cell_index, check_k
+from ..method.normals import raise_for_flags
+from ..method.spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
+from ..progress import ProgressCallback, StepTimer
+from ..types import PathSummary, RunStats, Spiral, Tool, ToolPath, typical_angle_step
+from .assembly import assemble_path
+from .schedulers import KERNEL_LOCK, Scheduler
+from .tiled_axis import tiled_axis_zone
+from .tiles import plan_tiles, tile_index
+from .work import WorkStore, fingerprint, work_path_for
+
+HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
+HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
+BYTES_NORMALS = 300           # peak bytes per window point in pass 1
+BYTES_HEIGHTS = 200           # ... and in pass 2
+BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
+CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
+BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
+FIT_BATCH_POINTS = 1 << 17    # spiral points per cubic-fit batch (~150 MB of temporaries)
+
+
+@dataclass(frozen=True)
+class TileJob:
+    """What a tile task needs (picklable: it travels to Dask workers)."""
+
+    store: str
+    work: str
+    tool: Tool
+    method: Method
+    halo_normals: float
+    halo_centers: float
+    arch: Optional[str]
+    per_side: int
+    sectors: int
+    spacing: float
+    memory_limit: float
+
+
+def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
+                   bytes_per_point: float) -> int:
+    """The largest tile (in units a side) whose window fits the memory limit per worker."""
+    budget = memory_limit / max(workers, 1) - BASE_BYTES
+    per = 1
+    while per < max(cloud.units):
+        if cloud.window_points(per + 1, halo) * bytes_per_point > budget:
+            break
+        per += 1
+    tile = cloud.window_points(1, halo) * bytes_per_point
+    if tile > budget:
+        workers = max(workers, 1)
+        need = workers * (BASE_BYTES + tile)
+        raise ToolpathParameterError(
+            f"memory_limit {memory_limit / 1e9:.2f} GB is too small: each of {workers} "
+            f"worker(s) needs {BASE_BYTES / 1e9:.2f} GB fixed (the interpreter, Taichi, "
+            f"zarr) + {tile / 1e9:.2f} GB for one store chunk and its halo; give a "
+            f"memory_limit of {np.ceil(need / 1e8) / 10:.1f} GB or more, or re-ingest the "
+            "cloud with smaller chunks")
+    return per
+
+
+def _work_group(job: TileJob):
+    import zarr
+
+    return zarr.open_group(job.work, mode="r+")
+
+
+def _init(job: TileJob) -> None:
+    if runtime.current_arch() is None:
+        runtime.init(job.arch)
+
+
+def normals_task(job: TileJob, tile: Tile) -> dict:
+    """Pass 1 for one tile: tool centers of its own points, and what the spiral needs to know."""
+    _init(job)
+    cloud = open_chunked(job.store)
+    window = cloud.window(tile, job.halo_normals)
+    owned = window.owned
+    stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
+             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf])}
+    centers = np.empty((0, 3))
+    if stats["owned"]:
+        mine, normals = _owned_normals(job, tile, window)
+        with KERNEL_LOCK:
+            centers, kept = job.method.tool_centers(mine, normals, job.tool)
+            real = slice(None) if kept is None else kept
+            if kept is not None:
+                centers[~kept] = np.nan  # the rake angle's hole: left out, as in memory
+            offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
+        shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
+                  + (centers[real, 1] - mine[real, 1]) ** 2)
+        stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
+        stats["fold"] = folded_reach(mine[real], centers[real])
+        stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
+    cloud.write_centers(_work_group(job), tile, window, centers)
+    return stats
+
+
+def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.ndarray]:
+    """The tile's own points and their normals, each proven to be the whole cloud's: every
+    point's farthest neighbour lies inside the window's open edge."""
+    points, owned, k = window.points, window.owned, job.method.neighbours
+    check_k(k, max(points.shape[0], k))
+    if points.shape[0] < k:
+        p = points[owned][0]
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
+            f"fewer than k_n = {k}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm (sparse data); "
+            f"rerun with a halo above {job.halo_normals:.4f} mm")
+    reach = np.empty(points.shape[0])
+    flags = np.zeros(points.shape[0], dtype=np.int32)
+    with KERNEL_LOCK:
+        normals = job.method.surface_normals(points, index=build_cell_index(points),
+                                             reach=reach, flags=flags)
+    mine = points[owned]
+    raise_for_flags(mine, flags[owned])
+    room = window.inside_distance(mine)
+    reach = reach[owned]
+    short = np.flatnonzero(reach >= room)
+    if short.size:
+        p = mine[short[0]]
+        need = float((reach - room).max())
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: {short.size} point(s) have neighbours beyond "
+            f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
+            f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
+            f"{job.halo_normals + need + job.spacing:.4f} mm or more")
+    return mine, normals[owned]
+
+
+def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray,
+                batch: int = BLOCK_POINTS):
+    """Batches (indices, XY) of the spiral points whose XY falls in ``tile``, in path order.
+
+    Only the checkpoint segments whose radii reach the tile's box are swept.
+    """
+    lo, hi = cloud.unit_bounds(tile)
+    near = np.clip(0.0, lo, hi)  # the box's point nearest the axis
+    rho_min = float(np.hypot(*near))
+    far = np.maximum(np.abs(lo), np.abs(hi))
+    rho_max = float(np.hypot(*far))
+    slack = 1e-9 * (1 + spiral.r_out)
+    phi_lo = (spiral.r_out - rho_max - slack) * 360.0 / spiral.feed
+    phi_hi = (spiral.r_out - rho_min + slack) * 360.0 / spiral.feed
+    parts, held = [], 0
+    for j in range(checkpoints.shape[0] - 1):
+        first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
+        if checkpoints[j, 1] > phi_hi or checkpoints[j + 1, 1] < phi_lo or last == first:
+            continue
+        with KERNEL_LOCK:
+            phi = swept_angles(spiral, checkpoints[j, 1:].copy(), last - first)
+            _, xy = angles_to_points(spiral, phi)
+        uy, ux = cloud.unit_of(xy)
+        mine = np.flatnonzero(tile_index(uy, ux, cloud.units, job.per_side) == tile.number)
+        if mine.size:
+            parts.append((first + mine, xy[mine]))
+            held += mine.size
+        if held >= batch:
+            yield tuple(np.concatenate(p) for p in zip(*parts))
+            parts, held = [], 0
+    if parts:
+        yield tuple(np.concatenate(p) for p in zip(*parts))
+
+
+@dataclass
+class CentersWindow:
+    """A tile's tool centers with their halo, and the surface points they belong to."""
+
+    window: object
+    centers: np.ndarray
+    surface: np.ndarray
+    cells: object
+
+    @classmethod
+    def read(cls, cloud, job: TileJob, tile: Tile, halo: float) -> "CentersWindow":
+        window = cloud.window(tile, halo)
+        centers = cloud.read_centers(_work_group(job), window)
+        surface = window.points
+        real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane
+        if not real.all():
+            centers, surface = centers[real], surface[real]
+        with KERNEL_LOCK:
+            cells = build_cell_index(centers)
+        return cls(window, centers, surface, cells)
+
+
+def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: float,
+                 covered: float, tile: Tile):
+    """Pass 2 for one tile: tool-center heights and contact points of its spiral points.
+
+    Returns (indices, values (n, 4) = z, cx, cy, cz, non-Delaunay count). The spiral points
+    go through in batches, so the temporaries stay bounded however long the path is.
+    """
+    _init(job)
+    cloud = open_chunked(job.store)
+    halo = shift + job.halo_centers
+    near = None  # read only for tiles the spiral reaches
+    results, non_delaunay = [], 0
+    batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
+    for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
+        near = near or CentersWindow.read(cloud, job, tile, halo)
+        with KERNEL_LOCK:
+            weights = job.method.weights(near.centers, xy, covered=covered, index=near.cells,
+                                         tile_spacing=job.spacing)
+        _check_reach(job, tile, xy, weights, near.window, shift, covered)
+        values, unproven = job.method.heights(weights, near.centers, near.surface, xy,
+                                              job.tool)
+        non_delaunay += unproven
+        results.append((index, values))
+    if not results:
+        return np.empty(0, np.int64), np.empty((0, 4)), 0
+    index, values = (np.concatenate(p) for p in zip(*results))
+    return index, values, non_delaunay
+
+
+def _check_reach(job, tile, xy, weights, window, shift: float, covered: float) -> None:
+    """Every spiral point inside the cloud, and its answer inside the tile's window."""
+    lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
+    if lost.size:
+        rho = np.hypot(xy[lost, 0], xy[lost, 1])
+        raise BeyondCloudError(
+            f"{lost.size} spiral point(s) of tile {tile.number} lie outside the tool-center "
+            f"cloud, the first at radius {rho[0]:.6f} mm; the cloud covers radius "
+            f"{covered:.6f} mm")
+    room = window.inside_distance(xy)
+    short = np.flatnonzero(weights.reach + shift >= room)
+    if short.size:
+        q = xy[short[0]]
+        need = float((weights.reach + shift - room).max())
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: {short.size} spiral point(s) depend on tool "
+            f"centers beyond the tile's halo of {shift + job.halo_centers:.6f} mm (largest "
+            f"tool-center shift {shift:.6f} mm + {job.halo_centers:.6f} mm), the first at "
+            f"x = {q[0]:.6f}, y = {q[1]:.6f} mm; rerun with a halo of "
+            f"{job.halo_centers + need + job.spacing:.4f} mm or more")
+
+
+class TiledRun:
+    """One tiled tool-path job: its tiles, its work store, and how far it has got."""
+
+    def __init__(self, store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
+                 neighbours: Optional[int] = None, memory_limit: float = 2e9, scheduler=None,
+                 halo: Optional[float] = None, arch: Optional[str] = None,
+                 tile_units: Optional[int] = None, interp: str = "high-order",
+                 normals: Optional[str] = None, method: Optional[Method] = None,
+                 progress: Optional[ProgressCallback] = None):
+        self.method = method or resolve_method(interp, normals, neighbours)
+        self.method.check_tiled()
+        self.store, self.out = Path(store), Path(out)
+        self.cloud = open_chunked(self.store)
+        self.tool, self.spiral_given = tool, spiral
+        self.scheduler = Scheduler(scheduler)
+        self.progress = progress
+        spacing = self.cloud.typical_spacing
+        halo_normals = halo if halo is not None else HALO_NORMALS_SPACINGS * spacing
+        halo_centers = halo if halo is not None else HALO_CENTERS_SPACINGS * spacing
+        self.tile_units = tile_units
+        per = tile_units or tiles_per_side(self.cloud, memory_limit, self.scheduler.workers,
+                                           halo_normals, BYTES_NORMALS)
+        self.tiles = plan_tiles(self.cloud.units, per)
+        self.work_path = work_path_for(self.out)
+        self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
+                           self.method, float(halo_normals), float(halo_centers), arch, per,
+                           sector_count(self.cloud.points_valid), spacing, float(memory_limit))
+        self.resumed = {"normals": 0, "heights": 0}
+
+    def _identity(self) -> dict:
+        marker = self.store / "zarr.json"
+        return {"store": self.job.store,
+                "store_mtime_ns": marker.stat().st_mtime_ns if marker.exists() else 0,
+                "tool": dataclasses.asdict(self.tool),
+                "spiral": dataclasses.asdict(self.spiral_given),
+                "method": [self.method.interpolation.value, self.method.normals.value,
+                           self.method.neighbours],
+                "halo": [self.job.halo_normals, self.job.halo_centers],
+                "per_side": self.job.per_side, "tiles": len(self.tiles),
+                "memory_limit": self.job.memory_limit, "tile_units": self.tile_units,
+                "workers": self.scheduler.workers}
+
+    def open_work(self) -> WorkStore:
+        """The work store of an interrupted run of this very job, or a new one."""
+        return WorkStore(self.work_path, self.cloud, len(self.tiles), self.job.sectors,
+                         fingerprint(self._identity()), self.out)
+
+    def run(self, writer=None, options=None) -> PathSummary:
+        """Compute the path and write it to ``out`` (an NC program with ``writer``)."""
+        try:
+            return self._run(writer, options)
+        finally:
+            self.scheduler.close()
+
+    def run_pass(self, name: str, task, tiles, done: np.ndarray, record) -> None:
+        """Run ``task`` on the tiles not yet ``done``, recording each result as it comes."""
+        pending = [t for t in tiles if not done[t.number]]
+        self.resumed[name] = len(tiles) - len(pending)
+        finished = [self.resumed[name]]
+
+        def recorded(tile, result):
+            record(tile, result)
+            finished[0] += 1
+            if self.progress:
+                self.progress(f"tiles: {name}", finished[0], len(tiles))
+
+        self.scheduler.run(task, pending, recorded)
+
+    def _run(self, writer, options) -> PathSummary:
+        timer = StepTimer()
+        work = self.open_work()
+        with timer("normals"):
+            self.run_pass("normals", functools.partial(normals_task, self.job), self.tiles,
+                          work.whole("done"), lambda tile, s: work.record_tile(tile.number, s))
+        shift = float(work.whole("shift").max())
+        covered = radius_from_sectors(work.whole("sector_reach").max(axis=0))
+        check_r_out(self.spiral_given.r_out, covered, self.job.sectors)
+        spiral = with_r_out(self.spiral_given, covered)
+        checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
+        total = int(checkpoints[-1, 0])
+        # pass 2 tiles: sized for the halo the largest shift asks for
+        job = dataclasses.replace(self.job, per_side=self.tile_units or tiles_per_side(
+            self.cloud, self.job.memory_limit, self.scheduler.workers,
+            shift + self.job.halo_centers, BYTES_HEIGHTS))
+        tiles = plan_tiles(self.cloud.units, job.per_side)
+        work.start_heights(len(tiles), total, CHECKPOINT_POINTS)
+        with timer("interpolation"):
+            task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered)
+            self.run_pass("heights", task, tiles, work.whole("done_heights"),
+                          lambda tile, r: work.record_heights(tile.number, *r))
+        used = int(work.whole("owned").sum())
+        axis_points = 0
+        if self.method.solves_axis_zone:
+            with timer("axis_zone"):
+                axis_points = tiled_axis_zone(self.cloud, work, spiral, checkpoints,
+                                              self.method, self.tool, used)
+        read = self.cloud.points_stored
+        stats = RunStats(
+            points_read=read, points_dropped=read - used, points_used=used,
+            interp=self.method.interpolation.value, normals=self.method.normals.value,
+            neighbours=self.method.neighbours, covered_radius=covered, spiral_points=total,
+            non_delaunay_points=int(work.whole("non_delaunay").sum()),
+            axis_contact_points=axis_points, seconds=timer.seconds,
+            tiles={"tiles": [len(self.tiles), len(tiles)],
+                   "per_side_units": [self.job.per_side, job.per_side],
+                   "resumed": dict(self.resumed), "largest_shift_mm": shift,
+                   "halo_mm": [self.job.halo_normals, shift + self.job.halo_centers],
+                   "scheduler": self.scheduler.name})
+        with timer("write"):
+            summary = self._write(work, spiral, checkpoints, total, stats, writer, options)
+        stats.seconds_total = timer.total()
+        work.remove()
+        return summary
+
+    # -- assembling the path ------------------------------------------------------------------
+    def _write(self, work, spiral, checkpoints, total, stats, writer, options) -> PathSummary:
+        summary = self._summary(work, spiral, checkpoints, total, stats)
+        blocks = functools.partial(self._blocks, work, spiral, checkpoints)
+        if writer is not None:
+            from ..io.nc import write_program_blocks
+
+            write_program_blocks(summary, blocks, writer, self.out, options)
+        else:
+            from ..io.files import write_toolpath_blocks
+
+            write_toolpath_blocks(summary, blocks, self.out)
+        return summary
+
+    def _blocks(self, work, spiral, checkpoints):
+        """The path in blocks of BLOCK_POINTS, regenerated from the checkpoints."""
+        per_block = BLOCK_POINTS // CHECKPOINT_POINTS
+        for j in range(0, checkpoints.shape[0] - 1, per_block):
+            first = int(checkpoints[j, 0])
+            last = int(checkpoints[min(j + per_block, checkpoints.shape[0] - 1), 0])
+            yield self._rows(work, spiral, checkpoints[j, 1:].copy(), first, last)
+
+    def _rows(self, work, spiral, state, first, last) -> ToolPath:
+        c, xy = angles_to_points(spiral, swept_angles(spiral, state, last - first))
+        return assemble_path(c, xy, work.path_rows(first, last), self.tool, spiral)
+
+    def _summary(self, work, spiral, checkpoints, total, stats) -> PathSummary:
+        # the median step needs every step: C alone, regenerated block by block (8 B a point)
+        counts = np.diff(checkpoints[:, 0]).astype(int)
+        c = np.concatenate([
+            angles_to_points(spiral, swept_angles(spiral, checkpoints[j, 1:].copy(), count))[0]
+            for j, count in enumerate(counts)])
+        step = typical_angle_step(c, spiral.angle_step)
+        del c
+        j = int(np.searchsorted(checkpoints[:, 0], total - 1, side="right") - 1)
+        first_block = self._rows(work, spiral, checkpoints[0, 1:].copy(), 0, 1)
+        tail = self._rows(work, spiral, checkpoints[j, 1:].copy(), int(checkpoints[j, 0]),
+                          total)
+        return PathSummary(tool=self.tool, spiral=spiral, points=total, angle_step=step,
+                           first=first_block, last=tail.rows(len(tail) - 1, None), stats=stats)
+
+
+def generate_toolpath_tiled(store, out, *, tool: Tool = Tool(), spiral: Spiral = Spiral(),
+                            neighbours: Optional[int] = None, memory_limit: float = 2e9,
+                            scheduler=None, halo: Optional[float] = None, writer=None,
+                            options=None, arch: Optional[str] = None,
+                            tile_units: Optional[int] = None, interp: str = "high-order",
+                            normals: Optional[str] = None, method: Optional[Method] = None,
+                            progress: Optional[ProgressCallback] = None,
+                            neighbors: Optional[int] = None) -> PathSummary:
+    """Compute the tool path of a tiled cloud store and write it to ``out``.
+
+    Parameters
+    ----------
+    store : path
+        A tiled cloud store (``tpkern ingest --chunked``).
+    out : path
+        ``.csv`` / ``.zarr`` tool path, or with ``writer`` an NC program.
+    memory_limit : float
+        Bytes all workers together may use; sets the tile size.
+    scheduler : None, "processes", a Dask address or Client
+        See :class:`tpkern.pipeline.schedulers.Scheduler`.
+    halo : float, optional
+        Halo in mm for both passes (default: 8 and 12 point spacings, the second added to
+        the largest tool-center shift).
+    tile_units : int, optional
+        Tiles of this many chunks (bins) a side, instead of the size the memory limit picks.
+    interp, normals, neighbours, method
+        As for :func:`tpkern.generate_toolpath` (plane-fit or quadratic-fit normals).
+
+    Returns
+    -------
+    PathSummary
+        Its ``stats`` hold points, tiles (and how many a restart skipped), times.
+    """
+    from .memory import renamed
+
+    run = TiledRun(store, out, tool=tool, spiral=spiral,
+                   neighbours=renamed(neighbours, neighbors), memory_limit=memory_limit,
+                   scheduler=scheduler, halo=halo, arch=arch, tile_units=tile_units,
+                   interp=interp, normals=normals, method=method, progress=progress)
+    return run.run(writer=writer, options=options)
