@@ -37,8 +37,8 @@ class NCOptions:
     source : str
         The file the path came from, for the header.
     precompensate : {"exact", "3pt", "none"}
-        For dialects whose controller runs a B-spline through the points (``trajectory ==
-        "bspline"``): program the points whose way points equal the path (``exact``), the
+        For dialects whose controller runs a B-spline through the points (trajectory
+        ``"bspline"``): program the points whose way points equal the path (``exact``), the
         local 3-point pre-filter (``3pt``), or the path itself (``none``: the controller cuts
         inside it by about the second difference / 6). Ignored by other dialects.
     """

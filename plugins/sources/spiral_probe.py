@@ -4,7 +4,7 @@ CSV (a header ``rho,theta,z`` or ``x,y,z``; theta in degrees) or ``.npy`` (N, 3)
 columns named by the ``columns`` option. The points keep their scan order (kind "spiral"),
 so the scan's turn structure gives its own triangulation (``--normals scan-triangulation``
 in ``tpkern toolpath``). With ``resample=h`` the scan is instead interpolated onto a
-Cartesian grid of spacing h by local quadratic fits (then use ``--neighbors 13``).
+Cartesian grid of spacing h by local quadratic fits (then use ``--neighbours 13``).
 """
 from __future__ import annotations
 

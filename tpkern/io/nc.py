@@ -103,7 +103,7 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
             "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
             "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate "
             "with '3pt'")
-    if profile is not None or dialect.trajectory != "linear":
+    if profile is not None or not program.stepped:
         report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
     return report
 

@@ -85,7 +85,7 @@ def raise_for_flags(points: np.ndarray, flags: np.ndarray) -> None:
     for flag, what in ((covariance.FLAG_DUPLICATE, "duplicate XY points (same x, y twice)"),
                        (covariance.FLAG_COLLINEAR,
                         "neighbourhoods collinear in XY, so no plane can be fitted "
-                        "(collinear points; try more --neighbors)"),
+                        "(collinear points; try more neighbours)"),
                        (covariance.FLAG_VERTICAL, "normals lying in the XY plane (vertical)")):
         bad = np.flatnonzero(flags & flag)
         if bad.size:

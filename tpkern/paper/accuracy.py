@@ -50,24 +50,3 @@ def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndar
     w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""
     n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
     return surface.sample(xy) - tool_radius * n_tilde
-
-
-# The seed paper's figures (nm): Table 2 (z0, 4E6, linear, rho >= 0.5 mm) and Table 3 (z1,
-# linear). Keys: (surface, parameter, points).
-SEED_TABLES = {
-    ("z0", 2.0, 4e6): (0.1051, 0.0015, 0.0005),
-    ("z0", 5.0, 4e6): (0.6611, 0.0096, 0.0304),
-    ("z0", 10.0, 4e6): (3.9002, 0.0390, 0.1302),
-    ("z1", 3.0, 2.5e5): (209.3377, 70.3936, 49.6146),
-    ("z1", 3.0, 1e6): (52.2725, 17.7716, 12.4963),
-    ("z1", 3.0, 4e6): (13.0668, 4.3925, 3.0956),
-    ("z1", 3.0, 16e6): (3.2657, 1.0981, 0.7736),
-    ("z1", 1.0, 2.5e5): (69.7992, 24.2664, 16.8613),
-    ("z1", 1.0, 1e6): (17.4218, 6.1277, 4.2409),
-    ("z1", 1.0, 4e6): (4.3554, 1.5153, 1.0514),
-    ("z1", 1.0, 16e6): (1.0885, 0.3789, 0.2628),
-    ("z1", 0.1, 2.5e5): (6.9807, 2.5928, 1.7739),
-    ("z1", 0.1, 1e6): (1.7422, 0.6543, 0.4452),
-    ("z1", 0.1, 4e6): (0.4355, 0.1618, 0.1106),
-    ("z1", 0.1, 16e6): (0.1089, 0.0405, 0.0277),
-}

@@ -23,27 +23,13 @@ from ..sampling import cartesian_disc, halton_disc, spiral_scan
 from ..surfaces import CosineSurface, rake_projected_normal
 from ..types import Spiral
 from .accuracy import (
-    SEED_TABLES,
     inverse_offset,
     path_errors,
     z0_cloud,
     z0_tool_center_height,
     z1_cloud,
 )
-
-TABLE1 = {  # seed Table 1, mean angle error in degrees
-    "Cartesian, plane fit, k_n = 5": 4.1599e-5,
-    "Cartesian, plane fit, k_n = 6": 2.7813e-2,
-    "Halton, plane fit, k_n = 5": 9.1058e-2,
-    "Cartesian from spiral dr = ds = 8.7 um, plane fit, k_n = 13": 1.5988e-3,
-    "spiral dr = ds = 8.7 um, triangulation-weighted": 3.2871e-3,
-    "spiral dr = 0.15 mm, ds = 1 um (skewed), triangulation-weighted": 4.7944e-2,
-}
-TABLE4 = {2.5e5: (47.3583, 0.9630, 3.3561), 1e6: (11.8068, 0.1399, 0.6386),
-          4e6: (2.8261, 0.0206, 0.1206), 16e6: (0.6407, 0.0032, 0.0232)}
-TABLE5 = {"Cartesian": (2.8261, 0.0206, 0.1206), "Halton": (834.7151, 2.0949, 2.9579),
-          "Cartesian from spiral": (3.0878, 0.8819, 0.5720),
-          "spiral, triangulation-weighted": (1.8476, 0.2421, 0.2433)}
+from .tables import SEED_TABLES, TABLE1, TABLE4, TABLE5
 
 
 @dataclass(frozen=True)

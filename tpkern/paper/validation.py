@@ -6,7 +6,8 @@ import numpy as np
 from ..pipeline.memory import generate_toolpath
 from ..surfaces import CosineSurface
 from ..types import Spiral, Tool
-from .accuracy import SEED_TABLES, path_errors, z0_cloud, z0_tool_center_height, z1_cloud
+from .accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
+from .tables import SEED_TABLES
 
 TABLE2_ALPHAS = (2.0, 5.0, 10.0)
 TABLE3_BS = (3.0, 1.0, 0.1)

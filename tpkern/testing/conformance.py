@@ -41,7 +41,7 @@ class NCDialectTests:
 
     ``parse`` returns the interpolated section as the program holds it: the point it starts
     from (where the plunge ends) and every move after it, in order, as X, Z, C arrays, plus
-    VX, VZ, VC for a dialect that programs velocities (``trajectory == "hermite"``). tpkern
+    VX, VZ, VC for a dialect that programs velocities (trajectory ``"hermite"``). tpkern
     builds that sequence from the path (:func:`tpkern.io.nc.program_for`: pre-compensation for a
     B-spline controller, leads, velocities); the suite checks the program holds it and that
     the controller's motion through it (the dialect's declared ``trajectory``) follows the

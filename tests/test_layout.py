@@ -1,0 +1,80 @@
+"""The house rules of the code base, checked on every run: a thin CLI, the method decided in
+one module, short functions, every package installed, ruff clean."""
+import ast
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+CLI_MAX_LINES = 60
+LIBRARY_MAX_LINES = 80
+MODE_NAMES = r"(linear|cubic|high-order|plane-fit|quadratic-fit|scan-triangulation)"
+
+
+def sources(folder: str):
+    return sorted((ROOT / folder).rglob("*.py"))
+
+
+def functions(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node.name, node.end_lineno - node.lineno + 1
+
+
+@pytest.mark.parametrize("folder, limit", [("cli", CLI_MAX_LINES),
+                                           ("tpkern", LIBRARY_MAX_LINES)])
+def test_functions_are_short(folder, limit):
+    """Whole definitions (signature and docstring included)."""
+    long = [f"{p.relative_to(ROOT)}:{name} ({n} lines)" for p in sources(folder)
+            for name, n in functions(p) if n > limit]
+    assert not long, long
+
+
+def test_the_cli_holds_no_numpy_and_turns_only_tpkern_errors_into_exit_codes():
+    import inspect
+
+    from tpkern_cli._common import handle_errors
+
+    for path in sources("cli"):
+        text = path.read_text()
+        assert not re.search(r"^\s*(import numpy|from numpy)", text, re.M), path
+        assert "np." not in text, path
+    # anything but the library's own errors (and running out of memory) is a bug to see
+    caught = re.findall(r"except ([\w(), ]+?)(?: as \w+)?:", inspect.getsource(handle_errors))
+    assert sorted(caught) == ["MemoryError", "TpkernError"], caught
+
+
+def test_no_mode_is_decided_outside_the_method_module():
+    """The method's modes are compared in tpkern/method/strategy.py only, the controller
+    models' in tpkern/controller/trajectory.py only: everything else asks the object."""
+    owners = {ROOT / "tpkern" / "method" / "strategy.py",
+              ROOT / "tpkern" / "controller" / "trajectory.py"}
+    pattern = re.compile(rf"(==|!=)\s*[\"']{MODE_NAMES}[\"']|[\"']{MODE_NAMES}[\"']\s*(==|!=)"
+                         rf"|\b(interp|normals|interpolation|trajectory)\s*(==|!=)")
+    found = [f"{p.relative_to(ROOT)}:{i}" for folder in ("tpkern", "cli", "plugins")
+             for p in sources(folder) if p not in owners
+             for i, line in enumerate(p.read_text().splitlines(), 1)
+             if pattern.search(line.split("#")[0])]
+    assert not found, found
+
+
+def test_every_package_is_installed():
+    """pyproject.toml lists the packages one by one: a new folder must be added there."""
+    text = (ROOT / "pyproject.toml").read_text()
+    block = re.search(r"\[tool\.setuptools\]\s*packages = \[(.*?)\]", text, re.S).group(1)
+    listed = set(re.findall(r'"(tpkern(?:\.\w+)*)"', block))
+    packages = {".".join(p.parent.relative_to(ROOT).parts)
+                for p in (ROOT / "tpkern").rglob("__init__.py")}
+    assert packages <= listed, sorted(packages - listed)
+
+
+def test_ruff_is_clean():
+    ruff = shutil.which("ruff") or shutil.which("ruff", path=str(Path(sys.executable).parent))
+    if ruff is None:
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    result = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout[-3000:]
