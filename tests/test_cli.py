@@ -289,22 +289,24 @@ def test_error_messages_keep_their_brackets(tmp_path):
     assert result.exit_code == 1 and "part[cad].xyz" in " ".join(result.output.split())
 
 
-def test_r_out_beyond_the_cloud_is_refused_before_any_interpolation(tmp_path):
+def test_r_out_beyond_the_cloud_is_refused_before_any_interpolation(tmp_path, monkeypatch):
     """--r-out 50 on a 12 mm cloud ran ~2 minutes and 1.5 GB before saying so."""
-    import time
-
     import tpkern
+    import tpkern.pipeline.memory as memory
     from tpkern.paper.accuracy import z1_cloud
 
+    def no_spiral(*args, **kwargs):
+        raise AssertionError("the spiral was built before r_out was checked")
+
     cloud = z1_cloud(1.0, 2.5e4)
-    started = time.perf_counter()
-    with pytest.raises(tpkern.BeyondCloudError, match=r"r_out = 50.0 mm lies beyond"):
-        tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(r_out=50.0))
-    assert time.perf_counter() - started < 5.0  # the offsets, not 1.4E6 spiral fits
+    with monkeypatch.context() as patch:  # refused after the offsets, before the spiral
+        patch.setattr(memory, "spiral_points", no_spiral)
+        with pytest.raises(tpkern.BeyondCloudError, match=r"r_out = 50.0 mm lies beyond"):
+            tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(r_out=50.0))
     np.save(tmp_path / "c.npy", cloud)
     result = runner.invoke(app, ["toolpath", str(tmp_path / "c.npy"), "-o",
                                  str(tmp_path / "p.csv"), "--r-out", "50"])
-    assert result.exit_code == 1 and "--r-out 11." in " ".join(result.output.split())
+    assert result.exit_code == 1 and "give an r_out of 11." in " ".join(result.output.split())
     assert not (tmp_path / "p.csv").exists()
 
 

@@ -146,7 +146,7 @@ def test_csv_paths_carry_their_tool_to_export_and_simulate(cloud, tmp_path):
     lines = (tmp_path / "p.csv").read_text().splitlines(keepends=True)
     (tmp_path / "bare.csv").write_text("".join(lines[1:]))
     refused = run("export", tmp_path / "bare.csv", "--dialect", "gcode", "-o", tmp_path / "b.nc")
-    assert refused.exit_code == 1 and "--tool-radius" in " ".join(refused.output.split())
+    assert refused.exit_code == 1 and "tool_radius" in " ".join(refused.output.split())
     given = run("export", tmp_path / "bare.csv", "--dialect", "gcode", "-o", tmp_path / "b.nc",
                 "--tool-radius", "0.5", "-q")
     assert given.exit_code == 0, given.output

@@ -234,14 +234,14 @@ def test_sector_reach_kernel_matches_its_numpy_twin(arch, rng):
 def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     """The jets behind quadratic-fit normals and the cut checks: the uniform quadratic of
     the k nearest points, against numpy.linalg.lstsq, within 1e-9 of each derivative."""
-    from tpkern.kernels import resample
+    from tpkern.kernels import quadratic
     from tpkern.method.neighbours import build_cell_index
 
     xy = rng.uniform(-1, 1, (3000, 2))
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
     index = build_cell_index(pts)
     jet = np.empty((len(pts), 6))
-    resample.quadratic_jets(pts, 12, *index.kernel_args(), jet)
+    quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet)
     idx, _ = tpkern.nearest_neighbours(pts, 12)
     rows = rng.choice(len(pts), 50, replace=False)
     twin = reference.quadratic_fit_numpy(pts, idx[rows], pts[rows, :2])

@@ -28,7 +28,8 @@ _current_arch: str | None = None
 def _resolve(arch: str | None) -> str:
     arch = (arch or os.environ.get(ENV_ARCH) or "cpu").lower()
     if arch not in ARCHS:
-        raise BackendError(f"arch must be one of {ARCHS}, got {arch!r} (from {ENV_ARCH} or --arch)")
+        raise BackendError(f"arch must be one of {ARCHS}, got {arch!r} (from {ENV_ARCH} or the "
+                           "arch option)")
     return arch
 
 
@@ -54,7 +55,7 @@ def init(arch: str | None = None) -> str:
             ti.init(**options)
     except RuntimeError as exc:  # e.g. "Arch=[cuda] is not supported": no driver here
         raise BackendError(f"Taichi cannot start on arch {wanted!r} here ({exc}); "
-                           "use --arch cpu or TPKERN_ARCH=cpu") from None
+                           "use arch cpu (TPKERN_ARCH=cpu)") from None
     _current_arch = wanted
     return wanted
 

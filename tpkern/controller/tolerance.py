@@ -126,6 +126,6 @@ def fit_to_tolerance(generate: Callable[[Spiral], ToolPath], spiral: Spiral, tra
 WHY = {"linear": "straight-line moves err by the chord of the path (h^2); "
                  f"{SPLINE_DIALECTS} reach it with far fewer points",
        "bspline-none": "a B-spline through the raw points cuts inside them by ~1/6 of their "
-                       "second difference (h^2); --precompensate exact removes that",
+                       "second difference (h^2); exact pre-compensation removes that",
        "other": "the surface varies faster than the path's points can follow; check the "
-                "cloud for noise (--smooth) or steps"}
+                "cloud for noise (smooth_radius) or steps"}

@@ -276,7 +276,7 @@ def read_toolpath(path, tool_radius: float | None = None,
                 raise CloudFormatError(
                     f"{path}: a CSV tool path without tpkern's record line (line 1, "
                     f"'{CSV_RECORD.strip()} {{...}}') does not say its tool: give "
-                    "--tool-radius (and --rake-angle)")
+                    "its tool_radius (and rake_angle)")
             tool = Tool(tool_radius, rake_angle or 0.0)
             c, X = columns["c"], columns["X"]
             step = typical_angle_step(c, 1.0)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import resample
+from ..kernels import quadratic
 from .neighbours import build_cell_index
 
 JET_NEIGHBOURS = 16
@@ -57,7 +57,7 @@ def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
     jet = np.empty((len(points), 6))
-    resample.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet)
+    quadratic.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet)
     rho = np.hypot(points[:, 0], points[:, 1])
     safe = np.where(rho > 0, rho, 1.0)
     ux = np.where(rho > 0, points[:, 0] / safe, 1.0)

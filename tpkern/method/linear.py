@@ -126,7 +126,7 @@ def check_r_out(r_out, covered: float, sectors: int) -> None:
         raise BeyondCloudError(
             f"r_out = {r_out} mm lies beyond the tool-center cloud, which covers radius "
             f"{covered:.6f} mm in every direction (its shortest sector ends at {reach:.6f} "
-            f"mm); give --r-out {covered:.4f} or less, or leave it out to take the covered "
+            f"mm); give an r_out of {covered:.4f} or less, or leave it out to take the covered "
             "radius")
 
 

@@ -103,14 +103,14 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
-    (Taichi kernel :func:`tpkern.kernels.resample.quadratic_jets`). A plane fit's normal is off
+    (Taichi kernel :func:`tpkern.kernels.quadratic.quadratic_jets`). A plane fit's normal is off
     by O(h * curvature), worst at the cloud's edge where the neighbourhood is one-sided; the
     quadratic's by O(h^2) everywhere, edge included. Since a normal error d enters the tool
     center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
     0.007 nm on z1 b = 3 at 1E6 points. ``reach`` (N,), if given, receives each point's
     k-th neighbour distance (a tiled run checks it against its halo).
     """
-    from ..kernels import resample
+    from ..kernels import quadratic
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if not 6 <= k <= K_MAX:
@@ -125,7 +125,7 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
     jet = np.empty((points.shape[0], 6))
-    resample.quadratic_jets(points, k, *index.kernel_args(), jet)
+    quadratic.quadratic_jets(points, k, *index.kernel_args(), jet)
     if reach is not None:
         reach[:] = jet[:, 5]
     normal = np.empty_like(points)

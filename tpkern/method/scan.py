@@ -119,9 +119,9 @@ def resample_to_grid(points: np.ndarray, spacing: float, radius: float | None = 
     -------
     Cloud
         kind "grid", nodes (i h, j h) inside the disc, heights by local quadratic fits of the
-        16 nearest scan points (:mod:`tpkern.kernels.resample`).
+        16 nearest scan points (:mod:`tpkern.kernels.quadratic`).
     """
-    from ..kernels import resample
+    from ..kernels import quadratic
     from ..types import Cloud
     from .neighbours import build_cell_index
 
@@ -133,7 +133,7 @@ def resample_to_grid(points: np.ndarray, spacing: float, radius: float | None = 
     xy, grid = cartesian_disc(radius, spacing=spacing)
     index = build_cell_index(points)
     z = np.empty(len(xy))
-    resample.quadratic_heights(np.ascontiguousarray(xy), min(RESAMPLE_NEIGHBOURS, len(points)),
+    quadratic.quadratic_heights(np.ascontiguousarray(xy), min(RESAMPLE_NEIGHBOURS, len(points)),
                                points, *index.kernel_args(), z)
     return Cloud(np.column_stack([xy, z]), kind="grid", grid=grid,
                  attrs={"resampled_from": "spiral scan", "spacing_mm": spacing})

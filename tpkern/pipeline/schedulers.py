@@ -38,8 +38,8 @@ class Scheduler:
             # Taichi builds a kernel's code on the thread that first launches it and asserts
             # that it is the main one: any Dask worker thread stops the run with that assert
             raise ToolpathParameterError(
-                "--scheduler threads: Taichi compiles its kernels on the main thread only, so "
-                "tiles cannot run on Dask's threads; use --scheduler processes (the same "
+                "scheduler 'threads': Taichi compiles its kernels on the main thread only, so "
+                "tiles cannot run on Dask's threads; use the scheduler 'processes' (the same "
                 "result, bit for bit) or a Dask scheduler address")
         elif spec == "processes":
             _import_dask(spec)
@@ -49,7 +49,7 @@ class Scheduler:
                 from distributed import Client
             except ImportError:
                 raise ToolpathParameterError(
-                    f"--scheduler {spec}: a Dask cluster needs the distributed package: "
+                    f"scheduler {spec!r}: a Dask cluster needs the distributed package: "
                     "pip install 'tpkern[dask]'") from None
             if isinstance(spec, Client):
                 self.client = spec
@@ -58,7 +58,7 @@ class Scheduler:
                     self.client = Client(spec, set_as_default=False, timeout="20s")
                 except (OSError, TimeoutError) as exc:
                     raise ToolpathParameterError(
-                        f"--scheduler {spec}: no Dask scheduler answers there ({exc})") from None
+                        f"scheduler {spec!r}: no Dask scheduler answers there ({exc})") from None
                 self._owns_client = True
             info = self.client.scheduler_info()
             self.name = f"dask cluster {info.get('address', '')}".strip()
@@ -109,4 +109,4 @@ def _import_dask(spec: str) -> None:
         import dask  # noqa: F401
     except ImportError:
         raise ToolpathParameterError(
-            f"--scheduler {spec} needs dask: pip install 'tpkern[dask]'") from None
+            f"scheduler {spec!r} needs dask: pip install 'tpkern[dask]'") from None

@@ -1,4 +1,6 @@
-"""Heights at new XY positions from scattered points by local quadratic least squares.
+"""Local quadratic least-squares fits of scattered points: their jets (gradient and Hessian,
+behind quadratic-fit normals and the cut checks) and their heights at new XY positions
+(resampling a scan onto a grid).
 
 At every node the k nearest points are fitted with z = c0 + c1 u + c2 v + c3 u^2 + c4 u v
 + c5 v^2 (u, v the offsets to the node over a length scale, so the normal equations stay well
