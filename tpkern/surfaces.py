@@ -306,3 +306,140 @@ class OffAxis(Surface):
 
     def gradient(self, x, y):
         return self.parent.gradient(np.asarray(x, float) + self.dx, np.asarray(y, float) + self.dy)
+
+
+# -- non-smooth surfaces: slope kinks and steps, where the offsets of two flanks cross -----
+def lattice_centres(x, y, pitch: float, lattice: str):
+    """The lattice point nearest to each (x, y): a square lattice of ``pitch``, or a hexagonal
+    one (rows ``pitch`` apart along x, offset by half a pitch every sqrt(3)/2 pitch in y)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if lattice == "square":
+        return pitch * np.round(x / pitch), pitch * np.round(y / pitch)
+    if lattice != "hexagonal":
+        raise ValueError(f"lattice must be square or hexagonal, got {lattice!r}")
+    row = math.sqrt(3.0) / 2.0 * pitch
+    best_x, best_y, best_d = None, None, None
+    base = np.floor(y / row)
+    for dj in (0.0, 1.0):  # the two rows around y, each with its nearest column
+        j = base + dj
+        shift = 0.5 * pitch * (np.mod(j, 2.0))
+        cx = pitch * np.round((x - shift) / pitch) + shift
+        cy = j * row
+        d = (x - cx) ** 2 + (y - cy) ** 2
+        if best_d is None:
+            best_x, best_y, best_d = cx, cy, d
+        else:
+            closer = d < best_d
+            best_x = np.where(closer, cx, best_x)
+            best_y = np.where(closer, cy, best_y)
+            best_d = np.where(closer, d, best_d)
+    return best_x, best_y
+
+
+@dataclass(frozen=True)
+class LensletArray(Surface):
+    """A microlens array: spherical caps of radius ``radius`` on a square or hexagonal
+    lattice of ``pitch`` (mm), each cell the part of the plane nearest its lattice point.
+    Convex lenslets (``convex=True``) meet in concave valleys, concave ones in convex ridges:
+    a slope kink along every cell boundary. Heights are 0 at each lenslet's centre."""
+
+    pitch: float = 1.0
+    radius: float = 2.0
+    lattice: str = "square"
+    convex: bool = True
+    name = "lenslets"
+
+    def _local(self, x, y):
+        cx, cy = lattice_centres(x, y, self.pitch, self.lattice)
+        return np.asarray(x, float) - cx, np.asarray(y, float) - cy
+
+    def height(self, x, y):
+        u, v = self._local(x, y)
+        sag = self.radius - np.sqrt(self.radius ** 2 - u * u - v * v)
+        return -sag if self.convex else sag
+
+    def gradient(self, x, y):
+        u, v = self._local(x, y)
+        root = np.sqrt(self.radius ** 2 - u * u - v * v)
+        sign = -1.0 if self.convex else 1.0
+        return sign * u / root, sign * v / root
+
+
+@dataclass(frozen=True)
+class StepSurface(Surface):
+    """A plane with a straight step of ``height`` (mm) where x crosses ``at``, on a gentle
+    tilt ``slope`` in y (a diffractive or segmented part's step)."""
+
+    height_mm: float = 1e-3
+    at: float = 0.3
+    slope: float = 0.01
+    name = "step"
+
+    def height(self, x, y):
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return self.slope * y + np.where(x >= self.at, self.height_mm, 0.0)
+
+    def gradient(self, x, y):
+        x = np.asarray(x, float)
+        return np.zeros_like(x), np.full_like(x, self.slope)
+
+
+@dataclass(frozen=True)
+class KinkedSurface(Surface):
+    """Two sloped segments meeting along x = ``at``: slopes ``left`` and ``right`` in x (a
+    concave kink where right > left), plus a gentle quadratic in y."""
+
+    left: float = -0.05
+    right: float = 0.08
+    at: float = 0.2
+    curvature: float = 0.01
+    name = "kink"
+
+    def height(self, x, y):
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        d = x - self.at
+        return np.where(d < 0, self.left, self.right) * d + 0.5 * self.curvature * y * y
+
+    def gradient(self, x, y):
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return np.where(x < self.at, self.left, self.right), self.curvature * y
+
+
+@dataclass(frozen=True)
+class DefectSurface(Surface):
+    """A smooth base surface with a dig (a pit) and a particle (a bump), each a cone-capped
+    disc of the given depth/height and radius (mm): sharp edges a smooth fit cannot follow."""
+
+    base: Surface = None
+    dig_at: tuple = (1.0, 0.5)
+    dig_depth: float = 2e-3
+    dig_radius: float = 0.05
+    particle_at: tuple = (-1.5, -0.8)
+    particle_height: float = 1e-3
+    particle_radius: float = 0.03
+    name = "defects"
+
+    def _feature(self, x, y, at, amount, radius):
+        d = np.hypot(np.asarray(x, float) - at[0], np.asarray(y, float) - at[1])
+        return amount * np.clip(1.0 - d / radius, 0.0, None), d
+
+    def height(self, x, y):
+        base = self.base or CosineSurface(0.1)
+        dig, _ = self._feature(x, y, self.dig_at, self.dig_depth, self.dig_radius)
+        bump, _ = self._feature(x, y, self.particle_at, self.particle_height,
+                                self.particle_radius)
+        return base.height(x, y) - dig + bump
+
+    def gradient(self, x, y):
+        base = self.base or CosineSurface(0.1)
+        fx, fy = base.gradient(x, y)
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        for at, amount, radius, sign in ((self.dig_at, self.dig_depth, self.dig_radius, -1.0),
+                                         (self.particle_at, self.particle_height,
+                                          self.particle_radius, 1.0)):
+            dx, dy = x - at[0], y - at[1]
+            d = np.hypot(dx, dy)
+            inside = (d < radius) & (d > 0)
+            scale = np.where(inside, -sign * amount / radius / np.where(d > 0, d, 1.0), 0.0)
+            fx, fy = fx + scale * dx, fy + scale * dy
+        return fx, fy

@@ -154,7 +154,8 @@ class RunStats:
     ``neighbours``), the spiral (its points, the radius the cloud covers), how the heights were
     found (``non_delaunay_points``: linear queries settled by a local Delaunay patch;
     ``axis_contact_points`` within ``axis_zone_radius`` mm of the axis: exact contact solves),
-    seconds per step and in all; ``check``: the cut check's findings, when asked; ``tiles``:
+    seconds per step and in all; ``check``: the cut check's findings, when asked; ``folds``:
+    where the tool-center cloud crosses or tears (:mod:`tpkern.method.folds`); ``tiles``:
     a tiled run's tiles, halos, scheduler and resumed work.
     """
 
@@ -173,6 +174,7 @@ class RunStats:
     seconds: dict = field(default_factory=dict)
     seconds_total: float = 0.0
     check: Optional[dict] = None
+    folds: Optional[dict] = None
     tiles: Optional[dict] = None
 
     def as_dict(self) -> dict:

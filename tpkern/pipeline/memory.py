@@ -10,8 +10,9 @@ from ..errors import CloudGeometryError
 from ..method import Method, resolve_method
 from ..method.axis_zone import axis_zone_radius, solve_axis_zone
 from ..method.checks import check_cut
+from ..method.folds import find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
-from ..method.neighbours import check_k, typical_spacing
+from ..method.neighbours import build_cell_index, check_k, typical_spacing
 from ..method.smoothing import smooth_heights
 from ..method.spiral import spiral_points, with_r_out
 from ..progress import ProgressCallback, StepTimer
@@ -80,14 +81,10 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timer = StepTimer()
-    points, dropped, normal, findings = _surface(method, raw, tool, smooth_radius,
+    points, dropped, normal, findings, index = _surface(method, raw, tool, smooth_radius,
                                                  check or clearance_angle is not None,
                                                  clearance_angle, timer, progress)
-    with timer("tool_center"):
-        centers, kept = method.tool_centers(points, normal, tool)
-        center_points = points
-        if kept is not None and not kept.all():  # the rake angle's hole: centers that are none
-            center_points, centers = points[kept], centers[kept]
+    centers, center_points, folds = _centers(method, points, normal, tool, timer, index)
     with timer("spiral"):
         covered = covered_radius(centers, points.shape[0])
         check_r_out(spiral.r_out, covered, sector_count(points.shape[0]))
@@ -97,7 +94,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         weights = method.weights(centers, xy, covered=covered, progress=progress)
         values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
         zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
-                                              xy, values, tool, spiral)
+                                              xy, values, tool, spiral, index)
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -106,7 +103,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         non_delaunay_points=non_delaunay, axis_contact_points=zone_points,
         axis_zone_radius=zone_radius, seconds=timer.seconds,
         check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
-        seconds_total=timer.total())
+        folds=folds.as_stats(points), seconds_total=timer.total())
     return assemble_path(c, xy, values, tool, spiral, stats)
 
 
@@ -120,22 +117,37 @@ def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, cleara
         with timer("smoothing"):
             points = smooth_heights(points, smooth_radius)
     with timer("normals"):
-        normal = method.surface_normals(points, dropped=dropped, progress=progress)
+        index = build_cell_index(points)  # one cell index for normals, folds and axis zone
+        normal = method.surface_normals(points, dropped=dropped, index=index,
+                                        progress=progress)
     findings = None
     if check:
         with timer("checks"):
             findings = check_cut(points, normal, tool.radius, clearance_angle)
-    return points, dropped, normal, findings
+    return points, dropped, normal, findings, index
+
+
+def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index):
+    """The tool centers, the points that have one (a rake angle's hole has none) and where
+    the tool-center cloud folds or tears."""
+    with timer("tool_center"):
+        centers, kept = method.tool_centers(points, normal, tool)
+    with timer("folds"):
+        folds = find_folds(points, normal, centers if kept is None
+                           else np.where(kept[:, None], centers, np.nan), tool, index=index)
+    if kept is not None and not kept.all():
+        return centers[kept], points[kept], folds
+    return centers, points, folds
 
 
 def _axis_zone(method: Method, points, normal, centers, center_points, xy, values, tool,
-               spiral) -> tuple[int, float]:
+               spiral, index) -> tuple[int, float]:
     """The exact contact solve near the axis, in place in ``values``; its points and radius."""
     if not method.solves_axis_zone:
         return 0, 0.0
     start = axis_zone_radius(points, centers, tool, center_points)
     zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
-                           typical_spacing(points), spiral.r_out)
+                           typical_spacing(points), spiral.r_out, index=index)
     values[zone.rows] = zone.values
     return int(zone.rows.size), zone.radius
 

@@ -152,6 +152,7 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
     from ..io.files import open_cloud, write_toolpath
     from ..io.nc import check_strict, execution_report, write_program
+    from ..method.folds import fold_messages
     from .memory import generate_toolpath
 
     with timer("read"):
@@ -165,7 +166,7 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
                                  smooth_radius=job.smooth_radius, progress=progress)
 
     path, options = path_within_tolerance(job, writer, generate)
-    findings = (path.stats.check or {}).get("messages", [])
+    findings = (path.stats.check or {}).get("messages", []) + fold_messages(path.stats.folds)
     if job.strict and findings:
         raise CutCheckError("; ".join(findings) + " (strict: nothing written)")
     execution = None

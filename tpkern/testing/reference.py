@@ -385,3 +385,22 @@ def cut_heights_numpy(xy: np.ndarray, c: np.ndarray, X: np.ndarray, z: np.ndarra
         bottom[reach] = z_at[reach] - np.sqrt(tool_radius ** 2 - d[reach] ** 2)
         lowest[inside] = np.minimum(lowest[inside], bottom)
     return lowest
+
+
+# -- folds --------------------------------------------------------------------------------
+def fold_flags_numpy(points, normals, centers, tool_radius, rake_angle, neighbours,
+                     tear_ratio=3.0):
+    """Twin of the fold kernel, given each point's neighbours (itself included): 1 crossed,
+    2 torn, 0 neither or left out near the axis (see :mod:`tpkern.kernels.folds`)."""
+    i = np.arange(len(points))[:, None]
+    dw = points[neighbours, :2] - points[:, None, :2]
+    dv = centers[neighbours, :2] - centers[:, None, :2]
+    other = (neighbours != i) & np.isfinite(dv[..., 0]) & np.isfinite(centers[:, None, 0])
+    with np.errstate(invalid="ignore"):
+        crossed = (other & ((dv * dw).sum(-1) < 0)).any(1)
+        torn = (other & ((dv ** 2).sum(-1) > tear_ratio ** 2 * (dw ** 2).sum(-1))).any(1)
+    reach = np.sqrt((dw[:, -1] ** 2).sum(-1))
+    slope = np.hypot(normals[:, 0], normals[:, 1]) / normals[:, 2]
+    near = tool_radius * (abs(np.sin(np.radians(rake_angle))) + slope) + 2 * reach
+    away = np.hypot(points[:, 0], points[:, 1]) >= near
+    return (crossed & away).astype(int) + 2 * (torn & away).astype(int)

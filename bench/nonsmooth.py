@@ -1,0 +1,82 @@
+"""Non-smooth surfaces: the path against the exact no-gouge envelope of the analytic surface.
+
+For lenslet arrays (square and hexagonal, convex and concave), a 1 um step, two segments
+meeting at a slope kink and a smooth surface with a dig and a particle, each sampled on a
+Cartesian grid of N points in the seed's 12 mm disc, the default path (high-order) is compared
+with the envelope of the analytic surface (tpkern.testing.reference.exact_envelope_height: the
+nose scanned over its whole lower half and the best maxima refined), at every k-th spiral
+point. Gouge: the path below the envelope (the tool cuts into the neighbouring flank); excess:
+above it (material stays). Both in nm.
+
+    python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def cases():
+    from tpkern.surfaces import (
+        CosineSurface,
+        DefectSurface,
+        KinkedSurface,
+        LensletArray,
+        StepSurface,
+    )
+
+    return {
+        "lenslets-square-convex": LensletArray(1.0, 2.0, "square", True),
+        "lenslets-square-concave": LensletArray(1.0, 2.0, "square", False),
+        "lenslets-hex-convex": LensletArray(1.0, 2.0, "hexagonal", True),
+        "lenslets-hex-concave": LensletArray(1.0, 2.0, "hexagonal", False),
+        "step-1um": StepSurface(1e-3, 0.3, 0.01),
+        "kink": KinkedSurface(-0.05, 0.08, 0.2, 0.01),
+        "dig-and-particle": DefectSurface(CosineSurface(0.1)),
+    }
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=float, default=1e6)
+    parser.add_argument("--every", type=int, default=10, help="compare every k-th spiral point")
+    parser.add_argument("--tool-radius", type=float, default=0.5)
+    parser.add_argument("--rake", type=float, nargs="+", default=[0.0])
+    parser.add_argument("--cases", nargs="+", default=None)
+    args = parser.parse_args()
+
+    import tpkern
+    from tpkern.sampling import cartesian_disc
+    from tpkern.testing.reference import exact_envelope_height
+
+    tpkern.init("cpu")
+    xy, _ = cartesian_disc(6.0, n_points=args.points * 0.25)  # the seed's h in a 6 mm disc
+    h = float(np.sqrt(np.pi * 36.0 / len(xy)))
+    print(f"# {len(xy):,} grid points, h = {h * 1e3:.2f} um, r_T {args.tool_radius} mm, "
+          f"feed 0.01 mm/rev, 1 deg, r_out 5 mm; every {args.every}th spiral point compared")
+    print("| case | rake | gouge max nm | excess max nm | > 1 nm | NaN | path s |")
+    print("|---|---|---|---|---|---|---|")
+    for name, surface in cases().items():
+        if args.cases and name not in args.cases:
+            continue
+        cloud = surface.sample(xy)
+        for rake in args.rake:
+            tool = tpkern.Tool(args.tool_radius, rake)
+            t = time.perf_counter()
+            path = tpkern.generate_toolpath(cloud, tool=tool,
+                                            spiral=tpkern.Spiral(r_out=5.0, feed=0.01))
+            seconds = time.perf_counter() - t
+            pick = slice(None, None, args.every)
+            exact = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
+                                          tool.radius, rake)
+            diff = (path.z[pick] - exact) * 1e6
+            nan = int(np.isnan(path.z).sum())
+            print(f"| {name} | {rake:g} | {max(-np.nanmin(diff), 0):.4g} | "
+                  f"{max(np.nanmax(diff), 0):.4g} | {100 * np.mean(np.abs(diff) > 1):.1f} % | "
+                  f"{nan} | {seconds:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

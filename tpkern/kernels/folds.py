@@ -1,0 +1,51 @@
+"""Where the tool-center cloud crosses or tears: each point against its k nearest in XY.
+
+For point i and each neighbour j (from the spatial hash of :mod:`.hashgrid`), with w the
+surface points and v their tool centers, both in XY: crossed when (v_j - v_i) . (w_j - w_i)
+< 0 (the centers swapped sides: the cloud folds), torn when |v_j - v_i|^2 > ratio^2
+|w_j - w_i|^2 (the centers spread apart: the nose rolls over an edge the cloud does not
+sample). Points without a center (NaN) and points within r_T (|sin beta| + slope) + 2
+neighbour distances of the axis are left out. NumPy twin:
+:func:`tpkern.testing.reference.fold_flags_numpy`.
+"""
+import taichi as ti
+
+from .hashgrid import nearest_neighbours
+
+
+@ti.kernel
+def fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+               cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+               tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64,
+               flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """flags[i]: 1 crossed, 2 torn, 3 both, 0 neither (or left out)."""
+    for i in range(point_xyz.shape[0]):
+        px = point_xyz[i, 0]
+        py = point_xyz[i, 1]
+        vx = center_xyz[i, 0]
+        vy = center_xyz[i, 1]
+        idx, d2, n = nearest_neighbours(px, py, k, cell_xy, cell_start, cell_point,
+                                        origin_x, origin_y, cell_size, nx, ny)
+        result = 0
+        if not ti.math.isnan(vx):
+            for m in range(n):
+                j = idx[m]
+                wx = point_xyz[j, 0] - px
+                wy = point_xyz[j, 1] - py
+                dx = center_xyz[j, 0] - vx
+                dy = center_xyz[j, 1] - vy
+                if j != i and not ti.math.isnan(dx):
+                    if dx * wx + dy * wy < 0.0:
+                        result |= 1
+                    if dx * dx + dy * dy > tear_ratio * tear_ratio * (wx * wx + wy * wy):
+                        result |= 2
+            slope = ti.sqrt(normal_xyz[i, 0] ** 2 + normal_xyz[i, 1] ** 2) / normal_xyz[i, 2]
+            near = tool_radius * (ti.abs(sin_rake) + slope) + 2.0 * ti.sqrt(d2[n - 1])
+            if px * px + py * py < near * near:
+                result = 0
+        flags[i] = result
