@@ -136,3 +136,26 @@ def test_fold_kernel_matches_its_numpy_twin(rake):
     twin = fold_flags_numpy(points, normals, centers, 0.5, rake, neighbours)
     assert folds.any.sum() > 100
     assert np.array_equal(folds.crossed.astype(int) + 2 * folds.torn.astype(int), twin)
+
+
+def test_a_fit_across_a_kink_is_no_contact_solve():
+    """The exact solve's degree-4 fit reports its RMS residual: nm-free on a smooth surface,
+    micrometres where its points straddle a step; the global solve then gives no answer."""
+    from tpkern.method.axis_zone import MAX_FIT_RESIDUAL_MM
+    from tpkern.method.contact import contact_heights_kernel, global_contact_heights
+
+    xy, _ = cartesian_disc(1.0, spacing=H)
+    tool = tpkern.Tool(0.5)
+    query = np.array([[0.3, 0.05], [-0.4, 0.2]])  # near the step at x = 0.3, and far from it
+    guess = np.column_stack([query, np.zeros(2)])
+    for surface, expected in ((Sphere(3.0), [False, False]), (StepSurface(), [True, False])):
+        points = surface.sample(xy)
+        rms = np.empty(2)
+        contact_heights_kernel(points, query, tool, guess, refits=0, residual=rms)
+        assert list(rms > MAX_FIT_RESIDUAL_MM) == expected
+        if not any(expected):
+            assert rms.max() < 1e-9  # 0.001 nm: a smooth surface's fit explains its points
+    normals = resolve_method("high-order").surface_normals(StepSurface().sample(xy))
+    z, _ = global_contact_heights(StepSurface().sample(xy), normals, np.array([[0.3, 0.0]]),
+                                  tool, max_residual=0.0)
+    assert np.isnan(z).all()  # nothing answers when no fit may leave a residual

@@ -71,7 +71,10 @@ def degree4_fit(point_xyz: ti.template(), neighbour: ti.template(), q, k, cx, cy
         for i in range(c + 1, TERMS):
             s -= d[c, i] * coef[i]
         coef[c] = s / diag[c]
-    return coef
+    rest = 0.0  # the residual: (Q^T b)[15:] is what no coefficient explains
+    for i in range(TERMS, k):
+        rest += b[i] * b[i]
+    return coef, ti.sqrt(rest / k)
 
 
 @ti.func
@@ -134,7 +137,8 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    tool_radius: ti.f64, rake_angle_rad: ti.f64, golden_steps: ti.i32,
                    out_phi: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                   out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+                   out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   out_residual: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     k = neighbour.shape[1]
     sin_b = ti.sin(rake_angle_rad)
     cos_b = ti.cos(rake_angle_rad)
@@ -143,7 +147,8 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         cx = fit_centre[q, 0]
         cy = fit_centre[q, 1]
         z0 = point_xyz[neighbour[q, 0], 2]
-        coef = degree4_fit(point_xyz, neighbour, q, k, cx, cy, scale, z0)
+        coef, residual = degree4_fit(point_xyz, neighbour, q, k, cx, cy, scale, z0)
+        out_residual[q] = residual
         px = query_xy[q, 0]
         py = query_xy[q, 1]
         theta = 0.0

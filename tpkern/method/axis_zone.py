@@ -24,6 +24,7 @@ from .neighbours import build_cell_index, typical_spacing
 AXIS_ZONE_SPACINGS = 12.0    # margin of the axis zone's contact solve, spacings
 AXIS_TOLERANCE_MM = 1e-8     # ... sized so the cubic fit outside it errs by < ~0.01 nm
 AXIS_FIT_POINTS = 12         # points of the quadratic that gives the slope on the axis
+MAX_FIT_RESIDUAL_MM = 50e-6  # an exact solve whose degree-4 fit leaves more straddles a kink
 
 
 ZONE_TOLERANCE_NM = 0.02   # the cubic fit may differ from the exact solve by this much
@@ -83,7 +84,8 @@ def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing:
             exact = solve(ring)
             # the two estimates' own noise (the fit's along the path, the solve's along the
             # ring's points): their difference spreads by the root sum of squares
-            noise = np.hypot(path_noise_nm(z_fit[members]), path_noise_nm(exact)) * 1e-6
+            noise = np.hypot(path_noise_nm(z_fit[members]),
+                             path_noise_nm(exact[np.isfinite(exact)])) * 1e-6
             threshold = max(ZONE_TOLERANCE_NM * 1e-6, ZONE_NOISE_FACTOR * noise)
             bad = np.abs(exact - z_fit[ring]) > threshold
         if bad.any():
@@ -159,7 +161,11 @@ def solve_axis_zone(surface: np.ndarray, normals: np.ndarray, xy: np.ndarray,
                     *, index=None, lock=None) -> AxisZone:
     """Grow the zone from ``start`` (mm) over the spiral points ``xy`` (path order, their
     interpolated heights ``z_fit``) and solve the points inside it exactly on ``surface``
-    with its ``normals``. ``lock`` guards the kernel calls (a tiled run's threads)."""
+    with its ``normals``. ``lock`` guards the kernel calls (a tiled run's threads).
+
+    A solve whose local fit straddles a slope kink or a step (RMS residual above
+    MAX_FIT_RESIDUAL_MM) answers nothing: it neither grows the zone nor replaces the
+    interpolation (a smooth surface's fits stay far below it, noise included)."""
     lock = lock or contextlib.nullcontext()
     with lock:
         index = index or build_cell_index(surface)
@@ -167,7 +173,7 @@ def solve_axis_zone(surface: np.ndarray, normals: np.ndarray, xy: np.ndarray,
     def solve(query):
         with lock:
             return global_contact_heights(surface, normals, query, tool, index=index,
-                                          spacing=spacing)
+                                          spacing=spacing, max_residual=MAX_FIT_RESIDUAL_MM)
 
     rho = np.hypot(xy[:, 0], xy[:, 1])
     solved = SolvedRows(solve, xy)
@@ -176,4 +182,5 @@ def solve_axis_zone(surface: np.ndarray, normals: np.ndarray, xy: np.ndarray,
     values = np.empty((rows.size, 4))
     if rows.size:
         values[:, 0], values[:, 1:] = solved(rows)
-    return AxisZone(rows, values, radius, reach)
+    answered = np.isfinite(values[:, 0])
+    return AxisZone(rows[answered], values[answered], radius, reach)

@@ -41,11 +41,14 @@ def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarra
 
 
 def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
-                           contact_guess: np.ndarray, index=None,
-                           refits: int = 2) -> tuple[np.ndarray, np.ndarray]:
+                           contact_guess: np.ndarray, index=None, refits: int = 2,
+                           residual: Optional[np.ndarray] = None
+                           ) -> tuple[np.ndarray, np.ndarray]:
     """The exact contact solve (:func:`tpkern.testing.reference.contact_heights_numpy`)
     with a contact estimate, the fits and searches in the Taichi
-    kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin)."""
+    kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin).
+    ``residual`` (M,), if given, receives the RMS residual of the last fit, mm: large where
+    the fit's points straddle a slope kink or a step, and the fit is no surface at all."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
     index = index or build_cell_index(points)
@@ -58,6 +61,7 @@ def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     centre = np.ascontiguousarray(contact_guess[:, :2], dtype=np.float64)
     radial = np.clip(np.einsum("ij,ij->i", centre - query_xy, uu) / r, -1.0, 1.0)
     phi = -np.arccos(radial)
+    rms = np.empty(m) if residual is None else residual
     for attempt in range(refits + 1):
         idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centre, index=index)
         half = np.maximum(WINDOW_SCALES * (dist[:, -1] + 1e-300) / r, 0.02)
@@ -65,15 +69,16 @@ def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
         contact_kernels.fit_and_search(points, idx, dist, centre, query_xy,
                                        np.ascontiguousarray(phi), half, float(r), beta,
                                        24 if attempt == refits else 12, out_phi, heights,
-                                       contact)
+                                       contact, rms)
         phi = out_phi
         centre = np.ascontiguousarray(contact[:, :2])
     return heights, contact
 
 
 def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np.ndarray,
-                           tool: Tool, index=None,
-                           spacing: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+                           tool: Tool, index=None, spacing: Optional[float] = None,
+                           max_residual: Optional[float] = None
+                           ) -> tuple[np.ndarray, np.ndarray]:
     """Tool-center heights at ``query_xy`` by the **global** contact over the whole nose.
 
     The lower half of the nose circle (in the rake plane of C = -theta(p)) is scanned at
@@ -82,7 +87,10 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
     CANDIDATES best local maxima of that scan (distinct ones: a sloped surface can touch
     both ends of the nose) are each refined by :func:`contact_heights_kernel` on degree-4
     fits centred there, and the highest wins: the tool may not dip below the surface anywhere
-    along its edge, so a local search that starts at the wrong end would gouge.
+    along its edge, so a local search that starts at the wrong end would gouge. With
+    ``max_residual`` (mm) a candidate whose fit leaves a larger RMS residual (its points
+    straddle a slope kink or a step) is no answer; where no candidate is left the height and
+    contact are NaN.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
@@ -126,9 +134,15 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
             continue
         guess = np.column_stack([guesses[c, which], np.zeros(which.size)])
         # one refit: the scan's guess lies within a sample of the contact already
+        rms = np.empty(which.size)
         z, contact = contact_heights_kernel(points, query_xy[which], tool, guess, index=index,
-                                            refits=GLOBAL_REFITS)
+                                            refits=GLOBAL_REFITS, residual=rms)
         better = z > best_z[which]
+        if max_residual is not None:
+            better &= rms <= max_residual
         best_z[which[better]] = z[better]
         best_contact[which[better]] = contact[better]
+    unanswered = ~np.isfinite(best_z)
+    best_z[unanswered] = np.nan
+    best_contact[unanswered] = np.nan
     return best_z, best_contact
