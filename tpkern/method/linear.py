@@ -89,12 +89,17 @@ def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
         triangle[lost] = 0
         weight[lost] = np.nan
     elif lost.size:
-        rho = np.hypot(query_xy[lost, 0], query_xy[lost, 1])
-        raise BeyondCloudError(
-            f"{lost.size} spiral point(s) lie outside the tool-center cloud, the first at "
-            f"radius {rho[0]:.6f} mm (largest {rho.max():.6f} mm); the cloud covers radius "
-            f"{covered_radius(centers):.6f} mm")
+        raise_beyond_cloud(query_xy[lost], covered_radius(centers))
     return LinearWeights(triangle, weight, status, reach)
+
+
+def raise_beyond_cloud(lost_xy: np.ndarray, covered: float, where: str = "") -> None:
+    """The error for spiral points outside the tool-center cloud (``where``: " of tile N")."""
+    rho = np.hypot(lost_xy[:, 0], lost_xy[:, 1])
+    raise BeyondCloudError(
+        f"{len(lost_xy)} spiral point(s){where} lie outside the tool-center cloud, the first at "
+        f"radius {rho[0]:.6f} mm (largest {rho.max():.6f} mm); the cloud covers radius "
+        f"{covered:.6f} mm")
 
 
 def covered_radius(centers: np.ndarray, points_for_sectors: Optional[int] = None) -> float:

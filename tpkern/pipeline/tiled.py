@@ -38,12 +38,12 @@ from typing import Optional
 import numpy as np
 
 from .. import runtime
-from ..errors import BeyondCloudError, HaloError, ToolpathParameterError
+from ..errors import HaloError, ToolpathParameterError
 from ..io.chunked import Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
-from ..method.linear import check_r_out, radius_from_sectors, sector_count
+from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
 from ..method.spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
@@ -262,11 +262,7 @@ def _check_reach(job, tile, xy, weights, window, shift: float, covered: float) -
     """Every spiral point inside the cloud, and its answer inside the tile's window."""
     lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
     if lost.size:
-        rho = np.hypot(xy[lost, 0], xy[lost, 1])
-        raise BeyondCloudError(
-            f"{lost.size} spiral point(s) of tile {tile.number} lie outside the tool-center "
-            f"cloud, the first at radius {rho[0]:.6f} mm; the cloud covers radius "
-            f"{covered:.6f} mm")
+        raise_beyond_cloud(xy[lost], covered, f" of tile {tile.number}")
     room = window.inside_distance(xy)
     short = np.flatnonzero(weights.reach + shift >= room)
     if short.size:
