@@ -159,3 +159,26 @@ def test_a_fit_across_a_kink_is_no_contact_solve():
     z, _ = global_contact_heights(StepSurface().sample(xy), normals, np.array([[0.3, 0.0]]),
                                   tool, max_residual=0.0)
     assert np.isnan(z).all()  # nothing answers when no fit may leave a residual
+
+
+def test_valleys_between_convex_lenslets_take_the_exact_solve(monkeypatch):
+    """Where the interpolation mixes crossed tool centers, the exact global contact solve
+    (fits kept on one flank, the search within its fit's points) answers: over a hexagonal
+    array of convex lenslets the spiral points more than 1 nm off the envelope fall from
+    31 % to 6 % (the rest lie where the nose meets a kink's own neighbourhood)."""
+    import tpkern.pipeline.memory as memory
+
+    xy, _ = cartesian_disc(2.0, spacing=H)
+    surface = LensletArray(1.0, 2.0, "hexagonal", True)
+
+    def off_by_more_than_1nm():
+        path = tpkern.generate_toolpath(surface.sample(xy), tool=tpkern.Tool(0.5),
+                                        spiral=tpkern.Spiral(r_out=1.2, feed=0.02))
+        query = np.column_stack([path.x, path.y])[::3]
+        error = np.abs(path.z[::3] - exact_envelope_height(surface, query, 0.5)) * 1e6
+        return float((error > 1.0).mean()), path.stats.folds["exact_spiral_points"]
+
+    with_solve, solved = off_by_more_than_1nm()
+    monkeypatch.setattr(memory, "_fold_band", lambda *args, **kwargs: 0)
+    without, _ = off_by_more_than_1nm()
+    assert solved > 1000 and with_solve < 0.1 < 0.25 < without

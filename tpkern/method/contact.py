@@ -42,8 +42,8 @@ def nose_frame(query_xy: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarra
 
 def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
                            contact_guess: np.ndarray, index=None, refits: int = 2,
-                           residual: Optional[np.ndarray] = None
-                           ) -> tuple[np.ndarray, np.ndarray]:
+                           residual: Optional[np.ndarray] = None,
+                           window: float = WINDOW_SCALES) -> tuple[np.ndarray, np.ndarray]:
     """The exact contact solve (:func:`tpkern.testing.reference.contact_heights_numpy`)
     with a contact estimate, the fits and searches in the Taichi
     kernel :func:`tpkern.kernels.contact.fit_and_search` (the NumPy function is its twin).
@@ -64,7 +64,7 @@ def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
     rms = np.empty(m) if residual is None else residual
     for attempt in range(refits + 1):
         idx, dist = nearest_neighbours(points, FIT_NEIGHBOURS, query=centre, index=index)
-        half = np.maximum(WINDOW_SCALES * (dist[:, -1] + 1e-300) / r, 0.02)
+        half = np.maximum(window * (dist[:, -1] + 1e-300) / r, 0.02)
         out_phi = np.empty(m)
         contact_kernels.fit_and_search(points, idx, dist, centre, query_xy,
                                        np.ascontiguousarray(phi), half, float(r), beta,
@@ -77,8 +77,8 @@ def contact_heights_kernel(points: np.ndarray, query_xy: np.ndarray, tool: Tool,
 
 def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np.ndarray,
                            tool: Tool, index=None, spacing: Optional[float] = None,
-                           max_residual: Optional[float] = None
-                           ) -> tuple[np.ndarray, np.ndarray]:
+                           max_residual: Optional[float] = None,
+                           window: float = WINDOW_SCALES) -> tuple[np.ndarray, np.ndarray]:
     """Tool-center heights at ``query_xy`` by the **global** contact over the whole nose.
 
     The lower half of the nose circle (in the rake plane of C = -theta(p)) is scanned at
@@ -136,7 +136,7 @@ def global_contact_heights(points: np.ndarray, normals: np.ndarray, query_xy: np
         # one refit: the scan's guess lies within a sample of the contact already
         rms = np.empty(which.size)
         z, contact = contact_heights_kernel(points, query_xy[which], tool, guess, index=index,
-                                            refits=GLOBAL_REFITS, residual=rms)
+                                            refits=GLOBAL_REFITS, residual=rms, window=window)
         better = z > best_z[which]
         if max_residual is not None:
             better &= rms <= max_residual

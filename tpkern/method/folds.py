@@ -29,13 +29,16 @@ FOLD_NEIGHBOURS = 9   # the point and its 8 neighbours on a grid
 TEAR_RATIO = 3.0      # tool centers this many times farther apart than their points: a tear
 
 
-@dataclass(frozen=True)
+@dataclass
 class Folds:
     """Points whose tool centers cross a neighbour's (``crossed``) or tear from it (``torn``),
-    as boolean masks over the cloud."""
+    as boolean masks over the cloud; ``kept``: which points have a tool center (None: all);
+    ``band_points``: spiral points whose height the exact solve gave instead."""
 
     crossed: np.ndarray
     torn: np.ndarray
+    kept: Optional[np.ndarray] = None
+    band_points: int = 0
 
     @property
     def any(self) -> np.ndarray:
@@ -46,7 +49,7 @@ class Folds:
         where = np.flatnonzero(self.any)
         first = points[where[0], :2].tolist() if where.size else None
         return {"crossed_points": int(self.crossed.sum()), "torn_points": int(self.torn.sum()),
-                "first_xy_mm": first}
+                "first_xy_mm": first, "exact_spiral_points": self.band_points}
 
 
 def fold_messages(stats: Optional[dict]) -> list[str]:

@@ -115,6 +115,11 @@ class Method:
         return linear_weights(centers, xy, index=index, outside="nan",
                               patch_spacing=tile_spacing)
 
+    def sources(self, weights) -> np.ndarray:
+        """The tool centers each spiral point's height is made of (M, k): the cubic fit's
+        neighbours, or the Delaunay triangle's corners."""
+        return weights.index if self.fits else weights.triangle
+
     def heights(self, weights, centers: np.ndarray, surface: np.ndarray, xy: np.ndarray,
                 tool: Tool) -> tuple[np.ndarray, int]:
         """Rows (z, cx, cy, cz) of the spiral points and how many were not settled in a
