@@ -78,3 +78,17 @@ def test_ruff_is_clean():
         pytest.skip("ruff is not installed (pip install '.[test]')")
     result = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout[-3000:]
+
+
+def test_the_cli_choices_are_the_librarys():
+    """The command line's enum choices are written out for typer; they must stay the lists
+    the library checks (a value the CLI offers and the library refuses is a bug)."""
+    from tpkern.controller.trajectory import PRECOMPENSATIONS
+    from tpkern.correction.form_error import FILTERS
+    from tpkern.dialects import Z_REFERENCES
+    from tpkern.runtime import ARCHS
+    from tpkern_cli.options import Arch, FilterKind, Precompensation, ZReference
+
+    for choices, library in ((Arch, ARCHS), (Precompensation, PRECOMPENSATIONS),
+                             (FilterKind, FILTERS), (ZReference, Z_REFERENCES)):
+        assert tuple(c.value for c in choices) == library, choices

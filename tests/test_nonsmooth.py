@@ -182,3 +182,25 @@ def test_valleys_between_convex_lenslets_take_the_exact_solve(monkeypatch):
     monkeypatch.setattr(memory, "_fold_band", lambda *args, **kwargs: 0)
     without, _ = off_by_more_than_1nm()
     assert solved > 1000 and with_solve < 0.1 < 0.25 < without
+
+
+def test_the_fit_residual_is_numpy_lstsq_s():
+    """The contact kernel's RMS residual against numpy.linalg.lstsq of the same degree-4
+    design: its 28 nearest points around the guess, offsets over the 28th distance."""
+    from tpkern.method.contact import FIT_NEIGHBOURS, contact_heights_kernel
+
+    xy, _ = cartesian_disc(1.0, spacing=H)
+    points = StepSurface().sample(xy)
+    query = np.array([[0.3, 0.05], [-0.4, 0.2], [0.31, -0.3]])
+    rms = np.empty(3)
+    contact_heights_kernel(points, query, tpkern.Tool(0.5), np.column_stack([query, [0] * 3]),
+                           refits=0, residual=rms)
+    idx, dist = tpkern.nearest_neighbours(points, FIT_NEIGHBOURS, query=query)
+    for q in range(3):
+        near = points[idx[q]]
+        u, v = ((near[:, :2] - query[q]) / dist[q, -1]).T
+        design = np.column_stack([u ** i * v ** (d - i) for d in range(5)
+                                  for i in range(d, -1, -1)])
+        fit = np.linalg.lstsq(design, near[:, 2] - near[0, 2], rcond=None)[0]
+        twin = np.sqrt(np.mean((design @ fit - (near[:, 2] - near[0, 2])) ** 2))
+        assert abs(rms[q] - twin) < 1e-12 + 1e-9 * twin

@@ -423,3 +423,25 @@ def test_chunked_ingest_names_a_bad_line(tmp_path):
     with pytest.raises(CloudFormatError, match="line 32"):
         ingest_chunked(tmp_path / "bad.xyz", tmp_path / "bad.zarr")
     assert not (tmp_path / "bad.zarr").exists()
+
+
+def test_a_probe_scan_goes_to_a_chunked_store_through_its_source(tmp_path):
+    """The chunked ingest used to read any .csv as x y z itself: a probe's rho,theta,z scan
+    (as the probe writes it, with its header) came out as nonsense points. It now picks the
+    reader as every command does: the source that recognises the file."""
+    from tpkern.io.files import read_cloud
+    from tpkern.io.ingest import ingest_chunked
+    from tpkern.sampling import spiral_scan
+    from tpkern_plugins.sources.spiral_probe import SpiralProbeSource
+
+    xy = spiral_scan(1.0, 0.02, 0.02)
+    rho, theta = np.hypot(*xy.T), np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
+    path = tmp_path / "scan.csv"
+    np.savetxt(path, np.column_stack([rho, theta, 0.01 * rho ** 2]), delimiter=",",
+               header="rho,theta,z", comments="", fmt="%.17g")
+    done = ingest_chunked(path, tmp_path / "scan.zarr", bin_points=500)
+    stored = read_cloud(tmp_path / "scan.zarr").points
+    expected = SpiralProbeSource().open(path).points
+    assert done["layout"] == "binned" and done["points"] == len(expected)
+    order = np.lexsort(stored.T[::-1])
+    assert np.array_equal(stored[order], expected[np.lexsort(expected.T[::-1])])

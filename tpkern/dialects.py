@@ -13,6 +13,7 @@ import numpy as np
 
 from .types import PathSummary, ToolPath
 
+Z_REFERENCES = ("tip", "center")  # the program's Z: the tool tip or the nose center
 
 @dataclass(frozen=True)
 class NCOptions:
@@ -62,7 +63,7 @@ class NCOptions:
             raise ToolpathParameterError(f"decimals must lie in 3...9, got {self.decimals}")
         if self.x_sign not in (1, -1) or self.c_sign not in (1, -1):
             raise ToolpathParameterError("x_sign and c_sign must be +1 or -1")
-        if self.z_reference not in ("tip", "center"):
+        if self.z_reference not in Z_REFERENCES:
             raise ToolpathParameterError(
                 f"z_reference must be 'tip' or 'center', got {self.z_reference!r}")
         if not self.spindle_rpm > 0:

@@ -306,7 +306,7 @@ def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
     path = Path(path)
     given = {k: v for k, v in options.items() if v is not None}
     if not path.exists() and not source:
-        return read_cloud(path)  # its error names the file
+        raise CloudFormatError(f"{path}: no such file")
     reader = get_registry().select_source(path, source,
                                           own_suffixes=() if given else CLOUD_SUFFIXES)
     if reader is None:

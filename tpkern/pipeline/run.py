@@ -14,12 +14,11 @@ from typing import Optional, Union
 
 from ..dialects import NCDialect, NCOptions
 from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError
+from ..io.files import TOOLPATH_SUFFIXES
 from ..io.placement import Placement, describe
 from ..method import Method
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, Spiral, Tool, ToolPath
-
-TOOLPATH_SUFFIXES = (".csv", ".zarr")
 
 
 @dataclass(frozen=True)

@@ -243,7 +243,8 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     results, non_delaunay = [], 0
     batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
     for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
-        near = near or CentersWindow.read(cloud, job, tile, halo)
+        if near is None:
+            near = CentersWindow.read(cloud, job, tile, halo)
         with KERNEL_LOCK:
             weights = job.method.weights(near.centers, xy, covered=covered, index=near.cells,
                                          tile_spacing=job.spacing)
