@@ -404,3 +404,114 @@ def fold_flags_numpy(points, normals, centers, tool_radius, rake_angle, neighbou
     near = tool_radius * (abs(np.sin(np.radians(rake_angle))) + slope) + 2 * reach
     away = np.hypot(points[:, 0], points[:, 1]) >= near
     return (crossed & away).astype(int) + 2 * (torn & away).astype(int)
+
+
+# -- the envelope over flank fits ---------------------------------------------------------
+_DEBUG = False
+CUBIC_POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
+
+
+def flank_jets_numpy(points: np.ndarray, neighbours: np.ndarray):
+    """Twin of :func:`tpkern.kernels.envelope.flank_jets`, given each point's k nearest
+    (itself first): the cubic least-squares fit of z - z_i in (dx, dy) by numpy.linalg.lstsq
+    (coefficients in mm, in CUBIC_POWERS order) and its RMS residual."""
+    jets = np.empty((len(points), len(CUBIC_POWERS)))
+    residual = np.empty(len(points))
+    for i, near in enumerate(neighbours):
+        d = points[near] - points[i]
+        scale = np.hypot(d[:, 0], d[:, 1]).max()
+        design = np.column_stack([(d[:, 0] / scale) ** a * (d[:, 1] / scale) ** b
+                                  for a, b in CUBIC_POWERS])
+        coef, *_ = np.linalg.lstsq(design, d[:, 2], rcond=None)
+        residual[i] = np.sqrt(np.mean((design @ coef - d[:, 2]) ** 2))
+        jets[i] = coef / scale ** np.array([a + b for a, b in CUBIC_POWERS])
+    return jets, residual
+
+
+def envelope_heights_numpy(smooth: np.ndarray, jets: np.ndarray, query_xy: np.ndarray,
+                           tool: Tool, samples: int, window: int, switch_tol: float):
+    """Twin of :func:`tpkern.kernels.envelope.envelope_heights` (one query at a time, the
+    nearest smooth point by brute force, golden sections and bisections replaced by a fine
+    bounded scipy search): heights, contacts (M, 3), kinds, switch counts."""
+    from scipy.optimize import brentq, minimize_scalar
+
+    r, beta = tool.radius, np.radians(tool.rake_angle)
+
+    def fit(s, x, y):
+        dx, dy = x - smooth[s, 0], y - smooth[s, 1]
+        return smooth[s, 2] + sum(c * dx ** a * dy ** b
+                                  for c, (a, b) in zip(jets[s], CUBIC_POWERS))
+
+    out = np.empty(len(query_xy)), np.empty((len(query_xy), 3)), [], []
+    phis = np.linspace(-np.pi, 0.0, samples)
+    dphi = phis[1] - phis[0]
+    for q, p in enumerate(query_xy):
+        t = np.arctan2(p[1], p[0]) if p.any() else 0.0
+        u = np.array([np.cos(t), np.sin(t)])
+        e = np.sin(beta) * np.array([-np.sin(t), np.cos(t)])
+
+        def at(phi):
+            return p + r * (np.cos(phi) * u + np.sin(phi) * e)
+
+        def g(s, phi):
+            x, y = at(phi)
+            return fit(s, x, y) - r * np.sin(phi) * np.cos(beta)
+
+        arc = np.array([at(f) for f in phis])
+        near = ((arc[:, None, :] - smooth[None, :, :2]) ** 2).sum(-1).argmin(1)
+        switches = [j for j in range(1, samples) if near[j] != near[j - 1]
+                    and abs(fit(near[j - 1], *arc[j]) - fit(near[j], *arc[j])) > switch_tol]
+        inside = np.zeros(samples, bool)
+        for j in switches:
+            inside[max(j - 1 - window, 0):j + window + 1] = True
+        # candidates: (g, phi, source, kind, lo, hi)
+        cands = [(g(near[j], phis[j]), phis[j], near[j], 0, max(phis[j] - dphi, -np.pi),
+                  min(phis[j] + dphi, 0.0)) for j in range(samples) if not inside[j]]
+        for j in switches:
+            a, b = near[j - 1], near[j]
+            lo = max(-np.pi + (j - 1 - window) * dphi, -np.pi)
+            hi = min(-np.pi + (j + window) * dphi, 0.0)
+            grid = np.linspace(lo, hi, 17)
+            d = [fit(a, *at(f)) - fit(b, *at(f)) for f in grid]
+            roots = [brentq(lambda f: fit(a, *at(f)) - fit(b, *at(f)), grid[i], grid[i + 1])
+                     for i in range(16) if (d[i] <= 0) != (d[i + 1] <= 0)]
+            cross = min(roots, key=lambda f: abs(f - 0.5 * (lo + hi))) if roots else None
+            if cross is not None:
+                cands.append((g(a, cross), cross, a, 1, cross, cross))
+            for i in range(j - 1 - window, j + window + 1):
+                f = -np.pi + i * dphi
+                if not -np.pi <= f <= 0.0:
+                    continue
+                ga, gb = g(a, f), g(b, f)
+                side = (a if ga >= gb else b)
+                lo_s, hi_s = max(f - dphi, -np.pi), min(f + dphi, 0.0)
+                if cross is None:
+                    cands.append((max(ga, gb), f, side, 2, lo_s, hi_s))
+                elif f < cross:
+                    cands.append((ga, f, a, 0, lo_s, min(hi_s, cross)))
+                else:
+                    cands.append((gb, f, b, 0, max(lo_s, cross), hi_s))
+        if _DEBUG:
+            for c in sorted(cands, key=lambda c: -c[0])[:8]:
+                print("  cand", c)
+        best = (-np.inf,)
+        for value, phi, s, kind, lo, hi in sorted(cands, key=lambda c: -c[0])[:2]:
+            if kind == 0 and hi > lo:  # the best two refined
+                phi = minimize_scalar(lambda f: -g(s, f), bounds=(lo, hi), method="bounded",
+                                      options={"xatol": 1e-12}).x
+                x, y = at(phi)
+                s2 = ((smooth[:, :2] - (x, y)) ** 2).sum(1).argmin()
+                if s2 != s and abs(fit(s2, x, y) - fit(s, x, y)) <= switch_tol:
+                    lo, hi = max(phi - 0.5 * dphi, lo), min(phi + 0.5 * dphi, hi)
+                    phi = minimize_scalar(lambda f: -g(s2, f), bounds=(lo, hi),
+                                          method="bounded", options={"xatol": 1e-12}).x
+                    s = s2
+                value = g(s, phi)
+            if value > best[0]:
+                best = (value, phi, s, kind)
+        best, phi, s, kind = best
+        x, y = at(phi)
+        out[0][q], out[1][q] = best, (x, y, fit(s, x, y))
+        out[2].append(kind)
+        out[3].append(len(switches))
+    return out[0], out[1], np.array(out[2]), np.array(out[3])

@@ -1,0 +1,340 @@
+"""The nose's no-gouge envelope over one-sided local fits (a drop cutter), one query a thread.
+
+``flank_jets``: at every point the cubic least-squares fit of its k nearest points in XY
+(z - z_i a cubic in dx, dy about the point, its 10 coefficients in mm) and the fit's
+RMS residual. A fit whose points straddle a slope kink or a step leaves a residual of the kink's
+size; the points whose fits stay small are *smooth*, and each of their fits lies on one flank.
+
+``envelope_heights``: at query p the nose is the circle of radius r about the tool center in
+the rake plane of C = -theta(p) (u the radial unit vector, e2 = (-sin b sin t, sin b cos t,
+cos b)); its height is the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_xy)
+- r sin(phi) cos(b) over the lower half circle. The surface under each of ``samples`` angles
+is the fit of the nearest smooth point. Where two neighbouring samples take fits that
+disagree by more than ``switch_tol`` the arc crosses a kink: in a window of samples around it
+the surface is the one fit up to where the two fits cross and the other beyond (exact for a
+valley and for a ridge, whose corner is a candidate contact of its own), or, where they do
+not cross (a step, which no sampling locates), the higher of the two: the tool then stays
+above both flanks (material may stay, the tool does not gouge). The best sample on a fit is
+refined by golden-section search on that fit, then again on the fit of the smooth point
+nearest the contact. NumPy twin: :func:`tpkern.testing.reference.envelope_heights_numpy`.
+"""
+import math
+
+import taichi as ti
+
+from .hashgrid import nearest_neighbours
+
+MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
+GAP_NEIGHBOURS = 32  # smooth points a gap's sample searches for the other flanks
+KIND_SMOOTH, KIND_CORNER, KIND_STEP = 0, 1, 2   # where the contact lies
+KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
+TERMS = 10           # cubic in dx, dy
+DEGREE_OF = (0, 1, 1, 2, 2, 2, 3, 3, 3, 3)
+
+
+@ti.func
+def cubic_row(u: ti.f64, v: ti.f64):
+    return ti.Vector([1.0, u, v, u * u, u * v, v * v, u * u * u, u * u * v, u * v * v,
+                      v * v * v])
+
+
+@ti.func
+def solve_terms(a, b):
+    """x with a x = b (TERMS x TERMS): Gaussian elimination with partial pivoting."""
+    for col in range(TERMS):
+        pivot = col
+        for row in range(col + 1, TERMS):
+            if ti.abs(a[row, col]) > ti.abs(a[pivot, col]):
+                pivot = row
+        if pivot != col:
+            for c in range(TERMS):
+                t = a[col, c]
+                a[col, c] = a[pivot, c]
+                a[pivot, c] = t
+            t = b[col]
+            b[col] = b[pivot]
+            b[pivot] = t
+        for row in range(col + 1, TERMS):
+            f = a[row, col] / a[col, col]
+            for c in range(col, TERMS):
+                a[row, c] -= f * a[col, c]
+            b[row] -= f * b[col]
+    x = ti.Vector.zero(ti.f64, TERMS)
+    for k in range(TERMS):
+        row = TERMS - 1 - k
+        s = b[row]
+        for c in range(row + 1, TERMS):
+            s -= a[row, c] * x[c]
+        x[row] = s / a[row, row]
+    return x
+
+
+@ti.kernel
+def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+               cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+               jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               residual: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    for q in range(point_xyz.shape[0]):
+        qx = point_xyz[q, 0]
+        qy = point_xyz[q, 1]
+        z0 = point_xyz[q, 2]
+        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
+                                        origin_x, origin_y, cell_size, nx, ny)
+        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
+        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+        b = ti.Vector.zero(ti.f64, TERMS)
+        for m in range(n):
+            j = idx[m]
+            basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
+            a += basis.outer_product(basis)
+            b += (point_xyz[j, 2] - z0) * basis
+        c = solve_terms(a, b)
+        rest = 0.0
+        for m in range(n):
+            j = idx[m]
+            basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
+            e = point_xyz[j, 2] - z0 - c.dot(basis)
+            rest += e * e
+        residual[q] = ti.sqrt(rest / n)
+        for t in ti.static(range(TERMS)):
+            jet[q, t] = c[t] / scale ** DEGREE_OF[t]
+
+
+@ti.func
+def jet_height(smooth_xyz: ti.template(), jet: ti.template(), s: ti.i32, x: ti.f64, y: ti.f64):
+    dx = x - smooth_xyz[s, 0]
+    dy = y - smooth_xyz[s, 1]
+    row = cubic_row(dx, dy)
+    z = smooth_xyz[s, 2]
+    for t in ti.static(range(TERMS)):
+        z += jet[s, t] * row[t]
+    return z
+
+
+@ti.func
+def nose_xy(px, py, ux, uy, ex, ey, r, phi):
+    return (px + r * (ti.cos(phi) * ux + ti.sin(phi) * ex),
+            py + r * (ti.cos(phi) * uy + ti.sin(phi) * ey))
+
+
+@ti.func
+def nose_on(smooth_xyz: ti.template(), jet: ti.template(), s, t, u, ridge, px, py, ux, uy,
+            ex, ey, ez, r, phi):
+    """g(phi) on the fit of smooth point s; at a ridge (ridge != 0) on the lowest of the fits
+    of s, t and u (past its corner each flank's fit runs above the other flanks)."""
+    x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+    z = jet_height(smooth_xyz, jet, s, x, y)
+    if ridge != 0:
+        z = ti.min(z, jet_height(smooth_xyz, jet, t, x, y), jet_height(smooth_xyz, jet, u, x, y))
+    return z - r * ti.sin(phi) * ez
+
+
+@ti.func
+def golden_on(smooth_xyz: ti.template(), jet: ti.template(), s, t, u, ridge, px, py, ux, uy,
+              ex, ey, ez, r, lo, hi, steps):
+    """The maximum of g in [lo, hi] by golden-section search: (phi, g)."""
+    ratio = (ti.sqrt(5.0) - 1.0) / 2.0
+    a = hi - ratio * (hi - lo)
+    bb = lo + ratio * (hi - lo)
+    ga = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, a)
+    gb = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
+    for _ in range(steps):
+        if ga > gb:
+            hi = bb
+            bb = a
+            gb = ga
+            a = hi - ratio * (hi - lo)
+            ga = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, a)
+        else:
+            lo = a
+            a = bb
+            ga = gb
+            bb = lo + ratio * (hi - lo)
+            gb = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
+    phi = 0.5 * (lo + hi)
+    return phi, nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, phi)
+
+
+@ti.func
+def kink_kind(smooth_xyz: ti.template(), jet: ti.template(), a, b):
+    """KINK_RIDGE where each flank's fit passes above the other flank's point, KINK_VALLEY
+    where below, KINK_STEP where one above and one below (two parallel levels)."""
+    above_b = jet_height(smooth_xyz, jet, a, smooth_xyz[b, 0], smooth_xyz[b, 1]) - smooth_xyz[b, 2]
+    above_a = jet_height(smooth_xyz, jet, b, smooth_xyz[a, 0], smooth_xyz[a, 1]) - smooth_xyz[a, 2]
+    kind = KINK_STEP
+    if above_a > 0.0 and above_b > 0.0:
+        kind = KINK_RIDGE
+    elif above_a < 0.0 and above_b < 0.0:
+        kind = KINK_VALLEY
+    return kind
+
+
+@ti.func
+def keep_best(first, second, candidate):
+    """The best two of (first, second, candidate) by their first entry."""
+    if candidate[0] > first[0]:
+        second = first
+        first = candidate
+    elif candidate[0] > second[0]:
+        second = candidate
+    return first, second
+
+
+@ti.kernel
+def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     smooth_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                     nx: ti.i32, ny: ti.i32, tool_radius: ti.f64, rake_angle_rad: ti.f64,
+                     samples: ti.i32, gap: ti.f64, flank_tol: ti.f64, switch_tol: ti.f64,
+                     golden_steps: ti.i32,
+                     scratch: ti.types.ndarray(dtype=ti.i32, ndim=3),
+                     out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                     out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     out_kind: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     out_switches: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    r = tool_radius
+    sin_b = ti.sin(rake_angle_rad)
+    ez = ti.cos(rake_angle_rad)
+    dphi = math.pi / (samples - 1)
+    for q in range(query_xy.shape[0]):
+        px = query_xy[q, 0]
+        py = query_xy[q, 1]
+        theta = 0.0
+        if px != 0.0 or py != 0.0:
+            theta = ti.atan2(py, px)
+        ux = ti.cos(theta)
+        uy = ti.sin(theta)
+        ex = -sin_b * uy
+        ey = sin_b * ux
+        # pass 1: the nearest smooth point under every sample; a sample farther than
+        # ``gap`` from it lies in a kink's gap, and takes the nearest smooth point of each
+        # other flank too (one whose fit disagrees there): up to two
+        n_kinked = 0
+        for j in range(samples):
+            x, y = nose_xy(px, py, ux, uy, ex, ey, r, -math.pi + j * dphi)
+            idx, d2, _n = nearest_neighbours(x, y, 1, cell_xy, cell_start, cell_point,
+                                             origin_x, origin_y, cell_size, nx, ny)
+            s = idx[0]
+            scratch[q, j, 0] = s
+            scratch[q, j, 1] = -1
+            scratch[q, j, 2] = -1
+            if d2[0] > gap * gap:
+                near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
+                                                  cell_point, origin_x, origin_y, cell_size,
+                                                  nx, ny)
+                z_own = jet_height(smooth_xyz, jet, s, x, y)
+                z_other = 0.0
+                for m in range(1, n):
+                    t = near[m]
+                    z_t = jet_height(smooth_xyz, jet, t, x, y)
+                    if scratch[q, j, 1] < 0:
+                        if ti.abs(z_t - z_own) > flank_tol:
+                            scratch[q, j, 1] = t
+                            z_other = z_t
+                    elif scratch[q, j, 2] < 0:
+                        if ti.abs(z_t - z_own) > flank_tol and ti.abs(z_t - z_other) > flank_tol:
+                            scratch[q, j, 2] = t
+                if scratch[q, j, 1] >= 0:
+                    n_kinked += 1
+        # candidates (g, phi, s, t, lo, hi, ridge, kind); the best two are refined
+        first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        second = first
+        for j in range(samples):
+            phi = -math.pi + j * dphi
+            lo = ti.max(phi - dphi, -math.pi)
+            hi = ti.min(phi + dphi, 0.0)
+            s = scratch[q, j, 0]
+            t1 = scratch[q, j, 1]
+            t2 = scratch[q, j, 2]
+            g = nose_on(smooth_xyz, jet, s, s, s, 0, px, py, ux, uy, ex, ey, ez, r, phi)
+            if t1 < 0:
+                first, second = keep_best(first, second, ti.Vector([
+                    g, phi, s, s, s, lo, hi, 0.0, KIND_SMOOTH]))
+            else:
+                kink = kink_kind(smooth_xyz, jet, s, t1)
+                third = t1
+                if t2 >= 0:
+                    third = t2
+                    if kink == KINK_RIDGE and (kink_kind(smooth_xyz, jet, s, t2) != KINK_RIDGE
+                                               or kink_kind(smooth_xyz, jet, t1,
+                                                            t2) != KINK_RIDGE):
+                        kink = KINK_STEP  # a junction of ridges and valleys: stay above all
+                if kink == KINK_RIDGE:
+                    # past a ridge's corner each flank's fit runs above the other flanks
+                    g = nose_on(smooth_xyz, jet, s, t1, third, 1, px, py, ux, uy, ex, ey, ez, r,
+                                phi)
+                    first, second = keep_best(first, second, ti.Vector([
+                        g, phi, s, t1, third, lo, hi, 1.0, KIND_CORNER]))
+                else:
+                    # a valley's surface is the highest fit; a step's is taken so (above all)
+                    kind = KIND_STEP if kink == KINK_STEP else KIND_SMOOTH
+                    first, second = keep_best(first, second, ti.Vector([
+                        g, phi, s, s, s, lo, hi, 0.0, kind]))
+                    g = nose_on(smooth_xyz, jet, t1, t1, t1, 0, px, py, ux, uy, ex, ey, ez, r, phi)
+                    first, second = keep_best(first, second, ti.Vector([
+                        g, phi, t1, t1, t1, lo, hi, 0.0, kind]))
+                    if t2 >= 0:
+                        g = nose_on(smooth_xyz, jet, t2, t2, t2, 0, px, py, ux, uy, ex, ey, ez, r,
+                                    phi)
+                        first, second = keep_best(first, second, ti.Vector([
+                            g, phi, t2, t2, t2, lo, hi, 0.0, kind]))
+        best = -ti.math.inf
+        best_phi = 0.0
+        best_s = 0
+        best_kind = KIND_SMOOTH
+        for slot in ti.static(range(2)):
+            c = first if slot == 0 else second
+            if c[0] > -ti.math.inf:
+                s = ti.cast(c[2], ti.i32)
+                t = ti.cast(c[3], ti.i32)
+                u = ti.cast(c[4], ti.i32)
+                ridge = ti.cast(c[7], ti.i32)
+                kind = ti.cast(c[8], ti.i32)
+                phi, g = golden_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey,
+                                   ez, r, c[5], c[6], golden_steps)
+                x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                if ridge != 0:
+                    za = jet_height(smooth_xyz, jet, s, x, y)
+                    zb = jet_height(smooth_xyz, jet, t, x, y)
+                    zc = jet_height(smooth_xyz, jet, u, x, y)
+                    low = ti.min(za, zb, zc)
+                    if zb == low:
+                        s = t
+                    elif zc == low:
+                        s = u
+                    # at the corner two flanks meet; elsewhere the max lies on one flank
+                    second_low = ti.min(ti.max(za, zb), ti.max(zb, zc), ti.max(za, zc))
+                    if second_low - low > switch_tol:
+                        kind = KIND_SMOOTH
+                else:
+                    # once more on the fit of the smooth point nearest the contact, where that
+                    # one is on the same flank (its fit agrees there)
+                    idx, _d2, _n = nearest_neighbours(x, y, 1, cell_xy, cell_start,
+                                                      cell_point, origin_x, origin_y,
+                                                      cell_size, nx, ny)
+                    near = idx[0]
+                    if near != s and ti.abs(jet_height(smooth_xyz, jet, near, x, y)
+                                            - jet_height(smooth_xyz, jet, s, x, y)) <= switch_tol:
+                        phi, g = golden_on(smooth_xyz, jet, near, near, near, 0, px, py, ux,
+                                           uy, ex, ey, ez, r, ti.max(phi - 0.5 * dphi, c[5]),
+                                           ti.min(phi + 0.5 * dphi, c[6]), golden_steps)
+                        s = near
+                if g > best:
+                    best = g
+                    best_phi = phi
+                    best_s = s
+                    best_kind = kind
+        x, y = nose_xy(px, py, ux, uy, ex, ey, r, best_phi)
+        out_height[q] = best
+        out_contact[q, 0] = x
+        out_contact[q, 1] = y
+        out_contact[q, 2] = jet_height(smooth_xyz, jet, best_s, x, y)
+        out_kind[q] = best_kind
+        out_switches[q] = n_kinked

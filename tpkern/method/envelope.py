@@ -1,0 +1,99 @@
+"""The no-gouge envelope where the surface is not smooth at the nose's scale (a drop cutter).
+
+Where the tool-center cloud folds or tears (:mod:`tpkern.method.folds`) no interpolation of
+it is the envelope. There the tool-center height is found as a drop cutter finds it, as the
+highest the nose must sit so that no point of its edge dips below the surface, on the
+surface itself: every point's cubic fit of its 21 nearest neighbours, kept where the fit
+stays on one flank (its RMS residual is small), and across each kink the two flanks' fits up
+to where they cross (:mod:`tpkern.kernels.envelope`). A step, whose wall lies somewhere
+between two samples, is taken where it leaves the tool above both levels: material may stay
+within a spacing of the wall, the tool never cuts below the surface. The contact of every
+such point is recorded with its kind: on a flank, at a ridge's corner, or at a step's edge.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels import envelope as envelope_kernels
+from ..types import Tool
+from .neighbours import CellIndex, build_cell_index, typical_spacing
+
+JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
+SMOOTH_RESIDUAL_MM = 2e-6   # a quadratic fit leaving more RMS than this straddles a kink...
+NOISE_FACTOR = 4.0          # ... or more than this many times the cloud's median residual
+SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
+FLANK_TOL_MM = 20e-6        # two fits that differ by more under a sample: two flanks
+SAMPLES_PER_SPACING = 2.0   # nose samples per point spacing of arc
+GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
+GOLDEN_STEPS = 40
+CHUNK = 8192                # queries per kernel call (the scratch is CHUNK x MAX_SAMPLES)
+KINDS = ("flank", "corner", "step")
+
+
+@dataclass(frozen=True)
+class FlankFits:
+    """The smooth points (their quadratic fits stay on one flank), the fits and an index."""
+
+    points: np.ndarray   # (S, 3)
+    jets: np.ndarray     # (S, 10): the cubic about each point, mm
+    index: CellIndex
+    threshold: float     # the residual that told smooth from not, mm
+    spacing: float       # the whole cloud's point spacing, mm
+
+    @classmethod
+    def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        index = index or build_cell_index(points)
+        jets = np.empty((points.shape[0], envelope_kernels.TERMS))
+        residual = np.empty(points.shape[0])
+        envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
+                                    *index.kernel_args(), jets, residual)
+        threshold = max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * float(np.median(residual)))
+        smooth = residual <= threshold
+        kept = np.ascontiguousarray(points[smooth])
+        return cls(kept, np.ascontiguousarray(jets[smooth]), build_cell_index(kept), threshold,
+                   typical_spacing(points))
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Heights (M,), contacts (M, 3), the contact's kind (0 flank, 1 corner, 2 step) and how
+    many kinks each nose arc crossed (0: the arc saw one flank only)."""
+
+    z: np.ndarray
+    contact: np.ndarray
+    kind: np.ndarray
+    switches: np.ndarray
+
+
+def nose_samples(tool: Tool, spacing: float) -> int:
+    """Samples over the lower half of the nose: SAMPLES_PER_SPACING per point spacing."""
+    wanted = int(np.ceil(np.pi * tool.radius / spacing * SAMPLES_PER_SPACING)) + 1
+    return int(np.clip(wanted, 65, envelope_kernels.MAX_SAMPLES))
+
+
+def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
+                     spacing: float | None = None) -> Envelope:
+    """The no-gouge tool-center height at every query (M, 2) over the fits."""
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    spacing = fits.spacing if spacing is None else spacing
+    m = query_xy.shape[0]
+    out = Envelope(np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int32),
+                   np.empty(m, dtype=np.int32))
+    samples = nose_samples(tool, spacing)
+    tol = max(SWITCH_TOL_MM, fits.threshold)
+    scratch = np.empty((min(CHUNK, max(m, 1)), envelope_kernels.MAX_SAMPLES, 3), dtype=np.int32)
+    for start in range(0, m, CHUNK):
+        part = slice(start, min(start + CHUNK, m))
+        z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
+        kind, switches = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
+        envelope_kernels.envelope_heights(
+            np.ascontiguousarray(query_xy[part]), fits.points, fits.jets,
+            *fits.index.kernel_args(), float(tool.radius), float(np.radians(tool.rake_angle)),
+            samples, GAP_SPACINGS * spacing, max(FLANK_TOL_MM, 10 * fits.threshold), tol,
+            GOLDEN_STEPS, scratch, z, contact, kind, switches)
+        out.z[part], out.contact[part], out.kind[part], out.switches[part] = (
+            z, contact, kind, switches)
+    return out
