@@ -26,6 +26,9 @@ from .hashgrid import nearest_neighbours
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
 GAP_NEIGHBOURS = 32  # smooth points a gap's sample searches for the other flanks
+OTHER_FLANKS = 3     # ... keeping up to this many (four cells meet at a square lattice's corner)
+FLANKS = OTHER_FLANKS + 1
+GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
 KIND_SMOOTH, KIND_CORNER, KIND_STEP = 0, 1, 2   # where the contact lies
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
 TERMS = 10           # cubic in dx, dy
@@ -121,41 +124,42 @@ def nose_xy(px, py, ux, uy, ex, ey, r, phi):
 
 
 @ti.func
-def nose_on(smooth_xyz: ti.template(), jet: ti.template(), s, t, u, ridge, px, py, ux, uy,
-            ex, ey, ez, r, phi):
-    """g(phi) on the fit of smooth point s; at a ridge (ridge != 0) on the lowest of the fits
-    of s, t and u (past its corner each flank's fit runs above the other flanks)."""
+def nose_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py, ux, uy, ex,
+            ey, ez, r, phi):
+    """g(phi) on the fit of smooth point flanks[0]; at a ridge (ridge != 0) on the lowest of
+    the fits of all four (past its corner each flank's fit runs above the other flanks)."""
     x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
-    z = jet_height(smooth_xyz, jet, s, x, y)
+    z = jet_height(smooth_xyz, jet, flanks[0], x, y)
     if ridge != 0:
-        z = ti.min(z, jet_height(smooth_xyz, jet, t, x, y), jet_height(smooth_xyz, jet, u, x, y))
+        for k in ti.static(range(1, FLANKS)):
+            z = ti.min(z, jet_height(smooth_xyz, jet, flanks[k], x, y))
     return z - r * ti.sin(phi) * ez
 
 
 @ti.func
-def golden_on(smooth_xyz: ti.template(), jet: ti.template(), s, t, u, ridge, px, py, ux, uy,
+def golden_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py, ux, uy,
               ex, ey, ez, r, lo, hi, steps):
     """The maximum of g in [lo, hi] by golden-section search: (phi, g)."""
     ratio = (ti.sqrt(5.0) - 1.0) / 2.0
     a = hi - ratio * (hi - lo)
     bb = lo + ratio * (hi - lo)
-    ga = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, a)
-    gb = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
+    ga = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, a)
+    gb = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
     for _ in range(steps):
         if ga > gb:
             hi = bb
             bb = a
             gb = ga
             a = hi - ratio * (hi - lo)
-            ga = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, a)
+            ga = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, a)
         else:
             lo = a
             a = bb
             ga = gb
             bb = lo + ratio * (hi - lo)
-            gb = nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
+            gb = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
     phi = 0.5 * (lo + hi)
-    return phi, nose_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey, ez, r, phi)
+    return phi, nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, phi)
 
 
 @ti.func
@@ -173,6 +177,29 @@ def kink_kind(smooth_xyz: ti.template(), jet: ti.template(), a, b):
 
 
 @ti.func
+def add_flank(label: ti.template(), scratch: ti.template(), q, j, t):
+    """t into sample j's first free flank slot (1...OTHER_FLANKS) when its flank (label) is
+    new there."""
+    new = True
+    free = -1
+    for slot in range(OTHER_FLANKS + 1):
+        u = scratch[q, j, slot]
+        if u < 0:
+            if free < 0:
+                free = slot
+        elif label[u] == label[t]:
+            new = False
+    if new and free > 0:
+        scratch[q, j, free] = t
+
+
+@ti.func
+def candidate_of(g, phi, flanks, lo, hi, ridge, kind):
+    return ti.Vector([g, phi, flanks[0], flanks[1], flanks[2], flanks[3], lo, hi, ridge, kind],
+                     dt=ti.f64)
+
+
+@ti.func
 def keep_best(first, second, candidate):
     """The best two of (first, second, candidate) by their first entry."""
     if candidate[0] > first[0]:
@@ -187,12 +214,13 @@ def keep_best(first, second, candidate):
 def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      smooth_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     label: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                      nx: ti.i32, ny: ti.i32, tool_radius: ti.f64, rake_angle_rad: ti.f64,
-                     samples: ti.i32, gap: ti.f64, flank_tol: ti.f64, switch_tol: ti.f64,
+                     samples: ti.i32, gap: ti.f64, switch_tol: ti.f64,
                      golden_steps: ti.i32,
                      scratch: ti.types.ndarray(dtype=ti.i32, ndim=3),
                      out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -215,7 +243,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         ey = sin_b * ux
         # pass 1: the nearest smooth point under every sample; a sample farther than
         # ``gap`` from it lies in a kink's gap, and takes the nearest smooth point of each
-        # other flank too (one whose fit disagrees there): up to two
+        # other flank too (another label): up to two
         n_kinked = 0
         for j in range(samples):
             x, y = nose_xy(px, py, ux, uy, ex, ey, r, -math.pi + j * dphi)
@@ -223,68 +251,70 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                                              origin_x, origin_y, cell_size, nx, ny)
             s = idx[0]
             scratch[q, j, 0] = s
-            scratch[q, j, 1] = -1
-            scratch[q, j, 2] = -1
+            for slot in ti.static(range(1, OTHER_FLANKS + 1)):
+                scratch[q, j, slot] = -1
+            scratch[q, j, GAP_SLOT] = 0
             if d2[0] > gap * gap:
+                scratch[q, j, GAP_SLOT] = 1
                 near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
                                                   cell_point, origin_x, origin_y, cell_size,
                                                   nx, ny)
-                z_own = jet_height(smooth_xyz, jet, s, x, y)
-                z_other = 0.0
                 for m in range(1, n):
-                    t = near[m]
-                    z_t = jet_height(smooth_xyz, jet, t, x, y)
-                    if scratch[q, j, 1] < 0:
-                        if ti.abs(z_t - z_own) > flank_tol:
-                            scratch[q, j, 1] = t
-                            z_other = z_t
-                    elif scratch[q, j, 2] < 0:
-                        if ti.abs(z_t - z_own) > flank_tol and ti.abs(z_t - z_other) > flank_tol:
-                            scratch[q, j, 2] = t
+                    add_flank(label, scratch, q, j, near[m])
                 if scratch[q, j, 1] >= 0:
                     n_kinked += 1
-        # candidates (g, phi, s, t, lo, hi, ridge, kind); the best two are refined
-        first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        # a gap's sample takes the flanks its neighbours saw as well: where the flanks meet
+        # (a ridge's corner, a valley's bottom) the nearest other flank may lie beyond the
+        # search, and a refinement between samples must know every flank it may run onto
+        for j in range(samples):
+            if scratch[q, j, GAP_SLOT] == 1:
+                for side in ti.static(range(2)):
+                    n = j - 1 if side == 0 else j + 1
+                    if 0 <= n < samples:
+                        for slot in ti.static(range(OTHER_FLANKS + 1)):
+                            t = scratch[q, n, slot]
+                            if t >= 0:
+                                add_flank(label, scratch, q, j, t)
+        # candidates (g, phi, four flanks, lo, hi, ridge, kind); the best two are refined
+        first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         second = first
         for j in range(samples):
             phi = -math.pi + j * dphi
             lo = ti.max(phi - dphi, -math.pi)
             hi = ti.min(phi + dphi, 0.0)
-            s = scratch[q, j, 0]
-            t1 = scratch[q, j, 1]
-            t2 = scratch[q, j, 2]
-            g = nose_on(smooth_xyz, jet, s, s, s, 0, px, py, ux, uy, ex, ey, ez, r, phi)
-            if t1 < 0:
-                first, second = keep_best(first, second, ti.Vector([
-                    g, phi, s, s, s, lo, hi, 0.0, KIND_SMOOTH]))
+            flanks = ti.Vector.zero(ti.i32, FLANKS)
+            count = 0
+            for k in ti.static(range(FLANKS)):
+                flanks[k] = scratch[q, j, 0]
+                if scratch[q, j, k] >= 0:
+                    flanks[k] = scratch[q, j, k]
+                    count += 1
+            # the kink: a ridge where every pair of flanks is one, a valley where every pair
+            # is one, else (a step, a junction of both) taken as a valley: above every flank
+            ridges = 0
+            pairs = 0
+            for k in ti.static(range(FLANKS)):
+                for m in ti.static(range(k + 1, FLANKS)):
+                    if k < count and m < count:
+                        pairs += 1
+                        kink = kink_kind(smooth_xyz, jet, flanks[k], flanks[m])
+                        if kink == KINK_RIDGE:
+                            ridges += 1
+                        elif kink == KINK_STEP:
+                            ridges -= 1000
+            if count > 1 and ridges == pairs:
+                g = nose_on(smooth_xyz, jet, flanks, 1, px, py, ux, uy, ex, ey, ez, r, phi)
+                first, second = keep_best(first, second, candidate_of(
+                    g, phi, flanks, lo, hi, 1, KIND_CORNER))
             else:
-                kink = kink_kind(smooth_xyz, jet, s, t1)
-                third = t1
-                if t2 >= 0:
-                    third = t2
-                    if kink == KINK_RIDGE and (kink_kind(smooth_xyz, jet, s, t2) != KINK_RIDGE
-                                               or kink_kind(smooth_xyz, jet, t1,
-                                                            t2) != KINK_RIDGE):
-                        kink = KINK_STEP  # a junction of ridges and valleys: stay above all
-                if kink == KINK_RIDGE:
-                    # past a ridge's corner each flank's fit runs above the other flanks
-                    g = nose_on(smooth_xyz, jet, s, t1, third, 1, px, py, ux, uy, ex, ey, ez, r,
-                                phi)
-                    first, second = keep_best(first, second, ti.Vector([
-                        g, phi, s, t1, third, lo, hi, 1.0, KIND_CORNER]))
-                else:
-                    # a valley's surface is the highest fit; a step's is taken so (above all)
-                    kind = KIND_STEP if kink == KINK_STEP else KIND_SMOOTH
-                    first, second = keep_best(first, second, ti.Vector([
-                        g, phi, s, s, s, lo, hi, 0.0, kind]))
-                    g = nose_on(smooth_xyz, jet, t1, t1, t1, 0, px, py, ux, uy, ex, ey, ez, r, phi)
-                    first, second = keep_best(first, second, ti.Vector([
-                        g, phi, t1, t1, t1, lo, hi, 0.0, kind]))
-                    if t2 >= 0:
-                        g = nose_on(smooth_xyz, jet, t2, t2, t2, 0, px, py, ux, uy, ex, ey, ez, r,
+                kind = KIND_STEP if ridges < 0 else KIND_SMOOTH
+                for k in ti.static(range(FLANKS)):
+                    if k < count:
+                        one = ti.Vector([flanks[k]] * FLANKS)
+                        g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r,
                                     phi)
-                        first, second = keep_best(first, second, ti.Vector([
-                            g, phi, t2, t2, t2, lo, hi, 0.0, kind]))
+                        first, second = keep_best(first, second, candidate_of(
+                            g, phi, one, lo, hi, 0, kind))
         best = -ti.math.inf
         best_phi = 0.0
         best_s = 0
@@ -292,39 +322,41 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         for slot in ti.static(range(2)):
             c = first if slot == 0 else second
             if c[0] > -ti.math.inf:
-                s = ti.cast(c[2], ti.i32)
-                t = ti.cast(c[3], ti.i32)
-                u = ti.cast(c[4], ti.i32)
-                ridge = ti.cast(c[7], ti.i32)
-                kind = ti.cast(c[8], ti.i32)
-                phi, g = golden_on(smooth_xyz, jet, s, t, u, ridge, px, py, ux, uy, ex, ey,
-                                   ez, r, c[5], c[6], golden_steps)
+                flanks = ti.Vector([ti.cast(c[2 + k], ti.i32) for k in range(FLANKS)])
+                ridge = ti.cast(c[8], ti.i32)
+                kind = ti.cast(c[9], ti.i32)
+                phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey,
+                                   ez, r, c[6], c[7], golden_steps)
                 x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                s = flanks[0]
                 if ridge != 0:
-                    za = jet_height(smooth_xyz, jet, s, x, y)
-                    zb = jet_height(smooth_xyz, jet, t, x, y)
-                    zc = jet_height(smooth_xyz, jet, u, x, y)
-                    low = ti.min(za, zb, zc)
-                    if zb == low:
-                        s = t
-                    elif zc == low:
-                        s = u
-                    # at the corner two flanks meet; elsewhere the max lies on one flank
-                    second_low = ti.min(ti.max(za, zb), ti.max(zb, zc), ti.max(za, zc))
+                    # the contact on the lowest fit; at the corner two flanks meet, elsewhere
+                    # the max lies on one flank
+                    low = ti.math.inf
+                    second_low = ti.math.inf
+                    for k in ti.static(range(FLANKS)):
+                        z = jet_height(smooth_xyz, jet, flanks[k], x, y)
+                        if z < low:
+                            if flanks[k] != s or low == ti.math.inf:
+                                second_low = low
+                            low = z
+                            s = flanks[k]
+                        elif z < second_low and flanks[k] != s:
+                            second_low = z
                     if second_low - low > switch_tol:
                         kind = KIND_SMOOTH
                 else:
                     # once more on the fit of the smooth point nearest the contact, where that
-                    # one is on the same flank (its fit agrees there)
+                    # one is on the same flank
                     idx, _d2, _n = nearest_neighbours(x, y, 1, cell_xy, cell_start,
                                                       cell_point, origin_x, origin_y,
                                                       cell_size, nx, ny)
                     near = idx[0]
-                    if near != s and ti.abs(jet_height(smooth_xyz, jet, near, x, y)
-                                            - jet_height(smooth_xyz, jet, s, x, y)) <= switch_tol:
-                        phi, g = golden_on(smooth_xyz, jet, near, near, near, 0, px, py, ux,
-                                           uy, ex, ey, ez, r, ti.max(phi - 0.5 * dphi, c[5]),
-                                           ti.min(phi + 0.5 * dphi, c[6]), golden_steps)
+                    if near != s and label[near] == label[s]:
+                        one = ti.Vector([near] * FLANKS)
+                        phi, g = golden_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey,
+                                           ez, r, ti.max(phi - 0.5 * dphi, c[6]),
+                                           ti.min(phi + 0.5 * dphi, c[7]), golden_steps)
                         s = near
                 if g > best:
                     best = g

@@ -18,13 +18,14 @@ import numpy as np
 
 from ..kernels import envelope as envelope_kernels
 from ..types import Tool
-from .neighbours import CellIndex, build_cell_index, typical_spacing
+from .neighbours import CellIndex, build_cell_index, nearest_neighbours, typical_spacing
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
-SMOOTH_RESIDUAL_MM = 2e-6   # a quadratic fit leaving more RMS than this straddles a kink...
+SMOOTH_RESIDUAL_MM = 0.3e-6  # a quadratic fit leaving more RMS than this straddles a kink...
 NOISE_FACTOR = 4.0          # ... or more than this many times the cloud's median residual
 SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
-FLANK_TOL_MM = 20e-6        # two fits that differ by more under a sample: two flanks
+LINK_NEIGHBOURS = 9         # ... joined to this many nearest
+LINK_SPACINGS = 3.0         # smooth points this close lie on one flank (a kink's gap is wider)
 SAMPLES_PER_SPACING = 2.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
 GOLDEN_STEPS = 40
@@ -41,6 +42,7 @@ class FlankFits:
     index: CellIndex
     threshold: float     # the residual that told smooth from not, mm
     spacing: float       # the whole cloud's point spacing, mm
+    labels: np.ndarray   # (S,) int32: the flank of each (connected smooth points)
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
@@ -53,8 +55,28 @@ class FlankFits:
         threshold = max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * float(np.median(residual)))
         smooth = residual <= threshold
         kept = np.ascontiguousarray(points[smooth])
-        return cls(kept, np.ascontiguousarray(jets[smooth]), build_cell_index(kept), threshold,
-                   typical_spacing(points))
+        spacing = typical_spacing(points)
+        kept_index = build_cell_index(kept)
+        return cls(kept, np.ascontiguousarray(jets[smooth]), kept_index, threshold, spacing,
+                   flank_labels(kept, kept_index, LINK_SPACINGS * spacing))
+
+
+def flank_labels(smooth: np.ndarray, index: CellIndex, link: float) -> np.ndarray:
+    """The flanks: smooth points joined to their 8 nearest closer than ``link`` (mm), and the
+    connected parts of that graph (scipy). Two smooth points on either side of a kink lie a
+    kink's gap apart (each keeps a fit radius from it), so no link crosses one."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = smooth.shape[0]
+    k = min(LINK_NEIGHBOURS, n)
+    near, dist = nearest_neighbours(smooth, k, index=index)
+    rows = np.repeat(np.arange(n), k)
+    keep = (dist.ravel() <= link) & (near.ravel() >= 0)
+    graph = coo_matrix((np.ones(int(keep.sum()), dtype=np.int8),
+                        (rows[keep], near.ravel()[keep])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return labels.astype(np.int32)
 
 
 @dataclass(frozen=True)
@@ -84,16 +106,16 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
                    np.empty(m, dtype=np.int32))
     samples = nose_samples(tool, spacing)
     tol = max(SWITCH_TOL_MM, fits.threshold)
-    scratch = np.empty((min(CHUNK, max(m, 1)), envelope_kernels.MAX_SAMPLES, 3), dtype=np.int32)
+    scratch = np.empty((min(CHUNK, max(m, 1)), envelope_kernels.MAX_SAMPLES,
+                        envelope_kernels.GAP_SLOT + 1), dtype=np.int32)
     for start in range(0, m, CHUNK):
         part = slice(start, min(start + CHUNK, m))
         z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
         kind, switches = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
         envelope_kernels.envelope_heights(
-            np.ascontiguousarray(query_xy[part]), fits.points, fits.jets,
+            np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             *fits.index.kernel_args(), float(tool.radius), float(np.radians(tool.rake_angle)),
-            samples, GAP_SPACINGS * spacing, max(FLANK_TOL_MM, 10 * fits.threshold), tol,
-            GOLDEN_STEPS, scratch, z, contact, kind, switches)
+            samples, GAP_SPACINGS * spacing, tol, GOLDEN_STEPS, scratch, z, contact, kind, switches)
         out.z[part], out.contact[part], out.kind[part], out.switches[part] = (
             z, contact, kind, switches)
     return out
