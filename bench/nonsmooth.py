@@ -2,11 +2,13 @@
 
 For lenslet arrays (square and hexagonal, convex and concave), a 1 um step, two segments
 meeting at a slope kink and a smooth surface with a dig and a particle, each sampled on a
-Cartesian grid of N points in the seed's 12 mm disc, the default path (high-order) is compared
-with the envelope of the analytic surface (tpkern.testing.reference.exact_envelope_height: the
-nose scanned over its whole lower half and the best maxima refined), at every k-th spiral
-point. Gouge: the path below the envelope (the tool cuts into the neighbouring flank); excess:
-above it (material stays). Both in nm.
+Cartesian grid of N points in a 6 mm disc, the default path (high-order) is compared with the
+envelope of the analytic surface (tpkern.testing.reference.exact_envelope_height: the nose
+scanned over its whole lower half and the best maxima refined), at every k-th spiral point.
+Gouge: the path below the envelope (the tool cuts into the neighbouring flank); excess: above
+it (material stays). Both in nm; "far" columns: spiral points whose exact contact lies more than
+3 point spacings from every kink. Time: the path's, next to the smooth surface's of the same
+sampling (a sphere of radius 20 mm) in the same run, and their ratio.
 
     python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
 """
@@ -38,6 +40,17 @@ def cases():
     }
 
 
+def timed_path(tpkern, cloud, tool, repeats: int = 2):
+    """The default path and its best time of ``repeats`` runs (the first warms the kernels)."""
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        path = tpkern.generate_toolpath(cloud, tool=tool,
+                                        spiral=tpkern.Spiral(r_out=5.0, feed=0.01))
+        best = min(best, time.perf_counter() - t)
+    return path, best
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=float, default=1e6)
@@ -49,33 +62,38 @@ def main():
 
     import tpkern
     from tpkern.sampling import cartesian_disc
+    from tpkern.surfaces import Sphere
     from tpkern.testing.reference import exact_envelope_height
 
     tpkern.init("cpu")
-    xy, _ = cartesian_disc(6.0, n_points=args.points * 0.25)  # the seed's h in a 6 mm disc
+    xy, _ = cartesian_disc(6.0, n_points=args.points)
     h = float(np.sqrt(np.pi * 36.0 / len(xy)))
     print(f"# {len(xy):,} grid points, h = {h * 1e3:.2f} um, r_T {args.tool_radius} mm, "
           f"feed 0.01 mm/rev, 1 deg, r_out 5 mm; every {args.every}th spiral point compared")
-    print("| case | rake | gouge max nm | excess max nm | > 1 nm | NaN | path s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | rake | gouge max nm | excess max nm | far: abs max nm | far: > 1 nm "
+          "| NaN | envelope points | path s | smooth s | ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    smooth_cloud = Sphere(20.0).sample(xy)
     for name, surface in cases().items():
         if args.cases and name not in args.cases:
             continue
         cloud = surface.sample(xy)
         for rake in args.rake:
             tool = tpkern.Tool(args.tool_radius, rake)
-            t = time.perf_counter()
-            path = tpkern.generate_toolpath(cloud, tool=tool,
-                                            spiral=tpkern.Spiral(r_out=5.0, feed=0.01))
-            seconds = time.perf_counter() - t
+            _, smooth_seconds = timed_path(tpkern, smooth_cloud, tool)
+            path, seconds = timed_path(tpkern, cloud, tool)
             pick = slice(None, None, args.every)
-            exact = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
-                                          tool.radius, rake)
+            exact, where = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
+                                                 tool.radius, rake, contact=True)
             diff = (path.z[pick] - exact) * 1e6
+            far = surface.kink_distance(where[:, 0], where[:, 1]) > 3.0 * h
             nan = int(np.isnan(path.z).sum())
-            print(f"| {name} | {rake:g} | {max(-np.nanmin(diff), 0):.4g} | "
-                  f"{max(np.nanmax(diff), 0):.4g} | {100 * np.mean(np.abs(diff) > 1):.1f} % | "
-                  f"{nan} | {seconds:.2f} |", flush=True)
+            folds = path.stats.folds or {}
+            print(f"| {name} | {rake:g} | {max(-np.nanmin(diff), 0):.3g} | "
+                  f"{max(np.nanmax(diff), 0):.3g} | {np.nanmax(np.abs(diff[far])):.3g} | "
+                  f"{100 * np.mean(np.abs(diff[far]) > 1):.2f} % | {nan} | "
+                  f"{folds.get('envelope_points', 0):,} | {seconds:.2f} | "
+                  f"{smooth_seconds:.2f} | {seconds / smooth_seconds:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -135,7 +135,8 @@ def test_fold_kernel_matches_its_numpy_twin(rake):
     neighbours, _ = tpkern.nearest_neighbours(points, 9)
     twin = fold_flags_numpy(points, normals, centers, 0.5, rake, neighbours)
     assert folds.any.sum() > 100
-    assert np.array_equal(folds.crossed.astype(int) + 2 * folds.torn.astype(int), twin)
+    flags = folds.crossed.astype(int) + 2 * folds.torn.astype(int) + 4 * folds.sharp.astype(int)
+    assert np.array_equal(flags, twin)
 
 
 def test_a_fit_across_a_kink_is_no_contact_solve():

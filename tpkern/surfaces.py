@@ -358,6 +358,18 @@ class LensletArray(Surface):
         sag = self.radius - np.sqrt(self.radius ** 2 - u * u - v * v)
         return -sag if self.convex else sag
 
+    def kink_distance(self, x, y):
+        """Distance to the nearest cell boundary (mm): to the bisector with each neighbouring
+        lattice point, (|x - c_k|^2 - |x - c|^2) / 2 |c_k - c|, the least."""
+        u, v = self._local(x, y)
+        p = self.pitch
+        if self.lattice == "square":
+            steps = [(p, 0.0), (-p, 0.0), (0.0, p), (0.0, -p)]
+        else:
+            steps = [(p * np.cos(a), p * np.sin(a)) for a in np.arange(6) * np.pi / 3]
+        return np.min([((u - a) ** 2 + (v - b) ** 2 - u * u - v * v) / (2 * p)
+                       for a, b in steps], axis=0)
+
     def gradient(self, x, y):
         u, v = self._local(x, y)
         root = np.sqrt(self.radius ** 2 - u * u - v * v)
@@ -383,6 +395,9 @@ class StepSurface(Surface):
         x = np.asarray(x, float)
         return np.zeros_like(x), np.full_like(x, self.slope)
 
+    def kink_distance(self, x, y):
+        return np.abs(np.asarray(x, float) - self.at)
+
 
 @dataclass(frozen=True)
 class KinkedSurface(Surface):
@@ -404,42 +419,53 @@ class KinkedSurface(Surface):
         x, y = np.asarray(x, float), np.asarray(y, float)
         return np.where(x < self.at, self.left, self.right), self.curvature * y
 
+    def kink_distance(self, x, y):
+        return np.abs(np.asarray(x, float) - self.at)
+
 
 @dataclass(frozen=True)
 class DefectSurface(Surface):
-    """A smooth base surface with a dig (a pit) and a particle (a bump), each a cone-capped
-    disc of the given depth/height and radius (mm): sharp edges a smooth fit cannot follow."""
+    """A smooth base surface with a dig (a pit) and a particle (a bump), each a paraboloid
+    cap of the given depth/height over a disc of the given radius (mm): a slope kink along
+    each rim. The dig's rim is a ridge, the particle's a valley. A feature must span a few
+    point spacings to be seen at all: a sampled cloud says nothing of what lies between its
+    points (the defaults span ~5 at the seed's 1E6-point spacing)."""
 
     base: Surface = None
     dig_at: tuple = (1.0, 0.5)
     dig_depth: float = 2e-3
-    dig_radius: float = 0.05
+    dig_radius: float = 0.1
     particle_at: tuple = (-1.5, -0.8)
     particle_height: float = 1e-3
-    particle_radius: float = 0.03
+    particle_radius: float = 0.1
     name = "defects"
 
-    def _feature(self, x, y, at, amount, radius):
-        d = np.hypot(np.asarray(x, float) - at[0], np.asarray(y, float) - at[1])
-        return amount * np.clip(1.0 - d / radius, 0.0, None), d
+    def _features(self):
+        return ((self.dig_at, -self.dig_depth, self.dig_radius),
+                (self.particle_at, self.particle_height, self.particle_radius))
 
     def height(self, x, y):
         base = self.base or CosineSurface(0.1)
-        dig, _ = self._feature(x, y, self.dig_at, self.dig_depth, self.dig_radius)
-        bump, _ = self._feature(x, y, self.particle_at, self.particle_height,
-                                self.particle_radius)
-        return base.height(x, y) - dig + bump
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        z = base.height(x, y)
+        for at, amount, radius in self._features():
+            d2 = ((x - at[0]) ** 2 + (y - at[1]) ** 2) / radius ** 2
+            z = z + amount * np.clip(1.0 - d2, 0.0, None)
+        return z
 
     def gradient(self, x, y):
         base = self.base or CosineSurface(0.1)
         fx, fy = base.gradient(x, y)
         x, y = np.asarray(x, float), np.asarray(y, float)
-        for at, amount, radius, sign in ((self.dig_at, self.dig_depth, self.dig_radius, -1.0),
-                                         (self.particle_at, self.particle_height,
-                                          self.particle_radius, 1.0)):
+        for at, amount, radius in self._features():
             dx, dy = x - at[0], y - at[1]
-            d = np.hypot(dx, dy)
-            inside = (d < radius) & (d > 0)
-            scale = np.where(inside, -sign * amount / radius / np.where(d > 0, d, 1.0), 0.0)
+            inside = dx * dx + dy * dy < radius * radius
+            scale = np.where(inside, -2.0 * amount / radius ** 2, 0.0)
             fx, fy = fx + scale * dx, fy + scale * dy
         return fx, fy
+
+    def kink_distance(self, x, y):
+        """Distance to the nearer rim (mm)."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return np.min([np.abs(np.hypot(x - at[0], y - at[1]) - radius)
+                       for at, _, radius in self._features()], axis=0)

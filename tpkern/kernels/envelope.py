@@ -22,14 +22,14 @@ import math
 
 import taichi as ti
 
-from .hashgrid import nearest_neighbours
+from .hashgrid import INDEX_NONE, cell_coords, nearest_neighbours
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
-GAP_NEIGHBOURS = 32  # smooth points a gap's sample searches for the other flanks
+GAP_NEIGHBOURS = 16  # smooth points a gap's sample searches for the other flanks
 OTHER_FLANKS = 3     # ... keeping up to this many (four cells meet at a square lattice's corner)
 FLANKS = OTHER_FLANKS + 1
 GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
-KIND_SMOOTH, KIND_CORNER, KIND_STEP = 0, 1, 2   # where the contact lies
+KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the contact lies
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
 TERMS = 10           # cubic in dx, dy
 DEGREE_OF = (0, 1, 1, 2, 2, 2, 3, 3, 3, 3)
@@ -43,32 +43,32 @@ def cubic_row(u: ti.f64, v: ti.f64):
 
 @ti.func
 def solve_terms(a, b):
-    """x with a x = b (TERMS x TERMS): Gaussian elimination with partial pivoting."""
-    for col in range(TERMS):
-        pivot = col
-        for row in range(col + 1, TERMS):
-            if ti.abs(a[row, col]) > ti.abs(a[pivot, col]):
-                pivot = row
-        if pivot != col:
-            for c in range(TERMS):
-                t = a[col, c]
-                a[col, c] = a[pivot, c]
-                a[pivot, c] = t
-            t = b[col]
-            b[col] = b[pivot]
-            b[pivot] = t
-        for row in range(col + 1, TERMS):
-            f = a[row, col] / a[col, col]
-            for c in range(col, TERMS):
-                a[row, c] -= f * a[col, c]
-            b[row] -= f * b[col]
+    """x with a x = b for the symmetric positive definite TERMS x TERMS normal equations:
+    Cholesky, unrolled (no pivoting needed: a is a Gram matrix of independent columns)."""
+    low = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+    for j in ti.static(range(TERMS)):
+        d = a[j, j]
+        for k in ti.static(range(j)):
+            d -= low[j, k] * low[j, k]
+        low[j, j] = ti.sqrt(ti.max(d, 1e-300))
+        for i in ti.static(range(j + 1, TERMS)):
+            v = a[i, j]
+            for k in ti.static(range(j)):
+                v -= low[i, k] * low[j, k]
+            low[i, j] = v / low[j, j]
+    y = ti.Vector.zero(ti.f64, TERMS)
+    for i in ti.static(range(TERMS)):
+        v = b[i]
+        for k in ti.static(range(i)):
+            v -= low[i, k] * y[k]
+        y[i] = v / low[i, i]
     x = ti.Vector.zero(ti.f64, TERMS)
-    for k in range(TERMS):
-        row = TERMS - 1 - k
-        s = b[row]
-        for c in range(row + 1, TERMS):
-            s -= a[row, c] * x[c]
-        x[row] = s / a[row, row]
+    for step in ti.static(range(TERMS)):
+        i = ti.static(TERMS - 1 - step)
+        v = y[i]
+        for k in ti.static(range(i + 1, TERMS)):
+            v -= low[k, i] * x[k]
+        x[i] = v / low[i, i]
     return x
 
 
@@ -92,7 +92,9 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         for m in range(n):
             j = idx[m]
             basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
-            a += basis.outer_product(basis)
+            for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
+                for col in ti.static(range(row + 1)):
+                    a[row, col] += basis[row] * basis[col]
             b += (point_xyz[j, 2] - z0) * basis
         c = solve_terms(a, b)
         rest = 0.0
@@ -104,6 +106,53 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         residual[q] = ti.sqrt(rest / n)
         for t in ti.static(range(TERMS)):
             jet[q, t] = c[t] / scale ** DEGREE_OF[t]
+
+
+@ti.func
+def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.template(),
+                cell_point: ti.template(), origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                nx: ti.i32, ny: ti.i32):
+    """The nearest indexed point of (qx, qy) and its squared distance: the search of
+    :func:`.hashgrid.nearest_neighbours` for k = 1, without its k-long lists."""
+    best_d2 = ti.math.inf
+    best_i = INDEX_NONE
+    hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
+    ring_limit = ti.max(nx, ny)
+    r = 1
+    searching = True
+    while searching:
+        for dy in range(-r, r + 1):
+            iy = hy + dy
+            if 0 <= iy < ny:
+                step = 1
+                if r > 1 and dy != -r and dy != r:
+                    step = 2 * r
+                ix = hx - r
+                while ix <= hx + r:
+                    if 0 <= ix < nx:
+                        c = iy * nx + ix
+                        for s in range(cell_start[c], cell_start[c + 1]):
+                            ex = cell_xy[s, 0] - qx
+                            ey = cell_xy[s, 1] - qy
+                            d2 = ex * ex + ey * ey
+                            j = cell_point[s]
+                            if d2 < best_d2 or (d2 == best_d2 and j < best_i):
+                                best_d2 = d2
+                                best_i = j
+                    ix += step
+        reach = ti.math.inf
+        if hx - r > 0:
+            reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
+        if hx + r + 1 < nx:
+            reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
+        if hy - r > 0:
+            reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
+        if hy + r + 1 < ny:
+            reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
+        if best_d2 < reach * reach or r >= ring_limit:
+            searching = False
+        r += 1
+    return best_i, best_d2
 
 
 @ti.func
@@ -200,9 +249,14 @@ def candidate_of(g, phi, flanks, lo, hi, ridge, kind):
 
 
 @ti.func
-def keep_best(first, second, candidate):
-    """The best two of (first, second, candidate) by their first entry."""
-    if candidate[0] > first[0]:
+def keep_best(label: ti.template(), first, second, candidate):
+    """The best candidate (by its first entry) and the best on another flank than its own
+    (the flank of entry 2's smooth point): the two contacts of a bridging position."""
+    if first[0] == -ti.math.inf or label[ti.cast(candidate[2], ti.i32)] == label[
+            ti.cast(first[2], ti.i32)]:
+        if candidate[0] > first[0]:
+            first = candidate
+    elif candidate[0] > first[0]:
         second = first
         first = candidate
     elif candidate[0] > second[0]:
@@ -226,6 +280,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_kind: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     out_second: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_switches: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     r = tool_radius
     sin_b = ti.sin(rake_angle_rad)
@@ -247,14 +302,13 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         n_kinked = 0
         for j in range(samples):
             x, y = nose_xy(px, py, ux, uy, ex, ey, r, -math.pi + j * dphi)
-            idx, d2, _n = nearest_neighbours(x, y, 1, cell_xy, cell_start, cell_point,
-                                             origin_x, origin_y, cell_size, nx, ny)
-            s = idx[0]
+            s, d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, origin_x, origin_y,
+                                cell_size, nx, ny)
             scratch[q, j, 0] = s
             for slot in ti.static(range(1, OTHER_FLANKS + 1)):
                 scratch[q, j, slot] = -1
             scratch[q, j, GAP_SLOT] = 0
-            if d2[0] > gap * gap:
+            if d2 > gap * gap:
                 scratch[q, j, GAP_SLOT] = 1
                 near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
                                                   cell_point, origin_x, origin_y, cell_size,
@@ -304,7 +358,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                             ridges -= 1000
             if count > 1 and ridges == pairs:
                 g = nose_on(smooth_xyz, jet, flanks, 1, px, py, ux, uy, ex, ey, ez, r, phi)
-                first, second = keep_best(first, second, candidate_of(
+                first, second = keep_best(label, first, second, candidate_of(
                     g, phi, flanks, lo, hi, 1, KIND_CORNER))
             else:
                 kind = KIND_STEP if ridges < 0 else KIND_SMOOTH
@@ -313,12 +367,15 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                         one = ti.Vector([flanks[k]] * FLANKS)
                         g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r,
                                     phi)
-                        first, second = keep_best(first, second, candidate_of(
+                        first, second = keep_best(label, first, second, candidate_of(
                             g, phi, one, lo, hi, 0, kind))
         best = -ti.math.inf
         best_phi = 0.0
         best_s = 0
         best_kind = KIND_SMOOTH
+        other = -ti.math.inf
+        other_phi = 0.0
+        other_s = 0
         for slot in ti.static(range(2)):
             c = first if slot == 0 else second
             if c[0] > -ti.math.inf:
@@ -348,10 +405,8 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 else:
                     # once more on the fit of the smooth point nearest the contact, where that
                     # one is on the same flank
-                    idx, _d2, _n = nearest_neighbours(x, y, 1, cell_xy, cell_start,
-                                                      cell_point, origin_x, origin_y,
-                                                      cell_size, nx, ny)
-                    near = idx[0]
+                    near, _d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, origin_x,
+                                            origin_y, cell_size, nx, ny)
                     if near != s and label[near] == label[s]:
                         one = ti.Vector([near] * FLANKS)
                         phi, g = golden_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey,
@@ -359,14 +414,32 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                                            ti.min(phi + 0.5 * dphi, c[7]), golden_steps)
                         s = near
                 if g > best:
+                    other = best
+                    other_phi = best_phi
+                    other_s = best_s
                     best = g
                     best_phi = phi
                     best_s = s
                     best_kind = kind
+                else:
+                    other = g
+                    other_phi = phi
+                    other_s = s
         x, y = nose_xy(px, py, ux, uy, ex, ey, r, best_phi)
         out_height[q] = best
         out_contact[q, 0] = x
         out_contact[q, 1] = y
         out_contact[q, 2] = jet_height(smooth_xyz, jet, best_s, x, y)
         out_kind[q] = best_kind
+        # bridging: the nose touches two flanks at once (a valley's two contacts)
+        out_second[q, 0] = ti.math.nan
+        out_second[q, 1] = ti.math.nan
+        out_second[q, 2] = ti.math.nan
+        if best_kind == KIND_SMOOTH and best - other <= switch_tol and label[other_s] != label[
+                best_s]:
+            out_kind[q] = KIND_BRIDGE
+            x, y = nose_xy(px, py, ux, uy, ex, ey, r, other_phi)
+            out_second[q, 0] = x
+            out_second[q, 1] = y
+            out_second[q, 2] = jet_height(smooth_xyz, jet, other_s, x, y)
         out_switches[q] = n_kinked

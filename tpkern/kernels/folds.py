@@ -4,7 +4,9 @@ For point i and each neighbour j (from the spatial hash of :mod:`.hashgrid`), wi
 surface points and v their tool centers, both in XY: crossed when (v_j - v_i) . (w_j - w_i)
 < 0 (the centers swapped sides: the cloud folds), torn when |v_j - v_i|^2 > ratio^2
 |w_j - w_i|^2 (the centers spread apart: the nose rolls over an edge the cloud does not
-sample). Points without a center (NaN) and points within r_T (|sin beta| + slope) + 2
+sample), sharp when the normal's XY part turns along w_j - w_i, per mm, faster than
+``concave_rate`` the concave way or ``convex_rate`` the convex way ((n_j - n_i) . (w_j - w_i)
+/ |w_j - w_i|^2, negative where concave: a kink or a step the fits round off). Points without a center (NaN) and points within r_T (|sin beta| + slope) + 2
 neighbour distances of the axis are left out. NumPy twin:
 :func:`tpkern.testing.reference.fold_flags_numpy`.
 """
@@ -21,9 +23,10 @@ def fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
-               tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64,
+               tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64, concave_rate: ti.f64,
+               convex_rate: ti.f64,
                flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """flags[i]: 1 crossed, 2 torn, 3 both, 0 neither (or left out)."""
+    """flags[i]: bit 1 crossed, bit 2 torn, bit 4 sharp; 0 none (or left out)."""
     for i in range(point_xyz.shape[0]):
         px = point_xyz[i, 0]
         py = point_xyz[i, 1]
@@ -44,6 +47,12 @@ def fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                         result |= 1
                     if dx * dx + dy * dy > tear_ratio * tear_ratio * (wx * wx + wy * wy):
                         result |= 2
+                    # the normal's turn along the step, per mm: negative where concave
+                    turn = ((normal_xyz[j, 0] - normal_xyz[i, 0]) * wx
+                            + (normal_xyz[j, 1] - normal_xyz[i, 1]) * wy)
+                    w2 = wx * wx + wy * wy
+                    if turn < -concave_rate * w2 or turn > convex_rate * w2:
+                        result |= 4
             slope = ti.sqrt(normal_xyz[i, 0] ** 2 + normal_xyz[i, 1] ** 2) / normal_xyz[i, 2]
             near = tool_radius * (ti.abs(sin_rake) + slope) + 2.0 * ti.sqrt(d2[n - 1])
             if px * px + py * py < near * near:

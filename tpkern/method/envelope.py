@@ -21,16 +21,16 @@ from ..types import Tool
 from .neighbours import CellIndex, build_cell_index, nearest_neighbours, typical_spacing
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
-SMOOTH_RESIDUAL_MM = 0.3e-6  # a quadratic fit leaving more RMS than this straddles a kink...
+SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
 NOISE_FACTOR = 4.0          # ... or more than this many times the cloud's median residual
 SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
 LINK_NEIGHBOURS = 9         # ... joined to this many nearest
 LINK_SPACINGS = 3.0         # smooth points this close lie on one flank (a kink's gap is wider)
-SAMPLES_PER_SPACING = 2.0   # nose samples per point spacing of arc
+SAMPLES_PER_SPACING = 1.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
-GOLDEN_STEPS = 40
+GOLDEN_STEPS = 30
 CHUNK = 8192                # queries per kernel call (the scratch is CHUNK x MAX_SAMPLES)
-KINDS = ("flank", "corner", "step")
+KINDS = ("flank", "corner", "step", "bridge")
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class FlankFits:
     threshold: float     # the residual that told smooth from not, mm
     spacing: float       # the whole cloud's point spacing, mm
     labels: np.ndarray   # (S,) int32: the flank of each (connected smooth points)
+    smooth: np.ndarray   # (N,) bool over the cloud: which points these are
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
@@ -58,7 +59,7 @@ class FlankFits:
         spacing = typical_spacing(points)
         kept_index = build_cell_index(kept)
         return cls(kept, np.ascontiguousarray(jets[smooth]), kept_index, threshold, spacing,
-                   flank_labels(kept, kept_index, LINK_SPACINGS * spacing))
+                   flank_labels(kept, kept_index, LINK_SPACINGS * spacing), smooth)
 
 
 def flank_labels(smooth: np.ndarray, index: CellIndex, link: float) -> np.ndarray:
@@ -81,12 +82,15 @@ def flank_labels(smooth: np.ndarray, index: CellIndex, link: float) -> np.ndarra
 
 @dataclass(frozen=True)
 class Envelope:
-    """Heights (M,), contacts (M, 3), the contact's kind (0 flank, 1 corner, 2 step) and how
-    many kinks each nose arc crossed (0: the arc saw one flank only)."""
+    """Heights (M,), contacts (M, 3), the contact's kind (KINDS: on a flank, at a ridge's
+    corner, at a step's edge, bridging two flanks), the second contact of a bridging position
+    (NaN elsewhere) and how many nose samples saw more than one flank (0: the arc lay on one
+    flank)."""
 
     z: np.ndarray
     contact: np.ndarray
     kind: np.ndarray
+    second: np.ndarray
     switches: np.ndarray
 
 
@@ -103,7 +107,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     spacing = fits.spacing if spacing is None else spacing
     m = query_xy.shape[0]
     out = Envelope(np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int32),
-                   np.empty(m, dtype=np.int32))
+                   np.empty((m, 3)), np.empty(m, dtype=np.int32))
     samples = nose_samples(tool, spacing)
     tol = max(SWITCH_TOL_MM, fits.threshold)
     scratch = np.empty((min(CHUNK, max(m, 1)), envelope_kernels.MAX_SAMPLES,
@@ -112,10 +116,29 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         part = slice(start, min(start + CHUNK, m))
         z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
         kind, switches = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
+        second = np.empty_like(contact)
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             *fits.index.kernel_args(), float(tool.radius), float(np.radians(tool.rake_angle)),
-            samples, GAP_SPACINGS * spacing, tol, GOLDEN_STEPS, scratch, z, contact, kind, switches)
-        out.z[part], out.contact[part], out.kind[part], out.switches[part] = (
-            z, contact, kind, switches)
+            samples, GAP_SPACINGS * spacing, tol, GOLDEN_STEPS, scratch, z, contact, kind, second,
+            switches)
+        out.z[part], out.contact[part], out.kind[part] = z, contact, kind
+        out.second[part], out.switches[part] = second, switches
     return out
+
+
+def rows_near(xy: np.ndarray, marks: np.ndarray, reach: float) -> np.ndarray:
+    """The rows of ``xy`` (M, 2) within about ``reach`` (mm, at least, at most 2 sqrt(2)
+    times) of any of the points ``marks`` (K, 2+): cells of side ``reach`` that hold a mark,
+    and their 8 neighbours."""
+    if not len(marks) or not len(xy):
+        return np.zeros(0, dtype=np.int64)
+    lo = np.minimum(xy[:, :2].min(axis=0), marks[:, :2].min(axis=0))
+    cell_of_mark = np.floor((marks[:, :2] - lo) / reach).astype(np.int64)
+    cell_of_row = np.floor((xy[:, :2] - lo) / reach).astype(np.int64)
+    width = int(max(cell_of_mark[:, 0].max(), cell_of_row[:, 0].max())) + 3
+    marked = np.unique((cell_of_mark[:, 1] + 1) * width + cell_of_mark[:, 0] + 1)
+    near = np.unique((marked[:, None] + np.array([dy * width + dx for dy in (-1, 0, 1)
+                                                   for dx in (-1, 0, 1)])[None, :]).ravel())
+    rows = (cell_of_row[:, 1] + 1) * width + cell_of_row[:, 0] + 1
+    return np.flatnonzero(np.isin(rows, near))

@@ -14,7 +14,15 @@ alike (the same neighbours as the normals, inside the same halo):
   along the line between the two surface points ((v_j - v_i) . (w_j - w_i) < 0 in XY);
 - **tearing**: neighbouring tool centers lie more than ``TEAR_RATIO`` times farther apart in
   XY than their surface points (a smooth convex face of radius R spreads them by 1 + r_T / R
-  only: 1.25 for r_T = 0.5 mm, R = 2 mm).
+  only: 1.25 for r_T = 0.5 mm, R = 2 mm);
+- **sharp**: the normal turns between neighbours faster than ``SHARP_CONCAVE`` / r_T per mm
+  the concave way or ``SHARP_CONVEX`` / r_T the convex way (a smooth face of curvature 1/R
+  turns it by less than 1/R; a step or a slope kink too small to fold the cloud, which the
+  normals' fits round off, turns it by about its height / 2 h^2 or its kink / 2 h: a 1 um
+  step at the seed's 1E6 spacing by 1.1/mm).
+
+Where any is found, the default mode finds the path by the envelope of the nose over the
+surface's one-sided fits (:mod:`tpkern.method.envelope`).
 """
 from __future__ import annotations
 
@@ -27,29 +35,35 @@ from .neighbours import build_cell_index
 
 FOLD_NEIGHBOURS = 9   # the point and its 8 neighbours on a grid
 TEAR_RATIO = 3.0      # tool centers this many times farther apart than their points: a tear
+SHARP_CONCAVE = 0.5   # a normal turning faster than this over r_T, per mm (concave) ...
+SHARP_CONVEX = 1.0    # ... or than this (convex): a kink or a step
 
 
 @dataclass
 class Folds:
-    """Points whose tool centers cross a neighbour's (``crossed``) or tear from it (``torn``),
-    as boolean masks over the cloud; ``kept``: which points have a tool center (None: all);
-    ``band_points``: spiral points whose height the exact solve gave instead."""
+    """Points whose tool centers cross a neighbour's (``crossed``) or tear from it (``torn``)
+    and where the normal turns sharply (``sharp``), as boolean masks over the cloud; ``kept``:
+    which points have a tool center (None: all); ``envelope``: what the envelope found
+    (spiral points it gave, their contacts' kinds), set by the run."""
 
     crossed: np.ndarray
     torn: np.ndarray
+    sharp: Optional[np.ndarray] = None
     kept: Optional[np.ndarray] = None
-    band_points: int = 0
+    envelope: Optional[dict] = None
 
     @property
     def any(self) -> np.ndarray:
-        return self.crossed | self.torn
+        out = self.crossed | self.torn
+        return out if self.sharp is None else out | self.sharp
 
     def as_stats(self, points: np.ndarray) -> dict:
         """Counts and the first point found (in the cloud's order), as a run records them."""
         where = np.flatnonzero(self.any)
         first = points[where[0], :2].tolist() if where.size else None
+        sharp = 0 if self.sharp is None else int(self.sharp.sum())
         return {"crossed_points": int(self.crossed.sum()), "torn_points": int(self.torn.sum()),
-                "first_xy_mm": first, "exact_spiral_points": self.band_points}
+                "sharp_points": sharp, "first_xy_mm": first, **(self.envelope or {})}
 
 
 def fold_messages(stats: Optional[dict]) -> list[str]:
@@ -84,5 +98,6 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
     fold_kernels.fold_flags(points, np.ascontiguousarray(normals, dtype=np.float64),
                             np.ascontiguousarray(centers, dtype=np.float64),
                             min(k, points.shape[0]), *index.kernel_args(), float(tool.radius),
-                            float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO, flags)
-    return Folds((flags & 1) > 0, (flags & 2) > 0)
+                            float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
+                            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius, flags)
+    return Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)

@@ -8,9 +8,9 @@ import numpy as np
 
 from ..errors import CloudGeometryError
 from ..method import Method, resolve_method
-from ..method.axis_zone import MAX_FIT_RESIDUAL_MM, axis_zone_radius, solve_axis_zone
+from ..method.axis_zone import axis_zone_radius, solve_axis_zone
 from ..method.checks import check_cut
-from ..method.contact import global_contact_heights
+from ..method.envelope import KINDS, FlankFits, envelope_heights, rows_near
 from ..method.folds import find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
 from ..method.neighbours import build_cell_index, check_k, typical_spacing
@@ -19,9 +19,6 @@ from ..method.spiral import spiral_points, with_r_out
 from ..progress import ProgressCallback, StepTimer
 from ..types import Cloud, RunStats, Spiral, Tool, ToolPath
 from .assembly import assemble_path
-
-FOLD_WINDOW = 1.0  # fold bands: the contact search keeps within one fit radius of its guess
-
 
 def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
     """Drop rows with NaN or inf (measurement dropouts); return the rest and how many went."""
@@ -98,10 +95,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
         zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
                                               xy, values, tool, spiral, index)
-    if folds.any.any():
-        with timer("folds"):
-            folds.band_points = _fold_band(method, points, normal, folds, weights, xy, values,
-                                           tool, index, zone_radius)
+    if method.solves_axis_zone and folds.any.any():
+        with timer("envelope"):
+            folds.envelope = _envelope(method, points, folds, weights, xy, values, tool, index)
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -160,25 +156,24 @@ def _axis_zone(method: Method, points, normal, centers, center_points, xy, value
     return int(zone.rows.size), zone.radius
 
 
-def _fold_band(method: Method, points, normal, folds, weights, xy, values, tool, index,
-               zone_radius: float) -> int:
-    """Where a spiral point's height is made of tool centers that cross or tear, the exact
-    global contact solve replaces it, in place, wherever its fits stay on one flank (the
-    contacts of a valley lie on its flanks, away from the kink) and its search keeps to the
-    fit's own points (FOLD_WINDOW fit radii); the count replaced."""
+def _envelope(method: Method, points, folds, weights, xy, values, tool: Tool, index) -> dict:
+    """Where the surface is not smooth at the nose's scale, the no-gouge envelope over the
+    one-sided fits (:mod:`tpkern.method.envelope`) replaces the interpolation, in place in
+    ``values``: at every spiral point whose nose arc lies over more than one flank, or whose
+    height leaned on tool centers that cross or tear. The counts, as the run records them."""
+    fits = FlankFits.of(points, index)
+    spacing = typical_spacing(points)
+    reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4.0 * spacing
+    marks = points[folds.any | ~fits.smooth]
+    rows = rows_near(xy, marks, reach)
+    env = envelope_heights(fits, xy[rows], tool)
     folded = folds.any if folds.kept is None else folds.any[folds.kept]
-    band = folded[method.sources(weights)].any(axis=1)
-    band &= np.hypot(xy[:, 0], xy[:, 1]) >= zone_radius  # the axis zone answered there
-    rows = np.flatnonzero(band)
-    if not rows.size:
-        return 0
-    z, contact = global_contact_heights(points, normal, xy[rows], tool, index=index,
-                                        spacing=typical_spacing(points),
-                                        max_residual=MAX_FIT_RESIDUAL_MM, window=FOLD_WINDOW)
-    answered = np.isfinite(z)
-    values[rows[answered], 0] = z[answered]
-    values[rows[answered], 1:] = contact[answered]
-    return int(answered.sum())
+    take = (env.switches > 0) | folded[method.sources(weights)[rows]].any(axis=1)
+    values[rows[take], 0] = env.z[take]
+    values[rows[take], 1:] = env.contact[take]
+    kinds = np.bincount(env.kind[take], minlength=len(KINDS))
+    return {"envelope_points": int(take.sum()), "flanks": int(fits.labels.max() + 1),
+            **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}
 
 
 def renamed(neighbours: Optional[int], neighbors: Optional[int]) -> Optional[int]:

@@ -96,7 +96,7 @@ REFINED = 3  # local maxima of the envelope scan refined
 
 def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
                           rake_angle: float = 0.0, samples: int = 181,
-                          iterations: int = 60) -> np.ndarray:
+                          iterations: int = 60, contact: bool = False):
     """Exact tool-center height over an analytic surface, independently of the method.
 
     The nose is the circle of radius r_T about the center c = (p, z_c) in the rake-face plane
@@ -107,7 +107,7 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
     found on a grid of ``samples`` angles over the whole lower half circle, its REFINED best
     local maxima each refined by golden-section search (to ~1e-13 rad): the global maximum,
     which a search kept near one contact would miss where a sloped surface meets the far end
-    of the nose.
+    of the nose. With ``contact`` the contact points' XY (M, 2) come too.
     For rake angle 0 this is max_s f(p + s u) + sqrt(r^2 - s^2).
     """
     xy = np.asarray(xy, dtype=np.float64)
@@ -125,6 +125,7 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
         return surface.height(x, y) - tool_radius * np.sin(phi) * e2z
 
     out = np.empty(xy.shape[0])
+    out_phi = np.empty(xy.shape[0])
     step = np.pi / (samples - 1)
     grid = np.linspace(-np.pi, 0.0, samples)
     for start in range(0, xy.shape[0], 20_000):
@@ -139,6 +140,7 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
         peaks = (values >= padded[:, :-2]) & (values >= padded[:, 2:])
         ranked = np.argsort(np.where(peaks, -values, np.inf), axis=1, kind="stable")
         result = np.full(sub.shape[0], -np.inf)
+        result_phi = np.zeros(sub.shape[0])
         for c in range(REFINED):
             best = grid[ranked[:, c]]
             lo, hi = np.maximum(best - step, -np.pi), np.minimum(best + step, 0.0)
@@ -155,9 +157,16 @@ def exact_envelope_height(surface, xy: np.ndarray, tool_radius: float,
                 ga, gb = g(a[:, None])[:, 0], g(b[:, None])[:, 0]
             found = np.maximum(ga, gb)
             real = peaks[np.arange(sub.shape[0]), ranked[:, c]] | (c == 0)
-            result = np.where(real, np.maximum(result, found), result)
+            better = real & (found > result)
+            result_phi = np.where(better, np.where(ga > gb, a, b), result_phi)
+            result = np.where(better, found, result)
         out[part] = result
+        out_phi[part] = result_phi
         xy, u, e2 = xy_full, u_full, e2_full
+    if contact:
+        where = xy + tool_radius * (np.cos(out_phi)[:, None] * u
+                                    + np.sin(out_phi)[:, None] * e2)
+        return out, where
     return out
 
 
@@ -389,9 +398,10 @@ def cut_heights_numpy(xy: np.ndarray, c: np.ndarray, X: np.ndarray, z: np.ndarra
 
 # -- folds --------------------------------------------------------------------------------
 def fold_flags_numpy(points, normals, centers, tool_radius, rake_angle, neighbours,
-                     tear_ratio=3.0):
-    """Twin of the fold kernel, given each point's neighbours (itself included): 1 crossed,
-    2 torn, 0 neither or left out near the axis (see :mod:`tpkern.kernels.folds`)."""
+                     tear_ratio=3.0, concave=0.5, convex=1.0):
+    """Twin of the fold kernel, given each point's neighbours (itself included): bits 1
+    crossed, 2 torn, 4 sharp; 0 none or left out near the axis (see
+    :mod:`tpkern.kernels.folds`)."""
     i = np.arange(len(points))[:, None]
     dw = points[neighbours, :2] - points[:, None, :2]
     dv = centers[neighbours, :2] - centers[:, None, :2]
@@ -399,11 +409,16 @@ def fold_flags_numpy(points, normals, centers, tool_radius, rake_angle, neighbou
     with np.errstate(invalid="ignore"):
         crossed = (other & ((dv * dw).sum(-1) < 0)).any(1)
         torn = (other & ((dv ** 2).sum(-1) > tear_ratio ** 2 * (dw ** 2).sum(-1))).any(1)
+        turn = ((normals[neighbours, :2] - normals[:, None, :2]) * dw).sum(-1)
+        w2 = (dw ** 2).sum(-1)
+        sharp = (other & ((turn < -concave / tool_radius * w2)
+                          | (turn > convex / tool_radius * w2))).any(1)
     reach = np.sqrt((dw[:, -1] ** 2).sum(-1))
     slope = np.hypot(normals[:, 0], normals[:, 1]) / normals[:, 2]
     near = tool_radius * (abs(np.sin(np.radians(rake_angle))) + slope) + 2 * reach
     away = np.hypot(points[:, 0], points[:, 1]) >= near
-    return (crossed & away).astype(int) + 2 * (torn & away).astype(int)
+    return ((crossed & away).astype(int) + 2 * (torn & away).astype(int)
+            + 4 * (sharp & away).astype(int))
 
 
 # -- the envelope over flank fits ---------------------------------------------------------
