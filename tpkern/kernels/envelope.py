@@ -28,6 +28,7 @@ MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
 GAP_NEIGHBOURS = 16  # smooth points a gap's sample searches for the other flanks
 OTHER_FLANKS = 3     # ... keeping up to this many (four cells meet at a square lattice's corner)
 FLANKS = OTHER_FLANKS + 1
+MAP_RINGS = 8        # the raster's searches stop this many index cells out
 GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
 KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the contact lies
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
@@ -111,13 +112,16 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
 @ti.func
 def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.template(),
                 cell_point: ti.template(), origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
-                nx: ti.i32, ny: ti.i32):
+                nx: ti.i32, ny: ti.i32, rings: ti.i32):
     """The nearest indexed point of (qx, qy) and its squared distance: the search of
-    :func:`.hashgrid.nearest_neighbours` for k = 1, without its k-long lists."""
+    :func:`.hashgrid.nearest_neighbours` for k = 1, without its k-long lists, over at most
+    ``rings`` rings of cells (0: all); (INDEX_NONE, inf) where none lies within them."""
     best_d2 = ti.math.inf
     best_i = INDEX_NONE
     hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
     ring_limit = ti.max(nx, ny)
+    if rings > 0:
+        ring_limit = ti.min(ring_limit, rings)
     r = 1
     searching = True
     while searching:
@@ -149,10 +153,51 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
             reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
         if hy + r + 1 < ny:
             reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
-        if best_d2 < reach * reach or r >= ring_limit:
+        if best_d2 < reach * reach:
             searching = False
+        elif r >= ring_limit:
+            searching = False
+            if rings > 0:  # stopped short: what it holds may not be the nearest
+                best_i = INDEX_NONE
+                best_d2 = ti.math.inf
         r += 1
     return best_i, best_d2
+
+
+@ti.kernel
+def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, gap: ti.f64,
+                cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                index_x: ti.f64, index_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+                out: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                covered: ti.types.ndarray(dtype=ti.i8, ndim=2)):
+    """out[i, j]: the smooth point nearest the centre of raster cell (i, j) (rows in y); -1
+    where none lies within MAP_RINGS cells of the index (the sample then searches).
+    covered[i, j]: 1 where that point lies within ``gap`` of the centre."""
+    for i, j in out:
+        s, d2 = nearest_one(origin_x + (j + 0.5) * step, origin_y + (i + 0.5) * step,
+                            cell_xy, cell_start, cell_point, index_x, index_y, cell_size,
+                            nx, ny, MAP_RINGS)
+        out[i, j] = -1 if s == INDEX_NONE else s
+        covered[i, j] = ti.cast(1 if d2 <= gap * gap else 0, ti.i8)
+
+
+@ti.func
+def mapped_nearest(x, y, origin_x, origin_y, step, near_map: ti.template(),
+                   cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
+                   index_x, index_y, cell_size, nx, ny):
+    """The smooth point nearest the raster cell of (x, y) (a search where the raster ends)
+    and its squared distance to (x, y): within half a raster diagonal of the nearest."""
+    i = ti.cast(ti.floor((y - origin_y) / step), ti.i32)
+    j = ti.cast(ti.floor((x - origin_x) / step), ti.i32)
+    s = -1
+    if 0 <= i < near_map.shape[0] and 0 <= j < near_map.shape[1]:
+        s = near_map[i, j]
+    if s < 0:
+        s, _d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, index_x, index_y,
+                             cell_size, nx, ny, 0)
+    return s
 
 
 @ti.func
@@ -243,6 +288,31 @@ def add_flank(label: ti.template(), scratch: ti.template(), q, j, t):
 
 
 @ti.func
+def nearest_of_flanks(flanks, ridge, x, y, label: ti.template(), cell_xy: ti.template(),
+                      cell_start: ti.template(), cell_point: ti.template(), origin_x, origin_y,
+                      cell_size, nx, ny, map_x, map_y, map_step, near_map: ti.template()):
+    """Each flank's smooth point nearest (x, y): at a ridge among the GAP_NEIGHBOURS nearest
+    (a flank without one keeps its point), else the raster's nearest where it is of the same
+    flank."""
+    closer = flanks
+    if ridge != 0:
+        near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
+                                          cell_point, origin_x, origin_y, cell_size, nx, ny)
+        for k in ti.static(range(FLANKS)):
+            found = False
+            for m in range(n):
+                if not found and label[near[m]] == label[flanks[k]]:
+                    closer[k] = near[m]
+                    found = True
+    else:
+        s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
+                           cell_point, origin_x, origin_y, cell_size, nx, ny)
+        if label[s] == label[flanks[0]]:
+            closer = ti.Vector([s] * FLANKS)
+    return closer
+
+
+@ti.func
 def candidate_of(g, phi, flanks, lo, hi, ridge, kind):
     return ti.Vector([g, phi, flanks[0], flanks[1], flanks[2], flanks[3], lo, hi, ridge, kind],
                      dt=ti.f64)
@@ -273,10 +343,15 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
-                     nx: ti.i32, ny: ti.i32, tool_radius: ti.f64, rake_angle_rad: ti.f64,
+                     nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
+                     near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                     tool_radius: ti.f64, rake_angle_rad: ti.f64,
                      samples: ti.i32, gap: ti.f64, switch_tol: ti.f64,
                      golden_steps: ti.i32,
+                     cos_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                     sin_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      scratch: ti.types.ndarray(dtype=ti.i32, ndim=3),
+                     g_own: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_height: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_kind: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -301,10 +376,13 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         # other flank too (another label): up to two
         n_kinked = 0
         for j in range(samples):
-            x, y = nose_xy(px, py, ux, uy, ex, ey, r, -math.pi + j * dphi)
-            s, d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, origin_x, origin_y,
-                                cell_size, nx, ny)
+            x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
+            y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
+            s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
+                               cell_point, origin_x, origin_y, cell_size, nx, ny)
+            d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
             scratch[q, j, 0] = s
+            g_own[q, j] = jet_height(smooth_xyz, jet, s, x, y) - r * sin_t[j] * ez
             for slot in ti.static(range(1, OTHER_FLANKS + 1)):
                 scratch[q, j, slot] = -1
             scratch[q, j, GAP_SLOT] = 0
@@ -334,8 +412,18 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         second = first
         for j in range(samples):
             phi = -math.pi + j * dphi
-            lo = ti.max(phi - dphi, -math.pi)
-            hi = ti.min(phi + dphi, 0.0)
+            # a sample off every gap refines on its one fit within one gap width of arc (no
+            # farther: a ridge may lie beyond), a gap's sample over its whole interval
+            half = dphi
+            if scratch[q, j, GAP_SLOT] == 0:
+                half = ti.min(dphi, gap / r)
+            lo = ti.max(phi - half, -math.pi)
+            hi = ti.min(phi + half, 0.0)
+            if scratch[q, j, 1] < 0:  # one flank under the sample
+                one = ti.Vector([scratch[q, j, 0]] * FLANKS)
+                first, second = keep_best(label, first, second, candidate_of(
+                    g_own[q, j], phi, one, lo, hi, 0, KIND_SMOOTH))
+                continue
             flanks = ti.Vector.zero(ti.i32, FLANKS)
             count = 0
             for k in ti.static(range(FLANKS)):
@@ -376,15 +464,32 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         other = -ti.math.inf
         other_phi = 0.0
         other_s = 0
-        for slot in ti.static(range(2)):
-            c = first if slot == 0 else second
+        for slot in range(2):
+            c = first
+            if slot == 1:
+                c = second
             if c[0] > -ti.math.inf:
                 flanks = ti.Vector([ti.cast(c[2 + k], ti.i32) for k in range(FLANKS)])
                 ridge = ti.cast(c[8], ti.i32)
                 kind = ti.cast(c[9], ti.i32)
-                phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey,
-                                   ez, r, c[6], c[7], golden_steps)
-                x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                lo = c[6]
+                hi = c[7]
+                phi = c[1]
+                g = c[0]
+                x = 0.0
+                y = 0.0
+                for attempt in range(2):
+                    phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey,
+                                       ez, r, lo, hi, golden_steps)
+                    x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                    if attempt == 0:
+                        # once more, each flank's fit from its smooth point nearest the contact
+                        flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy,
+                                                   cell_start, cell_point, origin_x, origin_y,
+                                                   cell_size, nx, ny, map_x, map_y, map_step,
+                                                   near_map)
+                        lo = ti.max(phi - 0.5 * dphi, lo)
+                        hi = ti.min(phi + 0.5 * dphi, hi)
                 s = flanks[0]
                 if ridge != 0:
                     # the contact on the lowest fit; at the corner two flanks meet, elsewhere
@@ -402,17 +507,6 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                             second_low = z
                     if second_low - low > switch_tol:
                         kind = KIND_SMOOTH
-                else:
-                    # once more on the fit of the smooth point nearest the contact, where that
-                    # one is on the same flank
-                    near, _d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, origin_x,
-                                            origin_y, cell_size, nx, ny)
-                    if near != s and label[near] == label[s]:
-                        one = ti.Vector([near] * FLANKS)
-                        phi, g = golden_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey,
-                                           ez, r, ti.max(phi - 0.5 * dphi, c[6]),
-                                           ti.min(phi + 0.5 * dphi, c[7]), golden_steps)
-                        s = near
                 if g > best:
                     other = best
                     other_phi = best_phi

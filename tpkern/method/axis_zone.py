@@ -56,7 +56,7 @@ class SolvedRows:
 
 
 def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing: float,
-               outer: float) -> tuple[float, float]:
+               outer: float, skip: Optional[np.ndarray] = None) -> tuple[float, float]:
     """Radius about the axis inside which the exact contact solve replaces the cubic fit.
 
     ``start`` is the radius its known causes give (:func:`axis_zone_radius`; 0: none, no
@@ -69,15 +69,18 @@ def grown_zone(rho: np.ndarray, z_fit: np.ndarray, solve, start: float, spacing:
     after ZONE_CLEAN_RINGS clean rings in a row. Measured on the cloud, this catches what a
     formula of the causes misses: the hole a rake angle leaves, folds of the tool-center
     cloud, the band where its height field is singular near the axis. ``outer`` is the
-    spiral's r_out (the rings stop at half of it). Returns the zone's radius and the radius
-    up to which it read spiral points (a tiled run reads that far around the axis).
+    spiral's r_out (the rings stop at half of it); ``skip`` (bool, per spiral point) the
+    points another solve answers (the envelope's, over a kink), which no ring checks. Returns
+    the zone's radius and the radius up to which it read spiral points (a tiled run reads that
+    far around the axis).
     """
     if start <= 0.0:
         return 0.0, 0.0
     radius, clean, settled = start, 0, start
     while clean < ZONE_CLEAN_RINGS and radius < 0.5 * outer:
         width = max(0.25 * radius, 16.0 * spacing)
-        members = np.flatnonzero((rho >= radius) & (rho < radius + width))
+        ringed = (rho >= radius) & (rho < radius + width)
+        members = np.flatnonzero(ringed if skip is None else ringed & ~skip)
         ring = members[::ZONE_STRIDE]
         bad = np.zeros(0, dtype=bool)
         if ring.size:
@@ -158,10 +161,11 @@ class AxisZone:
 
 def solve_axis_zone(surface: np.ndarray, normals: np.ndarray, xy: np.ndarray,
                     z_fit: np.ndarray, tool: Tool, start: float, spacing: float, outer: float,
-                    *, index=None, lock=None) -> AxisZone:
+                    *, index=None, lock=None, skip: Optional[np.ndarray] = None) -> AxisZone:
     """Grow the zone from ``start`` (mm) over the spiral points ``xy`` (path order, their
     interpolated heights ``z_fit``) and solve the points inside it exactly on ``surface``
-    with its ``normals``. ``lock`` guards the kernel calls (a tiled run's threads).
+    with its ``normals``. ``lock`` guards the kernel calls (a tiled run's threads); ``skip``
+    marks spiral points another solve answers (see :func:`grown_zone`), left out here.
 
     A solve whose local fit straddles a slope kink or a step (RMS residual above
     MAX_FIT_RESIDUAL_MM) answers nothing: it neither grows the zone nor replaces the
@@ -177,8 +181,8 @@ def solve_axis_zone(surface: np.ndarray, normals: np.ndarray, xy: np.ndarray,
 
     rho = np.hypot(xy[:, 0], xy[:, 1])
     solved = SolvedRows(solve, xy)
-    radius, reach = grown_zone(rho, z_fit, solved.heights, start, spacing, outer)
-    rows = np.flatnonzero(rho < radius)
+    radius, reach = grown_zone(rho, z_fit, solved.heights, start, spacing, outer, skip)
+    rows = np.flatnonzero(rho < radius if skip is None else (rho < radius) & ~skip)
     values = np.empty((rows.size, 4))
     if rows.size:
         values[:, 0], values[:, 1:] = solved(rows)

@@ -18,17 +18,16 @@ import numpy as np
 
 from ..kernels import envelope as envelope_kernels
 from ..types import Tool
-from .neighbours import CellIndex, build_cell_index, nearest_neighbours, typical_spacing
+from .neighbours import CellIndex, build_cell_index, typical_spacing
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
 NOISE_FACTOR = 4.0          # ... or more than this many times the cloud's median residual
 SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
-LINK_NEIGHBOURS = 9         # ... joined to this many nearest
-LINK_SPACINGS = 3.0         # smooth points this close lie on one flank (a kink's gap is wider)
 SAMPLES_PER_SPACING = 1.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
 GOLDEN_STEPS = 30
+MAP_STEP_SPACINGS = 0.5     # the nearest-smooth-point raster's cell, spacings
 CHUNK = 8192                # queries per kernel call (the scratch is CHUNK x MAX_SAMPLES)
 KINDS = ("flank", "corner", "step", "bridge")
 
@@ -42,8 +41,9 @@ class FlankFits:
     index: CellIndex
     threshold: float     # the residual that told smooth from not, mm
     spacing: float       # the whole cloud's point spacing, mm
-    labels: np.ndarray   # (S,) int32: the flank of each (connected smooth points)
+    labels: np.ndarray   # (S,) int32: the flank of each (see :func:`nearest_raster`)
     smooth: np.ndarray   # (N,) bool over the cloud: which points these are
+    near_map: tuple      # (x0, y0, step, (rows, cols) int32): the nearest smooth point per cell
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
@@ -58,26 +58,35 @@ class FlankFits:
         kept = np.ascontiguousarray(points[smooth])
         spacing = typical_spacing(points)
         kept_index = build_cell_index(kept)
+        near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
+                                          GAP_SPACINGS * spacing)
         return cls(kept, np.ascontiguousarray(jets[smooth]), kept_index, threshold, spacing,
-                   flank_labels(kept, kept_index, LINK_SPACINGS * spacing), smooth)
+                   labels, smooth, near_map)
 
 
-def flank_labels(smooth: np.ndarray, index: CellIndex, link: float) -> np.ndarray:
-    """The flanks: smooth points joined to their 8 nearest closer than ``link`` (mm), and the
-    connected parts of that graph (scipy). Two smooth points on either side of a kink lie a
-    kink's gap apart (each keeps a fit radius from it), so no link crosses one."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
+                   gap: float) -> tuple[tuple, np.ndarray]:
+    """The nearest smooth point of every cell of a raster of side ``step`` over the smooth
+    points' box, anchored at multiples of ``step`` (a tile's raster is the cloud's over its
+    window): a nose sample looks its fit up there instead of searching. And the flanks: the
+    connected parts (scipy.ndimage.label, 4-neighbour) of the cells within ``gap`` of a smooth
+    point, each smooth point taking its own cell's; a kink's gap, wider than ``gap`` on
+    either side of it, parts them."""
+    from scipy import ndimage
 
-    n = smooth.shape[0]
-    k = min(LINK_NEIGHBOURS, n)
-    near, dist = nearest_neighbours(smooth, k, index=index)
-    rows = np.repeat(np.arange(n), k)
-    keep = (dist.ravel() <= link) & (near.ravel() >= 0)
-    graph = coo_matrix((np.ones(int(keep.sum()), dtype=np.int8),
-                        (rows[keep], near.ravel()[keep])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels.astype(np.int32)
+    x0 = np.floor(smooth[:, 0].min() / step) * step
+    y0 = np.floor(smooth[:, 1].min() / step) * step
+    cols = int(np.ceil((smooth[:, 0].max() - x0) / step)) + 1
+    rows = int(np.ceil((smooth[:, 1].max() - y0) / step)) + 1
+    near = np.empty((rows, cols), dtype=np.int32)
+    covered = np.empty((rows, cols), dtype=np.int8)
+    envelope_kernels.nearest_map(float(x0), float(y0), float(step), float(gap),
+                                 *index.kernel_args(), near, covered)
+    parts, _ = ndimage.label(covered)
+    i = np.floor((smooth[:, 1] - y0) / step).astype(np.int64)
+    j = np.floor((smooth[:, 0] - x0) / step).astype(np.int64)
+    labels = parts[i, j].astype(np.int32)
+    return (float(x0), float(y0), float(step), near), labels
 
 
 @dataclass(frozen=True)
@@ -97,7 +106,7 @@ class Envelope:
 def nose_samples(tool: Tool, spacing: float) -> int:
     """Samples over the lower half of the nose: SAMPLES_PER_SPACING per point spacing."""
     wanted = int(np.ceil(np.pi * tool.radius / spacing * SAMPLES_PER_SPACING)) + 1
-    return int(np.clip(wanted, 65, envelope_kernels.MAX_SAMPLES))
+    return int(np.clip(wanted, 33, envelope_kernels.MAX_SAMPLES))
 
 
 def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
@@ -110,8 +119,11 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
                    np.empty((m, 3)), np.empty(m, dtype=np.int32))
     samples = nose_samples(tool, spacing)
     tol = max(SWITCH_TOL_MM, fits.threshold)
-    scratch = np.empty((min(CHUNK, max(m, 1)), envelope_kernels.MAX_SAMPLES,
-                        envelope_kernels.GAP_SLOT + 1), dtype=np.int32)
+    scratch = np.empty((min(CHUNK, max(m, 1)), samples, envelope_kernels.GAP_SLOT + 1),
+                       dtype=np.int32)
+    g_own = np.empty(scratch.shape[:2])
+    phi = -np.pi + np.arange(samples) * (np.pi / (samples - 1))  # as the kernel steps
+    cos_t, sin_t = np.cos(phi), np.sin(phi)
     for start in range(0, m, CHUNK):
         part = slice(start, min(start + CHUNK, m))
         z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
@@ -119,9 +131,9 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         second = np.empty_like(contact)
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
-            *fits.index.kernel_args(), float(tool.radius), float(np.radians(tool.rake_angle)),
-            samples, GAP_SPACINGS * spacing, tol, GOLDEN_STEPS, scratch, z, contact, kind, second,
-            switches)
+            *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
+            float(np.radians(tool.rake_angle)), samples, GAP_SPACINGS * spacing, tol,
+            GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, switches)
         out.z[part], out.contact[part], out.kind[part] = z, contact, kind
         out.second[part], out.switches[part] = second, switches
     return out

@@ -93,11 +93,14 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     with timer("interpolation"):
         weights = method.weights(centers, xy, covered=covered, progress=progress)
         values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
-        zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
-                                              xy, values, tool, spiral, index)
+    enveloped = None
     if method.solves_axis_zone and folds.any.any():
         with timer("envelope"):
-            folds.envelope = _envelope(method, points, folds, weights, xy, values, tool, index)
+            folds.envelope, enveloped = _envelope(method, points, folds, weights, xy, values,
+                                                  tool, index)
+    with timer("interpolation"):
+        zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
+                                              xy, values, tool, spiral, index, enveloped)
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -145,22 +148,24 @@ def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index
 
 
 def _axis_zone(method: Method, points, normal, centers, center_points, xy, values, tool,
-               spiral, index) -> tuple[int, float]:
-    """The exact contact solve near the axis, in place in ``values``; its points and radius."""
+               spiral, index, enveloped=None) -> tuple[int, float]:
+    """The exact contact solve near the axis, in place in ``values``, but for the spiral
+    points the envelope gave (``enveloped``); its points and radius."""
     if not method.solves_axis_zone:
         return 0, 0.0
     start = axis_zone_radius(points, centers, tool, center_points)
     zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
-                           typical_spacing(points), spiral.r_out, index=index)
+                           typical_spacing(points), spiral.r_out, index=index, skip=enveloped)
     values[zone.rows] = zone.values
     return int(zone.rows.size), zone.radius
 
 
-def _envelope(method: Method, points, folds, weights, xy, values, tool: Tool, index) -> dict:
+def _envelope(method: Method, points, folds, weights, xy, values, tool: Tool, index):
     """Where the surface is not smooth at the nose's scale, the no-gouge envelope over the
     one-sided fits (:mod:`tpkern.method.envelope`) replaces the interpolation, in place in
     ``values``: at every spiral point whose nose arc lies over more than one flank, or whose
-    height leaned on tool centers that cross or tear. The counts, as the run records them."""
+    height leaned on tool centers that cross or tear. The counts, as the run records them,
+    and which spiral points it gave."""
     fits = FlankFits.of(points, index)
     spacing = typical_spacing(points)
     reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4.0 * spacing
@@ -172,8 +177,10 @@ def _envelope(method: Method, points, folds, weights, xy, values, tool: Tool, in
     values[rows[take], 0] = env.z[take]
     values[rows[take], 1:] = env.contact[take]
     kinds = np.bincount(env.kind[take], minlength=len(KINDS))
-    return {"envelope_points": int(take.sum()), "flanks": int(fits.labels.max() + 1),
-            **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}
+    given = np.zeros(len(xy), dtype=bool)
+    given[rows[take]] = True
+    return ({"envelope_points": int(take.sum()), "flanks": int(fits.labels.max() + 1),
+             **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}, given)
 
 
 def renamed(neighbours: Optional[int], neighbors: Optional[int]) -> Optional[int]:
