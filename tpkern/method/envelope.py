@@ -27,7 +27,7 @@ SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the sa
 SAMPLES_PER_SPACING = 1.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
 GOLDEN_STEPS = 30
-MAP_STEP_SPACINGS = 0.5     # the nearest-smooth-point raster's cell, spacings
+MAP_STEP_SPACINGS = 0.7     # the nearest-smooth-point raster's cell, spacings
 CHUNK = 8192                # queries per kernel call (the scratch is CHUNK x MAX_SAMPLES)
 KINDS = ("flank", "corner", "step", "bridge")
 
@@ -55,13 +55,14 @@ class FlankFits:
                                     *index.kernel_args(), jets, residual)
         threshold = max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * float(np.median(residual)))
         smooth = residual <= threshold
-        kept = np.ascontiguousarray(points[smooth])
+        rows = np.flatnonzero(smooth)  # take: a boolean mask on (N, k) copies ~10x slower
+        kept = np.take(points, rows, axis=0)
         spacing = typical_spacing(points)
         kept_index = build_cell_index(kept)
         near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
                                           GAP_SPACINGS * spacing)
-        return cls(kept, np.ascontiguousarray(jets[smooth]), kept_index, threshold, spacing,
-                   labels, smooth, near_map)
+        return cls(kept, np.take(jets, rows, axis=0), kept_index, threshold, spacing, labels,
+                   smooth, near_map)
 
 
 def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,

@@ -90,17 +90,18 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         check_r_out(spiral.r_out, covered, sector_count(points.shape[0]))
         spiral = with_r_out(spiral, covered)
         c, xy = spiral_points(spiral)
-    with timer("interpolation"):
-        weights = method.weights(centers, xy, covered=covered, progress=progress)
-        values, non_delaunay = method.heights(weights, centers, center_points, xy, tool)
-    enveloped = None
+    envelope = None
     if method.solves_axis_zone and folds.any.any():
         with timer("envelope"):
-            folds.envelope, enveloped = _envelope(method, points, folds, weights, xy, values,
-                                                  tool, index)
+            envelope = Envelopes(points, folds, xy, tool, index)
     with timer("interpolation"):
+        values, non_delaunay = _interpolated(method, centers, center_points, xy, tool, covered,
+                                             envelope, progress)
         zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
-                                              xy, values, tool, spiral, index, enveloped)
+                                              xy, values, tool, spiral, index,
+                                              None if envelope is None else envelope.given)
+    if envelope is not None:
+        folds.envelope = envelope.as_stats()
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -160,27 +161,60 @@ def _axis_zone(method: Method, points, normal, centers, center_points, xy, value
     return int(zone.rows.size), zone.radius
 
 
-def _envelope(method: Method, points, folds, weights, xy, values, tool: Tool, index):
-    """Where the surface is not smooth at the nose's scale, the no-gouge envelope over the
-    one-sided fits (:mod:`tpkern.method.envelope`) replaces the interpolation, in place in
-    ``values``: at every spiral point whose nose arc lies over more than one flank, or whose
-    height leaned on tool centers that cross or tear. The counts, as the run records them,
-    and which spiral points it gave."""
-    fits = FlankFits.of(points, index)
-    spacing = typical_spacing(points)
-    reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4.0 * spacing
-    marks = points[folds.any | ~fits.smooth]
-    rows = rows_near(xy, marks, reach)
-    env = envelope_heights(fits, xy[rows], tool)
-    folded = folds.any if folds.kept is None else folds.any[folds.kept]
-    take = (env.switches > 0) | folded[method.sources(weights)[rows]].any(axis=1)
-    values[rows[take], 0] = env.z[take]
-    values[rows[take], 1:] = env.contact[take]
-    kinds = np.bincount(env.kind[take], minlength=len(KINDS))
-    given = np.zeros(len(xy), dtype=bool)
-    given[rows[take]] = True
-    return ({"envelope_points": int(take.sum()), "flanks": int(fits.labels.max() + 1),
-             **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}, given)
+def _interpolated(method: Method, centers, center_points, xy, tool: Tool, covered: float,
+                  envelope: Optional["Envelopes"], progress):
+    """Rows (z, cx, cy, cz) of every spiral point: the envelope's where it answers, the
+    method's interpolation of the tool centers elsewhere; and the linear mode's count of
+    points outside a proven Delaunay triangle."""
+    if envelope is None:
+        weights = method.weights(centers, xy, covered=covered, progress=progress)
+        return method.heights(weights, centers, center_points, xy, tool)
+    values = np.empty((len(xy), 4))
+    rest = np.flatnonzero(~envelope.given)
+    weights = method.weights(centers, xy[rest], covered=covered, progress=progress)
+    values[rest], non_delaunay = method.heights(weights, centers, center_points, xy[rest],
+                                                tool)
+    envelope.fill(values, rest, method.sources(weights))
+    return values, non_delaunay
+
+
+class Envelopes:
+    """Where the surface is not smooth at the nose's scale: the no-gouge envelope over the
+    one-sided fits (:mod:`tpkern.method.envelope`) at the spiral points near a fold, a tear,
+    a sharp turn of the normal or a point whose fit straddles a kink. It answers for every
+    such point whose nose arc lies over more than one flank (``given``), and for those whose
+    interpolated height leans on tool centers that cross or tear (:meth:`fill`)."""
+
+    def __init__(self, points, folds, xy, tool: Tool, index):
+        fits = FlankFits.of(points, index)
+        spacing = typical_spacing(points)
+        reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4 * spacing
+        self.rows = rows_near(xy, points[folds.any | ~fits.smooth], reach)
+        self.env = envelope_heights(fits, xy[self.rows], tool)
+        self.folded = folds.any if folds.kept is None else folds.any[folds.kept]
+        self.given = np.zeros(len(xy), dtype=bool)
+        self.given[self.rows[self.env.switches > 0]] = True
+        self.flanks = int(fits.labels.max() + 1) if fits.labels.size else 0
+        self.taken = self.env.switches > 0
+
+    def fill(self, values: np.ndarray, rest: np.ndarray, sources: np.ndarray) -> None:
+        """The envelope's heights, in place, at the spiral points it answers for: those
+        ``given`` and those of ``rest`` whose interpolation leaned on crossed or torn tool
+        centers (``sources``: theirs)."""
+        given = self.rows[self.taken]
+        values[given, 0] = self.env.z[self.taken]
+        values[given, 1:] = self.env.contact[self.taken]
+        leaned = np.zeros(len(values), dtype=bool)
+        leaned[rest[self.folded[sources].any(axis=1)]] = True
+        fix = leaned[self.rows] & ~self.taken
+        values[self.rows[fix], 0] = self.env.z[fix]
+        values[self.rows[fix], 1:] = self.env.contact[fix]
+        self.taken |= fix
+
+    def as_stats(self) -> dict:
+        kinds = np.bincount(self.env.kind[self.taken], minlength=len(KINDS))
+        return {"envelope_points": int(self.taken.sum()), "flanks": self.flanks,
+                **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}
 
 
 def renamed(neighbours: Optional[int], neighbors: Optional[int]) -> Optional[int]:
