@@ -80,7 +80,10 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
-               residual: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+               residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               chord: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """Per point: its cubic fit, the fit's RMS residual and the steepest chord to one of its
+    neighbours (|dz| / |dxy|: a step's wall, which no normal shows)."""
     for q in range(point_xyz.shape[0]):
         qx = point_xyz[q, 0]
         qy = point_xyz[q, 1]
@@ -99,12 +102,16 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
             b += (point_xyz[j, 2] - z0) * basis
         c = solve_terms(a, b)
         rest = 0.0
+        steepest = 0.0
         for m in range(n):
             j = idx[m]
             basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
             e = point_xyz[j, 2] - z0 - c.dot(basis)
             rest += e * e
+            if m > 0:
+                steepest = ti.max(steepest, ti.abs(point_xyz[j, 2] - z0) / ti.sqrt(d2[m]))
         residual[q] = ti.sqrt(rest / n)
+        chord[q] = steepest
         for t in ti.static(range(TERMS)):
             jet[q, t] = c[t] / scale ** DEGREE_OF[t]
 
@@ -346,7 +353,8 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
                      near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
                      tool_radius: ti.f64, rake_angle_rad: ti.f64,
-                     samples: ti.i32, gap: ti.f64, switch_tol: ti.f64,
+                     samples: ti.i32, first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
+                     switch_tol: ti.f64,
                      golden_steps: ti.i32,
                      cos_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      sin_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -375,7 +383,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         # ``gap`` from it lies in a kink's gap, and takes the nearest smooth point of each
         # other flank too (another label): up to two
         n_kinked = 0
-        for j in range(samples):
+        for j in range(first_sample, last_sample + 1):
             x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
             y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
             s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
@@ -398,11 +406,11 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         # a gap's sample takes the flanks its neighbours saw as well: where the flanks meet
         # (a ridge's corner, a valley's bottom) the nearest other flank may lie beyond the
         # search, and a refinement between samples must know every flank it may run onto
-        for j in range(samples):
+        for j in range(first_sample, last_sample + 1):
             if scratch[q, j, GAP_SLOT] == 1:
                 for side in ti.static(range(2)):
                     n = j - 1 if side == 0 else j + 1
-                    if 0 <= n < samples:
+                    if first_sample <= n <= last_sample:
                         for slot in ti.static(range(OTHER_FLANKS + 1)):
                             t = scratch[q, n, slot]
                             if t >= 0:
@@ -410,7 +418,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         # candidates (g, phi, four flanks, lo, hi, ridge, kind); the best two are refined
         first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         second = first
-        for j in range(samples):
+        for j in range(first_sample, last_sample + 1):
             phi = -math.pi + j * dphi
             # a sample off every gap refines on its one fit within one gap width of arc (no
             # farther: a ridge may lie beyond), a gap's sample over its whole interval

@@ -44,15 +44,16 @@ class FlankFits:
     labels: np.ndarray   # (S,) int32: the flank of each (see :func:`nearest_raster`)
     smooth: np.ndarray   # (N,) bool over the cloud: which points these are
     near_map: tuple      # (x0, y0, step, (rows, cols) int32): the nearest smooth point per cell
+    steepest: float      # the steepest chord between neighbouring points of the cloud
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
         points = np.ascontiguousarray(points, dtype=np.float64)
         index = index or build_cell_index(points)
         jets = np.empty((points.shape[0], envelope_kernels.TERMS))
-        residual = np.empty(points.shape[0])
+        residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
         envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
-                                    *index.kernel_args(), jets, residual)
+                                    *index.kernel_args(), jets, residual, chord)
         threshold = max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * float(np.median(residual)))
         smooth = residual <= threshold
         rows = np.flatnonzero(smooth)  # take: a boolean mask on (N, k) copies ~10x slower
@@ -62,7 +63,7 @@ class FlankFits:
         near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
                                           GAP_SPACINGS * spacing)
         return cls(kept, np.take(jets, rows, axis=0), kept_index, threshold, spacing, labels,
-                   smooth, near_map)
+                   smooth, near_map, float(chord.max()))
 
 
 def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
@@ -110,6 +111,17 @@ def nose_samples(tool: Tool, spacing: float) -> int:
     return int(np.clip(wanted, 33, envelope_kernels.MAX_SAMPLES))
 
 
+def sample_range(samples: int, steepest: float, tool: Tool) -> tuple[int, int]:
+    """The nose samples that can touch: the nose touches where its normal is the surface's,
+    or at a corner between two flanks' normals, so within atan(steepest slope) of its bottom
+    (the rake angle and two samples more); the steepest chord between neighbours bounds the
+    slope, a step's wall included."""
+    dphi = np.pi / (samples - 1)
+    reach = np.arctan(steepest) + abs(np.radians(tool.rake_angle)) + 2 * dphi
+    first = int(np.clip(np.floor((np.pi / 2 - reach) / dphi), 0, samples - 1))
+    return first, int(np.clip(np.ceil((np.pi / 2 + reach) / dphi), first, samples - 1))
+
+
 def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
                      spacing: float | None = None) -> Envelope:
     """The no-gouge tool-center height at every query (M, 2) over the fits."""
@@ -133,7 +145,8 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
-            float(np.radians(tool.rake_angle)), samples, GAP_SPACINGS * spacing, tol,
+            float(np.radians(tool.rake_angle)), samples, *sample_range(samples, fits.steepest, tool),
+            GAP_SPACINGS * spacing, tol,
             GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, switches)
         out.z[part], out.contact[part], out.kind[part] = z, contact, kind
         out.second[part], out.switches[part] = second, switches
