@@ -8,7 +8,7 @@ scanned over its whole lower half and the best maxima refined), at every k-th sp
 Gouge: the path below the envelope (the tool cuts into the neighbouring flank); excess: above
 it (material stays). Both in nm; "far" columns: spiral points whose exact contact lies more than
 3 point spacings from every kink. Time: the path's, next to the smooth surface's of the same
-sampling (a sphere of radius 20 mm) in the same run, and their ratio.
+sampling (a sphere of radius 20 mm) in the same run, best of 3 alternating runs, and their ratio.
 
     python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
 """
@@ -40,15 +40,19 @@ def cases():
     }
 
 
-def timed_path(tpkern, cloud, tool, repeats: int = 2):
-    """The default path and its best time of ``repeats`` runs (the first warms the kernels)."""
-    best = np.inf
+def timed_paths(tpkern, cloud, smooth_cloud, tool, repeats: int = 3):
+    """The default path over ``cloud`` and the best times of ``repeats`` runs of it and of
+    the smooth cloud's path, alternating (the first run of each warms the kernels)."""
+    best = {"path": np.inf, "smooth": np.inf}
+    path = None
     for _ in range(repeats):
-        t = time.perf_counter()
-        path = tpkern.generate_toolpath(cloud, tool=tool,
-                                        spiral=tpkern.Spiral(r_out=5.0, feed=0.01))
-        best = min(best, time.perf_counter() - t)
-    return path, best
+        for which, points in (("smooth", smooth_cloud), ("path", cloud)):
+            t = time.perf_counter()
+            result = tpkern.generate_toolpath(points, tool=tool,
+                                              spiral=tpkern.Spiral(r_out=5.0, feed=0.01))
+            best[which] = min(best[which], time.perf_counter() - t)
+            path = result if which == "path" else path
+    return path, best["path"], best["smooth"]
 
 
 def main():
@@ -80,8 +84,7 @@ def main():
         cloud = surface.sample(xy)
         for rake in args.rake:
             tool = tpkern.Tool(args.tool_radius, rake)
-            _, smooth_seconds = timed_path(tpkern, smooth_cloud, tool)
-            path, seconds = timed_path(tpkern, cloud, tool)
+            path, seconds, smooth_seconds = timed_paths(tpkern, cloud, smooth_cloud, tool)
             pick = slice(None, None, args.every)
             exact, where = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
                                                  tool.radius, rake, contact=True)

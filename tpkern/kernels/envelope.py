@@ -28,6 +28,7 @@ MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
 GAP_NEIGHBOURS = 16  # smooth points a gap's sample searches for the other flanks
 OTHER_FLANKS = 3     # ... keeping up to this many (four cells meet at a square lattice's corner)
 FLANKS = OTHER_FLANKS + 1
+RAW_NEIGHBOURS = 4   # cloud points that tell a step's side
 MAP_RINGS = 8        # the raster's searches stop this many index cells out
 GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
 KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the contact lies
@@ -320,6 +321,33 @@ def nearest_of_flanks(flanks, ridge, x, y, label: ti.template(), cell_xy: ti.tem
 
 
 @ti.func
+def side_of(smooth_xyz: ti.template(), jet: ti.template(), flanks, count, x, y,
+            raw_xyz: ti.template(), raw_cell_xy: ti.template(), raw_cell_start: ti.template(),
+            raw_cell_point: ti.template(), raw_x, raw_y, raw_size, raw_nx, raw_ny):
+    """The flank slot (0...count-1) whose fit all RAW_NEIGHBOURS cloud points nearest (x, y)
+    lie on (each nearest that fit of the ``count`` flanks), or -1 where they are split."""
+    near, _d2, n = nearest_neighbours(x, y, RAW_NEIGHBOURS, raw_cell_xy, raw_cell_start,
+                                      raw_cell_point, raw_x, raw_y, raw_size, raw_nx, raw_ny)
+    side = -2
+    for m in range(n):
+        w = near[m]
+        best = 0
+        best_e = ti.math.inf
+        for k in ti.static(range(FLANKS)):
+            if k < count:
+                e = ti.abs(raw_xyz[w, 2] - jet_height(smooth_xyz, jet, flanks[k],
+                                                      raw_xyz[w, 0], raw_xyz[w, 1]))
+                if e < best_e:
+                    best_e = e
+                    best = k
+        if side == -2:
+            side = best
+        elif side != best:
+            side = -1
+    return ti.max(side, -1)
+
+
+@ti.func
 def candidate_of(g, phi, flanks, lo, hi, ridge, kind):
     return ti.Vector([g, phi, flanks[0], flanks[1], flanks[2], flanks[3], lo, hi, ridge, kind],
                      dt=ti.f64)
@@ -346,6 +374,12 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      smooth_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      label: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     raw_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     raw_cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     raw_cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     raw_cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     raw_x: ti.f64, raw_y: ti.f64, raw_size: ti.f64, raw_nx: ti.i32,
+                     raw_ny: ti.i32,
                      cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -458,8 +492,16 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     g, phi, flanks, lo, hi, 1, KIND_CORNER))
             else:
                 kind = KIND_STEP if ridges < 0 else KIND_SMOOTH
+                # at a step the cloud's own points near the sample tell its side: where the
+                # RAW_NEIGHBOURS nearest all lie on one flank, that flank alone; else all
+                only = -1
+                if kind == KIND_STEP:
+                    x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                    only = side_of(smooth_xyz, jet, flanks, count, x, y, raw_xyz, raw_cell_xy,
+                                   raw_cell_start, raw_cell_point, raw_x, raw_y, raw_size,
+                                   raw_nx, raw_ny)
                 for k in ti.static(range(FLANKS)):
-                    if k < count:
+                    if k < count and (only < 0 or only == k):
                         one = ti.Vector([flanks[k]] * FLANKS)
                         g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r,
                                     phi)

@@ -45,6 +45,7 @@ class FlankFits:
     smooth: np.ndarray   # (N,) bool over the cloud: which points these are
     near_map: tuple      # (x0, y0, step, (rows, cols) int32): the nearest smooth point per cell
     steepest: float      # the steepest chord between neighbouring points of the cloud
+    cloud: CellIndex     # the whole cloud's index (its points tell a step's side)
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
@@ -63,7 +64,7 @@ class FlankFits:
         near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
                                           GAP_SPACINGS * spacing)
         return cls(kept, np.take(jets, rows, axis=0), kept_index, threshold, spacing, labels,
-                   smooth, near_map, float(chord.max()))
+                   smooth, near_map, float(chord.max()), index)
 
 
 def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
@@ -144,6 +145,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         second = np.empty_like(contact)
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
+            fits.cloud.points, *fits.cloud.kernel_args(),
             *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
             float(np.radians(tool.rake_angle)), samples, *sample_range(samples, fits.steepest, tool),
             GAP_SPACINGS * spacing, tol,
