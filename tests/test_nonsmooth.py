@@ -27,12 +27,13 @@ H = 0.0213  # the seed's spacing at 1E6 points in its 12 mm disc
 
 def folds_of(points, rake=0.0, radius=0.5):
     method = resolve_method("high-order")
-    normals = method.surface_normals(points)
+    roughness = np.empty(len(points))
+    normals = method.surface_normals(points, residual=roughness)
     tool = tpkern.Tool(radius, rake)
     centers, kept = method.tool_centers(points, normals, tool)
     if kept is not None:
         centers = np.where(kept[:, None], centers, np.nan)
-    return find_folds(points, normals, centers, tool)
+    return find_folds(points, normals, centers, tool, roughness=roughness)
 
 
 @pytest.mark.parametrize("lattice", ["square", "hexagonal"])
@@ -62,11 +63,15 @@ def test_gradients_of_the_non_smooth_surfaces(rng, surface):
 
 
 @pytest.mark.parametrize("rake", [0.0, 5.0, -25.0])
-def test_smooth_surfaces_have_no_folds(rake):
+def test_smooth_surfaces_have_no_folds(rake, rng):
     """No false alarm on the seed's and the smooth cases, axis included (a rake angle's hole
-    and centers carried across the axis are the axis zone's, not a kink)."""
+    and centers carried across the axis are the axis zone's, not a kink), a measurement's
+    2 nm noise included."""
     xy, _ = cartesian_disc(2.5, spacing=2 * H)
-    for points, radius in ((z1_cloud(3.0, 1e5), 1.0), (CosineSurface(1.0).sample(xy), 0.5),
+    noisy = z1_cloud(3.0, 1e5)
+    noisy[:, 2] += rng.normal(0.0, 2e-6, len(noisy))
+    for points, radius in ((z1_cloud(3.0, 1e5), 1.0), (noisy, 1.0),
+                           (CosineSurface(1.0).sample(xy), 0.5),
                            (Sphere(3.0).sample(xy), 0.5), (Sphere(-3.0).sample(xy), 0.5),
                            (TiltedPlane(10.0).sample(xy), 0.5)):
         folds = folds_of(points, rake, radius)
@@ -89,26 +94,33 @@ def test_lenslet_boundaries_are_found(convex, kind):
     assert to_boundary[folds.any].max() < reach
 
 
-def test_a_lenslet_path_warns_and_strict_refuses(tmp_path):
+def test_a_lenslet_path_says_so_and_strict_refuses_only_without_the_envelope(tmp_path):
+    """The default path over lenslets is the envelope and says so; ``--strict`` writes it. The
+    cubic mode follows the tool-center cloud across the kinks: a finding, which --strict
+    refuses."""
     xy, _ = cartesian_disc(2.0, spacing=2 * H)
     np.save(tmp_path / "lenslets.npy", LensletArray().sample(xy))
     from tpkern_cli import app
 
     common = ["toolpath", str(tmp_path / "lenslets.npy"), "--tool-radius", "0.5", "--r-out",
               "1.2", "--feed", "0.05"]
-    result = CliRunner().invoke(app, [*common, "-o", str(tmp_path / "p.csv")])
+    result = CliRunner().invoke(app, [*common, "-o", str(tmp_path / "p.csv"), "--strict"])
     flat = " ".join(result.output.split())
-    assert result.exit_code == 0 and "not smooth at the nose's scale" in flat
-    strict = CliRunner().invoke(app, [*common, "-o", str(tmp_path / "s.csv"), "--strict"])
+    assert result.exit_code == 0, result.output
+    assert "not smooth at the nose's scale" in flat and "no-gouge envelope" in flat
+    cubic = CliRunner().invoke(app, [*common, "-o", str(tmp_path / "c.csv"), "--interp",
+                                     "cubic"])
+    assert cubic.exit_code == 0 and "may cut into the neighbouring flank" in " ".join(
+        cubic.output.split())
+    strict = CliRunner().invoke(app, [*common, "-o", str(tmp_path / "s.csv"), "--strict",
+                                      "--interp", "cubic"])
     assert strict.exit_code == 1 and not (tmp_path / "s.csv").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="the no-gouge envelope where the tool-center cloud "
-                   "folds is not built yet: the path follows the cloud there")
 def test_the_path_over_lenslets_does_not_gouge():
     """Tried as a new user would: convex lenslets (R = 2 mm, pitch 1 mm) under a 0.5 mm nose.
-    The path interpolates across the crossed offsets of neighbouring cells and sits micrometres
-    below the envelope of the surface (it would cut into the next lenslet)."""
+    The path interpolated across the crossed offsets of neighbouring cells and sat micrometres
+    below the envelope of the surface (it would cut into the next lenslet); now within 1 nm."""
     xy, _ = cartesian_disc(2.0, spacing=2 * H)
     surface = LensletArray(1.0, 2.0, "square", True)
     path = tpkern.generate_toolpath(surface.sample(xy), tool=tpkern.Tool(0.5),
@@ -162,29 +174,6 @@ def test_a_fit_across_a_kink_is_no_contact_solve():
     assert np.isnan(z).all()  # nothing answers when no fit may leave a residual
 
 
-def test_valleys_between_convex_lenslets_take_the_exact_solve(monkeypatch):
-    """Where the interpolation mixes crossed tool centers, the exact global contact solve
-    (fits kept on one flank, the search within its fit's points) answers: over a hexagonal
-    array of convex lenslets the spiral points more than 1 nm off the envelope fall from
-    31 % to 6 % (the rest lie where the nose meets a kink's own neighbourhood)."""
-    import tpkern.pipeline.memory as memory
-
-    xy, _ = cartesian_disc(2.0, spacing=H)
-    surface = LensletArray(1.0, 2.0, "hexagonal", True)
-
-    def off_by_more_than_1nm():
-        path = tpkern.generate_toolpath(surface.sample(xy), tool=tpkern.Tool(0.5),
-                                        spiral=tpkern.Spiral(r_out=1.2, feed=0.02))
-        query = np.column_stack([path.x, path.y])[::3]
-        error = np.abs(path.z[::3] - exact_envelope_height(surface, query, 0.5)) * 1e6
-        return float((error > 1.0).mean()), path.stats.folds["exact_spiral_points"]
-
-    with_solve, solved = off_by_more_than_1nm()
-    monkeypatch.setattr(memory, "_fold_band", lambda *args, **kwargs: 0)
-    without, _ = off_by_more_than_1nm()
-    assert solved > 1000 and with_solve < 0.1 < 0.25 < without
-
-
 def test_the_fit_residual_is_numpy_lstsq_s():
     """The contact kernel's RMS residual against numpy.linalg.lstsq of the same degree-4
     design: its 28 nearest points around the guess, offsets over the 28th distance."""
@@ -205,3 +194,160 @@ def test_the_fit_residual_is_numpy_lstsq_s():
         fit = np.linalg.lstsq(design, near[:, 2] - near[0, 2], rcond=None)[0]
         twin = np.sqrt(np.mean((design @ fit - (near[:, 2] - near[0, 2])) ** 2))
         assert abs(rms[q] - twin) < 1e-12 + 1e-9 * twin
+
+
+# -- the envelope -------------------------------------------------------------------------
+CASES = {
+    "square convex": LensletArray(1.0, 2.0, "square", True),
+    "square concave": LensletArray(1.0, 2.0, "square", False),
+    "hexagonal convex": LensletArray(1.0, 2.0, "hexagonal", True),
+    "hexagonal concave": LensletArray(1.0, 2.0, "hexagonal", False),
+    "1 um step": StepSurface(1e-3, 0.3, 0.01),
+    "slope kink": KinkedSurface(-0.05, 0.08, 0.2, 0.01),
+    "dig and particle": DefectSurface(CosineSurface(0.1), dig_at=(0.6, 0.3),
+                                      particle_at=(-0.7, -0.4)),
+}
+
+
+def envelope_errors(surface, rake, radius=1.6, r_out=1.1, every=3):
+    """The default path at the seed's 1E6 spacing against the analytic envelope: errors (nm),
+    which of them lie farther than 3 spacings from a kink, and the path."""
+    xy, _ = cartesian_disc(radius, spacing=H)
+    tool = tpkern.Tool(0.5, rake)
+    path = tpkern.generate_toolpath(surface.sample(xy), tool=tool,
+                                    spiral=tpkern.Spiral(r_out=r_out, feed=0.02))
+    query = np.column_stack([path.x, path.y])[::every]
+    exact, where = exact_envelope_height(surface, query, 0.5, rake, contact=True)
+    far = surface.kink_distance(where[:, 0], where[:, 1]) > 3 * H
+    return (path.z[::every] - exact) * 1e6, far, path
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_envelope_does_not_gouge_and_is_exact_away_from_kinks(name):
+    """Every non-smooth case, rake 0: the path never lies more than 1 nm below the analytic
+    envelope (no gouge), and within 1 nm of it wherever the contact lies farther than 3 point
+    spacings from a kink (near one, material may stay: a step's wall lies somewhere between
+    two samples). No NaN."""
+    error, far, path = envelope_errors(CASES[name], 0.0)
+    assert not np.isnan(path.z).any()
+    assert error.min() >= -1.0
+    assert np.abs(error[far]).max() <= 1.0 and far.mean() > 0.5
+    assert path.stats.folds["envelope_points"] > 0
+
+
+@pytest.mark.parametrize("name", ["square concave", "hexagonal convex", "1 um step"])
+def test_the_envelope_at_a_rake_angle(name):
+    error, far, _ = envelope_errors(CASES[name], 5.0)
+    assert error.min() >= -1.0 and np.abs(error[far]).max() <= 1.0
+
+
+def test_flank_fits_match_their_numpy_twin():
+    """The cubic fits, their residuals and the steepest chords against numpy lstsq of the
+    same 21 nearest points; a step's points are no smooth flank, a sphere's all are."""
+    from tpkern.kernels import envelope as kernels
+    from tpkern.method.envelope import JET_NEIGHBOURS, FlankFits
+    from tpkern.testing.reference import flank_jets_numpy
+
+    xy, _ = cartesian_disc(0.6, spacing=H)
+    for smooth_one, surface in ((True, Sphere(3.0)), (False, StepSurface(1e-3, 0.1, 0.01))):
+        points = surface.sample(xy)
+        index = tpkern.method.neighbours.build_cell_index(points)
+        jets, residual, chord = (np.empty((len(points), 10)), np.empty(len(points)),
+                                 np.empty(len(points)))
+        kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(), jets, residual, chord)
+        near, _ = tpkern.nearest_neighbours(points, JET_NEIGHBOURS)
+        twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
+        assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)
+        assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-15)
+        assert np.allclose(chord, twin_chord, rtol=1e-12)
+        smooth = FlankFits.of(points).smooth
+        if smooth_one:
+            assert smooth.all()
+        else:
+            step = np.abs(points[:, 0] - 0.1) < H
+            assert not smooth[step].any() and smooth.mean() > 0.5
+
+
+@pytest.mark.parametrize("surface, rake", [(LensletArray(0.5, 1.0, "hexagonal", False), 0.0),
+                                           (LensletArray(0.5, 1.0, "square", True), 5.0),
+                                           (StepSurface(1e-3, 0.1, 0.01), 0.0)])
+def test_envelope_kernel_matches_its_numpy_twin(surface, rake):
+    """The Taichi envelope against its NumPy twin (the same rules, searches by brute force)
+    at spiral points over ridges, valleys and a step: heights within 1e-9 mm, the same
+    contacts' kinds."""
+    from tpkern.method.envelope import FlankFits, envelope_heights
+    from tpkern.testing.reference import envelope_heights_numpy
+
+    xy, _ = cartesian_disc(1.2, spacing=H)
+    fits = FlankFits.of(surface.sample(xy))
+    tool = tpkern.Tool(0.5, rake)
+    rng = np.random.default_rng(3)
+    query = np.vstack([rng.uniform(-0.5, 0.5, (40, 2)),  # and 20 along the step at x = 0.1
+                       np.column_stack([rng.uniform(0.05, 0.15, 20), rng.uniform(-0.5, 0.5, 20)])])
+    env = envelope_heights(fits, query, tool)
+    z, contact, kind, second, kinked = envelope_heights_numpy(fits, query, tool)
+    assert (kinked > 0).sum() >= 10
+    assert np.abs(env.z - z).max() < 1e-9
+    assert np.abs(env.contact - contact).max() < 1e-6
+    assert np.array_equal(env.kind, kind) and np.array_equal(env.switches, kinked)
+
+
+def test_rows_near_are_the_rows_near_a_mark(rng):
+    from tpkern.method.envelope import rows_near
+
+    xy = rng.uniform(-3, 3, (4000, 2))
+    marks = rng.uniform(-3, 3, (30, 2))
+    rows = rows_near(xy, marks, 0.4)
+    d = np.sqrt(((xy[:, None] - marks[None]) ** 2).sum(-1)).min(1)
+    inside = np.zeros(len(xy), bool)
+    inside[rows] = True
+    assert inside[d <= 0.4].all() and not inside[d > 0.4 * 2 * np.sqrt(2)].any()
+
+
+def test_smooth_paths_take_no_envelope():
+    """A smooth surface finds no kink: the path is the interpolation's, bit for bit."""
+    xy, _ = cartesian_disc(1.5, spacing=H)
+    path = tpkern.generate_toolpath(CosineSurface(1.0).sample(xy), tool=tpkern.Tool(0.5),
+                                    spiral=tpkern.Spiral(r_out=1.0, feed=0.05))
+    assert "envelope_points" not in path.stats.folds and "envelope" not in path.stats.seconds
+
+
+@pytest.mark.parametrize("surface", [LensletArray(1.0, 2.0, "square", True),
+                                     StepSurface(1e-3, 0.3, 0.01)])
+def test_the_simulated_cut_never_goes_below_the_surface(surface):
+    """The cut the path makes (the nose's lower envelope over every pass, the same model
+    `tpkern simulate` uses) stays above every point of the cloud, to 1 nm: the envelope does
+    not gouge between its points either."""
+    from tpkern.correction.simulate import simulate_cut
+
+    xy, _ = cartesian_disc(1.4, spacing=H)
+    points = surface.sample(xy)
+    path = tpkern.generate_toolpath(points, tool=tpkern.Tool(0.5),
+                                    spiral=tpkern.Spiral(r_out=1.2, feed=0.01, angle_step=0.5))
+    inside = np.hypot(points[:, 0], points[:, 1]) < 0.6
+    cut = simulate_cut(path, points[inside, :2])
+    assert np.isfinite(cut).all()
+    assert (cut - points[inside, 2]).min() >= -1e-6
+
+
+def test_check_reports_the_corners_the_nose_cannot_reach(tmp_path):
+    """With --check, the valleys between convex lenslets (concave radius 0 < r_T) are no
+    gouge where the envelope bridges them: the note says how high material stays there,
+    and agrees with the simulated cut at the valley's own points."""
+    from tpkern.correction.simulate import simulate_cut
+    from tpkern.method.checks import check_cut
+
+    xy, _ = cartesian_disc(1.4, spacing=H)
+    surface = LensletArray(1.0, 2.0, "square", True)
+    points = surface.sample(xy)
+    path = tpkern.generate_toolpath(points, tool=tpkern.Tool(0.5), check=True,
+                                    spiral=tpkern.Spiral(r_out=1.2, feed=0.01))
+    check = path.stats.check
+    assert check["gouge_points"] == 0 and check["corner_points"] > 0 and not check["messages"]
+    note = check["notes"][0]
+    assert "material stays" in note and "nm high" in note
+    high = float(note.split("up to ")[1].split(" nm")[0].replace(",", ""))
+    normals = resolve_method("high-order").surface_normals(points)
+    corners = check_cut(points, normals, 0.5).gouge
+    stays = (simulate_cut(path, corners[:, :2]) - corners[:, 2]) * 1e6
+    assert abs(np.nanmax(stays[np.isfinite(stays)]) - high) < 0.1 and high > 100

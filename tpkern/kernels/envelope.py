@@ -214,8 +214,9 @@ def jet_height(smooth_xyz: ti.template(), jet: ti.template(), s: ti.i32, x: ti.f
     dy = y - smooth_xyz[s, 1]
     row = cubic_row(dx, dy)
     z = smooth_xyz[s, 2]
+    fit = ti.cast(smooth_xyz[s, 3], ti.i32)  # the point's row in the cloud, and its fit's
     for t in ti.static(range(TERMS)):
-        z += jet[s, t] * row[t]
+        z += jet[fit, t] * row[t]
     return z
 
 
@@ -433,7 +434,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
                                                   cell_point, origin_x, origin_y, cell_size,
                                                   nx, ny)
-                for m in range(1, n):
+                for m in range(n):
                     add_flank(label, scratch, q, j, near[m])
                 if scratch[q, j, 1] >= 0:
                     n_kinked += 1

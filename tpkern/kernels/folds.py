@@ -6,8 +6,9 @@ surface points and v their tool centers, both in XY: crossed when (v_j - v_i) . 
 |w_j - w_i|^2 (the centers spread apart: the nose rolls over an edge the cloud does not
 sample), sharp when the normal's XY part turns along w_j - w_i, per mm, faster than
 ``concave_rate`` the concave way or ``convex_rate`` the convex way ((n_j - n_i) . (w_j - w_i)
-/ |w_j - w_i|^2, negative where concave: a kink or a step the fits round off). Points without a center (NaN) and points within r_T (|sin beta| + slope) + 2
-neighbour distances of the axis are left out. NumPy twin:
+/ |w_j - w_i|^2, negative where concave: a kink or a step the fits round off). Points
+without a center (NaN) and points within r_T (|sin beta| + slope) + 2 neighbour distances of
+the axis are left out. NumPy twin:
 :func:`tpkern.testing.reference.fold_flags_numpy`.
 """
 import taichi as ti

@@ -96,11 +96,25 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                    nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
     """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point,
-    and (column 5) the distance to its k-th neighbour: nothing farther changed the fit."""
+    (column 5) the distance to its k-th neighbour: nothing farther changed the fit, and, where
+    ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one)."""
     for q in range(point_xyz.shape[0]):
-        c, scale, _z0 = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
-                                        cell_xy, cell_start, cell_point, origin_x, origin_y,
-                                        cell_size, nx, ny)
+        c, scale, z0 = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
+                                       cell_xy, cell_start, cell_point, origin_x, origin_y,
+                                       cell_size, nx, ny)
+        if jet.shape[1] > 6:
+            idx, _d2, n = nearest_neighbours(point_xyz[q, 0], point_xyz[q, 1], k, cell_xy,
+                                             cell_start, cell_point, origin_x, origin_y,
+                                             cell_size, nx, ny)
+            rest = 0.0
+            for m in range(n):
+                j = idx[m]
+                u = (point_xyz[j, 0] - point_xyz[q, 0]) / scale
+                v = (point_xyz[j, 1] - point_xyz[q, 1]) / scale
+                e = point_xyz[j, 2] - z0 - (c[0] + c[1] * u + c[2] * v + c[3] * u * u
+                                            + c[4] * u * v + c[5] * v * v)
+                rest += e * e
+            jet[q, 6] = ti.sqrt(rest / n)
         jet[q, 0] = c[1] / scale
         jet[q, 1] = c[2] / scale
         jet[q, 2] = 2.0 * c[3] / (scale * scale)

@@ -23,15 +23,17 @@ JET_NEIGHBOURS = 16
 class CutCheck:
     """Where the tool cannot cut the surface as asked (positions in mm)."""
 
-    gouge: np.ndarray          # (n, 2) XY of points whose concave radius is below r_T
+    gouge: np.ndarray          # (n, 3) points whose concave radius is below r_T
     min_concave_radius: float  # smallest concave radius of curvature in the radial section, mm
     steep: np.ndarray          # (m, 2) XY of points steeper than the clearance angle
     max_slope_deg: float
+    bridged: bool = False      # the path bridges those corners (the envelope): no gouge
+    notes: tuple = ()          # what the envelope leaves there (:func:`corner_notes`)
 
     def messages(self, tool_radius: float, clearance_deg: float | None) -> list[str]:
         lines = []
-        if len(self.gouge):
-            x, y = self.gouge[0]
+        if len(self.gouge) and not self.bridged:
+            x, y = self.gouge[0, :2]
             lines.append(f"{len(self.gouge):,} point(s) are concave with a radius of curvature "
                          f"below the nose radius {tool_radius} mm (smallest "
                          f"{self.min_concave_radius:.4f} mm), the tool would gouge there; "
@@ -45,10 +47,12 @@ class CutCheck:
 
     def as_stats(self, tool_radius: float, clearance_deg: float | None) -> dict:
         """The findings as a run's statistics record them."""
-        return {"gouge_points": int(len(self.gouge)),
+        return {"gouge_points": 0 if self.bridged else int(len(self.gouge)),
+                "corner_points": int(len(self.gouge)) if self.bridged else 0,
                 "min_concave_radius_mm": self.min_concave_radius,
                 "steep_points": int(len(self.steep)), "max_slope_deg": self.max_slope_deg,
-                "messages": self.messages(tool_radius, clearance_deg)}
+                "messages": self.messages(tool_radius, clearance_deg),
+                "notes": list(self.notes)}
 
 
 def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
@@ -70,4 +74,36 @@ def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
     min_radius = float(1.0 / kappa[concave].max()) if concave.any() else float("inf")
     slope = np.degrees(np.arccos(np.clip(normals[:, 2], -1, 1)))
     steep = slope > clearance_deg if clearance_deg is not None else np.zeros(len(points), bool)
-    return CutCheck(points[gouge, :2], min_radius, points[steep, :2], float(slope.max()))
+    return CutCheck(points[gouge], min_radius, points[steep, :2], float(slope.max()))
+
+
+def corner_notes(path, check: CutCheck, points: np.ndarray) -> list[str]:
+    """Where the path bridges concave corners the nose cannot reach (the envelope, over
+    kinks and steps), what it leaves: the simulated cut (rake 0) over those points less their
+    height, the highest and where, and the width across the highest corner (its cloud points
+    within half a spacing of the radial line there, where the cut stays > 1 nm above)."""
+    from ..correction.simulate import simulate_cut
+
+    corners = check.gouge
+    head = (f"{len(corners):,} point(s) are concave with a radius of curvature below the nose "
+            f"radius {path.tool.radius} mm (smallest {check.min_concave_radius:.4f} mm): the "
+            "nose cannot reach into those corners, and the path bridges them")
+    if path.tool.rake_angle != 0:
+        return [head + " (the cutting simulation, rake 0 only, does not say what stays)"]
+    stays = simulate_cut(path, corners[:, :2]) - corners[:, 2]
+    reached = np.isfinite(stays)
+    if not reached.any():
+        return [head]
+    top = int(np.argmax(np.where(reached, stays, -np.inf)))
+    x, y = corners[top, :2]
+    rho = np.hypot(x, y) or 1.0
+    u = np.array([x, y]) / rho
+    along = points[:, :2] @ u - rho
+    across = np.abs(points[:, :2] @ np.array([-u[1], u[0]]))
+    spacing = float(np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points)))
+    line = points[(across < 0.5 * spacing) & (np.abs(along) < path.tool.radius)]
+    left = simulate_cut(path, line[:, :2]) - line[:, 2] > 1e-6
+    width = float(np.ptp(line[left, :2] @ u)) if left.sum() > 1 else 0.0
+    return [f"{head}; material stays there, up to {stays[top] * 1e6:,.1f} nm high, at "
+            f"x = {x:.4f}, y = {y:.4f} mm, over {width * 1e3:.1f} um across "
+            "(tpkern simulate draws the cut)"]

@@ -22,7 +22,8 @@ from .neighbours import CellIndex, build_cell_index, typical_spacing
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
-NOISE_FACTOR = 4.0          # ... or more than this many times the cloud's median residual
+NOISE_FACTOR = 6.0          # ... or more than this many times the residual that a tenth
+NOISE_QUANTILE = 0.1        # of the cloud's fits stay below (its noise)
 SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
 SAMPLES_PER_SPACING = 1.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
@@ -36,8 +37,8 @@ KINDS = ("flank", "corner", "step", "bridge")
 class FlankFits:
     """The smooth points (their quadratic fits stay on one flank), the fits and an index."""
 
-    points: np.ndarray   # (S, 3)
-    jets: np.ndarray     # (S, 10): the cubic about each point, mm
+    points: np.ndarray   # (S, 4): x, y, z and the point's row in the cloud
+    jets: np.ndarray     # (N, 10): the cubic about every point of the cloud, mm
     index: CellIndex
     threshold: float     # the residual that told smooth from not, mm
     spacing: float       # the whole cloud's point spacing, mm
@@ -55,16 +56,21 @@ class FlankFits:
         residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
         envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
                                     *index.kernel_args(), jets, residual, chord)
-        threshold = max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * float(np.median(residual)))
+        # the noise from the quietest tenth: where kinks lie close, most fits straddle one
+        threshold = max(SMOOTH_RESIDUAL_MM,
+                        NOISE_FACTOR * float(np.quantile(residual, NOISE_QUANTILE)))
         smooth = residual <= threshold
-        rows = np.flatnonzero(smooth)  # take: a boolean mask on (N, k) copies ~10x slower
-        kept = np.take(points, rows, axis=0)
+        rows = np.flatnonzero(smooth)
+        # x, y, z and the point's row in the cloud (its fit's): the fits stay where they are
+        kept = np.empty((rows.size, 4))
+        kept[:, :3] = np.take(points, rows, axis=0)
+        kept[:, 3] = rows
         spacing = typical_spacing(points)
         kept_index = build_cell_index(kept)
         near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
                                           GAP_SPACINGS * spacing)
-        return cls(kept, np.take(jets, rows, axis=0), kept_index, threshold, spacing, labels,
-                   smooth, near_map, float(chord.max()), index)
+        return cls(kept, jets, kept_index, threshold, spacing, labels, smooth, near_map,
+                   float(chord.max()), index)
 
 
 def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
@@ -147,8 +153,8 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             fits.cloud.points, *fits.cloud.kernel_args(),
             *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
-            float(np.radians(tool.rake_angle)), samples, *sample_range(samples, fits.steepest, tool),
-            GAP_SPACINGS * spacing, tol,
+            float(np.radians(tool.rake_angle)), samples,
+            *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing, tol,
             GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, switches)
         out.z[part], out.contact[part], out.kind[part] = z, contact, kind
         out.second[part], out.switches[part] = second, switches

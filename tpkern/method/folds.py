@@ -31,12 +31,16 @@ from typing import Optional
 
 import numpy as np
 
-from .neighbours import build_cell_index
+from .neighbours import build_cell_index, nearest_neighbours
 
 FOLD_NEIGHBOURS = 9   # the point and its 8 neighbours on a grid
 TEAR_RATIO = 3.0      # tool centers this many times farther apart than their points: a tear
 SHARP_CONCAVE = 0.5   # a normal turning faster than this over r_T, per mm (concave) ...
 SHARP_CONVEX = 1.0    # ... or than this (convex): a kink or a step
+ROUGH_FLOOR_MM = 1e-6  # a normal's fit leaving more than 1 nm ...
+ROUGH_NOISE = 5.0     # ... and this many times what the quietest tenth leave ...
+ROUGH_FACTOR = 30.0   # ... and this many times the least of its neighbours': a kink
+ROUGH_NEIGHBOURS = 25
 
 
 @dataclass
@@ -49,43 +53,87 @@ class Folds:
     crossed: np.ndarray
     torn: np.ndarray
     sharp: Optional[np.ndarray] = None
+    rough: Optional[np.ndarray] = None
     kept: Optional[np.ndarray] = None
     envelope: Optional[dict] = None
 
     @property
     def any(self) -> np.ndarray:
         out = self.crossed | self.torn
-        return out if self.sharp is None else out | self.sharp
+        for extra in (self.sharp, self.rough):
+            if extra is not None:
+                out = out | extra
+        return out
 
     def as_stats(self, points: np.ndarray) -> dict:
         """Counts and the first point found (in the cloud's order), as a run records them."""
         where = np.flatnonzero(self.any)
         first = points[where[0], :2].tolist() if where.size else None
         sharp = 0 if self.sharp is None else int(self.sharp.sum())
+        rough = 0 if self.rough is None else int(self.rough.sum())
         return {"crossed_points": int(self.crossed.sum()), "torn_points": int(self.torn.sum()),
-                "sharp_points": sharp, "first_xy_mm": first, **(self.envelope or {})}
+                "sharp_points": sharp, "rough_points": rough, "first_xy_mm": first,
+                **(self.envelope or {})}
 
 
 def fold_messages(stats: Optional[dict]) -> list[str]:
-    """The warning a run's fold statistics call for (none where none was found)."""
-    if not stats or not (stats["crossed_points"] or stats["torn_points"]):
+    """What a run's fold statistics call for: a finding (``--strict`` refuses) where the
+    path follows the tool-center cloud across them (the linear and cubic modes), none where
+    the envelope answered there (see :func:`fold_notes`) or nothing was found."""
+    if not stats or "envelope_points" in stats or not _found(stats):
         return []
     x, y = stats["first_xy_mm"]
-    total = stats["crossed_points"] + stats["torn_points"]
-    return [f"{total:,} point(s) where the surface is not smooth at the nose's scale (slope "
-            f"kinks or steps: {stats['crossed_points']:,} whose tool centers cross a "
-            f"neighbour's, {stats['torn_points']:,} where they tear apart), first at "
-            f"x = {x:.4f}, y = {y:.4f} mm; the path there follows the tool-center cloud, not "
-            "the no-gouge envelope, and may cut into the neighbouring flank by up to the "
-            "kink's depth"]
+    return [f"{_count(stats)} point(s) where the surface is not smooth at the nose's scale "
+            f"({_kinds(stats)}), first at x = {x:.4f}, y = {y:.4f} mm; the path there follows "
+            "the tool-center cloud, not the no-gouge envelope, and may cut into the "
+            "neighbouring flank by up to the kink's depth (the default mode, high-order, "
+            "finds the envelope)"]
+
+
+def fold_notes(stats: Optional[dict]) -> list[str]:
+    """A note where the envelope gave the path over kinks and steps (the default mode)."""
+    if not stats or "envelope_points" not in stats or not _found(stats):
+        return []
+    x, y = stats["first_xy_mm"]
+    return [f"{_count(stats)} point(s) where the surface is not smooth at the nose's scale "
+            f"({_kinds(stats)}), first at x = {x:.4f}, y = {y:.4f} mm: "
+            f"{stats['envelope_points']:,} spiral points take the no-gouge envelope over "
+            f"{stats['flanks']:,} flank(s) ({stats['corner_contacts']:,} touch a ridge's "
+            f"corner, {stats['step_contacts']:,} a step's edge, {stats['bridge_contacts']:,} "
+            "bridge a valley)"]
+
+
+KINDS = ("crossed_points", "torn_points", "sharp_points", "rough_points")
+
+
+def _found(stats: dict) -> bool:
+    return any(stats.get(kind) for kind in KINDS)
+
+
+def _count(stats: dict) -> str:
+    return f"{sum(stats.get(kind, 0) for kind in KINDS):,}"
+
+
+def _kinds(stats: dict) -> str:
+    return (f"slope kinks or steps: {stats['crossed_points']:,} whose tool centers cross a "
+            f"neighbour's, {stats['torn_points']:,} where they tear apart, "
+            f"{stats.get('sharp_points', 0):,} where the normal turns sharply, "
+            f"{stats.get('rough_points', 0):,} whose fits leave a kink's residual")
 
 
 def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, tool,
-               index=None, k: int = FOLD_NEIGHBOURS) -> Folds:
+               index=None, k: int = FOLD_NEIGHBOURS,
+               roughness: Optional[np.ndarray] = None) -> Folds:
     """Crossing and tearing of the tool centers ``centers`` (one per point of ``points``;
     NaN: none), in the Taichi kernel :func:`tpkern.kernels.folds.fold_flags`.
 
-    Points near the spindle axis are left out, each by its own rule (so that a tile decides
+    With ``roughness`` (the normals' quadratic fits' RMS residuals) the points whose fit
+    leaves a kink's residual are ``rough`` (:func:`rough_points`): a kink too gentle to fold
+    the cloud or turn the normal sharply (a dig's rim), which the interpolation would still
+    round off by tens of nm.
+
+    Points near the spindle axis are left out of the crossings and tears, each by its own
+    rule (so that a tile decides
     as the whole cloud does): within r_T (|sin beta| + its slope) + 2 neighbour distances of
     the axis, a rake angle's hole and centers carried across the axis fold the cloud of any
     surface; the axis zone's exact solve answers there.
@@ -100,4 +148,23 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
                             min(k, points.shape[0]), *index.kernel_args(), float(tool.radius),
                             float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
                             SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius, flags)
-    return Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
+    folds = Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
+    if roughness is not None and len(roughness):
+        folds.rough = rough_points(points, roughness, index)
+    return folds
+
+
+def rough_points(points: np.ndarray, roughness: np.ndarray, index) -> np.ndarray:
+    """Points whose normal's fit leaves a kink's residual: above ROUGH_FLOOR_MM and the noise
+    (ROUGH_NOISE times what the quietest tenth leave), and ROUGH_FACTOR times the least of
+    its ROUGH_NEIGHBOURS nearest (a smooth surface's residual, however large its higher
+    derivatives, changes little over a few spacings; a kink's falls to nothing a fit radius
+    away)."""
+    floor = max(ROUGH_FLOOR_MM, ROUGH_NOISE * float(np.quantile(roughness, 0.1)))
+    rough = np.zeros(len(points), dtype=bool)
+    candidates = np.flatnonzero(roughness > floor)
+    if candidates.size:
+        near, _ = nearest_neighbours(points, min(ROUGH_NEIGHBOURS, len(points)),
+                                     query=points[candidates], index=index)
+        rough[candidates] = roughness[candidates] > ROUGH_FACTOR * roughness[near].min(axis=1)
+    return rough

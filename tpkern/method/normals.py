@@ -99,7 +99,8 @@ QUADRATIC_NEIGHBOURS = 9  # a 6-coefficient fit; 9 on a grid is the point and it
 
 def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
                           index: Optional[CellIndex] = None,
-                          reach: Optional[np.ndarray] = None) -> np.ndarray:
+                          reach: Optional[np.ndarray] = None,
+                          residual: Optional[np.ndarray] = None) -> np.ndarray:
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
@@ -108,7 +109,8 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     quadratic's by O(h^2) everywhere, edge included. Since a normal error d enters the tool
     center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
     0.007 nm on z1 b = 3 at 1E6 points. ``reach`` (N,), if given, receives each point's
-    k-th neighbour distance (a tiled run checks it against its halo).
+    k-th neighbour distance (a tiled run checks it against its halo), ``residual`` (N,) each
+    fit's RMS residual (a kink or a step the fit straddles leaves one: the folds' finding).
     """
     from ..kernels import quadratic
 
@@ -124,10 +126,12 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         x, y, _ = points[twin[0]]
         raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
-    jet = np.empty((points.shape[0], 6))
+    jet = np.empty((points.shape[0], 6 if residual is None else 7))
     quadratic.quadratic_jets(points, k, *index.kernel_args(), jet)
     if reach is not None:
         reach[:] = jet[:, 5]
+    if residual is not None:
+        residual[:] = jet[:, 6]
     normal = np.empty_like(points)
     normal[:, 0], normal[:, 1], normal[:, 2] = -jet[:, 0], -jet[:, 1], 1.0
     normal /= np.linalg.norm(normal, axis=1)[:, None]

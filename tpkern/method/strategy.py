@@ -83,15 +83,17 @@ class Method:
     # -- the steps ----------------------------------------------------------------------------
     def surface_normals(self, points: np.ndarray, *, dropped: int = 0, index=None,
                         reach: Optional[np.ndarray] = None, flags: Optional[np.ndarray] = None,
-                        progress=None) -> np.ndarray:
-        """Unit normals of the surface points (``dropped``: how many NaN rows went)."""
+                        residual: Optional[np.ndarray] = None, progress=None) -> np.ndarray:
+        """Unit normals of the surface points (``dropped``: how many NaN rows went);
+        ``residual`` receives the quadratic fits' RMS residuals (quadratic-fit normals only)."""
         if self.normals is NormalFit.scan_triangulation:
             if dropped:
                 raise CloudGeometryError("scan-triangulation normals need the scan complete "
                                          f"and in order; {dropped} point(s) are NaN")
             return triangulation_normals(points)
         if self.normals is NormalFit.quadratic_fit:
-            return quadratic_fit_normals(points, self.neighbours, index=index, reach=reach)
+            return quadratic_fit_normals(points, self.neighbours, index=index, reach=reach,
+                                         residual=residual)
         return estimate_normals(points, self.neighbours, index=index, reach=reach,
                                 flags=flags, progress=progress)
 

@@ -9,16 +9,18 @@ import numpy as np
 from ..errors import CloudGeometryError
 from ..method import Method, resolve_method
 from ..method.axis_zone import axis_zone_radius, solve_axis_zone
-from ..method.checks import check_cut
+from ..method.checks import check_cut, corner_notes
 from ..method.envelope import KINDS, FlankFits, envelope_heights, rows_near
 from ..method.folds import find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
 from ..method.neighbours import build_cell_index, check_k, typical_spacing
 from ..method.smoothing import smooth_heights
 from ..method.spiral import spiral_points, with_r_out
+from ..method.strategy import NormalFit
 from ..progress import ProgressCallback, StepTimer
 from ..types import Cloud, RunStats, Spiral, Tool, ToolPath
 from .assembly import assemble_path
+
 
 def clean_points(points: np.ndarray) -> tuple[np.ndarray, int]:
     """Drop rows with NaN or inf (measurement dropouts); return the rest and how many went."""
@@ -81,10 +83,11 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timer = StepTimer()
-    points, dropped, normal, findings, index = _surface(method, raw, tool, smooth_radius,
-                                                 check or clearance_angle is not None,
-                                                 clearance_angle, timer, progress)
-    centers, center_points, folds = _centers(method, points, normal, tool, timer, index)
+    points, dropped, normal, findings, index, roughness = _surface(
+        method, raw, tool, smooth_radius, check or clearance_angle is not None, clearance_angle,
+        timer, progress)
+    centers, center_points, folds = _centers(method, points, normal, tool, timer, index,
+                                             roughness)
     with timer("spiral"):
         covered = covered_radius(centers, points.shape[0])
         check_r_out(spiral.r_out, covered, sector_count(points.shape[0]))
@@ -99,8 +102,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                                              envelope, progress)
         zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
                                               xy, values, tool, spiral, index,
-                                              None if envelope is None else envelope.given)
+                                              None if envelope is None else envelope.near)
     if envelope is not None:
+        envelope.within(values, xy, zone_radius)
         folds.envelope = envelope.as_stats()
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
@@ -111,13 +115,19 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         axis_zone_radius=zone_radius, seconds=timer.seconds,
         check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
         folds=folds.as_stats(points), seconds_total=timer.total())
-    return assemble_path(c, xy, values, tool, spiral, stats)
+    path = assemble_path(c, xy, values, tool, spiral, stats)
+    if findings is not None and envelope is not None and len(findings.gouge):
+        findings.bridged = True  # the envelope bridges the corners: it does not gouge
+        findings.notes = tuple(corner_notes(path, findings, points))
+        path.stats.check = findings.as_stats(tool.radius, clearance_angle)
+    return path
 
 
 def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,
              timer: StepTimer, progress):
-    """The finite points (smoothed where asked), how many were dropped, their normals and,
-    with ``check``, the cut check's findings."""
+    """The finite points (smoothed where asked), how many were dropped, their normals, with
+    ``check`` the cut check's findings, the cell index and (quadratic-fit normals in the
+    default mode) each normal's fit residual."""
     points, dropped = clean_points(raw)
     check_k(method.neighbours, points.shape[0])
     if smooth_radius:
@@ -125,23 +135,27 @@ def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, cleara
             points = smooth_heights(points, smooth_radius)
     with timer("normals"):
         index = build_cell_index(points)  # one cell index for normals, folds and axis zone
+        roughness = (np.empty(len(points)) if method.solves_axis_zone
+                     and method.normals is NormalFit.quadratic_fit else None)
         normal = method.surface_normals(points, dropped=dropped, index=index,
-                                        progress=progress)
+                                        residual=roughness, progress=progress)
     findings = None
     if check:
         with timer("checks"):
             findings = check_cut(points, normal, tool.radius, clearance_angle)
-    return points, dropped, normal, findings, index
+    return points, dropped, normal, findings, index, roughness
 
 
-def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index):
+def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index,
+             roughness=None):
     """The tool centers, the points that have one (a rake angle's hole has none) and where
-    the tool-center cloud folds or tears."""
+    the tool-center cloud folds or tears (or the normals' fits leave a kink's residual)."""
     with timer("tool_center"):
         centers, kept = method.tool_centers(points, normal, tool)
     with timer("folds"):
         folds = find_folds(points, normal, centers if kept is None
-                           else np.where(kept[:, None], centers, np.nan), tool, index=index)
+                           else np.where(kept[:, None], centers, np.nan), tool, index=index,
+                           roughness=roughness)
     if kept is not None and not kept.all():
         folds.kept = kept
         return centers[kept], points[kept], folds
@@ -182,8 +196,9 @@ class Envelopes:
     """Where the surface is not smooth at the nose's scale: the no-gouge envelope over the
     one-sided fits (:mod:`tpkern.method.envelope`) at the spiral points near a fold, a tear,
     a sharp turn of the normal or a point whose fit straddles a kink. It answers for every
-    such point whose nose arc lies over more than one flank (``given``), and for those whose
-    interpolated height leans on tool centers that cross or tear (:meth:`fill`)."""
+    such point whose nose arc lies over more than one flank (``given``), for those whose
+    interpolated height leans on tool centers that cross or tear (:meth:`fill`) and for those
+    inside the axis zone (:meth:`within`)."""
 
     def __init__(self, points, folds, xy, tool: Tool, index):
         fits = FlankFits.of(points, index)
@@ -196,6 +211,17 @@ class Envelopes:
         self.given[self.rows[self.env.switches > 0]] = True
         self.flanks = int(fits.labels.max() + 1) if fits.labels.size else 0
         self.taken = self.env.switches > 0
+        self.near = np.zeros(len(xy), dtype=bool)  # the axis zone leaves these to it
+        self.near[self.rows] = True
+
+    def within(self, values: np.ndarray, xy: np.ndarray, radius: float) -> None:
+        """Its heights, in place, at its spiral points inside the axis zone: there the
+        interpolation is not to be trusted, and the zone's exact solve, whose fits may
+        straddle the kink, left them to the envelope."""
+        inside = (np.hypot(xy[self.rows, 0], xy[self.rows, 1]) < radius) & ~self.taken
+        values[self.rows[inside], 0] = self.env.z[inside]
+        values[self.rows[inside], 1:] = self.env.contact[inside]
+        self.taken |= inside
 
     def fill(self, values: np.ndarray, rest: np.ndarray, sources: np.ndarray) -> None:
         """The envelope's heights, in place, at the spiral points it answers for: those

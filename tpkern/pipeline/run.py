@@ -151,7 +151,7 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
     from ..io.files import open_cloud, write_toolpath
     from ..io.nc import check_strict, execution_report, write_program
-    from ..method.folds import fold_messages
+    from ..method.folds import fold_messages, fold_notes
     from .memory import generate_toolpath
 
     with timer("read"):
@@ -168,6 +168,7 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
     findings = (path.stats.check or {}).get("messages", []) + fold_messages(path.stats.folds)
     if job.strict and findings:
         raise CutCheckError("; ".join(findings) + " (strict: nothing written)")
+    info += fold_notes(path.stats.folds) + (path.stats.check or {}).get("notes", [])
     execution = None
     if writer is not None:
         execution = execution_report(path, writer, options, machine_profile(job.machine))

@@ -422,111 +422,204 @@ def fold_flags_numpy(points, normals, centers, tool_radius, rake_angle, neighbou
 
 
 # -- the envelope over flank fits ---------------------------------------------------------
-_DEBUG = False
 CUBIC_POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
 
 
 def flank_jets_numpy(points: np.ndarray, neighbours: np.ndarray):
     """Twin of :func:`tpkern.kernels.envelope.flank_jets`, given each point's k nearest
     (itself first): the cubic least-squares fit of z - z_i in (dx, dy) by numpy.linalg.lstsq
-    (coefficients in mm, in CUBIC_POWERS order) and its RMS residual."""
+    (coefficients in mm, in CUBIC_POWERS order), its RMS residual and the steepest chord."""
     jets = np.empty((len(points), len(CUBIC_POWERS)))
-    residual = np.empty(len(points))
+    residual, chord = np.empty(len(points)), np.empty(len(points))
     for i, near in enumerate(neighbours):
         d = points[near] - points[i]
-        scale = np.hypot(d[:, 0], d[:, 1]).max()
+        dist = np.hypot(d[:, 0], d[:, 1])
+        scale = dist.max()
         design = np.column_stack([(d[:, 0] / scale) ** a * (d[:, 1] / scale) ** b
                                   for a, b in CUBIC_POWERS])
         coef, *_ = np.linalg.lstsq(design, d[:, 2], rcond=None)
         residual[i] = np.sqrt(np.mean((design @ coef - d[:, 2]) ** 2))
         jets[i] = coef / scale ** np.array([a + b for a, b in CUBIC_POWERS])
-    return jets, residual
+        chord[i] = (np.abs(d[1:, 2]) / dist[1:]).max()
+    return jets, residual, chord
 
 
-def envelope_heights_numpy(smooth: np.ndarray, jets: np.ndarray, query_xy: np.ndarray,
-                           tool: Tool, samples: int, window: int, switch_tol: float):
-    """Twin of :func:`tpkern.kernels.envelope.envelope_heights` (one query at a time, the
-    nearest smooth point by brute force, golden sections and bisections replaced by a fine
-    bounded scipy search): heights, contacts (M, 3), kinds, switch counts."""
-    from scipy.optimize import brentq, minimize_scalar
+class _EnvelopeTwin:
+    """Twin of :func:`tpkern.kernels.envelope.envelope_heights` for one query at a time:
+    the same samples, flanks, kink rules and refinements, written out in NumPy (neighbour
+    searches by brute force, ties by index)."""
 
-    r, beta = tool.radius, np.radians(tool.rake_angle)
+    def __init__(self, fits, tool, samples, first, last, gap, tol, steps, gap_neighbours=16,
+                 raw_neighbours=4, other_flanks=3):
+        self.f, self.r = fits, tool.radius
+        self.beta = np.radians(tool.rake_angle)
+        self.samples, self.first, self.last = samples, first, last
+        self.gap, self.tol, self.steps = gap, tol, steps
+        self.k_gap, self.k_raw, self.others = gap_neighbours, raw_neighbours, other_flanks
+        self.dphi = np.pi / (samples - 1)
 
-    def fit(s, x, y):
-        dx, dy = x - smooth[s, 0], y - smooth[s, 1]
-        return smooth[s, 2] + sum(c * dx ** a * dy ** b
-                                  for c, (a, b) in zip(jets[s], CUBIC_POWERS))
+    def fit(self, s, x, y):
+        p, c = self.f.points[s], self.f.jets[int(self.f.points[s, 3])]
+        dx, dy = x - p[0], y - p[1]
+        return p[2] + sum(k * dx ** a * dy ** b for k, (a, b) in zip(c, CUBIC_POWERS))
 
-    out = np.empty(len(query_xy)), np.empty((len(query_xy), 3)), [], []
-    phis = np.linspace(-np.pi, 0.0, samples)
-    dphi = phis[1] - phis[0]
-    for q, p in enumerate(query_xy):
-        t = np.arctan2(p[1], p[0]) if p.any() else 0.0
+    def nearest(self, pts, x, y, k):
+        d2 = (pts[:, 0] - x) ** 2 + (pts[:, 1] - y) ** 2
+        return np.lexsort((np.arange(len(pts)), d2))[:k]
+
+    def mapped(self, x, y):
+        x0, y0, step, near = self.f.near_map
+        i, j = int(np.floor((y - y0) / step)), int(np.floor((x - x0) / step))
+        if 0 <= i < near.shape[0] and 0 <= j < near.shape[1] and near[i, j] >= 0:
+            return int(near[i, j])
+        return int(self.nearest(self.f.points, x, y, 1)[0])
+
+    def frame(self, p):
+        t = np.arctan2(p[1], p[0]) if (p[0] != 0.0 or p[1] != 0.0) else 0.0
         u = np.array([np.cos(t), np.sin(t)])
-        e = np.sin(beta) * np.array([-np.sin(t), np.cos(t)])
+        return u, np.sin(self.beta) * np.array([-np.sin(t), np.cos(t)])
 
-        def at(phi):
-            return p + r * (np.cos(phi) * u + np.sin(phi) * e)
+    def g(self, p, u, e, flanks, ridge, phi):
+        x, y = p + self.r * (np.cos(phi) * u + np.sin(phi) * e)
+        heights = [self.fit(s, x, y) for s in (flanks if ridge else flanks[:1])]
+        return min(heights) - self.r * np.sin(phi) * np.cos(self.beta)
 
-        def g(s, phi):
-            x, y = at(phi)
-            return fit(s, x, y) - r * np.sin(phi) * np.cos(beta)
+    def golden(self, p, u, e, flanks, ridge, lo, hi):
+        ratio = (np.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        ga, gb = self.g(p, u, e, flanks, ridge, a), self.g(p, u, e, flanks, ridge, b)
+        for _ in range(self.steps):
+            if ga > gb:
+                hi, b, gb = b, a, ga
+                a = hi - ratio * (hi - lo)
+                ga = self.g(p, u, e, flanks, ridge, a)
+            else:
+                lo, a, ga = a, b, gb
+                b = lo + ratio * (hi - lo)
+                gb = self.g(p, u, e, flanks, ridge, b)
+        phi = 0.5 * (lo + hi)
+        return phi, self.g(p, u, e, flanks, ridge, phi)
 
-        arc = np.array([at(f) for f in phis])
-        near = ((arc[:, None, :] - smooth[None, :, :2]) ** 2).sum(-1).argmin(1)
-        switches = [j for j in range(1, samples) if near[j] != near[j - 1]
-                    and abs(fit(near[j - 1], *arc[j]) - fit(near[j], *arc[j])) > switch_tol]
-        inside = np.zeros(samples, bool)
-        for j in switches:
-            inside[max(j - 1 - window, 0):j + window + 1] = True
-        # candidates: (g, phi, source, kind, lo, hi)
-        cands = [(g(near[j], phis[j]), phis[j], near[j], 0, max(phis[j] - dphi, -np.pi),
-                  min(phis[j] + dphi, 0.0)) for j in range(samples) if not inside[j]]
-        for j in switches:
-            a, b = near[j - 1], near[j]
-            lo = max(-np.pi + (j - 1 - window) * dphi, -np.pi)
-            hi = min(-np.pi + (j + window) * dphi, 0.0)
-            grid = np.linspace(lo, hi, 17)
-            d = [fit(a, *at(f)) - fit(b, *at(f)) for f in grid]
-            roots = [brentq(lambda f: fit(a, *at(f)) - fit(b, *at(f)), grid[i], grid[i + 1])
-                     for i in range(16) if (d[i] <= 0) != (d[i + 1] <= 0)]
-            cross = min(roots, key=lambda f: abs(f - 0.5 * (lo + hi))) if roots else None
-            if cross is not None:
-                cands.append((g(a, cross), cross, a, 1, cross, cross))
-            for i in range(j - 1 - window, j + window + 1):
-                f = -np.pi + i * dphi
-                if not -np.pi <= f <= 0.0:
-                    continue
-                ga, gb = g(a, f), g(b, f)
-                side = (a if ga >= gb else b)
-                lo_s, hi_s = max(f - dphi, -np.pi), min(f + dphi, 0.0)
-                if cross is None:
-                    cands.append((max(ga, gb), f, side, 2, lo_s, hi_s))
-                elif f < cross:
-                    cands.append((ga, f, a, 0, lo_s, min(hi_s, cross)))
-                else:
-                    cands.append((gb, f, b, 0, max(lo_s, cross), hi_s))
-        if _DEBUG:
-            for c in sorted(cands, key=lambda c: -c[0])[:8]:
-                print("  cand", c)
-        best = (-np.inf,)
-        for value, phi, s, kind, lo, hi in sorted(cands, key=lambda c: -c[0])[:2]:
-            if kind == 0 and hi > lo:  # the best two refined
-                phi = minimize_scalar(lambda f: -g(s, f), bounds=(lo, hi), method="bounded",
-                                      options={"xatol": 1e-12}).x
-                x, y = at(phi)
-                s2 = ((smooth[:, :2] - (x, y)) ** 2).sum(1).argmin()
-                if s2 != s and abs(fit(s2, x, y) - fit(s, x, y)) <= switch_tol:
+    def kink(self, a, b):
+        pa, pb = self.f.points[a], self.f.points[b]
+        above_b = self.fit(a, pb[0], pb[1]) - pb[2]
+        above_a = self.fit(b, pa[0], pa[1]) - pa[2]
+        return "ridge" if above_a > 0 and above_b > 0 else (
+            "valley" if above_a < 0 and above_b < 0 else "step")
+
+    def side(self, flanks, x, y):
+        raw = self.f.cloud.points
+        sides = {int(np.argmin([abs(raw[w, 2] - self.fit(s, raw[w, 0], raw[w, 1]))
+                                for s in flanks])) for w in self.nearest(raw, x, y, self.k_raw)}
+        return sides.pop() if len(sides) == 1 else -1
+
+    def __call__(self, p):
+        label, pts, r, dphi = self.f.labels, self.f.points, self.r, self.dphi
+        u, e = self.frame(p)
+        span = range(self.first, self.last + 1)
+        phis = -np.pi + np.arange(self.samples) * dphi
+        arc = {j: p + r * (np.cos(phis[j]) * u + np.sin(phis[j]) * e) for j in span}
+        flanks, in_gap = {}, {}
+        for j in span:
+            s = self.mapped(*arc[j])
+            flanks[j] = [s]
+            in_gap[j] = np.hypot(*(pts[s, :2] - arc[j])) > self.gap
+            if in_gap[j]:
+                for t in self.nearest(pts, *arc[j], self.k_gap):
+                    self.add(flanks[j], int(t))
+        kinked = sum(len(flanks[j]) > 1 for j in span)
+        for j in span:
+            if in_gap[j]:
+                for n in (j - 1, j + 1):
+                    if n in flanks:
+                        for t in list(flanks[n]):
+                            self.add(flanks[j], t)
+        best = [None, None]  # (g, phi, flanks, lo, hi, ridge, kind)
+        for j in span:
+            half = dphi if in_gap[j] else min(dphi, self.gap / r)
+            lo, hi = max(phis[j] - half, -np.pi), min(phis[j] + half, 0.0)
+            fl = flanks[j]
+            if len(fl) == 1:
+                self.keep(best, (self.g(p, u, e, fl, False, phis[j]), phis[j], fl, lo, hi,
+                                 False, 0))
+                continue
+            kinds = [self.kink(fl[a], fl[b]) for a in range(len(fl))
+                     for b in range(a + 1, len(fl))]
+            if all(k == "ridge" for k in kinds):
+                self.keep(best, (self.g(p, u, e, fl, True, phis[j]), phis[j], fl, lo, hi,
+                                 True, 1))
+                continue
+            step = "step" in kinds
+            only = self.side(fl, *arc[j]) if step else -1
+            for k, s in enumerate(fl):
+                if only < 0 or only == k:
+                    self.keep(best, (self.g(p, u, e, [s], False, phis[j]), phis[j], [s], lo,
+                                     hi, False, 2 if step else 0))
+        results = []
+        for c in best:
+            if c is None:
+                continue
+            _, phi, fl, lo, hi, ridge, kind = c
+            for attempt in range(2):
+                phi, g = self.golden(p, u, e, fl, ridge, lo, hi)
+                x, y = p + r * (np.cos(phi) * u + np.sin(phi) * e)
+                if attempt == 0:
+                    fl = self.closer(fl, ridge, x, y)
                     lo, hi = max(phi - 0.5 * dphi, lo), min(phi + 0.5 * dphi, hi)
-                    phi = minimize_scalar(lambda f: -g(s2, f), bounds=(lo, hi),
-                                          method="bounded", options={"xatol": 1e-12}).x
-                    s = s2
-                value = g(s, phi)
-            if value > best[0]:
-                best = (value, phi, s, kind)
-        best, phi, s, kind = best
-        x, y = at(phi)
-        out[0][q], out[1][q] = best, (x, y, fit(s, x, y))
-        out[2].append(kind)
-        out[3].append(len(switches))
-    return out[0], out[1], np.array(out[2]), np.array(out[3])
+            s = fl[0]
+            if ridge:
+                z = sorted((self.fit(t, x, y), t) for t in fl)
+                s = z[0][1]
+                if len(z) > 1 and z[1][0] - z[0][0] > self.tol:
+                    kind = 0
+            results.append((g, phi, s, kind))
+        results.sort(key=lambda item: -item[0])
+        g, phi, s, kind = results[0]
+        x, y = p + r * (np.cos(phi) * u + np.sin(phi) * e)
+        second = (np.nan, np.nan, np.nan)
+        if len(results) > 1:
+            g2, phi2, s2, _ = results[1]
+            if kind == 0 and g - g2 <= self.tol and label[s2] != label[s]:
+                kind = 3
+                x2, y2 = p + r * (np.cos(phi2) * u + np.sin(phi2) * e)
+                second = (x2, y2, self.fit(s2, x2, y2))
+        return g, (x, y, self.fit(s, x, y)), kind, second, kinked
+
+    def add(self, flanks, t):
+        if len(flanks) <= self.others and all(self.f.labels[t] != self.f.labels[s]
+                                               for s in flanks):
+            flanks.append(t)
+
+    def keep(self, best, c):
+        label = self.f.labels
+        if best[0] is None or label[c[2][0]] == label[best[0][2][0]]:
+            if best[0] is None or c[0] > best[0][0]:
+                best[0] = c
+        elif c[0] > best[0][0]:
+            best[1], best[0] = best[0], c
+        elif best[1] is None or c[0] > best[1][0]:
+            best[1] = c
+
+    def closer(self, flanks, ridge, x, y):
+        label = self.f.labels
+        if ridge:
+            near = self.nearest(self.f.points, x, y, self.k_gap)
+            return [next((int(m) for m in near if label[m] == label[s]), s) for s in flanks]
+        s = self.mapped(x, y)
+        return [s] if label[s] == label[flanks[0]] else flanks
+
+
+def envelope_heights_numpy(fits, query_xy: np.ndarray, tool: Tool):
+    """Twin of :func:`tpkern.method.envelope.envelope_heights` (see :class:`_EnvelopeTwin`):
+    heights, contacts (M, 3), kinds, second contacts (M, 3) and kinked-sample counts."""
+    from ..method import envelope as env
+
+    samples = env.nose_samples(tool, fits.spacing)
+    twin = _EnvelopeTwin(fits, tool, samples, *env.sample_range(samples, fits.steepest, tool),
+                         env.GAP_SPACINGS * fits.spacing, max(env.SWITCH_TOL_MM,
+                                                              fits.threshold),
+                         env.GOLDEN_STEPS)
+    rows = [twin(np.asarray(p, float)) for p in query_xy]
+    return (np.array([row[0] for row in rows]), np.array([row[1] for row in rows]),
+            np.array([row[2] for row in rows]), np.array([row[3] for row in rows]),
+            np.array([row[4] for row in rows]))
