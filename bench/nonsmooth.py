@@ -6,9 +6,10 @@ Cartesian grid of N points in a 6 mm disc, the default path (high-order) is comp
 envelope of the analytic surface (tpkern.testing.reference.exact_envelope_height: the nose
 scanned over its whole lower half and the best maxima refined), at every k-th spiral point.
 Gouge: the path below the envelope (the tool cuts into the neighbouring flank); excess: above
-it (material stays). Both in nm; "far" columns: spiral points whose exact contact lies more than
-3 point spacings from every kink. Time: the path's, next to the smooth surface's of the same
-sampling (a sphere of radius 20 mm) in the same run, best of 3 alternating runs, and their ratio.
+it (material stays). Both in nm; "far" columns: spiral points whose exact contact and whose
+path's contact both lie more than 3 point spacings from every kink. Time: the path's, next to
+the smooth surface's of the same sampling (a sphere of radius 20 mm) in the same run, best of
+3 alternating runs, and their ratio.
 
     python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
 """
@@ -89,7 +90,11 @@ def main():
             exact, where = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
                                                  tool.radius, rake, contact=True)
             diff = (path.z[pick] - exact) * 1e6
-            far = surface.kink_distance(where[:, 0], where[:, 1]) > 3.0 * h
+            # far: both the exact contact and the path's lie more than 3 spacings from every
+            # kink (a step's wall lies anywhere between two samples: the path's corner, kept
+            # on the safe side, may sit a spacing from the true one)
+            far = ((surface.kink_distance(where[:, 0], where[:, 1]) > 3.0 * h)
+                   & (surface.kink_distance(path.cx[pick], path.cy[pick]) > 3.0 * h))
             nan = int(np.isnan(path.z).sum())
             folds = path.stats.folds or {}
             print(f"| {name} | {rake:g} | {max(-np.nanmin(diff), 0):.3g} | "

@@ -218,16 +218,17 @@ def envelope_errors(surface, rake, radius=1.6, r_out=1.1, every=3):
                                     spiral=tpkern.Spiral(r_out=r_out, feed=0.02))
     query = np.column_stack([path.x, path.y])[::every]
     exact, where = exact_envelope_height(surface, query, 0.5, rake, contact=True)
-    far = surface.kink_distance(where[:, 0], where[:, 1]) > 3 * H
+    far = ((surface.kink_distance(where[:, 0], where[:, 1]) > 3 * H)
+           & (surface.kink_distance(path.cx[::every], path.cy[::every]) > 3 * H))
     return (path.z[::every] - exact) * 1e6, far, path
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_envelope_does_not_gouge_and_is_exact_away_from_kinks(name):
     """Every non-smooth case, rake 0: the path never lies more than 1 nm below the analytic
-    envelope (no gouge), and within 1 nm of it wherever the contact lies farther than 3 point
-    spacings from a kink (near one, material may stay: a step's wall lies somewhere between
-    two samples). No NaN."""
+    envelope (no gouge), and within 1 nm of it wherever the exact contact and the path's lie
+    farther than 3 point spacings from a kink (near one, material may stay: a step's wall lies
+    somewhere between two samples, and the path keeps its corner on the safe side). No NaN."""
     error, far, path = envelope_errors(CASES[name], 0.0)
     assert not np.isnan(path.z).any()
     assert error.min() >= -1.0

@@ -445,3 +445,25 @@ def test_a_probe_scan_goes_to_a_chunked_store_through_its_source(tmp_path):
     assert done["layout"] == "binned" and done["points"] == len(expected)
     order = np.lexsort(stored.T[::-1])
     assert np.array_equal(stored[order], expected[np.lexsort(expected.T[::-1])])
+
+
+def test_a_tiled_run_over_lenslets_finds_the_kinks_and_says_so(tmp_path):
+    """Tiles find the kinks too (each tile's normals' fits, inside the normals' halo), and
+    the run warns that its path follows the interpolation there: the envelope over kinks is
+    the in-memory run's."""
+    from tpkern.method.folds import fold_messages
+    from tpkern.sampling import cartesian_disc
+    from tpkern.surfaces import LensletArray
+
+    xy, _ = cartesian_disc(2.0, spacing=0.0426)
+    store = tmp_path / "lenslets.zarr"
+    write_binned(store, lambda: iter([LensletArray().sample(xy)]), bin_points=1_000)
+    summary = generate_toolpath_tiled(store, tmp_path / "tiled.csv", tool=Tool(0.5),
+                                      spiral=Spiral(r_out=1.5, feed=0.05), tile_units=1)
+    assert summary.stats.tiles["tiles"][0] >= 9
+    assert summary.stats.folds["rough_points"] > 100
+    assert "a tiled run does not compute it yet" in fold_messages(summary.stats.folds)[0]
+    smooth = generate_toolpath_tiled(height_map_store(tmp_path / "smooth.zarr", n=201),
+                                     tmp_path / "smooth.csv", tool=Tool(0.5),
+                                     spiral=Spiral(r_out=4.0, feed=0.1), tile_units=1)
+    assert smooth.stats.folds is None

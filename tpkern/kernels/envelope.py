@@ -370,6 +370,206 @@ def keep_best(label: ti.template(), first, second, candidate):
     return first, second
 
 
+@ti.func
+def flanks_under_samples(q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sample,
+                         cos_t: ti.template(), sin_t: ti.template(), gap,
+                         smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
+                         scratch: ti.template(), g_own: ti.template(), cell_xy: ti.template(),
+                         cell_start: ti.template(), cell_point: ti.template(), origin_x,
+                         origin_y, cell_size, nx, ny, map_x, map_y, map_step,
+                         near_map: ti.template()):
+    """Pass 1 of query q: the nearest smooth point under every sample and its g (scratch,
+    g_own); a sample farther than ``gap`` from it lies in a kink's gap and takes the nearest
+    smooth point of each other flank (another label) too, and then those its neighbouring
+    samples saw: where the flanks meet (a ridge's corner, a valley's bottom) the nearest other
+    flank may lie beyond the search, and a refinement between samples must know every flank
+    it may run onto. Returns how many samples saw more than one flank before that."""
+    n_kinked = 0
+    for j in range(first_sample, last_sample + 1):
+        x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
+        y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
+        s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
+                           cell_point, origin_x, origin_y, cell_size, nx, ny)
+        d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
+        scratch[q, j, 0] = s
+        g_own[q, j] = jet_height(smooth_xyz, jet, s, x, y) - r * sin_t[j] * ez
+        for slot in ti.static(range(1, OTHER_FLANKS + 1)):
+            scratch[q, j, slot] = -1
+        scratch[q, j, GAP_SLOT] = 0
+        if d2 > gap * gap:
+            scratch[q, j, GAP_SLOT] = 1
+            near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
+                                              cell_point, origin_x, origin_y, cell_size,
+                                              nx, ny)
+            for m in range(n):
+                add_flank(label, scratch, q, j, near[m])
+            if scratch[q, j, 1] >= 0:
+                n_kinked += 1
+    for j in range(first_sample, last_sample + 1):
+        if scratch[q, j, GAP_SLOT] == 1:
+            for side in ti.static(range(2)):
+                n = j - 1 if side == 0 else j + 1
+                if first_sample <= n <= last_sample:
+                    for slot in ti.static(range(OTHER_FLANKS + 1)):
+                        t = scratch[q, n, slot]
+                        if t >= 0:
+                            add_flank(label, scratch, q, j, t)
+    return n_kinked
+
+
+@ti.func
+def kink_of(smooth_xyz: ti.template(), jet: ti.template(), flanks, count):
+    """The kink the flanks meet in: KINK_RIDGE where every pair is a ridge, KINK_STEP where
+    a pair is a step, else KINK_VALLEY (valleys, or a junction of valleys and ridges: the
+    highest fit keeps the tool above every flank)."""
+    ridges = 0
+    pairs = 0
+    for k in ti.static(range(FLANKS)):
+        for m in ti.static(range(k + 1, FLANKS)):
+            if k < count and m < count:
+                pairs += 1
+                kink = kink_kind(smooth_xyz, jet, flanks[k], flanks[m])
+                if kink == KINK_RIDGE:
+                    ridges += 1
+                elif kink == KINK_STEP:
+                    ridges -= 1000
+    result = KINK_VALLEY
+    if count > 1 and ridges == pairs:
+        result = KINK_RIDGE
+    elif ridges < 0:
+        result = KINK_STEP
+    return result
+
+
+@ti.func
+def sample_candidates(q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last_sample, gap,
+                      smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
+                      scratch: ti.template(), g_own: ti.template(), raw_xyz: ti.template(),
+                      raw_cell_xy: ti.template(), raw_cell_start: ti.template(),
+                      raw_cell_point: ti.template(), raw_x, raw_y, raw_size, raw_nx, raw_ny):
+    """The candidates of every sample (g, phi, four flanks, bracket lo, hi, ridge, kind):
+    the best, and the best on another flank."""
+    first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    second = first
+    for j in range(first_sample, last_sample + 1):
+        phi = -math.pi + j * dphi
+        # a sample off every gap refines on its one fit within one gap width of arc (no
+        # farther: a ridge may lie beyond), a gap's sample over its whole interval
+        half = dphi
+        if scratch[q, j, GAP_SLOT] == 0:
+            half = ti.min(dphi, gap / r)
+        lo = ti.max(phi - half, -math.pi)
+        hi = ti.min(phi + half, 0.0)
+        if scratch[q, j, 1] < 0:  # one flank under the sample
+            one = ti.Vector([scratch[q, j, 0]] * FLANKS)
+            first, second = keep_best(label, first, second, candidate_of(
+                g_own[q, j], phi, one, lo, hi, 0, KIND_SMOOTH))
+            continue
+        flanks = ti.Vector.zero(ti.i32, FLANKS)
+        count = 0
+        for k in ti.static(range(FLANKS)):
+            flanks[k] = scratch[q, j, 0]
+            if scratch[q, j, k] >= 0:
+                flanks[k] = scratch[q, j, k]
+                count += 1
+        kink = kink_of(smooth_xyz, jet, flanks, count)
+        if kink == KINK_RIDGE:  # the lowest fit: the corner where they cross
+            g = nose_on(smooth_xyz, jet, flanks, 1, px, py, ux, uy, ex, ey, ez, r, phi)
+            first, second = keep_best(label, first, second, candidate_of(
+                g, phi, flanks, lo, hi, 1, KIND_CORNER))
+        else:
+            kind = KIND_STEP if kink == KINK_STEP else KIND_SMOOTH
+            # at a step the cloud's own points near the sample tell its side: where the
+            # RAW_NEIGHBOURS nearest all lie on one flank, that flank alone; else all
+            only = -1
+            if kind == KIND_STEP:
+                x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+                only = side_of(smooth_xyz, jet, flanks, count, x, y, raw_xyz, raw_cell_xy,
+                               raw_cell_start, raw_cell_point, raw_x, raw_y, raw_size, raw_nx,
+                               raw_ny)
+            for k in ti.static(range(FLANKS)):
+                if k < count and (only < 0 or only == k):
+                    one = ti.Vector([flanks[k]] * FLANKS)
+                    g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r, phi)
+                    first, second = keep_best(label, first, second, candidate_of(
+                        g, phi, one, lo, hi, 0, kind))
+    return first, second
+
+
+@ti.func
+def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, switch_tol,
+            smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
+            cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
+            origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step,
+            near_map: ti.template()):
+    """A candidate refined: golden-section search in its bracket, then again with each
+    flank's fit from its smooth point nearest the contact; (g, phi, contact's point, kind)."""
+    flanks = ti.Vector([ti.cast(c[2 + k], ti.i32) for k in range(FLANKS)])
+    ridge = ti.cast(c[8], ti.i32)
+    kind = ti.cast(c[9], ti.i32)
+    lo = c[6]
+    hi = c[7]
+    phi = c[1]
+    g = c[0]
+    x = 0.0
+    y = 0.0
+    for attempt in range(2):
+        phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, lo,
+                           hi, golden_steps)
+        x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
+        if attempt == 0:
+            flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy, cell_start,
+                                       cell_point, origin_x, origin_y, cell_size, nx, ny,
+                                       map_x, map_y, map_step, near_map)
+            lo = ti.max(phi - 0.5 * dphi, lo)
+            hi = ti.min(phi + 0.5 * dphi, hi)
+    s = flanks[0]
+    if ridge != 0:
+        # the contact on the lowest fit; at the corner two flanks meet, elsewhere the max
+        # lies on one flank
+        low = ti.math.inf
+        second_low = ti.math.inf
+        for k in ti.static(range(FLANKS)):
+            z = jet_height(smooth_xyz, jet, flanks[k], x, y)
+            if z < low:
+                if flanks[k] != s or low == ti.math.inf:
+                    second_low = low
+                low = z
+                s = flanks[k]
+            elif z < second_low and flanks[k] != s:
+                second_low = z
+        if second_low - low > switch_tol:
+            kind = KIND_SMOOTH
+    return g, phi, s, kind
+
+
+@ti.func
+def write_result(q, best, other, px, py, ux, uy, ex, ey, r, switch_tol,
+                 smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
+                 out_height: ti.template(), out_contact: ti.template(),
+                 out_kind: ti.template(), out_second: ti.template()):
+    """Query q's height, contact and kind; a bridging position (the nose on two flanks at
+    once within ``switch_tol``, a valley's two contacts) takes its second contact too."""
+    s = ti.cast(best[2], ti.i32)
+    x, y = nose_xy(px, py, ux, uy, ex, ey, r, best[1])
+    out_height[q] = best[0]
+    out_contact[q, 0] = x
+    out_contact[q, 1] = y
+    out_contact[q, 2] = jet_height(smooth_xyz, jet, s, x, y)
+    out_kind[q] = ti.cast(best[3], ti.i32)
+    out_second[q, 0] = ti.math.nan
+    out_second[q, 1] = ti.math.nan
+    out_second[q, 2] = ti.math.nan
+    t = ti.cast(other[2], ti.i32)
+    if (best[3] == KIND_SMOOTH and best[0] - other[0] <= switch_tol
+            and label[t] != label[s]):
+        out_kind[q] = KIND_BRIDGE
+        x2, y2 = nose_xy(px, py, ux, uy, ex, ey, r, other[1])
+        out_second[q, 0] = x2
+        out_second[q, 1] = y2
+        out_second[q, 2] = jet_height(smooth_xyz, jet, t, x2, y2)
+
+
 @ti.kernel
 def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      smooth_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -414,177 +614,31 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         uy = ti.sin(theta)
         ex = -sin_b * uy
         ey = sin_b * ux
-        # pass 1: the nearest smooth point under every sample; a sample farther than
-        # ``gap`` from it lies in a kink's gap, and takes the nearest smooth point of each
-        # other flank too (another label): up to two
-        n_kinked = 0
-        for j in range(first_sample, last_sample + 1):
-            x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
-            y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
-            s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
-                               cell_point, origin_x, origin_y, cell_size, nx, ny)
-            d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
-            scratch[q, j, 0] = s
-            g_own[q, j] = jet_height(smooth_xyz, jet, s, x, y) - r * sin_t[j] * ez
-            for slot in ti.static(range(1, OTHER_FLANKS + 1)):
-                scratch[q, j, slot] = -1
-            scratch[q, j, GAP_SLOT] = 0
-            if d2 > gap * gap:
-                scratch[q, j, GAP_SLOT] = 1
-                near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
-                                                  cell_point, origin_x, origin_y, cell_size,
-                                                  nx, ny)
-                for m in range(n):
-                    add_flank(label, scratch, q, j, near[m])
-                if scratch[q, j, 1] >= 0:
-                    n_kinked += 1
-        # a gap's sample takes the flanks its neighbours saw as well: where the flanks meet
-        # (a ridge's corner, a valley's bottom) the nearest other flank may lie beyond the
-        # search, and a refinement between samples must know every flank it may run onto
-        for j in range(first_sample, last_sample + 1):
-            if scratch[q, j, GAP_SLOT] == 1:
-                for side in ti.static(range(2)):
-                    n = j - 1 if side == 0 else j + 1
-                    if first_sample <= n <= last_sample:
-                        for slot in ti.static(range(OTHER_FLANKS + 1)):
-                            t = scratch[q, n, slot]
-                            if t >= 0:
-                                add_flank(label, scratch, q, j, t)
-        # candidates (g, phi, four flanks, lo, hi, ridge, kind); the best two are refined
-        first = ti.Vector([-ti.math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-        second = first
-        for j in range(first_sample, last_sample + 1):
-            phi = -math.pi + j * dphi
-            # a sample off every gap refines on its one fit within one gap width of arc (no
-            # farther: a ridge may lie beyond), a gap's sample over its whole interval
-            half = dphi
-            if scratch[q, j, GAP_SLOT] == 0:
-                half = ti.min(dphi, gap / r)
-            lo = ti.max(phi - half, -math.pi)
-            hi = ti.min(phi + half, 0.0)
-            if scratch[q, j, 1] < 0:  # one flank under the sample
-                one = ti.Vector([scratch[q, j, 0]] * FLANKS)
-                first, second = keep_best(label, first, second, candidate_of(
-                    g_own[q, j], phi, one, lo, hi, 0, KIND_SMOOTH))
-                continue
-            flanks = ti.Vector.zero(ti.i32, FLANKS)
-            count = 0
-            for k in ti.static(range(FLANKS)):
-                flanks[k] = scratch[q, j, 0]
-                if scratch[q, j, k] >= 0:
-                    flanks[k] = scratch[q, j, k]
-                    count += 1
-            # the kink: a ridge where every pair of flanks is one, a valley where every pair
-            # is one, else (a step, a junction of both) taken as a valley: above every flank
-            ridges = 0
-            pairs = 0
-            for k in ti.static(range(FLANKS)):
-                for m in ti.static(range(k + 1, FLANKS)):
-                    if k < count and m < count:
-                        pairs += 1
-                        kink = kink_kind(smooth_xyz, jet, flanks[k], flanks[m])
-                        if kink == KINK_RIDGE:
-                            ridges += 1
-                        elif kink == KINK_STEP:
-                            ridges -= 1000
-            if count > 1 and ridges == pairs:
-                g = nose_on(smooth_xyz, jet, flanks, 1, px, py, ux, uy, ex, ey, ez, r, phi)
-                first, second = keep_best(label, first, second, candidate_of(
-                    g, phi, flanks, lo, hi, 1, KIND_CORNER))
-            else:
-                kind = KIND_STEP if ridges < 0 else KIND_SMOOTH
-                # at a step the cloud's own points near the sample tell its side: where the
-                # RAW_NEIGHBOURS nearest all lie on one flank, that flank alone; else all
-                only = -1
-                if kind == KIND_STEP:
-                    x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
-                    only = side_of(smooth_xyz, jet, flanks, count, x, y, raw_xyz, raw_cell_xy,
-                                   raw_cell_start, raw_cell_point, raw_x, raw_y, raw_size,
-                                   raw_nx, raw_ny)
-                for k in ti.static(range(FLANKS)):
-                    if k < count and (only < 0 or only == k):
-                        one = ti.Vector([flanks[k]] * FLANKS)
-                        g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r,
-                                    phi)
-                        first, second = keep_best(label, first, second, candidate_of(
-                            g, phi, one, lo, hi, 0, kind))
-        best = -ti.math.inf
-        best_phi = 0.0
-        best_s = 0
-        best_kind = KIND_SMOOTH
-        other = -ti.math.inf
-        other_phi = 0.0
-        other_s = 0
+        n_kinked = flanks_under_samples(
+            q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sample, cos_t, sin_t, gap,
+            smooth_xyz, jet, label, scratch, g_own, cell_xy, cell_start, cell_point, origin_x,
+            origin_y, cell_size, nx, ny, map_x, map_y, map_step, near_map)
+        first, second = sample_candidates(
+            q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last_sample, gap, smooth_xyz,
+            jet, label, scratch, g_own, raw_xyz, raw_cell_xy, raw_cell_start, raw_cell_point,
+            raw_x, raw_y, raw_size, raw_nx, raw_ny)
+        best = ti.Vector([-ti.math.inf, 0.0, 0.0, KIND_SMOOTH])  # g, phi, point, kind
+        other = best
         for slot in range(2):
             c = first
             if slot == 1:
                 c = second
             if c[0] > -ti.math.inf:
-                flanks = ti.Vector([ti.cast(c[2 + k], ti.i32) for k in range(FLANKS)])
-                ridge = ti.cast(c[8], ti.i32)
-                kind = ti.cast(c[9], ti.i32)
-                lo = c[6]
-                hi = c[7]
-                phi = c[1]
-                g = c[0]
-                x = 0.0
-                y = 0.0
-                for attempt in range(2):
-                    phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey,
-                                       ez, r, lo, hi, golden_steps)
-                    x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
-                    if attempt == 0:
-                        # once more, each flank's fit from its smooth point nearest the contact
-                        flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy,
-                                                   cell_start, cell_point, origin_x, origin_y,
-                                                   cell_size, nx, ny, map_x, map_y, map_step,
-                                                   near_map)
-                        lo = ti.max(phi - 0.5 * dphi, lo)
-                        hi = ti.min(phi + 0.5 * dphi, hi)
-                s = flanks[0]
-                if ridge != 0:
-                    # the contact on the lowest fit; at the corner two flanks meet, elsewhere
-                    # the max lies on one flank
-                    low = ti.math.inf
-                    second_low = ti.math.inf
-                    for k in ti.static(range(FLANKS)):
-                        z = jet_height(smooth_xyz, jet, flanks[k], x, y)
-                        if z < low:
-                            if flanks[k] != s or low == ti.math.inf:
-                                second_low = low
-                            low = z
-                            s = flanks[k]
-                        elif z < second_low and flanks[k] != s:
-                            second_low = z
-                    if second_low - low > switch_tol:
-                        kind = KIND_SMOOTH
-                if g > best:
+                g, phi, s, kind = refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps,
+                                          switch_tol, smooth_xyz, jet, label, cell_xy,
+                                          cell_start, cell_point, origin_x, origin_y,
+                                          cell_size, nx, ny, map_x, map_y, map_step, near_map)
+                result = ti.Vector([g, phi, s, kind])
+                if g > best[0]:
                     other = best
-                    other_phi = best_phi
-                    other_s = best_s
-                    best = g
-                    best_phi = phi
-                    best_s = s
-                    best_kind = kind
+                    best = result
                 else:
-                    other = g
-                    other_phi = phi
-                    other_s = s
-        x, y = nose_xy(px, py, ux, uy, ex, ey, r, best_phi)
-        out_height[q] = best
-        out_contact[q, 0] = x
-        out_contact[q, 1] = y
-        out_contact[q, 2] = jet_height(smooth_xyz, jet, best_s, x, y)
-        out_kind[q] = best_kind
-        # bridging: the nose touches two flanks at once (a valley's two contacts)
-        out_second[q, 0] = ti.math.nan
-        out_second[q, 1] = ti.math.nan
-        out_second[q, 2] = ti.math.nan
-        if best_kind == KIND_SMOOTH and best - other <= switch_tol and label[other_s] != label[
-                best_s]:
-            out_kind[q] = KIND_BRIDGE
-            x, y = nose_xy(px, py, ux, uy, ex, ey, r, other_phi)
-            out_second[q, 0] = x
-            out_second[q, 1] = y
-            out_second[q, 2] = jet_height(smooth_xyz, jet, other_s, x, y)
+                    other = result
+        write_result(q, best, other, px, py, ux, uy, ex, ey, r, switch_tol, smooth_xyz, jet,
+                     label, out_height, out_contact, out_kind, out_second)
         out_switches[q] = n_kinked

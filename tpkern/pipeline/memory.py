@@ -86,13 +86,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     points, dropped, normal, findings, index, roughness = _surface(
         method, raw, tool, smooth_radius, check or clearance_angle is not None, clearance_angle,
         timer, progress)
-    centers, center_points, folds = _centers(method, points, normal, tool, timer, index,
-                                             roughness)
+    centers, center_points, folds = _centers(method, points, normal, tool, timer, index, roughness)
     with timer("spiral"):
-        covered = covered_radius(centers, points.shape[0])
-        check_r_out(spiral.r_out, covered, sector_count(points.shape[0]))
-        spiral = with_r_out(spiral, covered)
-        c, xy = spiral_points(spiral)
+        spiral, covered, c, xy = _spiral(spiral, centers, points.shape[0])
     envelope = None
     if method.solves_axis_zone and folds.any.any():
         with timer("envelope"):
@@ -101,11 +97,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         values, non_delaunay = _interpolated(method, centers, center_points, xy, tool, covered,
                                              envelope, progress)
         zone_points, zone_radius = _axis_zone(method, points, normal, centers, center_points,
-                                              xy, values, tool, spiral, index,
-                                              None if envelope is None else envelope.near)
-    if envelope is not None:
-        envelope.within(values, xy, zone_radius)
-        folds.envelope = envelope.as_stats()
+                                              xy, values, tool, spiral, index, envelope)
+    folds.envelope = None if envelope is None else envelope.as_stats()
     stats = RunStats(
         points_read=int(raw.shape[0]), points_dropped=dropped,
         points_used=int(points.shape[0]), interp=method.interpolation.value,
@@ -117,10 +110,24 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         folds=folds.as_stats(points), seconds_total=timer.total())
     path = assemble_path(c, xy, values, tool, spiral, stats)
     if findings is not None and envelope is not None and len(findings.gouge):
-        findings.bridged = True  # the envelope bridges the corners: it does not gouge
-        findings.notes = tuple(corner_notes(path, findings, points))
-        path.stats.check = findings.as_stats(tool.radius, clearance_angle)
+        _bridged_corners(path, findings, points, clearance_angle)
     return path
+
+
+def _bridged_corners(path: ToolPath, findings, points, clearance_angle) -> None:
+    """The concave corners the nose cannot reach are no gouge where the envelope bridges
+    them: the check says what stays there instead."""
+    findings.bridged = True
+    findings.notes = tuple(corner_notes(path, findings, points))
+    path.stats.check = findings.as_stats(path.tool.radius, clearance_angle)
+
+
+def _spiral(spiral: Spiral, centers, n_points: int):
+    """The spiral (r_out resolved), the radius the tool centers cover, its C and XY."""
+    covered = covered_radius(centers, n_points)
+    check_r_out(spiral.r_out, covered, sector_count(n_points))
+    spiral = with_r_out(spiral, covered)
+    return (spiral, covered, *spiral_points(spiral))
 
 
 def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,
@@ -163,11 +170,20 @@ def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index
 
 
 def _axis_zone(method: Method, points, normal, centers, center_points, xy, values, tool,
-               spiral, index, enveloped=None) -> tuple[int, float]:
+               spiral, index, envelope=None) -> tuple[int, float]:
     """The exact contact solve near the axis, in place in ``values``, but for the spiral
-    points the envelope gave (``enveloped``); its points and radius."""
+    points near a kink, which the envelope gives; its points and radius."""
     if not method.solves_axis_zone:
         return 0, 0.0
+    zone = _exact_zone(points, normal, centers, center_points, xy, values, tool, spiral,
+                       index, None if envelope is None else envelope.near)
+    if envelope is not None:
+        envelope.within(values, xy, zone[1])
+    return zone
+
+
+def _exact_zone(points, normal, centers, center_points, xy, values, tool, spiral, index,
+                enveloped) -> tuple[int, float]:
     start = axis_zone_radius(points, centers, tool, center_points)
     zone = solve_axis_zone(points, normal, xy, values[:, 0], tool, start,
                            typical_spacing(points), spiral.r_out, index=index, skip=enveloped)

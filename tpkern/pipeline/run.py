@@ -145,7 +145,10 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
         memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
         writer=writer, options=job.nc if writer else None, arch=job.arch,
         tile_units=job.tile_units, progress=progress)
-    return ToolpathResult(job.out, summary, seconds=dict(summary.stats.seconds), tiled=True)
+    from ..method.folds import fold_messages
+
+    return ToolpathResult(job.out, summary, findings=fold_messages(summary.stats.folds),
+                          seconds=dict(summary.stats.seconds), tiled=True)
 
 
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:

@@ -43,10 +43,12 @@ from ..io.chunked import Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
+from ..method.folds import rough_points
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
 from ..method.spiral import angles_to_points, spiral_checkpoints, swept_angles, with_r_out
+from ..method.strategy import NormalFit
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, RunStats, Spiral, Tool, ToolPath, typical_angle_step
 from .assembly import assemble_path
@@ -122,10 +124,13 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     window = cloud.window(tile, job.halo_normals)
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
-             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf])}
+             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]), "rough": 0,
+             "rough_at": np.full(2, np.nan)}
     centers = np.empty((0, 3))
     if stats["owned"]:
-        mine, normals = _owned_normals(job, tile, window)
+        mine, normals, rough = _owned_normals(job, tile, window)
+        if rough.any():  # a kink: the envelope is the in-memory run's (not yet tiles')
+            stats["rough"], stats["rough_at"] = int(rough.sum()), mine[rough][0, :2]
         with KERNEL_LOCK:
             centers, kept = job.method.tool_centers(mine, normals, job.tool)
             real = slice(None) if kept is None else kept
@@ -142,8 +147,10 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
 
 
 def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.ndarray]:
-    """The tile's own points and their normals, each proven to be the whole cloud's: every
-    point's farthest neighbour lies inside the window's open edge."""
+    """The tile's own points, their normals, each proven to be the whole cloud's (every
+    point's farthest neighbour lies inside the window's open edge), and which are rough
+    (:func:`tpkern.method.folds.rough_points`; a point's 25 nearest lie inside the same halo
+    on a grid)."""
     points, owned, k = window.points, window.owned, job.method.neighbours
     check_k(k, max(points.shape[0], k))
     if points.shape[0] < k:
@@ -154,9 +161,14 @@ def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.nda
             f"rerun with a halo above {job.halo_normals:.4f} mm")
     reach = np.empty(points.shape[0])
     flags = np.zeros(points.shape[0], dtype=np.int32)
+    roughness = np.zeros(points.shape[0])
+    quadratic = job.method.normals is NormalFit.quadratic_fit
     with KERNEL_LOCK:
-        normals = job.method.surface_normals(points, index=build_cell_index(points),
-                                             reach=reach, flags=flags)
+        index = build_cell_index(points)
+        normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
+                                             residual=roughness if quadratic else None)
+        rough = rough_points(points, roughness, index) if quadratic else np.zeros(len(points),
+                                                                                   bool)
     mine = points[owned]
     raise_for_flags(mine, flags[owned])
     room = window.inside_distance(mine)
@@ -170,7 +182,18 @@ def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.nda
             f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
             f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
             f"{job.halo_normals + need + job.spacing:.4f} mm or more")
-    return mine, normals[owned]
+    return mine, normals[owned], rough[owned]
+
+
+def _tiled_folds(work) -> Optional[dict]:
+    """Pass 1's rough points, as a run's fold statistics (None: none): the tiled run finds
+    the kinks but does not yet compute the envelope over them."""
+    rough = work.whole("rough")
+    if not rough.sum():
+        return None
+    first = work.whole("rough_at")[int(np.flatnonzero(rough)[0])]
+    return {"crossed_points": 0, "torn_points": 0, "sharp_points": 0,
+            "rough_points": int(rough.sum()), "first_xy_mm": first.tolist(), "tiled": True}
 
 
 def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray,
@@ -380,6 +403,7 @@ class TiledRun:
             neighbours=self.method.neighbours, covered_radius=covered, spiral_points=total,
             non_delaunay_points=int(work.whole("non_delaunay").sum()),
             axis_contact_points=axis_points, seconds=timer.seconds,
+            folds=_tiled_folds(work),
             tiles={"tiles": [len(self.tiles), len(tiles)],
                    "per_side_units": [self.job.per_side, job.per_side],
                    "resumed": dict(self.resumed), "largest_shift_mm": shift,

@@ -15,9 +15,10 @@ import numpy as np
 
 from ..errors import HaloError
 
-WORK_FORMAT = "tpkern.work"
+WORK_FORMAT = "tpkern.work.2"  # .2: the rough points of pass 1
 TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
-                "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan)}
+                "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan),
+                "rough": ((), "int64", 0), "rough_at": ((2,), "float64", np.nan)}
 
 
 def work_path_for(out: Path) -> Path:
