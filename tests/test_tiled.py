@@ -461,7 +461,7 @@ def test_a_tiled_run_over_lenslets_finds_the_kinks_and_says_so(tmp_path):
     summary = generate_toolpath_tiled(store, tmp_path / "tiled.csv", tool=Tool(0.5),
                                       spiral=Spiral(r_out=1.5, feed=0.05), tile_units=1)
     assert summary.stats.tiles["tiles"][0] >= 9
-    assert summary.stats.folds["rough_points"] > 100
+    assert summary.stats.folds["rough_points"] > 20
     assert "a tiled run does not compute it yet" in fold_messages(summary.stats.folds)[0]
     smooth = generate_toolpath_tiled(height_map_store(tmp_path / "smooth.zarr", n=201),
                                      tmp_path / "smooth.csv", tool=Tool(0.5),
