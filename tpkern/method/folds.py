@@ -39,8 +39,9 @@ SHARP_CONCAVE = 0.5   # a normal turning faster than this over r_T, per mm (conc
 SHARP_CONVEX = 1.0    # ... or than this (convex): a kink or a step
 ROUGH_FLOOR_MM = 1e-6  # a normal's fit leaving more than 1 nm ...
 ROUGH_NOISE = 5.0     # ... and this many times what the quietest tenth leave ...
-ROUGH_FACTOR = 30.0   # ... and this many times the least of its neighbours': a kink
+ROUGH_FACTOR = 30.0   # ... and this many times its quietest neighbours': a kink
 ROUGH_NEIGHBOURS = 25
+ROUGH_QUANTILE = 0.25
 
 
 @dataclass
@@ -157,15 +158,17 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
 
 def rough_points(points: np.ndarray, roughness: np.ndarray, index) -> np.ndarray:
     """Points whose normal's fit leaves a kink's residual: above ROUGH_FLOOR_MM and the noise
-    (ROUGH_NOISE times what the quietest tenth leave), and ROUGH_FACTOR times the least of
-    its ROUGH_NEIGHBOURS nearest (a smooth surface's residual, however large its higher
-    derivatives, changes little over a few spacings; a kink's falls to nothing a fit radius
-    away)."""
+    (ROUGH_NOISE times what the quietest tenth leave), and ROUGH_FACTOR times what the
+    quietest quarter of its ROUGH_NEIGHBOURS nearest leave (a smooth surface's residual,
+    however large its higher derivatives, changes little over a few spacings, and noise's
+    spreads by a few times; a kink's falls to nothing a fit radius away, and fewer than half
+    of the neighbours straddle it)."""
     floor = max(ROUGH_FLOOR_MM, ROUGH_NOISE * float(np.quantile(roughness, 0.1)))
     rough = np.zeros(len(points), dtype=bool)
     candidates = np.flatnonzero(roughness > floor)
     if candidates.size:
         near, _ = nearest_neighbours(points, min(ROUGH_NEIGHBOURS, len(points)),
                                      query=points[candidates], index=index)
-        rough[candidates] = roughness[candidates] > ROUGH_FACTOR * roughness[near].min(axis=1)
+        quiet = np.quantile(roughness[near], ROUGH_QUANTILE, axis=1)
+        rough[candidates] = roughness[candidates] > ROUGH_FACTOR * quiet
     return rough
