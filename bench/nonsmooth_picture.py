@@ -22,14 +22,16 @@ def section(surface, tool_radius: float = 0.5, spacing: float = 0.0213):
 
     xy, _ = cartesian_disc(3.6, spacing=spacing)
     fits = FlankFits.of(surface.sample(xy))
-    x = np.linspace(0.05, 3.0, 3000)
+    x = np.linspace(-0.5, 3.5, 4000)  # the nose's reach beyond the part shown, both sides
     query = np.column_stack([x, np.zeros_like(x)])
     env = envelope_heights(fits, query, tpkern.Tool(tool_radius))
     # the cut: the nose's lowest point over every position within reach
     d = x[:, None] - x[None, :]
     nose = env.z[None, :] - np.sqrt(np.clip(tool_radius ** 2 - d ** 2, 0.0, None))
     cut = np.where(np.abs(d) < tool_radius, nose, np.inf).min(axis=1)
-    return x, surface.height(x, 0 * x), env.z - tool_radius, cut, env
+    shown = (x >= 0.05) & (x <= 3.0)
+    return (x[shown], surface.height(x, 0 * x)[shown], (env.z - tool_radius)[shown],
+            cut[shown], env.kind[shown])
 
 
 def main(out: str = "docs/nonsmooth_lenslets.png") -> None:
@@ -46,21 +48,22 @@ def main(out: str = "docs/nonsmooth_lenslets.png") -> None:
                              gridspec_kw={"height_ratios": [3, 2]})
     for column, (convex, name) in enumerate([(True, "convex lenslets (valleys)"),
                                              (False, "concave lenslets (ridges)")]):
-        x, z, tip, cut, env = section(LensletArray(1.0, 2.0, "square", convex))
+        x, z, tip, cut, kind = section(LensletArray(1.0, 2.0, "square", convex))
         top, bottom = axes[0, column], axes[1, column]
         top.plot(x, z * 1e3, "k", lw=1.2, label="surface")
         top.plot(x, tip * 1e3, "C0--", lw=0.8, label="tool center − r_T (the path's Z)")
         top.plot(x, cut * 1e3, "C1", lw=1.0, label="what the nose cuts")
-        corner = env.kind == 1
+        corner = kind == 1
         top.plot(x[corner], tip[corner] * 1e3, "C3.", ms=2, label="contact at a ridge's corner")
-        top.set_title(f"square array of {name}, R 2 mm, pitch 1 mm, r_T 0.5 mm")
+        top.set_title(f"{name}: R 2 mm, pitch 1 mm, r_T 0.5 mm", fontsize=10)
         top.set_ylabel("height, µm")
         top.legend(loc="lower left", fontsize=8)
         stays = (cut - z) * 1e3
         bottom.fill_between(x, 0, stays, color="C1", alpha=0.5)
         bottom.set_ylabel("material left, µm")
         bottom.set_xlabel("x along the section (y = 0), mm")
-        bottom.set_ylim(bottom=-0.2 * max(stays.max(), 0.01))
+        top_of = max(1.1 * stays.max(), 0.5)  # the ridges' side: nothing stays but scallops
+        bottom.set_ylim(-0.1 * top_of, top_of)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     print(f"wrote {out}")

@@ -240,10 +240,18 @@ def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     xy = rng.uniform(-1, 1, (3000, 2))
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
     index = build_cell_index(pts)
-    jet = np.empty((len(pts), 6))
+    jet = np.empty((len(pts), 7))
     quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet)
     idx, _ = tpkern.nearest_neighbours(pts, 12)
     rows = rng.choice(len(pts), 50, replace=False)
     twin = reference.quadratic_fit_numpy(pts, idx[rows], pts[rows, :2])
-    # the kernel's jet: f_x, f_y, f_xx, f_xy, f_yy, then the k-th neighbour's distance
+    # the kernel's jet: f_x, f_y, f_xx, f_xy, f_yy, then the k-th neighbour's distance and
+    # (a 7th column asked for) the fit's RMS residual, here against lstsq's of the same design
     assert np.abs(jet[rows, :5] - twin[:, 1:]).max() < 1e-9
+    for row in rows[:10]:
+        d = pts[idx[row]] - pts[row]
+        design = np.column_stack([np.ones(12), d[:, 0], d[:, 1], d[:, 0] ** 2,
+                                  d[:, 0] * d[:, 1], d[:, 1] ** 2])
+        fit = np.linalg.lstsq(design, d[:, 2], rcond=None)[0]
+        rms = np.sqrt(np.mean((design @ fit - d[:, 2]) ** 2))
+        assert abs(jet[row, 6] - rms) < 1e-9 * max(rms, 1e-6)

@@ -56,7 +56,8 @@ def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
                     cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
                     origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32):
     """Quadratic fit of the k nearest points around (qx, qy): coefficients in offsets over a
-    length scale, that scale, and the reference height the fit is taken from."""
+    length scale, that scale, the reference height the fit is taken from, and the fit's RMS
+    residual."""
     idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
                                     origin_x, origin_y, cell_size, nx, ny)
     scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
@@ -70,7 +71,16 @@ def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
         basis = ti.Vector([1.0, u, v, u * u, u * v, v * v])
         a += basis.outer_product(basis)
         b += (point_xyz[j, 2] - z0) * basis
-    return solve6(a, b), scale, z0
+    c = solve6(a, b)
+    rest = 0.0
+    for m in range(n):
+        j = idx[m]
+        u = (point_xyz[j, 0] - qx) / scale
+        v = (point_xyz[j, 1] - qy) / scale
+        e = point_xyz[j, 2] - z0 - (c[0] + c[1] * u + c[2] * v + c[3] * u * u + c[4] * u * v
+                                    + c[5] * v * v)
+        rest += e * e
+    return c, scale, z0, ti.sqrt(rest / n)
 
 
 @ti.kernel
@@ -82,9 +92,9 @@ def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
                       origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                       nx: ti.i32, ny: ti.i32, node_z: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     for q in range(node_xy.shape[0]):
-        c, _scale, z0 = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz, cell_xy,
-                                        cell_start, cell_point, origin_x, origin_y, cell_size,
-                                        nx, ny)
+        c, _scale, z0, _rms = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz,
+                                              cell_xy, cell_start, cell_point, origin_x,
+                                              origin_y, cell_size, nx, ny)
         node_z[q] = z0 + c[0]
 
 
@@ -99,22 +109,11 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
     (column 5) the distance to its k-th neighbour: nothing farther changed the fit, and, where
     ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one)."""
     for q in range(point_xyz.shape[0]):
-        c, scale, z0 = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
-                                       cell_xy, cell_start, cell_point, origin_x, origin_y,
-                                       cell_size, nx, ny)
+        c, scale, _z0, rms = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
+                                             cell_xy, cell_start, cell_point, origin_x,
+                                             origin_y, cell_size, nx, ny)
         if jet.shape[1] > 6:
-            idx, _d2, n = nearest_neighbours(point_xyz[q, 0], point_xyz[q, 1], k, cell_xy,
-                                             cell_start, cell_point, origin_x, origin_y,
-                                             cell_size, nx, ny)
-            rest = 0.0
-            for m in range(n):
-                j = idx[m]
-                u = (point_xyz[j, 0] - point_xyz[q, 0]) / scale
-                v = (point_xyz[j, 1] - point_xyz[q, 1]) / scale
-                e = point_xyz[j, 2] - z0 - (c[0] + c[1] * u + c[2] * v + c[3] * u * u
-                                            + c[4] * u * v + c[5] * v * v)
-                rest += e * e
-            jet[q, 6] = ti.sqrt(rest / n)
+            jet[q, 6] = rms
         jet[q, 0] = c[1] / scale
         jet[q, 1] = c[2] / scale
         jet[q, 2] = 2.0 * c[3] / (scale * scale)

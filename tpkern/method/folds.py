@@ -84,7 +84,7 @@ def fold_messages(stats: Optional[dict]) -> list[str]:
     if not stats or "envelope_points" in stats or not _found(stats):
         return []
     x, y = stats["first_xy_mm"]
-    cure = ("a tiled run does not compute it yet: run in memory for it" if stats.get("tiled")
+    cure = ("a tiled run does not compute it yet: run it --in-memory" if stats.get("tiled")
             else "the default mode, high-order, finds it")
     return [f"{_count(stats)} point(s) where the surface is not smooth at the nose's scale "
             f"({_kinds(stats)}), first at x = {x:.4f}, y = {y:.4f} mm; the path there follows "
