@@ -22,7 +22,7 @@ import math
 
 import taichi as ti
 
-from .hashgrid import INDEX_NONE, cell_coords, nearest_neighbours
+from .hashgrid import INDEX_NONE, block_reach, cell_coords, nearest_neighbours
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
 GAP_NEIGHBOURS = 16  # smooth points a gap's sample searches for the other flanks
@@ -152,15 +152,7 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
                                 best_d2 = d2
                                 best_i = j
                     ix += step
-        reach = ti.math.inf
-        if hx - r > 0:
-            reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
-        if hx + r + 1 < nx:
-            reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
-        if hy - r > 0:
-            reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
-        if hy + r + 1 < ny:
-            reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
+        reach = block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny)
         if best_d2 < reach * reach:
             searching = False
         elif r >= ring_limit:

@@ -57,6 +57,23 @@ def scatter_points(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 @ti.func
+def block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny):
+    """How far (qx, qy) lies from the nearest side of the block of cells within Chebyshev
+    distance r of its home cell (hx, hy): every point outside the block is farther. A side at
+    the edge of the grid does not count: no point lies beyond it."""
+    reach = ti.math.inf
+    if hx - r > 0:
+        reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
+    if hx + r + 1 < nx:
+        reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
+    if hy - r > 0:
+        reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
+    if hy + r + 1 < ny:
+        reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
+    return reach
+
+
+@ti.func
 def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template(),
                        cell_start: ti.template(), cell_point: ti.template(),
                        origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
@@ -102,17 +119,7 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
                                     best_i[pos] = j
                                     found += 1
                     ix += step
-        # every point outside the visited block is farther than its nearest side; a side at
-        # the edge of the grid has no points beyond it
-        reach = ti.math.inf
-        if hx - r > 0:
-            reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
-        if hx + r + 1 < nx:
-            reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
-        if hy - r > 0:
-            reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
-        if hy + r + 1 < ny:
-            reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
+        reach = block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny)
         if best_d2[k - 1] < reach * reach or r >= ring_limit:
             searching = False
         r += 1
