@@ -290,7 +290,7 @@ def test_envelope_kernel_matches_its_numpy_twin(surface, rake):
     assert (kinked > 0).sum() >= 10
     assert np.abs(env.z - z).max() < 1e-9
     assert np.abs(env.contact - contact).max() < 1e-6
-    assert np.array_equal(env.kind, kind) and np.array_equal(env.switches, kinked)
+    assert np.array_equal(env.kind, kind) and np.array_equal(env.kinked, kinked)
 
 
 def test_rows_near_are_the_rows_near_a_mark(rng):

@@ -8,15 +8,19 @@ size; the points whose fits stay small are *smooth*, and each of their fits lies
 ``envelope_heights``: at query p the nose is the circle of radius r about the tool center in
 the rake plane of C = -theta(p) (u the radial unit vector, e2 = (-sin b sin t, sin b cos t,
 cos b)); its height is the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_xy)
-- r sin(phi) cos(b) over the lower half circle. The surface under each of ``samples`` angles
-is the fit of the nearest smooth point. Where two neighbouring samples take fits that
-disagree by more than ``switch_tol`` the arc crosses a kink: in a window of samples around it
-the surface is the one fit up to where the two fits cross and the other beyond (exact for a
-valley and for a ridge, whose corner is a candidate contact of its own), or, where they do
-not cross (a step, which no sampling locates), the higher of the two: the tool then stays
-above both flanks (material may stay, the tool does not gouge). The best sample on a fit is
-refined by golden-section search on that fit, then again on the fit of the smooth point
-nearest the contact. NumPy twin: :func:`tpkern.testing.reference.envelope_heights_numpy`.
+- r sin(phi) cos(b) over the samples of the lower half circle the nose can touch
+[first_sample, last_sample]. Pass 1 (:func:`flanks_under_samples`): the surface under a
+sample is the fit of the nearest smooth point (a raster looks it up); a sample farther than
+``gap`` from it lies in a kink's gap and also takes the nearest smooth point of each other
+flank (another label; up to four flanks, its neighbouring samples' included). Candidates
+(:func:`sample_candidates`): one flank, its fit; a ridge (every pair of flanks one), the
+lowest fit, so its corner is exact; a valley, each fit (the highest is the surface); a step,
+the flank the cloud's own nearest points lie on, or every fit where they are split (the tool
+stays above both levels: material may stay within a spacing of the wall, it never gouges).
+The best candidate and the best on another flank are refined by golden-section search, then
+again on each flank's fit nearest the contact (:func:`refined`); two within ``contact_tol``
+on two flanks are a bridging position (:func:`write_result`). NumPy twin:
+:func:`tpkern.testing.reference.envelope_heights_numpy`.
 """
 import math
 
@@ -489,7 +493,7 @@ def sample_candidates(q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last
 
 
 @ti.func
-def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, switch_tol,
+def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
             smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
             cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
             origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step,
@@ -530,18 +534,18 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, switch_tol,
                 s = flanks[k]
             elif z < second_low and flanks[k] != s:
                 second_low = z
-        if second_low - low > switch_tol:
+        if second_low - low > contact_tol:
             kind = KIND_SMOOTH
     return g, phi, s, kind
 
 
 @ti.func
-def write_result(q, best, other, px, py, ux, uy, ex, ey, r, switch_tol,
+def write_result(q, best, other, px, py, ux, uy, ex, ey, r, contact_tol,
                  smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
                  out_height: ti.template(), out_contact: ti.template(),
                  out_kind: ti.template(), out_second: ti.template()):
     """Query q's height, contact and kind; a bridging position (the nose on two flanks at
-    once within ``switch_tol``, a valley's two contacts) takes its second contact too."""
+    once within ``contact_tol``, a valley's two contacts) takes its second contact too."""
     s = ti.cast(best[2], ti.i32)
     x, y = nose_xy(px, py, ux, uy, ex, ey, r, best[1])
     out_height[q] = best[0]
@@ -553,7 +557,7 @@ def write_result(q, best, other, px, py, ux, uy, ex, ey, r, switch_tol,
     out_second[q, 1] = ti.math.nan
     out_second[q, 2] = ti.math.nan
     t = ti.cast(other[2], ti.i32)
-    if (best[3] == KIND_SMOOTH and best[0] - other[0] <= switch_tol
+    if (best[3] == KIND_SMOOTH and best[0] - other[0] <= contact_tol
             and label[t] != label[s]):
         out_kind[q] = KIND_BRIDGE
         x2, y2 = nose_xy(px, py, ux, uy, ex, ey, r, other[1])
@@ -581,7 +585,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
                      tool_radius: ti.f64, rake_angle_rad: ti.f64,
                      samples: ti.i32, first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
-                     switch_tol: ti.f64,
+                     contact_tol: ti.f64,
                      golden_steps: ti.i32,
                      cos_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      sin_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -591,7 +595,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_contact: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out_kind: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      out_second: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                     out_switches: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                     out_kinked: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     r = tool_radius
     sin_b = ti.sin(rake_angle_rad)
     ez = ti.cos(rake_angle_rad)
@@ -622,7 +626,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 c = second
             if c[0] > -ti.math.inf:
                 g, phi, s, kind = refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps,
-                                          switch_tol, smooth_xyz, jet, label, cell_xy,
+                                          contact_tol, smooth_xyz, jet, label, cell_xy,
                                           cell_start, cell_point, origin_x, origin_y,
                                           cell_size, nx, ny, map_x, map_y, map_step, near_map)
                 result = ti.Vector([g, phi, s, kind])
@@ -631,6 +635,6 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     best = result
                 else:
                     other = result
-        write_result(q, best, other, px, py, ux, uy, ex, ey, r, switch_tol, smooth_xyz, jet,
+        write_result(q, best, other, px, py, ux, uy, ex, ey, r, contact_tol, smooth_xyz, jet,
                      label, out_height, out_contact, out_kind, out_second)
-        out_switches[q] = n_kinked
+        out_kinked[q] = n_kinked

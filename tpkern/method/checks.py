@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels import quadratic
-from .neighbours import build_cell_index
+from .neighbours import build_cell_index, typical_spacing
 
 JET_NEIGHBOURS = 16
 
@@ -100,7 +100,7 @@ def corner_notes(path, check: CutCheck, points: np.ndarray) -> list[str]:
     u = np.array([x, y]) / rho
     along = points[:, :2] @ u - rho
     across = np.abs(points[:, :2] @ np.array([-u[1], u[0]]))
-    spacing = float(np.sqrt(np.ptp(points[:, 0]) * np.ptp(points[:, 1]) / len(points)))
+    spacing = typical_spacing(points)
     line = points[(across < 0.5 * spacing) & (np.abs(along) < path.tool.radius)]
     left = simulate_cut(path, line[:, :2]) - line[:, 2] > 1e-6
     width = float(np.ptp(line[left, :2] @ u)) if left.sum() > 1 else 0.0

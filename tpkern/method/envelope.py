@@ -24,7 +24,7 @@ JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot abs
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
 NOISE_FACTOR = 6.0          # ... or more than this many times the residual that a tenth
 NOISE_QUANTILE = 0.1        # of the cloud's fits stay below (its noise)
-SWITCH_TOL_MM = 1e-6        # two fits that agree this well at a contact: the same flank
+CONTACT_TOL_MM = 1e-6       # contacts this close: a bridge; flank fits this close: a corner
 SAMPLES_PER_SPACING = 1.0   # nose samples per point spacing of arc
 GAP_SPACINGS = 1.0          # a sample this far from every smooth point lies in a kink's gap
 GOLDEN_STEPS = 30
@@ -102,14 +102,14 @@ def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
 class Envelope:
     """Heights (M,), contacts (M, 3), the contact's kind (KINDS: on a flank, at a ridge's
     corner, at a step's edge, bridging two flanks), the second contact of a bridging position
-    (NaN elsewhere) and how many nose samples saw more than one flank (0: the arc lay on one
-    flank)."""
+    (NaN elsewhere) and how many nose samples saw more than one flank (``kinked``; 0: the arc
+    lay on one flank)."""
 
     z: np.ndarray
     contact: np.ndarray
     kind: np.ndarray
     second: np.ndarray
-    switches: np.ndarray
+    kinked: np.ndarray
 
 
 def nose_samples(tool: Tool, spacing: float) -> int:
@@ -138,7 +138,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     out = Envelope(np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int32),
                    np.empty((m, 3)), np.empty(m, dtype=np.int32))
     samples = nose_samples(tool, spacing)
-    tol = max(SWITCH_TOL_MM, fits.threshold)
+    tol = max(CONTACT_TOL_MM, fits.threshold)
     scratch = np.empty((min(CHUNK, max(m, 1)), samples, envelope_kernels.GAP_SLOT + 1),
                        dtype=np.int32)
     g_own = np.empty(scratch.shape[:2])
@@ -147,7 +147,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     for start in range(0, m, CHUNK):
         part = slice(start, min(start + CHUNK, m))
         z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
-        kind, switches = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
+        kind, kinked = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
         second = np.empty_like(contact)
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
@@ -155,9 +155,9 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
             *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
             float(np.radians(tool.rake_angle)), samples,
             *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing, tol,
-            GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, switches)
+            GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, kinked)
         out.z[part], out.contact[part], out.kind[part] = z, contact, kind
-        out.second[part], out.switches[part] = second, switches
+        out.second[part], out.kinked[part] = second, kinked
     return out
 
 

@@ -105,15 +105,15 @@ def fold_notes(stats: Optional[dict]) -> list[str]:
             "bridge a valley)"]
 
 
-KINDS = ("crossed_points", "torn_points", "sharp_points", "rough_points")
+FLAG_COUNTS = ("crossed_points", "torn_points", "sharp_points", "rough_points")
 
 
 def _found(stats: dict) -> bool:
-    return any(stats.get(kind) for kind in KINDS)
+    return any(stats.get(kind) for kind in FLAG_COUNTS)
 
 
 def _count(stats: dict) -> str:
-    return f"{sum(stats.get(kind, 0) for kind in KINDS):,}"
+    return f"{sum(stats.get(kind, 0) for kind in FLAG_COUNTS):,}"
 
 
 def _kinds(stats: dict) -> str:

@@ -616,7 +616,7 @@ def envelope_heights_numpy(fits, query_xy: np.ndarray, tool: Tool):
 
     samples = env.nose_samples(tool, fits.spacing)
     twin = _EnvelopeTwin(fits, tool, samples, *env.sample_range(samples, fits.steepest, tool),
-                         env.GAP_SPACINGS * fits.spacing, max(env.SWITCH_TOL_MM,
+                         env.GAP_SPACINGS * fits.spacing, max(env.CONTACT_TOL_MM,
                                                               fits.threshold),
                          env.GOLDEN_STEPS)
     rows = [twin(np.asarray(p, float)) for p in query_xy]
