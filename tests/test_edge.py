@@ -91,6 +91,23 @@ def test_edge_files_of_both_kinds(tmp_path, rng):
     assert abs(read_edge(bare).radius - R) < 1e-6
 
 
+def test_edge_files_as_spreadsheets_write_them(tmp_path):
+    """A spreadsheet's export: a byte-order mark, CRLF line ends, no header; and a European
+    one: semicolons between fields, a decimal comma."""
+    phi = np.linspace(-50.0, 50.0, 41)
+    delta = 40 * np.cos(3 * np.radians(phi))
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + "\r\n".join(f"{a:.4f},{d:.4f}" for a, d in
+                                                  zip(phi, delta)).encode())
+    european = tmp_path / "eu.csv"
+    european.write_text("Winkel;Abweichung\n" + "\n".join(
+        f"{a:.4f};{d:.4f}".replace(".", ",") for a, d in zip(phi, delta)))
+    for path in (bom, european):
+        edge = read_edge(path, radius=R)
+        assert len(edge.angles) == 41  # the first row is kept, not taken for a header
+        assert abs(edge.delta(0.0) - 40e-6) < 1e-7 and abs(edge.angles[0] + HALF) < 1e-9
+
+
 @pytest.mark.parametrize("text, message", [("angle_deg,delta_nm\n1,2\n3,x\n", "line 3"),
                                            ("", "no rows"), ("1\n", "two columns")])
 def test_bad_edge_files_name_the_line(tmp_path, text, message):

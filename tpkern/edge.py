@@ -11,7 +11,8 @@ phi = atan2(x - x_c, -(z - z_c)) is the angle from the tool axis (0 at the tip, 
 towards +x), and the edge point at phi is the centre + (r + delta(phi)) (sin phi, -cos phi).
 
 Files (CSV; a header line is optional, ``#`` lines are comments, commas, semicolons, tabs or
-spaces separate):
+spaces separate; with semicolons a comma is the decimal mark, as European spreadsheets write;
+a byte-order mark is skipped):
 
 - ``angle_deg, delta_nm``: the radius error over the angle (degrees from the tool axis, nm);
   the nominal radius and the included angle come from the caller;
@@ -190,10 +191,14 @@ def read_edge(path, radius: Optional[float] = None, included_angle: float = 100.
 def _read_rows(path: Path) -> tuple[Optional[list], np.ndarray]:
     """(header fields or None, rows (M, 2)) of a two-column text file; a bad line is named."""
     header, rows = None, []
-    for number, line in enumerate(path.read_text(errors="replace").splitlines(), start=1):
+    # utf-8-sig: a spreadsheet's byte-order mark is no part of the first field
+    text_all = path.read_text(encoding="utf-8-sig", errors="replace")
+    for number, line in enumerate(text_all.splitlines(), start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
+        if ";" in text:  # a European export: semicolons part the fields, commas are decimal
+            text = text.replace(",", ".")
         fields = text.replace(";", ",").replace("\t", ",").replace(" ", ",").split(",")
         fields = [f for f in fields if f]
         try:
