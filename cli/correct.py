@@ -16,7 +16,7 @@ from tpkern.correction.corrective_pass import (
 from tpkern.correction.simulate import simulate_file
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
-from tpkern.types import Spiral, Tool
+from tpkern.types import Spiral
 
 from ._common import handle_errors, start_backend
 from .options import (
@@ -32,6 +32,7 @@ from .options import (
     FeedOpt,
     FilterKind,
     FlipZOpt,
+    IncludedAngleOpt,
     InterpOpt,
     MachineOpt,
     MaxArcOpt,
@@ -42,6 +43,7 @@ from .options import (
     ROutOpt,
     RpmOpt,
     ToleranceOpt,
+    ToolEdgeOpt,
     ToolRadiusOpt,
     UnitsOpt,
     XSignOpt,
@@ -49,6 +51,7 @@ from .options import (
     ZReference,
     ZRefOpt,
     nc_options,
+    tool_and_edge,
 )
 from .summary import print_execution, say
 
@@ -108,7 +111,8 @@ def correct(
     strict: Annotated[bool, typer.Option(
         help="Make an excess of the --machine profile an error: nothing written.")] = False,
     arch: ArchOpt = None, center: CenterOpt = None, aperture: ApertureOpt = None,
-    flip_z: FlipZOpt = False, units: UnitsOpt = None,
+    flip_z: FlipZOpt = False, units: UnitsOpt = None, tool_edge: ToolEdgeOpt = None,
+    included_angle: IncludedAngleOpt = None,
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 
@@ -124,10 +128,11 @@ def correct(
     """
     with handle_errors():
         start_backend(arch)
+        tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
         result = corrective_pass(CorrectiveJob(
             nominal=nominal, measured=measured, out=out, gain=gain, cutoff=cutoff,
             filter=FilterKind(filter).value, order=order, remove=removed(remove),
-            register=register, tool=Tool(radius=tool_radius, rake_angle=rake_angle),
+            register=register, tool=tool, tool_edge=edge,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
                           max_arc_length=max_arc),
             method=resolve_method(interp), placement=Placement(center, aperture, flip_z, units),
@@ -163,6 +168,9 @@ def simulate(
         help="Decimals the program was written with (default: as recorded, else 6).",
         show_default=False)] = None,
     tool_radius: CsvToolOpt = None, rake_angle: CsvRakeOpt = None,
+    tool_edge: Annotated[Optional[Path], typer.Option(
+        help="Cut with the measured tool edge (the file `toolpath --tool-edge` took) instead "
+             "of a perfect circle.", show_default=False)] = None,
 ) -> None:
     """Cut the tool path in simulation: the nose envelope, feed marks included.
 
@@ -177,5 +185,6 @@ def simulate(
         report = simulate_file(
             toolpath, nominal=nominal, spacing=spacing, dialect=dialect,
             precompensate=None if precompensate is None else Precompensation(precompensate).value,
-            decimals=decimals, tool_radius=tool_radius, rake_angle=rake_angle, picture=out)
+            decimals=decimals, tool_radius=tool_radius, rake_angle=rake_angle, picture=out,
+            tool_edge=tool_edge)
     typer.echo(json.dumps(report, indent=2))

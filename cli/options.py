@@ -38,6 +38,16 @@ class ZReference(str, Enum):
 # -- the tool and the spiral ------------------------------------------------------------------
 ToolRadiusOpt = Annotated[float, typer.Option(help="Tool nose radius r_T, mm.")]
 RakeOpt = Annotated[float, typer.Option(help="Tool rake angle beta, degrees.")]
+ToolEdgeOpt = Annotated[Optional[Path], typer.Option(
+    help="The measured tool edge, CSV: angle_deg,delta_nm (the radius error over the contact "
+         "angle, degrees from the tool axis, positive towards +X) with --tool-radius, or "
+         "x_mm,z_mm edge points under that header (their fitted arc's radius is the tool "
+         "radius). The path places this edge, not a perfect circle, on the surface.",
+    show_default=False)]
+IncludedAngleOpt = Annotated[Optional[float], typer.Option(
+    help="The tool's included angle, degrees: a contact beyond half of it either side of the "
+         "tool axis is refused (the flank would cut). Default: the edge file's span.",
+    show_default=False)]
 ROutOpt = Annotated[Optional[float], typer.Option(
     help="Spiral start radius, mm. Default: the largest radius the tool-center cloud covers.",
     show_default=False)]
@@ -135,6 +145,19 @@ def nc_options(decimals: int, x_sign: int, c_sign: int, z_reference: ZReference,
                      z_reference=ZReference(z_reference).value, z_offset=z_offset,
                      spindle_rpm=spindle_rpm, source=str(source),
                      precompensate=Precompensation(precompensate).value)
+
+
+def tool_and_edge(radius: float, rake_angle: float, edge_file: Optional[Path],
+                  included_angle: Optional[float]):
+    """The tool and its measured edge (None without a file); an edge of points sets the
+    radius."""
+    from tpkern.edge import read_edge
+    from tpkern.types import Tool
+
+    if edge_file is None:
+        return Tool(radius=radius, rake_angle=rake_angle), None
+    edge = read_edge(edge_file, radius=radius, included_angle=included_angle)
+    return Tool(radius=edge.radius, rake_angle=rake_angle), edge
 
 
 def arch_value(arch: Optional[Arch]) -> Optional[str]:

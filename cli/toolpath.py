@@ -9,7 +9,7 @@ import typer
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
-from tpkern.types import Spiral, Tool
+from tpkern.types import Spiral
 
 from ._common import handle_errors, parse_bytes, progress_bar, start_backend
 from .options import (
@@ -23,6 +23,7 @@ from .options import (
     FeedOpt,
     FlipZOpt,
     GridSpacingOpt,
+    IncludedAngleOpt,
     InterpOpt,
     MachineOpt,
     MaxArcOpt,
@@ -39,6 +40,7 @@ from .options import (
     SourceOpt,
     StartAngleOpt,
     ToleranceOpt,
+    ToolEdgeOpt,
     ToolRadiusOpt,
     UnitsOpt,
     XSignOpt,
@@ -46,6 +48,7 @@ from .options import (
     ZReference,
     ZRefOpt,
     nc_options,
+    tool_and_edge,
 )
 from .summary import print_run
 
@@ -102,6 +105,7 @@ def toolpath(
     tiled: TiledOpt = None, memory_limit: MemoryOpt = "2GB", scheduler: SchedulerOpt = None,
     halo: HaloOpt = None, center: CenterOpt = None, aperture: ApertureOpt = None,
     flip_z: FlipZOpt = False, units: UnitsOpt = None, tile_chunks: TileChunksOpt = None,
+    tool_edge: ToolEdgeOpt = None, included_angle: IncludedAngleOpt = None,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -120,8 +124,9 @@ def toolpath(
     Example: tpkern toolpath part.npy -o part.nc --dialect gcode --tolerance 1 --feed 0.1
     """
     with handle_errors():
+        tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
         job = ToolpathJob(
-            cloud=cloud, out=out, tool=Tool(radius=tool_radius, rake_angle=rake_angle),
+            cloud=cloud, out=out, tool=tool, tool_edge=edge,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
                           max_arc_length=max_arc, start_angle=start_angle,
                           direction=-1 if reverse_spindle else 1),

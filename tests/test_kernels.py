@@ -213,8 +213,29 @@ def test_cut_kernel_matches_its_numpy_twin(arch, rng):
     z = 0.3 + 0.01 * np.sin(np.radians(7 * c)) + 0.002 * X
     xy = rng.uniform(-1.2, 1.2, (4000, 2))
     cut = np.empty(len(xy))
-    cutting.cut_heights(xy, c, X, z, 0.2, cut)
+    cutting.cut_heights(xy, c, X, z, 0.2, cut, np.zeros(2), 0.0, 0.0)
     twin = reference.cut_heights_numpy(xy, c, X, z, 0.2)
+    assert np.array_equal(np.isinf(cut), np.isinf(twin)) and np.isinf(cut).any()
+    finite = np.isfinite(cut)
+    assert np.abs(cut[finite] - twin[finite]).max() < 1e-12
+
+
+def test_cut_kernel_with_an_edge_profile_matches_its_numpy_twin(arch, rng):
+    """The same with a measured edge's profile (40 nm of cos 3 phi on a 0.2 mm nose) in
+    place of the arc: within 1e-12 mm, inf where the edge's reach ends."""
+    from tpkern.edge import ToolEdge
+    from tpkern.kernels import cutting
+
+    phi = np.radians(np.linspace(-45, 45, 181))
+    edge = ToolEdge.from_samples(0.2, None, phi, 40e-6 * np.cos(3 * phi), smoothing=1e-12)
+    first, step, heights = edge.profile(2001)
+    c = np.arange(0.0, 5 * 360.0 + 1e-9, 3.0)
+    X = 1.0 - 0.15 * c / 360.0
+    z = 0.3 + 0.01 * np.sin(np.radians(7 * c)) + 0.002 * X
+    xy = rng.uniform(-1.2, 1.2, (4000, 2))
+    cut = np.empty(len(xy))
+    cutting.cut_heights(xy, c, X, z, 0.2, cut, heights, first, step)
+    twin = reference.cut_heights_numpy(xy, c, X, z, 0.2, (first, step, heights))
     assert np.array_equal(np.isinf(cut), np.isinf(twin)) and np.isinf(cut).any()
     finite = np.isfinite(cut)
     assert np.abs(cut[finite] - twin[finite]).max() < 1e-12

@@ -37,6 +37,9 @@ OUTLIER_SIGMAS = 4.0
 MAX_ROUNDS = 20
 GAUSS_NEWTON_STEPS = 12
 SPLINE_SAMPLES = 400  # delta samples the smoothing spline takes at most (bin means)
+# radial offsets of the nose profile the cutting simulation interpolates linearly: at 20001
+# over a 0.5 mm nose's +-50 deg the chord error is below 0.002 nm
+PROFILE_SAMPLES = 20001
 
 
 @dataclass(frozen=True)
@@ -97,16 +100,17 @@ def _gauss_newton(points: np.ndarray, centre: np.ndarray, radius: float):
 @dataclass(frozen=True)
 class ToolEdge:
     """The measured edge: nominal radius (mm), included angle (degrees, symmetric about the
-    tool axis) and the radius error delta(phi) (mm) as a smoothing spline of its samples."""
+    tool axis; None: the measured span) and the radius error delta(phi) (mm) as a smoothing
+    spline of its samples."""
 
     radius: float
-    included_angle: float
+    included_angle: Optional[float]
     angles: np.ndarray   # the samples' contact angles, radians, increasing
     deltas: np.ndarray   # their radius errors, mm
     spline: object = None
 
     @classmethod
-    def from_samples(cls, radius: float, included_angle: float, angles_rad, deltas_mm,
+    def from_samples(cls, radius: float, included_angle: Optional[float], angles_rad, deltas_mm,
                      smoothing: Optional[float] = None) -> "ToolEdge":
         """The edge from delta samples; ``smoothing`` the spline's lambda (None: by
         generalised cross-validation, scipy.interpolate.make_smoothing_spline)."""
@@ -120,14 +124,15 @@ class ToolEdge:
         if len(angles) < 5 or np.any(np.diff(angles) <= 0):
             raise ToolpathParameterError("a tool edge needs 5 or more samples at distinct "
                                          "angles")
-        if not 0 < included_angle <= 180:
+        if included_angle is not None and not 0 < included_angle <= 180:
             raise ToolpathParameterError(f"the included angle must lie in (0, 180] degrees, "
                                          f"got {included_angle}")
         spline = make_smoothing_spline(*_binned(angles, deltas), lam=smoothing)
-        return cls(float(radius), float(included_angle), angles, deltas, spline)
+        return cls(float(radius), None if included_angle is None else float(included_angle),
+                   angles, deltas, spline)
 
     @classmethod
-    def from_points(cls, points_xz: np.ndarray, included_angle: float,
+    def from_points(cls, points_xz: np.ndarray, included_angle: Optional[float] = None,
                     smoothing: Optional[float] = None) -> tuple["ToolEdge", ArcFit]:
         """The edge from measured points: the fitted arc's radius is the nominal one, the
         kept points' distances from its centre less it are delta."""
@@ -139,8 +144,39 @@ class ToolEdge:
 
     @property
     def half_angle(self) -> float:
-        """Half the included angle, radians: the largest contact angle the edge reaches."""
+        """Half the included angle, radians: the largest contact angle the edge reaches
+        (without an included angle, the smaller side of the measured span)."""
+        if self.included_angle is None:
+            return float(min(-self.angles[0], self.angles[-1]))
         return float(np.radians(self.included_angle) / 2)
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """The contact angles the edge can cut with, radians: within the included angle and
+        the measured span."""
+        return (max(-self.half_angle, float(self.angles[0])),
+                min(self.half_angle, float(self.angles[-1])))
+
+    def profile(self, samples: int = PROFILE_SAMPLES) -> tuple[float, float, np.ndarray]:
+        """The nose's lower boundary for the cutting simulation: (first offset, step, heights)
+        with heights[i] the edge's height below the centre at the radial offset
+        first + i * step, mm, over the edge's reach. Each offset's contact angle is solved
+        by Newton's method on (r + delta(phi)) sin(phi) = offset."""
+        low, high = self.reach
+        ends = np.array([low, high])
+        d_low, d_high = self.radius_at(ends) * np.sin(ends)
+        offsets = np.linspace(d_low, d_high, samples)
+        phi = np.arcsin(np.clip(offsets / self.radius, -1.0, 1.0))
+        slope = self.spline.derivative()
+        for _ in range(8):
+            r = self.radius_at(np.clip(phi, low, high))
+            phi = phi - (r * np.sin(phi) - offsets) / (r * np.cos(phi) + slope(phi) * np.sin(phi))
+        if np.any(np.diff(phi) <= 0):
+            raise ToolpathParameterError("the edge folds over: its radial offset does not grow "
+                                         "with the contact angle")
+        phi = np.clip(phi, low, high)
+        return float(offsets[0]), float(offsets[1] - offsets[0]), \
+            -self.radius_at(phi) * np.cos(phi)
 
     def delta(self, phi) -> np.ndarray:
         """delta(phi), mm, at contact angles phi (radians); NaN beyond the measured span."""
@@ -168,7 +204,7 @@ def _binned(angles: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndar
             (np.bincount(bins, deltas, SPLINE_SAMPLES) / np.maximum(count, 1))[full])
 
 
-def read_edge(path, radius: Optional[float] = None, included_angle: float = 100.0,
+def read_edge(path, radius: Optional[float] = None, included_angle: Optional[float] = None,
               smoothing: Optional[float] = None) -> ToolEdge:
     """A :class:`ToolEdge` from a CSV file of ``angle_deg, delta_nm`` (then ``radius`` is
     needed) or of ``x_mm, z_mm`` points (the header names the kind; without one, two columns

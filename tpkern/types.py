@@ -156,7 +156,8 @@ class RunStats:
     ``axis_contact_points`` within ``axis_zone_radius`` mm of the axis: exact contact solves),
     seconds per step and in all; ``check``: the cut check's findings, when asked; ``folds``:
     where the tool-center cloud crosses or tears (:mod:`tpkern.method.folds`); ``tiles``:
-    a tiled run's tiles, halos, scheduler and resumed work.
+    a tiled run's tiles, halos, scheduler and resumed work; ``edge``: the measured tool
+    edge's lift (:mod:`tpkern.method.tool_edge`).
     """
 
     points_read: int = 0
@@ -176,6 +177,7 @@ class RunStats:
     check: Optional[dict] = None
     folds: Optional[dict] = None
     tiles: Optional[dict] = None
+    edge: Optional[dict] = None
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -52,6 +52,7 @@ class CorrectiveJob:
     tolerance: Optional[float] = None
     machine: Optional[Path] = None
     strict: bool = False
+    tool_edge: Optional[object] = None  # tpkern.edge.ToolEdge: the measured edge
 
 
 @dataclass
@@ -115,7 +116,8 @@ def _new_path(job: CorrectiveJob, corrected):
     writer = get_registry().dialect(job.dialect) if job.dialect else None
 
     def generate(spiral: Spiral):
-        return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method)
+        return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method,
+                                 tool_edge=job.tool_edge)
 
     path, options = path_within_tolerance(job, writer, generate)
     execution = None

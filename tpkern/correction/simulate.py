@@ -9,11 +9,13 @@ from ..kernels import cutting
 from ..types import ToolPath
 
 
-def simulate_cut(path: ToolPath, xy: np.ndarray) -> np.ndarray:
+def simulate_cut(path: ToolPath, xy: np.ndarray, edge=None) -> np.ndarray:
     """Height of the surface ``path`` cuts at the positions ``xy`` (M, 2), mm.
 
     The lower envelope of the round nose over every pass of the path (rake angle 0), feed
-    marks included; +inf where the nose never reaches (beyond the path).
+    marks included; +inf where the nose never reaches (beyond the path). ``edge``: the
+    measured tool edge (:class:`tpkern.edge.ToolEdge`) cuts instead of the nominal arc, over
+    its reach.
     """
     if path.tool.rake_angle != 0:
         raise ToolpathParameterError("the cutting simulation models rake angle 0 only")
@@ -23,9 +25,11 @@ def simulate_cut(path: ToolPath, xy: np.ndarray) -> np.ndarray:
     if np.any(np.diff(c[order]) <= 0):
         raise ToolpathParameterError("the path's C must be strictly monotonic")
     z = np.empty(len(xy))
+    first, step, profile = (0.0, 0.0, np.zeros(2)) if edge is None else edge.profile()
     cutting.cut_heights(np.ascontiguousarray(xy, dtype=np.float64),
                         np.ascontiguousarray(c[order]), np.ascontiguousarray(path.X[order]),
-                        np.ascontiguousarray(path.z[order]), float(path.tool.radius), z)
+                        np.ascontiguousarray(path.z[order]), float(path.tool.radius), z,
+                        np.ascontiguousarray(profile), first, step)
     return z
 
 
@@ -88,14 +92,16 @@ def scallop_height(feed: float, tool_radius: float, surface_radius: float = np.i
 
 def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None,
                   precompensate=None, decimals=None, tool_radius=None, rake_angle=None,
-                  picture=None) -> dict:
+                  picture=None, tool_edge=None) -> dict:
     """Cut a tool-path file in simulation on a grid of ``spacing`` mm; the report (nm).
 
     With a dialect (given, or recorded in a .zarr tool path by an export) the tool moves as
     that controller moves it: ``form_error`` is then the executed cut, ``form_error_points``
     the cut of the path itself between its points, ``executed_minus_points`` what the
     controller adds. With a ``nominal`` cloud both are compared with it, outside 0.5 mm of
-    the axis; ``picture``: a PNG of the cut minus the nominal.
+    the axis; ``picture``: a PNG of the cut minus the nominal. ``tool_edge``: a measured
+    edge's file (:func:`tpkern.edge.read_edge`, its radius the path's) cuts instead of the
+    nominal circle.
     """
     from pathlib import Path
 
@@ -107,23 +113,31 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
 
     toolpath = Path(toolpath)
     path = read_toolpath(toolpath, tool_radius, rake_angle)
+    edge = None
+    if tool_edge is not None:
+        from ..edge import read_edge
+
+        edge = read_edge(tool_edge, radius=path.tool.radius)
     record = (recorded_program(toolpath) if toolpath.suffix.lower() == ".zarr" else None) or {}
     name = dialect or record.get("dialect")
     xy, _ = cartesian_disc(0.98 * float(np.max(path.X)), spacing=spacing)
     # without a dialect: straight lines through the points; with one, the path itself
     # between its points is the reference the executed cut is held to
-    cut = simulate_cut(path if name is None else ideal_toolpath(path), xy)
+    cut = simulate_cut(path if name is None else ideal_toolpath(path), xy, edge)
     report = {"points": len(xy),
               "scallop_flat_nm": scallop_height(path.spiral.feed, path.tool.radius) * 1e6}
     outside_axis = np.hypot(*xy.T) >= AXIS_EXCLUSION_MM
     reference = measured_at(open_cloud(nominal).points, xy) if nominal else None
+    if edge is not None:
+        report["tool_edge"] = {"file": str(tool_edge), "radius_mm": edge.radius}
     if reference is not None:
         report["form_error" if name is None else "form_error_points"] = pv_rms(
             cut - reference, outside_axis)
     shown = cut
     if name is not None:
         shown = _executed_cut(path, name, record.get("options", {}), precompensate, decimals,
-                              xy, cut, outside_axis, report, given=dialect is not None)
+                              xy, cut, outside_axis, report, given=dialect is not None,
+                              edge=edge)
         if reference is not None:
             report["form_error"] = pv_rms(shown - reference, outside_axis)
     if picture and reference is not None:
@@ -135,7 +149,7 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
 
 
 def _executed_cut(path, name, recorded, precompensate, decimals, xy, cut, outside_axis,
-                  report, given: bool) -> np.ndarray:
+                  report, given: bool, edge=None) -> np.ndarray:
     """The cut of ``name``'s executed motion; its facts and what it adds go to ``report``."""
     from ..controller.trajectory import rounded
     from ..dialects import NCOptions
@@ -148,7 +162,7 @@ def _executed_cut(path, name, recorded, precompensate, decimals, xy, cut, outsid
                         spindle_rpm=recorded.get("spindle_rpm", 20.0),
                         precompensate=precompensate or recorded.get("precompensate", "exact"))
     program = rounded(program_for(path, writer, options), options.decimals)
-    executed_cut = simulate_cut(executed_toolpath(path, program), xy)
+    executed_cut = simulate_cut(executed_toolpath(path, program), xy, edge)
     report["dialect"] = {"name": name, "trajectory": writer.trajectory,
                          "precompensate": program.precompensate, "decimals": options.decimals,
                          "from": "given" if given else "recorded by export"}

@@ -45,6 +45,19 @@ def z1_cloud(b: float, n_points: float, tool_radius: float = 1.0,
     return inverse_offset(CosineSurface(b), xy, tool_radius)
 
 
+def inverse_offset_height(surface, xy: np.ndarray, tool_radius: float = 1.0,
+                          steps: int = 60) -> np.ndarray:
+    """Height at ``xy`` (M, 2) of the surface :func:`inverse_offset` samples, mm: the center
+    position v_xy with v_xy - r_T n_tilde_xy(v) = xy by fixed-point steps (they contract by
+    ~r_T times the curvature), then v_z - r_T n_tilde_z."""
+    xy = np.asarray(xy, dtype=np.float64)
+    v = xy.copy()
+    for _ in range(steps):
+        n_tilde = rake_projected_normal(surface.normal(v[:, 0], v[:, 1]), v[:, 0], v[:, 1])
+        v = xy + tool_radius * n_tilde[:, :2]
+    return surface.height(v[:, 0], v[:, 1]) - tool_radius * n_tilde[:, 2]
+
+
 def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndarray:
     """The surface a tool of radius r_T cuts when its center runs on ``surface`` at ``xy``:
     w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""

@@ -39,7 +39,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                       check: bool = False, clearance_angle: Optional[float] = None,
                       smooth_radius: Optional[float] = None,
                       progress: Optional[ProgressCallback] = None, *,
-                      method: Optional[Method] = None,
+                      method: Optional[Method] = None, tool_edge=None,
                       neighbors: Optional[int] = None) -> ToolPath:
     """Compute the steady-X tool path that cuts the surface a cloud samples: drop non-finite
     points, normals, tool-center cloud, spiral, the tool-center height at every spiral point.
@@ -63,6 +63,8 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         Smooth measured height noise first over this radius, mm (:mod:`tpkern.method.smoothing`).
     progress : callable, optional
         ``progress(step, done, total)``. (``neighbors``: the old spelling of ``neighbours``.)
+    tool_edge : ToolEdge, optional
+        The measured edge (its radius the tool's): the centers lift so that it touches.
 
     Returns
     -------
@@ -108,10 +110,29 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         axis_zone_radius=zone_radius, seconds=timer.seconds,
         check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
         folds=folds.as_stats(points), seconds_total=timer.total())
-    path = assemble_path(c, xy, values, tool, spiral, stats)
+    return _finished(assemble_path(c, xy, values, tool, spiral, stats), findings, envelope,
+                     points, normal, index, clearance_angle, tool_edge)
+
+
+def _finished(path: ToolPath, findings, envelope, points, normal, index, clearance_angle,
+              tool_edge) -> ToolPath:
+    """The check's notes where the envelope bridges corners; the measured edge's lift."""
     if findings is not None and envelope is not None and len(findings.gouge):
         _bridged_corners(path, findings, points, clearance_angle)
+    if tool_edge is not None:
+        path = _with_edge(path, tool_edge, points, normal, index)
     return path
+
+
+def _with_edge(path: ToolPath, edge, points, normal, index) -> ToolPath:
+    """The path lifted for the measured edge, with the normal of the cloud point nearest
+    each contact (a spacing's turn of the normal changes the lift by ~1e-5 of itself)."""
+    from ..method.neighbours import nearest_neighbours
+    from ..method.tool_edge import with_edge
+
+    contacts = np.nan_to_num(np.column_stack([path.cx, path.cy]))
+    nearest, _ = nearest_neighbours(points, 3, query=contacts, index=index)
+    return with_edge(path, edge, normal[nearest[:, 0]])
 
 
 def _bridged_corners(path: ToolPath, findings, points, clearance_angle) -> None:

@@ -49,6 +49,7 @@ class ToolpathJob:
     halo: Optional[float] = None
     tile_units: Optional[int] = None
     arch: Optional[str] = None
+    tool_edge: Optional[object] = None  # tpkern.edge.ToolEdge: the measured edge
 
     @property
     def judges_program(self) -> bool:
@@ -104,7 +105,7 @@ def check_tiled(job: ToolpathJob) -> None:
         ("smooth_radius", job.smooth_radius), ("check", job.check or job.strict),
         ("clearance_angle", job.clearance_angle is not None),
         ("tolerance", job.tolerance is not None), ("machine", job.machine is not None),
-        ("placement", job.placement.given)) if asked]
+        ("placement", job.placement.given), ("tool_edge", job.tool_edge is not None)) if asked]
     if unsupported:
         raise ToolpathParameterError(
             f"tiled runs do not take {', '.join(unsupported)}: run in memory (or place the "
@@ -165,13 +166,15 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
         return generate_toolpath(cloud, tool=job.tool, spiral=spiral, method=job.method,
                                  check=job.check or job.strict,
                                  clearance_angle=job.clearance_angle,
-                                 smooth_radius=job.smooth_radius, progress=progress)
+                                 smooth_radius=job.smooth_radius, progress=progress,
+                                 tool_edge=job.tool_edge)
 
     path, options = path_within_tolerance(job, writer, generate)
     findings = (path.stats.check or {}).get("messages", []) + fold_messages(path.stats.folds)
     if job.strict and findings:
         raise CutCheckError("; ".join(findings) + " (strict: nothing written)")
     info += fold_notes(path.stats.folds) + (path.stats.check or {}).get("notes", [])
+    info += edge_notes(path.stats.edge)
     execution = None
     if writer is not None:
         execution = execution_report(path, writer, options, machine_profile(job.machine))
@@ -184,6 +187,15 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
             write_toolpath(path, job.out)
     return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
                           seconds=timer.seconds)
+
+
+def edge_notes(edge: Optional[dict]) -> list:
+    """What the measured tool edge did to the path, in a line."""
+    if not edge:
+        return []
+    (low, high), (down, up) = edge["contact_angle_deg"], edge["lift_nm"]
+    return [f"tool edge (radius {edge['radius_mm']:.6f} mm): contact angles {low:.2f} ... "
+            f"{high:.2f} deg, the centers lifted by {down:.2f} ... {up:.2f} nm"]
 
 
 def path_within_tolerance(job: ToolpathJob, writer, generate):

@@ -375,10 +375,11 @@ def sector_reach_numpy(centers: np.ndarray, sectors: int) -> np.ndarray:
 
 # -- the cut ------------------------------------------------------------------------------
 def cut_heights_numpy(xy: np.ndarray, c: np.ndarray, X: np.ndarray, z: np.ndarray,
-                      tool_radius: float) -> np.ndarray:
+                      tool_radius: float, profile=None) -> np.ndarray:
     """Twin of the cutting kernel: for each position, every pass of the path over it (C =
     -theta + k 360 within the path, the path linear in C between its points), the nose
-    bottom z - sqrt(r^2 - (rho - X)^2) where it reaches; the lowest of them (inf: none)."""
+    bottom z - sqrt(r^2 - (rho - X)^2) where it reaches; the lowest of them (inf: none).
+    ``profile``: (first, step, heights) of a measured edge instead of the arc."""
     rho = np.hypot(xy[:, 0], xy[:, 1])
     theta = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
     lowest = np.full(len(xy), np.inf)
@@ -389,9 +390,15 @@ def cut_heights_numpy(xy: np.ndarray, c: np.ndarray, X: np.ndarray, z: np.ndarra
         x_at = np.interp(at[inside], c, X)
         z_at = np.interp(at[inside], c, z)
         d = rho[inside] - x_at
-        reach = np.abs(d) < tool_radius
         bottom = np.full(inside.sum(), np.inf)
-        bottom[reach] = z_at[reach] - np.sqrt(tool_radius ** 2 - d[reach] ** 2)
+        if profile is None:
+            reach = np.abs(d) < tool_radius
+            bottom[reach] = z_at[reach] - np.sqrt(tool_radius ** 2 - d[reach] ** 2)
+        else:
+            start, step, heights = profile
+            offsets = start + step * np.arange(len(heights))
+            reach = (d >= offsets[0]) & (d <= offsets[-1])
+            bottom[reach] = z_at[reach] + np.interp(d[reach], offsets, heights)
         lowest[inside] = np.minimum(lowest[inside], bottom)
     return lowest
 
