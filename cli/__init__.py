@@ -9,6 +9,7 @@ import tpkern
 
 from .correct import correct, error, simulate
 from .demo import demo
+from .fts import fts_table
 from .ingest import ingest, plugins
 from .nc import export
 from .surface import surface
@@ -51,6 +52,7 @@ app.command()(plugins)
 app.command()(correct)
 app.command()(error)
 app.command()(simulate)
+app.command("fts-table")(fts_table)
 
 
 def _plugin_commands() -> None:

@@ -93,3 +93,45 @@ def plot_form_error(xy: np.ndarray, error_mm: np.ndarray, out: Path, title: str 
     ax_cut.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, out)
+
+
+def plot_fts_table(table, out: Path) -> None:
+    """The FTS table as it is stored (offset over theta and r, um) beside the same offsets
+    over the workpiece's XY."""
+    plt = _pyplot()
+    um = table.dz * 1e3
+    limit = float(np.abs(um).max()) or 1.0
+    fig, (ax_table, ax_xy) = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=110)
+    r, theta = table.radii, table.theta_deg
+    image = ax_table.imshow(um, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-limit,
+                            vmax=limit, extent=(theta[0], 360.0, r[0], r[-1]))
+    ax_table.set(xlabel="theta [deg]", ylabel="r [mm]",
+                 title=f"FTS table: {len(r)} rings x {table.n_theta}, stroke "
+                       f"{np.ptp(um):.3g} um")
+    angles = np.radians(np.append(theta, 360.0))
+    rr, tt = np.meshgrid(r, angles, indexing="ij")
+    ax_xy.pcolormesh(rr * np.cos(tt), rr * np.sin(tt), np.column_stack([um, um[:, :1]]),
+                     cmap="RdBu_r", vmin=-limit, vmax=limit, shading="gouraud")
+    ax_xy.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal",
+              title="dz over the workpiece (theta from +x, counter-clockwise)")
+    fig.colorbar(image, ax=[ax_table, ax_xy], label="dz [um]")
+    _save(fig, out)
+
+
+def plot_tool_edge(edge, out: Path, title: str = "Tool edge") -> None:
+    """The edge's radius error delta(phi) (nm) over the contact angle, its samples as dots."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=110)
+    pick = _every(len(edge.angles))
+    ax.plot(np.degrees(edge.angles[pick]), edge.deltas[pick] * 1e6, ".", ms=2, alpha=0.4,
+            label="samples")
+    phi = np.linspace(edge.angles[0], edge.angles[-1], 1000)
+    ax.plot(np.degrees(phi), edge.delta(phi) * 1e6, lw=1.5, label="delta(phi), smoothed")
+    low, high = np.degrees(edge.reach)
+    ax.axvspan(low, high, color="0.9", zorder=0, label="reach (included angle)")
+    ax.set(xlabel="contact angle phi [deg] (0: tool axis, + towards +X)",
+           ylabel="radius error [nm]", title=f"{title}: nominal radius {edge.radius:.4f} mm")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    _save(fig, out)

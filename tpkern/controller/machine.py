@@ -12,6 +12,9 @@ whose numbers are placeholders, not any vendor's):
     [spindle]
     rpm_min = 1.0
     rpm_max = 1000.0
+    [fts]                    # a fast tool servo, for `tpkern fts-table`
+    stroke = 0.1             # mm: its travel, max - min of the table's offsets
+    bandwidth = 500.0        # Hz
 
 From the executed trajectory (tpkern.controller.trajectory) the peak velocity, acceleration and
 jerk of every axis are measured over the cut, where the limits are checked, and apart over the
@@ -61,6 +64,7 @@ class MachineProfile:
     rpm_min: Optional[float] = None
     rpm_max: Optional[float] = None
     source: str = ""
+    fts: dict = field(default_factory=dict)  # "stroke" (mm), "bandwidth" (Hz)
 
 
 def read_profile(path) -> MachineProfile:
@@ -72,7 +76,7 @@ def read_profile(path) -> MachineProfile:
         raise CloudFormatError(f"{path}: no such machine profile") from None
     except tomllib.TOMLDecodeError as exc:
         raise CloudFormatError(f"{path}: not a TOML file ({exc})") from None
-    known = {"name", "axes", "spindle"}
+    known = {"name", "axes", "spindle", "fts"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise CloudFormatError(f"{path}: unknown field(s) {', '.join(unknown)}; a profile has "
@@ -98,7 +102,19 @@ def read_profile(path) -> MachineProfile:
             raise CloudFormatError(f"{path}: spindle.{key} must be a number > 0, got {value!r}")
     return MachineProfile(name=str(data.get("name", path.stem)), axes=axes,
                           rpm_min=spindle.get("rpm_min"), rpm_max=spindle.get("rpm_max"),
-                          source=str(path))
+                          source=str(path), fts=_positive_fields(path, data, "fts",
+                                                                 ("stroke", "bandwidth")))
+
+
+def _positive_fields(path: Path, data: dict, table: str, names: tuple) -> dict:
+    """A profile's table of positive numbers, each checked by name."""
+    values = dict(data.get(table, {}))
+    for key, value in values.items():
+        if key not in names:
+            raise CloudFormatError(f"{path}: {table}.{key}: unknown field ({', '.join(names)})")
+        if not isinstance(value, (int, float)) or not value > 0:
+            raise CloudFormatError(f"{path}: {table}.{key} must be a number > 0, got {value!r}")
+    return {key: float(value) for key, value in values.items()}
 
 
 def peak_dynamics(program: AxisProgram, span: tuple[float, float], subsamples: int = 8) -> dict:

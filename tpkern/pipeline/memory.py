@@ -39,7 +39,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
                       check: bool = False, clearance_angle: Optional[float] = None,
                       smooth_radius: Optional[float] = None,
                       progress: Optional[ProgressCallback] = None, *,
-                      method: Optional[Method] = None, tool_edge=None,
+                      method: Optional[Method] = None, tool_edge=None, at=None,
                       neighbors: Optional[int] = None) -> ToolPath:
     """Compute the steady-X tool path that cuts the surface a cloud samples: drop non-finite
     points, normals, tool-center cloud, spiral, the tool-center height at every spiral point.
@@ -63,14 +63,14 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         Smooth measured height noise first over this radius, mm (:mod:`tpkern.method.smoothing`).
     progress : callable, optional
         ``progress(step, done, total)``. (``neighbors``: the old spelling of ``neighbours``.)
-    tool_edge : ToolEdge, optional
-        The measured edge (its radius the tool's): the centers lift so that it touches.
+    tool_edge, at
+        A measured edge (its radius the tool's) the centers lift to touch with; tool-center
+        positions (M, 2) instead of the spiral's (C = -theta, X their radius).
 
     Returns
     -------
     ToolPath
         With ``stats`` (:class:`~tpkern.types.RunStats`): points, seconds per step, r_out.
-
     Examples
     --------
     >>> import numpy as np, tpkern
@@ -90,7 +90,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         timer, progress)
     centers, center_points, folds = _centers(method, points, normal, tool, timer, index, roughness)
     with timer("spiral"):
-        spiral, covered, c, xy = _spiral(spiral, centers, points.shape[0])
+        spiral, covered, c, xy = _spiral(spiral, centers, points.shape[0], at)
     envelope = None
     if method.solves_axis_zone and folds.any.any():
         with timer("envelope"):
@@ -110,8 +110,9 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
         axis_zone_radius=zone_radius, seconds=timer.seconds,
         check=None if findings is None else findings.as_stats(tool.radius, clearance_angle),
         folds=folds.as_stats(points), seconds_total=timer.total())
-    return _finished(assemble_path(c, xy, values, tool, spiral, stats), findings, envelope,
-                     points, normal, index, clearance_angle, tool_edge)
+    path = assemble_path(c, xy, values, tool, spiral, stats, given_xy=at is not None)
+    return _finished(path, findings, envelope, points, normal, index, clearance_angle,
+                     tool_edge)
 
 
 def _finished(path: ToolPath, findings, envelope, points, normal, index, clearance_angle,
@@ -143,12 +144,18 @@ def _bridged_corners(path: ToolPath, findings, points, clearance_angle) -> None:
     path.stats.check = findings.as_stats(path.tool.radius, clearance_angle)
 
 
-def _spiral(spiral: Spiral, centers, n_points: int):
-    """The spiral (r_out resolved), the radius the tool centers cover, its C and XY."""
+def _spiral(spiral: Spiral, centers, n_points: int, at=None):
+    """The spiral (r_out resolved), the radius the tool centers cover, its C and XY (or
+    the positions ``at``)."""
     covered = covered_radius(centers, n_points)
     check_r_out(spiral.r_out, covered, sector_count(n_points))
     spiral = with_r_out(spiral, covered)
-    return (spiral, covered, *spiral_points(spiral))
+    if at is None:
+        return (spiral, covered, *spiral_points(spiral))
+    at = np.ascontiguousarray(at, dtype=np.float64)
+    check_r_out(float(np.hypot(at[:, 0], at[:, 1]).max(initial=0.0)), covered,
+                sector_count(n_points))
+    return spiral, covered, -np.degrees(np.arctan2(at[:, 1], at[:, 0])), at
 
 
 def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,

@@ -1,0 +1,96 @@
+"""The FTS table on disk: the base program, the offsets as CSV and zarr, their metadata.
+
+A folder, written under a temporary name and renamed when complete:
+
+- ``base<suffix>``: the rotationally symmetric base as an X-Z program of the dialect (the
+  spiral's C and X, Z a function of X alone);
+- ``fts_table.csv``: ``#`` lines of metadata (``# key: value``, the JSON's), a header
+  ``r_mm,base_mm,<theta_0>,<theta_1>,...`` (theta in degrees), then one row per ring: its
+  radius, its base and its offsets dz (mm);
+- ``fts_table.zarr``: arrays ``r_mm`` (n_r), ``theta_deg`` (N_theta), ``base_mm`` (n_r),
+  ``dz_mm`` (n_r, N_theta), the metadata in the group's attributes under ``tpkern``;
+- ``fts.json``: the metadata, the servo report and the reconstruction check;
+- ``fts_table.png``: the table as an image.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..fts import FtsTable
+from .atomic import atomic_path
+
+FTS_FORMAT = "tpkern.fts-table"
+FTS_VERSION = 1
+INTERPOLATION = ("4-point Lagrange cubic in r and in theta (tensor product); periodic in "
+                 "theta; ring -i is ring i turned by 180 deg; one-sided at the outermost ring")
+
+
+def table_metadata(table: FtsTable, base_program: str, dialect: str, options) -> dict:
+    """What a reader needs to play the table: grid, units, angle convention, base."""
+    return {
+        "format": FTS_FORMAT, "version": FTS_VERSION, "written_by": f"tpkern {__version__}",
+        "units": {"r": "mm", "theta": "deg", "dz": "mm", "base": "mm"},
+        "rings": len(table.base), "radial_step_mm": table.radial_step,
+        "n_theta": table.n_theta, "theta_step_deg": 360.0 / table.n_theta,
+        "theta_zero": "the workpiece's +x axis",
+        "theta_direction": "counter-clockwise seen from +z (from the tool); the point at "
+                           "theta is under the tool at spindle angle C = -theta",
+        "spindle_direction": "C grows along the base program" if table.spiral.direction > 0
+                             else "C falls along the base program",
+        "machine_c": f"the program's C is c_sign * C with c_sign = {options.c_sign}",
+        "dz": "tool-center height offset, added to the base program's Z (the same for the "
+              "tool tip); dz > 0 moves the tool away from the workpiece",
+        "interpolation": INTERPOLATION,
+        "base": "the mean of the tool-center height over each ring; between rings the same "
+                "cubic as the table's in r",
+        "base_program": base_program, "dialect": dialect,
+        "z_reference": options.z_reference, "tool_radius_mm": table.tool.radius,
+        "rake_angle_deg": table.tool.rake_angle, "feed_mm": table.spiral.feed,
+        "r_out_mm": table.spiral.r_out,
+    }
+
+
+def write_fts_folder(out: Path, table: FtsTable, base_path, writer, options,
+                     report: dict) -> dict:
+    """Write the folder ``out`` (see the module); returns the metadata it wrote."""
+    import zarr
+
+    from ..plots import plot_fts_table
+    from .nc import write_program
+
+    base_name = f"base{writer.suffix}"
+    meta = table_metadata(table, base_name, writer.name, options)
+    with atomic_path(out, directory=True) as tmp:
+        tmp.mkdir()
+        write_program(base_path, writer, tmp / base_name, options)
+        _write_csv(tmp / "fts_table.csv", table, meta)
+        group = zarr.open_group(str(tmp / "fts_table.zarr"), mode="w", zarr_format=3)
+        group.attrs["tpkern"] = meta
+        for name, values in (("r_mm", table.radii), ("theta_deg", table.theta_deg),
+                             ("base_mm", table.base), ("dz_mm", table.dz)):
+            group.create_array(name, shape=values.shape, dtype="float64")[...] = values
+        (tmp / "fts.json").write_text(json.dumps({**meta, **report}, indent=2) + "\n")
+        plot_fts_table(table, tmp / "fts_table.png")
+    return meta
+
+
+def _write_csv(path: Path, table: FtsTable, meta: dict) -> None:
+    comments = [f"# {key}: {json.dumps(value)}" for key, value in meta.items()]
+    header = ",".join(["r_mm", "base_mm"] + [f"{t:.6f}" for t in table.theta_deg])
+    rows = np.column_stack([table.radii, table.base, table.dz])
+    with open(path, "w", encoding="utf-8") as stream:
+        stream.write("\n".join(comments) + "\n" + header + "\n")
+        np.savetxt(stream, rows, fmt="%.10f", delimiter=",")
+
+
+def read_fts_folder(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+    """(metadata, r, base, dz) of a written folder's zarr table."""
+    import zarr
+
+    group = zarr.open_group(str(Path(folder) / "fts_table.zarr"), mode="r")
+    return (dict(group.attrs["tpkern"]), group["r_mm"][...], group["base_mm"][...],
+            group["dz_mm"][...])
