@@ -120,6 +120,7 @@ def toolpath(
 
     With --dialect the summary says what the controller will cut between the points, and
     --tolerance NM picks the angle step, arc limit and decimals that keep it within NM.
+    --tool-edge lifts every center by the measured edge's radius error at its contact angle.
 
     Example: tpkern toolpath part.npy -o part.nc --dialect gcode --tolerance 1 --feed 0.1
     """

@@ -101,19 +101,20 @@ def plot_fts_table(table, out: Path) -> None:
     plt = _pyplot()
     um = table.dz * 1e3
     limit = float(np.abs(um).max()) or 1.0
-    fig, (ax_table, ax_xy) = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=110)
+    fig, (ax_table, ax_xy) = plt.subplots(1, 2, figsize=(11.0, 4.8), dpi=110,
+                                          layout="constrained")
     r, theta = table.radii, table.theta_deg
     image = ax_table.imshow(um, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-limit,
                             vmax=limit, extent=(theta[0], 360.0, r[0], r[-1]))
     ax_table.set(xlabel="theta [deg]", ylabel="r [mm]",
-                 title=f"FTS table: {len(r)} rings x {table.n_theta}, stroke "
-                       f"{np.ptp(um):.3g} um")
+                 title=f"The table: {len(r)} rings x {table.n_theta}, stroke "
+                       f"{np.ptp(um):.4g} um")
     angles = np.radians(np.append(theta, 360.0))
     rr, tt = np.meshgrid(r, angles, indexing="ij")
     ax_xy.pcolormesh(rr * np.cos(tt), rr * np.sin(tt), np.column_stack([um, um[:, :1]]),
                      cmap="RdBu_r", vmin=-limit, vmax=limit, shading="gouraud")
     ax_xy.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal",
-              title="dz over the workpiece (theta from +x, counter-clockwise)")
+              title="dz over the workpiece (theta from +x, ccw)")
     fig.colorbar(image, ax=[ax_table, ax_xy], label="dz [um]")
     _save(fig, out)
 
