@@ -188,3 +188,31 @@ def test_a_tiled_run_refuses_the_edge(tmp_path):
                       tool=tpkern.Tool(R_T), tool_edge=issue_edge())
     with pytest.raises(ToolpathParameterError, match="tiled runs do not take tool_edge"):
         check_tiled(job)
+
+
+def test_correct_takes_the_edge_too(tmp_path):
+    """tpkern correct --tool-edge: the pass's tool path is the edge-free one lifted by the
+    edge's error (the corrected cloud is the same either way)."""
+    from tpkern.io import write_cloud
+    from tpkern.io.files import read_toolpath
+
+    sphere = EvenAsphere(radius=-20.0)
+    xy, grid = cartesian_disc(3.2, spacing=0.05)
+    write_cloud(tpkern.Cloud(sphere.sample(xy), kind="grid", grid=grid), tmp_path / "n.zarr")
+    measured = sphere.sample(xy)
+    measured[:, 2] += 1e-4 * (xy[:, 0] ** 2 - xy[:, 1] ** 2) / 9  # 100 nm of astigmatism
+    write_cloud(tpkern.Cloud(measured, kind="grid", grid=grid), tmp_path / "m.zarr")
+    phi = np.linspace(-HALF, HALF, 201)
+    rows = "\n".join(f"{np.degrees(p):.6f},{issue_delta(p) / NM:.6f}" for p in phi)
+    (tmp_path / "edge.csv").write_text("angle_deg,delta_nm\n" + rows + "\n")
+    runner = CliRunner()
+    args = ["correct", str(tmp_path / "n.zarr"), str(tmp_path / "m.zarr"), "--tool-radius",
+            "0.5", "--feed", "0.05", "--r-out", "2.5", "--remove", "none"]
+    plain = runner.invoke(app, args + ["-o", str(tmp_path / "plain")])
+    lifted = runner.invoke(app, args + ["-o", str(tmp_path / "edge"), "--tool-edge",
+                                        str(tmp_path / "edge.csv")])
+    assert plain.exit_code == 0 and lifted.exit_code == 0, lifted.output
+    a = read_toolpath(tmp_path / "plain" / "toolpath.zarr")
+    b = read_toolpath(tmp_path / "edge" / "toolpath.zarr")
+    lift = b.Z - a.Z
+    assert np.array_equal(a.X, b.X) and 30 * NM < lift.min() and lift.max() < 41 * NM
