@@ -233,3 +233,25 @@ def test_validate_all_writes_every_table_and_figure(tmp_path):
     for picture in ("fig6_normals_vs_k.png", "fig9_z0_loops_4e4.png", "fig10_z0_loops_4e4.png"):
         assert (tmp_path / picture).read_bytes()[:4] == b"\x89PNG"
     assert "834.7" in text and "4.1599e-05" in text  # the paper's figures beside ours
+
+
+def test_height_noise_opens_no_axis_zone_and_a_real_slope_does(rng):
+    """The axis zone's slope cause is measured against its noise: z1 with 2 nm of noise
+    (its fit's slope is noise) takes no zone, and its path near the axis stays within the
+    noise (rms <= 1.5 nm, sigma = 2 nm); a slope of 0.001 under the same noise is kept."""
+    from tpkern.method.axis_zone import axis_slope2
+    from tpkern.surfaces import CosineSurface, TiltedPlane
+
+    clean = z1_cloud(1.0, 2e5, tool_radius=1.0)
+    noisy = clean.copy()
+    noisy[:, 2] += rng.normal(0.0, 2e-6, len(noisy))
+    assert axis_slope2(noisy) == 0.0
+    path = tpkern.generate_toolpath(noisy, tool=tpkern.Tool(1.0),
+                                    spiral=tpkern.Spiral(r_out=2.0, feed=0.05))
+    assert path.stats.axis_zone_radius == 0.0 and path.stats.axis_contact_points == 0
+    error = (path.z - CosineSurface(1.0).height(path.x, path.y))[np.hypot(path.x, path.y) < 1]
+    assert np.sqrt(np.mean(error ** 2)) < 1.5e-6
+    tilted = noisy.copy()
+    tilted[:, 2] += TiltedPlane(np.degrees(np.arctan(1e-3))).height(tilted[:, 0],
+                                                                      tilted[:, 1])
+    assert axis_slope2(tilted) == pytest.approx(1e-6, rel=0.3)

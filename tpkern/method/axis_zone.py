@@ -24,6 +24,7 @@ from .neighbours import build_cell_index, typical_spacing
 AXIS_ZONE_SPACINGS = 12.0    # margin of the axis zone's contact solve, spacings
 AXIS_TOLERANCE_MM = 1e-8     # ... sized so the cubic fit outside it errs by < ~0.01 nm
 AXIS_FIT_POINTS = 12         # points of the quadratic that gives the slope on the axis
+SLOPE_SIGMAS = 4.0           # a slope within this many of its standard errors is noise
 MAX_FIT_RESIDUAL_MM = 50e-6  # an exact solve whose degree-4 fit leaves more straddles a kink
 
 
@@ -128,7 +129,12 @@ def folded_reach(points: np.ndarray, centers: np.ndarray) -> float:
 def axis_slope2(points: np.ndarray) -> float:
     """Squared slope of the surface on the axis: the gradient at (0, 0) of a quadratic fitted
     to the AXIS_FIT_POINTS nearest points (their mean normal would take a curved surface's
-    slope around the axis for a tilt, and open a needless zone)."""
+    slope around the axis for a tilt, and open a needless zone); 0 where it lies within
+    SLOPE_SIGMAS standard errors of zero (the fit's residual over its 6 degrees of freedom).
+    A measured cloud's height noise gives the fit a slope of its own: taken for real, it
+    opened a zone of 0.3-0.6 mm on z1 with 2 nm of noise. A slope s the fit cannot tell from
+    noise leaves the interpolation an error below r_T s^2 / 2 (h / rho)^4, less than the
+    noise puts into the path by itself."""
     nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:AXIS_FIT_POINTS]
     x, y, z = points[nearest].T
     scale = float(np.hypot(x, y).max()) or 1.0
@@ -136,7 +142,12 @@ def axis_slope2(points: np.ndarray) -> float:
     design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
     coef = np.linalg.lstsq(design, z - z.mean(), rcond=None)[0]
     slope = coef[1:3] / scale
-    return float(slope @ slope)
+    residual = z - z.mean() - design @ coef
+    variance = residual @ residual / max(len(z) - design.shape[1], 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        spread = np.diag(np.linalg.pinv(design.T @ design))[1:3].sum() * variance / scale ** 2
+    slope2 = float(slope @ slope)
+    return slope2 if slope2 > SLOPE_SIGMAS ** 2 * spread else 0.0
 
 
 def axis_zone_from(fold: float, slope2: float, spacing: float, tool: Tool) -> float:
