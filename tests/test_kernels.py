@@ -259,10 +259,13 @@ def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     from tpkern.method.neighbours import build_cell_index
 
     xy = rng.uniform(-1, 1, (3000, 2))
+    xy[7] = xy[3]  # a twin: the same XY twice
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
     index = build_cell_index(pts)
     jet = np.empty((len(pts), 7))
-    quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet)
+    twins = np.empty(len(pts), dtype=np.int32)
+    quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet, twins)
+    assert np.flatnonzero(twins).tolist() == [3, 7]
     idx, _ = tpkern.nearest_neighbours(pts, 12)
     rows = rng.choice(len(pts), 50, replace=False)
     twin = reference.quadratic_fit_numpy(pts, idx[rows], pts[rows, :2])

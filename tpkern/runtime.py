@@ -33,12 +33,34 @@ def _resolve(arch: str | None) -> str:
     return arch
 
 
+def _plain_source_positions() -> None:
+    """Taichi's front end formats, for every AST node of every kernel it loads, a wrapped
+    source excerpt with a line of carets (textwrap), kept for its error messages. In a fresh
+    process that was 0.6 s of the ~1 s spent before the first tool path (cProfile of a 1E6
+    run): the offline cache skips the code generation, not this. Here a position is the file,
+    the line and its source, unwrapped; the kernels compile to the same code. With a Taichi
+    whose front end differs, nothing is changed."""
+    try:
+        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+    except ImportError:  # pragma: no cover
+        return
+    if not hasattr(ASTTransformerContext, "get_pos_info"):  # pragma: no cover
+        return
+
+    def get_pos_info(self, node):
+        return (f'File "{self.file}", line {node.lineno + self.lineno_offset}, in '
+                f"{self.func.func.__name__}:\n{self.src[node.lineno - 1]}\n")
+
+    ASTTransformerContext.get_pos_info = get_pos_info
+
+
 def init(arch: str | None = None) -> str:
     """Start Taichi on ``arch`` ("cpu", "cuda" or "auto"); restart it if another arch runs.
 
     Returns the architecture name Taichi actually runs on.
     """
     global _current_arch
+    _plain_source_positions()
     wanted = _resolve(arch)
     if _current_arch == wanted:
         return wanted

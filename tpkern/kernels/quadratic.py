@@ -56,8 +56,9 @@ def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
                     cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
                     origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32):
     """Quadratic fit of the k nearest points around (qx, qy): coefficients in offsets over a
-    length scale, that scale, the reference height the fit is taken from, and the fit's RMS
-    residual."""
+    length scale, that scale, the reference height the fit is taken from, the fit's RMS
+    residual, and the squared distance of the second nearest point (0: a point of the cloud
+    queried at its own XY has a twin there)."""
     idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
                                     origin_x, origin_y, cell_size, nx, ny)
     scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
@@ -80,7 +81,7 @@ def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
         e = point_xyz[j, 2] - z0 - (c[0] + c[1] * u + c[2] * v + c[3] * u * u + c[4] * u * v
                                     + c[5] * v * v)
         rest += e * e
-    return c, scale, z0, ti.sqrt(rest / n)
+    return c, scale, z0, ti.sqrt(rest / n), d2[1]
 
 
 @ti.kernel
@@ -92,7 +93,7 @@ def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
                       origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                       nx: ti.i32, ny: ti.i32, node_z: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     for q in range(node_xy.shape[0]):
-        c, _scale, z0, _rms = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz,
+        c, _scale, z0, _rms, _twin = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz,
                                               cell_xy, cell_start, cell_point, origin_x,
                                               origin_y, cell_size, nx, ny)
         node_z[q] = z0 + c[0]
@@ -104,14 +105,18 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                    cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
-                   nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+                   nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   twin: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point,
     (column 5) the distance to its k-th neighbour: nothing farther changed the fit, and, where
-    ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one)."""
+    ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one);
+    ``twin`` 1 where another point has the same XY."""
     for q in range(point_xyz.shape[0]):
-        c, scale, _z0, rms = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k, point_xyz,
-                                             cell_xy, cell_start, cell_point, origin_x,
-                                             origin_y, cell_size, nx, ny)
+        c, scale, _z0, rms, second = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+                                                     point_xyz, cell_xy, cell_start,
+                                                     cell_point, origin_x, origin_y,
+                                                     cell_size, nx, ny)
+        twin[q] = 1 if second == 0.0 else 0
         if jet.shape[1] > 6:
             jet[q, 6] = rms
         jet[q, 0] = c[1] / scale

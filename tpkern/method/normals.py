@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import CloudGeometryError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
-from .neighbours import K_MAX, CellIndex, build_cell_index, check_k, nearest_neighbours
+from .neighbours import K_MAX, CellIndex, build_cell_index, check_k
 
 
 def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
@@ -119,15 +119,15 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
+    jet = np.empty((points.shape[0], 6 if residual is None else 7))
+    twins = np.empty(points.shape[0], dtype=np.int32)
+    quadratic.quadratic_jets(points, k, *index.kernel_args(), jet, twins)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
-    _, nearest = nearest_neighbours(points, 3, index=index)
-    twin = np.flatnonzero(nearest[:, 1] == 0.0)
+    twin = np.flatnonzero(twins)
     if twin.size:
         x, y, _ = points[twin[0]]
         raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
-    jet = np.empty((points.shape[0], 6 if residual is None else 7))
-    quadratic.quadratic_jets(points, k, *index.kernel_args(), jet)
     if reach is not None:
         reach[:] = jet[:, 5]
     if residual is not None:
