@@ -4,7 +4,8 @@ Normals (k_n = 5): tpkern's Taichi kernels vs scipy (cKDTree + batched numpy eig
 ``estimate_normals`` (KNN 5), when installed. Whole process: ``tpkern toolpath`` (start-up,
 read .npy, normals, offsets, spiral at 1 deg, linear interpolation, write CSV) vs the scipy
 pipeline of ``bench/scipy_pipeline.py`` (cKDTree, eigh, Delaunay + LinearNDInterpolator,
-numpy.savetxt) run with OPENBLAS_NUM_THREADS=1, its fastest setting here.
+numpy.savetxt) run with OPENBLAS_NUM_THREADS=1, its fastest setting here. ``--interp
+high-order`` times the default mode's process instead (against the same linear baseline).
 
     python bench/bench_pipeline.py --sizes 1e6 4e6 16e6 [--skip-scipy-path-above 4e6]
 
@@ -47,6 +48,10 @@ def main():
     parser.add_argument("--skip-scipy-path-above", type=float, default=4e6,
                         help="largest size for the scipy whole-path baseline (Delaunay of 16E6 "
                              "points takes minutes and ~14 GB)")
+    parser.add_argument("--interp", default="linear",
+                        help="the tpkern process's mode (linear, the baseline's; high-order, "
+                             "the default)")
+    parser.add_argument("--repeats", type=int, default=2, help="best of this many runs")
     args = parser.parse_args()
 
     from scipy_pipeline import normals_scipy
@@ -66,19 +71,22 @@ def main():
         for n in args.sizes:
             pts = z1_cloud(3.0, n)
             tpkern.estimate_normals(pts[:1000])  # compile or load the kernels once
-            t_tp = best_of(lambda: tpkern.estimate_normals(pts, 5))
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)) if o3d else None
+            t_tp = t_o3 = float("inf")
+            for _ in range(args.repeats):  # alternating: the machine's drift hits both
+                t_tp = min(t_tp, best_of(lambda: tpkern.estimate_normals(pts, 5), 1))
+                if cloud is not None:
+                    t_o3 = min(t_o3, best_of(lambda: cloud.estimate_normals(
+                        o3d.geometry.KDTreeSearchParamKNN(5)), 1))
+            t_o3 = t_o3 if cloud is not None else float("nan")
             t_sp = best_of(lambda: normals_scipy(pts, 5), 1)
-            t_o3 = float("nan")
-            if o3d is not None:
-                cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-                t_o3 = best_of(lambda: cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(5)))
             cloud_path = Path(tmp) / "cloud.npy"
             np.save(cloud_path, pts)
             tp_cmd = [sys.executable, "-m", "tpkern_cli", "toolpath", str(cloud_path), "-o",
-                      str(Path(tmp) / "tp.csv"), "--r-out", "10", "--interp", "linear",
+                      str(Path(tmp) / "tp.csv"), "--r-out", "10", "--interp", args.interp,
                       "--quiet"]
             wall(tp_cmd)  # warm the kernel cache
-            t_path = min(wall(tp_cmd) for _ in range(2))
+            t_path = min(wall(tp_cmd) for _ in range(args.repeats))
             t_scipy_path = float("nan")
             if n <= args.skip_scipy_path_above:
                 env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
