@@ -48,7 +48,8 @@ RadialStepOpt = Annotated[Optional[float], typer.Option(
 BaseDialectOpt = Annotated[str, typer.Option(help="Dialect of the base X-Z program; "
                                              "`tpkern plugins` lists them.")]
 FtsStrictOpt = Annotated[bool, typer.Option(help="Make a stroke or band beyond the --machine "
-                                            "profile's [fts] limits an error: no output.")]
+                                            "profile's fts stroke and bandwidth an error: "
+                                            "no output.")]
 
 
 def fts_table(
@@ -72,7 +73,7 @@ def fts_table(
     tool at C = -theta). Between nodes the table is a 4-point cubic in r and theta; fts.json
     documents it and says how closely base + table give the tool path's heights. The report
     gives the stroke and the highest harmonic above 1 nm, k, which the servo plays at
-    k * rpm / 60 Hz; --machine compares both with the profile's [fts] stroke and bandwidth.
+    k * rpm / 60 Hz; --machine compares both with the profile's fts stroke and bandwidth.
 
     Example: tpkern fts-table lenslets.npy -o fts --tool-radius 0.5 --spindle-rpm 60
     """

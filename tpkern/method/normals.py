@@ -132,11 +132,16 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         reach[:] = jet[:, 5]
     if residual is not None:
         residual[:] = jet[:, 6]
+    # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1) with
+    # numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6 points)
+    fx, fy = jet[:, 0], jet[:, 1]
+    length = np.sqrt(fx * fx + fy * fy + 1.0)
     normal = np.empty_like(points)
-    normal[:, 0], normal[:, 1], normal[:, 2] = -jet[:, 0], -jet[:, 1], 1.0
-    normal /= np.linalg.norm(normal, axis=1)[:, None]
-    if not np.isfinite(normal).all():
-        bad = np.flatnonzero(~np.isfinite(normal).all(axis=1))
+    np.divide(-fx, length, out=normal[:, 0])
+    np.divide(-fy, length, out=normal[:, 1])
+    np.divide(1.0, length, out=normal[:, 2])
+    if not np.isfinite(length).all():  # a NaN or inf slope: its normal is not finite
+        bad = np.flatnonzero(~np.isfinite(length))
         x, y, _ = points[bad[0]]
         raise CloudGeometryError(f"{bad.size} point(s) whose neighbours admit no quadratic fit "
                                  f"(collinear or duplicate XY); first at x = {x:.6f} mm, "

@@ -55,7 +55,7 @@ from .assembly import assemble_path
 from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
 from .tiles import plan_tiles, tile_index
-from .work import WorkStore, fingerprint, work_path_for
+from .work import PASS1_STEPS, WorkStore, fingerprint, work_path_for
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
 HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
@@ -118,32 +118,46 @@ def _init(job: TileJob) -> None:
 
 
 def normals_task(job: TileJob, tile: Tile) -> dict:
-    """Pass 1 for one tile: tool centers of its own points, and what the spiral needs to know."""
+    """Pass 1 for one tile: tool centers of its own points, and what the spiral needs to know
+    (and its seconds per step, PASS1_STEPS)."""
     _init(job)
-    cloud = open_chunked(job.store)
-    window = cloud.window(tile, job.halo_normals)
+    timer = StepTimer()
+    with timer("read"):
+        cloud = open_chunked(job.store)
+        window = cloud.window(tile, job.halo_normals)
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
              "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]), "rough": 0,
              "rough_at": np.full(2, np.nan)}
     centers = np.empty((0, 3))
     if stats["owned"]:
-        mine, normals, rough = _owned_normals(job, tile, window)
+        with timer("normals"):
+            mine, normals, rough = _owned_normals(job, tile, window)
         if rough.any():  # a kink: the envelope is the in-memory run's (not yet tiles')
             stats["rough"], stats["rough_at"] = int(rough.sum()), mine[rough][0, :2]
-        with KERNEL_LOCK:
-            centers, kept = job.method.tool_centers(mine, normals, job.tool)
-            real = slice(None) if kept is None else kept
-            if kept is not None:
-                centers[~kept] = np.nan  # the rake angle's hole: left out, as in memory
-            offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
-        shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
-                  + (centers[real, 1] - mine[real, 1]) ** 2)
-        stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
-        stats["fold"] = folded_reach(mine[real], centers[real])
-        stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
-    cloud.write_centers(_work_group(job), tile, window, centers)
+        with timer("centers"):
+            centers = _owned_centers(job, mine, normals, stats)
+    with timer("write"):
+        cloud.write_centers(_work_group(job), tile, window, centers)
+    stats["seconds"] = np.array([timer.seconds.get(step, 0.0) for step in PASS1_STEPS])
     return stats
+
+
+def _owned_centers(job: TileJob, mine, normals, stats: dict) -> np.ndarray:
+    """The tool centers of a tile's own points (NaN in the rake angle's hole, left out as in
+    memory); their sector reach, largest shift, fold and box go to ``stats``."""
+    with KERNEL_LOCK:
+        centers, kept = job.method.tool_centers(mine, normals, job.tool)
+        real = slice(None) if kept is None else kept
+        if kept is not None:
+            centers[~kept] = np.nan
+        offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
+    shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
+              + (centers[real, 1] - mine[real, 1]) ** 2)
+    stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
+    stats["fold"] = folded_reach(mine[real], centers[real])
+    stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
+    return centers
 
 
 def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.ndarray]:
@@ -408,7 +422,9 @@ class TiledRun:
                    "per_side_units": [self.job.per_side, job.per_side],
                    "resumed": dict(self.resumed), "largest_shift_mm": shift,
                    "halo_mm": [self.job.halo_normals, shift + self.job.halo_centers],
-                   "scheduler": self.scheduler.name})
+                   "scheduler": self.scheduler.name,
+                   "normals_pass_seconds": dict(zip(PASS1_STEPS, map(
+                       float, work.whole("seconds").sum(axis=0))))})
         with timer("write"):
             summary = self._write(work, spiral, checkpoints, total, stats, writer, options)
         stats.seconds_total = timer.total()

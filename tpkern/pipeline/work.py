@@ -15,10 +15,12 @@ import numpy as np
 
 from ..errors import HaloError
 
-WORK_FORMAT = "tpkern.work.2"  # .2: the rough points of pass 1
+WORK_FORMAT = "tpkern.work.3"  # .2: the rough points of pass 1; .3: its seconds per step
 TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
                 "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan),
-                "rough": ((), "int64", 0), "rough_at": ((2,), "float64", np.nan)}
+                "rough": ((), "int64", 0), "rough_at": ((2,), "float64", np.nan),
+                "seconds": ((4,), "float64", 0.0)}
+PASS1_STEPS = ("read", "normals", "centers", "write")  # a tile's "seconds", in this order
 
 
 def work_path_for(out: Path) -> Path:
@@ -56,7 +58,7 @@ class WorkStore:
         group.create_array("sector_reach", shape=(tiles, sectors), dtype="float64",
                            chunks=(1, sectors), fill_value=0.0)
         cloud.create_center_array(group)
-        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 2, "job": job,
+        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 3, "job": job,
                                  "output": str(output)}
         self.group, self.reopened = group, False
 
