@@ -252,6 +252,26 @@ def test_sector_reach_kernel_matches_its_numpy_twin(arch, rng):
     assert np.abs(outer - reference.sector_reach_numpy(centers, 97)).max() < 1e-15 * 4
 
 
+def test_quadratic_slopes_are_the_jets_columns_to_the_bit(arch, rng):
+    """The normals' kernel writes the jets' f_x, f_y, k-th distance and residual into arrays
+    of their own: the same values, bit for bit, and the same twins."""
+    from tpkern.kernels import quadratic
+    from tpkern.method.neighbours import build_cell_index
+
+    xy = rng.uniform(-1, 1, (3000, 2))
+    xy[11] = xy[5]
+    pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
+    index = build_cell_index(pts)
+    jet, twins = np.empty((len(pts), 7)), np.empty(len(pts), dtype=np.int32)
+    quadratic.quadratic_jets(pts, 9, *index.kernel_args(), jet, twins)
+    slope, reach, residual = np.empty((2, len(pts))), np.empty(len(pts)), np.empty(len(pts))
+    twins2 = np.empty(len(pts), dtype=np.int32)
+    quadratic.quadratic_slopes(pts, 9, *index.kernel_args(), slope, reach, residual, twins2)
+    assert np.array_equal(slope, jet[:, :2].T) and np.array_equal(reach, jet[:, 5])
+    assert np.array_equal(residual, jet[:, 6]) and np.array_equal(twins, twins2)
+    assert np.flatnonzero(twins2).tolist() == [5, 11]
+
+
 def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     """The jets behind quadratic-fit normals and the cut checks: the uniform quadratic of
     the k nearest points, against numpy.linalg.lstsq, within 1e-9 of each derivative."""

@@ -125,3 +125,28 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         jet[q, 3] = c[4] / (scale * scale)
         jet[q, 4] = 2.0 * c[5] / (scale * scale)
         jet[q, 5] = scale
+
+
+@ti.kernel
+def quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                     cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                     nx: ti.i32, ny: ti.i32, slope: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                     residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                     twin: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """What the normals need of :func:`quadratic_jets`, each in an array of its own (the
+    normals read them whole): slope[0] f_x, slope[1] f_y, the k-th neighbour's distance, the
+    RMS residual and the twin flag; the same arithmetic, so the same values."""
+    for q in range(point_xyz.shape[0]):
+        c, scale, _z0, rms, second = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+                                                     point_xyz, cell_xy, cell_start,
+                                                     cell_point, origin_x, origin_y,
+                                                     cell_size, nx, ny)
+        twin[q] = 1 if second == 0.0 else 0
+        residual[q] = rms
+        slope[0, q] = c[1] / scale
+        slope[1, q] = c[2] / scale
+        reach[q] = scale

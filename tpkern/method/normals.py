@@ -104,7 +104,7 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
-    (Taichi kernel :func:`tpkern.kernels.quadratic.quadratic_jets`). A plane fit's normal is off
+    (Taichi kernel :func:`tpkern.kernels.quadratic.quadratic_slopes`). A plane fit's normal is off
     by O(h * curvature), worst at the cloud's edge where the neighbourhood is one-sided; the
     quadratic's by O(h^2) everywhere, edge included. Since a normal error d enters the tool
     center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
@@ -119,22 +119,20 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
-    jet = np.empty((points.shape[0], 6 if residual is None else 7))
-    twins = np.empty(points.shape[0], dtype=np.int32)
-    quadratic.quadratic_jets(points, k, *index.kernel_args(), jet, twins)
+    n = points.shape[0]
+    slope, twins = np.empty((2, n)), np.empty(n, dtype=np.int32)
+    reach = np.empty(n) if reach is None else reach
+    residual = np.empty(n) if residual is None else residual
+    quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual, twins)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
-    twin = np.flatnonzero(twins)
-    if twin.size:
+    if twins.any():
+        twin = np.flatnonzero(twins)
         x, y, _ = points[twin[0]]
         raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
-    if reach is not None:
-        reach[:] = jet[:, 5]
-    if residual is not None:
-        residual[:] = jet[:, 6]
     # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1) with
     # numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6 points)
-    fx, fy = jet[:, 0], jet[:, 1]
+    fx, fy = slope
     length = np.sqrt(fx * fx + fy * fy + 1.0)
     normal = np.empty_like(points)
     np.divide(-fx, length, out=normal[:, 0])
