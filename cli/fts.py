@@ -14,6 +14,7 @@ from ._common import handle_errors, start_backend
 from .options import (
     AngleStepOpt,
     ArchOpt,
+    CloudArg,
     CSignOpt,
     DecimalsOpt,
     FeedOpt,
@@ -36,8 +37,6 @@ from .options import (
 )
 from .summary import say, warn
 
-CloudArg = Annotated[Path, typer.Argument(help="Surface cloud (any file `tpkern toolpath` "
-                                          "reads), mm.")]
 FolderOpt = Annotated[Path, typer.Option("-o", "--out", help=(
     "Folder to write: base program, fts_table.csv, fts_table.zarr, fts.json, "
     "fts_table.png."))]

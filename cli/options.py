@@ -35,6 +35,10 @@ class ZReference(str, Enum):
     center = "center"
 
 
+CloudArg = Annotated[Path, typer.Argument(
+    help="Surface cloud: .npy (N, 3), .xyz/.csv/.txt (x y z per row), a tpkern .zarr store, "
+         "or any file an installed grid source reads (X3P, ...). mm.")]
+
 # -- the tool and the spiral ------------------------------------------------------------------
 ToolRadiusOpt = Annotated[float, typer.Option(help="Tool nose radius r_T, mm.")]
 RakeOpt = Annotated[float, typer.Option(help="Tool rake angle beta, degrees.")]

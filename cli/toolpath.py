@@ -17,6 +17,7 @@ from .options import (
     ApertureOpt,
     ArchOpt,
     CenterOpt,
+    CloudArg,
     CSignOpt,
     DecimalsOpt,
     DialectOpt,
@@ -52,9 +53,6 @@ from .options import (
 )
 from .summary import print_run
 
-CloudArg = Annotated[Path, typer.Argument(
-    help="Surface cloud: .npy (N, 3), .xyz/.csv/.txt (x y z per row), a tpkern .zarr store, "
-         "or any file an installed grid source reads (X3P, ...). mm.")]
 OutOpt = Annotated[Path, typer.Option("-o", "--out", help=(
     "Tool path to write: .csv (columns c,x,y,z,X,Z,cx,cy,cz) or .zarr; with --dialect, the "
     "NC program."))]

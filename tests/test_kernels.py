@@ -254,7 +254,7 @@ def test_sector_reach_kernel_matches_its_numpy_twin(arch, rng):
 
 def test_quadratic_slopes_are_the_jets_columns_to_the_bit(arch, rng):
     """The normals' kernel writes the jets' f_x, f_y, k-th distance and residual into arrays
-    of their own: the same values, bit for bit, and the same twins."""
+    of their own: the same values, bit for bit; and marks the points whose XY repeats."""
     from tpkern.kernels import quadratic
     from tpkern.method.neighbours import build_cell_index
 
@@ -262,14 +262,14 @@ def test_quadratic_slopes_are_the_jets_columns_to_the_bit(arch, rng):
     xy[11] = xy[5]
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
     index = build_cell_index(pts)
-    jet, twins = np.empty((len(pts), 7)), np.empty(len(pts), dtype=np.int32)
-    quadratic.quadratic_jets(pts, 9, *index.kernel_args(), jet, twins)
+    jet = np.empty((len(pts), 7))
+    quadratic.quadratic_jets(pts, 9, *index.kernel_args(), jet)
     slope, reach, residual = np.empty((2, len(pts))), np.empty(len(pts)), np.empty(len(pts))
-    twins2 = np.empty(len(pts), dtype=np.int32)
-    quadratic.quadratic_slopes(pts, 9, *index.kernel_args(), slope, reach, residual, twins2)
+    twins = np.empty(len(pts), dtype=np.int32)
+    quadratic.quadratic_slopes(pts, 9, *index.kernel_args(), slope, reach, residual, twins)
     assert np.array_equal(slope, jet[:, :2].T) and np.array_equal(reach, jet[:, 5])
-    assert np.array_equal(residual, jet[:, 6]) and np.array_equal(twins, twins2)
-    assert np.flatnonzero(twins2).tolist() == [5, 11]
+    assert np.array_equal(residual, jet[:, 6])
+    assert np.flatnonzero(twins).tolist() == [5, 11]
 
 
 def test_quadratic_jets_match_numpy_lstsq(arch, rng):
@@ -279,13 +279,10 @@ def test_quadratic_jets_match_numpy_lstsq(arch, rng):
     from tpkern.method.neighbours import build_cell_index
 
     xy = rng.uniform(-1, 1, (3000, 2))
-    xy[7] = xy[3]  # a twin: the same XY twice
     pts = np.column_stack([xy, np.cos(2 * xy[:, 0]) * np.sin(3 * xy[:, 1])])
     index = build_cell_index(pts)
     jet = np.empty((len(pts), 7))
-    twins = np.empty(len(pts), dtype=np.int32)
-    quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet, twins)
-    assert np.flatnonzero(twins).tolist() == [3, 7]
+    quadratic.quadratic_jets(pts, 12, *index.kernel_args(), jet)
     idx, _ = tpkern.nearest_neighbours(pts, 12)
     rows = rng.choice(len(pts), 50, replace=False)
     twin = reference.quadratic_fit_numpy(pts, idx[rows], pts[rows, :2])

@@ -105,18 +105,14 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                    cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
-                   nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                   twin: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                   nx: ti.i32, ny: ti.i32, jet: ti.types.ndarray(dtype=ti.f64, ndim=2)):
     """Gradient and Hessian (f_x, f_y, f_xx, f_xy, f_yy) of the local quadratic at each point,
     (column 5) the distance to its k-th neighbour: nothing farther changed the fit, and, where
-    ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one);
-    ``twin`` 1 where another point has the same XY."""
+    ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one)."""
     for q in range(point_xyz.shape[0]):
-        c, scale, _z0, rms, second = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
-                                                     point_xyz, cell_xy, cell_start,
-                                                     cell_point, origin_x, origin_y,
-                                                     cell_size, nx, ny)
-        twin[q] = 1 if second == 0.0 else 0
+        c, scale, _z0, rms, _twin = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+                                                    point_xyz, cell_xy, cell_start, cell_point,
+                                                    origin_x, origin_y, cell_size, nx, ny)
         if jet.shape[1] > 6:
             jet[q, 6] = rms
         jet[q, 0] = c[1] / scale

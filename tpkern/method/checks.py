@@ -61,8 +61,7 @@ def check_cut(points: np.ndarray, normals: np.ndarray, tool_radius: float,
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
     jet = np.empty((len(points), 6))
-    quadratic.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet,
-                             np.empty(len(points), dtype=np.int32))
+    quadratic.quadratic_jets(points, min(JET_NEIGHBOURS, len(points)), *index.kernel_args(), jet)
     rho = np.hypot(points[:, 0], points[:, 1])
     safe = np.where(rho > 0, rho, 1.0)
     ux = np.where(rho > 0, points[:, 0] / safe, 1.0)
