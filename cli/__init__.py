@@ -65,4 +65,7 @@ _plugin_commands()
 
 
 def main() -> None:
+    from tpkern.runtime import keep_freed_memory
+
+    keep_freed_memory()  # this process is ours: large arrays reuse freed pages
     app()

@@ -296,3 +296,15 @@ def test_quadratic_jets_match_numpy_lstsq(arch, rng):
         fit = np.linalg.lstsq(design, d[:, 2], rcond=None)[0]
         rms = np.sqrt(np.mean((design @ fit - d[:, 2]) ** 2))
         assert abs(jet[row, 6] - rms) < 1e-9 * max(rms, 1e-6)
+
+
+def test_the_command_line_keeps_freed_memory_for_the_next_array():
+    """glibc's allocator is asked to reuse freed pages (the tiled run's windows): where the C
+    library is glibc (this project's Linux CI) it takes effect."""
+    import platform
+
+    from tpkern.runtime import keep_freed_memory
+
+    if platform.libc_ver()[0] != "glibc":  # pragma: no cover
+        pytest.skip("mallopt is glibc's")
+    assert keep_freed_memory() is True

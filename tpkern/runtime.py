@@ -54,6 +54,27 @@ def _plain_source_positions() -> None:
     ASTTransformerContext.get_pos_info = get_pos_info
 
 
+M_TRIM_THRESHOLD, M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Ask the C allocator (glibc) to keep freed memory for the next array instead of handing
+    it back to the system: large arrays then reuse pages already mapped. Each tile of a
+    tiled run allocates its windows and temporaries afresh, and mapping fresh pages had cost
+    more than the arithmetic (the 1E8-point tiled run: 127-141 s, 88 s of it system time,
+    before; 80 s after, peak RSS 1.3-1.4 -> 1.6 GB). Process-wide, so the command line calls
+    it, not the library; True where it took effect."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc: nothing to tune
+        return False
+    return bool(mallopt(M_MMAP_MAX, 0)) and bool(mallopt(M_TRIM_THRESHOLD, 2 ** 31 - 1))
+
+
 def init(arch: str | None = None) -> str:
     """Start Taichi on ``arch`` ("cpu", "cuda" or "auto"); restart it if another arch runs.
 
