@@ -47,22 +47,26 @@ def rake_frame(x: np.ndarray, y: np.ndarray, rake_angle: float):
 
 def contact_angles(path: ToolPath) -> np.ndarray:
     """The contact angle phi_c of every path point, radians (NaN where it has no contact)."""
-    e_r, axis, _ = rake_frame(path.x, path.y, path.tool.rake_angle)
+    return _angles_and_rake_normals(path)[0]
+
+
+def _angles_and_rake_normals(path: ToolPath) -> tuple[np.ndarray, np.ndarray]:
+    e_r, axis, n_t = rake_frame(path.x, path.y, path.tool.rake_angle)
     d = np.column_stack([path.cx - path.x, path.cy - path.y, path.cz - path.z])
-    return np.arctan2(np.einsum("ij,ij->i", d, e_r), np.einsum("ij,ij->i", d, axis))
+    return (np.arctan2(np.einsum("ij,ij->i", d, e_r), np.einsum("ij,ij->i", d, axis)), n_t)
 
 
-def edge_lift(path: ToolPath, edge: ToolEdge, normals: np.ndarray) -> np.ndarray:
+def edge_lift(path: ToolPath, edge: ToolEdge, normals: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
     """dz of every path point, mm: the first-order lift that puts the measured edge on the
-    surface; ``normals`` (M, 3) the unit surface normals at the contacts. A contact beyond
-    the edge's reach (its included angle, or the measured span) is an error that names
-    where."""
-    phi = contact_angles(path)
+    surface, and the contact angles it was read at; ``normals`` (M, 3) the unit surface
+    normals at the contacts. A contact beyond the edge's reach (its included angle, or the
+    measured span) is an error that names where."""
+    phi, n_t = _angles_and_rake_normals(path)
     check_reach(path, edge, phi)
-    _, _, n_t = rake_frame(path.x, path.y, path.tool.rake_angle)
     in_plane = normals - np.einsum("ij,ij->i", normals, n_t)[:, None] * n_t
     lift = edge.delta(phi) * np.linalg.norm(in_plane, axis=1) / normals[:, 2]
-    return np.where(np.isfinite(phi), lift, 0.0)
+    return np.where(np.isfinite(phi), lift, 0.0), phi
 
 
 def check_reach(path: ToolPath, edge: ToolEdge, phi: np.ndarray) -> None:
@@ -87,8 +91,7 @@ def with_edge(path: ToolPath, edge: ToolEdge, normals: np.ndarray) -> ToolPath:
         raise ToolpathParameterError(
             f"the tool edge's nominal radius {edge.radius:.6f} mm is not the tool's "
             f"{path.tool.radius:.6f} mm")
-    lift = edge_lift(path, edge, normals)
-    phi = contact_angles(path)
+    lift, phi = edge_lift(path, edge, normals)
     used = np.isfinite(phi)
     stats = dataclasses.replace(path.stats, edge={
         "radius_mm": edge.radius, "included_angle_deg": edge.included_angle,
