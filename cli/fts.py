@@ -40,7 +40,7 @@ from .summary import say, warn
 FolderOpt = Annotated[Path, typer.Option("-o", "--out", help=(
     "Folder to write: base program, fts_table.csv, fts_table.zarr, fts.json, "
     "fts_table.png."))]
-NThetaOpt = Annotated[int, typer.Option(help="Table columns a revolution (even). 720: 0.05 nm "
+NThetaOpt = Annotated[int, typer.Option(help="Table columns a revolution (even). 720: 0.07 nm "
                                         "of interpolation error on z1 b = 1 at r = 10 mm.")]
 RadialStepOpt = Annotated[Optional[float], typer.Option(
     help="Radius between the table's rings, mm. Default: the feed.", show_default=False)]

@@ -16,7 +16,8 @@ The table's interpolation is a tensor 4-point Lagrange cubic: in theta periodic 
 ring; in r over the 4 rings around (one-sided at the outer rim), a ring at -r_i being ring
 r_i turned by 180 deg (the surface through the axis), so rings 0 and 1 need no special case.
 It reproduces cubics; its error is below (9/16) / 24 h^4 max|f''''| per direction (h the
-step), 0.03 nm for z1 (b = 1) at r = 10 mm with N_theta = 720 and radial_step 0.01 mm. The
+step): measured on z1 (b = 1) at 1E6 points, r <= 10 mm, radial_step 0.01 mm, half a column
+off the nodes (its worst place in theta), 0.07 nm with N_theta = 720. The
 base between rings is the same cubic of the ring means, so base + dz is exactly the cubic of z:
 :func:`reconstructed` is what the servo and the CNC together play.
 

@@ -195,7 +195,7 @@ def write_toolpath(path_data: ToolPath, path) -> None:
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(_csv_record(path_data.tool, path_data.spiral))
         f.write(",".join(TOOLPATH_COLUMNS) + "\n")
-        _write_fixed(f, table)
+        write_fixed(f, table)
 
 
 def write_toolpath_blocks(summary: PathSummary, blocks: Callable[[], Iterable[ToolPath]],
@@ -214,16 +214,16 @@ def write_toolpath_blocks(summary: PathSummary, blocks: Callable[[], Iterable[To
         f.write(_csv_record(summary.tool, summary.spiral))
         f.write(",".join(TOOLPATH_COLUMNS) + "\n")
         for part in blocks():
-            _write_fixed(f, np.column_stack(list(part.columns().values())))
+            write_fixed(f, np.column_stack(list(part.columns().values())))
 
 
 CSV_DECIMALS = 12  # 1e-12 mm = 1e-6 nm: far below any path error; .zarr keeps float64 exactly
 _BLOCK_ROWS = 50_000
 
 
-def _write_fixed(f, table: np.ndarray) -> None:
+def write_fixed(f, table: np.ndarray, decimals: int = CSV_DECIMALS) -> None:
     """Fixed-decimal CSV rows, formatted a block at a time (3x faster than numpy.savetxt)."""
-    row = ",".join([f"%.{CSV_DECIMALS}f"] * table.shape[1]) + "\n"
+    row = ",".join([f"%.{decimals}f"] * table.shape[1]) + "\n"
     for start in range(0, table.shape[0], _BLOCK_ROWS):
         block = table[start:start + _BLOCK_ROWS]
         f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))

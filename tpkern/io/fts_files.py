@@ -22,6 +22,7 @@ import numpy as np
 from .. import __version__
 from ..fts import FtsTable
 from .atomic import atomic_path
+from .files import write_fixed
 
 FTS_FORMAT = "tpkern.fts-table"
 FTS_VERSION = 1
@@ -84,13 +85,5 @@ def _write_csv(path: Path, table: FtsTable, meta: dict) -> None:
     rows = np.column_stack([table.radii, table.base, table.dz])
     with open(path, "w", encoding="utf-8") as stream:
         stream.write("\n".join(comments) + "\n" + header + "\n")
-        np.savetxt(stream, rows, fmt="%.10f", delimiter=",")
+        write_fixed(stream, rows, decimals=10)
 
-
-def read_fts_folder(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
-    """(metadata, r, base, dz) of a written folder's zarr table."""
-    import zarr
-
-    group = zarr.open_group(str(Path(folder) / "fts_table.zarr"), mode="r")
-    return (dict(group.attrs["tpkern"]), group["r_mm"][...], group["base_mm"][...],
-            group["dz_mm"][...])
