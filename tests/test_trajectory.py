@@ -272,3 +272,12 @@ def test_example_profile_reads_and_bad_profiles_name_the_field(tmp_path):
     bad.write_text("[axes.Q]\nvelocity = 1\n")
     with pytest.raises(tpkern.CloudFormatError, match="axes.Q: unknown axis"):
         read_profile(bad)
+    assert profile.fts == {"stroke": 0.1, "bandwidth": 500.0}  # the servo's, for fts-table
+    bad.write_text("[fts]\nstroke = -0.1\n")
+    with pytest.raises(tpkern.CloudFormatError, match=r"bad.toml: fts.stroke must be a number "
+                       r"> 0, got -0.1"):
+        read_profile(bad)
+    bad.write_text("[fts]\ntravel = 0.1\n")
+    with pytest.raises(tpkern.CloudFormatError, match=r"bad.toml: fts.travel: unknown field "
+                       r"\(stroke, bandwidth\)"):
+        read_profile(bad)
