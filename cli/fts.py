@@ -35,7 +35,7 @@ from .options import (
     nc_options,
     tool_and_edge,
 )
-from .summary import say, warn
+from .summary import print_execution, say, warn
 
 FolderOpt = Annotated[Path, typer.Option("-o", "--out", help=(
     "Folder to write: base program, fts_table.csv, fts_table.zarr, fts.json, "
@@ -93,6 +93,8 @@ def fts_table(
             warn(f"the table's {name} exceeds the servo's in {machine}")
     if quiet:
         return
+    say("base program:")
+    print_execution(report["base_execution"])
     say(f"table {report['rings']:,} rings x {report['n_theta']} (every "
         f"{report['radial_step_mm']:g} mm, {report['theta_step_deg']:g} deg); {servo_line(servo)}")
     say(f"base + table give the path's heights within {rebuilt['max_abs_nm']:.3g} nm at its "

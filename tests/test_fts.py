@@ -108,8 +108,12 @@ def test_the_command_writes_a_folder_other_readers_read(tmp_path):
     done = runner.invoke(app, args + ["-o", str(tmp_path / "fts")])
     assert done.exit_code == 0, done.output
     assert "stroke 4 um, harmonics up to k = 3" in done.output
+    assert "base program:\nexecuted as power-pmac" in done.output
     folder = tmp_path / "fts"
     meta = json.loads((folder / "fts.json").read_text())
+    # the base program is judged as the controller runs it: its B-spline, 6 decimals
+    executed = meta["base_execution"]
+    assert executed["trajectory"] == "bspline" and executed["predicted_executed"]["e_max"] < 1.0
     assert meta["n_theta"] == 180 and meta["radial_step_mm"] == 0.02 and meta["rings"] == 101
     assert meta["theta_zero"] == "the workpiece's +x axis" and "C = -theta" in \
         meta["theta_direction"]

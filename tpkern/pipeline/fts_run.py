@@ -42,6 +42,7 @@ def make_fts_table(job: FtsJob) -> dict:
     from ..fts import base_program_path, fts_table, servo_report
     from ..io.files import open_cloud
     from ..io.fts_files import write_fts_folder
+    from ..io.nc import execution_report
     from ..registry import get_registry
     from .run import machine_profile
 
@@ -58,11 +59,13 @@ def make_fts_table(job: FtsJob) -> dict:
     if job.strict and over:
         raise CutCheckError(f"the table's {' and '.join(over)} exceed the servo's limits in "
                             f"{job.machine} ({servo_line(servo)}; strict: nothing written)")
-    report = {"servo": servo, "reconstruction": reconstruction}
     options = dataclasses.replace(job.nc, source=f"{job.nc.source} -- FTS base: Z a function "
                                   "of X alone; the servo adds fts_table's dz")
-    meta = write_fts_folder(job.out, table, base_program_path(table, path), writer, options,
-                            report)
+    base = base_program_path(table, path)
+    # the base program judged as every program is: what its controller executes
+    report = {"servo": servo, "reconstruction": reconstruction,
+              "base_execution": execution_report(base, writer, options, profile)}
+    meta = write_fts_folder(job.out, table, base, writer, options, report)
     return {**meta, **report, "out": str(job.out)}
 
 
