@@ -7,6 +7,8 @@ case must be identical, NaN included.
 
 Cases (z1 b = 1, 2E5 points, r_T 1, r_out 10, feed 0.05, 1 deg): high-order at rake 0, 5 and
 -25 deg, cubic, linear, high-order on the cloud with 2 nm noise, and with --smooth 0.4.
+Non-smooth cases (2E5 points in a 6 mm disc, r_T 0.5, r_out 5, feed 0.02): square concave and
+hexagonal convex lenslets at rake 0 and 5 deg, a 1 um step, a dig and a particle.
 """
 from __future__ import annotations
 
@@ -32,6 +34,24 @@ def cases():
     yield "linear", clean, {"interp": "linear"}
     yield "noisy", noisy, {"interp": "high-order"}
     yield "smooth", noisy, {"interp": "high-order", "smooth_radius": 0.4}
+    yield from nonsmooth_cases()
+
+
+def nonsmooth_cases():
+    import tpkern
+    from tpkern.sampling import cartesian_disc
+    from tpkern.surfaces import CosineSurface, DefectSurface, LensletArray, StepSurface
+
+    xy, _ = cartesian_disc(6.0, n_points=2e5)
+    spiral = tpkern.Spiral(r_out=5.0, feed=0.02)
+    for name, surface, rakes in (
+            ("lenslets_sq_concave", LensletArray(1.0, 2.0, "square", False), (0.0, 5.0)),
+            ("lenslets_hex_convex", LensletArray(1.0, 2.0, "hexagonal", True), (0.0, 5.0)),
+            ("step", StepSurface(1e-3, 0.3, 0.01), (0.0,)),
+            ("dig", DefectSurface(CosineSurface(0.1)), (0.0,))):
+        cloud = surface.sample(xy)
+        for rake in rakes:
+            yield f"{name}_{rake:g}", cloud, {"tool": tpkern.Tool(0.5, rake), "spiral": spiral}
 
 
 def main():
@@ -45,8 +65,8 @@ def main():
     saved = {}
     for name, cloud, options in cases():
         options.setdefault("tool", tpkern.Tool(1.0))
-        path = tpkern.generate_toolpath(cloud, spiral=tpkern.Spiral(r_out=10.0, feed=0.05),
-                                        **options)
+        options.setdefault("spiral", tpkern.Spiral(r_out=10.0, feed=0.05))
+        path = tpkern.generate_toolpath(cloud, **options)
         saved.update({f"{name}_{col}": v for col, v in path.columns().items()})
     np.savez(args.out, **saved)
     if args.compare:

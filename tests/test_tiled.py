@@ -447,22 +447,50 @@ def test_a_probe_scan_goes_to_a_chunked_store_through_its_source(tmp_path):
     assert np.array_equal(stored[order], expected[np.lexsort(expected.T[::-1])])
 
 
-def test_a_tiled_run_over_lenslets_finds_the_kinks_and_says_so(tmp_path):
-    """Tiles find the kinks too (each tile's normals' fits, inside the normals' halo), and
-    the run warns that its path follows the interpolation there: the envelope over kinks is
-    the in-memory run's."""
-    from tpkern.method.folds import fold_messages
-    from tpkern.sampling import cartesian_disc
+def lenslet_store(path: Path, surface, n: int, chunk: int, radius: float = 3.0) -> Path:
+    """A lenslet array on an n x n height map over [-radius, radius]^2, NaN outside the
+    disc, in chunks of ``chunk`` nodes."""
+    h = 2 * radius / (n - 1)
+    x = -radius + np.arange(n) * h
+
+    def rows():
+        for i in range(0, n, 50):
+            yy, xx = np.meshgrid(x[i:i + 50], x, indexing="ij")
+            z = surface.height(xx, yy)
+            z[np.hypot(xx, yy) > radius] = np.nan
+            yield z
+
+    write_height_map(path, rows(), GridInfo((-radius, -radius), (h, h), (n, n)), chunk=chunk)
+    return path
+
+
+@pytest.mark.parametrize("lattice, rake", [("square", 0.0), ("hexagonal", 5.0)])
+def test_lenslets_in_tiles_give_the_in_memory_envelope(tmp_path, lattice, rake):
+    """Where the cloud folds, tiles compute the no-gouge envelope as the whole cloud does:
+    the residual threshold counted out of every tile's residuals, the flanks joined across
+    windows. 16+ tiles, each window smaller than the cloud; every column bit for bit, and
+    the fold and envelope counts (the first fold's position is the first tile's)."""
+    from tpkern.method.folds import fold_messages, fold_notes
     from tpkern.surfaces import LensletArray
 
-    xy, _ = cartesian_disc(2.0, spacing=0.0426)
-    store = tmp_path / "lenslets.zarr"
-    write_binned(store, lambda: iter([LensletArray().sample(xy)]), bin_points=1_000)
-    summary = generate_toolpath_tiled(store, tmp_path / "tiled.csv", tool=Tool(0.5),
-                                      spiral=Spiral(r_out=1.5, feed=0.05), tile_units=1)
-    assert summary.stats.tiles["tiles"][0] >= 9
-    assert summary.stats.folds["rough_points"] > 20
-    assert "a tiled run does not compute it yet" in fold_messages(summary.stats.folds)[0]
+    surface = LensletArray(1.0, 2.0, lattice, convex=lattice != "square")
+    store = lenslet_store(tmp_path / "lenslets.zarr", surface, n=241, chunk=60)
+    tool, spiral = Tool(0.3, rake), Spiral(r_out=2.5, feed=0.03)
+    summary = generate_toolpath_tiled(store, tmp_path / "tiled.zarr", tool=tool,
+                                      spiral=spiral, tile_units=1)
+    whole = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=spiral)
+    tiled = read_toolpath(tmp_path / "tiled.zarr")
+    assert summary.stats.tiles["tiles"][0] >= 16
+    for name in ("z", "cx", "cy", "cz", "X", "Z", "c"):
+        assert np.array_equal(getattr(tiled, name), getattr(whole, name)), name
+    counts = {k: v for k, v in whole.stats.folds.items() if k != "first_xy_mm"}
+    assert {k: summary.stats.folds[k] for k in counts} == counts
+    assert counts["envelope_points"] > 1000 and counts["flanks"] > 20
+    assert fold_messages(summary.stats.folds) == []
+    assert "take the no-gouge envelope" in fold_notes(summary.stats.folds)[0]
+
+
+def test_a_smooth_tiled_run_finds_no_folds(tmp_path):
     smooth = generate_toolpath_tiled(height_map_store(tmp_path / "smooth.zarr", n=201),
                                      tmp_path / "smooth.csv", tool=Tool(0.5),
                                      spiral=Spiral(r_out=4.0, feed=0.1), tile_units=1)

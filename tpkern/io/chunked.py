@@ -174,16 +174,33 @@ class ChunkedCloud(ABC):
         """The tile's points with ``halo`` mm around them, in the store's point order."""
 
     @abstractmethod
+    def create_point_array(self, work, name: str, columns: int, dtype: str = "float64",
+                           fill=np.nan) -> None:
+        """A work-store array of ``columns`` values per point of the store ("center": the
+        tool centers; the envelope's flags and residuals)."""
+
+    @abstractmethod
+    def write_points(self, work, name: str, tile: Tile, window: Window,
+                     values: np.ndarray) -> None:
+        """Store the values (n_owned, columns) of the tile's own points (whole chunks only:
+        no other tile writes them)."""
+
+    @abstractmethod
+    def read_points(self, work, name: str, window: Window) -> np.ndarray:
+        """The values (n, columns) of a window's points."""
+
+    @abstractmethod
+    def point_blocks(self, work, name: str):
+        """The array's values, block by block (n, columns), the stored points' only."""
+
     def create_center_array(self, work) -> None:
-        """The work store's array of per-point tool centers."""
+        self.create_point_array(work, "center", 3)
 
-    @abstractmethod
     def write_centers(self, work, tile: Tile, window: Window, centers: np.ndarray) -> None:
-        """Store the tool centers of the tile's own points (whole chunks only)."""
+        self.write_points(work, "center", tile, window, centers)
 
-    @abstractmethod
     def read_centers(self, work, window: Window) -> np.ndarray:
-        """The tool centers of a window's points."""
+        return self.read_points(work, "center", window)
 
 
 class HeightMapCloud(ChunkedCloud):
@@ -265,25 +282,35 @@ class HeightMapCloud(ChunkedCloud):
         return Window(points, owned, lo, hi, slots=(r0, r1, c0, c1, finite))
 
     # -- per-point results in the work store ------------------------------------------------
-    def create_center_array(self, work) -> None:
-        if "center" not in work:
-            work.create_array("center", shape=self.shape + (3,), dtype="float64",
-                              chunks=self.chunk + (3,), fill_value=np.nan, compressors=None)
+    def create_point_array(self, work, name: str, columns: int, dtype: str = "float64",
+                           fill=np.nan) -> None:
+        if name not in work:
+            work.create_array(name, shape=self.shape + (columns,), dtype=dtype,
+                              chunks=self.chunk + (columns,), fill_value=fill,
+                              compressors=None)
 
-    def write_centers(self, work, tile: Tile, window: Window, centers: np.ndarray) -> None:
-        """Store the tool centers of the tile's own points (whole chunks: no other tile writes
-        them)."""
+    def write_points(self, work, name: str, tile: Tile, window: Window,
+                     values: np.ndarray) -> None:
         r0, r1, c0, c1, finite = window.slots
         i0, i1, j0, j1 = self._node_range(tile)
-        block = np.full((r1 - r0, c1 - c0, 3), np.nan)
+        array = work[name]
+        block = np.full((r1 - r0, c1 - c0, array.shape[-1]), array.fill_value,
+                        dtype=array.dtype)
         rows, cols = np.nonzero(finite)
         own = window.owned
-        block[rows[own], cols[own]] = centers
-        work["center"][i0:i1, j0:j1] = block[i0 - r0:i1 - r0, j0 - c0:j1 - c0]
+        block[rows[own], cols[own]] = values.reshape(-1, array.shape[-1])
+        array[i0:i1, j0:j1] = block[i0 - r0:i1 - r0, j0 - c0:j1 - c0]
 
-    def read_centers(self, work, window: Window) -> np.ndarray:
+    def read_points(self, work, name: str, window: Window) -> np.ndarray:
         r0, r1, c0, c1, finite = window.slots
-        return np.asarray(work["center"][r0:r1, c0:c1])[finite]
+        return np.asarray(work[name][r0:r1, c0:c1])[finite]
+
+    def point_blocks(self, work, name: str):
+        array = work[name]
+        for r0 in range(0, self.shape[0], self.chunk[0]):
+            rows = np.asarray(array[r0:r0 + self.chunk[0]])
+            finite = np.isfinite(np.asarray(self.height[r0:r0 + self.chunk[0]]))
+            yield rows[finite]
 
 
 class BinnedCloud(ChunkedCloud):
@@ -361,28 +388,39 @@ class BinnedCloud(ChunkedCloud):
         hi[[bx1 == self.units[1], by1 == self.units[0]]] = np.inf
         return Window(block[finite], owned_rows[finite], lo, hi, slots=(by0, runs, finite))
 
-    def create_center_array(self, work) -> None:
-        if "center" not in work:
-            work.create_array("center", shape=self.points.shape, dtype="float64",
-                              chunks=(BIN_ROWS, 3), fill_value=np.nan, compressors=None)
+    def create_point_array(self, work, name: str, columns: int, dtype: str = "float64",
+                           fill=np.nan) -> None:
+        if name not in work:
+            work.create_array(name, shape=(self.points.shape[0], columns), dtype=dtype,
+                              chunks=(BIN_ROWS, columns), fill_value=fill, compressors=None)
 
-    def write_centers(self, work, tile: Tile, window: Window, centers: np.ndarray) -> None:
-        """Store the tool centers of the tile's own bins (whole chunks, see BIN_ROWS)."""
+    def write_points(self, work, name: str, tile: Tile, window: Window,
+                     values: np.ndarray) -> None:
+        """Store the values of the tile's own bins (whole chunks, see BIN_ROWS)."""
         by0, runs, finite = window.slots
-        block = np.full((finite.shape[0], 3), np.nan)
-        block[np.flatnonzero(finite)[window.owned]] = centers
+        array = work[name]
+        block = np.full((finite.shape[0], array.shape[-1]), array.fill_value,
+                        dtype=array.dtype)
+        block[np.flatnonzero(finite)[window.owned]] = values.reshape(-1, array.shape[-1])
         offset = 0
         for by, (a, b) in zip(range(by0, by0 + len(runs)), runs):
             if tile.uy0 <= by < tile.uy1:
                 own_a, own_b = self._row_runs(by, by + 1, tile.ux0, tile.ux1)[0]
-                work["center"][own_a:own_b] = block[offset + own_a - a:offset + own_b - a]
+                array[own_a:own_b] = block[offset + own_a - a:offset + own_b - a]
             offset += b - a
 
-    def read_centers(self, work, window: Window) -> np.ndarray:
+    def read_points(self, work, name: str, window: Window) -> np.ndarray:
         _, runs, finite = window.slots
-        rows = [np.asarray(work["center"][a:b]) for a, b in runs]
-        block = np.concatenate(rows) if rows else np.empty((0, 3))
+        rows = [np.asarray(work[name][a:b]) for a, b in runs]
+        block = (np.concatenate(rows) if rows
+                 else np.empty((0, work[name].shape[-1]), dtype=work[name].dtype))
         return block[finite]
+
+    def point_blocks(self, work, name: str):
+        array = work[name]
+        for a in range(0, self.points.shape[0], BIN_ROWS):
+            finite = np.isfinite(np.asarray(self.points[a:a + BIN_ROWS])).all(axis=1)
+            yield np.asarray(array[a:a + BIN_ROWS])[finite]
 
 
 def write_height_map(path, rows: Iterable[np.ndarray], grid: GridInfo, *,

@@ -169,18 +169,19 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
 
 
 @ti.kernel
-def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, gap: ti.f64,
-                cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0: ti.i32,
+                gap: ti.f64, cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 index_x: ti.f64, index_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                 out: ti.types.ndarray(dtype=ti.i32, ndim=2),
                 covered: ti.types.ndarray(dtype=ti.i8, ndim=2)):
-    """out[i, j]: the smooth point nearest the centre of raster cell (i, j) (rows in y); -1
-    where none lies within MAP_RINGS cells of the index (the sample then searches).
-    covered[i, j]: 1 where that point lies within ``gap`` of the centre."""
+    """out[i, j]: the smooth point nearest the centre of raster cell (i0 + i, j0 + j) (rows
+    in y; a tile's part of the cloud's raster starts at (i0, j0)); -1 where none lies within
+    MAP_RINGS cells of the index (the sample then searches). covered[i, j]: 1 where that
+    point lies within ``gap`` of the centre."""
     for i, j in out:
-        s, d2 = nearest_one(origin_x + (j + 0.5) * step, origin_y + (i + 0.5) * step,
+        s, d2 = nearest_one(origin_x + (j0 + j + 0.5) * step, origin_y + (i0 + i + 0.5) * step,
                             cell_xy, cell_start, cell_point, index_x, index_y, cell_size,
                             nx, ny, MAP_RINGS)
         out[i, j] = -1 if s == INDEX_NONE else s
@@ -188,13 +189,13 @@ def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, gap: ti.f64,
 
 
 @ti.func
-def mapped_nearest(x, y, origin_x, origin_y, step, near_map: ti.template(),
+def mapped_nearest(x, y, origin_x, origin_y, step, map_i0, map_j0, near_map: ti.template(),
                    cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
                    index_x, index_y, cell_size, nx, ny):
     """The smooth point nearest the raster cell of (x, y) (a search where the raster ends)
     and its squared distance to (x, y): within half a raster diagonal of the nearest."""
-    i = ti.cast(ti.floor((y - origin_y) / step), ti.i32)
-    j = ti.cast(ti.floor((x - origin_x) / step), ti.i32)
+    i = ti.cast(ti.floor((y - origin_y) / step), ti.i32) - map_i0
+    j = ti.cast(ti.floor((x - origin_x) / step), ti.i32) - map_j0
     s = -1
     if 0 <= i < near_map.shape[0] and 0 <= j < near_map.shape[1]:
         s = near_map[i, j]
@@ -295,7 +296,8 @@ def add_flank(label: ti.template(), scratch: ti.template(), q, j, t):
 @ti.func
 def nearest_of_flanks(flanks, ridge, x, y, label: ti.template(), cell_xy: ti.template(),
                       cell_start: ti.template(), cell_point: ti.template(), origin_x, origin_y,
-                      cell_size, nx, ny, map_x, map_y, map_step, near_map: ti.template()):
+                      cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
+                      near_map: ti.template()):
     """Each flank's smooth point nearest (x, y): at a ridge among the GAP_NEIGHBOURS nearest
     (a flank without one keeps its point), else the raster's nearest where it is of the same
     flank."""
@@ -310,8 +312,8 @@ def nearest_of_flanks(flanks, ridge, x, y, label: ti.template(), cell_xy: ti.tem
                     closer[k] = near[m]
                     found = True
     else:
-        s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
-                           cell_point, origin_x, origin_y, cell_size, nx, ny)
+        s = mapped_nearest(x, y, map_x, map_y, map_step, map_i0, map_j0, near_map, cell_xy,
+                           cell_start, cell_point, origin_x, origin_y, cell_size, nx, ny)
         if label[s] == label[flanks[0]]:
             closer = ti.Vector([s] * FLANKS)
     return closer
@@ -372,7 +374,7 @@ def flanks_under_samples(q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sa
                          smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
                          scratch: ti.template(), g_own: ti.template(), cell_xy: ti.template(),
                          cell_start: ti.template(), cell_point: ti.template(), origin_x,
-                         origin_y, cell_size, nx, ny, map_x, map_y, map_step,
+                         origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
                          near_map: ti.template()):
     """Pass 1 of query q: the nearest smooth point under every sample and its g (scratch,
     g_own); a sample farther than ``gap`` from it lies in a kink's gap and takes the nearest
@@ -384,8 +386,8 @@ def flanks_under_samples(q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sa
     for j in range(first_sample, last_sample + 1):
         x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
         y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
-        s = mapped_nearest(x, y, map_x, map_y, map_step, near_map, cell_xy, cell_start,
-                           cell_point, origin_x, origin_y, cell_size, nx, ny)
+        s = mapped_nearest(x, y, map_x, map_y, map_step, map_i0, map_j0, near_map, cell_xy,
+                           cell_start, cell_point, origin_x, origin_y, cell_size, nx, ny)
         d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
         scratch[q, j, 0] = s
         g_own[q, j] = jet_height(smooth_xyz, jet, s, x, y) - r * sin_t[j] * ez
@@ -496,7 +498,7 @@ def sample_candidates(q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last
 def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
             smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
             cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
-            origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step,
+            origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
             near_map: ti.template()):
     """A candidate refined: golden-section search in its bracket, then again with each
     flank's fit from its smooth point nearest the contact; (g, phi, contact's point, kind)."""
@@ -516,7 +518,7 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
         if attempt == 0:
             flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy, cell_start,
                                        cell_point, origin_x, origin_y, cell_size, nx, ny,
-                                       map_x, map_y, map_step, near_map)
+                                       map_x, map_y, map_step, map_i0, map_j0, near_map)
             lo = ti.max(phi - 0.5 * dphi, lo)
             hi = ti.min(phi + 0.5 * dphi, hi)
     s = flanks[0]
@@ -582,6 +584,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                      nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
+                     map_i0: ti.i32, map_j0: ti.i32,
                      near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
                      tool_radius: ti.f64, rake_angle_rad: ti.f64,
                      samples: ti.i32, first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
@@ -613,7 +616,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         n_kinked = flanks_under_samples(
             q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sample, cos_t, sin_t, gap,
             smooth_xyz, jet, label, scratch, g_own, cell_xy, cell_start, cell_point, origin_x,
-            origin_y, cell_size, nx, ny, map_x, map_y, map_step, near_map)
+            origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0, near_map)
         first, second = sample_candidates(
             q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last_sample, gap, smooth_xyz,
             jet, label, scratch, g_own, raw_xyz, raw_cell_xy, raw_cell_start, raw_cell_point,
@@ -628,7 +631,8 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 g, phi, s, kind = refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps,
                                           contact_tol, smooth_xyz, jet, label, cell_xy,
                                           cell_start, cell_point, origin_x, origin_y,
-                                          cell_size, nx, ny, map_x, map_y, map_step, near_map)
+                                          cell_size, nx, ny, map_x, map_y, map_step,
+                                          map_i0, map_j0, near_map)
                 result = ti.Vector([g, phi, s, kind])
                 if g > best[0]:
                     other = best

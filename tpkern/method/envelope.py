@@ -34,6 +34,52 @@ KINDS = ("flank", "corner", "step", "bridge")
 
 
 @dataclass(frozen=True)
+class FlankScale:
+    """What the whole cloud decides for its flank fits, and a tile takes from its run: the
+    residual that tells smooth from not (``threshold``, mm), the point spacing (mm), the
+    steepest chord between neighbours and the box of all points (x_lo, y_lo, x_hi, y_hi),
+    which the nearest-smooth-point raster covers."""
+
+    threshold: float
+    spacing: float
+    steepest: float
+    box: tuple
+
+    @classmethod
+    def of(cls, points: np.ndarray, residual: np.ndarray, chord: np.ndarray) -> "FlankScale":
+        quiet = float(np.partition(residual, noise_rank(residual.size))[
+            noise_rank(residual.size)])
+        box = (*points[:, :2].min(axis=0).tolist(), *points[:, :2].max(axis=0).tolist())
+        return cls(noise_threshold(quiet), typical_spacing(points), float(chord.max()), box)
+
+    @property
+    def step(self) -> float:
+        return MAP_STEP_SPACINGS * self.spacing
+
+    def raster_cells(self) -> tuple[float, float, int, int]:
+        """The raster's origin (multiples of its step) and its rows and columns."""
+        step = self.step
+        x0, y0 = (float(np.floor(v / step) * step) for v in self.box[:2])
+        cols = int(np.ceil((self.box[2] - x0) / step)) + 1
+        rows = int(np.ceil((self.box[3] - y0) / step)) + 1
+        return x0, y0, rows, cols
+
+
+def noise_rank(n: int) -> int:
+    """The order statistic of the fits' residuals that stands for the noise: NOISE_QUANTILE
+    of the way up (an order statistic, not an interpolated quantile: tiles find the same
+    one by counting)."""
+    return int(NOISE_QUANTILE * (n - 1))
+
+
+def noise_threshold(quiet: float) -> float:
+    """The residual beyond which a fit straddles a kink: NOISE_FACTOR times the noise's
+    (``quiet``: the fits' residual at :func:`noise_rank`), SMOOTH_RESIDUAL_MM at least
+    (where kinks lie close, most fits straddle one)."""
+    return max(SMOOTH_RESIDUAL_MM, NOISE_FACTOR * quiet)
+
+
+@dataclass(frozen=True)
 class FlankFits:
     """The smooth points (their quadratic fits stay on one flank), the fits and an index."""
 
@@ -44,58 +90,70 @@ class FlankFits:
     spacing: float       # the whole cloud's point spacing, mm
     labels: np.ndarray   # (S,) int32: the flank of each (see :func:`nearest_raster`)
     smooth: np.ndarray   # (N,) bool over the cloud: which points these are
-    near_map: tuple      # (x0, y0, step, (rows, cols) int32): the nearest smooth point per cell
+    near_map: tuple      # (x0, y0, step, i0, j0, (rows, cols) int32): the nearest smooth
+                         # point per raster cell, the raster's part from cell (i0, j0)
     steepest: float      # the steepest chord between neighbouring points of the cloud
     cloud: CellIndex     # the whole cloud's index (its points tell a step's side)
+    covered: np.ndarray  # (rows, cols) int8: the raster's cells within a gap of a smooth point
 
     @classmethod
-    def of(cls, points: np.ndarray, index: CellIndex | None = None) -> "FlankFits":
+    def of(cls, points: np.ndarray, index: CellIndex | None = None,
+           scale: FlankScale | None = None, cells: tuple | None = None,
+           labels_of=None) -> "FlankFits":
+        """The fits of ``points``: the whole cloud, or a tile's window with the cloud's
+        ``scale``, its part of the raster (``cells``: i0, i1, j0, j1) and ``labels_of``
+        (raster rows, columns -> the cloud's flank labels)."""
         points = np.ascontiguousarray(points, dtype=np.float64)
         index = index or build_cell_index(points)
-        jets = np.empty((points.shape[0], envelope_kernels.TERMS))
-        residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
-        envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
-                                    *index.kernel_args(), jets, residual, chord)
-        # the noise from the quietest tenth: where kinks lie close, most fits straddle one
-        threshold = max(SMOOTH_RESIDUAL_MM,
-                        NOISE_FACTOR * float(np.quantile(residual, NOISE_QUANTILE)))
-        smooth = residual <= threshold
+        jets, residual, chord = flank_jets(points, index)
+        scale = scale or FlankScale.of(points, residual, chord)
+        smooth = residual <= scale.threshold
         rows = np.flatnonzero(smooth)
         # x, y, z and the point's row in the cloud (its fit's): the fits stay where they are
         kept = np.empty((rows.size, 4))
         kept[:, :3] = np.take(points, rows, axis=0)
         kept[:, 3] = rows
-        spacing = typical_spacing(points)
         kept_index = build_cell_index(kept)
-        near_map, labels = nearest_raster(kept, kept_index, MAP_STEP_SPACINGS * spacing,
-                                          GAP_SPACINGS * spacing)
-        return cls(kept, jets, kept_index, threshold, spacing, labels, smooth, near_map,
-                   float(chord.max()), index)
+        x0, y0, n_rows, n_cols = scale.raster_cells()
+        i0, i1, j0, j1 = cells or (0, n_rows, 0, n_cols)
+        near_map, covered = nearest_raster(kept_index, (x0, y0, scale.step, i0, j0),
+                                           (i1 - i0, j1 - j0), GAP_SPACINGS * scale.spacing)
+        i = np.floor((kept[:, 1] - y0) / scale.step).astype(np.int64)
+        j = np.floor((kept[:, 0] - x0) / scale.step).astype(np.int64)
+        if labels_of is None:
+            from scipy import ndimage
+
+            parts, _ = ndimage.label(covered)
+            labels = parts[i - i0, j - j0].astype(np.int32)
+        else:
+            labels = labels_of(i, j).astype(np.int32)
+        return cls(kept, jets, kept_index, scale.threshold, scale.spacing, labels, smooth,
+                   near_map, scale.steepest, index, covered)
 
 
-def nearest_raster(smooth: np.ndarray, index: CellIndex, step: float,
-                   gap: float) -> tuple[tuple, np.ndarray]:
-    """The nearest smooth point of every cell of a raster of side ``step`` over the smooth
-    points' box, anchored at multiples of ``step`` (a tile's raster is the cloud's over its
-    window): a nose sample looks its fit up there instead of searching. And the flanks: the
-    connected parts (scipy.ndimage.label, 4-neighbour) of the cells within ``gap`` of a smooth
-    point, each smooth point taking its own cell's; a kink's gap, wider than ``gap`` on
-    either side of it, parts them."""
-    from scipy import ndimage
+def flank_jets(points: np.ndarray, index: CellIndex):
+    """Every point's cubic fit of its JET_NEIGHBOURS nearest, its RMS residual and its
+    steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_jets`)."""
+    jets = np.empty((points.shape[0], envelope_kernels.TERMS))
+    residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
+    envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
+                                *index.kernel_args(), jets, residual, chord)
+    return jets, residual, chord
 
-    x0 = np.floor(smooth[:, 0].min() / step) * step
-    y0 = np.floor(smooth[:, 1].min() / step) * step
-    cols = int(np.ceil((smooth[:, 0].max() - x0) / step)) + 1
-    rows = int(np.ceil((smooth[:, 1].max() - y0) / step)) + 1
-    near = np.empty((rows, cols), dtype=np.int32)
-    covered = np.empty((rows, cols), dtype=np.int8)
-    envelope_kernels.nearest_map(float(x0), float(y0), float(step), float(gap),
-                                 *index.kernel_args(), near, covered)
-    parts, _ = ndimage.label(covered)
-    i = np.floor((smooth[:, 1] - y0) / step).astype(np.int64)
-    j = np.floor((smooth[:, 0] - x0) / step).astype(np.int64)
-    labels = parts[i, j].astype(np.int32)
-    return (float(x0), float(y0), float(step), near), labels
+
+def nearest_raster(index: CellIndex, raster: tuple, shape: tuple, gap: float):
+    """The nearest smooth point of every cell of a raster of side ``step`` (``raster``: x0,
+    y0, step, i0, j0: the cloud's raster, anchored at multiples of ``step``, from its cell
+    (i0, j0); a tile takes its window's part): a nose sample looks its fit up there instead
+    of searching. And which cells lie within ``gap`` of a smooth point: their connected
+    parts (4-neighbour) are the flanks, which a kink's gap, wider than ``gap`` on either
+    side of it, parts."""
+    x0, y0, step, i0, j0 = raster
+    near = np.empty(shape, dtype=np.int32)
+    covered = np.empty(shape, dtype=np.int8)
+    envelope_kernels.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
+                                 float(gap), *index.kernel_args(), near, covered)
+    return (float(x0), float(y0), float(step), int(i0), int(j0), near), covered
 
 
 @dataclass(frozen=True)
@@ -167,9 +225,12 @@ def rows_near(xy: np.ndarray, marks: np.ndarray, reach: float) -> np.ndarray:
     and their 8 neighbours."""
     if not len(marks) or not len(xy):
         return np.zeros(0, dtype=np.int64)
-    lo = np.minimum(xy[:, :2].min(axis=0), marks[:, :2].min(axis=0))
-    cell_of_mark = np.floor((marks[:, :2] - lo) / reach).astype(np.int64)
-    cell_of_row = np.floor((xy[:, :2] - lo) / reach).astype(np.int64)
+    # cells anchored at multiples of reach: a tile's rows find the same cells as the cloud's
+    cell_of_mark = np.floor(marks[:, :2] / reach).astype(np.int64)
+    cell_of_row = np.floor(xy[:, :2] / reach).astype(np.int64)
+    lo = np.minimum(cell_of_mark.min(axis=0), cell_of_row.min(axis=0))
+    cell_of_mark -= lo
+    cell_of_row -= lo
     width = int(max(cell_of_mark[:, 0].max(), cell_of_row[:, 0].max())) + 3
     marked = np.unique((cell_of_mark[:, 1] + 1) * width + cell_of_mark[:, 0] + 1)
     near = np.unique((marked[:, None] + np.array([dy * width + dx for dy in (-1, 0, 1)

@@ -38,7 +38,6 @@ TEAR_RATIO = 3.0      # tool centers this many times farther apart than their po
 SHARP_CONCAVE = 0.5   # a normal turning faster than this over r_T, per mm (concave) ...
 SHARP_CONVEX = 1.0    # ... or than this (convex): a kink or a step
 ROUGH_FLOOR_MM = 1e-6  # a normal's fit leaving more than 1 nm ...
-ROUGH_NOISE = 5.0     # ... and this many times what the quietest tenth leave ...
 ROUGH_FACTOR = 30.0   # ... and this many times its quietest neighbours': a kink
 ROUGH_NEIGHBOURS = 25
 ROUGH_QUANTILE = 0.25
@@ -84,8 +83,7 @@ def fold_messages(stats: Optional[dict]) -> list[str]:
     if not stats or "envelope_points" in stats or not _found(stats):
         return []
     x, y = stats["first_xy_mm"]
-    cure = ("a tiled run does not compute it yet: run it --in-memory" if stats.get("tiled")
-            else "the default mode, high-order, finds it")
+    cure = "the default mode, high-order, finds it"
     return [f"{_count(stats)} point(s) where the surface is not smooth at the nose's scale "
             f"({_kinds(stats)}), first at x = {x:.4f}, y = {y:.4f} mm; the path there follows "
             "the tool-center cloud, not the no-gouge envelope, and may cut into the "
@@ -157,15 +155,14 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
 
 
 def rough_points(points: np.ndarray, roughness: np.ndarray, index) -> np.ndarray:
-    """Points whose normal's fit leaves a kink's residual: above ROUGH_FLOOR_MM and the noise
-    (ROUGH_NOISE times what the quietest tenth leave), and ROUGH_FACTOR times what the
-    quietest quarter of its ROUGH_NEIGHBOURS nearest leave (a smooth surface's residual,
-    however large its higher derivatives, changes little over a few spacings, and noise's
-    spreads by a few times; a kink's falls to nothing a fit radius away, and fewer than half
-    of the neighbours straddle it)."""
-    floor = max(ROUGH_FLOOR_MM, ROUGH_NOISE * float(np.quantile(roughness, 0.1)))
+    """Points whose normal's fit leaves a kink's residual: above ROUGH_FLOOR_MM and
+    ROUGH_FACTOR times what the quietest quarter of its ROUGH_NEIGHBOURS nearest leave (a
+    smooth surface's residual, however large its higher derivatives, changes little over a
+    few spacings, and noise's spreads by a few times; a kink's falls to nothing a fit radius
+    away, and fewer than half of the neighbours straddle it). The rule is local, so a tile
+    decides as the whole cloud does."""
     rough = np.zeros(len(points), dtype=bool)
-    candidates = np.flatnonzero(roughness > floor)
+    candidates = np.flatnonzero(roughness > ROUGH_FLOOR_MM)
     if candidates.size:
         near, _ = nearest_neighbours(points, min(ROUGH_NEIGHBOURS, len(points)),
                                      query=points[candidates], index=index)

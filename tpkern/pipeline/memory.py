@@ -253,7 +253,7 @@ class Envelopes:
         self.folded = folds.any if folds.kept is None else folds.any[folds.kept]
         self.given = np.zeros(len(xy), dtype=bool)
         self.given[self.rows[self.env.kinked > 0]] = True
-        self.flanks = int(fits.labels.max() + 1) if fits.labels.size else 0
+        self.flanks = int(np.unique(fits.labels).size)
         self.taken = self.env.kinked > 0
         self.near = np.zeros(len(xy), dtype=bool)  # the axis zone leaves these to it
         self.near[self.rows] = True

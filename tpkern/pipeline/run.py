@@ -146,9 +146,10 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
         memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
         writer=writer, options=job.nc if writer else None, arch=job.arch,
         tile_units=job.tile_units, progress=progress)
-    from ..method.folds import fold_messages
+    from ..method.folds import fold_messages, fold_notes
 
     return ToolpathResult(job.out, summary, findings=fold_messages(summary.stats.folds),
+                          info=fold_notes(summary.stats.folds),
                           seconds=dict(summary.stats.seconds), tiled=True)
 
 

@@ -43,7 +43,7 @@ from ..io.chunked import Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
-from ..method.folds import rough_points
+from ..method.folds import find_folds, rough_points
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
@@ -54,8 +54,9 @@ from ..types import PathSummary, RunStats, Spiral, Tool, ToolPath, typical_angle
 from .assembly import assemble_path
 from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
+from .tiled_envelope import envelope_stats, flank_scale, flanks_task, join_labels, labels_task
 from .tiles import plan_tiles, tile_index
-from .work import PASS1_STEPS, WorkStore, fingerprint, work_path_for
+from .work import FOLD_BITS, PASS1_STEPS, WorkStore, fingerprint, work_path_for
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
 HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
@@ -127,44 +128,60 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
         window = cloud.window(tile, job.halo_normals)
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
-             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]), "rough": 0,
-             "rough_at": np.full(2, np.nan)}
-    centers = np.empty((0, 3))
+             "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]),
+             "fold_counts": np.zeros(len(FOLD_BITS), dtype=np.int64),
+             "fold_at": np.full(2, np.nan)}
+    centers, bits = np.empty((0, 3)), np.empty(0, dtype=np.int8)
     if stats["owned"]:
         with timer("normals"):
-            mine, normals, rough = _owned_normals(job, tile, window)
-        if rough.any():  # a kink: the envelope is the in-memory run's (not yet tiles')
-            stats["rough"], stats["rough_at"] = int(rough.sum()), mine[rough][0, :2]
+            normals, index, rough = _window_normals(job, tile, window)
         with timer("centers"):
-            centers = _owned_centers(job, mine, normals, stats)
+            centers, bits = _owned_centers(job, window, normals, index, rough, stats)
     with timer("write"):
-        cloud.write_centers(_work_group(job), tile, window, centers)
+        work = _work_group(job)
+        cloud.write_centers(work, tile, window, centers)
+        cloud.write_points(work, "fold_bits", tile, window, bits)
     stats["seconds"] = np.array([timer.seconds.get(step, 0.0) for step in PASS1_STEPS])
     return stats
 
 
-def _owned_centers(job: TileJob, mine, normals, stats: dict) -> np.ndarray:
+def _owned_centers(job: TileJob, window, normals, index, rough, stats: dict):
     """The tool centers of a tile's own points (NaN in the rake angle's hole, left out as in
-    memory); their sector reach, largest shift, fold and box go to ``stats``."""
+    memory) and their fold flags (bit k: FOLD_BITS[k], :func:`tpkern.method.folds.find_folds`
+    over the window: a point's 9 nearest and theirs lie inside the normals' halo); their
+    sector reach, largest shift, fold, box and fold counts go to ``stats``."""
+    points, owned = window.points, window.owned
     with KERNEL_LOCK:
-        centers, kept = job.method.tool_centers(mine, normals, job.tool)
-        real = slice(None) if kept is None else kept
+        every, kept = job.method.tool_centers(points, normals, job.tool)
         if kept is not None:
-            centers[~kept] = np.nan
+            every[~kept] = np.nan
+        folds = find_folds(points, normals, every, job.tool, index=index)
+        centers = every[owned]
+        real = np.isfinite(centers[:, 0])
         offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
+    folds.rough = rough
+    bits = np.zeros(int(owned.sum()), dtype=np.int8)
+    for k, name in enumerate(FOLD_BITS):
+        if getattr(folds, name) is not None:
+            bits |= getattr(folds, name)[owned].astype(np.int8) << k
+    stats["fold_counts"] = np.array([np.count_nonzero(bits & (1 << k))
+                                     for k in range(len(FOLD_BITS))])
+    if bits.any():
+        stats["fold_at"] = points[owned][np.flatnonzero(bits)[0], :2]
+    mine = points[owned]
     shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
               + (centers[real, 1] - mine[real, 1]) ** 2)
     stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
     stats["fold"] = folded_reach(mine[real], centers[real])
     stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
-    return centers
+    return centers, bits.astype(np.int8)
 
 
-def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.ndarray]:
-    """The tile's own points, their normals, each proven to be the whole cloud's (every
-    point's farthest neighbour lies inside the window's open edge), and which are rough
-    (:func:`tpkern.method.folds.rough_points`; a point's 25 nearest lie inside the same halo
-    on a grid)."""
+def _window_normals(job: TileJob, tile: Tile, window):
+    """The normals of a window's points, each of the tile's own proven to be the whole
+    cloud's (every point's farthest neighbour lies inside the window's open edge), the
+    window's cell index and which points are rough (:func:`tpkern.method.folds.rough_points`;
+    a point's 25 nearest lie inside the same halo on a grid; None but for quadratic fits)."""
     points, owned, k = window.points, window.owned, job.method.neighbours
     check_k(k, max(points.shape[0], k))
     if points.shape[0] < k:
@@ -175,14 +192,14 @@ def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.nda
             f"rerun with a halo above {job.halo_normals:.4f} mm")
     reach = np.empty(points.shape[0])
     flags = np.zeros(points.shape[0], dtype=np.int32)
-    roughness = np.zeros(points.shape[0])
-    quadratic = job.method.normals is NormalFit.quadratic_fit
+    quadratic = (job.method.normals is NormalFit.quadratic_fit
+                 and job.method.solves_axis_zone)
+    roughness = np.zeros(points.shape[0]) if quadratic else None
     with KERNEL_LOCK:
         index = build_cell_index(points)
         normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
-                                             residual=roughness if quadratic else None)
-        rough = rough_points(points, roughness, index) if quadratic else np.zeros(len(points),
-                                                                                   bool)
+                                             residual=roughness)
+        rough = rough_points(points, roughness, index) if quadratic else None
     mine = points[owned]
     raise_for_flags(mine, flags[owned])
     room = window.inside_distance(mine)
@@ -196,18 +213,18 @@ def _owned_normals(job: TileJob, tile: Tile, window) -> tuple[np.ndarray, np.nda
             f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
             f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
             f"{job.halo_normals + need + job.spacing:.4f} mm or more")
-    return mine, normals[owned], rough[owned]
+    return normals, index, rough
 
 
 def _tiled_folds(work) -> Optional[dict]:
-    """Pass 1's rough points, as a run's fold statistics (None: none): the tiled run finds
-    the kinks but does not yet compute the envelope over them."""
-    rough = work.whole("rough")
-    if not rough.sum():
+    """Pass 1's fold counts, as a run's fold statistics (None: none found)."""
+    counts = work.whole("fold_counts").sum(axis=0)
+    if not counts.sum():
         return None
-    first = work.whole("rough_at")[int(np.flatnonzero(rough)[0])]
-    return {"crossed_points": 0, "torn_points": 0, "sharp_points": 0,
-            "rough_points": int(rough.sum()), "first_xy_mm": first.tolist(), "tiled": True}
+    at = work.whole("fold_at")
+    first = at[int(np.flatnonzero(np.isfinite(at[:, 0]))[0])]
+    return {**{f"{name}_points": int(n) for name, n in zip(FOLD_BITS, counts)},
+            "first_xy_mm": first.tolist(), "tiled": True}
 
 
 def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np.ndarray,
@@ -252,32 +269,39 @@ class CentersWindow:
     centers: np.ndarray
     surface: np.ndarray
     cells: object
+    folded: np.ndarray  # which centers' points fold, tear or are rough (pass 1's flags)
 
     @classmethod
     def read(cls, cloud, job: TileJob, tile: Tile, halo: float) -> "CentersWindow":
         window = cloud.window(tile, halo)
-        centers = cloud.read_centers(_work_group(job), window)
+        work = _work_group(job)
+        centers = cloud.read_centers(work, window)
+        folded = cloud.read_points(work, "fold_bits", window)[:, 0] != 0
         surface = window.points
         real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane
         if not real.all():
-            centers, surface = centers[real], surface[real]
+            centers, surface, folded = centers[real], surface[real], folded[real]
         with KERNEL_LOCK:
             cells = build_cell_index(centers)
-        return cls(window, centers, surface, cells)
+        return cls(window, centers, surface, cells, folded)
 
 
 def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: float,
-                 covered: float, tile: Tile):
-    """Pass 2 for one tile: tool-center heights and contact points of its spiral points.
+                 covered: float, tile: Tile, scale=None):
+    """Pass 2 for one tile: tool-center heights and contact points of its spiral points, and
+    with ``scale`` (a FlankScale: the cloud folds) the envelope near its marks.
 
-    Returns (indices, values (n, 4) = z, cx, cy, cz, non-Delaunay count). The spiral points
-    go through in batches, so the temporaries stay bounded however long the path is.
+    Returns (indices, values (n, 4) = z, cx, cy, cz, non-Delaunay count, the envelope's
+    records or None). The spiral points go through in batches, so the temporaries stay
+    bounded however long the path is.
     """
+    from .tiled_envelope import TileFlanks
+
     _init(job)
     cloud = open_chunked(job.store)
     halo = shift + job.halo_centers
-    near = None  # read only for tiles the spiral reaches
-    results, non_delaunay = [], 0
+    near = flanks = None  # read only for tiles the spiral reaches
+    results, records, non_delaunay = [], [], 0
     batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
     for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
         if near is None:
@@ -288,12 +312,18 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
         _check_reach(job, tile, xy, weights, near.window, shift, covered)
         values, unproven = job.method.heights(weights, near.centers, near.surface, xy,
                                               job.tool)
+        if scale is not None:
+            flanks = flanks or TileFlanks.of(cloud, _work_group(job), scale, tile, job.tool)
+            envelope = flanks.envelope(xy)
+            envelope.apply(values, job.method.sources(weights), near.folded)
+            records.append((index[envelope.rows], *envelope.records()))
         non_delaunay += unproven
         results.append((index, values))
     if not results:
-        return np.empty(0, np.int64), np.empty((0, 4)), 0
+        return np.empty(0, np.int64), np.empty((0, 4)), 0, None
     index, values = (np.concatenate(p) for p in zip(*results))
-    return index, values, non_delaunay
+    envelope = tuple(np.concatenate(p) for p in zip(*records)) if records else None
+    return index, values, non_delaunay, envelope
 
 
 def _check_reach(job, tile, xy, weights, window, shift: float, covered: float) -> None:
@@ -399,25 +429,34 @@ class TiledRun:
             self.cloud, self.job.memory_limit, self.scheduler.workers,
             shift + self.job.halo_centers, BYTES_HEIGHTS))
         tiles = plan_tiles(self.cloud.units, job.per_side)
+        used = int(work.whole("owned").sum())
+        scale = flanks = None
+        if self.method.solves_axis_zone and work.whole("fold_counts").sum():
+            with timer("envelope"):
+                scale, flanks = self._flanks(work, used)
+            work.start_envelope_rows(total, CHECKPOINT_POINTS)
         work.start_heights(len(tiles), total, CHECKPOINT_POINTS)
         with timer("interpolation"):
-            task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered)
+            task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered,
+                                     scale=scale)
             self.run_pass("heights", task, tiles, work.whole("done_heights"),
                           lambda tile, r: work.record_heights(tile.number, *r))
-        used = int(work.whole("owned").sum())
         axis_points = 0
         if self.method.solves_axis_zone:
             with timer("axis_zone"):
                 axis_points = tiled_axis_zone(self.cloud, work, spiral, checkpoints,
-                                              self.method, self.tool, used)
+                                              self.method, self.tool, used,
+                                              envelope=scale is not None)
+        folds = _tiled_folds(work)
+        if scale is not None:
+            folds.update(envelope_stats(work, flanks))
         read = self.cloud.points_stored
         stats = RunStats(
             points_read=read, points_dropped=read - used, points_used=used,
             interp=self.method.interpolation.value, normals=self.method.normals.value,
             neighbours=self.method.neighbours, covered_radius=covered, spiral_points=total,
             non_delaunay_points=int(work.whole("non_delaunay").sum()),
-            axis_contact_points=axis_points, seconds=timer.seconds,
-            folds=_tiled_folds(work),
+            axis_contact_points=axis_points, seconds=timer.seconds, folds=folds,
             tiles={"tiles": [len(self.tiles), len(tiles)],
                    "per_side_units": [self.job.per_side, job.per_side],
                    "resumed": dict(self.resumed), "largest_shift_mm": shift,
@@ -430,6 +469,21 @@ class TiledRun:
         stats.seconds_total = timer.total()
         work.remove()
         return summary
+
+    def _flanks(self, work, used: int):
+        """The envelope's passes over the tiles (:mod:`tpkern.pipeline.tiled_envelope`): the
+        cloud's FlankScale and how many flanks it has."""
+        self.cloud.create_point_array(work.group, "flank_residual", 1)
+        work.start_pass("flanks", len(self.tiles), {"steepest": ("float64", 0.0)})
+        self.run_pass("flanks", functools.partial(flanks_task, self.job), self.tiles,
+                      work.whole("done_flanks"),
+                      lambda tile, s: work.record_pass("flanks", tile.number, s))
+        scale = flank_scale(self.cloud, work, used)
+        work.start_pass("labels", len(self.tiles), {"label_count": ("int64", 0)})
+        self.run_pass("labels", functools.partial(labels_task, self.job, scale), self.tiles,
+                      work.whole("done_labels"),
+                      lambda tile, s: work.record_pass("labels", tile.number, s))
+        return scale, join_labels(work, self.tiles, scale)
 
     # -- assembling the path ------------------------------------------------------------------
     def _write(self, work, spiral, checkpoints, total, stats, writer, options) -> PathSummary:

@@ -58,8 +58,10 @@ def spiral_within(spiral, checkpoints: np.ndarray, radius: float):
 
 
 def tiled_axis_zone(cloud, work, spiral, checkpoints: np.ndarray, method, tool,
-                    used: int) -> int:
-    """Solve the axis zone and write its rows into the work store; returns its points."""
+                    used: int, envelope: bool = False) -> int:
+    """Solve the axis zone and write its rows into the work store; returns its points. With
+    ``envelope`` the spiral points near a mark are left to the envelope, which answers for
+    those inside the zone (as in memory)."""
     box = work.whole("box")
     lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
     spacing = float(np.sqrt(max(float(np.prod(hi - lo)), 1e-300) / used))
@@ -76,11 +78,26 @@ def tiled_axis_zone(cloud, work, spiral, checkpoints: np.ndarray, method, tool,
         points = axis_window(cloud, gather + width, np.zeros((1, 2)), FIT_NEIGHBOURS)
         with KERNEL_LOCK:
             normals = method.surface_normals(points)
+        skip = work.rows_of("env_state", rows) > 0 if envelope else None
         zone = solve_axis_zone(points, normals, xy, work.heights_at(rows), tool, start,
-                               spacing, spiral.r_out, lock=KERNEL_LOCK)
+                               spacing, spiral.r_out, lock=KERNEL_LOCK, skip=skip)
         if zone.reach < gather or gather >= 0.5 * spiral.r_out:
             break
         gather *= 2.0
     if zone.rows.size:
         work.write_rows(rows[zone.rows], zone.values)
+    if envelope:
+        envelope_within(work, rows, xy, zone.radius)
     return int(zone.rows.size)
+
+
+def envelope_within(work, rows: np.ndarray, xy: np.ndarray, radius: float) -> None:
+    """The envelope's heights at its spiral points inside the zone that do not take it yet:
+    there the interpolation is not to be trusted (Envelopes.within, in memory)."""
+    from .tiled_envelope import STATE_NEAR, STATE_TAKEN
+
+    inside = rows[(np.hypot(xy[:, 0], xy[:, 1]) < radius)
+                  & (work.rows_of("env_state", rows) == STATE_NEAR)]
+    if inside.size:
+        work.write_rows(inside, work.rows_of("env_values", inside))
+        work.write_rows(inside, np.full(inside.size, STATE_TAKEN, dtype=np.int8), "env_state")

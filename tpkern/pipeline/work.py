@@ -15,10 +15,13 @@ import numpy as np
 
 from ..errors import HaloError
 
-WORK_FORMAT = "tpkern.work.3"  # .2: the rough points of pass 1; .3: its seconds per step
+WORK_FORMAT = "tpkern.work.4"  # .2: the rough points of pass 1; .3: its seconds per step;
+                               # .4: every point's fold flags, the envelope's passes
+FOLD_BITS = ("crossed", "torn", "sharp", "rough")  # bit k of a point's fold flags
 TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
                 "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan),
-                "rough": ((), "int64", 0), "rough_at": ((2,), "float64", np.nan),
+                "fold_counts": ((len(FOLD_BITS),), "int64", 0),
+                "fold_at": ((2,), "float64", np.nan),
                 "seconds": ((4,), "float64", 0.0)}
 PASS1_STEPS = ("read", "normals", "centers", "write")  # a tile's "seconds", in this order
 
@@ -58,7 +61,8 @@ class WorkStore:
         group.create_array("sector_reach", shape=(tiles, sectors), dtype="float64",
                            chunks=(1, sectors), fill_value=0.0)
         cloud.create_center_array(group)
-        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 3, "job": job,
+        cloud.create_point_array(group, "fold_bits", 1, "int8", 0)
+        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 4, "job": job,
                                  "output": str(output)}
         self.group, self.reopened = group, False
 
@@ -75,7 +79,33 @@ class WorkStore:
         self.group["sector_reach"][number] = stats["reach"]
         self.group["done"][number] = 1
 
+    # -- the envelope's passes (flanks, labels) -----------------------------------------------
+    def start_pass(self, name: str, tiles: int, records: dict) -> None:
+        """Done flags of pass ``name`` and its per-tile records (name: (dtype, fill))."""
+        if f"done_{name}" not in self.group:
+            self.group.create_array(f"done_{name}", shape=(tiles,), dtype="int8",
+                                    chunks=(1,), fill_value=0)
+            for record, (dtype, fill) in records.items():
+                self.group.create_array(record, shape=(tiles,), dtype=dtype, chunks=(1,),
+                                        fill_value=fill)
+
+    def record_pass(self, name: str, number: int, stats: dict) -> None:
+        for record, value in stats.items():
+            self.group[record][number] = value
+        self.group[f"done_{name}"][number] = 1
+
     # -- pass 2 -------------------------------------------------------------------------------
+    def start_envelope_rows(self, total: int, chunk: int) -> None:
+        """Per spiral point: near a mark / taking the envelope (tiled_envelope.STATE_*), the
+        envelope's (z, cx, cy, cz) and its contact's kind (kept when resuming)."""
+        for name, columns, dtype, fill in (("env_state", (), "int8", 0),
+                                           ("env_kind", (), "int8", 0),
+                                           ("env_values", (4,), "float64", np.nan)):
+            if name not in self.group:
+                self.group.create_array(name, shape=(total, *columns), dtype=dtype,
+                                        chunks=(chunk, *columns), fill_value=fill,
+                                        compressors=None)
+
     def start_heights(self, tiles: int, total: int, chunk: int) -> None:
         """The path rows and pass 2's records (kept when resuming the same job)."""
         if "path" not in self.group:
@@ -88,14 +118,19 @@ class WorkStore:
                                     chunks=(1,), fill_value=0)
 
     def record_heights(self, number: int, index: np.ndarray, values: np.ndarray,
-                       non_delaunay: int) -> None:
+                       non_delaunay: int, envelope=None) -> None:
         self.write_rows(index, values)
+        if envelope is not None:  # rows near a mark: their state, values and kind
+            rows, state, env_values, kind = envelope
+            self.write_rows(rows, state, "env_state")
+            self.write_rows(rows, env_values, "env_values")
+            self.write_rows(rows, kind, "env_kind")
         self.group["non_delaunay"][number] = non_delaunay
         self.group["done_heights"][number] = 1
 
-    def write_rows(self, index: np.ndarray, values: np.ndarray) -> None:
-        """Put path rows (``index`` ascending) into the path array, chunk by chunk."""
-        path_rows = self.group["path"]
+    def write_rows(self, index: np.ndarray, values: np.ndarray, name: str = "path") -> None:
+        """Put path rows (``index`` ascending) into a path-long array, chunk by chunk."""
+        path_rows = self.group[name]
         chunk = path_rows.chunks[0]
         cuts = np.flatnonzero(np.diff(index // chunk)) + 1
         for rows, vals in zip(np.split(index, cuts), np.split(values, cuts)):
@@ -117,6 +152,10 @@ class WorkStore:
 
     def heights_at(self, rows: np.ndarray) -> np.ndarray:
         return np.asarray(self.group["path"].get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
+
+    def rows_of(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """The values of a path-long array at ``rows``."""
+        return np.asarray(self.group[name].get_orthogonal_selection((rows,)))
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)

@@ -475,8 +475,9 @@ class _EnvelopeTwin:
         return np.lexsort((np.arange(len(pts)), d2))[:k]
 
     def mapped(self, x, y):
-        x0, y0, step, near = self.f.near_map
-        i, j = int(np.floor((y - y0) / step)), int(np.floor((x - x0) / step))
+        x0, y0, step, i0, j0, near = self.f.near_map
+        i = int(np.floor((y - y0) / step)) - i0
+        j = int(np.floor((x - x0) / step)) - j0
         if 0 <= i < near.shape[0] and 0 <= j < near.shape[1] and near[i, j] >= 0:
             return int(near[i, j])
         return int(self.nearest(self.f.points, x, y, 1)[0])
