@@ -3,9 +3,13 @@
 z1 b = 1 on a 2255 x 2255 height map over [-10, 10]^2 mm (3.99E6 points in r <= 10 mm) in
 512 x 512 chunks; one tile per chunk (25 tiles), against the in-memory path of the same store.
 Prints the largest difference of every column in mm, for each interpolation asked for.
+With --lenslets, square concave (or --hexagonal convex) lenslets of pitch 1 mm on a
+1129 x 1129 map over [-6, 6]^2 (1E6 points in r <= 6 mm, the non-smooth bench's sampling),
+r_T 0.5 mm, r_out 5 mm, in 256 x 256 chunks (25 tiles): the envelope in tiles.
 
     python bench/tiled_equals_in_memory.py [--n 2255] [--chunk 512] [--interp high-order linear]
         [--rake-angle 0]
+    python bench/tiled_equals_in_memory.py --lenslets [--hexagonal] [--rake-angle 5]
 """
 from __future__ import annotations
 
@@ -29,16 +33,23 @@ def main() -> None:
     parser.add_argument("--chunk", type=int, default=512)
     parser.add_argument("--interp", nargs="+", default=["high-order", "linear"])
     parser.add_argument("--rake-angle", type=float, default=0.0)
+    parser.add_argument("--lenslets", action="store_true")
+    parser.add_argument("--hexagonal", action="store_true", help="hexagonal convex lenslets")
     args = parser.parse_args()
+    if args.lenslets:
+        args.interp = ["high-order"]
     for interp in args.interp:
         compare(args, interp)
 
 
 def compare(args, interp: str) -> None:
     tool, spiral = Tool(radius=1.0, rake_angle=args.rake_angle), Spiral(feed=0.01)
+    if args.lenslets:
+        tool, spiral = Tool(0.5, args.rake_angle), Spiral(r_out=5.0, feed=0.01)
     with tempfile.TemporaryDirectory() as folder:
-        store = Path(folder) / "z1.zarr"
-        points = make_store(store, args.n, chunk=args.chunk)
+        store = Path(folder) / "cloud.zarr"
+        points = (lenslet_store(store, args.hexagonal) if args.lenslets
+                  else make_store(store, args.n, chunk=args.chunk))
         t = time.perf_counter()
         summary = generate_toolpath_tiled(store, Path(folder) / "tiled.zarr", tool=tool,
                                           spiral=spiral, tile_units=1, interp=interp)
@@ -55,7 +66,36 @@ def compare(args, interp: str) -> None:
           f"tiled {tiled_s:.1f} s, in memory {whole_s:.1f} s")
     for name in ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz"):
         diff = np.max(np.abs(getattr(tiled, name) - getattr(whole, name)))
-        print(f"  max |tiled - in memory| {name:>2}: {diff:.3e} mm")
+        same = np.array_equal(getattr(tiled, name), getattr(whole, name))
+        print(f"  max |tiled - in memory| {name:>2}: {diff:.3e} mm"
+              f"{' (bit for bit)' if same else ''}")
+    if whole.stats.folds:
+        keys = [k for k in whole.stats.folds if k != "first_xy_mm"]
+        differ = [k for k in keys if summary.stats.folds.get(k) != whole.stats.folds[k]]
+        print(f"  fold and envelope counts: {len(keys) - len(differ)} of {len(keys)} equal"
+              f"{': ' + ', '.join(differ) if differ else ''}; envelope points "
+              f"{whole.stats.folds.get('envelope_points', 0):,}, flanks "
+              f"{whole.stats.folds.get('flanks', 0)}")
+
+
+def lenslet_store(path: Path, hexagonal: bool, n: int = 1129, chunk: int = 256) -> int:
+    """Lenslets of pitch 1 mm on an n x n map over [-6, 6]^2, NaN outside r = 6 mm."""
+    from tpkern.io.chunked import write_height_map
+    from tpkern.surfaces import LensletArray
+    from tpkern.types import GridInfo
+
+    surface = LensletArray(1.0, 2.0, "hexagonal" if hexagonal else "square", hexagonal)
+    h = 12.0 / (n - 1)
+    x = -6.0 + np.arange(n) * h
+
+    def rows():
+        for i in range(0, n, 256):
+            yy, xx = np.meshgrid(x[i:i + 256], x, indexing="ij")
+            z = surface.height(xx, yy)
+            z[np.hypot(xx, yy) > 6.0] = np.nan
+            yield z
+
+    return write_height_map(path, rows(), GridInfo((-6.0, -6.0), (h, h), (n, n)), chunk=chunk)
 
 
 if __name__ == "__main__":
