@@ -642,3 +642,55 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         write_result(q, best, other, px, py, ux, uy, ex, ey, r, contact_tol, smooth_xyz, jet,
                      label, out_height, out_contact, out_kind, out_second)
         out_kinked[q] = n_kinked
+
+
+@ti.kernel
+def kinked_rows(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                smooth_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                label: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
+                map_i0: ti.i32, map_j0: ti.i32,
+                near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                tool_radius: ti.f64, rake_angle_rad: ti.f64,
+                first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
+                cos_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                sin_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                out_kinked: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """1 where the nose arc of query q sees more than one flank, as pass 1 of
+    :func:`envelope_heights` counts it (a sample in a kink's gap whose GAP_NEIGHBOURS nearest
+    smooth points hold another flank than its own nearest's), without the fits' heights and
+    stopping at the first such sample: the rows that need no envelope are told cheaply."""
+    r = tool_radius
+    sin_b = ti.sin(rake_angle_rad)
+    for q in range(query_xy.shape[0]):
+        px = query_xy[q, 0]
+        py = query_xy[q, 1]
+        theta = 0.0
+        if px != 0.0 or py != 0.0:
+            theta = ti.atan2(py, px)
+        ux = ti.cos(theta)
+        uy = ti.sin(theta)
+        ex = -sin_b * uy
+        ey = sin_b * ux
+        kinked = 0
+        j = first_sample
+        while j <= last_sample and kinked == 0:
+            x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
+            y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
+            s = mapped_nearest(x, y, map_x, map_y, map_step, map_i0, map_j0, near_map,
+                               cell_xy, cell_start, cell_point, origin_x, origin_y, cell_size,
+                               nx, ny)
+            d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
+            if d2 > gap * gap:
+                near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
+                                                  cell_point, origin_x, origin_y, cell_size,
+                                                  nx, ny)
+                for m in range(n):
+                    if label[near[m]] != label[s]:
+                        kinked = 1
+            j += 1
+        out_kinked[q] = kinked

@@ -219,6 +219,24 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     return out
 
 
+def kinked_rows(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
+                spacing: float | None = None) -> np.ndarray:
+    """Which queries' nose arcs see more than one flank (``Envelope.kinked > 0``), told
+    without the envelope (:func:`tpkern.kernels.envelope.kinked_rows`)."""
+    query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
+    spacing = fits.spacing if spacing is None else spacing
+    samples = nose_samples(tool, spacing)
+    phi = -np.pi + np.arange(samples) * (np.pi / (samples - 1))  # as the kernel steps
+    out = np.zeros(query_xy.shape[0], dtype=np.int32)
+    if query_xy.shape[0]:
+        envelope_kernels.kinked_rows(
+            query_xy, fits.points, fits.labels, *fits.index.kernel_args(), *fits.near_map,
+            float(tool.radius), float(np.radians(tool.rake_angle)),
+            *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing,
+            np.cos(phi), np.sin(phi), out)
+    return out > 0
+
+
 def rows_near(xy: np.ndarray, marks: np.ndarray, reach: float) -> np.ndarray:
     """The rows of ``xy`` (M, 2) within about ``reach`` (mm, at least, at most 2 sqrt(2)
     times) of any of the points ``marks`` (K, 2+): cells of side ``reach`` that hold a mark,

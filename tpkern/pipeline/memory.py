@@ -10,7 +10,7 @@ from ..errors import CloudGeometryError
 from ..method import Method, resolve_method
 from ..method.axis_zone import axis_zone_radius, solve_axis_zone
 from ..method.checks import check_cut, corner_notes
-from ..method.envelope import KINDS, FlankFits, envelope_heights, rows_near
+from ..method.envelope import KINDS, FlankFits, envelope_heights, kinked_rows, rows_near
 from ..method.folds import find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
 from ..method.neighbours import build_cell_index, check_k, typical_spacing
@@ -245,44 +245,57 @@ class Envelopes:
     inside the axis zone (:meth:`within`)."""
 
     def __init__(self, points, folds, xy, tool: Tool, index):
-        fits = FlankFits.of(points, index)
+        self.fits, self.xy, self.tool = FlankFits.of(points, index), xy, tool
         spacing = typical_spacing(points)
         reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4 * spacing
-        self.rows = rows_near(xy, points[folds.any | ~fits.smooth], reach)
-        self.env = envelope_heights(fits, xy[self.rows], tool)
+        self.rows = rows_near(xy, points[folds.any | ~self.fits.smooth], reach)
         self.folded = folds.any if folds.kept is None else folds.any[folds.kept]
+        # the envelope is solved where it is taken: the arcs that see two flanks (told
+        # cheaply first), then those the interpolation or the axis zone hands over
+        self.z, self.contact = np.full(self.rows.size, np.nan), np.full((self.rows.size, 3),
+                                                                           np.nan)
+        self.kind = np.zeros(self.rows.size, dtype=np.int32)
+        self.solved = np.zeros(self.rows.size, dtype=bool)
+        self.taken = kinked_rows(self.fits, xy[self.rows], tool)
+        self._solve(self.taken)
         self.given = np.zeros(len(xy), dtype=bool)
-        self.given[self.rows[self.env.kinked > 0]] = True
-        self.flanks = int(np.unique(fits.labels).size)
-        self.taken = self.env.kinked > 0
+        self.given[self.rows[self.taken]] = True
+        self.flanks = int(np.unique(self.fits.labels).size)
         self.near = np.zeros(len(xy), dtype=bool)  # the axis zone leaves these to it
         self.near[self.rows] = True
+
+    def _solve(self, wanted: np.ndarray) -> None:
+        """The envelope at the rows ``wanted`` (a mask over ``rows``) not solved yet."""
+        todo = np.flatnonzero(wanted & ~self.solved)
+        if todo.size:
+            env = envelope_heights(self.fits, self.xy[self.rows[todo]], self.tool)
+            self.z[todo], self.contact[todo], self.kind[todo] = env.z, env.contact, env.kind
+            self.solved[todo] = True
+
+    def _take(self, values: np.ndarray, wanted: np.ndarray) -> None:
+        self._solve(wanted)
+        values[self.rows[wanted], 0] = self.z[wanted]
+        values[self.rows[wanted], 1:] = self.contact[wanted]
+        self.taken |= wanted
 
     def within(self, values: np.ndarray, xy: np.ndarray, radius: float) -> None:
         """Its heights, in place, at its spiral points inside the axis zone: there the
         interpolation is not to be trusted, and the zone's exact solve, whose fits may
         straddle the kink, left them to the envelope."""
-        inside = (np.hypot(xy[self.rows, 0], xy[self.rows, 1]) < radius) & ~self.taken
-        values[self.rows[inside], 0] = self.env.z[inside]
-        values[self.rows[inside], 1:] = self.env.contact[inside]
-        self.taken |= inside
+        self._take(values, (np.hypot(xy[self.rows, 0], xy[self.rows, 1]) < radius)
+                   & ~self.taken)
 
     def fill(self, values: np.ndarray, rest: np.ndarray, sources: np.ndarray) -> None:
         """The envelope's heights, in place, at the spiral points it answers for: those
         ``given`` and those of ``rest`` whose interpolation leaned on crossed or torn tool
         centers (``sources``: theirs)."""
-        given = self.rows[self.taken]
-        values[given, 0] = self.env.z[self.taken]
-        values[given, 1:] = self.env.contact[self.taken]
+        self._take(values, self.taken.copy())
         leaned = np.zeros(len(values), dtype=bool)
         leaned[rest[self.folded[sources].any(axis=1)]] = True
-        fix = leaned[self.rows] & ~self.taken
-        values[self.rows[fix], 0] = self.env.z[fix]
-        values[self.rows[fix], 1:] = self.env.contact[fix]
-        self.taken |= fix
+        self._take(values, leaned[self.rows] & ~self.taken)
 
     def as_stats(self) -> dict:
-        kinds = np.bincount(self.env.kind[self.taken], minlength=len(KINDS))
+        kinds = np.bincount(self.kind[self.taken], minlength=len(KINDS))
         return {"envelope_points": int(self.taken.sum()), "flanks": self.flanks,
                 **{f"{kind}_contacts": int(n) for kind, n in zip(KINDS, kinds)}}
 
