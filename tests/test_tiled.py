@@ -495,3 +495,43 @@ def test_a_smooth_tiled_run_finds_no_folds(tmp_path):
                                      tmp_path / "smooth.csv", tool=Tool(0.5),
                                      spiral=Spiral(r_out=4.0, feed=0.1), tile_units=1)
     assert smooth.stats.folds is None
+
+
+def test_an_interrupted_envelope_resumes_and_ends_identical(tmp_path, monkeypatch):
+    """The envelope's passes record their tiles as the others do: a run stopped in the
+    labels pass skips what it finished when started again, and its path is the in-memory
+    one. (Its tasks travel to worker processes: the pass's scale pickles.)"""
+    import pickle
+
+    import tpkern.pipeline.tiled as tiled_module
+    from tpkern.surfaces import LensletArray
+
+    store = lenslet_store(tmp_path / "lenslets.zarr", LensletArray(1.0, 2.0), n=161, chunk=40)
+    options = {"tool": Tool(0.3), "spiral": Spiral(r_out=2.5, feed=0.05), "tile_units": 1}
+    real, calls = tiled_module.labels_task, []
+
+    calls_scale = []
+
+    def stopping(job, scale, tile):
+        calls.append(tile.number)
+        calls_scale.append(scale)
+        if len(calls) > 3:
+            raise RuntimeError("stopped")
+        return real(job, scale, tile)
+
+    monkeypatch.setattr(tiled_module, "labels_task", stopping)
+    with pytest.raises(RuntimeError, match="stopped"):
+        generate_toolpath_tiled(store, tmp_path / "resumed.zarr", **options)
+    monkeypatch.undo()
+    summary = generate_toolpath_tiled(store, tmp_path / "resumed.zarr", **options)
+    tiles = summary.stats.tiles["tiles"][0]
+    assert summary.stats.tiles["resumed"] == {"normals": tiles, "flanks": tiles, "labels": 3,
+                                              "heights": 0}
+    whole = tpkern.generate_toolpath(read_cloud(store), tool=options["tool"],
+                                     spiral=options["spiral"])
+    assert summary.stats.folds["envelope_points"] == whole.stats.folds["envelope_points"] > 0
+    tiled = read_toolpath(tmp_path / "resumed.zarr")
+    for name in ("z", "cx", "cy", "cz"):
+        assert np.array_equal(getattr(tiled, name), getattr(whole, name)), name
+    scale = calls_scale[0]
+    assert pickle.loads(pickle.dumps(scale)) == scale

@@ -215,9 +215,10 @@ def join_labels(work, tiles, scale: FlankScale) -> int:
         if i0 >= i1 or j0 >= j1:
             continue
         local = np.asarray(raster[...])
-        labelled = np.where(local > 0, component[first[number] + np.maximum(local, 1) - 1] + 1,
-                            0)
-        group["flank_label"][i0:i1, j0:j1] = labelled.astype(np.int32)
+        labelled = np.zeros(local.shape, dtype=np.int32)
+        covered = local > 0
+        labelled[covered] = component[first[number] + local[covered] - 1] + 1
+        group["flank_label"][i0:i1, j0:j1] = labelled
         mine = np.asarray(group[f"flank_parts/{number}_held"][...])
         held.append(component[first[number] + mine[mine > 0] - 1])
     return int(np.unique(np.concatenate(held)).size) if held else 0
