@@ -39,6 +39,11 @@ KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the cont
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
 TERMS = 10           # cubic in dx, dy
 DEGREE_OF = (0, 1, 1, 2, 2, 2, 3, 3, 3, 3)
+POWERS = [(d - e, e) for d in range(4) for e in range(d + 1)]  # term t is u^a v^b
+# normal matrix entry (s, t): the moment of u^(a_s + a_t) v^(b_s + b_t), the moments of
+# degree D sitting from D (D + 1) / 2 on (as the terms)
+MOMENT_OF = [[(a + c + b + d) * (a + c + b + d + 1) // 2 + b + d for c, d in POWERS]
+             for a, b in POWERS]
 
 
 @ti.func
@@ -96,26 +101,37 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
                                         origin_x, origin_y, cell_size, nx, ny)
         scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
-        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+        # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours
+        moment = ti.Vector.zero(ti.f64, 28)
         b = ti.Vector.zero(ti.f64, TERMS)
-        for m in range(n):
-            j = idx[m]
-            basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
-            for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
-                for col in ti.static(range(row + 1)):
-                    a[row, col] += basis[row] * basis[col]
-            b += (point_xyz[j, 2] - z0) * basis
-        c = solve_terms(a, b)
-        rest = 0.0
+        dz2 = 0.0
         steepest = 0.0
         for m in range(n):
             j = idx[m]
-            basis = cubic_row((point_xyz[j, 0] - qx) / scale, (point_xyz[j, 1] - qy) / scale)
-            e = point_xyz[j, 2] - z0 - c.dot(basis)
-            rest += e * e
+            u = (point_xyz[j, 0] - qx) / scale
+            v = (point_xyz[j, 1] - qy) / scale
+            dz = point_xyz[j, 2] - z0
+            up = ti.Vector.one(ti.f64, 7)
+            vp = ti.Vector.one(ti.f64, 7)
+            for e in ti.static(range(1, 7)):
+                up[e] = up[e - 1] * u
+                vp[e] = vp[e - 1] * v
+            for d in ti.static(range(7)):
+                for e in ti.static(range(d + 1)):
+                    moment[d * (d + 1) // 2 + e] += up[d - e] * vp[e]
+            for d in ti.static(range(4)):
+                for e in ti.static(range(d + 1)):
+                    b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
+            dz2 += dz * dz
             if m > 0:
-                steepest = ti.max(steepest, ti.abs(point_xyz[j, 2] - z0) / ti.sqrt(d2[m]))
-        residual[q] = ti.sqrt(rest / n)
+                steepest = ti.max(steepest, ti.abs(dz) / ti.sqrt(d2[m]))
+        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+        for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
+            for col in ti.static(range(row + 1)):
+                a[row, col] = moment[MOMENT_OF[row][col]]
+        c = solve_terms(a, b)
+        # the least-squares residual: sum dz^2 - c . b (A c = b)
+        residual[q] = ti.sqrt(ti.max(dz2 - c.dot(b), 0.0) / n)
         chord[q] = steepest
         for t in ti.static(range(TERMS)):
             jet[q, t] = c[t] / scale ** DEGREE_OF[t]
