@@ -266,7 +266,8 @@ def test_quadratic_slopes_are_the_jets_columns_to_the_bit(arch, rng):
     quadratic.quadratic_jets(pts, 9, *index.kernel_args(), jet)
     slope, reach, residual = np.empty((2, len(pts))), np.empty(len(pts)), np.empty(len(pts))
     twins = np.empty(len(pts), dtype=np.int32)
-    quadratic.quadratic_slopes(pts, 9, *index.kernel_args(), slope, reach, residual, twins)
+    quadratic.quadratic_slopes(pts, 9, *index.kernel_args(), slope, reach, residual, twins,
+                               np.empty((1, 0), dtype=np.int32))
     assert np.array_equal(slope, jet[:, :2].T) and np.array_equal(reach, jet[:, 5])
     assert np.array_equal(residual, jet[:, 6])
     assert np.flatnonzero(twins).tolist() == [5, 11]

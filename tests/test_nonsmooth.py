@@ -149,6 +149,13 @@ def test_fold_kernel_matches_its_numpy_twin(rake):
     assert folds.any.sum() > 100
     flags = folds.crossed.astype(int) + 2 * folds.torn.astype(int) + 4 * folds.sharp.astype(int)
     assert np.array_equal(flags, twin)
+    # the neighbours the quadratic normals found, handed over, give the same flags
+    listed = np.empty((len(points), 9), dtype=np.int32)
+    again = method.surface_normals(points, neighbour_index=listed)
+    assert np.array_equal(again, normals) and np.array_equal(listed, neighbours)
+    handed = find_folds(points, normals, centers, tool, neighbour_index=listed)
+    for name in ("crossed", "torn", "sharp"):
+        assert np.array_equal(getattr(handed, name), getattr(folds, name)), name
 
 
 def test_a_fit_across_a_kink_is_no_contact_solve():
@@ -259,7 +266,10 @@ def test_flank_fits_match_their_numpy_twin():
         near, _ = tpkern.nearest_neighbours(points, JET_NEIGHBOURS)
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)
-        assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-15)
+        # the kernel's residual comes from the normal equations (sum dz^2 - c . b): exact to
+        # about sqrt(eps sum dz^2 / k), 1e-12 mm here, four orders below the 1e-7 mm that
+        # tells a smooth fit
+        assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-11)
         assert np.allclose(chord, twin_chord, rtol=1e-12)
         smooth = FlankFits.of(points).smooth
         if smooth_one:

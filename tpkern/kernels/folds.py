@@ -13,7 +13,7 @@ the axis are left out. NumPy twin:
 """
 import taichi as ti
 
-from .hashgrid import nearest_neighbours
+from .hashgrid import INDEX_NONE, KMAX, nearest_neighbours
 
 
 @ti.kernel
@@ -26,15 +26,30 @@ def fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64, concave_rate: ti.f64,
                convex_rate: ti.f64,
+               listed: ti.types.ndarray(dtype=ti.i32, ndim=2),
                flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """flags[i]: bit 1 crossed, bit 2 torn, bit 4 sharp; 0 none (or left out)."""
+    """flags[i]: bit 1 crossed, bit 2 torn, bit 4 sharp; 0 none (or left out). ``listed``
+    (N, k or more): each point's neighbours, nearest first, as the normals' search found
+    them; (1, 0): search here."""
     for i in range(point_xyz.shape[0]):
         px = point_xyz[i, 0]
         py = point_xyz[i, 1]
         vx = center_xyz[i, 0]
         vy = center_xyz[i, 1]
-        idx, d2, n = nearest_neighbours(px, py, k, cell_xy, cell_start, cell_point,
-                                        origin_x, origin_y, cell_size, nx, ny)
+        idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+        d2 = ti.Vector([ti.math.inf] * KMAX, dt=ti.f64)
+        n = 0
+        if listed.shape[1] >= k:
+            for m in range(k):
+                j = listed[i, m]
+                idx[m] = j
+                ex = point_xyz[j, 0] - px
+                ey = point_xyz[j, 1] - py
+                d2[m] = ex * ex + ey * ey
+            n = k
+        else:
+            idx, d2, n = nearest_neighbours(px, py, k, cell_xy, cell_start, cell_point,
+                                            origin_x, origin_y, cell_size, nx, ny)
         result = 0
         if not ti.math.isnan(vx):
             for m in range(n):

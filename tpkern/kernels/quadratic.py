@@ -81,7 +81,7 @@ def local_quadratic(qx: ti.f64, qy: ti.f64, k: ti.i32, point_xyz: ti.template(),
         e = point_xyz[j, 2] - z0 - (c[0] + c[1] * u + c[2] * v + c[3] * u * u + c[4] * u * v
                                     + c[5] * v * v)
         rest += e * e
-    return c, scale, z0, ti.sqrt(rest / n), d2[1]
+    return c, scale, z0, ti.sqrt(rest / n), d2[1], idx
 
 
 @ti.kernel
@@ -93,9 +93,9 @@ def quadratic_heights(node_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
                       origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                       nx: ti.i32, ny: ti.i32, node_z: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     for q in range(node_xy.shape[0]):
-        c, _scale, z0, _rms, _twin = local_quadratic(node_xy[q, 0], node_xy[q, 1], k, point_xyz,
-                                              cell_xy, cell_start, cell_point, origin_x,
-                                              origin_y, cell_size, nx, ny)
+        c, _scale, z0, _rms, _twin, _idx = local_quadratic(
+            node_xy[q, 0], node_xy[q, 1], k, point_xyz, cell_xy, cell_start, cell_point,
+            origin_x, origin_y, cell_size, nx, ny)
         node_z[q] = z0 + c[0]
 
 
@@ -110,7 +110,7 @@ def quadratic_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
     (column 5) the distance to its k-th neighbour: nothing farther changed the fit, and, where
     ``jet`` has a 7th column, the fit's RMS residual (a slope kink or a step leaves one)."""
     for q in range(point_xyz.shape[0]):
-        c, scale, _z0, rms, _twin = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+        c, scale, _z0, rms, _twin, _idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
                                                     point_xyz, cell_xy, cell_start, cell_point,
                                                     origin_x, origin_y, cell_size, nx, ny)
         if jet.shape[1] > 6:
@@ -132,16 +132,21 @@ def quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i3
                      nx: ti.i32, ny: ti.i32, slope: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                      residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                     twin: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                     twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)):
     """What the normals need of :func:`quadratic_jets`, each in an array of its own (the
     normals read them whole): slope[0] f_x, slope[1] f_y, the k-th neighbour's distance, the
-    RMS residual and the twin flag; the same arithmetic, so the same values."""
+    RMS residual and the twin flag; the same arithmetic, so the same values. And the first
+    neighbour_index.shape[1] neighbours of each point, nearest first (the folds' search,
+    done once; a (1, 0) array keeps none)."""
     for q in range(point_xyz.shape[0]):
-        c, scale, _z0, rms, second = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+        c, scale, _z0, rms, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
                                                      point_xyz, cell_xy, cell_start,
                                                      cell_point, origin_x, origin_y,
                                                      cell_size, nx, ny)
         twin[q] = 1 if second == 0.0 else 0
+        for m in range(neighbour_index.shape[1]):
+            neighbour_index[q, m] = idx[m]
         residual[q] = rms
         slope[0, q] = c[1] / scale
         slope[1, q] = c[2] / scale

@@ -123,11 +123,14 @@ def _kinds(stats: dict) -> str:
 
 def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, tool,
                index=None, k: int = FOLD_NEIGHBOURS,
-               roughness: Optional[np.ndarray] = None) -> Folds:
+               roughness: Optional[np.ndarray] = None,
+               neighbour_index: Optional[np.ndarray] = None) -> Folds:
     """Crossing and tearing of the tool centers ``centers`` (one per point of ``points``;
     NaN: none), in the Taichi kernel :func:`tpkern.kernels.folds.fold_flags`.
 
-    With ``roughness`` (the normals' quadratic fits' RMS residuals) the points whose fit
+    ``neighbour_index`` (N, k): each point's k nearest, nearest first, as the normals found
+    them (else they are searched again). With ``roughness`` (the normals' quadratic fits'
+    RMS residuals) the points whose fit
     leaves a kink's residual are ``rough`` (:func:`rough_points`): a kink too gentle to fold
     the cloud or turn the normal sharply (a dig's rim), which the interpolation would still
     round off by tens of nm.
@@ -147,7 +150,9 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
                             np.ascontiguousarray(centers, dtype=np.float64),
                             min(k, points.shape[0]), *index.kernel_args(), float(tool.radius),
                             float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
-                            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius, flags)
+                            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius,
+                            np.empty((1, 0), dtype=np.int32) if neighbour_index is None
+                            else neighbour_index, flags)
     folds = Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
     if roughness is not None and len(roughness):
         folds.rough = rough_points(points, roughness, index)

@@ -100,7 +100,8 @@ QUADRATIC_NEIGHBOURS = 9  # a 6-coefficient fit; 9 on a grid is the point and it
 def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
                           index: Optional[CellIndex] = None,
                           reach: Optional[np.ndarray] = None,
-                          residual: Optional[np.ndarray] = None) -> np.ndarray:
+                          residual: Optional[np.ndarray] = None,
+                          neighbour_index: Optional[np.ndarray] = None) -> np.ndarray:
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
@@ -110,7 +111,8 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     center's height as r_T d^2 / 2, this takes the edge of a cubic path from 10.5 nm to
     0.007 nm on z1 b = 3 at 1E6 points. ``reach`` (N,), if given, receives each point's
     k-th neighbour distance (a tiled run checks it against its halo), ``residual`` (N,) each
-    fit's RMS residual (a kink or a step the fit straddles leaves one: the folds' finding).
+    fit's RMS residual (a kink or a step the fit straddles leaves one: the folds' finding),
+    ``neighbour_index`` (N, m), m <= k, each point's m nearest (the folds' neighbours).
     """
     from ..kernels import quadratic
 
@@ -123,7 +125,9 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     slope, twins = np.empty((2, n)), np.empty(n, dtype=np.int32)
     reach = np.empty(n) if reach is None else reach
     residual = np.empty(n) if residual is None else residual
-    quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual, twins)
+    kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
+    quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual, twins,
+                               kept)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
     if twins.any():
         twin = np.flatnonzero(twins)

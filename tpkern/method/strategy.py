@@ -83,9 +83,11 @@ class Method:
     # -- the steps ----------------------------------------------------------------------------
     def surface_normals(self, points: np.ndarray, *, dropped: int = 0, index=None,
                         reach: Optional[np.ndarray] = None, flags: Optional[np.ndarray] = None,
-                        residual: Optional[np.ndarray] = None, progress=None) -> np.ndarray:
+                        residual: Optional[np.ndarray] = None, progress=None,
+                        neighbour_index: Optional[np.ndarray] = None) -> np.ndarray:
         """Unit normals of the surface points (``dropped``: how many NaN rows went);
-        ``residual`` receives the quadratic fits' RMS residuals (quadratic-fit normals only)."""
+        ``residual`` receives the quadratic fits' RMS residuals and ``neighbour_index`` (N,
+        m) each point's m nearest (quadratic-fit normals only)."""
         if self.normals is NormalFit.scan_triangulation:
             if dropped:
                 raise CloudGeometryError("scan-triangulation normals need the scan complete "
@@ -93,7 +95,7 @@ class Method:
             return triangulation_normals(points)
         if self.normals is NormalFit.quadratic_fit:
             return quadratic_fit_normals(points, self.neighbours, index=index, reach=reach,
-                                         residual=residual)
+                                         residual=residual, neighbour_index=neighbour_index)
         return estimate_normals(points, self.neighbours, index=index, reach=reach,
                                 flags=flags, progress=progress)
 

@@ -11,7 +11,7 @@ from ..method import Method, resolve_method
 from ..method.axis_zone import axis_zone_radius, solve_axis_zone
 from ..method.checks import check_cut, corner_notes
 from ..method.envelope import KINDS, FlankFits, envelope_heights, kinked_rows, rows_near
-from ..method.folds import find_folds
+from ..method.folds import FOLD_NEIGHBOURS, find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
 from ..method.neighbours import build_cell_index, check_k, typical_spacing
 from ..method.smoothing import smooth_heights
@@ -85,10 +85,10 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
     timer = StepTimer()
-    points, dropped, normal, findings, index, roughness = _surface(
+    points, dropped, normal, findings, index, fits = _surface(
         method, raw, tool, smooth_radius, check or clearance_angle is not None, clearance_angle,
         timer, progress)
-    centers, center_points, folds = _centers(method, points, normal, tool, timer, index, roughness)
+    centers, center_points, folds = _centers(method, points, normal, tool, timer, index, *fits)
     with timer("spiral"):
         spiral, covered, c, xy = _spiral(spiral, centers, points.shape[0], at)
     envelope = None
@@ -161,8 +161,8 @@ def _spiral(spiral: Spiral, centers, n_points: int, at=None):
 def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, clearance_angle,
              timer: StepTimer, progress):
     """The finite points (smoothed where asked), how many were dropped, their normals, with
-    ``check`` the cut check's findings, the cell index and (quadratic-fit normals in the
-    default mode) each normal's fit residual."""
+    ``check`` the cut check's findings, the cell index and, of quadratic-fit normals, each
+    fit's residual (in the default mode) and each point's nearest (the folds' neighbours)."""
     points, dropped = clean_points(raw)
     check_k(method.neighbours, points.shape[0])
     if smooth_radius:
@@ -170,19 +170,22 @@ def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, cleara
             points = smooth_heights(points, smooth_radius)
     with timer("normals"):
         index = build_cell_index(points)  # one cell index for normals, folds and axis zone
-        roughness = (np.empty(len(points)) if method.solves_axis_zone
-                     and method.normals is NormalFit.quadratic_fit else None)
+        quadratic = method.normals is NormalFit.quadratic_fit
+        roughness = np.empty(len(points)) if method.solves_axis_zone and quadratic else None
+        near = (np.empty((len(points), FOLD_NEIGHBOURS), dtype=np.int32)
+                if quadratic and method.neighbours >= FOLD_NEIGHBOURS else None)
         normal = method.surface_normals(points, dropped=dropped, index=index,
-                                        residual=roughness, progress=progress)
+                                        residual=roughness, progress=progress,
+                                        neighbour_index=near)
     findings = None
     if check:
         with timer("checks"):
             findings = check_cut(points, normal, tool.radius, clearance_angle)
-    return points, dropped, normal, findings, index, roughness
+    return points, dropped, normal, findings, index, (roughness, near)
 
 
 def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index,
-             roughness=None):
+             roughness=None, near=None):
     """The tool centers, the points that have one (a rake angle's hole has none) and where
     the tool-center cloud folds or tears (or the normals' fits leave a kink's residual)."""
     with timer("tool_center"):
@@ -190,7 +193,7 @@ def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index
     with timer("folds"):
         folds = find_folds(points, normal, centers if kept is None
                            else np.where(kept[:, None], centers, np.nan), tool, index=index,
-                           roughness=roughness)
+                           roughness=roughness, neighbour_index=near)
     if kept is not None and not kept.all():
         folds.kept = kept
         return centers[kept], points[kept], folds

@@ -43,7 +43,7 @@ from ..io.chunked import Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
-from ..method.folds import find_folds, rough_points
+from ..method.folds import FOLD_NEIGHBOURS, find_folds, rough_points
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
@@ -134,9 +134,9 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     centers, bits = np.empty((0, 3)), np.empty(0, dtype=np.int8)
     if stats["owned"]:
         with timer("normals"):
-            normals, index, rough = _window_normals(job, tile, window)
+            normals, index, rough, near = _window_normals(job, tile, window)
         with timer("centers"):
-            centers, bits = _owned_centers(job, window, normals, index, rough, stats)
+            centers, bits = _owned_centers(job, window, normals, index, rough, near, stats)
     with timer("write"):
         work = _work_group(job)
         cloud.write_centers(work, tile, window, centers)
@@ -145,7 +145,7 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     return stats
 
 
-def _owned_centers(job: TileJob, window, normals, index, rough, stats: dict):
+def _owned_centers(job: TileJob, window, normals, index, rough, near, stats: dict):
     """The tool centers of a tile's own points (NaN in the rake angle's hole, left out as in
     memory) and their fold flags (bit k: FOLD_BITS[k], :func:`tpkern.method.folds.find_folds`
     over the window: a point's 9 nearest and theirs lie inside the normals' halo); their
@@ -155,7 +155,7 @@ def _owned_centers(job: TileJob, window, normals, index, rough, stats: dict):
         every, kept = job.method.tool_centers(points, normals, job.tool)
         if kept is not None:
             every[~kept] = np.nan
-        folds = find_folds(points, normals, every, job.tool, index=index)
+        folds = find_folds(points, normals, every, job.tool, index=index, neighbour_index=near)
         centers = every[owned]
         real = np.isfinite(centers[:, 0])
         offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
@@ -180,8 +180,10 @@ def _owned_centers(job: TileJob, window, normals, index, rough, stats: dict):
 def _window_normals(job: TileJob, tile: Tile, window):
     """The normals of a window's points, each of the tile's own proven to be the whole
     cloud's (every point's farthest neighbour lies inside the window's open edge), the
-    window's cell index and which points are rough (:func:`tpkern.method.folds.rough_points`;
-    a point's 25 nearest lie inside the same halo on a grid; None but for quadratic fits)."""
+    window's cell index, which points are rough (:func:`tpkern.method.folds.rough_points`;
+    a point's 25 nearest lie inside the same halo on a grid; None but for quadratic fits)
+    and each point's FOLD_NEIGHBOURS nearest (quadratic fits of as many or more; else None:
+    the folds search them)."""
     points, owned, k = window.points, window.owned, job.method.neighbours
     check_k(k, max(points.shape[0], k))
     if points.shape[0] < k:
@@ -195,10 +197,13 @@ def _window_normals(job: TileJob, tile: Tile, window):
     quadratic = (job.method.normals is NormalFit.quadratic_fit
                  and job.method.solves_axis_zone)
     roughness = np.zeros(points.shape[0]) if quadratic else None
+    near = (np.empty((points.shape[0], FOLD_NEIGHBOURS), dtype=np.int32)
+            if job.method.normals is NormalFit.quadratic_fit
+            and job.method.neighbours >= FOLD_NEIGHBOURS else None)
     with KERNEL_LOCK:
         index = build_cell_index(points)
         normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
-                                             residual=roughness)
+                                             residual=roughness, neighbour_index=near)
         rough = rough_points(points, roughness, index) if quadratic else None
     mine = points[owned]
     raise_for_flags(mine, flags[owned])
@@ -213,7 +218,7 @@ def _window_normals(job: TileJob, tile: Tile, window):
             f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
             f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
             f"{job.halo_normals + need + job.spacing:.4f} mm or more")
-    return normals, index, rough
+    return normals, index, rough, near
 
 
 def _tiled_folds(work) -> Optional[dict]:
