@@ -17,6 +17,7 @@ import taichi as ti
 
 from .hashgrid import KMAX
 from .householder import reflect_column
+from .offset import nose_frame
 
 TERMS = 15  # degree 4 in u, v
 WINDOW_SAMPLES = 17
@@ -151,13 +152,7 @@ def fit_and_search(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         out_residual[q] = residual
         px = query_xy[q, 0]
         py = query_xy[q, 1]
-        theta = 0.0
-        if px != 0.0 or py != 0.0:
-            theta = ti.atan2(py, px)
-        ux = ti.cos(theta)
-        uy = ti.sin(theta)
-        ex = -sin_b * uy
-        ey = sin_b * ux
+        ux, uy, ex, ey = nose_frame(px, py, sin_b)
         lo, hi = window_bracket(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,
                                 tool_radius, phi_start[q], half_window[q])
         phi = golden_maximum(coef, z0, cx, cy, scale, px, py, ux, uy, ex, ey, cos_b,

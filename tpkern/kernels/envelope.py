@@ -27,6 +27,7 @@ import math
 import taichi as ti
 
 from .hashgrid import INDEX_NONE, block_reach, cell_coords, nearest_neighbours
+from .offset import nose_frame
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
 GAP_NEIGHBOURS = 16  # smooth points a gap's sample searches for the other flanks
@@ -622,13 +623,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
     for q in range(query_xy.shape[0]):
         px = query_xy[q, 0]
         py = query_xy[q, 1]
-        theta = 0.0
-        if px != 0.0 or py != 0.0:
-            theta = ti.atan2(py, px)
-        ux = ti.cos(theta)
-        uy = ti.sin(theta)
-        ex = -sin_b * uy
-        ey = sin_b * ux
+        ux, uy, ex, ey = nose_frame(px, py, sin_b)
         n_kinked = flanks_under_samples(
             q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sample, cos_t, sin_t, gap,
             smooth_xyz, jet, label, scratch, g_own, cell_xy, cell_start, cell_point, origin_x,
@@ -685,13 +680,7 @@ def kinked_rows(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
     for q in range(query_xy.shape[0]):
         px = query_xy[q, 0]
         py = query_xy[q, 1]
-        theta = 0.0
-        if px != 0.0 or py != 0.0:
-            theta = ti.atan2(py, px)
-        ux = ti.cos(theta)
-        uy = ti.sin(theta)
-        ex = -sin_b * uy
-        ey = sin_b * ux
+        ux, uy, ex, ey = nose_frame(px, py, sin_b)
         kinked = 0
         j = first_sample
         while j <= last_sample and kinked == 0:

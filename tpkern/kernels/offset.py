@@ -25,6 +25,17 @@ def rake_normal(theta: ti.f64, cos_beta: ti.f64, sin_beta: ti.f64):
 
 
 @ti.func
+def nose_frame(px: ti.f64, py: ti.f64, sin_beta: ti.f64):
+    """The nose circle's frame at tool-center XY (px, py): u, the radial unit vector, and
+    the XY part of e2 = (-sin b sin t, sin b cos t, cos b), the rake plane's upward
+    direction (theta = 0 on the axis, as :func:`polar_angle`)."""
+    theta = polar_angle(px, py)
+    ux = ti.cos(theta)
+    uy = ti.sin(theta)
+    return ux, uy, -sin_beta * uy, sin_beta * ux
+
+
+@ti.func
 def polar_angle(x: ti.f64, y: ti.f64) -> ti.f64:
     theta = 0.0  # on the spindle axis: documented choice, C = 0
     if x != 0.0 or y != 0.0:
