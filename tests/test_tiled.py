@@ -535,3 +535,19 @@ def test_an_interrupted_envelope_resumes_and_ends_identical(tmp_path, monkeypatc
         assert np.array_equal(getattr(tiled, name), getattr(whole, name)), name
     scale = calls_scale[0]
     assert pickle.loads(pickle.dumps(scale)) == scale
+
+
+def test_the_order_statistic_counted_in_blocks_is_numpys(rng):
+    """The tiled run's threshold: the k-th smallest of values seen block by block, by radix
+    counting over their bits, equals numpy.partition's (exactly), ties and zeros included;
+    a rule that a whole bucket decides stops early with the same answer."""
+    from tpkern.pipeline.tiled_envelope import order_statistic
+
+    values = np.concatenate([rng.lognormal(-20, 3, 5000), np.zeros(300),
+                             np.full(200, 3.5e-9), rng.uniform(0, 1e-3, 2000)])
+    rng.shuffle(values)
+    blocks = lambda: iter(np.array_split(values, 7))  # noqa: E731
+    for rank in (0, 1, 299, 300, 4321, values.size - 1):
+        exact = np.partition(values, rank)[rank]
+        assert order_statistic(blocks, rank, lambda q: q) == exact
+        assert order_statistic(blocks, rank, lambda q: max(1e-7, 6 * q)) == max(1e-7, 6 * exact)

@@ -170,6 +170,12 @@ class Envelope:
     kinked: np.ndarray
 
 
+def row_reach(tool: Tool, spacing: float) -> float:
+    """How far from a mark (a point that folds, tears or straddles a kink) spiral points
+    take the envelope: the nose's reach in XY, r_T (1 + |sin beta|), and 4 spacings."""
+    return tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4 * spacing
+
+
 def nose_samples(tool: Tool, spacing: float) -> int:
     """Samples over the lower half of the nose: SAMPLES_PER_SPACING per point spacing."""
     wanted = int(np.ceil(np.pi * tool.radius / spacing * SAMPLES_PER_SPACING)) + 1

@@ -10,7 +10,14 @@ from ..errors import CloudGeometryError
 from ..method import Method, resolve_method
 from ..method.axis_zone import axis_zone_radius, solve_axis_zone
 from ..method.checks import check_cut, corner_notes
-from ..method.envelope import KINDS, FlankFits, envelope_heights, kinked_rows, rows_near
+from ..method.envelope import (
+    KINDS,
+    FlankFits,
+    envelope_heights,
+    kinked_rows,
+    row_reach,
+    rows_near,
+)
 from ..method.folds import FOLD_NEIGHBOURS, find_folds
 from ..method.linear import check_r_out, covered_radius, sector_count
 from ..method.neighbours import build_cell_index, check_k, typical_spacing
@@ -249,8 +256,7 @@ class Envelopes:
 
     def __init__(self, points, folds, xy, tool: Tool, index):
         self.fits, self.xy, self.tool = FlankFits.of(points, index), xy, tool
-        spacing = typical_spacing(points)
-        reach = tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4 * spacing
+        reach = row_reach(tool, typical_spacing(points))
         self.rows = rows_near(xy, points[folds.any | ~self.fits.smooth], reach)
         self.folded = folds.any if folds.kept is None else folds.any[folds.kept]
         # the envelope is solved where it is taken: the arcs that see two flanks (told

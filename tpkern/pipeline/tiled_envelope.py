@@ -33,6 +33,7 @@ from ..method.envelope import (
     flank_jets,
     noise_rank,
     noise_threshold,
+    row_reach,
     rows_near,
 )
 from ..method.neighbours import build_cell_index
@@ -43,11 +44,6 @@ TRUST_SPACINGS = 12.0   # a window decides the raster's coverage this far inside
 LABEL_HALO_SPACINGS = 24.0  # the labels pass's halo
 MARGIN_SPACINGS = 16.0  # the envelope's halo beyond twice the rows' reach
 STATE_NEAR, STATE_TAKEN = 1, 2  # a spiral point near a mark; one whose height it gives
-
-
-def row_reach(tool: Tool, spacing: float) -> float:
-    """How far from a mark spiral points take the envelope (as in memory)."""
-    return tool.radius * (1.0 + abs(np.sin(np.radians(tool.rake_angle)))) + 4 * spacing
 
 
 def envelope_halo(tool: Tool, spacing: float) -> float:
