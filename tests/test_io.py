@@ -105,3 +105,25 @@ def test_failed_write_leaves_nothing(tmp_path, cloud, monkeypatch):
     with pytest.raises(OSError):
         write_cloud(cloud, tmp_path / "c.npy")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("decimals", [12, 10, 6, 1])
+def test_fixed_decimal_text_is_pythons_to_the_character(decimals, rng):
+    """The CSV writer's digits (integer arithmetic on whole columns) against Python's
+    "%.<d>f" (correctly rounded, ties to even): random values of every scale, exact ties
+    (dyadic values), negative zero, negatives that round to zero, the largest integer part
+    it takes, and the tables it hands to Python (NaN, inf, too large)."""
+    from tpkern.io.fixed import format_fixed
+
+    def python(table):
+        row = ",".join([f"%.{decimals}f"] * table.shape[1]) + "\n"
+        return (row * table.shape[0]) % tuple(table.ravel().tolist())
+
+    edge = np.array([[0.0, -0.0, 1 / 8192, -1 / 8192, 0.5e-12, 2.5, 1e14 + 0.5,
+                      9.999999999999e14, -1e-13]])
+    tables = [rng.normal(0, 10, (3000, 9)), rng.normal(0, 1e-9, (500, 9)),
+              rng.uniform(-1e6, 1e6, (500, 9)), edge, rng.integers(-10**6, 10**6, (500, 9))
+              / 2.0 ** 13, np.round(rng.normal(0, 5, (500, 4)), decimals),
+              np.array([[np.nan, 1.0, -np.inf]]), np.array([[2e15, 1.0]])]
+    for table in tables:
+        assert format_fixed(table, decimals) == python(table)

@@ -222,11 +222,13 @@ _BLOCK_ROWS = 50_000
 
 
 def write_fixed(f, table: np.ndarray, decimals: int = CSV_DECIMALS) -> None:
-    """Fixed-decimal CSV rows, formatted a block at a time (3x faster than numpy.savetxt)."""
-    row = ",".join([f"%.{decimals}f"] * table.shape[1]) + "\n"
+    """Fixed-decimal CSV rows, a block at a time, each number as ``"%.<d>f"`` writes it
+    (correctly rounded; :func:`tpkern.io.fixed.format_fixed`, 2x faster than Python's
+    formatting and 6x than numpy.savetxt)."""
+    from .fixed import format_fixed
+
     for start in range(0, table.shape[0], _BLOCK_ROWS):
-        block = table[start:start + _BLOCK_ROWS]
-        f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
+        f.write(format_fixed(table[start:start + _BLOCK_ROWS], decimals))
 
 
 def read_toolpath(path, tool_radius: float | None = None,
