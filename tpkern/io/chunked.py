@@ -189,9 +189,13 @@ class ChunkedCloud(ABC):
     def read_points(self, work, name: str, window: Window) -> np.ndarray:
         """The values (n, columns) of a window's points."""
 
-    @abstractmethod
-    def point_blocks(self, work, name: str):
-        """The array's values, block by block (n, columns), the stored points' only."""
+    def finite_values(self, work, name: str):
+        """A float array's finite values, chunk row by chunk row (no point leaves one
+        non-finite but where the store holds no point: its fill, NaN)."""
+        array = work[name]
+        for start in range(0, array.shape[0], array.chunks[0]):
+            rows = np.asarray(array[start:start + array.chunks[0]])
+            yield rows[np.isfinite(rows)]
 
     def create_center_array(self, work) -> None:
         self.create_point_array(work, "center", 3)
@@ -305,13 +309,6 @@ class HeightMapCloud(ChunkedCloud):
         r0, r1, c0, c1, finite = window.slots
         return np.asarray(work[name][r0:r1, c0:c1])[finite]
 
-    def point_blocks(self, work, name: str):
-        array = work[name]
-        for r0 in range(0, self.shape[0], self.chunk[0]):
-            rows = np.asarray(array[r0:r0 + self.chunk[0]])
-            finite = np.isfinite(np.asarray(self.height[r0:r0 + self.chunk[0]]))
-            yield rows[finite]
-
 
 class BinnedCloud(ChunkedCloud):
     """A scattered cloud stored sorted into square XY bins."""
@@ -415,12 +412,6 @@ class BinnedCloud(ChunkedCloud):
         block = (np.concatenate(rows) if rows
                  else np.empty((0, work[name].shape[-1]), dtype=work[name].dtype))
         return block[finite]
-
-    def point_blocks(self, work, name: str):
-        array = work[name]
-        for a in range(0, self.points.shape[0], BIN_ROWS):
-            finite = np.isfinite(np.asarray(self.points[a:a + BIN_ROWS])).all(axis=1)
-            yield np.asarray(array[a:a + BIN_ROWS])[finite]
 
 
 def write_height_map(path, rows: Iterable[np.ndarray], grid: GridInfo, *,

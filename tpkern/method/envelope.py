@@ -47,8 +47,8 @@ class FlankScale:
 
     @classmethod
     def of(cls, points: np.ndarray, residual: np.ndarray, chord: np.ndarray) -> "FlankScale":
-        quiet = float(np.partition(residual, noise_rank(residual.size))[
-            noise_rank(residual.size)])
+        rank = noise_rank(residual.size)
+        quiet = float(np.partition(residual, rank)[rank])
         box = (*points[:, :2].min(axis=0).tolist(), *points[:, :2].max(axis=0).tolist())
         return cls(noise_threshold(quiet), typical_spacing(points), float(chord.max()), box)
 
@@ -63,6 +63,12 @@ class FlankScale:
         cols = int(np.ceil((self.box[2] - x0) / step)) + 1
         rows = int(np.ceil((self.box[3] - y0) / step)) + 1
         return x0, y0, rows, cols
+
+    def cells_of(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The raster row and column of each point (N, 2+)."""
+        x0, y0, _, _ = self.raster_cells()
+        return (np.floor((points[:, 1] - y0) / self.step).astype(np.int64),
+                np.floor((points[:, 0] - x0) / self.step).astype(np.int64))
 
 
 def noise_rank(n: int) -> int:
@@ -118,8 +124,7 @@ class FlankFits:
         i0, i1, j0, j1 = cells or (0, n_rows, 0, n_cols)
         near_map, covered = nearest_raster(kept_index, (x0, y0, scale.step, i0, j0),
                                            (i1 - i0, j1 - j0), GAP_SPACINGS * scale.spacing)
-        i = np.floor((kept[:, 1] - y0) / scale.step).astype(np.int64)
-        j = np.floor((kept[:, 0] - x0) / scale.step).astype(np.int64)
+        i, j = scale.cells_of(kept)
         if labels_of is None:
             from scipy import ndimage
 

@@ -166,15 +166,15 @@ def _owned_centers(job: TileJob, window, normals, index, rough, near, stats: dic
             bits |= getattr(folds, name)[owned].astype(np.int8) << k
     stats["fold_counts"] = np.array([np.count_nonzero(bits & (1 << k))
                                      for k in range(len(FOLD_BITS))])
-    if bits.any():
-        stats["fold_at"] = points[owned][np.flatnonzero(bits)[0], :2]
     mine = points[owned]
+    if bits.any():
+        stats["fold_at"] = mine[np.flatnonzero(bits)[0], :2]
     shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
               + (centers[real, 1] - mine[real, 1]) ** 2)
     stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
     stats["fold"] = folded_reach(mine[real], centers[real])
     stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
-    return centers, bits.astype(np.int8)
+    return centers, bits
 
 
 def _window_normals(job: TileJob, tile: Tile, window):

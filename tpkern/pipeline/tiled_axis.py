@@ -62,9 +62,7 @@ def tiled_axis_zone(cloud, work, spiral, checkpoints: np.ndarray, method, tool,
     """Solve the axis zone and write its rows into the work store; returns its points. With
     ``envelope`` the spiral points near a mark are left to the envelope, which answers for
     those inside the zone (as in memory)."""
-    box = work.whole("box")
-    lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
-    spacing = float(np.sqrt(max(float(np.prod(hi - lo)), 1e-300) / used))
+    spacing = work.cloud_spacing(used)
     near_axis = axis_window(cloud, AXIS_WINDOW_SPACINGS * spacing, np.zeros((1, 2)),
                             AXIS_FIT_POINTS)
     start = axis_zone_from(float(work.whole("fold").max()), axis_slope2(near_axis), spacing,

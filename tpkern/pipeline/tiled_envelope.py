@@ -115,12 +115,10 @@ def flanks_task(job, tile: Tile) -> dict:
 
 def flank_scale(cloud, work, used: int) -> FlankScale:
     """The whole cloud's FlankScale from the flanks pass: as :meth:`FlankScale.of` finds it."""
-    box = work.whole("box")
-    lo, hi = np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
-    spacing = float(np.sqrt(max(float((hi[0] - lo[0]) * (hi[1] - lo[1])), 1e-300) / used))
-    threshold = order_statistic(lambda: cloud.point_blocks(work.group, "flank_residual"),
+    lo, hi = work.cloud_box()
+    threshold = order_statistic(lambda: cloud.finite_values(work.group, "flank_residual"),
                                 noise_rank(used), noise_threshold)
-    return FlankScale(threshold, spacing, float(work.whole("steepest").max()),
+    return FlankScale(threshold, work.cloud_spacing(used), float(work.whole("steepest").max()),
                       (*lo.tolist(), *hi.tolist()))
 
 
@@ -145,11 +143,9 @@ def labels_task(job, scale: FlankScale, tile: Tile) -> dict:
                                 labels_of=lambda i, j: np.zeros(i.shape, dtype=np.int32))
         ti0, ti1, tj0, tj1 = (a - b for a, b in zip(trusted, (cells[0],) * 2 + (cells[2],) * 2))
         parts, count = ndimage.label(fits.covered[ti0:ti1, tj0:tj1])
-        x0, y0, _, _ = scale.raster_cells()
         own = window.owned[fits.points[:, 3].astype(np.int64)]
-        i = np.floor((fits.points[own, 1] - y0) / scale.step).astype(np.int64) - trusted[0]
-        j = np.floor((fits.points[own, 0] - x0) / scale.step).astype(np.int64) - trusted[2]
-        held = np.unique(parts[i, j])
+        i, j = scale.cells_of(fits.points[own])
+        held = np.unique(parts[i - trusted[0], j - trusted[2]])
     group = _work_group(job)
     name = f"flank_parts/{tile.number}"
     group.create_array(name, shape=parts.shape, dtype="int32",
@@ -177,11 +173,12 @@ def join_labels(work, tiles, scale: FlankScale) -> int:
     for t in tiles:
         raster = group[f"flank_parts/{t.number}"]
         parts[t.number] = (raster, raster.attrs["cells"])
+    counts = work.whole("label_count")
     first = {}
     total = 0
     for number in sorted(parts):
         first[number] = total
-        total += int(work.whole("label_count")[number])
+        total += int(counts[number])
     pairs = []
     numbers = sorted(parts)
     for a_pos, a in enumerate(numbers):

@@ -111,11 +111,7 @@ class WorkStore:
         if "path" not in self.group:
             self.group.create_array("path", shape=(total, 4), dtype="float64",
                                     chunks=(chunk, 4), fill_value=np.nan, compressors=None)
-        if "done_heights" not in self.group:
-            self.group.create_array("done_heights", shape=(tiles,), dtype="int8", chunks=(1,),
-                                    fill_value=0)
-            self.group.create_array("non_delaunay", shape=(tiles,), dtype="int64",
-                                    chunks=(1,), fill_value=0)
+        self.start_pass("heights", tiles, {"non_delaunay": ("int64", 0)})
 
     def record_heights(self, number: int, index: np.ndarray, values: np.ndarray,
                        non_delaunay: int, envelope=None) -> None:
@@ -125,8 +121,7 @@ class WorkStore:
             self.write_rows(rows, state, "env_state")
             self.write_rows(rows, env_values, "env_values")
             self.write_rows(rows, kind, "env_kind")
-        self.group["non_delaunay"][number] = non_delaunay
-        self.group["done_heights"][number] = 1
+        self.record_pass("heights", number, {"non_delaunay": non_delaunay})
 
     def write_rows(self, index: np.ndarray, values: np.ndarray, name: str = "path") -> None:
         """Put path rows (``index`` ascending) into a path-long array, chunk by chunk."""
@@ -149,6 +144,17 @@ class WorkStore:
             raise HaloError(f"{self.path}: spiral point {first + missing[0]} was never "
                             "computed; the work store is inconsistent (remove it and rerun)")
         return values
+
+    def cloud_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The (x, y) corners of the box of every point pass 1 saw."""
+        box = self.whole("box")
+        return np.nanmin(box[:, :2], axis=0), np.nanmax(box[:, 2:], axis=0)
+
+    def cloud_spacing(self, used: int) -> float:
+        """The cloud's point spacing as in memory (``typical_spacing``: box area over the
+        ``used`` points)."""
+        lo, hi = self.cloud_box()
+        return float(np.sqrt(max(float((hi[0] - lo[0]) * (hi[1] - lo[1])), 1e-300) / used))
 
     def heights_at(self, rows: np.ndarray) -> np.ndarray:
         return np.asarray(self.group["path"].get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
