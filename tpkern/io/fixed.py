@@ -29,7 +29,7 @@ def format_fixed(table: np.ndarray, decimals: int) -> str:
     if not _fits(table, decimals):
         row = ",".join([f"%.{decimals}f"] * table.shape[1]) + "\n"
         return (row * table.shape[0]) % tuple(table.ravel().tolist())
-    n, m = table.shape
+    m = table.shape[1]
     values = table.ravel()
     negative = np.signbit(values)
     whole, fraction = np.divmod(np.abs(values), 1.0)
