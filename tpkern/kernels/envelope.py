@@ -36,6 +36,8 @@ FLANKS = OTHER_FLANKS + 1
 RAW_NEIGHBOURS = 4   # cloud points that tell a step's side
 MAP_RINGS = 8        # the raster's searches stop this many index cells out
 GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
+FIRST_GOLDEN_STEPS = 10  # the first refinement's: the contact to 1 % of its bracket
+GAP_UNKNOWN = -2     # a raster cell far from every gap: its samples' other flanks not looked up
 KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the contact lies
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
 TERMS = 10           # cubic in dx, dy
@@ -205,6 +207,95 @@ def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0
         covered[i, j] = ti.cast(1 if d2 <= gap * gap else 0, ti.i8)
 
 
+@ti.kernel
+def gap_flank_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0: ti.i32,
+                  label: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                  cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  index_x: ti.f64, index_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+                  near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                  covered: ti.types.ndarray(dtype=ti.i8, ndim=2),
+                  out: ti.types.ndarray(dtype=ti.i32, ndim=3)):
+    """out[i, j, :]: at a raster cell in or next to a kink's gap (it or one of its 8
+    neighbours not ``covered``), the nearest smooth point of each other flank than its own
+    nearest's (another label) among the GAP_NEIGHBOURS nearest its centre, nearest first, and
+    -1 in the slots left; GAP_UNKNOWN in slot 0 at the other cells. A nose sample in a gap
+    takes them instead of searching: the gaps are a few per cent of the raster, and every
+    nose arc over a kink crosses them."""
+    for i, j in near_map:
+        for slot in ti.static(range(OTHER_FLANKS)):
+            out[i, j, slot] = -1
+        near_gap = False
+        for di, dj in ti.static(ti.ndrange((-1, 2), (-1, 2))):
+            if 0 <= i + di < covered.shape[0] and 0 <= j + dj < covered.shape[1]:
+                if covered[i + di, j + dj] == 0:
+                    near_gap = True
+        own = near_map[i, j]
+        if not near_gap or own < 0:
+            out[i, j, 0] = GAP_UNKNOWN
+        else:
+            near, _d2, n = nearest_neighbours(
+                origin_x + (j0 + j + 0.5) * step, origin_y + (i0 + i + 0.5) * step,
+                GAP_NEIGHBOURS, cell_xy, cell_start, cell_point, index_x, index_y, cell_size,
+                nx, ny)
+            filled = 0
+            for m in range(n):
+                t = near[m]
+                new = label[t] != label[own]
+                for slot in range(OTHER_FLANKS):
+                    if slot < filled:
+                        if label[out[i, j, slot]] == label[t]:
+                            new = False
+                if new and filled < OTHER_FLANKS:
+                    out[i, j, filled] = t
+                    filled += 1
+
+
+@ti.func
+def sample_flanks(x, y, gap, smooth_xyz: ti.template(), label: ti.template(),
+                  cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
+                  origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0,
+                  map_j0, near_map: ti.template(), gap_map: ti.template()):
+    """What lies under a nose sample at (x, y): the nearest smooth point of its raster cell
+    (searched where the raster holds none), whether the sample lies in a kink's gap (farther
+    than ``gap`` from that point) and there the other flanks' nearest smooth points (-1:
+    none): the raster cell's (:func:`gap_flank_map`), or searched at the sample where the
+    cell has none."""
+    i = ti.cast(ti.floor((y - map_y) / map_step), ti.i32) - map_i0
+    j = ti.cast(ti.floor((x - map_x) / map_step), ti.i32) - map_j0
+    s = -1
+    if 0 <= i < near_map.shape[0] and 0 <= j < near_map.shape[1]:
+        s = near_map[i, j]
+    mapped = s >= 0
+    if not mapped:
+        s, _d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, origin_x, origin_y,
+                             cell_size, nx, ny, 0)
+    others = ti.Vector([-1] * OTHER_FLANKS, dt=ti.i32)
+    in_gap = 0
+    if (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2 > gap * gap:
+        in_gap = 1
+        if mapped and gap_map[i, j, 0] != GAP_UNKNOWN:
+            for slot in ti.static(range(OTHER_FLANKS)):
+                others[slot] = gap_map[i, j, slot]
+        else:
+            near, _dn, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
+                                              cell_point, origin_x, origin_y, cell_size,
+                                              nx, ny)
+            filled = 0
+            for m in range(n):
+                t = near[m]
+                new = label[t] != label[s]
+                for slot in ti.static(range(OTHER_FLANKS)):
+                    if slot < filled:
+                        if label[others[slot]] == label[t]:
+                            new = False
+                if new and filled < OTHER_FLANKS:
+                    others[filled] = t
+                    filled += 1
+    return s, in_gap, others
+
+
 @ti.func
 def mapped_nearest(x, y, origin_x, origin_y, step, map_i0, map_j0, near_map: ti.template(),
                    cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
@@ -314,12 +405,28 @@ def add_flank(label: ti.template(), scratch: ti.template(), q, j, t):
 def nearest_of_flanks(flanks, ridge, x, y, label: ti.template(), cell_xy: ti.template(),
                       cell_start: ti.template(), cell_point: ti.template(), origin_x, origin_y,
                       cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
-                      near_map: ti.template()):
+                      near_map: ti.template(), gap_map: ti.template()):
     """Each flank's smooth point nearest (x, y): at a ridge among the GAP_NEIGHBOURS nearest
-    (a flank without one keeps its point), else the raster's nearest where it is of the same
-    flank."""
+    (those of its raster cell's centre where :func:`gap_flank_map` kept them; a flank
+    without one keeps its point), else the raster's nearest where it is of the same flank."""
     closer = flanks
-    if ridge != 0:
+    i = ti.cast(ti.floor((y - map_y) / map_step), ti.i32) - map_i0
+    j = ti.cast(ti.floor((x - map_x) / map_step), ti.i32) - map_j0
+    kept = False
+    if 0 <= i < near_map.shape[0] and 0 <= j < near_map.shape[1]:
+        kept = near_map[i, j] >= 0 and gap_map[i, j, 0] != GAP_UNKNOWN
+    if ridge != 0 and kept:
+        for k in ti.static(range(FLANKS)):
+            found = False
+            for slot in ti.static(range(FLANKS)):
+                t = near_map[i, j]
+                if ti.static(slot > 0):
+                    t = gap_map[i, j, slot - 1]
+                if not found and t >= 0:
+                    if label[t] == label[flanks[k]]:
+                        closer[k] = t
+                        found = True
+    elif ridge != 0:
         near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
                                           cell_point, origin_x, origin_y, cell_size, nx, ny)
         for k in ti.static(range(FLANKS)):
@@ -392,34 +499,28 @@ def flanks_under_samples(q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sa
                          scratch: ti.template(), g_own: ti.template(), cell_xy: ti.template(),
                          cell_start: ti.template(), cell_point: ti.template(), origin_x,
                          origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
-                         near_map: ti.template()):
+                         near_map: ti.template(), gap_map: ti.template()):
     """Pass 1 of query q: the nearest smooth point under every sample and its g (scratch,
-    g_own); a sample farther than ``gap`` from it lies in a kink's gap and takes the nearest
-    smooth point of each other flank (another label) too, and then those its neighbouring
-    samples saw: where the flanks meet (a ridge's corner, a valley's bottom) the nearest other
-    flank may lie beyond the search, and a refinement between samples must know every flank
-    it may run onto. Returns how many samples saw more than one flank before that."""
+    g_own); a sample in a kink's gap (:func:`sample_flanks`) takes the nearest smooth point
+    of each other flank (another label) too, and then those its neighbouring samples saw:
+    where the flanks meet (a ridge's corner, a valley's bottom) the nearest other flank may
+    lie beyond the search, and a refinement between samples must know every flank it may
+    run onto. Returns how many samples saw more than one flank before that."""
     n_kinked = 0
     for j in range(first_sample, last_sample + 1):
         x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
         y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
-        s = mapped_nearest(x, y, map_x, map_y, map_step, map_i0, map_j0, near_map, cell_xy,
-                           cell_start, cell_point, origin_x, origin_y, cell_size, nx, ny)
-        d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
+        s, in_gap, others = sample_flanks(x, y, gap, smooth_xyz, label, cell_xy, cell_start,
+                                          cell_point, origin_x, origin_y, cell_size, nx, ny,
+                                          map_x, map_y, map_step, map_i0, map_j0, near_map,
+                                          gap_map)
         scratch[q, j, 0] = s
         g_own[q, j] = jet_height(smooth_xyz, jet, s, x, y) - r * sin_t[j] * ez
-        for slot in ti.static(range(1, OTHER_FLANKS + 1)):
-            scratch[q, j, slot] = -1
-        scratch[q, j, GAP_SLOT] = 0
-        if d2 > gap * gap:
-            scratch[q, j, GAP_SLOT] = 1
-            near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
-                                              cell_point, origin_x, origin_y, cell_size,
-                                              nx, ny)
-            for m in range(n):
-                add_flank(label, scratch, q, j, near[m])
-            if scratch[q, j, 1] >= 0:
-                n_kinked += 1
+        for slot in ti.static(range(OTHER_FLANKS)):
+            scratch[q, j, slot + 1] = others[slot]
+        scratch[q, j, GAP_SLOT] = in_gap
+        if others[0] >= 0:
+            n_kinked += 1
     for j in range(first_sample, last_sample + 1):
         if scratch[q, j, GAP_SLOT] == 1:
             for side in ti.static(range(2)):
@@ -516,9 +617,10 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
             smooth_xyz: ti.template(), jet: ti.template(), label: ti.template(),
             cell_xy: ti.template(), cell_start: ti.template(), cell_point: ti.template(),
             origin_x, origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0,
-            near_map: ti.template()):
-    """A candidate refined: golden-section search in its bracket, then again with each
-    flank's fit from its smooth point nearest the contact; (g, phi, contact's point, kind)."""
+            near_map: ti.template(), gap_map: ti.template()):
+    """A candidate refined: golden-section search in its bracket (FIRST_GOLDEN_STEPS: it only
+    finds the flanks' points nearest the contact), then again with each flank's fit from
+    those points, ``golden_steps``; (g, phi, contact's point, kind)."""
     flanks = ti.Vector([ti.cast(c[2 + k], ti.i32) for k in range(FLANKS)])
     ridge = ti.cast(c[8], ti.i32)
     kind = ti.cast(c[9], ti.i32)
@@ -529,13 +631,15 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
     x = 0.0
     y = 0.0
     for attempt in range(2):
+        steps = FIRST_GOLDEN_STEPS if attempt == 0 else golden_steps
         phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, lo,
-                           hi, golden_steps)
+                           hi, steps)
         x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
         if attempt == 0:
             flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy, cell_start,
                                        cell_point, origin_x, origin_y, cell_size, nx, ny,
-                                       map_x, map_y, map_step, map_i0, map_j0, near_map)
+                                       map_x, map_y, map_step, map_i0, map_j0, near_map,
+                                       gap_map)
             lo = ti.max(phi - 0.5 * dphi, lo)
             hi = ti.min(phi + 0.5 * dphi, hi)
     s = flanks[0]
@@ -603,6 +707,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
                      map_i0: ti.i32, map_j0: ti.i32,
                      near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                     gap_map: ti.types.ndarray(dtype=ti.i32, ndim=3),
                      tool_radius: ti.f64, rake_angle_rad: ti.f64,
                      samples: ti.i32, first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
                      contact_tol: ti.f64,
@@ -627,7 +732,8 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         n_kinked = flanks_under_samples(
             q, px, py, ux, uy, ex, ey, ez, r, first_sample, last_sample, cos_t, sin_t, gap,
             smooth_xyz, jet, label, scratch, g_own, cell_xy, cell_start, cell_point, origin_x,
-            origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0, near_map)
+            origin_y, cell_size, nx, ny, map_x, map_y, map_step, map_i0, map_j0, near_map,
+            gap_map)
         first, second = sample_candidates(
             q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last_sample, gap, smooth_xyz,
             jet, label, scratch, g_own, raw_xyz, raw_cell_xy, raw_cell_start, raw_cell_point,
@@ -643,7 +749,7 @@ def envelope_heights(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                                           contact_tol, smooth_xyz, jet, label, cell_xy,
                                           cell_start, cell_point, origin_x, origin_y,
                                           cell_size, nx, ny, map_x, map_y, map_step,
-                                          map_i0, map_j0, near_map)
+                                          map_i0, map_j0, near_map, gap_map)
                 result = ti.Vector([g, phi, s, kind])
                 if g > best[0]:
                     other = best
@@ -666,6 +772,7 @@ def kinked_rows(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 nx: ti.i32, ny: ti.i32, map_x: ti.f64, map_y: ti.f64, map_step: ti.f64,
                 map_i0: ti.i32, map_j0: ti.i32,
                 near_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                gap_map: ti.types.ndarray(dtype=ti.i32, ndim=3),
                 tool_radius: ti.f64, rake_angle_rad: ti.f64,
                 first_sample: ti.i32, last_sample: ti.i32, gap: ti.f64,
                 cos_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -686,16 +793,11 @@ def kinked_rows(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
         while j <= last_sample and kinked == 0:
             x = px + r * (cos_t[j] * ux + sin_t[j] * ex)
             y = py + r * (cos_t[j] * uy + sin_t[j] * ey)
-            s = mapped_nearest(x, y, map_x, map_y, map_step, map_i0, map_j0, near_map,
-                               cell_xy, cell_start, cell_point, origin_x, origin_y, cell_size,
-                               nx, ny)
-            d2 = (smooth_xyz[s, 0] - x) ** 2 + (smooth_xyz[s, 1] - y) ** 2
-            if d2 > gap * gap:
-                near, _d2, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
-                                                  cell_point, origin_x, origin_y, cell_size,
-                                                  nx, ny)
-                for m in range(n):
-                    if label[near[m]] != label[s]:
-                        kinked = 1
+            _s, _in_gap, others = sample_flanks(x, y, gap, smooth_xyz, label, cell_xy,
+                                                cell_start, cell_point, origin_x, origin_y,
+                                                cell_size, nx, ny, map_x, map_y, map_step,
+                                                map_i0, map_j0, near_map, gap_map)
+            if others[0] >= 0:
+                kinked = 1
             j += 1
         out_kinked[q] = kinked

@@ -101,6 +101,8 @@ class FlankFits:
     steepest: float      # the steepest chord between neighbouring points of the cloud
     cloud: CellIndex     # the whole cloud's index (its points tell a step's side)
     covered: np.ndarray  # (rows, cols) int8: the raster's cells within a gap of a smooth point
+    gap_map: np.ndarray  # (rows, cols, 3) int32: near a gap the other flanks' nearest smooth
+                         # points of each raster cell (see gap_flanks)
 
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None,
@@ -133,7 +135,8 @@ class FlankFits:
         else:
             labels = labels_of(i, j).astype(np.int32)
         return cls(kept, jets, kept_index, scale.threshold, scale.spacing, labels, smooth,
-                   near_map, scale.steepest, index, covered)
+                   near_map, scale.steepest, index, covered,
+                   gap_flanks(kept_index, near_map, covered, labels))
 
 
 def flank_jets(points: np.ndarray, index: CellIndex):
@@ -159,6 +162,19 @@ def nearest_raster(index: CellIndex, raster: tuple, shape: tuple, gap: float):
     envelope_kernels.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
                                  float(gap), *index.kernel_args(), near, covered)
     return (float(x0), float(y0), float(step), int(i0), int(j0), near), covered
+
+
+def gap_flanks(index: CellIndex, near_map: tuple, covered: np.ndarray,
+               labels: np.ndarray) -> np.ndarray:
+    """For every raster cell in or next to a kink's gap the nearest smooth point of each
+    other flank, searched once from its centre
+    (:func:`tpkern.kernels.envelope.gap_flank_map`): the samples look them up."""
+    x0, y0, step, i0, j0, near = near_map
+    out = np.empty((*near.shape, envelope_kernels.OTHER_FLANKS), dtype=np.int32)
+    if near.size:
+        envelope_kernels.gap_flank_map(x0, y0, step, i0, j0, labels, *index.kernel_args(),
+                                       near, covered, out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -221,7 +237,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         envelope_kernels.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             fits.cloud.points, *fits.cloud.kernel_args(),
-            *fits.index.kernel_args(), *fits.near_map, float(tool.radius),
+            *fits.index.kernel_args(), *fits.near_map, fits.gap_map, float(tool.radius),
             float(np.radians(tool.rake_angle)), samples,
             *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing, tol,
             GOLDEN_STEPS, cos_t, sin_t, scratch, g_own, z, contact, kind, second, kinked)
@@ -242,7 +258,7 @@ def kinked_rows(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     if query_xy.shape[0]:
         envelope_kernels.kinked_rows(
             query_xy, fits.points, fits.labels, *fits.index.kernel_args(), *fits.near_map,
-            float(tool.radius), float(np.radians(tool.rake_angle)),
+            fits.gap_map, float(tool.radius), float(np.radians(tool.rake_angle)),
             *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing,
             np.cos(phi), np.sin(phi), out)
     return out > 0

@@ -456,12 +456,12 @@ class _EnvelopeTwin:
     the same samples, flanks, kink rules and refinements, written out in NumPy (neighbour
     searches by brute force, ties by index)."""
 
-    def __init__(self, fits, tool, samples, first, last, gap, tol, steps, gap_neighbours=16,
-                 raw_neighbours=4, other_flanks=3):
+    def __init__(self, fits, tool, samples, first, last, gap, tol, steps, first_steps=10,
+                 gap_neighbours=16, raw_neighbours=4, other_flanks=3):
         self.f, self.r = fits, tool.radius
         self.beta = np.radians(tool.rake_angle)
         self.samples, self.first, self.last = samples, first, last
-        self.gap, self.tol, self.steps = gap, tol, steps
+        self.gap, self.tol, self.steps, self.first_steps = gap, tol, steps, first_steps
         self.k_gap, self.k_raw, self.others = gap_neighbours, raw_neighbours, other_flanks
         self.dphi = np.pi / (samples - 1)
 
@@ -482,6 +482,25 @@ class _EnvelopeTwin:
             return int(near[i, j])
         return int(self.nearest(self.f.points, x, y, 1)[0])
 
+    def cell_flanks(self, x, y):
+        """The flanks kept for the raster cell of (x, y) where it lies in or next to a gap
+        (it or one of its 8 neighbours not covered): the cell's nearest smooth point and,
+        for each other flank, its nearest among the k_gap nearest the cell's centre; None
+        where the cell keeps none."""
+        x0, y0, step, i0, j0, near = self.f.near_map
+        i = int(np.floor((y - y0) / step)) - i0
+        j = int(np.floor((x - x0) / step)) - j0
+        if not (0 <= i < near.shape[0] and 0 <= j < near.shape[1]) or near[i, j] < 0:
+            return None
+        block = self.f.covered[max(i - 1, 0):i + 2, max(j - 1, 0):j + 2]
+        if block.all():
+            return None
+        centre = (x0 + (j0 + j + 0.5) * step, y0 + (i0 + i + 0.5) * step)
+        flanks = [int(near[i, j])]
+        for t in self.nearest(self.f.points, *centre, self.k_gap):
+            self.add(flanks, int(t))
+        return flanks
+
     def frame(self, p):
         t = np.arctan2(p[1], p[0]) if (p[0] != 0.0 or p[1] != 0.0) else 0.0
         u = np.array([np.cos(t), np.sin(t)])
@@ -492,11 +511,11 @@ class _EnvelopeTwin:
         heights = [self.fit(s, x, y) for s in (flanks if ridge else flanks[:1])]
         return min(heights) - self.r * np.sin(phi) * np.cos(self.beta)
 
-    def golden(self, p, u, e, flanks, ridge, lo, hi):
+    def golden(self, p, u, e, flanks, ridge, lo, hi, steps):
         ratio = (np.sqrt(5.0) - 1.0) / 2.0
         a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
         ga, gb = self.g(p, u, e, flanks, ridge, a), self.g(p, u, e, flanks, ridge, b)
-        for _ in range(self.steps):
+        for _ in range(steps):
             if ga > gb:
                 hi, b, gb = b, a, ga
                 a = hi - ratio * (hi - lo)
@@ -533,8 +552,12 @@ class _EnvelopeTwin:
             flanks[j] = [s]
             in_gap[j] = np.hypot(*(pts[s, :2] - arc[j])) > self.gap
             if in_gap[j]:
-                for t in self.nearest(pts, *arc[j], self.k_gap):
-                    self.add(flanks[j], int(t))
+                kept = self.cell_flanks(*arc[j])
+                if kept is not None:
+                    flanks[j] = kept
+                else:
+                    for t in self.nearest(pts, *arc[j], self.k_gap):
+                        self.add(flanks[j], int(t))
         kinked = sum(len(flanks[j]) > 1 for j in span)
         for j in span:
             if in_gap[j]:
@@ -569,7 +592,8 @@ class _EnvelopeTwin:
                 continue
             _, phi, fl, lo, hi, ridge, kind = c
             for attempt in range(2):
-                phi, g = self.golden(p, u, e, fl, ridge, lo, hi)
+                phi, g = self.golden(p, u, e, fl, ridge, lo, hi,
+                                     self.first_steps if attempt == 0 else self.steps)
                 x, y = p + r * (np.cos(phi) * u + np.sin(phi) * e)
                 if attempt == 0:
                     fl = self.closer(fl, ridge, x, y)
@@ -611,7 +635,9 @@ class _EnvelopeTwin:
     def closer(self, flanks, ridge, x, y):
         label = self.f.labels
         if ridge:
-            near = self.nearest(self.f.points, x, y, self.k_gap)
+            near = self.cell_flanks(x, y)
+            if near is None:
+                near = self.nearest(self.f.points, x, y, self.k_gap)
             return [next((int(m) for m in near if label[m] == label[s]), s) for s in flanks]
         s = self.mapped(x, y)
         return [s] if label[s] == label[flanks[0]] else flanks
@@ -620,13 +646,14 @@ class _EnvelopeTwin:
 def envelope_heights_numpy(fits, query_xy: np.ndarray, tool: Tool):
     """Twin of :func:`tpkern.method.envelope.envelope_heights` (see :class:`_EnvelopeTwin`):
     heights, contacts (M, 3), kinds, second contacts (M, 3) and kinked-sample counts."""
+    from ..kernels import envelope as envelope_kernels
     from ..method import envelope as env
 
     samples = env.nose_samples(tool, fits.spacing)
     twin = _EnvelopeTwin(fits, tool, samples, *env.sample_range(samples, fits.steepest, tool),
                          env.GAP_SPACINGS * fits.spacing, max(env.CONTACT_TOL_MM,
                                                               fits.threshold),
-                         env.GOLDEN_STEPS)
+                         env.GOLDEN_STEPS, envelope_kernels.FIRST_GOLDEN_STEPS)
     rows = [twin(np.asarray(p, float)) for p in query_xy]
     return (np.array([row[0] for row in rows]), np.array([row[1] for row in rows]),
             np.array([row[2] for row in rows]), np.array([row[3] for row in rows]),
