@@ -193,16 +193,28 @@ def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0
                 cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 index_x: ti.f64, index_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+                filled: ti.types.ndarray(dtype=ti.i32, ndim=2),
                 out: ti.types.ndarray(dtype=ti.i32, ndim=2),
                 covered: ti.types.ndarray(dtype=ti.i8, ndim=2)):
     """out[i, j]: the smooth point nearest the centre of raster cell (i0 + i, j0 + j) (rows
     in y; a tile's part of the cloud's raster starts at (i0, j0)); -1 where none lies within
     MAP_RINGS cells of the index (the sample then searches). covered[i, j]: 1 where that
-    point lies within ``gap`` of the centre."""
+    point lies within ``gap`` of the centre. ``filled`` (ny + 1, nx + 1): the index cells'
+    summed-area table of points, which tells an empty block (off the cloud) at once."""
     for i, j in out:
-        s, d2 = nearest_one(origin_x + (j0 + j + 0.5) * step, origin_y + (i0 + i + 0.5) * step,
-                            cell_xy, cell_start, cell_point, index_x, index_y, cell_size,
-                            nx, ny, MAP_RINGS)
+        x = origin_x + (j0 + j + 0.5) * step
+        y = origin_y + (i0 + i + 0.5) * step
+        hx, hy = cell_coords(x, y, index_x, index_y, cell_size, nx, ny)
+        lo_x = ti.max(hx - MAP_RINGS, 0)
+        hi_x = ti.min(hx + MAP_RINGS, nx - 1) + 1
+        lo_y = ti.max(hy - MAP_RINGS, 0)
+        hi_y = ti.min(hy + MAP_RINGS, ny - 1) + 1
+        s = INDEX_NONE
+        d2 = ti.math.inf
+        if (filled[hi_y, hi_x] - filled[lo_y, hi_x] - filled[hi_y, lo_x]
+                + filled[lo_y, lo_x]) > 0:
+            s, d2 = nearest_one(x, y, cell_xy, cell_start, cell_point, index_x, index_y,
+                                cell_size, nx, ny, MAP_RINGS)
         out[i, j] = -1 if s == INDEX_NONE else s
         covered[i, j] = ti.cast(1 if d2 <= gap * gap else 0, ti.i8)
 

@@ -159,8 +159,13 @@ def nearest_raster(index: CellIndex, raster: tuple, shape: tuple, gap: float):
     x0, y0, step, i0, j0 = raster
     near = np.empty(shape, dtype=np.int32)
     covered = np.empty(shape, dtype=np.int8)
+    # the index cells' summed-area table of points: a raster cell off the cloud (a disc's
+    # corners) knows at once that its search would find nothing
+    filled = np.zeros((index.ny + 1, index.nx + 1), dtype=np.int32)
+    counts = np.diff(index.cell_start).reshape(index.ny, index.nx)
+    np.cumsum(np.cumsum(counts, axis=0), axis=1, out=filled[1:, 1:])
     envelope_kernels.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
-                                 float(gap), *index.kernel_args(), near, covered)
+                                 float(gap), *index.kernel_args(), filled, near, covered)
     return (float(x0), float(y0), float(step), int(i0), int(j0), near), covered
 
 
