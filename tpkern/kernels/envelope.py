@@ -12,13 +12,15 @@ cos b)); its height is the largest g(phi) = f(p + r cos(phi) u + r sin(phi) e2_x
 [first_sample, last_sample]. Pass 1 (:func:`flanks_under_samples`): the surface under a
 sample is the fit of the nearest smooth point (a raster looks it up); a sample farther than
 ``gap`` from it lies in a kink's gap and also takes the nearest smooth point of each other
-flank (another label; up to four flanks, its neighbouring samples' included). Candidates
+flank (another label; up to four flanks, its neighbouring samples' included), which its
+raster cell keeps (:func:`gap_flank_map`, searched once per cell near a gap). Candidates
 (:func:`sample_candidates`): one flank, its fit; a ridge (every pair of flanks one), the
 lowest fit, so its corner is exact; a valley, each fit (the highest is the surface); a step,
 the flank the cloud's own nearest points lie on, or every fit where they are split (the tool
 stays above both levels: material may stay within a spacing of the wall, it never gouges).
 The best candidate and the best on another flank are refined by golden-section search, then
-again on each flank's fit nearest the contact (:func:`refined`); two within ``contact_tol``
+again on each flank's fit nearest the contact, made exact at a ridge's corner by the
+Illinois method (:func:`refined`, :func:`polished`); two within ``contact_tol``
 on two flanks are a bridging position (:func:`write_result`). NumPy twin:
 :func:`tpkern.testing.reference.envelope_heights_numpy`.
 """
@@ -37,6 +39,7 @@ RAW_NEIGHBOURS = 4   # cloud points that tell a step's side
 MAP_RINGS = 8        # the raster's searches stop this many index cells out
 GAP_SLOT = OTHER_FLANKS + 1  # scratch: nearest smooth point, other flanks, in a gap (1) or not
 FIRST_GOLDEN_STEPS = 10  # the first refinement's: the contact to 1 % of its bracket
+CROSSING_STEPS = 4   # Illinois steps to a ridge's corner, from a bracket of ~1e-5 mm
 GAP_UNKNOWN = -2     # a raster cell far from every gap: its samples' other flanks not looked up
 KIND_SMOOTH, KIND_CORNER, KIND_STEP, KIND_BRIDGE = 0, 1, 2, 3   # where the contact lies
 KINK_VALLEY, KINK_RIDGE, KINK_STEP = 0, 1, 2
@@ -359,7 +362,7 @@ def nose_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py
 @ti.func
 def golden_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py, ux, uy,
               ex, ey, ez, r, lo, hi, steps):
-    """The maximum of g in [lo, hi] by golden-section search: (phi, g)."""
+    """The maximum of g in [lo, hi] by golden-section search: (phi, g) and the bracket left."""
     ratio = (ti.sqrt(5.0) - 1.0) / 2.0
     a = hi - ratio * (hi - lo)
     bb = lo + ratio * (hi - lo)
@@ -379,7 +382,83 @@ def golden_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, 
             bb = lo + ratio * (hi - lo)
             gb = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, bb)
     phi = 0.5 * (lo + hi)
-    return phi, nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, phi)
+    return (phi, nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, phi),
+            lo, hi)
+
+
+@ti.func
+def lowest_fit(smooth_xyz: ti.template(), jet: ti.template(), flanks, x, y):
+    """The smooth point among ``flanks`` whose fit lies lowest at (x, y), and its height."""
+    s = flanks[0]
+    low = jet_height(smooth_xyz, jet, flanks[0], x, y)
+    for k in ti.static(range(1, FLANKS)):
+        z = jet_height(smooth_xyz, jet, flanks[k], x, y)
+        if z < low:
+            low = z
+            s = flanks[k]
+    return s, low
+
+
+@ti.func
+def polished(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py, ux, uy,
+             ex, ey, ez, r, phi, g, lo, hi, left, right):
+    """The golden-section result (phi, g) made exact where the search converges only
+    linearly: at a ridge's corner, where the lowest fit at the bracket's ends [left, right]
+    differs, the two fits' crossing by the Illinois method; at an end of the searched
+    interval [lo, hi] that the bracket still touches, that end. Either only replaces (phi, g)
+    where g rises (every candidate lies on the nose: none can gouge). Loops, not unrolled:
+    each fit is written out once (the kernel's compile time grows with its length)."""
+    ends = ti.Vector([left, right])
+    lowest = ti.Vector([flanks[0], flanks[0]])
+    for e in range(2):
+        x, y = nose_xy(px, py, ux, uy, ex, ey, r, ends[e])
+        lowest[e], _z = lowest_fit(smooth_xyz, jet, flanks, x, y)
+    tries = ti.Vector([ti.math.nan, lo, hi])  # the corner, then the ends it touches
+    if left != lo:
+        tries[1] = ti.math.nan
+    if right != hi:
+        tries[2] = ti.math.nan
+    if ridge != 0 and lowest[0] != lowest[1]:
+        a = lowest[0]
+        b = lowest[1]
+        da = 0.0
+        db = 0.0
+        t = left
+        side = 0
+        for step in range(CROSSING_STEPS + 2):  # d = fit a - fit b at left, right, then steps
+            if step == 1:
+                t = right
+            elif step > 1:
+                t = 0.5 * (left + right)
+                if db != da:
+                    t = (left * db - right * da) / (db - da)
+            x, y = nose_xy(px, py, ux, uy, ex, ey, r, t)
+            d = jet_height(smooth_xyz, jet, a, x, y) - jet_height(smooth_xyz, jet, b, x, y)
+            if step == 0:
+                da = d
+            elif step == 1:
+                db = d
+            elif d * db > 0.0:
+                right = t
+                db = d
+                if side == 1:
+                    da *= 0.5
+                side = 1
+            else:
+                left = t
+                da = d
+                if side == -1:
+                    db *= 0.5
+                side = -1
+        tries[0] = t
+    for k in range(3):
+        if not ti.math.isnan(tries[k]):
+            gk = nose_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r,
+                         tries[k])
+            if gk > g:
+                phi = tries[k]
+                g = gk
+    return phi, g
 
 
 @ti.func
@@ -644,8 +723,11 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
     y = 0.0
     for attempt in range(2):
         steps = FIRST_GOLDEN_STEPS if attempt == 0 else golden_steps
-        phi, g = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r, lo,
-                           hi, steps)
+        phi, g, left, right = golden_on(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey,
+                                        ez, r, lo, hi, steps)
+        if attempt == 1:
+            phi, g = polished(smooth_xyz, jet, flanks, ridge, px, py, ux, uy, ex, ey, ez, r,
+                              phi, g, lo, hi, left, right)
         x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
         if attempt == 0:
             flanks = nearest_of_flanks(flanks, ridge, x, y, label, cell_xy, cell_start,
@@ -791,9 +873,10 @@ def kinked_rows(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 sin_t: ti.types.ndarray(dtype=ti.f64, ndim=1),
                 out_kinked: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """1 where the nose arc of query q sees more than one flank, as pass 1 of
-    :func:`envelope_heights` counts it (a sample in a kink's gap whose GAP_NEIGHBOURS nearest
-    smooth points hold another flank than its own nearest's), without the fits' heights and
-    stopping at the first such sample: the rows that need no envelope are told cheaply."""
+    :func:`envelope_heights` counts it (a sample in a kink's gap whose raster cell, or its
+    own search, holds another flank than its nearest smooth point's: :func:`sample_flanks`),
+    without the fits' heights and stopping at the first such sample: the rows that need no
+    envelope are told cheaply."""
     r = tool_radius
     sin_b = ti.sin(rake_angle_rad)
     for q in range(query_xy.shape[0]):

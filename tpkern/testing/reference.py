@@ -525,7 +525,36 @@ class _EnvelopeTwin:
                 b = lo + ratio * (hi - lo)
                 gb = self.g(p, u, e, flanks, ridge, b)
         phi = 0.5 * (lo + hi)
-        return phi, self.g(p, u, e, flanks, ridge, phi)
+        return phi, self.g(p, u, e, flanks, ridge, phi), lo, hi
+
+    def lowest(self, flanks, x, y):
+        heights = [self.fit(s, x, y) for s in flanks]
+        return flanks[int(np.argmin(heights))]
+
+    def polish(self, p, u, e, flanks, ridge, phi, g, lo, hi, left, right, steps=4):
+        """The kernel's ``polished``: a ridge's corner by the Illinois method, an end."""
+        at = lambda t: p + self.r * (np.cos(t) * u + np.sin(t) * e)  # noqa: E731
+        tries = [t for t, touches in ((lo, left == lo), (hi, right == hi)) if touches]
+        if ridge:
+            a, b = self.lowest(flanks, *at(left)), self.lowest(flanks, *at(right))
+            if a != b:
+                d = lambda t: self.fit(a, *at(t)) - self.fit(b, *at(t))  # noqa: E731
+                da, db, t, side = d(left), d(right), 0.5 * (left + right), 0
+                for _ in range(steps):
+                    t = (left * db - right * da) / (db - da) if db != da else 0.5 * (left + right)
+                    dt = d(t)
+                    if dt * db > 0:
+                        right, db = t, dt
+                        da, side = (da * 0.5 if side == 1 else da), 1
+                    else:
+                        left, da = t, dt
+                        db, side = (db * 0.5 if side == -1 else db), -1
+                tries.insert(0, t)
+        for t in tries:
+            gt = self.g(p, u, e, flanks, ridge, t)
+            if gt > g:
+                phi, g = t, gt
+        return phi, g
 
     def kink(self, a, b):
         pa, pb = self.f.points[a], self.f.points[b]
@@ -592,8 +621,10 @@ class _EnvelopeTwin:
                 continue
             _, phi, fl, lo, hi, ridge, kind = c
             for attempt in range(2):
-                phi, g = self.golden(p, u, e, fl, ridge, lo, hi,
-                                     self.first_steps if attempt == 0 else self.steps)
+                phi, g, left, right = self.golden(p, u, e, fl, ridge, lo, hi, self.first_steps
+                                                  if attempt == 0 else self.steps)
+                if attempt == 1:
+                    phi, g = self.polish(p, u, e, fl, ridge, phi, g, lo, hi, left, right)
                 x, y = p + r * (np.cos(phi) * u + np.sin(phi) * e)
                 if attempt == 0:
                     fl = self.closer(fl, ridge, x, y)
