@@ -354,7 +354,7 @@ def nose_on(smooth_xyz: ti.template(), jet: ti.template(), flanks, ridge, px, py
     x, y = nose_xy(px, py, ux, uy, ex, ey, r, phi)
     z = jet_height(smooth_xyz, jet, flanks[0], x, y)
     if ridge != 0:
-        for k in ti.static(range(1, FLANKS)):
+        for k in range(1, FLANKS):
             z = ti.min(z, jet_height(smooth_xyz, jet, flanks[k], x, y))
     return z - r * ti.sin(phi) * ez
 
@@ -391,7 +391,7 @@ def lowest_fit(smooth_xyz: ti.template(), jet: ti.template(), flanks, x, y):
     """The smooth point among ``flanks`` whose fit lies lowest at (x, y), and its height."""
     s = flanks[0]
     low = jet_height(smooth_xyz, jet, flanks[0], x, y)
-    for k in ti.static(range(1, FLANKS)):
+    for k in range(1, FLANKS):
         z = jet_height(smooth_xyz, jet, flanks[k], x, y)
         if z < low:
             low = z
@@ -547,7 +547,7 @@ def side_of(smooth_xyz: ti.template(), jet: ti.template(), flanks, count, x, y,
         w = near[m]
         best = 0
         best_e = ti.math.inf
-        for k in ti.static(range(FLANKS)):
+        for k in range(FLANKS):
             if k < count:
                 e = ti.abs(raw_xyz[w, 2] - jet_height(smooth_xyz, jet, flanks[k],
                                                       raw_xyz[w, 0], raw_xyz[w, 1]))
@@ -631,8 +631,8 @@ def kink_of(smooth_xyz: ti.template(), jet: ti.template(), flanks, count):
     highest fit keeps the tool above every flank)."""
     ridges = 0
     pairs = 0
-    for k in ti.static(range(FLANKS)):
-        for m in ti.static(range(k + 1, FLANKS)):
+    for k in range(FLANKS):
+        for m in range(k + 1, FLANKS):
             if k < count and m < count:
                 pairs += 1
                 kink = kink_kind(smooth_xyz, jet, flanks[k], flanks[m])
@@ -694,7 +694,7 @@ def sample_candidates(q, px, py, ux, uy, ex, ey, ez, r, dphi, first_sample, last
                 only = side_of(smooth_xyz, jet, flanks, count, x, y, raw_xyz, raw_cell_xy,
                                raw_cell_start, raw_cell_point, raw_x, raw_y, raw_size, raw_nx,
                                raw_ny)
-            for k in ti.static(range(FLANKS)):
+            for k in range(FLANKS):
                 if k < count and (only < 0 or only == k):
                     one = ti.Vector([flanks[k]] * FLANKS)
                     g = nose_on(smooth_xyz, jet, one, 0, px, py, ux, uy, ex, ey, ez, r, phi)
@@ -742,7 +742,7 @@ def refined(c, px, py, ux, uy, ex, ey, ez, r, dphi, golden_steps, contact_tol,
         # lies on one flank
         low = ti.math.inf
         second_low = ti.math.inf
-        for k in ti.static(range(FLANKS)):
+        for k in range(FLANKS):
             z = jet_height(smooth_xyz, jet, flanks[k], x, y)
             if z < low:
                 if flanks[k] != s or low == ti.math.inf:
