@@ -49,7 +49,8 @@ class FlankScale:
     def of(cls, points: np.ndarray, residual: np.ndarray, chord: np.ndarray) -> "FlankScale":
         rank = noise_rank(residual.size)
         quiet = float(np.partition(residual, rank)[rank])
-        box = (*points[:, :2].min(axis=0).tolist(), *points[:, :2].max(axis=0).tolist())
+        x, y = points[:, 0], points[:, 1]  # column by column: a strided (N, 2) is slower
+        box = (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
         return cls(noise_threshold(quiet), typical_spacing(points), float(chord.max()), box)
 
     @property
