@@ -222,6 +222,25 @@ def nearest_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0
         covered[i, j] = ti.cast(1 if d2 <= gap * gap else 0, ti.i8)
 
 
+@ti.func
+def other_flanks(near, n, own, label: ti.template()):
+    """The first smooth point of each flank other than ``own``'s (another label) among
+    near[:n], nearest first, up to OTHER_FLANKS; -1 in the slots left."""
+    others = ti.Vector([-1] * OTHER_FLANKS, dt=ti.i32)
+    filled = 0
+    for m in range(n):
+        t = near[m]
+        new = label[t] != label[own]
+        for slot in range(OTHER_FLANKS):
+            if slot < filled:
+                if label[others[slot]] == label[t]:
+                    new = False
+        if new and filled < OTHER_FLANKS:
+            others[filled] = t
+            filled += 1
+    return others
+
+
 @ti.kernel
 def gap_flank_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, j0: ti.i32,
                   label: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -254,17 +273,9 @@ def gap_flank_map(origin_x: ti.f64, origin_y: ti.f64, step: ti.f64, i0: ti.i32, 
                 origin_x + (j0 + j + 0.5) * step, origin_y + (i0 + i + 0.5) * step,
                 GAP_NEIGHBOURS, cell_xy, cell_start, cell_point, index_x, index_y, cell_size,
                 nx, ny)
-            filled = 0
-            for m in range(n):
-                t = near[m]
-                new = label[t] != label[own]
-                for slot in range(OTHER_FLANKS):
-                    if slot < filled:
-                        if label[out[i, j, slot]] == label[t]:
-                            new = False
-                if new and filled < OTHER_FLANKS:
-                    out[i, j, filled] = t
-                    filled += 1
+            others = other_flanks(near, n, own, label)
+            for slot in ti.static(range(OTHER_FLANKS)):
+                out[i, j, slot] = others[slot]
 
 
 @ti.func
@@ -297,17 +308,7 @@ def sample_flanks(x, y, gap, smooth_xyz: ti.template(), label: ti.template(),
             near, _dn, n = nearest_neighbours(x, y, GAP_NEIGHBOURS, cell_xy, cell_start,
                                               cell_point, origin_x, origin_y, cell_size,
                                               nx, ny)
-            filled = 0
-            for m in range(n):
-                t = near[m]
-                new = label[t] != label[s]
-                for slot in ti.static(range(OTHER_FLANKS)):
-                    if slot < filled:
-                        if label[others[slot]] == label[t]:
-                            new = False
-                if new and filled < OTHER_FLANKS:
-                    others[filled] = t
-                    filled += 1
+            others = other_flanks(near, n, s, label)
     return s, in_gap, others
 
 
