@@ -216,17 +216,18 @@ CASES = {
 }
 
 
-def envelope_errors(surface, rake, radius=1.6, r_out=1.1, every=3):
-    """The default path at the seed's 1E6 spacing against the analytic envelope: errors (nm),
-    which of them lie farther than 3 spacings from a kink, and the path."""
-    xy, _ = cartesian_disc(radius, spacing=H)
+def envelope_errors(surface, rake, radius=1.6, r_out=1.1, every=3, spacing=H):
+    """The default path at the seed's 1E6 spacing (or ``spacing``) against the analytic
+    envelope: errors (nm), which of them lie farther than 3 spacings from a kink, and the
+    path."""
+    xy, _ = cartesian_disc(radius, spacing=spacing)
     tool = tpkern.Tool(0.5, rake)
     path = tpkern.generate_toolpath(surface.sample(xy), tool=tool,
                                     spiral=tpkern.Spiral(r_out=r_out, feed=0.02))
     query = np.column_stack([path.x, path.y])[::every]
     exact, where = exact_envelope_height(surface, query, 0.5, rake, contact=True)
-    far = ((surface.kink_distance(where[:, 0], where[:, 1]) > 3 * H)
-           & (surface.kink_distance(path.cx[::every], path.cy[::every]) > 3 * H))
+    far = ((surface.kink_distance(where[:, 0], where[:, 1]) > 3 * spacing)
+           & (surface.kink_distance(path.cx[::every], path.cy[::every]) > 3 * spacing))
     return (path.z[::every] - exact) * 1e6, far, path
 
 
@@ -240,6 +241,24 @@ def test_the_envelope_does_not_gouge_and_is_exact_away_from_kinks(name):
     assert not np.isnan(path.z).any()
     assert error.min() >= -1.0
     assert np.abs(error[far]).max() <= 1.0 and far.mean() > 0.5
+    assert path.stats.folds["envelope_points"] > 0
+
+
+def test_a_step_the_normals_miss_does_not_gouge_where_the_nose_runs_along_it():
+    """At the spacing of 2E5 points in the 12 mm disc (24 um) a 1 um step turns the normals
+    too little to be sharp, and the normals' 3 x 3 quadratic fits pass through it (no
+    residual); only the flank fits see it. Where the spiral runs along the wall, the nose's
+    arc stays on one level, but the cubic interpolation's weights reach the other level's
+    tool centers: the path lay 64 nm below the envelope there (bench, 2E5 points). Such rows
+    take the envelope."""
+    spacing = 0.0238
+    surface = StepSurface(1e-3, 0.05, 0.01)  # the wall near the axis: spiral arcs run along it
+    points = surface.sample(cartesian_disc(1.6, spacing=spacing)[0])
+    folds = folds_of(points)
+    near_wall = np.abs(points[:, 0] - 0.05) < spacing
+    assert folds.any[near_wall].mean() < 0.05  # what let it slip (the rim's aside)
+    error, _, path = envelope_errors(surface, 0.0, every=1, spacing=spacing)
+    assert error.min() >= -1.0
     assert path.stats.folds["envelope_points"] > 0
 
 

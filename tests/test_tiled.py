@@ -490,6 +490,27 @@ def test_lenslets_in_tiles_give_the_in_memory_envelope(tmp_path, lattice, rake):
     assert "take the no-gouge envelope" in fold_notes(summary.stats.folds)[0]
 
 
+def test_a_step_the_normals_miss_takes_the_envelope_in_tiles_too(tmp_path):
+    """A 1 um step at 24 um spacing, which only the flank fits see (see test_nonsmooth): the
+    tiles' interpolation leaning on a straddling fit takes the envelope as in memory, read
+    from the flanks pass's residuals; no gouge, every column bit for bit."""
+    from tpkern.surfaces import StepSurface
+    from tpkern.testing.reference import exact_envelope_height
+
+    surface = StepSurface(1e-3, 0.05, 0.01)
+    store = lenslet_store(tmp_path / "step.zarr", surface, n=135, chunk=34, radius=1.6)
+    tool, spiral = Tool(0.5), Spiral(r_out=1.1, feed=0.02)
+    summary = generate_toolpath_tiled(store, tmp_path / "tiled.zarr", tool=tool,
+                                      spiral=spiral, tile_units=1)
+    whole = tpkern.generate_toolpath(read_cloud(store), tool=tool, spiral=spiral)
+    tiled = read_toolpath(tmp_path / "tiled.zarr")
+    assert summary.stats.tiles["tiles"][0] >= 9
+    for name in ("z", "cx", "cy", "cz"):
+        assert np.array_equal(getattr(tiled, name), getattr(whole, name)), name
+    exact = exact_envelope_height(surface, np.column_stack([tiled.x, tiled.y]), 0.5, 0.0)
+    assert (tiled.z - exact).min() * 1e6 >= -1.0
+
+
 def test_a_smooth_tiled_run_finds_no_folds(tmp_path):
     smooth = generate_toolpath_tiled(height_map_store(tmp_path / "smooth.zarr", n=201),
                                      tmp_path / "smooth.csv", tool=Tool(0.5),

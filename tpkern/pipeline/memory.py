@@ -258,7 +258,10 @@ class Envelopes:
         self.fits, self.xy, self.tool = FlankFits.of(points, index), xy, tool
         reach = row_reach(tool, typical_spacing(points))
         self.rows = rows_near(xy, points[folds.any | ~self.fits.smooth], reach)
-        self.folded = folds.any if folds.kept is None else folds.any[folds.kept]
+        # a point whose flank fit straddles a kink (a step two samples wide, which no
+        # normal's fit shows) marks the interpolation leaning on its tool center too
+        folded = folds.any | ~self.fits.smooth
+        self.folded = folded if folds.kept is None else folded[folds.kept]
         # the envelope is solved where it is taken: the arcs that see two flanks (told
         # cheaply first), then those the interpolation or the axis zone hands over
         self.z, self.contact = np.full(self.rows.size, np.nan), np.full((self.rows.size, 3),

@@ -274,14 +274,19 @@ class CentersWindow:
     centers: np.ndarray
     surface: np.ndarray
     cells: object
-    folded: np.ndarray  # which centers' points fold, tear or are rough (pass 1's flags)
+    folded: np.ndarray  # which centers' points fold, tear, are rough (pass 1's flags) or,
+                        # with a flank scale, whose flank fit straddles a kink
 
     @classmethod
-    def read(cls, cloud, job: TileJob, tile: Tile, halo: float) -> "CentersWindow":
+    def read(cls, cloud, job: TileJob, tile: Tile, halo: float,
+             scale=None) -> "CentersWindow":
         window = cloud.window(tile, halo)
         work = _work_group(job)
         centers = cloud.read_centers(work, window)
         folded = cloud.read_points(work, "fold_bits", window)[:, 0] != 0
+        if scale is not None:  # as Envelopes in memory: the flanks pass's residuals
+            residual = cloud.read_points(work, "flank_residual", window)[:, 0]
+            folded |= ~(residual <= scale.threshold)
         surface = window.points
         real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane
         if not real.all():
@@ -310,7 +315,7 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
     for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
         if near is None:
-            near = CentersWindow.read(cloud, job, tile, halo)
+            near = CentersWindow.read(cloud, job, tile, halo, scale)
         with KERNEL_LOCK:
             weights = job.method.weights(near.centers, xy, covered=covered, index=near.cells,
                                          tile_spacing=job.spacing)

@@ -15,8 +15,9 @@ import numpy as np
 
 from ..errors import HaloError
 
-WORK_FORMAT = "tpkern.work.4"  # .2: the rough points of pass 1; .3: its seconds per step;
-                               # .4: every point's fold flags, the envelope's passes
+WORK_FORMAT = "tpkern.work.5"  # .2: the rough points of pass 1; .3: its seconds per step;
+                               # .4: every point's fold flags, the envelope's passes; .5: the
+                               # envelope where the interpolation leans on a straddling fit
 FOLD_BITS = ("crossed", "torn", "sharp", "rough")  # bit k of a point's fold flags
 TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
                 "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan),
@@ -62,7 +63,7 @@ class WorkStore:
                            chunks=(1, sectors), fill_value=0.0)
         cloud.create_center_array(group)
         cloud.create_point_array(group, "fold_bits", 1, "int8", 0)
-        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 4, "job": job,
+        group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 5, "job": job,
                                  "output": str(output)}
         self.group, self.reopened = group, False
 
