@@ -25,6 +25,19 @@ def rake_normal(theta: ti.f64, cos_beta: ti.f64, sin_beta: ti.f64):
 
 
 @ti.func
+def rake_normal_at(x: ti.f64, y: ti.f64, cos_beta: ti.f64, sin_beta: ti.f64):
+    """rake_normal(polar_angle(x, y), ...) without the trigonometry: sin C = -y / rho and
+    cos C = x / rho (C = 0 on the axis), equal to it within a few ulps."""
+    sin_c = 0.0
+    cos_c = 1.0
+    rho = ti.sqrt(x * x + y * y)
+    if rho > 0.0:
+        sin_c = -y / rho
+        cos_c = x / rho
+    return ti.Vector([-cos_beta * sin_c, -cos_beta * cos_c, sin_beta])
+
+
+@ti.func
 def nose_frame(px: ti.f64, py: ti.f64, sin_beta: ti.f64):
     """The nose circle's frame at tool-center XY (px, py): u, the radial unit vector, and
     the XY part of e2 = (-sin b sin t, sin b cos t, cos b), the rake plane's upward
@@ -59,9 +72,12 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         w = ti.Vector([point_xyz[i, 0], point_xyz[i, 1], point_xyz[i, 2]])
         n = ti.Vector([point_normal[i, 0], point_normal[i, 1], point_normal[i, 2]])
         v = w
+        # the first step as the seed takes it (every path at rake 0 as before, bit for bit);
+        # the fixed-point steps without atan2, sin and cos
+        n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
         for step in range(center_angle_steps + 1):
-            theta = polar_angle(w[0], w[1]) if step == 0 else polar_angle(v[0], v[1])
-            n_t = rake_normal(theta, cos_beta, sin_beta)
+            if step > 0:
+                n_t = rake_normal_at(v[0], v[1], cos_beta, sin_beta)
             n_hat = n - n.dot(n_t) * n_t
             length = n_hat.norm()
             if length < 1e-12:
