@@ -257,11 +257,12 @@ class Envelopes:
     def __init__(self, points, folds, xy, tool: Tool, index):
         self.fits, self.xy, self.tool = FlankFits.of(points, index), xy, tool
         reach = row_reach(tool, typical_spacing(points))
-        self.rows = rows_near(xy, points[folds.any | ~self.fits.smooth], reach)
-        # a point whose flank fit straddles a kink (a step two samples wide, which no
-        # normal's fit shows) marks the interpolation leaning on its tool center too
-        folded = folds.any | ~self.fits.smooth
-        self.folded = folded if folds.kept is None else folded[folds.kept]
+        # the marks: points that fold, tear, are sharp or rough, or whose flank fit straddles
+        # a kink (a step two samples wide, which no normal's fit shows); the rows near them
+        # take the envelope where the arc sees two flanks or the interpolation leans on one
+        marked = folds.any | ~self.fits.smooth
+        self.rows = rows_near(xy, points[marked], reach)
+        self.folded = marked if folds.kept is None else marked[folds.kept]
         # the envelope is solved where it is taken: the arcs that see two flanks (told
         # cheaply first), then those the interpolation or the axis zone hands over
         self.z, self.contact = np.full(self.rows.size, np.nan), np.full((self.rows.size, 3),

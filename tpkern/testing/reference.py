@@ -457,11 +457,12 @@ class _EnvelopeTwin:
     searches by brute force, ties by index)."""
 
     def __init__(self, fits, tool, samples, first, last, gap, tol, steps, first_steps=10,
-                 gap_neighbours=16, raw_neighbours=4, other_flanks=3):
+                 crossing_steps=4, gap_neighbours=16, raw_neighbours=4, other_flanks=3):
         self.f, self.r = fits, tool.radius
         self.beta = np.radians(tool.rake_angle)
         self.samples, self.first, self.last = samples, first, last
         self.gap, self.tol, self.steps, self.first_steps = gap, tol, steps, first_steps
+        self.crossing_steps = crossing_steps
         self.k_gap, self.k_raw, self.others = gap_neighbours, raw_neighbours, other_flanks
         self.dphi = np.pi / (samples - 1)
 
@@ -531,7 +532,7 @@ class _EnvelopeTwin:
         heights = [self.fit(s, x, y) for s in flanks]
         return flanks[int(np.argmin(heights))]
 
-    def polish(self, p, u, e, flanks, ridge, phi, g, lo, hi, left, right, steps=4):
+    def polish(self, p, u, e, flanks, ridge, phi, g, lo, hi, left, right):
         """The kernel's ``polished``: a ridge's corner by the Illinois method, an end."""
         at = lambda t: p + self.r * (np.cos(t) * u + np.sin(t) * e)  # noqa: E731
         tries = [t for t, touches in ((lo, left == lo), (hi, right == hi)) if touches]
@@ -540,7 +541,7 @@ class _EnvelopeTwin:
             if a != b:
                 d = lambda t: self.fit(a, *at(t)) - self.fit(b, *at(t))  # noqa: E731
                 da, db, t, side = d(left), d(right), 0.5 * (left + right), 0
-                for _ in range(steps):
+                for _ in range(self.crossing_steps):
                     t = (left * db - right * da) / (db - da) if db != da else 0.5 * (left + right)
                     dt = d(t)
                     if dt * db > 0:
@@ -684,7 +685,8 @@ def envelope_heights_numpy(fits, query_xy: np.ndarray, tool: Tool):
     twin = _EnvelopeTwin(fits, tool, samples, *env.sample_range(samples, fits.steepest, tool),
                          env.GAP_SPACINGS * fits.spacing, max(env.CONTACT_TOL_MM,
                                                               fits.threshold),
-                         env.GOLDEN_STEPS, envelope_kernels.FIRST_GOLDEN_STEPS)
+                         env.GOLDEN_STEPS, envelope_kernels.FIRST_GOLDEN_STEPS,
+                         envelope_kernels.CROSSING_STEPS)
     rows = [twin(np.asarray(p, float)) for p in query_xy]
     return (np.array([row[0] for row in rows]), np.array([row[1] for row in rows]),
             np.array([row[2] for row in rows]), np.array([row[3] for row in rows]),
