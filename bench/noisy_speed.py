@@ -39,11 +39,15 @@ def main() -> None:
               f"{zone[name][1]:.3f} mm")
     print(f"  noisy / clean: {best['noisy'] / best['clean']:.2f}")
     if args.smooth:
-        started = time.perf_counter()
-        path = tpkern.generate_toolpath(noisy, tool=tool, spiral=spiral,
-                                        smooth_radius=args.smooth)
-        print(f"  --smooth {args.smooth:g}: {time.perf_counter() - started:.2f} s (smoothing "
-              f"{path.stats.seconds['smoothing']:.2f} s)")
+        whole, smoothing = np.inf, np.inf
+        for _ in range(3):
+            started = time.perf_counter()
+            path = tpkern.generate_toolpath(noisy, tool=tool, spiral=spiral,
+                                            smooth_radius=args.smooth)
+            whole = min(whole, time.perf_counter() - started)
+            smoothing = min(smoothing, path.stats.seconds["smoothing"])
+        print(f"  --smooth {args.smooth:g}: {whole:.2f} s, of which smoothing {smoothing:.2f} s "
+              f"(best of 3); {path.stats.seconds}")
 
 
 if __name__ == "__main__":

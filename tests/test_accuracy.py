@@ -8,7 +8,7 @@ import tpkern
 from tpkern.paper.accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
 from tpkern.sampling import seed_spacing
 from tpkern.testing import reference
-from tpkern.testing.reference import cubic_weights_numpy, local_polynomial_numpy
+from tpkern.testing.reference import cubic_weights_numpy
 
 SPIRAL = tpkern.Spiral(r_out=10.0, feed=0.01, angle_step=1.0)
 
@@ -188,33 +188,50 @@ def test_contact_solve_is_exact_on_a_quartic(arch):
 
 
 def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch):
+    from tpkern.method import smoothing
     from tpkern.method.neighbours import build_cell_index
-    from tpkern.method.smoothing import polynomial_regression, smooth_heights
 
     xy = tpkern.sampling.halton_disc(2.0, 20_000)
     surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
                                             (1, 0): 0.1, (3, 1): 2e-3, (0, 4): -1e-3})
     points = surface.sample(xy)
-    smoothed = smooth_heights(points, 0.15)
+    smoothed = smoothing.smooth_heights(points, 0.15)
     assert np.abs(smoothed[:, 2] - points[:, 2]).max() < 1e-12  # 1e-6 nm, rim included
-    # fits of the kernel against a weighted numpy least squares, inside and at the rim
+    holed = points[np.hypot(xy[:, 0] - 0.5, xy[:, 1] - 0.3) > 0.2]  # a dropout's edge too
+    assert np.abs(smoothing.smooth_heights(holed, 0.15)[:, 2] - holed[:, 2]).max() < 1e-12
+    # the kernel's fits against a weighted numpy least squares, inside and at the rim
     noisy = points.copy()
     noisy[:, 2] += np.random.default_rng(5).normal(0, 2e-6, len(points))
     index = build_cell_index(noisy)
     rim = int(np.argmax(np.hypot(*xy.T)))
     for degree, radius in ((4, 0.15), (6, 0.45)):
-        fitted, offset, enough = polynomial_regression(noisy, index, radius, degree,
-                                                       np.array([0, 17, 4000, rim]))
-        assert enough.all()
-        for i, value in zip((0, 17, 4000, rim), fitted):
-            assert abs(local_polynomial_numpy(noisy, i, radius, degree) - value) < 1e-12
-        assert offset[-1] > 0.2 > offset[0]  # the rim point's disc is cut
+        lattice = smoothing.Lattice.covering(noisy, radius / smoothing.LATTICE_STEPS)
+        nodes = lattice.around(noisy, np.array([0, 17, 4000, rim], dtype=np.int32))
+        fits = smoothing.lattice_fits(noisy, index, lattice, radius, degree, nodes)
+        for node, center in zip(nodes, lattice.centers(nodes)):
+            near = np.flatnonzero(np.hypot(*(xy - center).T) < 0.5 * radius)  # the blend's
+            if fits.usable[node] and near.size:
+                twin = reference.local_polynomial_numpy(noisy, center, radius, degree, xy[near])
+                u, v = (xy[near] - fits.expansion[node, :2]).T / radius
+                terms = np.column_stack([u ** (d - b) * v ** b for d in range(degree + 1)
+                                         for b in range(d + 1)])
+                fitted = terms @ fits.coefficient[node]  # z0 is in its constant term
+                assert np.abs(twin - fitted).max() < 1e-12  # 1e-6 nm
+        assert fits.usable[nodes].mean() > 0.9
+        assert fits.offset[nodes].max() > 0.2 > fits.offset[nodes].min()  # the rim's are cut
+    # each smoothed height is the scipy B-spline blend of the numpy fits around it
+    smoothed = smoothing.smooth_heights(noisy, 0.15)
+    for row in (0, 17, 4000, rim):
+        degree, radius = (6, 0.45) if row == rim else (4, 0.15)
+        lattice = smoothing.Lattice.covering(noisy, radius / smoothing.LATTICE_STEPS)
+        twin = reference.lattice_blend_numpy(noisy, row, (lattice.origin_x, lattice.origin_y),
+                                             lattice.step, radius, degree)
+        assert abs(twin - smoothed[row, 2]) < 1e-12
     # the noise falls to a third, and a curved surface keeps its shape
-    smoothed = smooth_heights(noisy, 0.15)
     assert np.std(smoothed[:, 2] - points[:, 2]) < 0.33 * np.std(noisy[:, 2] - points[:, 2])
     cosine = tpkern.surfaces.CosineSurface(1.0)
     curved = cosine.sample(xy)
-    bias = np.abs(smooth_heights(curved, 0.15)[:, 2] - curved[:, 2])
+    bias = np.abs(smoothing.smooth_heights(curved, 0.15)[:, 2] - curved[:, 2])
     inside = np.hypot(xy[:, 0], xy[:, 1]) < 1.5
     assert bias[inside].max() < 2e-10 and bias.max() < 4e-10  # 0.0002 nm inside, 0.0004 at most
 

@@ -381,3 +381,37 @@ def test_check_reports_the_corners_the_nose_cannot_reach(tmp_path):
     corners = check_cut(points, normals, 0.5).gouge
     stays = (simulate_cut(path, corners[:, :2]) - corners[:, 2]) * 1e6
     assert abs(np.nanmax(stays[np.isfinite(stays)]) - high) < 0.1 and high > 100
+
+
+def test_the_rough_rule_skips_noise_by_a_lower_bound_and_finds_what_the_search_finds():
+    """A noisy cloud's residuals all pass the rough rule's 1 nm floor. The rule first drops
+    the points below ROUGH_FACTOR times a lower bound of their 25 nearest's residuals (the
+    least over a box of cells sure to hold them), then searches the rest: the flags are
+    those of the search over every candidate, a dig's rim included, in a tenth of the
+    searches."""
+    from tpkern.kernels import folds as fold_kernels
+    from tpkern.method import folds
+    from tpkern.method.neighbours import build_cell_index, nearest_neighbours
+
+    surface = DefectSurface(CosineSurface(0.1), dig_at=(0.6, 0.3))
+    points = surface.sample(cartesian_disc(2.0, spacing=H)[0])
+    points[:, 2] += np.random.default_rng(11).normal(0.0, 2e-6, len(points))  # 2 nm
+    roughness = np.empty(len(points))
+    resolve_method("high-order").surface_normals(points, residual=roughness)
+    index = build_cell_index(points)
+    rough = folds.rough_points(points, roughness, index)
+    candidates = np.flatnonzero(roughness > folds.ROUGH_FLOOR_MM)
+    near, _ = nearest_neighbours(points, folds.ROUGH_NEIGHBOURS, query=points[candidates],
+                                 index=index)
+    quiet = np.quantile(roughness[near], folds.ROUGH_QUANTILE, axis=1)
+    searched = np.zeros(len(points), dtype=bool)
+    searched[candidates] = roughness[candidates] > folds.ROUGH_FACTOR * quiet
+    assert candidates.size > 0.5 * len(points) and searched.sum() > 10  # the dig's rim
+    assert np.array_equal(rough, searched)
+    floor = np.empty(candidates.size)
+    fold_kernels.quiet_floor(points[candidates], folds.ROUGH_NEIGHBOURS,
+                             roughness[index.cell_point], index.cell_start,
+                             *index.kernel_args()[3:], floor)
+    assert np.all(floor <= roughness[near].min(axis=1))  # a lower bound indeed
+    kept = roughness[candidates] > folds.ROUGH_FACTOR * floor
+    assert kept.sum() < 0.1 * candidates.size

@@ -13,7 +13,7 @@ the axis are left out. NumPy twin:
 """
 import taichi as ti
 
-from .hashgrid import INDEX_NONE, KMAX, nearest_neighbours
+from .hashgrid import INDEX_NONE, KMAX, cell_coords, nearest_neighbours
 
 
 @ti.kernel
@@ -74,3 +74,41 @@ def fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
             if px * px + py * py < near * near:
                 result = 0
         flags[i] = result
+
+
+@ti.kernel
+def quiet_floor(query_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                roughness_by_slot: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+                floor: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    """A lower bound of the roughness of every query's k nearest points, without finding
+    them: the smallest over a box of cells sure to hold them. The box of cells within
+    Chebyshev distance r of the home cell grows until it holds k points; the k nearest then
+    lie no farther than its farthest corner, so within the square of that half-width."""
+    for q in range(query_xyz.shape[0]):
+        qx = query_xyz[q, 0]
+        qy = query_xyz[q, 1]
+        hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
+        r = 0
+        held = 0
+        while held < k and r < ti.max(nx, ny):
+            r += 1
+            held = 0
+            for iy in range(ti.max(hy - r, 0), ti.min(hy + r, ny - 1) + 1):
+                row = iy * nx
+                held += cell_start[row + ti.min(hx + r, nx - 1) + 1] - \
+                    cell_start[row + ti.max(hx - r, 0)]
+        ex = ti.max(qx - (origin_x + (hx - r) * cell_size),
+                    origin_x + (hx + r + 1) * cell_size - qx)
+        ey = ti.max(qy - (origin_y + (hy - r) * cell_size),
+                    origin_y + (hy + r + 1) * cell_size - qy)
+        reach = ti.sqrt(ex * ex + ey * ey)
+        x0, y0 = cell_coords(qx - reach, qy - reach, origin_x, origin_y, cell_size, nx, ny)
+        x1, y1 = cell_coords(qx + reach, qy + reach, origin_x, origin_y, cell_size, nx, ny)
+        lowest = ti.math.inf
+        for iy in range(y0, y1 + 1):
+            row = iy * nx
+            for s in range(cell_start[row + x0], cell_start[row + x1 + 1]):
+                lowest = ti.min(lowest, roughness_by_slot[s])
+        floor[q] = lowest

@@ -166,11 +166,22 @@ def rough_points(points: np.ndarray, roughness: np.ndarray, index) -> np.ndarray
     few spacings, and noise's spreads by a few times; a kink's falls to nothing a fit radius
     away, and fewer than half of the neighbours straddle it). The rule is local, so a tile
     decides as the whole cloud does."""
+    from ..kernels import folds as fold_kernels
+
     rough = np.zeros(len(points), dtype=bool)
     candidates = np.flatnonzero(roughness > ROUGH_FLOOR_MM)
+    k = min(ROUGH_NEIGHBOURS, len(points))
     if candidates.size:
-        near, _ = nearest_neighbours(points, min(ROUGH_NEIGHBOURS, len(points)),
-                                     query=points[candidates], index=index)
+        # a noisy cloud's residuals all pass the floor: first drop, without a search, the
+        # points below ROUGH_FACTOR times a lower bound of their neighbours' (NaN counts as
+        # none, as it lowers no quantile the rule could fire on)
+        by_slot = np.nan_to_num(roughness[index.cell_point], nan=np.inf)
+        floor = np.empty(candidates.size)
+        fold_kernels.quiet_floor(points[candidates], k, by_slot, index.cell_start,
+                                 *index.kernel_args()[3:], floor)
+        candidates = candidates[roughness[candidates] > ROUGH_FACTOR * floor]
+    if candidates.size:
+        near, _ = nearest_neighbours(points, k, query=points[candidates], index=index)
         quiet = np.quantile(roughness[near], ROUGH_QUANTILE, axis=1)
         rough[candidates] = roughness[candidates] > ROUGH_FACTOR * quiet
     return rough

@@ -3,20 +3,28 @@
 A measurement's height noise (interferometers: sigma of 1-5 nm) goes into the tool path about
 1:1, while a normal's error only slides the tool center along the tool-center surface and enters
 the path at second order (r_T d^2 / 2). Smoothing the heights therefore pays where the normals
-need nothing. Each height becomes the value at its XY of a biweight local polynomial fit
-(:func:`smooth_heights`, kernel :mod:`tpkern.kernels.smooth`):
+need nothing. Every height becomes a blend of biweight local polynomial fits
+(:func:`smooth_heights`, kernels :mod:`tpkern.kernels.smooth`):
 
-- inside, degree 4 over radius R. It is exact for quartics and, the disc being symmetric, for
-  the odd quintic terms too, so its bias is O(R^6): <= 0.012 nm on z1 b = 1 at R = 0.4 mm.
-  Its noise falls as sigma sqrt(c / n), n the points in the disc (sigma = 2 nm, 1E6 points in
-  the 12 mm disc, R = 0.4 mm: 0.22 nm rms).
-- where the disc is cut by an edge (the rim, a dropout), a one-sided fit keeps less of the
-  noise only if it reaches further, so there the fit is of degree 6 over 3 R: its bias is
-  O((3R)^7), <= 0.036 nm on z1 b = 1 at R = 0.4 mm, and its noise at the very rim is
-  0.33 nm rms where a degree-4 fit over R would keep 0.60 nm.
+- the fits sit at the nodes of a lattice of step R / LATTICE_STEPS, not at every point: the
+  surface they describe is smooth at the scale of R, so a fit per node, evaluated at the points
+  around it, serves them all. At 1E6 points in the 12 mm disc and R = 0.4 mm that is one fit
+  per ~38 points (a disc holds ~1,100). Each point's height is the C1 quadratic B-spline
+  blend of its 3 x 3 nodes' fits, evaluated at the point (at most R / 2 from each node).
+- inside, degree 4 over radius R. It is exact for quartics, and its bias is O(R^6): on z1
+  b = 1 at R = 0.4 mm <= 0.025 nm in the path inside rho < 11.5 mm (a fit per point had
+  0.012 nm: the blend evaluates each fit up to R / 2 off its center). Its noise falls as
+  sigma sqrt(c / n), n the points in the disc (sigma = 2 nm, 1E6 points in the 12 mm disc,
+  R = 0.4 mm: 0.19 nm rms in the heights; 0.21 nm with a fit per point, which averaged less).
+- where a node's disc is cut by an edge (the rim, a dropout) or holds too few points, the
+  points around it take the blend of degree-6 fits over 3 R on a lattice three times coarser:
+  a one-sided fit keeps less of the noise only if it reaches further. Its bias is O((3R)^7),
+  <= 0.032 nm in the path on z1 b = 1 at R = 0.4 mm.
 bench/noise_study.py measures both with sigma = 0 and sigma > 0.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,17 +37,19 @@ INNER_DEGREE = 4
 EDGE_DEGREE = 6
 EDGE_REACH = 3.0     # edge fits reach this many R
 EDGE_OFFSET = 0.02   # weighted centroid this far off (in R): the disc is cut by an edge,
-                     # about 2/3 R from the point
+                     # about 2/3 R from the node
+LATTICE_STEPS = 3    # lattice nodes per fit radius: a point is at most R / 2 from its nodes
 MIN_POINTS_PER_TERM = 2
-BATCH = 1 << 16      # query points per kernel launch (moments: BATCH x 91 doubles at most)
+BATCH = 1 << 16      # fit centers per kernel launch (moments: BATCH x 91 doubles at most)
 
 
 def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     """The cloud with every height replaced by its local regression over ``radius``.
 
-    A biweight degree-4 fit over R at every point; where the point's disc is cut by an edge
-    (its weighted centroid more than EDGE_OFFSET R away), a degree-6 fit over 3 R instead
-    (see the module docstring for both biases and noise gains).
+    Biweight degree-4 fits over R on a lattice of step R / 3, blended at every point; where
+    a point's nodes have discs cut by an edge (weighted centroid more than EDGE_OFFSET R
+    away), degree-6 fits over 3 R on a lattice of step R instead (see the module
+    docstring for both biases and noise gains).
 
     Parameters
     ----------
@@ -64,13 +74,23 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
         raise CloudGeometryError(f"the smoothing radius must be > 0 mm, got {radius}")
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
-    z, offset, enough = polynomial_regression(points, index, radius, INNER_DEGREE)
-    edge = np.flatnonzero(offset > EDGE_OFFSET)
+    z = points[:, 2].copy()
+    every = np.arange(points.shape[0], dtype=np.int32)
+    inner = Lattice.covering(points, radius / LATTICE_STEPS)
+    fits = lattice_fits(points, index, inner, radius, INNER_DEGREE,
+                        inner.around(points, every))
+    fits.usable[fits.offset > EDGE_OFFSET] = 0
+    blended, ok = blend(points, every, inner, radius, fits)
+    z[ok] = blended[ok]
+    edge = every[~ok]
+    thin = edge
     if edge.size:
-        z_edge, _, enough_edge = polynomial_regression(points, index, EDGE_REACH * radius,
-                                                       EDGE_DEGREE, edge)
-        z[edge], enough[edge] = z_edge, enough_edge
-    thin = np.flatnonzero(~enough)
+        outer = Lattice.covering(points, EDGE_REACH * radius / LATTICE_STEPS)
+        fits = lattice_fits(points, index, outer, EDGE_REACH * radius, EDGE_DEGREE,
+                            outer.around(points, edge))
+        blended, ok = blend(points, edge, outer, EDGE_REACH * radius, fits)
+        z[edge[ok]] = blended[ok]
+        thin = edge[~ok]
     if thin.size > 0.01 * points.shape[0]:
         x, y, _ = points[thin[0]]
         raise CloudGeometryError(
@@ -81,36 +101,105 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     return out
 
 
-def polynomial_regression(points: np.ndarray, index, radius: float, degree: int,
-                          query: np.ndarray | None = None):
-    """One biweight polynomial fit of ``degree`` over ``radius`` at each query point.
+@dataclass(frozen=True)
+class Lattice:
+    """Fit centers at origin + (i, j) step, node j * nx + i, covering a cloud with one node
+    to spare on every side (every point's 3 x 3 nodes exist)."""
 
-    Returns the fitted heights, the weighted centroid offsets (in units of R) and whether each
-    fit had enough points (MIN_POINTS_PER_TERM per coefficient; a point without keeps its
-    height).
-    """
-    if query is None:
-        query = np.arange(points.shape[0])
-    query = np.ascontiguousarray(query, dtype=np.int32)
+    origin_x: float
+    origin_y: float
+    step: float
+    nx: int
+    ny: int
+
+    @classmethod
+    def covering(cls, points: np.ndarray, step: float) -> "Lattice":
+        lo_x, lo_y = points[:, 0].min() - step, points[:, 1].min() - step
+        nx = int(np.ceil((points[:, 0].max() - lo_x) / step)) + 2
+        ny = int(np.ceil((points[:, 1].max() - lo_y) / step)) + 2
+        return cls(float(lo_x), float(lo_y), float(step), nx, ny)
+
+    def centers(self, nodes: np.ndarray) -> np.ndarray:
+        """XY of these nodes, (n, 2)."""
+        return np.column_stack([self.origin_x + (nodes % self.nx) * self.step,
+                                self.origin_y + (nodes // self.nx) * self.step])
+
+    def around(self, points: np.ndarray, query: np.ndarray) -> np.ndarray:
+        """The nodes the blend at these points takes (each point's nearest and its 8
+        neighbours), ascending."""
+        taken = np.zeros(self.nx * self.ny, dtype=np.int32)
+        smooth.mark_nodes(points, query, self.origin_x, self.origin_y, self.step, self.nx,
+                          taken)
+        return np.flatnonzero(taken)
+
+
+@dataclass
+class LatticeFits:
+    """Every node's fitted polynomial (coefficients over (u, v) = offset from its expansion
+    point (x, y, z) / R, zero where none), whether it is usable, and its weighted centroid's
+    offset in R (inf: not fitted)."""
+
+    degree: int
+    expansion: np.ndarray
+    coefficient: np.ndarray
+    usable: np.ndarray
+    offset: np.ndarray
+
+
+def lattice_fits(points: np.ndarray, index, lattice: Lattice, radius: float, degree: int,
+                 nodes: np.ndarray) -> LatticeFits:
+    """Biweight polynomial fits of ``degree`` over ``radius`` at these lattice nodes; a node
+    is usable where it has MIN_POINTS_PER_TERM points per coefficient and a regular system."""
     kernel = smooth.moments_kernel(degree)
     fit_terms = smooth.exponents(degree)
     moment_of = {ab: t for t, ab in enumerate(smooth.exponents(2 * degree))}
     # normal matrix entry (s, t) is the moment of u^(a_s + a_t) v^(b_s + b_t)
     table = np.array([[moment_of[(a + c, b + d)] for c, d in fit_terms] for a, b in fit_terms])
-    n_terms = len(fit_terms)
-    z = points[query, 2].copy()
-    offset = np.empty(query.size)
-    enough = np.empty(query.size, dtype=bool)
-    for start in range(0, query.size, BATCH):
-        part = query[start:start + BATCH]
+    n_nodes, n_terms = lattice.nx * lattice.ny, len(fit_terms)
+    fits = LatticeFits(degree, np.zeros((n_nodes, 3)), np.zeros((n_nodes, n_terms)),
+                       np.zeros(n_nodes, dtype=np.int32), np.full(n_nodes, np.inf))
+    for start in range(0, nodes.size, BATCH):
+        part = nodes[start:start + BATCH]
         moments = np.empty((part.size, len(moment_of)))
         rhs = np.empty((part.size, n_terms))
         count = np.empty(part.size, dtype=np.int32)
-        kernel(points, part, float(radius), *index.kernel_args(), moments, rhs, count,
-               offset[start:start + BATCH])
-        ok = count >= MIN_POINTS_PER_TERM * n_terms
-        if ok.any():
-            solved = np.linalg.solve(moments[ok][:, table], rhs[ok][:, :, None])[:, 0, 0]
-            z[start:start + BATCH][ok] += solved
-        enough[start:start + BATCH] = ok
-    return z, offset, enough
+        expansion = np.empty((part.size, 3))
+        offset = np.empty(part.size)
+        kernel(points, lattice.centers(part), float(radius), *index.kernel_args(), moments, rhs,
+               count, offset, expansion)
+        fits.offset[part], fits.expansion[part] = offset, expansion
+        enough = np.flatnonzero(count >= MIN_POINTS_PER_TERM * n_terms)
+        coefficient, regular = solve_each(moments[enough][:, table], rhs[enough])
+        coefficient[:, 0] += expansion[enough, 2]
+        fits.coefficient[part[enough[regular]]] = coefficient[regular]
+        fits.usable[part[enough[regular]]] = 1
+    return fits
+
+
+def solve_each(matrices: np.ndarray, rhs: np.ndarray):
+    """Solutions of the systems (n, m, m) x = (n, m) and which were regular (a singular one,
+    e.g. a disc holding too few rows of a grid, gets zeros and False)."""
+    try:
+        return np.linalg.solve(matrices, rhs[:, :, None])[:, :, 0], np.ones(len(rhs), bool)
+    except np.linalg.LinAlgError:
+        solution, regular = np.zeros_like(rhs), np.ones(len(rhs), bool)
+        for i in range(len(rhs)):
+            try:
+                solution[i] = np.linalg.solve(matrices[i], rhs[i])
+            except np.linalg.LinAlgError:
+                regular[i] = False
+        return solution, regular
+
+
+def blend(points: np.ndarray, query: np.ndarray, lattice: Lattice, radius: float,
+          fits: LatticeFits):
+    """The blended heights at these points and whether all of each point's nodes were
+    usable (where not, the height is meaningless)."""
+    query = np.ascontiguousarray(query, dtype=np.int32)
+    height = np.empty(query.size)
+    blended = np.empty(query.size, dtype=np.int32)
+    smooth.blend_kernel(fits.degree)(
+        points, query, lattice.origin_x, lattice.origin_y, lattice.step, lattice.nx,
+        float(radius), fits.expansion, fits.coefficient, fits.usable, height, blended)
+    return height, blended.astype(bool)
+

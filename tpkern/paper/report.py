@@ -328,8 +328,9 @@ def noise_table(sizes: Sizes) -> list[str]:
              "surface, so it enters the path height at second order, r_T d² / 2 (column 3, "
              "from the largest d), while the height noise enters about 1:1 (σ = 2 nm gives "
              f"e_mean ≈ 0.4 σ, e_max ≈ 2.4 σ). `--smooth {radius}` (biweight local "
-             "polynomial fits: degree 4 over R inside, bias O(R⁶); degree 6 over 3R where the "
-             "disc is cut by the rim, bias O((3R)⁷)) removes most of the noise up to the rim; "
+             "polynomial fits on a lattice of step R / 3, blended at each point: degree 4 over R "
+             "inside, bias O(R⁶); degree 6 over 3R where the disc is cut by the rim, bias "
+             "O((3R)⁷)) removes most of the noise up to the rim; "
              "the σ = 0 row is the smoothing's own bias.", "",
              _row("σ [nm]", "mean normal error [deg]", "r_T d_max² / 2 [nm]",
                   "high-order e_max (inner) / e_mean [nm]",

@@ -349,17 +349,42 @@ def quadratic_fit_numpy(points: np.ndarray, neighbours: np.ndarray,
     return out
 
 
-def local_polynomial_numpy(points: np.ndarray, row: int, radius: float, degree: int) -> float:
-    """Twin of the smoothing kernel at one point: the biweight-weighted least-squares
-    polynomial of ``degree`` over the disc of ``radius`` around the point, its value there."""
-    d = points[:, :2] - points[row, :2]
+def local_polynomial_numpy(points: np.ndarray, center, radius: float, degree: int,
+                           at: np.ndarray) -> np.ndarray:
+    """Twin of the smoothing fits: the biweight-weighted least-squares polynomial of
+    ``degree`` over the disc of ``radius`` around ``center`` (numpy.linalg.lstsq on the
+    monomials of the offsets from the center), its values at the XY ``at`` (m, 2)."""
+    def monomials(xy):
+        u, v = (np.atleast_2d(xy) - np.asarray(center)).T / radius
+        return np.column_stack([u ** (n - b) * v ** b for n in range(degree + 1)
+                                for b in range(n + 1)])
+
+    d = points[:, :2] - np.asarray(center)
     inside = (d ** 2).sum(1) < radius ** 2
-    u, v = d[inside].T / radius
-    w = 1 - u * u - v * v  # the square root of the biweight
-    design = np.column_stack([u ** (n - b) * v ** b for n in range(degree + 1)
-                              for b in range(n + 1)]) * w[:, None]
-    coef = np.linalg.lstsq(design, (points[inside, 2] - points[row, 2]) * w, rcond=None)[0]
-    return float(points[row, 2] + coef[0])
+    w = 1 - (d[inside] ** 2).sum(1) / radius ** 2  # the square root of the biweight
+    mean = points[inside, 2].mean()
+    coef = np.linalg.lstsq(monomials(points[inside, :2]) * w[:, None],
+                           (points[inside, 2] - mean) * w, rcond=None)[0]
+    return mean + monomials(at) @ coef
+
+
+def lattice_blend_numpy(points: np.ndarray, row: int, origin: tuple[float, float], step: float,
+                        radius: float, degree: int) -> float:
+    """Twin of the smoothing blend at one point: the fits of :func:`local_polynomial_numpy` at
+    the 3 x 3 lattice nodes origin + (i, j) step around the point, each evaluated there,
+    weighted by scipy's quadratic B-spline of the point's lattice coordinates."""
+    from scipy.interpolate import BSpline
+
+    bump = BSpline.basis_element([-1.5, -0.5, 0.5, 1.5], extrapolate=False)
+    t = (points[row, :2] - np.asarray(origin)) / step
+    nearest = np.floor(t + 0.5)
+    value = 0.0
+    for j in (-1, 0, 1):
+        for i in (-1, 0, 1):
+            node = (nearest + (i, j)) * step + np.asarray(origin)
+            fit = float(local_polynomial_numpy(points, node, radius, degree, points[row, :2])[0])
+            value += float(bump(t[0] - nearest[0] - i) * bump(t[1] - nearest[1] - j)) * fit
+    return value
 
 
 # -- offsets and coverage -----------------------------------------------------------------
