@@ -272,3 +272,31 @@ def test_height_noise_opens_no_axis_zone_and_a_real_slope_does(rng):
     tilted[:, 2] += TiltedPlane(np.degrees(np.arctan(1e-3))).height(tilted[:, 0],
                                                                       tilted[:, 1])
     assert axis_slope2(tilted) == pytest.approx(1e-6, rel=0.3)
+
+
+def test_smoothed_noise_opens_no_axis_zone():
+    """Smoothed noise leaves a real but tiny slope on the axis (its fit's residual is tiny
+    too, so the slope counts): z1 with 2 nm of noise smoothed over 0.3 mm. Its error, r_T s^2
+    / 2 at one spacing, is below the zone's tolerance, so no zone opens (it took a zone of
+    exact solves before). Within two spacings of the axis, where a slope's singularity would
+    show, the path departs from the exact solve by no more than farther out (+0.01 nm): what
+    the smoothed noise leaves, not the slope."""
+    from tpkern.method import contact, resolve_method
+    from tpkern.method.axis_zone import AXIS_TOLERANCE_MM, axis_slope2
+    from tpkern.method.smoothing import smooth_heights
+
+    noisy = z1_cloud(1.0, 2e5, tool_radius=1.0)
+    noisy[:, 2] += np.random.default_rng(3).normal(0.0, 2e-6, len(noisy))
+    smoothed = smooth_heights(noisy, 0.3)
+    slope2 = axis_slope2(smoothed)
+    assert 1e-12 < slope2 < 2 * AXIS_TOLERANCE_MM  # a slope, and a small one
+    tool = tpkern.Tool(1.0)
+    path = tpkern.generate_toolpath(smoothed, tool=tool,
+                                    spiral=tpkern.Spiral(r_out=0.6, feed=0.05))
+    assert path.stats.axis_zone_radius == 0.0 and path.stats.axis_contact_points == 0
+    normals = resolve_method("high-order").surface_normals(smoothed)
+    exact, _ = contact.global_contact_heights(smoothed, normals,
+                                              np.column_stack([path.x, path.y]), tool)
+    departure = np.abs(path.z - exact)
+    near = np.hypot(path.x, path.y) < 2 * 0.0476  # two spacings
+    assert departure[near].max() < departure[~near].max() + 1e-8

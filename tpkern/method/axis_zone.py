@@ -112,8 +112,10 @@ def axis_zone_radius(points: np.ndarray, centers: np.ndarray, tool: Tool,
     surface singular on the axis: its height has a term r_T s^2 cos^2(theta) / 2, which a
     cubic fit of spacing h follows to about A (h / rho)^4 with A = r_T s^2 / 2, so the zone
     reaches rho = h (A / AXIS_TOLERANCE_MM)^(1/4). A rake angle moves every tool center about
-    r_T sin(beta) off the axis (a hole). Zero when none applies; else the largest of the three
-    plus ``AXIS_ZONE_SPACINGS`` point spacings.
+    r_T sin(beta) off the axis (a hole). Zero when none applies, or when the slope alone
+    applies and its singular radius is under one spacing (A below the tolerance: a smoothed
+    cloud's slope of a few 1e-6 opened a 0.3 mm zone of exact solves that changed its path by
+    0.002 nm); else the largest of the three plus ``AXIS_ZONE_SPACINGS`` point spacings.
     """
     sources = points if center_points is None else center_points  # each center's point
     return axis_zone_from(folded_reach(sources, centers), axis_slope2(points),
@@ -154,8 +156,8 @@ def axis_zone_from(fold: float, slope2: float, spacing: float, tool: Tool) -> fl
     """The axis zone's radius from its three causes (see :func:`axis_zone_radius`)."""
     hole = tool.radius * abs(np.sin(np.radians(tool.rake_angle)))
     singular = spacing * (0.5 * tool.radius * slope2 / AXIS_TOLERANCE_MM) ** 0.25
-    if max(fold, hole) == 0.0 and slope2 < 1e-12:
-        return 0.0
+    if max(fold, hole) == 0.0 and singular < spacing:
+        return 0.0  # a slope whose error reaches the tolerance only inside the first spacing
     return max(fold, hole, singular) + AXIS_ZONE_SPACINGS * spacing
 
 
