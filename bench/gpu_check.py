@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 STEPS = ("knn", "plane_normals", "quadratic_normals", "tool_centers", "spiral",
-         "linear_weights", "cubic_heights", "contact", "smoothing", "cut", "folds",
+         "linear_weights", "cubic_heights", "contact", "smoothing", "rough", "cut", "folds",
          "flank_fits", "envelope")
 
 
@@ -44,7 +44,7 @@ def run_steps(n: float) -> tuple[dict, dict]:
     from tpkern.method.contact import global_contact_heights
     from tpkern.method.cubic import cubic_weights, fitted_heights
     from tpkern.method.envelope import FlankFits, envelope_heights
-    from tpkern.method.folds import find_folds
+    from tpkern.method.folds import find_folds, rough_points
     from tpkern.method.linear import linear_weights
     from tpkern.method.neighbours import build_cell_index, nearest_neighbours
     from tpkern.method.normals import estimate_normals, quadratic_fit_normals
@@ -84,6 +84,11 @@ def run_steps(n: float) -> tuple[dict, dict]:
                                                    index=index))
     few = points[np.hypot(points[:, 0], points[:, 1]) < 2.0]
     step("smoothing", lambda: smooth_heights(few, 0.2))
+    noisy = points.copy()
+    noisy[:, 2] += np.random.default_rng(2).normal(0.0, 2e-6, len(points))  # 2 nm
+    noisy_index, roughness = build_cell_index(noisy), np.empty(len(noisy))
+    quadratic_fit_normals(noisy, index=noisy_index, residual=roughness)
+    step("rough", lambda: rough_points(noisy, roughness, noisy_index).astype(np.int8))
     path = tpkern.generate_toolpath(points, tool=tool, spiral=spiral, interp="linear")
     step("cut", lambda: simulate_cut(path, points[::50, :2]))
     lens_index = build_cell_index(lenslets)
