@@ -300,3 +300,33 @@ def test_smoothed_noise_opens_no_axis_zone():
     departure = np.abs(path.z - exact)
     near = np.hypot(path.x, path.y) < 2 * 0.0476  # two spacings
     assert departure[near].max() < departure[~near].max() + 1e-8
+
+
+def test_smoothing_solve_is_numpys_and_rejects_a_singular_system():
+    """The normal equations' Cholesky kernel: numpy.linalg.solve's coefficients on a regular
+    disc (relative 1e-10), and no fit on a disc that holds three rows of points only (a
+    quartic in v is undetermined)."""
+    from tpkern.kernels import smooth
+    from tpkern.method import smoothing
+    from tpkern.method.neighbours import build_cell_index
+
+    node = smoothing.Lattice(0.0, 0.0, 1.0, 1, 1)  # one center, at the origin
+    for rows, expect in ((np.arange(-0.5, 0.51, 0.05), 1), (np.array([-0.05, 0.0, 0.05]), 0)):
+        x, y = [a.ravel() for a in np.meshgrid(np.arange(-0.5, 0.51, 0.01), rows)]
+        points = np.column_stack([x, y, 0.1 * x ** 2 + 0.05 * y ** 3 + 0.01 * x * y])
+        fits = smoothing.lattice_fits(points, build_cell_index(points), node, 0.45, 4,
+                                      np.array([0]))
+        assert fits.usable[0] == expect
+        if expect:
+            moments, rhs = np.empty((1, 45)), np.empty((1, 15))
+            count, offset, expansion = np.empty(1, np.int32), np.empty(1), np.empty((1, 3))
+            smooth.moments_kernel(4)(points, np.zeros((1, 2)), 0.45,
+                                     *build_cell_index(points).kernel_args(), moments, rhs,
+                                     count, offset, expansion)
+            where = {ab: t for t, ab in enumerate(smooth.exponents(8))}
+            terms = smooth.exponents(4)
+            matrix = np.array([[moments[0, where[(a + c, b + d)]] for c, d in terms]
+                               for a, b in terms])
+            solved = np.linalg.solve(matrix, rhs[0])
+            solved[0] += expansion[0, 2]
+            assert np.allclose(fits.coefficient[0], solved, rtol=1e-10, atol=1e-15)

@@ -6,8 +6,10 @@ entries of the normal matrix of a degree-p fit are these moments) and w (z - z0)
 a + b <= p (its right-hand side); u, v are the offsets over R from the disc's weighted
 centroid (the weights stay centred on the fit center) and z0 the height of the first point
 found in the disc, so the sums stay well scaled and a disc cut by an edge well conditioned.
-The normal equations (15 x 15 for p = 4, 28 x 28 for p = 6; one per node, ~26,000 at 1E6
-points) are solved in NumPy's batched LAPACK (:func:`tpkern.method.smoothing.lattice_fits`).
+``solve_kernel(degree)`` assembles each center's normal equations from its moments (15 x 15
+for p = 4, 28 x 28 for p = 6; one per node, ~27,000 at 1E6 points) and solves them by
+Cholesky factorisation (the matrix is symmetric positive definite; the moments are taken
+about the disc's centroid, which keeps it well conditioned).
 
 ``blend_kernel(degree)``: every point's height is the blend of the fitted polynomials of the
 3 x 3 lattice centers around it, each evaluated at the point, weighted by the tensor-product
@@ -24,6 +26,8 @@ from functools import cache
 import taichi as ti
 
 from .hashgrid import cell_coords
+
+PIVOT_FLOOR = 1e-14  # a Cholesky pivot below this fraction of its diagonal: singular
 
 
 def exponents(degree: int) -> list[tuple[int, int]]:
@@ -124,6 +128,63 @@ def moments_kernel(degree: int):
             expansion[q, 2] = z0
 
     return polynomial_moments
+
+
+@cache
+def solve_kernel(degree: int):
+    """The kernel that assembles and solves every center's normal equations (compiled once
+    per degree): Cholesky factorisation, forward and back substitution."""
+    n_terms = len(exponents(degree))
+    moment_of = {ab: t for t, ab in enumerate(exponents(2 * degree))}
+    # normal matrix entry (s, t) is the moment of u^(a_s + a_t) v^(b_s + b_t)
+    table = [[moment_of[(a + c, b + d)] for c, d in exponents(degree)]
+             for a, b in exponents(degree)]
+
+    @ti.kernel
+    def solve_normal_equations(moments: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                               rhs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                               coefficient: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                               regular: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        """Coefficients of every center's fit; ``regular`` 0 where a pivot falls to
+        PIVOT_FLOOR of its diagonal (a singular or nearly singular system: a disc holding
+        too few rows of a grid) and the coefficients are zero."""
+        for q in range(moments.shape[0]):
+            a = ti.Matrix.zero(ti.f64, n_terms, n_terms)
+            for s in ti.static(range(n_terms)):
+                for t in ti.static(range(s + 1)):
+                    a[s, t] = moments[q, table[s][t]]
+            ok = 1
+            for j in range(n_terms):
+                diagonal = a[j, j]
+                pivot = diagonal
+                for m in range(j):
+                    pivot -= a[j, m] * a[j, m]
+                if pivot <= PIVOT_FLOOR * diagonal or pivot <= 0.0:
+                    ok = 0
+                    pivot = 1.0
+                a[j, j] = ti.sqrt(pivot)
+                for i in range(j + 1, n_terms):
+                    value = a[i, j]
+                    for m in range(j):
+                        value -= a[i, m] * a[j, m]
+                    a[i, j] = value / a[j, j]
+            y = ti.Vector.zero(ti.f64, n_terms)
+            for i in range(n_terms):
+                value = rhs[q, i]
+                for m in range(i):
+                    value -= a[i, m] * y[m]
+                y[i] = value / a[i, i]
+            for k in range(n_terms):
+                i = n_terms - 1 - k
+                value = y[i]
+                for m in range(i + 1, n_terms):
+                    value -= a[m, i] * y[m]
+                y[i] = value / a[i, i]
+            for i in range(n_terms):
+                coefficient[q, i] = ti.select(ok == 1, y[i], 0.0)
+            regular[q] = ok
+
+    return solve_normal_equations
 
 
 @ti.func

@@ -150,45 +150,29 @@ def lattice_fits(points: np.ndarray, index, lattice: Lattice, radius: float, deg
                  nodes: np.ndarray) -> LatticeFits:
     """Biweight polynomial fits of ``degree`` over ``radius`` at these lattice nodes; a node
     is usable where it has MIN_POINTS_PER_TERM points per coefficient and a regular system."""
-    kernel = smooth.moments_kernel(degree)
-    fit_terms = smooth.exponents(degree)
-    moment_of = {ab: t for t, ab in enumerate(smooth.exponents(2 * degree))}
-    # normal matrix entry (s, t) is the moment of u^(a_s + a_t) v^(b_s + b_t)
-    table = np.array([[moment_of[(a + c, b + d)] for c, d in fit_terms] for a, b in fit_terms])
-    n_nodes, n_terms = lattice.nx * lattice.ny, len(fit_terms)
+    moments_of, solve = smooth.moments_kernel(degree), smooth.solve_kernel(degree)
+    n_moments, n_terms = len(smooth.exponents(2 * degree)), len(smooth.exponents(degree))
+    n_nodes = lattice.nx * lattice.ny
     fits = LatticeFits(degree, np.zeros((n_nodes, 3)), np.zeros((n_nodes, n_terms)),
                        np.zeros(n_nodes, dtype=np.int32), np.full(n_nodes, np.inf))
     for start in range(0, nodes.size, BATCH):
         part = nodes[start:start + BATCH]
-        moments = np.empty((part.size, len(moment_of)))
+        moments = np.empty((part.size, n_moments))
         rhs = np.empty((part.size, n_terms))
         count = np.empty(part.size, dtype=np.int32)
         expansion = np.empty((part.size, 3))
         offset = np.empty(part.size)
-        kernel(points, lattice.centers(part), float(radius), *index.kernel_args(), moments, rhs,
-               count, offset, expansion)
+        moments_of(points, lattice.centers(part), float(radius), *index.kernel_args(), moments,
+                   rhs, count, offset, expansion)
+        coefficient = np.empty((part.size, n_terms))
+        regular = np.empty(part.size, dtype=np.int32)
+        solve(moments, rhs, coefficient, regular)
+        coefficient[:, 0] += expansion[:, 2]
+        usable = (regular == 1) & (count >= MIN_POINTS_PER_TERM * n_terms)
         fits.offset[part], fits.expansion[part] = offset, expansion
-        enough = np.flatnonzero(count >= MIN_POINTS_PER_TERM * n_terms)
-        coefficient, regular = solve_each(moments[enough][:, table], rhs[enough])
-        coefficient[:, 0] += expansion[enough, 2]
-        fits.coefficient[part[enough[regular]]] = coefficient[regular]
-        fits.usable[part[enough[regular]]] = 1
+        fits.coefficient[part[usable]] = coefficient[usable]
+        fits.usable[part[usable]] = 1
     return fits
-
-
-def solve_each(matrices: np.ndarray, rhs: np.ndarray):
-    """Solutions of the systems (n, m, m) x = (n, m) and which were regular (a singular one,
-    e.g. a disc holding too few rows of a grid, gets zeros and False)."""
-    try:
-        return np.linalg.solve(matrices, rhs[:, :, None])[:, :, 0], np.ones(len(rhs), bool)
-    except np.linalg.LinAlgError:
-        solution, regular = np.zeros_like(rhs), np.ones(len(rhs), bool)
-        for i in range(len(rhs)):
-            try:
-                solution[i] = np.linalg.solve(matrices[i], rhs[i])
-            except np.linalg.LinAlgError:
-                regular[i] = False
-        return solution, regular
 
 
 def blend(points: np.ndarray, query: np.ndarray, lattice: Lattice, radius: float,
