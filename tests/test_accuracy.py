@@ -330,3 +330,14 @@ def test_smoothing_solve_is_numpys_and_rejects_a_singular_system():
             solved = np.linalg.solve(matrix, rhs[0])
             solved[0] += expansion[0, 2]
             assert np.allclose(fits.coefficient[0], solved, rtol=1e-10, atol=1e-15)
+
+
+def test_the_points_nearest_the_axis_are_a_stable_sorts(rng):
+    """The axis fit's points, found by partition: those of a stable sort of every radius,
+    ties (a grid's rings) broken by index."""
+    from tpkern.method.axis_zone import nearest_to_axis
+
+    for n in (5, 12, 13, 1000, 100_000):
+        points = rng.integers(-3, 4, (n, 3)).astype(float)  # a coarse grid: ties everywhere
+        stable = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:12]
+        assert np.array_equal(nearest_to_axis(points, 12), stable)

@@ -137,7 +137,7 @@ def axis_slope2(points: np.ndarray) -> float:
     opened a zone of 0.3-0.6 mm on z1 with 2 nm of noise. A slope s the fit cannot tell from
     noise leaves the interpolation an error below r_T s^2 / 2 (h / rho)^4, less than the
     noise puts into the path by itself."""
-    nearest = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:AXIS_FIT_POINTS]
+    nearest = nearest_to_axis(points, AXIS_FIT_POINTS)
     x, y, z = points[nearest].T
     scale = float(np.hypot(x, y).max()) or 1.0
     u, v = x / scale, y / scale
@@ -150,6 +150,17 @@ def axis_slope2(points: np.ndarray) -> float:
         spread = np.diag(np.linalg.pinv(design.T @ design))[1:3].sum() * variance / scale ** 2
     slope2 = float(slope @ slope)
     return slope2 if slope2 > SLOPE_SIGMAS ** 2 * spread else 0.0
+
+
+def nearest_to_axis(points: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` points nearest the axis, nearest first, ties by index (a stable sort of
+    the radii, without sorting them all: the candidates within the count-th radius)."""
+    rho = np.hypot(points[:, 0], points[:, 1])
+    if rho.size <= count:
+        return np.argsort(rho, kind="stable")
+    bound = np.partition(rho, count - 1)[count - 1]
+    candidates = np.flatnonzero(rho <= bound)
+    return candidates[np.argsort(rho[candidates], kind="stable")][:count]
 
 
 def axis_zone_from(fold: float, slope2: float, spacing: float, tool: Tool) -> float:
