@@ -19,33 +19,32 @@ TERMS = 6
 
 @ti.func
 def solve6(a, b):
-    """x with a x = b for a 6 x 6 matrix: Gaussian elimination, partial pivoting."""
-    for col in ti.static(range(TERMS)):
+    """x with a x = b for a 6 x 6 matrix: Gaussian elimination, partial pivoting. Loops, not
+    unrolled: unrolled, its row swaps alone made the three fit kernels' largest part of a
+    fresh process's compile and load time."""
+    for col in range(TERMS):
         pivot = col
-        for row in ti.static(range(col + 1, TERMS)):
+        for row in range(col + 1, TERMS):
             if ti.abs(a[row, col]) > ti.abs(a[pivot, col]):
                 pivot = row
-        for c in ti.static(range(TERMS)):  # swap rows col and pivot (static indices only)
-            for row in ti.static(range(col, TERMS)):
-                if row == pivot and row != col:
-                    t = a[col, c]
-                    a[col, c] = a[row, c]
-                    a[row, c] = t
-        for row in ti.static(range(col, TERMS)):
-            if row == pivot and row != col:
-                t = b[col]
-                b[col] = b[row]
-                b[row] = t
-        for row in ti.static(range(col + 1, TERMS)):
+        if pivot != col:
+            for c in range(TERMS):
+                t = a[col, c]
+                a[col, c] = a[pivot, c]
+                a[pivot, c] = t
+            t = b[col]
+            b[col] = b[pivot]
+            b[pivot] = t
+        for row in range(col + 1, TERMS):
             f = a[row, col] / a[col, col]
-            for c in ti.static(range(col, TERMS)):
+            for c in range(col, TERMS):
                 a[row, c] -= f * a[col, c]
             b[row] -= f * b[col]
     x = ti.Vector.zero(ti.f64, TERMS)
-    for k in ti.static(range(TERMS)):
-        row = ti.static(TERMS - 1 - k)
+    for k in range(TERMS):
+        row = TERMS - 1 - k
         s = b[row]
-        for c in ti.static(range(row + 1, TERMS)):
+        for c in range(row + 1, TERMS):
             s -= a[row, c] * x[c]
         x[row] = s / a[row, row]
     return x
