@@ -341,3 +341,19 @@ def test_the_points_nearest_the_axis_are_a_stable_sorts(rng):
         points = rng.integers(-3, 4, (n, 3)).astype(float)  # a coarse grid: ties everywhere
         stable = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")[:12]
         assert np.array_equal(nearest_to_axis(points, 12), stable)
+
+
+def test_smoothing_radius_too_small_or_too_thin_is_a_clear_error():
+    """A radius under ~3 spacings is refused before any lattice is built (its nodes would
+    outnumber the points); one whose discs hold too few points at more than 1 % of them says
+    where. Both name the radius."""
+    from tpkern.errors import CloudGeometryError
+    from tpkern.method.smoothing import smooth_heights
+
+    xy, _ = tpkern.sampling.cartesian_disc(2.0, spacing=0.02)
+    points = tpkern.surfaces.CosineSurface(1.0).sample(xy)
+    with pytest.raises(CloudGeometryError, match="radius 0.02 mm is too small"):
+        smooth_heights(points, 0.02)
+    line = np.column_stack([np.linspace(4.0, 4.4, 400), np.zeros(400), np.zeros(400)])
+    with pytest.raises(CloudGeometryError, match="0.3 mm holds too few points around 400 "):
+        smooth_heights(np.vstack([points, line]), 0.3)  # a scan line 2 mm off: no plane

@@ -77,6 +77,12 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     z = points[:, 2].copy()
     every = np.arange(points.shape[0], dtype=np.int32)
     inner = Lattice.covering(points, radius / LATTICE_STEPS)
+    if inner.nx * inner.ny > points.shape[0]:  # R under ~3 spacings: a disc holds < 30
+        raise CloudGeometryError(
+            f"smoothing radius {radius:.4g} mm is too small for this cloud's spacing "
+            f"({points.shape[0]:,} points over {inner.nx * inner.step:.4g} x "
+            f"{inner.ny * inner.step:.4g} mm): its discs hold too few points for a "
+            f"degree-{INNER_DEGREE} fit; use 15-20 point spacings")
     fits = lattice_fits(points, index, inner, radius, INNER_DEGREE,
                         inner.around(points, every))
     fits.usable[fits.offset > EDGE_OFFSET] = 0
