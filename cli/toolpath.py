@@ -65,9 +65,10 @@ StrictOpt = Annotated[bool, typer.Option(
     help="Make any gouging or clearance finding, or an excess of the --machine profile, an "
          "error (implies --check): no output.")]
 SmoothOpt = Annotated[Optional[float], typer.Option(
-    help="Smooth measured height noise first: each height becomes a biweight local "
-         "polynomial fit over this radius, mm. 15-20 point spacings, e.g. 0.4 at 21 um "
-         "spacing: sigma = 2 nm noise leaves 0.9 nm in the path, bias 0.04 nm (z1 b = 1).",
+    help="Smooth measured height noise first: each height becomes a blend of biweight local "
+         "polynomial fits over this radius, mm (fits on a lattice of step R/3). 15-20 point "
+         "spacings, e.g. 0.4 at 21 um spacing: sigma = 2 nm noise leaves 0.85 nm in the path, "
+         "bias 0.03 nm (z1 b = 1); about 1.6 s at 1E6 points.",
     show_default=False)]
 TiledOpt = Annotated[Optional[bool], typer.Option(
     "--tiled/--in-memory", help="Process a chunked store (tpkern ingest --chunked) tile by "
