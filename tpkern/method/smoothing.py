@@ -67,7 +67,8 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     Raises
     ------
     CloudGeometryError
-        When more than 1% of the points have too few neighbours for their fit.
+        When the radius is under about 3 point spacings (a lattice node per point or more),
+        or more than 1% of the points have too few neighbours for their fits.
     """
     runtime.ensure_initialized()
     if not radius > 0:
