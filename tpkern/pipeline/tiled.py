@@ -134,9 +134,10 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     centers, bits = np.empty((0, 3)), np.empty(0, dtype=np.int8)
     if stats["owned"]:
         with timer("normals"):
-            normals, index, rough, near = _window_normals(job, tile, window)
+            normals, index, rough, near, mine = _window_normals(job, tile, window)
         with timer("centers"):
-            centers, bits = _owned_centers(job, window, normals, index, rough, near, stats)
+            centers, bits = _owned_centers(job, window, mine, normals, index, rough, near,
+                                           stats)
     with timer("write"):
         work = _work_group(job)
         cloud.write_centers(work, tile, window, centers)
@@ -145,11 +146,12 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     return stats
 
 
-def _owned_centers(job: TileJob, window, normals, index, rough, near, stats: dict):
-    """The tool centers of a tile's own points (NaN in the rake angle's hole, left out as in
-    memory) and their fold flags (bit k: FOLD_BITS[k], :func:`tpkern.method.folds.find_folds`
-    over the window: a point's 9 nearest and theirs lie inside the normals' halo); their
-    sector reach, largest shift, fold, box and fold counts go to ``stats``."""
+def _owned_centers(job: TileJob, window, mine, normals, index, rough, near, stats: dict):
+    """The tool centers of a tile's own points ``mine`` (NaN in the rake angle's hole, left
+    out as in memory) and their fold flags (bit k: FOLD_BITS[k],
+    :func:`tpkern.method.folds.find_folds` over the window: a point's 9 nearest and theirs
+    lie inside the normals' halo); their sector reach, largest shift, fold, box and fold
+    counts go to ``stats``."""
     points, owned = window.points, window.owned
     with KERNEL_LOCK:
         every, kept = job.method.tool_centers(points, normals, job.tool)
@@ -158,7 +160,10 @@ def _owned_centers(job: TileJob, window, normals, index, rough, near, stats: dic
         folds = find_folds(points, normals, every, job.tool, index=index, neighbour_index=near)
         centers = every[owned]
         real = np.isfinite(centers[:, 0])
-        offset.sector_reach(np.ascontiguousarray(centers[real]), stats["reach"])
+        # without a hole every center is real: views, not copies (0.3 s a 4E6-point tile each)
+        every_real = bool(real.all())
+        real_centers = centers if every_real else centers[real]
+        offset.sector_reach(real_centers, stats["reach"])
     folds.rough = rough
     bits = np.zeros(int(owned.sum()), dtype=np.int8)
     for k, name in enumerate(FOLD_BITS):
@@ -166,14 +171,16 @@ def _owned_centers(job: TileJob, window, normals, index, rough, near, stats: dic
             bits |= getattr(folds, name)[owned].astype(np.int8) << k
     stats["fold_counts"] = np.array([np.count_nonzero(bits & (1 << k))
                                      for k in range(len(FOLD_BITS))])
-    mine = points[owned]
     if bits.any():
         stats["fold_at"] = mine[np.flatnonzero(bits)[0], :2]
-    shift2 = ((centers[real, 0] - mine[real, 0]) ** 2
-              + (centers[real, 1] - mine[real, 1]) ** 2)
+    real_mine = mine if every_real else mine[real]
+    shift2 = ((real_centers[:, 0] - real_mine[:, 0]) ** 2
+              + (real_centers[:, 1] - real_mine[:, 1]) ** 2)
     stats["shift"] = float(np.sqrt(shift2.max())) if shift2.size else 0.0
-    stats["fold"] = folded_reach(mine[real], centers[real])
-    stats["box"] = np.concatenate([mine[:, :2].min(axis=0), mine[:, :2].max(axis=0)])
+    stats["fold"] = folded_reach(real_mine, real_centers)
+    # column by column: numpy reduces a strided (N, 2) view several times slower
+    stats["box"] = np.array([mine[:, 0].min(), mine[:, 1].min(), mine[:, 0].max(),
+                             mine[:, 1].max()])
     return centers, bits
 
 
@@ -183,7 +190,7 @@ def _window_normals(job: TileJob, tile: Tile, window):
     window's cell index, which points are rough (:func:`tpkern.method.folds.rough_points`;
     a point's 25 nearest lie inside the same halo on a grid; None but for quadratic fits)
     and each point's FOLD_NEIGHBOURS nearest (quadratic fits of as many or more; else None:
-    the folds search them)."""
+    the folds search them), and the tile's own points."""
     points, owned, k = window.points, window.owned, job.method.neighbours
     check_k(k, max(points.shape[0], k))
     if points.shape[0] < k:
@@ -218,7 +225,7 @@ def _window_normals(job: TileJob, tile: Tile, window):
             f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
             f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
             f"{job.halo_normals + need + job.spacing:.4f} mm or more")
-    return normals, index, rough, near
+    return normals, index, rough, near, mine
 
 
 def _tiled_folds(work) -> Optional[dict]:
