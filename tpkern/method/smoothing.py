@@ -143,8 +143,9 @@ class Lattice:
 @dataclass
 class LatticeFits:
     """Every node's fitted polynomial (coefficients over (u, v) = offset from its expansion
-    point (x, y, z) / R, zero where none), whether it is usable, and its weighted centroid's
-    offset in R (inf: not fitted)."""
+    point (x, y): the weighted centroid of its disc, / R; zero where none; the constant term
+    holds the height), whether it is usable, and its weighted centroid's offset in R (inf: not
+    fitted)."""
 
     degree: int
     expansion: np.ndarray
@@ -160,7 +161,7 @@ def lattice_fits(points: np.ndarray, index, lattice: Lattice, radius: float, deg
     moments_of, solve = smooth.moments_kernel(degree), smooth.solve_kernel(degree)
     n_moments, n_terms = len(smooth.exponents(2 * degree)), len(smooth.exponents(degree))
     n_nodes = lattice.nx * lattice.ny
-    fits = LatticeFits(degree, np.zeros((n_nodes, 3)), np.zeros((n_nodes, n_terms)),
+    fits = LatticeFits(degree, np.zeros((n_nodes, 2)), np.zeros((n_nodes, n_terms)),
                        np.zeros(n_nodes, dtype=np.int32), np.full(n_nodes, np.inf))
     for start in range(0, nodes.size, BATCH):
         part = nodes[start:start + BATCH]
@@ -174,9 +175,9 @@ def lattice_fits(points: np.ndarray, index, lattice: Lattice, radius: float, deg
         coefficient = np.empty((part.size, n_terms))
         regular = np.empty(part.size, dtype=np.int32)
         solve(moments, rhs, coefficient, regular)
-        coefficient[:, 0] += expansion[:, 2]
+        coefficient[:, 0] += expansion[:, 2]  # the fit was of the heights above z0
         usable = (regular == 1) & (count >= MIN_POINTS_PER_TERM * n_terms)
-        fits.offset[part], fits.expansion[part] = offset, expansion
+        fits.offset[part], fits.expansion[part] = offset, expansion[:, :2]
         fits.coefficient[part[usable]] = coefficient[usable]
         fits.usable[part[usable]] = 1
     return fits
