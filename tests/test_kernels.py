@@ -39,6 +39,17 @@ def test_knn_of_outside_queries(arch, rng):
     assert np.array_equal(idx, reference.knn_brute_force(pts, 7, query))
 
 
+@pytest.mark.parametrize("k", [3, 13, 32])
+def test_knn_searches_ring_after_ring_across_a_hole(arch, rng, k):
+    """Queries in an annulus's empty middle search many rings, whose rows the grid's edges
+    clip on either side: the same neighbours as brute force."""
+    angle, radius = rng.uniform(0, 2 * np.pi, 2000), rng.uniform(0.8, 1.0, 2000)
+    pts = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(2000)])
+    query = np.vstack([rng.uniform(-0.3, 0.3, (100, 2)), rng.uniform(-1.5, 1.5, (100, 2))])
+    idx, _ = tpkern.nearest_neighbours(pts, k, query=query)
+    assert np.array_equal(idx, reference.knn_brute_force(pts, k, query))
+
+
 def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
     # random SPD matrices and flat-patch covariances (one eigenvalue ~1e-10 of the others)
     a = rng.normal(size=(2000, 3, 3))
@@ -309,3 +320,36 @@ def test_the_command_line_keeps_freed_memory_for_the_next_array():
     if platform.libc_ver()[0] != "glibc":  # pragma: no cover
         pytest.skip("mallopt is glibc's")
     assert keep_freed_memory() is True
+
+
+def test_the_front_end_shortcuts_keep_kernels_and_class_kernels_working(arch):
+    """tpkern reads each Taichi function's source once, and tells a kernel defined in a
+    class (``@ti.data_oriented``) from a module's by the line its frame runs, read from the
+    file's cached lines: both kinds still compile and run, and the source is looked up from
+    the cache the second time."""
+    import taichi as ti
+    from taichi.lang import kernel_impl
+
+    @ti.kernel
+    def doubled(a: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(a.shape[0]):
+            a[i] = 2.0 * a[i]
+
+    @ti.data_oriented
+    class Adder:
+        def __init__(self, amount):
+            self.amount = amount
+
+        @ti.kernel
+        def add(self, a: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+            for i in range(a.shape[0]):
+                a[i] = a[i] + self.amount
+
+    values = np.arange(4.0)
+    doubled(values)
+    Adder(0.5).add(values)
+    assert values.tolist() == [0.5, 2.5, 4.5, 6.5]
+    lookups = kernel_impl.getsourcelines.cache_info()
+    doubled(values)  # compiled already: no second front-end pass
+    assert kernel_impl.getsourcelines.cache_info().misses == lookups.misses
+    assert lookups.hits + lookups.misses > 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import sys
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")  # keep stdout clean for tables and JSON
 
@@ -54,6 +55,42 @@ def _plain_source_positions() -> None:
     ASTTransformerContext.get_pos_info = get_pos_info
 
 
+def front_end_shortcuts() -> None:
+    """Taichi's front end looks up a function's source file and lines (``inspect``) every
+    time a kernel calls it: a walk over ``sys.modules`` and a tokenize of the file each, 81
+    of them before the first tool path (cProfile). The source cannot change while the
+    process runs, so each function's is looked up once. And ``@ti.kernel`` reads the line
+    it decorates (is it in a class?) from the file's cached lines, not through that walk.
+    With a Taichi whose front end differs, nothing is changed."""
+    import functools
+    import linecache
+
+    try:
+        from taichi.lang import kernel_impl
+    except ImportError:  # pragma: no cover
+        return
+    for name in ("getsourcefile", "getsourcelines"):
+        found = getattr(kernel_impl, name, None)
+        if found is None or hasattr(found, "cache_info"):  # absent, or cached already
+            continue
+        setattr(kernel_impl, name, functools.lru_cache(maxsize=None)(found))
+    patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
+    if patterns is None or not hasattr(kernel_impl, "_inside_class"):  # pragma: no cover
+        return
+
+    def _inside_class(level_of_class_stackframe):
+        # the line a kernel's decorator sits under, read as inspect.getframeinfo reads it
+        # (whose module lookup walked sys.modules for every @ti.kernel)
+        try:
+            frame = sys._getframe(level_of_class_stackframe)
+            line = linecache.getline(frame.f_code.co_filename, frame.f_lineno).strip()
+        except ValueError:
+            return False
+        return any(pattern.match(line) for pattern in patterns)
+
+    kernel_impl._inside_class = _inside_class
+
+
 M_TRIM_THRESHOLD, M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
 
 
@@ -82,6 +119,7 @@ def init(arch: str | None = None) -> str:
     """
     global _current_arch
     _plain_source_positions()
+    front_end_shortcuts()
     wanted = _resolve(arch)
     if _current_arch == wanted:
         return wanted

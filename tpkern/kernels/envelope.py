@@ -28,7 +28,14 @@ import math
 
 import taichi as ti
 
-from .hashgrid import INDEX_NONE, block_reach, cell_coords, nearest_neighbours
+from .hashgrid import (
+    INDEX_NONE,
+    block_reach,
+    cell_coords,
+    nearest_neighbours,
+    ring_parts,
+    ring_span,
+)
 from .offset import nose_frame
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
@@ -162,14 +169,10 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
         for dy in range(-r, r + 1):
             iy = hy + dy
             if 0 <= iy < ny:
-                step = 1
-                if r > 1 and dy != -r and dy != r:
-                    step = 2 * r
-                ix = hx - r
-                while ix <= hx + r:
-                    if 0 <= ix < nx:
-                        c = iy * nx + ix
-                        for s in range(cell_start[c], cell_start[c + 1]):
+                for part in range(ring_parts(r, dy)):
+                    lo, hi = ring_span(hx, r, dy, part, nx)  # a row's cells: one span
+                    if lo <= hi:
+                        for s in range(cell_start[iy * nx + lo], cell_start[iy * nx + hi + 1]):
                             ex = cell_xy[s, 0] - qx
                             ey = cell_xy[s, 1] - qy
                             d2 = ex * ex + ey * ey
@@ -177,7 +180,6 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
                             if d2 < best_d2 or (d2 == best_d2 and j < best_i):
                                 best_d2 = d2
                                 best_i = j
-                    ix += step
         reach = block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny)
         if best_d2 < reach * reach:
             searching = False

@@ -74,6 +74,30 @@ def block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny):
 
 
 @ti.func
+def ring_parts(r: ti.i32, dy: ti.i32) -> ti.i32:
+    """Spans of cells the row dy of ring r holds: the whole row at the ring's top and bottom
+    (and in the first pass's 3 x 3 block), only its two end cells in between."""
+    parts = 2
+    if r == 1 or dy == -r or dy == r:
+        parts = 1
+    return parts
+
+
+@ti.func
+def ring_span(hx: ti.i32, r: ti.i32, dy: ti.i32, part: ti.i32, nx: ti.i32):
+    """The first and last column (clipped to the grid; first > last: none) of span ``part``
+    of row dy of ring r around home column hx: in the order the cells were always visited."""
+    lo = hx - r
+    hi = hx + r
+    if ring_parts(r, dy) == 2:
+        if part == 0:
+            hi = lo
+        else:
+            lo = hi
+    return ti.max(lo, 0), ti.min(hi, nx - 1)
+
+
+@ti.func
 def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template(),
                        cell_start: ti.template(), cell_point: ti.template(),
                        origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
@@ -94,15 +118,11 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
         for dy in range(-r, r + 1):
             iy = hy + dy
             if 0 <= iy < ny:
-                # rows at the ring's top and bottom are whole, in between only the two ends
-                step = 1
-                if r > 1 and dy != -r and dy != r:
-                    step = 2 * r
-                ix = hx - r
-                while ix <= hx + r:
-                    if 0 <= ix < nx:
-                        c = iy * nx + ix
-                        for s in range(cell_start[c], cell_start[c + 1]):
+                for part in range(ring_parts(r, dy)):
+                    # a row's cells lie side by side in cell order: one span of points
+                    lo, hi = ring_span(hx, r, dy, part, nx)
+                    if lo <= hi:
+                        for s in range(cell_start[iy * nx + lo], cell_start[iy * nx + hi + 1]):
                             ex = cell_xy[s, 0] - qx
                             ey = cell_xy[s, 1] - qy
                             d2 = ex * ex + ey * ey
@@ -118,7 +138,6 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
                                     best_d2[pos] = d2
                                     best_i[pos] = j
                                     found += 1
-                    ix += step
         reach = block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny)
         if best_d2[k - 1] < reach * reach or r >= ring_limit:
             searching = False

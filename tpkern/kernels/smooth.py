@@ -45,21 +45,19 @@ def disc_centroid(qx: ti.f64, qy: ti.f64, radius: ti.f64, x0: ti.i32, y0: ti.i32
     sw, swu, swv = 0.0, 0.0, 0.0
     count = 0
     z0 = 0.0
-    for cy in range(y0, y1 + 1):
-        for cx in range(x0, x1 + 1):
-            cell = cy * nx + cx
-            for slot in range(cell_start[cell], cell_start[cell + 1]):
-                u = (cell_xy[slot, 0] - qx) / radius
-                v = (cell_xy[slot, 1] - qy) / radius
-                r2 = u * u + v * v
-                if r2 < 1.0:
-                    w = (1.0 - r2) * (1.0 - r2)
-                    if count == 0:
-                        z0 = point_xyz[cell_point[slot], 2]
-                    sw += w
-                    swu += w * u
-                    swv += w * v
-                    count += 1
+    for cy in range(y0, y1 + 1):  # a row's cells lie side by side: one span of points
+        for slot in range(cell_start[cy * nx + x0], cell_start[cy * nx + x1 + 1]):
+            u = (cell_xy[slot, 0] - qx) / radius
+            v = (cell_xy[slot, 1] - qy) / radius
+            r2 = u * u + v * v
+            if r2 < 1.0:
+                w = (1.0 - r2) * (1.0 - r2)
+                if count == 0:
+                    z0 = point_xyz[cell_point[slot], 2]
+                sw += w
+                swu += w * u
+                swv += w * v
+                count += 1
     return swu / ti.max(sw, 1e-300), swv / ti.max(sw, 1e-300), count, z0
 
 
@@ -95,28 +93,26 @@ def moments_kernel(degree: int):
                                               cell_xy, cell_start, cell_point, nx)
             m = ti.Vector.zero(ti.f64, n_moments)
             r = ti.Vector.zero(ti.f64, n_terms)
-            for cy in range(y0, y1 + 1):
-                for cx in range(x0, x1 + 1):
-                    cell = cy * nx + cx
-                    for slot in range(cell_start[cell], cell_start[cell + 1]):
-                        u = (cell_xy[slot, 0] - qx) / radius
-                        v = (cell_xy[slot, 1] - qy) / radius
-                        r2 = u * u + v * v
-                        if r2 < 1.0:
-                            w = (1.0 - r2) * (1.0 - r2)
-                            dz = point_xyz[cell_point[slot], 2] - z0
-                            up = ti.Vector.one(ti.f64, top + 1)
-                            vp = ti.Vector.one(ti.f64, top + 1)
-                            for a in ti.static(range(1, top + 1)):
-                                up[a] = up[a - 1] * (u - mu)
-                                vp[a] = vp[a - 1] * (v - mv)
-                            # term (d - b, b) sits at d (d + 1) / 2 + b (see exponents)
-                            for d in ti.static(range(top + 1)):
-                                for b in ti.static(range(d + 1)):
-                                    m[d * (d + 1) // 2 + b] += w * up[d - b] * vp[b]
-                            for d in ti.static(range(degree + 1)):
-                                for b in ti.static(range(d + 1)):
-                                    r[d * (d + 1) // 2 + b] += w * dz * up[d - b] * vp[b]
+            for cy in range(y0, y1 + 1):  # a row's cells: one span of points
+                for slot in range(cell_start[cy * nx + x0], cell_start[cy * nx + x1 + 1]):
+                    u = (cell_xy[slot, 0] - qx) / radius
+                    v = (cell_xy[slot, 1] - qy) / radius
+                    r2 = u * u + v * v
+                    if r2 < 1.0:
+                        w = (1.0 - r2) * (1.0 - r2)
+                        dz = point_xyz[cell_point[slot], 2] - z0
+                        up = ti.Vector.one(ti.f64, top + 1)
+                        vp = ti.Vector.one(ti.f64, top + 1)
+                        for a in ti.static(range(1, top + 1)):
+                            up[a] = up[a - 1] * (u - mu)
+                            vp[a] = vp[a - 1] * (v - mv)
+                        # term (d - b, b) sits at d (d + 1) / 2 + b (see exponents)
+                        for d in ti.static(range(top + 1)):
+                            for b in ti.static(range(d + 1)):
+                                m[d * (d + 1) // 2 + b] += w * up[d - b] * vp[b]
+                        for d in ti.static(range(degree + 1)):
+                            for b in ti.static(range(d + 1)):
+                                r[d * (d + 1) // 2 + b] += w * dz * up[d - b] * vp[b]
             for t in range(n_moments):
                 moments[q, t] = m[t]
             for t in range(n_terms):
