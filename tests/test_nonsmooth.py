@@ -286,9 +286,11 @@ def test_flank_fits_match_their_numpy_twin():
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)
         # the kernel's residual comes from the normal equations (sum dz^2 - c . b): exact to
-        # about sqrt(eps sum dz^2 / k), 1e-12 mm here, four orders below the 1e-7 mm that
-        # tells a smooth fit
-        assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-11)
+        # about sqrt(eps sum dz^2 / k) (measured: within 2x of it; at most 1.2e-10 mm here),
+        # three orders below the 1e-7 mm that tells a smooth fit
+        dz2 = ((points[near, 2] - points[:, None, 2]) ** 2).sum(axis=1)
+        bound = 4 * np.sqrt(np.finfo(float).eps * dz2 / JET_NEIGHBOURS)
+        assert (np.abs(residual - twin_residual) <= bound + 1e-6 * twin_residual).all()
         assert np.allclose(chord, twin_chord, rtol=1e-12)
         smooth = FlankFits.of(points).smooth
         if smooth_one:

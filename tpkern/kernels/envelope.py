@@ -68,31 +68,34 @@ def cubic_row(u: ti.f64, v: ti.f64):
 @ti.func
 def solve_terms(a, b):
     """x with a x = b for the symmetric positive definite TERMS x TERMS normal equations:
-    Cholesky, unrolled (no pivoting needed: a is a Gram matrix of independent columns)."""
+    Cholesky, unrolled (no pivoting needed: a is a Gram matrix of independent columns), each
+    pivot's reciprocal taken once (a division costs several multiplications)."""
     low = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+    inv = ti.Vector.zero(ti.f64, TERMS)
     for j in ti.static(range(TERMS)):
         d = a[j, j]
         for k in ti.static(range(j)):
             d -= low[j, k] * low[j, k]
         low[j, j] = ti.sqrt(ti.max(d, 1e-300))
+        inv[j] = 1.0 / low[j, j]
         for i in ti.static(range(j + 1, TERMS)):
             v = a[i, j]
             for k in ti.static(range(j)):
                 v -= low[i, k] * low[j, k]
-            low[i, j] = v / low[j, j]
+            low[i, j] = v * inv[j]
     y = ti.Vector.zero(ti.f64, TERMS)
     for i in ti.static(range(TERMS)):
         v = b[i]
         for k in ti.static(range(i)):
             v -= low[i, k] * y[k]
-        y[i] = v / low[i, i]
+        y[i] = v * inv[i]
     x = ti.Vector.zero(ti.f64, TERMS)
     for step in ti.static(range(TERMS)):
         i = ti.static(TERMS - 1 - step)
         v = y[i]
         for k in ti.static(range(i + 1, TERMS)):
             v -= low[k, i] * x[k]
-        x[i] = v / low[i, i]
+        x[i] = v * inv[i]
     return x
 
 
@@ -114,6 +117,7 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
                                         origin_x, origin_y, cell_size, nx, ny)
         scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
+        inv_scale = 1.0 / scale  # multiplied, not divided, in the loop below
         # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours
         moment = ti.Vector.zero(ti.f64, 28)
         b = ti.Vector.zero(ti.f64, TERMS)
@@ -121,8 +125,8 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         steepest = 0.0
         for m in range(n):
             j = idx[m]
-            u = (point_xyz[j, 0] - qx) / scale
-            v = (point_xyz[j, 1] - qy) / scale
+            u = (point_xyz[j, 0] - qx) * inv_scale
+            v = (point_xyz[j, 1] - qy) * inv_scale
             dz = point_xyz[j, 2] - z0
             up = ti.Vector.one(ti.f64, 7)
             vp = ti.Vector.one(ti.f64, 7)
@@ -136,8 +140,8 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                 for e in ti.static(range(d + 1)):
                     b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
             dz2 += dz * dz
-            if m > 0:
-                steepest = ti.max(steepest, ti.abs(dz) / ti.sqrt(d2[m]))
+            if m > 0:  # squared: one square root per point, not per neighbour
+                steepest = ti.max(steepest, dz * dz / d2[m])
         a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
         for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
             for col in ti.static(range(row + 1)):
@@ -145,9 +149,9 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         c = solve_terms(a, b)
         # the least-squares residual: sum dz^2 - c . b (A c = b)
         residual[q] = ti.sqrt(ti.max(dz2 - c.dot(b), 0.0) / n)
-        chord[q] = steepest
+        chord[q] = ti.sqrt(steepest)
         for t in ti.static(range(TERMS)):
-            jet[q, t] = c[t] / scale ** DEGREE_OF[t]
+            jet[q, t] = c[t] * inv_scale ** DEGREE_OF[t]
 
 
 @ti.func
