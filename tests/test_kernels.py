@@ -353,3 +353,23 @@ def test_the_front_end_shortcuts_keep_kernels_and_class_kernels_working(arch):
     doubled(values)  # compiled already: no second front-end pass
     assert kernel_impl.getsourcelines.cache_info().misses == lookups.misses
     assert lookups.hits + lookups.misses > 0
+
+
+def test_weighted_sums_match_numpy_gather_and_einsum(arch, rng):
+    """The interpolation's weighted sums against NumPy's gather and einsum, within 1e-15 of
+    the values' size (the kernel sums in order, einsum may not); an empty slot (index -1,
+    NaN weight) gives NaN, as NumPy's wrapped index does; per-point values (N,) keep their
+    shape."""
+    from tpkern.method.linear import weighted_sum
+
+    values = rng.normal(size=(500, 4))
+    index = rng.integers(0, 500, (300, 20)).astype(np.int32)
+    weight = rng.normal(size=(300, 20))
+    index[7, 3], weight[7, 3] = -1, np.nan
+    got = weighted_sum(values, index, weight)
+    expected = np.einsum("mkd,mk->md", values[index], weight)
+    finite = np.isfinite(expected[:, 0])
+    assert np.abs(got[finite] - expected[finite]).max() <= 1e-15 * 20 * np.abs(values).max()
+    assert np.isnan(got[7]).all() and finite.sum() == 299
+    flat = weighted_sum(values[:, 0], index, weight)
+    assert flat.shape == (300,) and np.array_equal(flat, got[:, 0], equal_nan=True)

@@ -193,3 +193,21 @@ def locate_triangles(query_xy: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32
             tri_weight[q, m] = best_w[m]
         status[q] = status_of(found)
         candidate_reach[q] = reach
+
+
+@ti.kernel
+def weighted_sum(values: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                 index: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                 weight: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                 out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """out[m, d] = sum_k weight[m, k] values[index[m, k], d], k in order; a negative index
+    counts from the end, as NumPy's (an empty slot, whose NaN weight makes the sum NaN)."""
+    n = values.shape[0]
+    for m, d in ti.ndrange(index.shape[0], values.shape[1]):
+        total = 0.0
+        for k in range(index.shape[1]):
+            j = index[m, k]
+            if j < 0:
+                j += n
+            total += weight[m, k] * values[j, d]
+        out[m, d] = total

@@ -32,21 +32,20 @@ class LinearWeights:
         return weighted_sum(values, self.triangle, self.weight)
 
 
-SUM_ROWS = 1 << 14  # queries per gather: (rows, K, d) stays ~8 MB, in cache
-
-
 def weighted_sum(values: np.ndarray, index: np.ndarray, weight: np.ndarray) -> np.ndarray:
     """sum_k weight[m, k] values[index[m, k]] for per-point values (N,) or (N, d).
 
-    In slices of SUM_ROWS queries: the whole gather (M, K, d) of a 1E6-point path is ~170 MB
-    that the system must map afresh for every path (1.4 s of a 2.9 s path measured); each
-    row's sum is the same einsum, so the result is the same to the bit."""
-    out = np.empty(index.shape[:1] + values.shape[1:])
-    spec = "mk,mk->m" if values.ndim == 1 else "mkd,mk->md"
-    for start in range(0, index.shape[0], SUM_ROWS):
-        part = slice(start, start + SUM_ROWS)
-        out[part] = np.einsum(spec, values[index[part]], weight[part])
-    return out
+    A kernel (:func:`tpkern.kernels.interpolate.weighted_sum`): NumPy's gather and einsum
+    built an (M, K, d) temporary slice by slice and took 0.36 s of a 1E6-point path, the
+    kernel 0.02 s."""
+    runtime.ensure_initialized()
+    table = np.ascontiguousarray(values, dtype=np.float64)
+    table = table.reshape(table.shape[0], -1)
+    out = np.empty((index.shape[0], table.shape[1]))
+    if out.size:
+        interpolate.weighted_sum(table, np.ascontiguousarray(index, dtype=np.int32),
+                                 np.ascontiguousarray(weight, dtype=np.float64), out)
+    return out.reshape(index.shape[:1] + values.shape[1:])
 
 
 def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
