@@ -82,6 +82,8 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
 
 def raise_for_flags(points: np.ndarray, flags: np.ndarray) -> None:
     """Turn per-point kernel flags into one clear error."""
+    if not flags.any():  # one pass over the flags, not one a kind (the common case)
+        return
     for flag, what in ((covariance.FLAG_DUPLICATE, "duplicate XY points (same x, y twice)"),
                        (covariance.FLAG_COLLINEAR,
                         "neighbourhoods collinear in XY, so no plane can be fitted "
