@@ -161,20 +161,17 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
 def nearest_side(qx, qy, x0, x1, y0, y1, origin_x, origin_y, cell_size, nx, ny):
     """Which side of the block of cells x0..x1, y0..y1 lies nearest (qx, qy), among those with
     cells beyond them (0 left, 1 right, 2 bottom, 3 top; -1: none), and its distance."""
+    distance = ti.Vector([qx - (origin_x + x0 * cell_size),
+                          origin_x + (x1 + 1) * cell_size - qx,
+                          qy - (origin_y + y0 * cell_size),
+                          origin_y + (y1 + 1) * cell_size - qy])
+    beyond = ti.Vector([x0 > 0, x1 < nx - 1, y0 > 0, y1 < ny - 1], dt=ti.i32)
     side = -1
     gap = ti.math.inf
-    if x0 > 0 and qx - (origin_x + x0 * cell_size) < gap:
-        gap = qx - (origin_x + x0 * cell_size)
-        side = 0
-    if x1 < nx - 1 and origin_x + (x1 + 1) * cell_size - qx < gap:
-        gap = origin_x + (x1 + 1) * cell_size - qx
-        side = 1
-    if y0 > 0 and qy - (origin_y + y0 * cell_size) < gap:
-        gap = qy - (origin_y + y0 * cell_size)
-        side = 2
-    if y1 < ny - 1 and origin_y + (y1 + 1) * cell_size - qy < gap:
-        gap = origin_y + (y1 + 1) * cell_size - qy
-        side = 3
+    for t in ti.static(range(4)):
+        if beyond[t] and distance[t] < gap:
+            gap = distance[t]
+            side = t
     return side, gap
 
 
