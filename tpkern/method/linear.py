@@ -36,8 +36,8 @@ def weighted_sum(values: np.ndarray, index: np.ndarray, weight: np.ndarray) -> n
     """sum_k weight[m, k] values[index[m, k]] for per-point values (N,) or (N, d).
 
     A kernel (:func:`tpkern.kernels.interpolate.weighted_sum`): NumPy's gather and einsum
-    built an (M, K, d) temporary slice by slice and took 0.36 s of a 1E6-point path, the
-    kernel 0.02 s."""
+    built an (M, K, d) temporary slice by slice and took 0.36 s of a 1E6-point path
+    (cProfile), the kernel 0.06-0.07 s."""
     runtime.ensure_initialized()
     table = np.ascontiguousarray(values, dtype=np.float64)
     table = table.reshape(table.shape[0], -1)
