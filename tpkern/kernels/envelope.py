@@ -28,14 +28,7 @@ import math
 
 import taichi as ti
 
-from .hashgrid import (
-    INDEX_NONE,
-    block_reach,
-    cell_coords,
-    nearest_neighbours,
-    ring_parts,
-    ring_span,
-)
+from .hashgrid import INDEX_NONE, cell_coords, grown, nearest_neighbours, nearest_side
 from .offset import nose_frame
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
@@ -159,40 +152,36 @@ def nearest_one(qx: ti.f64, qy: ti.f64, cell_xy: ti.template(), cell_start: ti.t
                 cell_point: ti.template(), origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                 nx: ti.i32, ny: ti.i32, rings: ti.i32):
     """The nearest indexed point of (qx, qy) and its squared distance: the search of
-    :func:`.hashgrid.nearest_neighbours` for k = 1, without its k-long lists, over at most
-    ``rings`` rings of cells (0: all); (INDEX_NONE, inf) where none lies within them."""
+    :func:`.hashgrid.nearest_neighbours` for k = 1, without its k-long lists, its block
+    growing at most ``rings`` cells beyond the home cell (0: no limit); (INDEX_NONE, inf)
+    where that block cannot tell."""
     best_d2 = ti.math.inf
     best_i = INDEX_NONE
     hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
-    ring_limit = ti.max(nx, ny)
-    if rings > 0:
-        ring_limit = ti.min(ring_limit, rings)
-    r = 1
+    x0, x1 = ti.max(hx - 1, 0), ti.min(hx + 1, nx - 1)
+    y0, y1 = ti.max(hy - 1, 0), ti.min(hy + 1, ny - 1)
+    xa, xb, ya, yb = x0, x1, y0, y1
     searching = True
     while searching:
-        for dy in range(-r, r + 1):
-            iy = hy + dy
-            if 0 <= iy < ny:
-                for part in range(ring_parts(r, dy)):
-                    lo, hi = ring_span(hx, r, dy, part, nx)  # a row's cells: one span
-                    if lo <= hi:
-                        for s in range(cell_start[iy * nx + lo], cell_start[iy * nx + hi + 1]):
-                            ex = cell_xy[s, 0] - qx
-                            ey = cell_xy[s, 1] - qy
-                            d2 = ex * ex + ey * ey
-                            j = cell_point[s]
-                            if d2 < best_d2 or (d2 == best_d2 and j < best_i):
-                                best_d2 = d2
-                                best_i = j
-        reach = block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny)
-        if best_d2 < reach * reach:
+        for iy in range(ya, yb + 1):
+            for s in range(cell_start[iy * nx + xa], cell_start[iy * nx + xb + 1]):
+                ex = cell_xy[s, 0] - qx
+                ey = cell_xy[s, 1] - qy
+                d2 = ex * ex + ey * ey
+                j = cell_point[s]
+                if d2 < best_d2 or (d2 == best_d2 and j < best_i):
+                    best_d2 = d2
+                    best_i = j
+        side, gap = nearest_side(qx, qy, x0, x1, y0, y1, origin_x, origin_y, cell_size, nx, ny)
+        if side < 0 or best_d2 < gap * gap:
             searching = False
-        elif r >= ring_limit:
-            searching = False
-            if rings > 0:  # stopped short: what it holds may not be the nearest
+        else:
+            x0, x1, y0, y1, xa, xb, ya, yb = grown(side, x0, x1, y0, y1)
+            if rings > 0 and (x0 < hx - rings or x1 > hx + rings or y0 < hy - rings
+                              or y1 > hy + rings):
+                searching = False  # stopped short: what it holds may not be the nearest
                 best_i = INDEX_NONE
                 best_d2 = ti.math.inf
-        r += 1
     return best_i, best_d2
 
 

@@ -60,47 +60,6 @@ def scatter_points(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 @ti.func
-def block_reach(qx, qy, hx, hy, r, origin_x, origin_y, cell_size, nx, ny):
-    """How far (qx, qy) lies from the nearest side of the block of cells within Chebyshev
-    distance r of its home cell (hx, hy): every point outside the block is farther. A side at
-    the edge of the grid does not count: no point lies beyond it."""
-    reach = ti.math.inf
-    if hx - r > 0:
-        reach = ti.min(reach, qx - (origin_x + (hx - r) * cell_size))
-    if hx + r + 1 < nx:
-        reach = ti.min(reach, origin_x + (hx + r + 1) * cell_size - qx)
-    if hy - r > 0:
-        reach = ti.min(reach, qy - (origin_y + (hy - r) * cell_size))
-    if hy + r + 1 < ny:
-        reach = ti.min(reach, origin_y + (hy + r + 1) * cell_size - qy)
-    return reach
-
-
-@ti.func
-def ring_parts(r: ti.i32, dy: ti.i32) -> ti.i32:
-    """Spans of cells the row dy of ring r holds: the whole row at the ring's top and bottom
-    (and in the first pass's 3 x 3 block), only its two end cells in between."""
-    parts = 2
-    if r == 1 or dy == -r or dy == r:
-        parts = 1
-    return parts
-
-
-@ti.func
-def ring_span(hx: ti.i32, r: ti.i32, dy: ti.i32, part: ti.i32, nx: ti.i32):
-    """The first and last column (clipped to the grid; first > last: none) of span ``part``
-    of row dy of ring r around home column hx: in the order the cells were always visited."""
-    lo = hx - r
-    hi = hx + r
-    if ring_parts(r, dy) == 2:
-        if part == 0:
-            hi = lo
-        else:
-            lo = hi
-    return ti.max(lo, 0), ti.min(hi, nx - 1)
-
-
-@ti.func
 def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template(),
                        cell_start: ti.template(), cell_point: ti.template(),
                        origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
@@ -142,19 +101,30 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
         side, gap = nearest_side(qx, qy, x0, x1, y0, y1, origin_x, origin_y, cell_size, nx, ny)
         if side < 0 or best_d2[k - 1] < gap * gap:
             searching = False  # every point beyond the block lies farther than the k-th
-        elif side == 0:
-            x0 -= 1
-            xa, xb, ya, yb = x0, x0, y0, y1
-        elif side == 1:
-            x1 += 1
-            xa, xb, ya, yb = x1, x1, y0, y1
-        elif side == 2:
-            y0 -= 1
-            xa, xb, ya, yb = x0, x1, y0, y0
         else:
-            y1 += 1
-            xa, xb, ya, yb = x0, x1, y1, y1
+            x0, x1, y0, y1, xa, xb, ya, yb = grown(side, x0, x1, y0, y1)
     return best_i, best_d2, ti.min(found, k)
+
+
+@ti.func
+def grown(side, x0, x1, y0, y1):
+    """The block of cells x0..x1, y0..y1 grown by one strip beyond ``side`` (as
+    :func:`nearest_side` numbers them), and that strip: the new block, then the strip's
+    columns and rows (xa, xb, ya, yb)."""
+    xa, xb, ya, yb = x0, x1, y0, y1
+    if side == 0:
+        x0 -= 1
+        xa, xb = x0, x0
+    elif side == 1:
+        x1 += 1
+        xa, xb = x1, x1
+    elif side == 2:
+        y0 -= 1
+        ya, yb = y0, y0
+    else:
+        y1 += 1
+        ya, yb = y1, y1
+    return x0, x1, y0, y1, xa, xb, ya, yb
 
 
 @ti.func
