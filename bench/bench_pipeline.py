@@ -4,8 +4,10 @@ Normals (k_n = 5): tpkern's Taichi kernels vs scipy (cKDTree + batched numpy eig
 ``estimate_normals`` (KNN 5), when installed. Whole process: ``tpkern toolpath`` (start-up,
 read .npy, normals, offsets, spiral at 1 deg, linear interpolation, write CSV) vs the scipy
 pipeline of ``bench/scipy_pipeline.py`` (cKDTree, eigh, Delaunay + LinearNDInterpolator,
-numpy.savetxt) run with OPENBLAS_NUM_THREADS=1, its fastest setting here. ``--interp
-high-order`` times the default mode's process instead (against the same linear baseline).
+numpy.savetxt) run with OPENBLAS_NUM_THREADS=1, its fastest setting here. tpkern's process
+keeps its compiled bytecode, as an installed package does (:func:`installed_env`; the
+baseline reads site-packages' own). ``--interp high-order`` times the default mode's process
+instead (against the same linear baseline).
 
     python bench/bench_pipeline.py --sizes 1e6 4e6 16e6 [--skip-scipy-path-above 4e6]
 
@@ -40,6 +42,15 @@ def wall(cmd, env=None):
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     return time.perf_counter() - t
+
+
+def installed_env(pycache: Path) -> dict:
+    """A process environment that keeps compiled bytecode as an installed package has it
+    (pip writes it at install; PYTHONDONTWRITEBYTECODE, where set, would make every process
+    compile the project's modules again: 0.3-0.4 s of its imports here), in ``pycache``,
+    not in the source tree."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return dict(env, PYTHONPYCACHEPREFIX=str(pycache))
 
 
 def main():
@@ -85,11 +96,12 @@ def main():
             tp_cmd = [sys.executable, "-m", "tpkern_cli", "toolpath", str(cloud_path), "-o",
                       str(Path(tmp) / "tp.csv"), "--r-out", "10", "--interp", args.interp,
                       "--quiet"]
-            wall(tp_cmd)  # warm the kernel cache
-            t_path = min(wall(tp_cmd) for _ in range(args.repeats))
+            env = installed_env(Path(tmp) / "pycache")
+            wall(tp_cmd, env)  # warm the kernel cache and the bytecode
+            t_path = min(wall(tp_cmd, env) for _ in range(args.repeats))
             t_scipy_path = float("nan")
             if n <= args.skip_scipy_path_above:
-                env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+                env = dict(os.environ, OPENBLAS_NUM_THREADS="1")  # site-packages' own bytecode
                 t_scipy_path = wall([sys.executable, str(HERE / "scipy_pipeline.py"),
                                      str(cloud_path), str(Path(tmp) / "sp.csv")], env=env)
             rows.append((len(pts), t_tp, t_sp, t_o3, t_path, t_scipy_path))

@@ -172,7 +172,9 @@ def wrong_suffix(t):
 
 
 @pytest.mark.parametrize("make, message", [
-    (few_points, "fewer than k_n"), (collinear, "collinear"), (duplicate, "duplicate XY"),
+    # the points' own errors name the file they came from, as the readers' errors do
+    (few_points, "few.npy: the cloud has 3 valid points, fewer than k_n"),
+    (collinear, "line.npy: "), (duplicate, "dup.npy: 2 point(s) with duplicate XY"),
     (truncated, "cut.npy: truncated"),
     (wrong_suffix, "no installed grid source can open this file. Installed sources: npy-grid"),
     (lambda t: t / "absent.npy", "no such file"),
@@ -184,6 +186,20 @@ def test_bad_clouds_fail_cleanly(tmp_path, make, message):
     assert message in result.output and "Traceback" not in result.output
     assert len(result.output.strip().splitlines()) <= 3  # one message (wrapped at 80 columns)
     assert not out.exists()
+
+
+def test_geometry_errors_name_their_file_once():
+    from tpkern.errors import CloudGeometryError, HaloError, ToolpathParameterError, naming
+
+    with pytest.raises(HaloError, match=r"^a\.zarr: tile 3's halo is too small$"):
+        with naming("a.zarr"):
+            raise HaloError("tile 3's halo is too small")
+    with pytest.raises(CloudGeometryError, match=r"^a\.npy: 4 points$"):  # named already
+        with naming("a.npy"):
+            raise CloudGeometryError("a.npy: 4 points")
+    with pytest.raises(ToolpathParameterError, match=r"^feed must be > 0$"):  # not the file's
+        with naming("a.npy"):
+            raise ToolpathParameterError("feed must be > 0")
 
 
 def test_unknown_output_suffix(tmp_path, small_cloud):

@@ -3,6 +3,7 @@
 The library raises these and never exits or prints; the command line turns them into a one-line
 message and a non-zero exit code.
 """
+import contextlib
 
 
 class TpkernError(Exception):
@@ -39,3 +40,16 @@ class HaloError(CloudGeometryError):
 
 class OutputError(TpkernError, OSError):
     """An output cannot be written where asked (no permission, no space, not a folder)."""
+
+
+@contextlib.contextmanager
+def naming(path):
+    """Geometry errors raised inside name the file whose points they are about: the kernels
+    see arrays, the user a file ("part.npy: 2 point(s) with duplicate XY ...")."""
+    try:
+        yield
+    except CloudGeometryError as exc:
+        text = str(exc)
+        if path is None or text.startswith(f"{path}"):
+            raise
+        raise type(exc)(f"{path}: {text}") from exc

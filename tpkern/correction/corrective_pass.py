@@ -20,7 +20,7 @@ from typing import Optional
 import numpy as np
 
 from ..dialects import NCOptions
-from ..errors import ToolpathParameterError
+from ..errors import ToolpathParameterError, naming
 from ..io.atomic import atomic_path
 from ..io.placement import Placement
 from ..method import Method
@@ -119,7 +119,8 @@ def _new_path(job: CorrectiveJob, corrected):
         return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method,
                                  tool_edge=job.tool_edge)
 
-    path, options = path_within_tolerance(job, writer, generate)
+    with naming(f"{job.nominal} (corrected)"):
+        path, options = path_within_tolerance(job, writer, generate)
     execution = None
     if writer is not None:
         execution = execution_report(path, writer, options, machine_profile(job.machine))

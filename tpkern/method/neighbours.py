@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import runtime
-from ..errors import CloudGeometryError
+from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import hashgrid
 
 K_MIN, K_MAX = 3, hashgrid.KMAX
@@ -76,7 +76,7 @@ def typical_spacing(points: np.ndarray) -> float:
 
 def check_k(k: int, n_points: int) -> None:
     if not K_MIN <= k <= K_MAX:
-        raise CloudGeometryError(f"neighbours k_n must lie in {K_MIN}...{K_MAX}, got {k}")
+        raise ToolpathParameterError(f"neighbours k_n must lie in {K_MIN}...{K_MAX}, got {k}")
     if n_points < k:
         raise CloudGeometryError(
             f"the cloud has {n_points} valid points, fewer than k_n = {k} neighbours")

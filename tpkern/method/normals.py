@@ -5,7 +5,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import CloudGeometryError
+from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
 from .neighbours import K_MAX, CellIndex, build_cell_index, check_k
@@ -120,7 +120,7 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if not 6 <= k <= K_MAX:
-        raise CloudGeometryError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
+        raise ToolpathParameterError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
     index = index or build_cell_index(points)
     n = points.shape[0]

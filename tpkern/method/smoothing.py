@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import runtime
-from ..errors import CloudGeometryError
+from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import smooth
 from .neighbours import build_cell_index
 
@@ -72,7 +72,7 @@ def smooth_heights(points: np.ndarray, radius: float) -> np.ndarray:
     """
     runtime.ensure_initialized()
     if not radius > 0:
-        raise CloudGeometryError(f"the smoothing radius must be > 0 mm, got {radius}")
+        raise ToolpathParameterError(f"the smoothing radius must be > 0 mm, got {radius}")
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = build_cell_index(points)
     z = points[:, 2].copy()

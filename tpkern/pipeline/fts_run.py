@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..dialects import NCOptions
-from ..errors import CutCheckError
+from ..errors import CutCheckError, naming
 from ..io.placement import Placement
 from ..method import Method
 from ..types import Spiral, Tool
@@ -49,10 +49,11 @@ def make_fts_table(job: FtsJob) -> dict:
     writer = get_registry().dialect(job.dialect)
     profile = machine_profile(job.machine)
     cloud = job.placement.apply(open_cloud(job.cloud, job.source))
-    table, path, reconstruction = fts_table(cloud, job.tool, job.spiral, method=job.method,
-                                            n_theta=job.n_theta,
-                                            radial_step=job.radial_step,
-                                            tool_edge=job.tool_edge)
+    with naming(job.cloud):
+        table, path, reconstruction = fts_table(cloud, job.tool, job.spiral,
+                                                method=job.method, n_theta=job.n_theta,
+                                                radial_step=job.radial_step,
+                                                tool_edge=job.tool_edge)
     servo = servo_report(table, job.nc.spindle_rpm, profile)
     over = [name for name, ok in (("stroke", servo.get("stroke_ok", True)),
                                   ("band", servo.get("band_ok", True))) if not ok]

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from ..dialects import NCDialect, NCOptions
-from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError
+from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError, naming
 from ..io.files import TOOLPATH_SUFFIXES
 from ..io.placement import Placement, describe
 from ..method import Method
@@ -126,10 +126,11 @@ def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
         raise ToolpathParameterError("tolerance and machine judge a program: name a dialect "
                                      "(and an NC program as the output)")
     timer = StepTimer()
-    if should_tile(job.cloud, job.tiled, job.memory_limit, job.scheduler):
-        result = _tiled(job, writer, progress)
-    else:
-        result = _in_memory(job, writer, timer, progress)
+    with naming(job.cloud):
+        if should_tile(job.cloud, job.tiled, job.memory_limit, job.scheduler):
+            result = _tiled(job, writer, progress)
+        else:
+            result = _in_memory(job, writer, timer, progress)
     note = buffer_note(writer, result.summary.points)
     if note:
         result.notes.append(note)
