@@ -126,7 +126,7 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
                roughness: Optional[np.ndarray] = None,
                neighbour_index: Optional[np.ndarray] = None) -> Folds:
     """Crossing and tearing of the tool centers ``centers`` (one per point of ``points``;
-    NaN: none), in the Taichi kernel :func:`tpkern.kernels.folds.fold_flags`.
+    NaN: none), in the Taichi kernels of :mod:`tpkern.kernels.folds`.
 
     ``neighbour_index`` (N, k): each point's k nearest, nearest first, as the normals found
     them (else they are searched again). With ``roughness`` (the normals' quadratic fits'
@@ -146,13 +146,17 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
     points = np.ascontiguousarray(points, dtype=np.float64)
     index = index or build_cell_index(points)
     flags = np.zeros(points.shape[0], dtype=np.int32)
-    fold_kernels.fold_flags(points, np.ascontiguousarray(normals, dtype=np.float64),
-                            np.ascontiguousarray(centers, dtype=np.float64),
-                            min(k, points.shape[0]), *index.kernel_args(), float(tool.radius),
-                            float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
-                            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius,
-                            np.empty((1, 0), dtype=np.int32) if neighbour_index is None
-                            else neighbour_index, flags)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    k = min(k, points.shape[0])
+    rule = (float(tool.radius), float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
+            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius)
+    if neighbour_index is not None and neighbour_index.shape[1] >= k:
+        fold_kernels.fold_flags_listed(points, normals, centers, k, *rule, neighbour_index,
+                                       flags)
+    else:
+        fold_kernels.fold_flags_searched(points, normals, centers, k, *index.kernel_args(),
+                                         *rule, flags)
     folds = Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
     if roughness is not None and len(roughness):
         folds.rough = rough_points(points, roughness, index)
