@@ -47,6 +47,8 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
     ------
     CloudGeometryError
         Fewer points than k, duplicate XY points, or a neighbourhood collinear in XY.
+    ToolpathParameterError
+        k outside 3...32.
 
     Examples
     --------
