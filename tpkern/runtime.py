@@ -61,7 +61,8 @@ def front_end_shortcuts() -> None:
     of them before the first tool path (cProfile). The source cannot change while the
     process runs, so each function's is looked up once. And ``@ti.kernel`` reads the line
     it decorates (is it in a class?) from the file's cached lines, not through that walk.
-    With a Taichi whose front end differs, nothing is changed."""
+    With a Taichi whose front end differs, nothing is changed. :mod:`tpkern.kernels` applies
+    them when it is imported, before its first ``@ti.kernel``."""
     import functools
     import linecache
 
@@ -119,7 +120,6 @@ def init(arch: str | None = None) -> str:
     """
     global _current_arch
     _plain_source_positions()
-    front_end_shortcuts()
     wanted = _resolve(arch)
     if _current_arch == wanted:
         return wanted
