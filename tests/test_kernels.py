@@ -50,6 +50,24 @@ def test_knn_searches_ring_after_ring_across_a_hole(arch, rng, k):
     assert np.array_equal(idx, reference.knn_brute_force(pts, k, query))
 
 
+def test_z_order_visits_a_grid_quadrant_by_quadrant(rng):
+    """z_order walks an 8 x 8 grid, given shuffled, along the Morton curve: the bits of x and
+    y interleaved (x in the even bits). A far corner point sets the box so that the grid's
+    steps are exactly 8192 of its 65536; NaN rows and tiny inputs still give a permutation."""
+    from tpkern.method.neighbours import z_order
+
+    ix, iy = np.meshgrid(np.arange(8), np.arange(8))
+    cells = np.column_stack([ix.ravel(), iy.ravel()])[rng.permutation(64)]
+    code = sum(((cells[:, 0] >> b) & 1) << (2 * b) | ((cells[:, 1] >> b) & 1) << (2 * b + 1)
+               for b in range(3))
+    corner = 65535 / 8192  # exact in binary: the box's side, so a grid step is 8192 cells
+    order = z_order(np.vstack([cells - 3.0, [[corner - 3.0, corner - 3.0]]]))
+    assert order[-1] == 64 and np.array_equal(code[order[:-1]], np.arange(64))
+    with_nan = np.vstack([cells * 1.0, [[np.nan, 2.0]]])
+    assert np.array_equal(np.sort(z_order(with_nan)), np.arange(65))
+    assert z_order(np.zeros((0, 2))).size == 0 and np.array_equal(z_order(np.ones((1, 2))), [0])
+
+
 def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
     # random SPD matrices and flat-patch covariances (one eigenvalue ~1e-10 of the others)
     a = rng.normal(size=(2000, 3, 3))

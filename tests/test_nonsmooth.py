@@ -306,8 +306,9 @@ def test_flank_fits_match_their_numpy_twin():
 def test_envelope_kernel_matches_its_numpy_twin(surface, rake):
     """The Taichi envelope against its NumPy twin (the same rules, searches by brute force)
     at spiral points over ridges, valleys and a step: heights within 1e-9 mm, the same
-    contacts' kinds."""
-    from tpkern.method.envelope import FlankFits, envelope_heights
+    contacts' kinds; and the cheap test of which arcs see two flanks says what the twin's
+    count does. The queries are scattered, so both kernels' Z-order is undone row by row."""
+    from tpkern.method.envelope import FlankFits, envelope_heights, kinked_rows
     from tpkern.testing.reference import envelope_heights_numpy
 
     xy, _ = cartesian_disc(1.2, spacing=H)
@@ -322,6 +323,7 @@ def test_envelope_kernel_matches_its_numpy_twin(surface, rake):
     assert np.abs(env.z - z).max() < 1e-9
     assert np.abs(env.contact - contact).max() < 1e-6
     assert np.array_equal(env.kind, kind) and np.array_equal(env.kinked, kinked)
+    assert np.array_equal(kinked_rows(fits, query, tool), kinked > 0)
 
 
 def test_rows_near_are_the_rows_near_a_mark(rng):

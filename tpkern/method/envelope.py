@@ -18,7 +18,7 @@ import numpy as np
 
 from ..kernels import envelope as envelope_kernels
 from ..types import Tool
-from .neighbours import CellIndex, build_cell_index, typical_spacing
+from .neighbours import CellIndex, build_cell_index, typical_spacing, z_order
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
@@ -235,9 +235,10 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     g_own = np.empty(scratch.shape[:2])
     phi = -np.pi + np.arange(samples) * (np.pi / (samples - 1))  # as the kernel steps
     cos_t, sin_t = np.cos(phi), np.sin(phi)
+    order = z_order(query_xy)  # neighbouring arcs one after another: their fits stay cached
     for start in range(0, m, CHUNK):
-        part = slice(start, min(start + CHUNK, m))
-        z, contact = np.empty(part.stop - start), np.empty((part.stop - start, 3))
+        part = order[start:start + CHUNK]
+        z, contact = np.empty(part.size), np.empty((part.size, 3))
         kind, kinked = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
         second = np.empty_like(contact)
         envelope_kernels.envelope_heights(
@@ -262,11 +263,15 @@ def kinked_rows(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     phi = -np.pi + np.arange(samples) * (np.pi / (samples - 1))  # as the kernel steps
     out = np.zeros(query_xy.shape[0], dtype=np.int32)
     if query_xy.shape[0]:
+        order = z_order(query_xy)  # as in envelope_heights
+        kinked = np.empty_like(out)
         envelope_kernels.kinked_rows(
-            query_xy, fits.points, fits.labels, *fits.index.kernel_args(), *fits.near_map,
-            fits.gap_map, float(tool.radius), float(np.radians(tool.rake_angle)),
+            np.ascontiguousarray(query_xy[order]), fits.points, fits.labels,
+            *fits.index.kernel_args(), *fits.near_map, fits.gap_map, float(tool.radius),
+            float(np.radians(tool.rake_angle)),
             *sample_range(samples, fits.steepest, tool), GAP_SPACINGS * spacing,
-            np.cos(phi), np.sin(phi), out)
+            np.cos(phi), np.sin(phi), kinked)
+        out[order] = kinked
     return out > 0
 
 

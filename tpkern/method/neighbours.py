@@ -74,6 +74,32 @@ def typical_spacing(points: np.ndarray) -> float:
     return float(np.sqrt(max(area, 1e-300) / points.shape[0]))
 
 
+Z_ORDER_BITS = 16  # per axis: 65536 steps across the box, far finer than any search
+
+
+def z_order(xy: np.ndarray) -> np.ndarray:
+    """A permutation of the rows of ``xy`` (M, 2+) along a Z-order (Morton) curve over their
+    bounding box, ties in their own order. Queries taken in it come near one another, so
+    each reads the cells, points and fits its predecessor left in the cache; spiral order
+    puts a query's neighbours one turn apart. A kernel whose queries are independent gives
+    the same results in any order."""
+    m = xy.shape[0]
+    if m < 2:
+        return np.arange(m)
+    x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    lo_x, lo_y = np.nanmin(x), np.nanmin(y)
+    span = max(np.nanmax(x) - lo_x, np.nanmax(y) - lo_y, 1e-300)
+    steps = (1 << Z_ORDER_BITS) - 1
+    code = np.zeros(m, dtype=np.uint64)
+    for shift, v in ((0, x - lo_x), (1, y - lo_y)):
+        cell = np.nan_to_num(np.clip(v * (steps / span), 0, steps)).astype(np.uint64)
+        for bit, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333),
+                          (1, 0x55555555)):  # spread the 16 bits to every other one
+            cell = (cell | (cell << np.uint64(bit))) & np.uint64(mask)
+        code |= cell << np.uint64(shift)
+    return np.argsort(code, kind="stable")
+
+
 def check_k(k: int, n_points: int) -> None:
     if not K_MIN <= k <= K_MAX:
         raise ToolpathParameterError(f"neighbours k_n must lie in {K_MIN}...{K_MAX}, got {k}")
