@@ -24,7 +24,7 @@ from ..errors import BeyondCloudError
 from ..kernels import cubicfit
 from ..types import Tool
 from .linear import weighted_sum
-from .neighbours import CellIndex, build_cell_index, nearest_neighbours
+from .neighbours import CellIndex, build_cell_index, nearest_neighbours, z_order
 
 CUBIC_NEIGHBOURS = 20  # twice the 10 coefficients of a bivariate cubic (16, 24, 32 tried)
 WEIGHT_DECAY = 1.0     # weights exp(-WEIGHT_DECAY d^2 / d_k^2); 0, 2 and 4 did worse
@@ -61,14 +61,16 @@ def cubic_weights(centers: np.ndarray, query_xy: np.ndarray, *,
     out_index = np.empty((m, k), dtype=np.int32)
     out_weight = np.empty((m, k))
     out_reach = np.empty(m)
+    order = z_order(query_xy)  # neighbouring queries one after another share their cells
     for start in range(0, m, CHUNK):
-        q = query_xy[start:start + CHUNK]
+        rows = order[start:start + CHUNK]
+        q = np.ascontiguousarray(query_xy[rows])
         idx, dist = nearest_neighbours(centers, k, query=q, index=index)
         weight = np.empty((len(q), k))
         cubicfit.cubic_fit_weights(centers, q, idx, dist, WEIGHT_DECAY, weight)
-        out_index[start:start + CHUNK] = idx
-        out_weight[start:start + CHUNK] = weight
-        out_reach[start:start + CHUNK] = dist[:, -1]
+        out_index[rows] = idx
+        out_weight[rows] = weight
+        out_reach[rows] = dist[:, -1]
     if covered is not None:
         _raise_if_extrapolated(centers, query_xy, out_index, covered)
     return CubicWeights(out_index, out_weight, out_reach)
