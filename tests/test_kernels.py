@@ -68,6 +68,30 @@ def test_z_order_visits_a_grid_quadrant_by_quadrant(rng):
     assert z_order(np.zeros((0, 2))).size == 0 and np.array_equal(z_order(np.ones((1, 2))), [0])
 
 
+def test_kernels_walking_the_cell_order_answer_every_point_in_its_own_row(arch, rng):
+    """The per-point kernels visit a cloud in its cell order: a scattered cloud shuffled
+    gives each point the same normal, quadratic slope and flank fit as before, bit for bit
+    (no distance ties, so the same neighbours summed in the same order), and an index of
+    other points is refused rather than leaving rows unvisited."""
+    from tpkern.method.envelope import flank_jets
+    from tpkern.method.neighbours import build_cell_index
+    from tpkern.method.normals import quadratic_fit_normals
+
+    xy = rng.uniform(-1.0, 1.0, (3000, 2))
+    pts = np.column_stack([xy, 0.05 * xy[:, 0] ** 2 + 0.02 * np.sin(3 * xy[:, 1])])
+    perm = rng.permutation(len(pts))
+    shuffled = pts[perm]
+    assert np.array_equal(tpkern.estimate_normals(shuffled, 5),
+                          tpkern.estimate_normals(pts, 5)[perm])
+    assert np.array_equal(quadratic_fit_normals(shuffled), quadratic_fit_normals(pts)[perm])
+    jets, residual, chord = flank_jets(pts, build_cell_index(pts))
+    jets_s, residual_s, chord_s = flank_jets(shuffled, build_cell_index(shuffled))
+    assert np.array_equal(jets_s, jets[perm]) and np.array_equal(residual_s, residual[perm])
+    assert np.array_equal(chord_s, chord[perm])
+    with pytest.raises(ValueError, match="cell index holds 2999 points, the cloud 3000"):
+        tpkern.estimate_normals(pts, 5, index=build_cell_index(pts[1:]))
+
+
 def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
     # random SPD matrices and flat-patch covariances (one eigenvalue ~1e-10 of the others)
     a = rng.normal(size=(2000, 3, 3))

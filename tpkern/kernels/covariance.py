@@ -164,7 +164,8 @@ def estimate_normals_knn(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: t
                          point_reach: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     """Normals of points first..last-1 from their k nearest neighbours (search and fit fused);
     ``point_reach`` gets the distance to the farthest neighbour (a tile's halo must exceed it)."""
-    for i in range(first, last):
+    for s in range(first, last):
+        i = cell_point[s]  # in cell order: a query's cells are its predecessor's, cached
         idx, d2, n = nearest_neighbours(point_xyz[i, 0], point_xyz[i, 1], k, cell_xy,
                                          cell_start, cell_point, origin_x, origin_y, cell_size,
                                          nx, ny)

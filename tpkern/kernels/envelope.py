@@ -103,7 +103,8 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                chord: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     """Per point: its cubic fit, the fit's RMS residual and the steepest chord to one of its
     neighbours (|dz| / |dxy|: a step's wall, which no normal shows)."""
-    for q in range(point_xyz.shape[0]):
+    for s in range(cell_point.shape[0]):
+        q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         qx = point_xyz[q, 0]
         qy = point_xyz[q, 1]
         z0 = point_xyz[q, 2]

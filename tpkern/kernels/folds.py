@@ -89,7 +89,8 @@ def fold_flags_searched(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                         tear_ratio: ti.f64, concave_rate: ti.f64, convex_rate: ti.f64,
                         flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """flags[i] (:func:`fold_flag`) against its k nearest, searched here."""
-    for i in range(point_xyz.shape[0]):
+    for s in range(cell_point.shape[0]):
+        i = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         idx, d2, n = nearest_neighbours(point_xyz[i, 0], point_xyz[i, 1], k, cell_xy,
                                         cell_start, cell_point, origin_x, origin_y,
                                         cell_size, nx, ny)

@@ -138,7 +138,8 @@ def quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i3
     RMS residual and the twin flag; the same arithmetic, so the same values. And the first
     neighbour_index.shape[1] neighbours of each point, nearest first (the folds' search,
     done once; a (1, 0) array keeps none)."""
-    for q in range(point_xyz.shape[0]):
+    for s in range(cell_point.shape[0]):
+        q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         c, scale, _z0, rms, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
                                                      point_xyz, cell_xy, cell_start,
                                                      cell_point, origin_x, origin_y,

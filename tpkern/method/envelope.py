@@ -18,7 +18,7 @@ import numpy as np
 
 from ..kernels import envelope as envelope_kernels
 from ..types import Tool
-from .neighbours import CellIndex, build_cell_index, typical_spacing, z_order
+from .neighbours import CellIndex, build_cell_index, own_index, typical_spacing, z_order
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
@@ -113,7 +113,7 @@ class FlankFits:
         ``scale``, its part of the raster (``cells``: i0, i1, j0, j1) and ``labels_of``
         (raster rows, columns -> the cloud's flank labels)."""
         points = np.ascontiguousarray(points, dtype=np.float64)
-        index = index or build_cell_index(points)
+        index = own_index(points, index)
         jets, residual, chord = flank_jets(points, index)
         scale = scale or FlankScale.of(points, residual, chord)
         smooth = residual <= scale.threshold

@@ -31,7 +31,7 @@ from typing import Optional
 
 import numpy as np
 
-from .neighbours import build_cell_index, nearest_neighbours
+from .neighbours import nearest_neighbours, own_index
 
 FOLD_NEIGHBOURS = 9   # the point and its 8 neighbours on a grid
 TEAR_RATIO = 3.0      # tool centers this many times farther apart than their points: a tear
@@ -144,7 +144,7 @@ def find_folds(points: np.ndarray, normals: np.ndarray, centers: np.ndarray, too
     from ..kernels import folds as fold_kernels
 
     points = np.ascontiguousarray(points, dtype=np.float64)
-    index = index or build_cell_index(points)
+    index = own_index(points, index)
     flags = np.zeros(points.shape[0], dtype=np.int32)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     centers = np.ascontiguousarray(centers, dtype=np.float64)

@@ -74,6 +74,18 @@ def typical_spacing(points: np.ndarray) -> float:
     return float(np.sqrt(max(area, 1e-300) / points.shape[0]))
 
 
+def own_index(points: np.ndarray, index: CellIndex | None = None) -> CellIndex:
+    """``index`` (built if None) as the cell index of ``points`` themselves: the kernels that
+    walk a cloud's points in its cell order (so that each query finds its cells cached,
+    whatever order the file gave) visit every point once only through their own index."""
+    if index is None:
+        return build_cell_index(points)
+    if index.cell_point.shape[0] != points.shape[0]:
+        raise ValueError(f"the cell index holds {index.cell_point.shape[0]} points, the cloud "
+                         f"{points.shape[0]}: pass the index of these points")
+    return index
+
+
 Z_ORDER_BITS = 16  # per axis: 65536 steps across the box, far finer than any search
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
-from .neighbours import K_MAX, CellIndex, build_cell_index, check_k
+from .neighbours import K_MAX, CellIndex, check_k, own_index
 
 
 def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
@@ -66,7 +66,7 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
     if not np.isfinite(points).all():
         raise CloudGeometryError("points contain NaN or inf; drop them first (tpkern.clean_points)")
     check_k(k, points.shape[0])
-    index = index or build_cell_index(points)
+    index = own_index(points, index)
     normals = np.empty_like(points)
     raise_on_flags = flags is None
     flags = np.zeros(points.shape[0], dtype=np.int32) if flags is None else flags
@@ -124,7 +124,7 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     if not 6 <= k <= K_MAX:
         raise ToolpathParameterError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
-    index = index or build_cell_index(points)
+    index = own_index(points, index)
     n = points.shape[0]
     slope, twins = np.empty((2, n)), np.empty(n, dtype=np.int32)
     reach = np.empty(n) if reach is None else reach
