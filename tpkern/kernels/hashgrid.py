@@ -11,7 +11,9 @@ k-th distance is below the distance from the query to the nearest side of the vi
 limits, not a whole ring, visits 9 cells plus a strip where a ring search visited 25 (the
 5- and 9-nearest searches 19-24 % faster, the same neighbours). Neighbours are ordered by
 (distance, index), so ties are broken by the point index whatever order the scatter left
-inside a cell.
+inside a cell. Kernels over the indexed points themselves walk them in this cell order
+(``cell_point``), whatever order the file listed them in: each query finds the cells its
+predecessor read still in the cache (a shuffled 1E6 cloud's normals 2.3x faster).
 
 Reference: the counting-sort hash grid of NVIDIA warp's ``HashGrid`` and of SPH codes; the
 brute-force twin is :func:`tpkern.testing.reference.knn_brute_force`.

@@ -49,6 +49,8 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
         Fewer points than k, duplicate XY points, or a neighbourhood collinear in XY.
     ToolpathParameterError
         k outside 3...32.
+    ValueError
+        ``index`` indexes other points (as many as ``points`` it must hold).
 
     Examples
     --------
