@@ -46,7 +46,7 @@ def run_steps(n: float) -> tuple[dict, dict]:
     from tpkern.method.envelope import FlankFits, envelope_heights
     from tpkern.method.folds import find_folds, rough_points
     from tpkern.method.linear import linear_weights
-    from tpkern.method.neighbours import build_cell_index, nearest_neighbours
+    from tpkern.method.neighbours import build_cell_index, nearest_neighbours, typical_spacing
     from tpkern.method.normals import estimate_normals, quadratic_fit_normals
     from tpkern.method.smoothing import smooth_heights
     from tpkern.method.spiral import spiral_points
@@ -83,7 +83,9 @@ def run_steps(n: float) -> tuple[dict, dict]:
     step("contact", lambda: global_contact_heights(points, normals, near_axis, tool,
                                                    index=index))
     few = points[np.hypot(points[:, 0], points[:, 1]) < 2.0]
-    step("smoothing", lambda: smooth_heights(few, 0.2))
+    # 0.2 mm is 9.4 spacings at 1E6; a coarser dry run (1E5) needs a wider disc for its fits
+    radius = max(0.2, 9 * typical_spacing(points))
+    step("smoothing", lambda: smooth_heights(few, radius))
     noisy = points.copy()
     noisy[:, 2] += np.random.default_rng(2).normal(0.0, 2e-6, len(points))  # 2 nm
     noisy_index, roughness = build_cell_index(noisy), np.empty(len(noisy))
