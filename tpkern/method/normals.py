@@ -50,7 +50,7 @@ def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellInde
     ToolpathParameterError
         k outside 3...32.
     ValueError
-        ``index`` indexes other points (as many as ``points`` it must hold).
+        ``index`` is not the cell index of ``points`` (it holds another number of points).
 
     Examples
     --------
