@@ -92,6 +92,36 @@ def test_kernels_walking_the_cell_order_answer_every_point_in_its_own_row(arch, 
         tpkern.estimate_normals(pts, 5, index=build_cell_index(pts[1:]))
 
 
+@pytest.mark.parametrize("cloud", ["grid", "scattered"])
+def test_flank_fits_started_from_the_normals_neighbours_are_the_same_fits(arch, rng, cloud):
+    """The flank fits' 21-nearest search, handed each point's 9 nearest from the quadratic
+    normals, finds the same 21 in the same order: the same fits to the bit, on a grid (whose
+    equal distances the index order breaks) and on scattered points. Lists that cannot be
+    the nearest of these points (too long, another cloud's) are refused."""
+    from tpkern.method.envelope import JET_NEIGHBOURS, flank_jets
+    from tpkern.method.folds import FOLD_NEIGHBOURS
+    from tpkern.method.neighbours import build_cell_index
+    from tpkern.method.normals import quadratic_fit_normals
+
+    if cloud == "grid":
+        pts = grid_points(n=61, h=0.01)
+        pts[:, 2] = np.abs(pts[:, 0] - 0.05) * 0.3 + pts[:, 1] ** 2  # a kink along x = 0.05
+    else:
+        xy = rng.uniform(-1.0, 1.0, (4000, 2))
+        pts = np.column_stack([xy, np.abs(xy[:, 0]) * 0.2 + 0.05 * xy[:, 1] ** 3])
+    index = build_cell_index(pts)
+    known = np.empty((len(pts), FOLD_NEIGHBOURS), dtype=np.int32)
+    quadratic_fit_normals(pts, index=index, neighbour_index=known)
+    searched = flank_jets(pts, index)
+    started = flank_jets(pts, index, known)
+    assert all(np.array_equal(a, b) for a, b in zip(started, searched))
+    assert searched[1].max() > 1e-4  # the kink is there: fits that straddle it
+    with pytest.raises(ValueError, match="do not fit"):
+        flank_jets(pts, index, np.zeros((len(pts), JET_NEIGHBOURS + 1), dtype=np.int32))
+    with pytest.raises(ValueError, match="do not fit"):
+        flank_jets(pts, index, known[1:])
+
+
 def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
     # random SPD matrices and flat-patch covariances (one eigenvalue ~1e-10 of the others)
     a = rng.normal(size=(2000, 3, 3))

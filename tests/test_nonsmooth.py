@@ -281,7 +281,8 @@ def test_flank_fits_match_their_numpy_twin():
         index = tpkern.method.neighbours.build_cell_index(points)
         jets, residual, chord = (np.empty((len(points), 10)), np.empty(len(points)),
                                  np.empty(len(points)))
-        kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(), jets, residual, chord)
+        kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(),
+                           np.empty((1, 0), dtype=np.int32), jets, residual, chord)
         near, _ = tpkern.nearest_neighbours(points, JET_NEIGHBOURS)
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)

@@ -28,7 +28,14 @@ import math
 
 import taichi as ti
 
-from .hashgrid import INDEX_NONE, cell_coords, grown, nearest_neighbours, nearest_side
+from .hashgrid import (
+    INDEX_NONE,
+    cell_coords,
+    grown,
+    nearest_neighbours,
+    nearest_neighbours_after,
+    nearest_side,
+)
 from .offset import nose_frame
 
 MAX_SAMPLES = 512   # nose angles per query (the scratch rows' length)
@@ -98,18 +105,21 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
+               known: ti.types.ndarray(dtype=ti.i32, ndim=2),
                jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
                residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                chord: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     """Per point: its cubic fit, the fit's RMS residual and the steepest chord to one of its
-    neighbours (|dz| / |dxy|: a step's wall, which no normal shows)."""
+    neighbours (|dz| / |dxy|: a step's wall, which no normal shows). ``known`` (N, m): each
+    point's m <= k nearest, found before (the normals'), or (1, 0): none."""
     for s in range(cell_point.shape[0]):
         q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         qx = point_xyz[q, 0]
         qy = point_xyz[q, 1]
         z0 = point_xyz[q, 2]
-        idx, d2, n = nearest_neighbours(qx, qy, k, cell_xy, cell_start, cell_point,
-                                        origin_x, origin_y, cell_size, nx, ny)
+        idx, d2, n = nearest_neighbours_after(q, known, point_xyz, k, cell_xy, cell_start,
+                                              cell_point, origin_x, origin_y, cell_size, nx,
+                                              ny)
         scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
         inv_scale = 1.0 / scale  # multiplied, not divided, in the loop below
         # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours

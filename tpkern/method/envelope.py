@@ -108,13 +108,14 @@ class FlankFits:
     @classmethod
     def of(cls, points: np.ndarray, index: CellIndex | None = None,
            scale: FlankScale | None = None, cells: tuple | None = None,
-           labels_of=None) -> "FlankFits":
+           labels_of=None, known: np.ndarray | None = None) -> "FlankFits":
         """The fits of ``points``: the whole cloud, or a tile's window with the cloud's
         ``scale``, its part of the raster (``cells``: i0, i1, j0, j1) and ``labels_of``
-        (raster rows, columns -> the cloud's flank labels)."""
+        (raster rows, columns -> the cloud's flank labels). ``known``: each point's nearest
+        in ``index``, found before (see :func:`flank_jets`)."""
         points = np.ascontiguousarray(points, dtype=np.float64)
         index = own_index(points, index)
-        jets, residual, chord = flank_jets(points, index)
+        jets, residual, chord = flank_jets(points, index, known)
         scale = scale or FlankScale.of(points, residual, chord)
         smooth = residual <= scale.threshold
         rows = np.flatnonzero(smooth)
@@ -140,13 +141,21 @@ class FlankFits:
                    gap_flanks(kept_index, near_map, covered, labels))
 
 
-def flank_jets(points: np.ndarray, index: CellIndex):
+def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = None):
     """Every point's cubic fit of its JET_NEIGHBOURS nearest, its RMS residual and its
-    steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_jets`)."""
+    steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_jets`). ``known``
+    (N, m), if given: each point's m nearest in ``index`` as its searches order them (the
+    quadratic normals' ``neighbour_index``), which the fits' search then starts from: the
+    same fits, found faster."""
+    k = min(JET_NEIGHBOURS, points.shape[0])
+    if known is None:
+        known = np.empty((1, 0), dtype=np.int32)
+    elif known.shape[0] != points.shape[0] or known.shape[1] > k or known.dtype != np.int32:
+        raise ValueError(f"known neighbours {known.shape} {known.dtype} do not fit "
+                         f"{points.shape[0]} points and {k} neighbours: (N, m <= k) int32")
     jets = np.empty((points.shape[0], envelope_kernels.TERMS))
     residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
-    envelope_kernels.flank_jets(points, min(JET_NEIGHBOURS, points.shape[0]),
-                                *index.kernel_args(), jets, residual, chord)
+    envelope_kernels.flank_jets(points, k, *index.kernel_args(), known, jets, residual, chord)
     return jets, residual, chord
 
 

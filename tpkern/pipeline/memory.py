@@ -101,7 +101,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     envelope = None
     if method.solves_axis_zone and folds.any.any():
         with timer("envelope"):
-            envelope = Envelopes(points, folds, xy, tool, index)
+            envelope = Envelopes(points, folds, xy, tool, index, known=fits[1])
     with timer("interpolation"):
         values, non_delaunay = _interpolated(method, centers, center_points, xy, tool, covered,
                                              envelope, progress)
@@ -254,9 +254,9 @@ class Envelopes:
     interpolated height leans on tool centers that cross or tear (:meth:`fill`) and for those
     inside the axis zone (:meth:`within`)."""
 
-    def __init__(self, points, folds, xy, tool: Tool, index):
-        self.fits, self.xy, self.tool = FlankFits.of(points, index), xy, tool
-        reach = row_reach(tool, typical_spacing(points))
+    def __init__(self, points, folds, xy, tool: Tool, index, known=None):
+        self.fits, self.xy, self.tool = FlankFits.of(points, index, known=known), xy, tool
+        reach = row_reach(tool, self.fits.spacing)  # the cloud's typical_spacing
         # the marks: points that fold, tear, are sharp or rough, or whose flank fit straddles
         # a kink (a step two samples wide, which no normal's fit shows); the rows near them
         # take the envelope where the arc sees two flanks or the interpolation leans on one
@@ -273,7 +273,8 @@ class Envelopes:
         self._solve(self.taken)
         self.given = np.zeros(len(xy), dtype=bool)
         self.given[self.rows[self.taken]] = True
-        self.flanks = int(np.unique(self.fits.labels).size)
+        # distinct labels (>= 0) counted without sorting a label a smooth point
+        self.flanks = int(np.count_nonzero(np.bincount(self.fits.labels)))
         self.near = np.zeros(len(xy), dtype=bool)  # the axis zone leaves these to it
         self.near[self.rows] = True
 
