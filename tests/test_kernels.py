@@ -92,6 +92,21 @@ def test_kernels_walking_the_cell_order_answer_every_point_in_its_own_row(arch, 
         tpkern.estimate_normals(pts, 5, index=build_cell_index(pts[1:]))
 
 
+def test_index_box_is_numpys_min_and_max(arch, rng):
+    """The index's one-pass box over several blocks of points is NumPy's min and max, to the
+    bit; a NaN x or y is refused by name instead of binning garbage."""
+    from tpkern.errors import CloudGeometryError
+    from tpkern.method.neighbours import BOX_BLOCK, xy_box
+
+    pts = np.ascontiguousarray(rng.normal(size=(2 * BOX_BLOCK + 17, 3)) * [3.0, 0.5, 1.0])
+    lo, hi = xy_box(pts)
+    assert np.array_equal(lo, pts[:, :2].min(axis=0)) and np.array_equal(hi, pts[:, :2].max(axis=0))
+    pts[BOX_BLOCK + 5, 1] = np.nan
+    pts[7, 0] = np.nan
+    with pytest.raises(CloudGeometryError, match="2 point.s. with a NaN x or y"):
+        xy_box(pts)
+
+
 @pytest.mark.parametrize("cloud", ["grid", "scattered"])
 def test_flank_fits_started_from_the_normals_neighbours_are_the_same_fits(arch, rng, cloud):
     """The flank fits' 21-nearest search, handed each point's 9 nearest from the quadratic

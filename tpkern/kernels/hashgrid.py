@@ -33,29 +33,53 @@ def cell_coords(x: ti.f64, y: ti.f64, origin_x: ti.f64, origin_y: ti.f64, cell_s
 
 
 @ti.kernel
+def xy_box_parts(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), block: ti.i32,
+                 part: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """part[b]: min x, min y, max x, max y of points b * block ... (b + 1) * block - 1, and
+    how many of them have a NaN x or y: one pass over the points where NumPy's four column
+    reductions read them four times."""
+    n = point_xyz.shape[0]
+    for b in range(part.shape[0]):
+        lo_x, lo_y = ti.math.inf, ti.math.inf
+        hi_x, hi_y = -ti.math.inf, -ti.math.inf
+        bad = 0.0
+        for i in range(b * block, ti.min(n, (b + 1) * block)):
+            x = point_xyz[i, 0]
+            y = point_xyz[i, 1]
+            if ti.math.isnan(x) or ti.math.isnan(y):
+                bad += 1.0
+            else:
+                lo_x, hi_x = ti.min(lo_x, x), ti.max(hi_x, x)
+                lo_y, hi_y = ti.min(lo_y, y), ti.max(hi_y, y)
+        part[b, 0], part[b, 1], part[b, 2], part[b, 3], part[b, 4] = lo_x, lo_y, hi_x, hi_y, bad
+
+
+@ti.kernel
 def count_cells(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                 point_cell: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                point_rank: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 cell_count: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """Each point's cell, and its slot among its cell's points (the count before it came:
+    the scatter then places it without a second atomic count)."""
     for i in range(point_xyz.shape[0]):
         cx, cy = cell_coords(point_xyz[i, 0], point_xyz[i, 1], origin_x, origin_y, cell_size,
                              nx, ny)
         c = cy * nx + cx
         point_cell[i] = c
-        ti.atomic_add(cell_count[c], 1)
+        point_rank[i] = ti.atomic_add(cell_count[c], 1)
 
 
 @ti.kernel
 def scatter_points(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    point_cell: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                   point_rank: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                   cell_fill: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2)):
     """Place each point in its cell's slot range; cell_xy keeps the XY of a cell contiguous."""
     for i in range(point_cell.shape[0]):
-        c = point_cell[i]
-        s = cell_start[c] + ti.atomic_add(cell_fill[c], 1)
+        s = cell_start[point_cell[i]] + point_rank[i]
         cell_point[s] = i
         cell_xy[s, 0] = point_xyz[i, 0]
         cell_xy[s, 1] = point_xyz[i, 1]

@@ -173,7 +173,10 @@ def nearest_raster(index: CellIndex, raster: tuple, shape: tuple, gap: float):
     # corners) knows at once that its search would find nothing
     filled = np.zeros((index.ny + 1, index.nx + 1), dtype=np.int32)
     counts = np.diff(index.cell_start).reshape(index.ny, index.nx)
-    np.cumsum(np.cumsum(counts, axis=0), axis=1, out=filled[1:, 1:])
+    # along the rows first, then down the columns in place: the same integers, without a
+    # temporary or a cumsum across strided rows (0.01 s against 0.04-0.06 s at 1E6)
+    np.cumsum(counts, axis=1, out=filled[1:, 1:])
+    np.cumsum(filled[1:, 1:], axis=0, out=filled[1:, 1:])
     envelope_kernels.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
                                  float(gap), *index.kernel_args(), filled, near, covered)
     return (float(x0), float(y0), float(step), int(i0), int(j0), near), covered

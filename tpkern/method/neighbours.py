@@ -40,9 +40,7 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
     n = points.shape[0]
     if n == 0:
         raise CloudGeometryError("cannot index an empty cloud")
-    # column by column: numpy reduces a strided (N, 2) view about 7x slower
-    lo = np.array([points[:, 0].min(), points[:, 1].min()])
-    hi = np.array([points[:, 0].max(), points[:, 1].max()])
+    lo, hi = xy_box(points)
     extent = hi - lo
     area = float(extent[0] * extent[1])
     if area > 0:
@@ -54,18 +52,32 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
         cell *= 1.5
     nx = int(extent[0] / cell) + 1
     ny = int(extent[1] / cell) + 1
-    point_cell = np.empty(n, dtype=np.int32)
+    point_cell, point_rank = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.int32)
     cell_count = np.zeros(nx * ny, dtype=np.int32)
     hashgrid.count_cells(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, point_cell,
-                         cell_count)
+                         point_rank, cell_count)
     cell_start = np.zeros(nx * ny + 1, dtype=np.int32)
     np.cumsum(cell_count, out=cell_start[1:])
-    cell_fill = np.zeros(nx * ny, dtype=np.int32)
     cell_point = np.empty(n, dtype=np.int32)
     cell_xy = np.empty((n, 2), dtype=np.float64)
-    hashgrid.scatter_points(points, point_cell, cell_start, cell_fill, cell_point, cell_xy)
+    hashgrid.scatter_points(points, point_cell, point_rank, cell_start, cell_point, cell_xy)
     return CellIndex(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, cell_start,
                      cell_point, cell_xy)
+
+
+BOX_BLOCK = 65536  # points a partial box covers
+
+
+def xy_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (min x, min y) and (max x, max y) of points (N, 3), contiguous float64, in one
+    pass (:func:`tpkern.kernels.hashgrid.xy_box_parts`); a NaN x or y is an error."""
+    part = np.empty(((points.shape[0] + BOX_BLOCK - 1) // BOX_BLOCK, 5))
+    hashgrid.xy_box_parts(points, BOX_BLOCK, part)
+    bad = int(part[:, 4].sum())
+    if bad:
+        raise CloudGeometryError(f"cannot index {bad} point(s) with a NaN x or y; drop them "
+                                 "first (tpkern.clean_points)")
+    return part[:, :2].min(axis=0), part[:, 2:4].max(axis=0)
 
 
 def typical_spacing(points: np.ndarray) -> float:
