@@ -9,7 +9,12 @@ Gouge: the path below the envelope (the tool cuts into the neighbouring flank); 
 it (material stays). Both in nm; "far" columns: spiral points whose exact contact and whose
 path's contact both lie more than 3 point spacings from every kink. Time: the path's, next to
 the smooth surface's of the same sampling (a sphere of radius 20 mm) in the same run, best of
-3 alternating runs, and their ratio.
+``--repeats`` (5) alternating runs, and their ratio. The process is set up as the command
+line sets up its own (``tpkern.runtime.keep_freed_memory``: freed arrays' pages are reused,
+not mapped afresh), so both paths run as ``tpkern toolpath`` runs them, less its start-up;
+``--plain-process`` times them as a library call in a plain Python process (the envelope's
+larger temporaries then cost more: 2.9-3.3 s against 2.6-2.8 s for the lenslets, 1.3-1.5 s
+against 1.2-1.4 s for the sphere, 2026-12-17).
 
     python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
 """
@@ -63,18 +68,26 @@ def main():
     parser.add_argument("--tool-radius", type=float, default=0.5)
     parser.add_argument("--rake", type=float, nargs="+", default=[0.0])
     parser.add_argument("--cases", nargs="+", default=None)
+    parser.add_argument("--repeats", type=int, default=5,
+                        help="best of this many alternating runs of each path")
+    parser.add_argument("--plain-process", action="store_true",
+                        help="time the paths in a plain Python process, not one set up as "
+                             "the command line sets up its own")
     args = parser.parse_args()
 
     import tpkern
+    from tpkern.runtime import keep_freed_memory
     from tpkern.sampling import cartesian_disc
     from tpkern.surfaces import Sphere
     from tpkern.testing.reference import exact_envelope_height
 
+    kept = False if args.plain_process else keep_freed_memory()
     tpkern.init("cpu")
     xy, _ = cartesian_disc(6.0, n_points=args.points)
     h = float(np.sqrt(np.pi * 36.0 / len(xy)))
     print(f"# {len(xy):,} grid points, h = {h * 1e3:.2f} um, r_T {args.tool_radius} mm, "
-          f"feed 0.01 mm/rev, 1 deg, r_out 5 mm; every {args.every}th spiral point compared")
+          f"feed 0.01 mm/rev, 1 deg, r_out 5 mm; every {args.every}th spiral point compared; "
+          f"{'freed memory kept, as the command line runs' if kept else 'a plain process'}")
     print("| case | rake | gouge max nm | excess max nm | far: abs max nm | far: > 1 nm "
           "| NaN | envelope points | path s | smooth s | ratio |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -85,7 +98,8 @@ def main():
         cloud = surface.sample(xy)
         for rake in args.rake:
             tool = tpkern.Tool(args.tool_radius, rake)
-            path, seconds, smooth_seconds = timed_paths(tpkern, cloud, smooth_cloud, tool)
+            path, seconds, smooth_seconds = timed_paths(tpkern, cloud, smooth_cloud, tool,
+                                                        args.repeats)
             pick = slice(None, None, args.every)
             exact, where = exact_envelope_height(surface, np.column_stack([path.x, path.y])[pick],
                                                  tool.radius, rake, contact=True)
