@@ -92,19 +92,19 @@ def test_kernels_walking_the_cell_order_answer_every_point_in_its_own_row(arch, 
         tpkern.estimate_normals(pts, 5, index=build_cell_index(pts[1:]))
 
 
-def test_index_box_is_numpys_min_and_max(arch, rng):
-    """The index's one-pass box over several blocks of points is NumPy's min and max, to the
-    bit; a NaN x or y is refused by name instead of binning garbage."""
+def test_index_refuses_points_without_a_finite_xy(arch, rng):
+    """A NaN or infinite x or y would give the index a NaN box: refused by name and count."""
     from tpkern.errors import CloudGeometryError
-    from tpkern.method.neighbours import BOX_BLOCK, xy_box
+    from tpkern.method.neighbours import build_cell_index
 
-    pts = np.ascontiguousarray(rng.normal(size=(2 * BOX_BLOCK + 17, 3)) * [3.0, 0.5, 1.0])
-    lo, hi = xy_box(pts)
-    assert np.array_equal(lo, pts[:, :2].min(axis=0)) and np.array_equal(hi, pts[:, :2].max(axis=0))
-    pts[BOX_BLOCK + 5, 1] = np.nan
-    pts[7, 0] = np.nan
-    with pytest.raises(CloudGeometryError, match="2 point.s. with a NaN x or y"):
-        xy_box(pts)
+    pts = rng.normal(size=(1000, 3))
+    pts[17, 1] = np.nan
+    pts[400, 0] = np.inf
+    with pytest.raises(CloudGeometryError, match="2 point.s. with a NaN or infinite x or y"):
+        build_cell_index(pts)
+    pts[:, :2] = np.nan_to_num(pts[:, :2], nan=0.0, posinf=0.0)
+    pts[5, 2] = np.nan  # a height dropout does not stop the index of XY
+    assert build_cell_index(pts).cell_point.size == 1000
 
 
 @pytest.mark.parametrize("cloud", ["grid", "scattered"])

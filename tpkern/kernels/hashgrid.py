@@ -33,28 +33,6 @@ def cell_coords(x: ti.f64, y: ti.f64, origin_x: ti.f64, origin_y: ti.f64, cell_s
 
 
 @ti.kernel
-def xy_box_parts(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), block: ti.i32,
-                 part: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-    """part[b]: min x, min y, max x, max y of points b * block ... (b + 1) * block - 1, and
-    how many of them have a NaN x or y: one pass over the points where NumPy's four column
-    reductions read them four times."""
-    n = point_xyz.shape[0]
-    for b in range(part.shape[0]):
-        lo_x, lo_y = ti.math.inf, ti.math.inf
-        hi_x, hi_y = -ti.math.inf, -ti.math.inf
-        bad = 0.0
-        for i in range(b * block, ti.min(n, (b + 1) * block)):
-            x = point_xyz[i, 0]
-            y = point_xyz[i, 1]
-            if ti.math.isnan(x) or ti.math.isnan(y):
-                bad += 1.0
-            else:
-                lo_x, hi_x = ti.min(lo_x, x), ti.max(hi_x, x)
-                lo_y, hi_y = ti.min(lo_y, y), ti.max(hi_y, y)
-        part[b, 0], part[b, 1], part[b, 2], part[b, 3], part[b, 4] = lo_x, lo_y, hi_x, hi_y, bad
-
-
-@ti.kernel
 def count_cells(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64, nx: ti.i32, ny: ti.i32,
                 point_cell: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -97,6 +75,7 @@ def nearest_neighbours(qx: ti.f64, qy: ti.f64, k: ti.i32, cell_xy: ti.template()
     a column: a cell a row), until the k-th distance lies below the distance to every side
     that has cells beyond it. Empty slots hold (inf, INDEX_NONE), so they are always the worst.
     """
+    # no known neighbours: q, known and point_xyz are placeholders the search never reads
     return completed_neighbours(False, 0, cell_point, cell_xy, qx, qy, k, cell_xy, cell_start,
                                 cell_point, origin_x, origin_y, cell_size, nx, ny)
 

@@ -40,7 +40,14 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
     n = points.shape[0]
     if n == 0:
         raise CloudGeometryError("cannot index an empty cloud")
-    lo, hi = xy_box(points)
+    # column by column: numpy reduces a strided (N, 2) view about 7x slower (a kernel
+    # doing it in one pass cost 70-80 ms to load in every process, for 4-20 ms saved)
+    lo = np.array([points[:, 0].min(), points[:, 1].min()])
+    hi = np.array([points[:, 0].max(), points[:, 1].max()])
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        bad = int((~np.isfinite(points[:, 0]) | ~np.isfinite(points[:, 1])).sum())
+        raise CloudGeometryError(f"cannot index {bad} point(s) with a NaN or infinite x or y; "
+                                 "drop them first (tpkern.clean_points)")
     extent = hi - lo
     area = float(extent[0] * extent[1])
     if area > 0:
@@ -63,21 +70,6 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
     hashgrid.scatter_points(points, point_cell, point_rank, cell_start, cell_point, cell_xy)
     return CellIndex(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, cell_start,
                      cell_point, cell_xy)
-
-
-BOX_BLOCK = 65536  # points a partial box covers
-
-
-def xy_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The (min x, min y) and (max x, max y) of points (N, 3), contiguous float64, in one
-    pass (:func:`tpkern.kernels.hashgrid.xy_box_parts`); a NaN x or y is an error."""
-    part = np.empty(((points.shape[0] + BOX_BLOCK - 1) // BOX_BLOCK, 5))
-    hashgrid.xy_box_parts(points, BOX_BLOCK, part)
-    bad = int(part[:, 4].sum())
-    if bad:
-        raise CloudGeometryError(f"cannot index {bad} point(s) with a NaN x or y; drop them "
-                                 "first (tpkern.clean_points)")
-    return part[:, :2].min(axis=0), part[:, 2:4].max(axis=0)
 
 
 def typical_spacing(points: np.ndarray) -> float:
