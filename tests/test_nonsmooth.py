@@ -281,8 +281,11 @@ def test_flank_fits_match_their_numpy_twin():
         index = tpkern.method.neighbours.build_cell_index(points)
         jets, residual, chord = (np.empty((len(points), 10)), np.empty(len(points)),
                                  np.empty(len(points)))
+        on_lattice = np.empty(len(points), dtype=np.int8)
         kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(),
-                           np.empty((1, 0), dtype=np.int32), jets, residual, chord)
+                           np.empty((1, 0), dtype=np.int32), jets, residual, chord, on_lattice)
+        # a grid: all but the rim take the stencil's fit, which must be the twin's too
+        assert 0.8 < on_lattice.mean() < 1.0
         near, _ = tpkern.nearest_neighbours(points, JET_NEIGHBOURS)
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)
@@ -299,6 +302,42 @@ def test_flank_fits_match_their_numpy_twin():
         else:
             step = np.abs(points[:, 0] - 0.1) < H
             assert not smooth[step].any() and smooth.mean() > 0.5
+
+
+def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
+    """A height map's points take the 21-point stencil's exact fit; points nudged off their
+    nodes by more than LATTICE_TOL, a grid turned by 10 degrees and scattered points solve
+    their own normal equations. Every fit is numpy lstsq's of the same neighbours within
+    1e-9 of its largest term, and the stencil's fit is its least-squares solution exactly
+    (P R = I)."""
+    from tpkern.kernels import envelope as kernels
+    from tpkern.method.envelope import flank_jets
+    from tpkern.method.neighbours import build_cell_index
+    from tpkern.testing.reference import flank_jets_numpy
+
+    rows = np.array(kernels.STENCIL_ROWS).T  # (21, 10): the stencil's cubic rows
+    assert np.abs(np.array(kernels.STENCIL_FIT) @ rows - np.eye(10)).max() < 1e-14
+    assert np.allclose(kernels.STENCIL_FIT, np.linalg.pinv(rows), rtol=0, atol=1e-14)
+    xy, _ = cartesian_disc(0.3, spacing=0.01)
+    nudged = xy.copy()
+    nudged[::7] += 1e-7 * 0.01  # 1e-7 spacings: beyond the tolerance
+    turn = np.radians(10.0)
+    turned = xy @ np.array([[np.cos(turn), np.sin(turn)], [-np.sin(turn), np.cos(turn)]])
+    scattered = rng.uniform(-0.3, 0.3, (3000, 2))
+    for name, at, share in (("grid", xy, (0.75, 1.0)), ("nudged", nudged, (0.0, 0.2)),
+                            ("turned", turned, (0.0, 0.0)), ("scattered", scattered, (0, 0))):
+        points = np.column_stack([at, np.sin(7 * at[:, 0]) * np.cos(5 * at[:, 1]) * 0.01
+                                  + np.abs(at[:, 0] - 0.05) * 0.2])  # a kink as well
+        on_lattice = np.empty(len(points), dtype=np.int8)
+        jets, residual, chord = flank_jets(points, build_cell_index(points),
+                                           on_lattice=on_lattice)
+        assert share[0] <= on_lattice.mean() <= share[1], name
+        near, _ = tpkern.nearest_neighbours(points, 21)
+        twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
+        scale = np.abs(twin_jets).max(axis=0)
+        assert (np.abs(jets - twin_jets) <= 1e-9 * scale).all(), name
+        assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-9), name
+        assert np.allclose(chord, twin_chord, rtol=1e-12), name
 
 
 @pytest.mark.parametrize("surface, rake", [(LensletArray(0.5, 1.0, "hexagonal", False), 0.0),

@@ -4,6 +4,10 @@
 (z - z_i a cubic in dx, dy about the point, its 10 coefficients in mm) and the fit's
 RMS residual. A fit whose points straddle a slope kink or a step leaves a residual of the kink's
 size; the points whose fits stay small are *smooth*, and each of their fits lies on one flank.
+On a height map (a square lattice) a point's 21 nearest are the 5 x 5 stencil less its
+corners, whose least-squares fit is one fixed matrix P: such a point's fit is P dz, checked
+neighbour by neighbour, with no moments and no solve (0.49-0.53 s against 0.71 s for 1E6
+lenslet-array points, the fits within ~1e-13 of the solve's).
 
 ``envelope_heights``: at query p the nose is the circle of radius r about the tool center in
 the rake plane of C = -theta(p) (u the radial unit vector, e2 = (-sin b sin t, sin b cos t,
@@ -59,6 +63,44 @@ MOMENT_OF = [[(a + c + b + d) * (a + c + b + d + 1) // 2 + b + d for c, d in POW
              for a, b in POWERS]
 
 
+def lattice_fit():
+    """The cubic least-squares fit over a square lattice's 21-point stencil (5 x 5 less its
+    corners, offsets in spacings), exact in rationals and rounded once: the coefficients
+    are P dz and the normal equations' right side R^T dz, so a point whose 21 nearest are
+    that stencil needs neither moments nor a solve. Returns the offsets and P, R^T."""
+    from fractions import Fraction
+
+    offsets = [(dx, dy) for dy in range(-2, 3) for dx in range(-2, 3) if abs(dx) + abs(dy) < 4]
+    rows = [[Fraction(dx) ** a * Fraction(dy) ** b for a, b in POWERS] for dx, dy in offsets]
+    gram = [[sum(r[s] * r[t] for r in rows) for t in range(TERMS)] for s in range(TERMS)]
+    inverse = [[Fraction(int(s == t)) for t in range(TERMS)] for s in range(TERMS)]
+    for col in range(TERMS):  # Gauss-Jordan, exact (the Gram matrix is nonsingular)
+        pivot = next(r for r in range(col, TERMS) if gram[r][col] != 0)
+        gram[col], gram[pivot] = gram[pivot], gram[col]
+        inverse[col], inverse[pivot] = inverse[pivot], inverse[col]
+        scale = gram[col][col]
+        gram[col] = [v / scale for v in gram[col]]
+        inverse[col] = [v / scale for v in inverse[col]]
+        for r in range(TERMS):
+            if r != col and gram[r][col] != 0:
+                f = gram[r][col]
+                gram[r] = [a - f * b for a, b in zip(gram[r], gram[col])]
+                inverse[r] = [a - f * b for a, b in zip(inverse[r], inverse[col])]
+    fit = [[float(sum(inverse[t][u] * rows[s][u] for u in range(TERMS)))
+            for s in range(len(offsets))] for t in range(TERMS)]
+    return offsets, fit, [[float(r[t]) for r in rows] for t in range(TERMS)]
+
+
+STENCIL, STENCIL_FIT, STENCIL_ROWS = lattice_fit()
+STENCIL_POINTS = len(STENCIL)  # 21: JET_NEIGHBOURS on a square lattice
+# the stencil lists its rows dy = -2...2 left to right: row dy starts at slot ROW_START[dy + 2]
+# with its offset dx = ROW_FIRST[dy + 2]
+ROW_START = [min(i for i, o in enumerate(STENCIL) if o[1] == dy) for dy in range(-2, 3)]
+ROW_FIRST = [min(o[0] for o in STENCIL if o[1] == dy) for dy in range(-2, 3)]
+LATTICE_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the fit to the solve
+SQRT5 = math.sqrt(5.0)  # the stencil's farthest offsets (1, 2) lie sqrt(5) spacings out
+
+
 @ti.func
 def cubic_row(u: ti.f64, v: ti.f64):
     return ti.Vector([1.0, u, v, u * u, u * v, v * v, u * u * u, u * u * v, u * v * v,
@@ -99,6 +141,55 @@ def solve_terms(a, b):
     return x
 
 
+@ti.func
+def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
+    """The fit of a point whose n nearest are a square lattice's 21-point stencil (each
+    within LATTICE_TOL spacings of its node, the spacing the 21st distance / sqrt(5)), from
+    the stencil's exact P and R^T: (True, the coefficients in spacings, R^T dz, sum dz^2, the
+    steepest chord squared). (False, ...) as soon as a neighbour is off the stencil: the
+    caller solves the point's own normal equations."""
+    dz_of = ti.Vector.zero(ti.f64, STENCIL_POINTS)
+    row_start = ti.Vector(ROW_START, dt=ti.i32)
+    row_first = ti.Vector(ROW_FIRST, dt=ti.i32)
+    inv_h = SQRT5 * inv_scale
+    on = n == STENCIL_POINTS
+    seen = 0
+    dz2 = 0.0
+    steepest = 0.0
+    for m in range(n):
+        if not on:
+            break
+        j = idx[m]
+        rx = (point_xyz[j, 0] - qx) * inv_h
+        ry = (point_xyz[j, 1] - qy) * inv_h
+        ix = ti.floor(rx + 0.5)  # floor is one instruction, round a library call
+        iy = ti.floor(ry + 0.5)
+        if (ti.abs(rx - ix) > LATTICE_TOL or ti.abs(ry - iy) > LATTICE_TOL
+                or ti.abs(ix) > 2.0 or ti.abs(iy) > 2.0 or ti.abs(ix) + ti.abs(iy) > 3.0):
+            on = False
+        else:
+            row = ti.cast(iy, ti.i32) + 2
+            slot = row_start[row] + ti.cast(ix, ti.i32) - row_first[row]
+            if seen & (1 << slot):
+                on = False  # two neighbours on one node
+            seen |= 1 << slot
+            dz = point_xyz[j, 2] - z0
+            dz_of[slot] = dz
+            dz2 += dz * dz
+            if m > 0:  # as the solve's loop takes it
+                steepest = ti.max(steepest, dz * dz / d2[m])
+    c = ti.Vector.zero(ti.f64, TERMS)
+    b = ti.Vector.zero(ti.f64, TERMS)
+    if on:
+        for t in ti.static(range(TERMS)):
+            for slot in ti.static(range(STENCIL_POINTS)):
+                if ti.static(STENCIL_FIT[t][slot] != 0.0):
+                    c[t] += STENCIL_FIT[t][slot] * dz_of[slot]
+                if ti.static(STENCIL_ROWS[t][slot] != 0.0):
+                    b[t] += STENCIL_ROWS[t][slot] * dz_of[slot]
+    return on, c, b, dz2, steepest
+
+
 @ti.kernel
 def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -108,10 +199,13 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                known: ti.types.ndarray(dtype=ti.i32, ndim=2),
                jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
                residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
-               chord: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+               chord: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               on_lattice: ti.types.ndarray(dtype=ti.i8, ndim=1)):
     """Per point: its cubic fit, the fit's RMS residual and the steepest chord to one of its
     neighbours (|dz| / |dxy|: a step's wall, which no normal shows). ``known`` (N, m): each
-    point's m <= k nearest, found before (the normals'), or (1, 0): none."""
+    point's m <= k nearest, found before (the normals'), or (1, 0): none. A point whose 21
+    nearest are a square lattice's stencil takes the stencil's exact fit
+    (:func:`stencil_fit`; ``on_lattice`` 1), any other solves its normal equations (0)."""
     for s in range(cell_point.shape[0]):
         q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         qx = point_xyz[q, 0]
@@ -122,40 +216,45 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                                               ny)
         scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
         inv_scale = 1.0 / scale  # multiplied, not divided, in the loop below
-        # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours
-        moment = ti.Vector.zero(ti.f64, 28)
-        b = ti.Vector.zero(ti.f64, TERMS)
-        dz2 = 0.0
-        steepest = 0.0
-        for m in range(n):
-            j = idx[m]
-            u = (point_xyz[j, 0] - qx) * inv_scale
-            v = (point_xyz[j, 1] - qy) * inv_scale
-            dz = point_xyz[j, 2] - z0
-            up = ti.Vector.one(ti.f64, 7)
-            vp = ti.Vector.one(ti.f64, 7)
-            for e in ti.static(range(1, 7)):
-                up[e] = up[e - 1] * u
-                vp[e] = vp[e - 1] * v
-            for d in ti.static(range(7)):
-                for e in ti.static(range(d + 1)):
-                    moment[d * (d + 1) // 2 + e] += up[d - e] * vp[e]
-            for d in ti.static(range(4)):
-                for e in ti.static(range(d + 1)):
-                    b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
-            dz2 += dz * dz
-            if m > 0:  # squared: one square root per point, not per neighbour
-                steepest = ti.max(steepest, dz * dz / d2[m])
-        a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
-        for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
-            for col in ti.static(range(row + 1)):
-                a[row, col] = moment[MOMENT_OF[row][col]]
-        c = solve_terms(a, b)
+        on, c, b, dz2, steepest = stencil_fit(idx, d2, n, point_xyz, qx, qy, z0, inv_scale)
+        inv_unit = SQRT5 * inv_scale  # the lattice's spacing
+        if not on:
+            inv_unit = inv_scale  # offsets in units of the 21st distance
+            # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours
+            moment = ti.Vector.zero(ti.f64, 28)
+            b = ti.Vector.zero(ti.f64, TERMS)
+            dz2 = 0.0
+            steepest = 0.0
+            for m in range(n):
+                j = idx[m]
+                u = (point_xyz[j, 0] - qx) * inv_scale
+                v = (point_xyz[j, 1] - qy) * inv_scale
+                dz = point_xyz[j, 2] - z0
+                up = ti.Vector.one(ti.f64, 7)
+                vp = ti.Vector.one(ti.f64, 7)
+                for e in ti.static(range(1, 7)):
+                    up[e] = up[e - 1] * u
+                    vp[e] = vp[e - 1] * v
+                for d in ti.static(range(7)):
+                    for e in ti.static(range(d + 1)):
+                        moment[d * (d + 1) // 2 + e] += up[d - e] * vp[e]
+                for d in ti.static(range(4)):
+                    for e in ti.static(range(d + 1)):
+                        b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
+                dz2 += dz * dz
+                if m > 0:  # squared: one square root per point, not per neighbour
+                    steepest = ti.max(steepest, dz * dz / d2[m])
+            a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+            for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
+                for col in ti.static(range(row + 1)):
+                    a[row, col] = moment[MOMENT_OF[row][col]]
+            c = solve_terms(a, b)
         # the least-squares residual: sum dz^2 - c . b (A c = b)
         residual[q] = ti.sqrt(ti.max(dz2 - c.dot(b), 0.0) / n)
         chord[q] = ti.sqrt(steepest)
+        on_lattice[q] = ti.cast(on, ti.i8)
         for t in ti.static(range(TERMS)):
-            jet[q, t] = c[t] * inv_scale ** DEGREE_OF[t]
+            jet[q, t] = c[t] * inv_unit ** DEGREE_OF[t]
 
 
 @ti.func

@@ -141,12 +141,14 @@ class FlankFits:
                    gap_flanks(kept_index, near_map, covered, labels))
 
 
-def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = None):
+def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = None,
+               on_lattice: np.ndarray | None = None):
     """Every point's cubic fit of its JET_NEIGHBOURS nearest, its RMS residual and its
     steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_jets`). ``known``
     (N, m), if given: each point's m nearest in ``index`` as its searches order them (the
     quadratic normals' ``neighbour_index``), which the fits' search then starts from: the
-    same fits, found faster."""
+    same fits, found faster. ``on_lattice`` (N,) int8, if given, is set to 1 where a point's
+    nearest are a square lattice's stencil, whose exact fit it took (a height map's points)."""
     k = min(JET_NEIGHBOURS, points.shape[0])
     if known is None:
         known = np.empty((1, 0), dtype=np.int32)
@@ -155,7 +157,10 @@ def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = 
                          f"{points.shape[0]} points and {k} neighbours: (N, m <= k) int32")
     jets = np.empty((points.shape[0], envelope_kernels.TERMS))
     residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
-    envelope_kernels.flank_jets(points, k, *index.kernel_args(), known, jets, residual, chord)
+    if on_lattice is None:
+        on_lattice = np.empty(points.shape[0], dtype=np.int8)
+    envelope_kernels.flank_jets(points, k, *index.kernel_args(), known, jets, residual, chord,
+                                on_lattice)
     return jets, residual, chord
 
 
