@@ -308,16 +308,18 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
     """A height map's points take the 21-point stencil's exact fit; points nudged off their
     nodes by more than LATTICE_TOL, a grid turned by 10 degrees and scattered points solve
     their own normal equations. Every fit is numpy lstsq's of the same neighbours within
-    1e-9 of its largest term, and the stencil's fit is its least-squares solution exactly
-    (P R = I)."""
+    1e-9 of its largest term, and the stencil's constant is the inverse of its normal
+    matrix."""
     from tpkern.kernels import envelope as kernels
     from tpkern.method.envelope import flank_jets
     from tpkern.method.neighbours import build_cell_index
     from tpkern.testing.reference import flank_jets_numpy
 
-    rows = np.array(kernels.STENCIL_ROWS).T  # (21, 10): the stencil's cubic rows
-    assert np.abs(np.array(kernels.STENCIL_FIT) @ rows - np.eye(10)).max() < 1e-14
-    assert np.allclose(kernels.STENCIL_FIT, np.linalg.pinv(rows), rtol=0, atol=1e-14)
+    rows = np.array([[dx ** a * dy ** b for a, b in kernels.POWERS]
+                     for dx, dy in kernels.STENCIL], dtype=float)  # (21, 10)
+    assert len(kernels.STENCIL) == 21 and len(set(kernels.STENCIL)) == 21
+    assert np.abs(np.array(kernels.STENCIL_GRAM_INVERSE) @ (rows.T @ rows)
+                  - np.eye(10)).max() < 1e-14
     xy, _ = cartesian_disc(0.3, spacing=0.01)
     nudged = xy.copy()
     nudged[::7] += 1e-7 * 0.01  # 1e-7 spacings: beyond the tolerance

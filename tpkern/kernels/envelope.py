@@ -5,9 +5,8 @@
 RMS residual. A fit whose points straddle a slope kink or a step leaves a residual of the kink's
 size; the points whose fits stay small are *smooth*, and each of their fits lies on one flank.
 On a height map (a square lattice) a point's 21 nearest are the 5 x 5 stencil less its
-corners, whose least-squares fit is one fixed matrix P: such a point's fit is P dz, checked
-neighbour by neighbour, with no moments and no solve (0.49-0.53 s against 0.71 s for 1E6
-lenslet-array points, the fits within ~1e-13 of the solve's).
+corners, whose normal matrix G is one constant: such a point's fit is G^-1 R^T dz, its
+neighbours checked one by one, with no moments and no solve.
 
 ``envelope_heights``: at query p the nose is the circle of radius r about the tool center in
 the rake plane of C = -theta(p) (u the radial unit vector, e2 = (-sin b sin t, sin b cos t,
@@ -63,11 +62,12 @@ MOMENT_OF = [[(a + c + b + d) * (a + c + b + d + 1) // 2 + b + d for c, d in POW
              for a, b in POWERS]
 
 
-def lattice_fit():
-    """The cubic least-squares fit over a square lattice's 21-point stencil (5 x 5 less its
-    corners, offsets in spacings), exact in rationals and rounded once: the coefficients
-    are P dz and the normal equations' right side R^T dz, so a point whose 21 nearest are
-    that stencil needs neither moments nor a solve. Returns the offsets and P, R^T."""
+def lattice_gram_inverse():
+    """The inverse of the cubic fit's normal matrix over a square lattice's 21-point stencil
+    (5 x 5 less its corners, offsets in spacings), exact in rationals and rounded once: a
+    point whose 21 nearest are that stencil has the coefficients G^-1 R^T dz, its right
+    side summed over the neighbours' integer offsets, with no moments and no solve. Returns
+    the stencil's offsets and G^-1 (TERMS x TERMS)."""
     from fractions import Fraction
 
     offsets = [(dx, dy) for dy in range(-2, 3) for dx in range(-2, 3) if abs(dx) + abs(dy) < 4]
@@ -86,17 +86,11 @@ def lattice_fit():
                 f = gram[r][col]
                 gram[r] = [a - f * b for a, b in zip(gram[r], gram[col])]
                 inverse[r] = [a - f * b for a, b in zip(inverse[r], inverse[col])]
-    fit = [[float(sum(inverse[t][u] * rows[s][u] for u in range(TERMS)))
-            for s in range(len(offsets))] for t in range(TERMS)]
-    return offsets, fit, [[float(r[t]) for r in rows] for t in range(TERMS)]
+    return offsets, [[float(v) for v in row] for row in inverse]
 
 
-STENCIL, STENCIL_FIT, STENCIL_ROWS = lattice_fit()
+STENCIL, STENCIL_GRAM_INVERSE = lattice_gram_inverse()
 STENCIL_POINTS = len(STENCIL)  # 21: JET_NEIGHBOURS on a square lattice
-# the stencil lists its rows dy = -2...2 left to right: row dy starts at slot ROW_START[dy + 2]
-# with its offset dx = ROW_FIRST[dy + 2]
-ROW_START = [min(i for i, o in enumerate(STENCIL) if o[1] == dy) for dy in range(-2, 3)]
-ROW_FIRST = [min(o[0] for o in STENCIL if o[1] == dy) for dy in range(-2, 3)]
 LATTICE_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the fit to the solve
 SQRT5 = math.sqrt(5.0)  # the stencil's farthest offsets (1, 2) lie sqrt(5) spacings out
 
@@ -144,16 +138,15 @@ def solve_terms(a, b):
 @ti.func
 def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
     """The fit of a point whose n nearest are a square lattice's 21-point stencil (each
-    within LATTICE_TOL spacings of its node, the spacing the 21st distance / sqrt(5)), from
-    the stencil's exact P and R^T: (True, the coefficients in spacings, R^T dz, sum dz^2, the
-    steepest chord squared). (False, ...) as soon as a neighbour is off the stencil: the
-    caller solves the point's own normal equations."""
-    dz_of = ti.Vector.zero(ti.f64, STENCIL_POINTS)
-    row_start = ti.Vector(ROW_START, dt=ti.i32)
-    row_first = ti.Vector(ROW_FIRST, dt=ti.i32)
+    within LATTICE_TOL spacings of its node, the spacing the 21st distance / sqrt(5)):
+    (True, the coefficients in spacings, R^T dz, sum dz^2, the steepest chord squared).
+    (False, ...) as soon as a neighbour is off the stencil: the caller solves the point's
+    own normal equations. The offsets are small integers, so R^T dz takes their exact
+    powers, and the coefficients G^-1 R^T dz the stencil's constant G^-1."""
     inv_h = SQRT5 * inv_scale
     on = n == STENCIL_POINTS
-    seen = 0
+    seen = 0  # the nodes of the 5 x 5 block taken, a bit each
+    b = ti.Vector.zero(ti.f64, TERMS)
     dz2 = 0.0
     steepest = 0.0
     for m in range(n):
@@ -162,31 +155,27 @@ def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
         j = idx[m]
         rx = (point_xyz[j, 0] - qx) * inv_h
         ry = (point_xyz[j, 1] - qy) * inv_h
-        ix = ti.floor(rx + 0.5)  # floor is one instruction, round a library call
-        iy = ti.floor(ry + 0.5)
-        if (ti.abs(rx - ix) > LATTICE_TOL or ti.abs(ry - iy) > LATTICE_TOL
-                or ti.abs(ix) > 2.0 or ti.abs(iy) > 2.0 or ti.abs(ix) + ti.abs(iy) > 3.0):
+        u = ti.floor(rx + 0.5)  # floor is one instruction, round a library call
+        v = ti.floor(ry + 0.5)
+        node = 1 << (ti.cast(v, ti.i32) * 5 + ti.cast(u, ti.i32) + 12)
+        if (ti.abs(rx - u) > LATTICE_TOL or ti.abs(ry - v) > LATTICE_TOL or ti.abs(u) > 2.0
+                or ti.abs(v) > 2.0 or ti.abs(u) + ti.abs(v) > 3.0 or seen & node):
             on = False
         else:
-            row = ti.cast(iy, ti.i32) + 2
-            slot = row_start[row] + ti.cast(ix, ti.i32) - row_first[row]
-            if seen & (1 << slot):
-                on = False  # two neighbours on one node
-            seen |= 1 << slot
+            seen |= node
             dz = point_xyz[j, 2] - z0
-            dz_of[slot] = dz
+            row = cubic_row(u, v)
+            for t in ti.static(range(TERMS)):
+                b[t] += dz * row[t]
             dz2 += dz * dz
             if m > 0:  # as the solve's loop takes it
                 steepest = ti.max(steepest, dz * dz / d2[m])
     c = ti.Vector.zero(ti.f64, TERMS)
-    b = ti.Vector.zero(ti.f64, TERMS)
     if on:
         for t in ti.static(range(TERMS)):
-            for slot in ti.static(range(STENCIL_POINTS)):
-                if ti.static(STENCIL_FIT[t][slot] != 0.0):
-                    c[t] += STENCIL_FIT[t][slot] * dz_of[slot]
-                if ti.static(STENCIL_ROWS[t][slot] != 0.0):
-                    b[t] += STENCIL_ROWS[t][slot] * dz_of[slot]
+            for e in ti.static(range(TERMS)):
+                if ti.static(STENCIL_GRAM_INVERSE[t][e] != 0.0):
+                    c[t] += STENCIL_GRAM_INVERSE[t][e] * b[e]
     return on, c, b, dz2, steepest
 
 
