@@ -283,9 +283,13 @@ def test_flank_fits_match_their_numpy_twin():
                                  np.empty(len(points)))
         on_lattice = np.empty(len(points), dtype=np.int8)
         kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(),
-                           np.empty((1, 0), dtype=np.int32), jets, residual, chord, on_lattice)
+                           np.empty((1, 0), dtype=np.int32), jets, residual, chord, on_lattice,
+                           0)  # searched, not read from a lattice's index
         # a grid: all but the rim take the stencil's fit, which must be the twin's too
         assert 0.8 < on_lattice.mean() < 1.0
+        # read from the lattice's own index instead of searched: the same fits to the bit
+        read = tpkern.method.envelope.flank_jets(points, index)
+        assert all(np.array_equal(a, b) for a, b in zip(read, (jets, residual, chord)))
         near, _ = tpkern.nearest_neighbours(points, JET_NEIGHBOURS)
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         assert np.allclose(jets, twin_jets, rtol=1e-7, atol=1e-12)
@@ -305,14 +309,15 @@ def test_flank_fits_match_their_numpy_twin():
 
 
 def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
-    """A height map's points take the 21-point stencil's exact fit; points nudged off their
-    nodes by more than LATTICE_TOL, a grid turned by 10 degrees and scattered points solve
-    their own normal equations. Every fit is numpy lstsq's of the same neighbours within
-    1e-9 of its largest term, and the stencil's constant is the inverse of its normal
-    matrix."""
+    """A height map's points take the 21-point stencil's exact fit, read from the lattice's
+    own index or searched for (the same bits either way, dropouts or not); points nudged off
+    their nodes by more than LATTICE_TOL, a grid turned by 10 degrees and scattered points
+    solve their own normal equations. Every fit is numpy lstsq's of the same neighbours
+    within 1e-9 of its largest term, and the stencil's constant is the inverse of its
+    normal matrix."""
     from tpkern.kernels import envelope as kernels
     from tpkern.method.envelope import flank_jets
-    from tpkern.method.neighbours import build_cell_index
+    from tpkern.method.neighbours import build_cell_index, lattice_index
     from tpkern.testing.reference import flank_jets_numpy
 
     rows = np.array([[dx ** a * dy ** b for a, b in kernels.POWERS]
@@ -326,14 +331,25 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
     turn = np.radians(10.0)
     turned = xy @ np.array([[np.cos(turn), np.sin(turn)], [-np.sin(turn), np.cos(turn)]])
     scattered = rng.uniform(-0.3, 0.3, (3000, 2))
-    for name, at, share in (("grid", xy, (0.75, 1.0)), ("nudged", nudged, (0.0, 0.2)),
-                            ("turned", turned, (0.0, 0.0)), ("scattered", scattered, (0, 0))):
+    assert lattice_index(np.column_stack([xy, np.zeros(len(xy))])).cell_point.size == len(xy)
+    holes = xy[np.random.default_rng(5).random(len(xy)) > 0.05]  # 5 % dropouts
+    twice = np.vstack([xy, xy[1000] + 1e-3 * 0.01])  # a second point at one node
+    for name, at, share in (("grid", xy, (0.75, 1.0)), ("holes", holes, (0.15, 0.4)),
+                            ("twice", twice, (0.75, 0.99)),
+                            ("nudged", nudged, (0.0, 0.2)), ("turned", turned, (0.0, 0.0)),
+                            ("scattered", scattered, (0, 0))):
         points = np.column_stack([at, np.sin(7 * at[:, 0]) * np.cos(5 * at[:, 1]) * 0.01
                                   + np.abs(at[:, 0] - 0.05) * 0.2])  # a kink as well
         on_lattice = np.empty(len(points), dtype=np.int8)
         jets, residual, chord = flank_jets(points, build_cell_index(points),
                                            on_lattice=on_lattice)
         assert share[0] <= on_lattice.mean() <= share[1], name
+        # searched over the ordinary index instead of read from the lattice's: the same bits
+        index = build_cell_index(points)
+        searched = (np.empty_like(jets), np.empty_like(residual), np.empty_like(chord))
+        kernels.flank_jets(points, 21, *index.kernel_args(), np.empty((1, 0), dtype=np.int32),
+                           *searched, np.empty_like(on_lattice), 0)
+        assert all(np.array_equal(a, b) for a, b in zip(searched, (jets, residual, chord)))
         near, _ = tpkern.nearest_neighbours(points, 21)
         twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         scale = np.abs(twin_jets).max(axis=0)

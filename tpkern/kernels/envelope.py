@@ -33,6 +33,7 @@ import taichi as ti
 
 from .hashgrid import (
     INDEX_NONE,
+    KMAX,
     cell_coords,
     grown,
     nearest_neighbours,
@@ -90,6 +91,7 @@ def lattice_gram_inverse():
 
 
 STENCIL, STENCIL_GRAM_INVERSE = lattice_gram_inverse()
+STENCIL_ROWS = [[dx ** a * dy ** b for a, b in POWERS] for dx, dy in STENCIL]  # exact ints
 STENCIL_POINTS = len(STENCIL)  # 21: JET_NEIGHBOURS on a square lattice
 LATTICE_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the fit to the solve
 SQRT5 = math.sqrt(5.0)  # the stencil's farthest offsets (1, 2) lie sqrt(5) spacings out
@@ -136,19 +138,15 @@ def solve_terms(a, b):
 
 
 @ti.func
-def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
-    """The fit of a point whose n nearest are a square lattice's 21-point stencil (each
-    within LATTICE_TOL spacings of its node, the spacing the 21st distance / sqrt(5)):
-    (True, the coefficients in spacings, R^T dz, sum dz^2, the steepest chord squared).
-    (False, ...) as soon as a neighbour is off the stencil: the caller solves the point's
-    own normal equations. The offsets are small integers, so R^T dz takes their exact
-    powers, and the coefficients G^-1 R^T dz the stencil's constant G^-1."""
+def stencil_slots_searched(idx, d2, n, point_xyz: ti.template(), qx, qy, inv_scale):
+    """Where a point's n nearest (as the search found them) lie on the 21-point stencil of
+    a square lattice, the spacing the 21st distance / sqrt(5): each node's point and squared
+    distance, in a 5 x 5 block (slot (v + 2) * 5 + u + 2), and whether all 21 are there."""
     inv_h = SQRT5 * inv_scale
     on = n == STENCIL_POINTS
     seen = 0  # the nodes of the 5 x 5 block taken, a bit each
-    b = ti.Vector.zero(ti.f64, TERMS)
-    dz2 = 0.0
-    steepest = 0.0
+    node_point = ti.Vector.zero(ti.i32, 25)
+    node_d2 = ti.Vector.zero(ti.f64, 25)
     for m in range(n):
         if not on:
             break
@@ -157,19 +155,74 @@ def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
         ry = (point_xyz[j, 1] - qy) * inv_h
         u = ti.floor(rx + 0.5)  # floor is one instruction, round a library call
         v = ti.floor(ry + 0.5)
-        node = 1 << (ti.cast(v, ti.i32) * 5 + ti.cast(u, ti.i32) + 12)
-        if (ti.abs(rx - u) > LATTICE_TOL or ti.abs(ry - v) > LATTICE_TOL or ti.abs(u) > 2.0
-                or ti.abs(v) > 2.0 or ti.abs(u) + ti.abs(v) > 3.0 or seen & node):
+        slot = ti.cast(v, ti.i32) * 5 + ti.cast(u, ti.i32) + 12
+        if (ti.abs(u) > 2.0 or ti.abs(v) > 2.0 or ti.abs(u) + ti.abs(v) > 3.0
+                or seen & (1 << slot)):
             on = False
         else:
-            seen |= node
-            dz = point_xyz[j, 2] - z0
-            row = cubic_row(u, v)
-            for t in ti.static(range(TERMS)):
-                b[t] += dz * row[t]
-            dz2 += dz * dz
-            if m > 0:  # as the solve's loop takes it
-                steepest = ti.max(steepest, dz * dz / d2[m])
+            seen |= 1 << slot
+            node_point[slot] = j
+            node_d2[slot] = d2[m]
+    return on, node_point, node_d2
+
+
+@ti.func
+def stencil_slots_gathered(qx, qy, cell_xy: ti.template(), cell_start: ti.template(),
+                           cell_point: ti.template(), origin_x, origin_y, cell_size, nx, ny):
+    """The same from a lattice's own cell index (a cell a node, see
+    :func:`tpkern.method.neighbours.lattice_index`): the 21 stencil cells' points, read
+    without a search, their largest squared distance (the 21st nearest's), and whether
+    every one of those cells holds exactly one point."""
+    hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
+    on = hx >= 2 and hx < nx - 2 and hy >= 2 and hy < ny - 2
+    node_point = ti.Vector.zero(ti.i32, 25)
+    node_d2 = ti.Vector.zero(ti.f64, 25)
+    farthest = 0.0
+    if on:
+        for t in ti.static(range(STENCIL_POINTS)):
+            du, dv = ti.static(STENCIL[t][0], STENCIL[t][1])
+            c = (hy + dv) * nx + hx + du
+            s = cell_start[c]
+            if cell_start[c + 1] - s != 1:
+                on = False
+            ex = cell_xy[s, 0] - qx  # as the search computes it: the same bits
+            ey = cell_xy[s, 1] - qy
+            d2 = ex * ex + ey * ey
+            node_point[(dv + 2) * 5 + du + 2] = cell_point[s]
+            node_d2[(dv + 2) * 5 + du + 2] = d2
+            farthest = ti.max(farthest, d2)
+    return on, node_point, node_d2, farthest
+
+
+@ti.func
+def stencil_fit(node_point, node_d2, point_xyz: ti.template(), qx, qy, z0, inv_scale):
+    """The fit of a point whose 21 nearest are a square lattice's stencil (``node_point``,
+    ``node_d2`` by node, from either function above), each within LATTICE_TOL spacings of
+    its node: (True, the coefficients in spacings, R^T dz, sum dz^2, the steepest chord
+    squared), summed node by node in the stencil's order whichever way the nodes were
+    found, so a tile that searched and the cloud that gathered get the same bits.
+    (False, ...) where a node's point lies off it: the caller solves the point's own normal
+    equations. The offsets are small integers, so R^T holds exact powers, and the
+    coefficients are G^-1 R^T dz with the stencil's constant G^-1."""
+    inv_h = SQRT5 * inv_scale
+    on = True
+    b = ti.Vector.zero(ti.f64, TERMS)
+    dz2 = 0.0
+    steepest = 0.0
+    for t in ti.static(range(STENCIL_POINTS)):
+        du, dv = ti.static(STENCIL[t][0], STENCIL[t][1])
+        slot = ti.static((dv + 2) * 5 + du + 2)
+        j = node_point[slot]
+        if (ti.abs((point_xyz[j, 0] - qx) * inv_h - du) > LATTICE_TOL
+                or ti.abs((point_xyz[j, 1] - qy) * inv_h - dv) > LATTICE_TOL):
+            on = False
+        dz = point_xyz[j, 2] - z0
+        for e in ti.static(range(TERMS)):
+            if ti.static(STENCIL_ROWS[t][e] != 0):
+                b[e] += STENCIL_ROWS[t][e] * dz
+        dz2 += dz * dz
+        if ti.static(du != 0 or dv != 0):
+            steepest = ti.max(steepest, dz * dz / node_d2[slot])
     c = ti.Vector.zero(ti.f64, TERMS)
     if on:
         for t in ti.static(range(TERMS)):
@@ -177,6 +230,48 @@ def stencil_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
                 if ti.static(STENCIL_GRAM_INVERSE[t][e] != 0.0):
                     c[t] += STENCIL_GRAM_INVERSE[t][e] * b[e]
     return on, c, b, dz2, steepest
+
+
+@ti.func
+def reciprocal_root(d2):
+    """1 / the 21st distance, from its square: every route takes it from here, the same bits."""
+    return 1.0 / ti.sqrt(ti.max(d2, 1e-300))
+
+
+@ti.func
+def solved_fit(idx, d2, n, point_xyz: ti.template(), qx, qy, z0, inv_scale):
+    """The cubic fit of the n neighbours ``idx`` in offsets over the 21st distance (its
+    reciprocal ``inv_scale``): the normal equations from their 28 moments, solved by
+    Cholesky; (the coefficients, the right side, sum dz^2, the steepest chord squared)."""
+    moment = ti.Vector.zero(ti.f64, 28)
+    b = ti.Vector.zero(ti.f64, TERMS)
+    dz2 = 0.0
+    steepest = 0.0
+    for m in range(n):
+        j = idx[m]
+        u = (point_xyz[j, 0] - qx) * inv_scale
+        v = (point_xyz[j, 1] - qy) * inv_scale
+        dz = point_xyz[j, 2] - z0
+        up = ti.Vector.one(ti.f64, 7)
+        vp = ti.Vector.one(ti.f64, 7)
+        for e in ti.static(range(1, 7)):
+            up[e] = up[e - 1] * u
+            vp[e] = vp[e - 1] * v
+        for d in ti.static(range(7)):
+            for e in ti.static(range(d + 1)):
+                moment[d * (d + 1) // 2 + e] += up[d - e] * vp[e]
+        for d in ti.static(range(4)):
+            for e in ti.static(range(d + 1)):
+                b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
+        dz2 += dz * dz
+        if m > 0:  # squared: one square root per point, not per neighbour
+            steepest = ti.max(steepest, dz * dz / d2[m])
+    a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
+    for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
+        for col in ti.static(range(row + 1)):
+            a[row, col] = moment[MOMENT_OF[row][col]]
+    c = solve_terms(a, b)
+    return c, b, dz2, steepest
 
 
 @ti.kernel
@@ -189,55 +284,55 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
                jet: ti.types.ndarray(dtype=ti.f64, ndim=2),
                residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                chord: ti.types.ndarray(dtype=ti.f64, ndim=1),
-               on_lattice: ti.types.ndarray(dtype=ti.i8, ndim=1)):
+               on_lattice: ti.types.ndarray(dtype=ti.i8, ndim=1), lattice: ti.i32):
     """Per point: its cubic fit, the fit's RMS residual and the steepest chord to one of its
     neighbours (|dz| / |dxy|: a step's wall, which no normal shows). ``known`` (N, m): each
     point's m <= k nearest, found before (the normals'), or (1, 0): none. A point whose 21
     nearest are a square lattice's stencil takes the stencil's exact fit
-    (:func:`stencil_fit`; ``on_lattice`` 1), any other solves its normal equations (0)."""
+    (:func:`stencil_fit`; ``on_lattice`` 1), any other solves its normal equations (0).
+    ``lattice`` 1: the index is the lattice's own (a cell a node,
+    :func:`tpkern.method.neighbours.lattice_index`), so the stencil's cells are read, not
+    searched, wherever each holds one point."""
     for s in range(cell_point.shape[0]):
         q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
         qx = point_xyz[q, 0]
         qy = point_xyz[q, 1]
         z0 = point_xyz[q, 2]
-        idx, d2, n = nearest_neighbours_after(q, known, point_xyz, k, cell_xy, cell_start,
-                                              cell_point, origin_x, origin_y, cell_size, nx,
-                                              ny)
-        scale = ti.sqrt(ti.max(d2[n - 1], 1e-300))
-        inv_scale = 1.0 / scale  # multiplied, not divided, in the loop below
-        on, c, b, dz2, steepest = stencil_fit(idx, d2, n, point_xyz, qx, qy, z0, inv_scale)
+        gathered = False  # the 21 stencil nodes read from a lattice's index
+        node_point = ti.Vector.zero(ti.i32, 25)
+        node_d2 = ti.Vector.zero(ti.f64, 25)
+        farthest = 0.0
+        if lattice and k == STENCIL_POINTS:
+            gathered, node_point, node_d2, farthest = stencil_slots_gathered(
+                qx, qy, cell_xy, cell_start, cell_point, origin_x, origin_y, cell_size, nx,
+                ny)
+        on = gathered
+        c = ti.Vector.zero(ti.f64, TERMS)
+        b = ti.Vector.zero(ti.f64, TERMS)
+        dz2 = 0.0
+        steepest = 0.0
+        if gathered:
+            on, c, b, dz2, steepest = stencil_fit(node_point, node_d2, point_xyz, qx, qy, z0,
+                                                  reciprocal_root(farthest))
+        idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+        d2 = ti.Vector([0.0] * KMAX, dt=ti.f64)
+        n = STENCIL_POINTS
+        if not on:  # search; a gathered stencil off its nodes is searched to the same 21
+            idx, d2, n = nearest_neighbours_after(q, known, point_xyz, k, cell_xy, cell_start,
+                                                  cell_point, origin_x, origin_y, cell_size,
+                                                  nx, ny)
+            farthest = d2[n - 1]
+            if not gathered:
+                on, node_point, node_d2 = stencil_slots_searched(
+                    idx, d2, n, point_xyz, qx, qy, reciprocal_root(farthest))
+                if on:
+                    on, c, b, dz2, steepest = stencil_fit(node_point, node_d2, point_xyz, qx,
+                                                          qy, z0, reciprocal_root(farthest))
+        inv_scale = reciprocal_root(farthest)  # multiplied, not divided, in the fits
         inv_unit = SQRT5 * inv_scale  # the lattice's spacing
         if not on:
             inv_unit = inv_scale  # offsets in units of the 21st distance
-            # the normal matrix from the 28 moments u^a v^b (a + b <= 6) of the neighbours
-            moment = ti.Vector.zero(ti.f64, 28)
-            b = ti.Vector.zero(ti.f64, TERMS)
-            dz2 = 0.0
-            steepest = 0.0
-            for m in range(n):
-                j = idx[m]
-                u = (point_xyz[j, 0] - qx) * inv_scale
-                v = (point_xyz[j, 1] - qy) * inv_scale
-                dz = point_xyz[j, 2] - z0
-                up = ti.Vector.one(ti.f64, 7)
-                vp = ti.Vector.one(ti.f64, 7)
-                for e in ti.static(range(1, 7)):
-                    up[e] = up[e - 1] * u
-                    vp[e] = vp[e - 1] * v
-                for d in ti.static(range(7)):
-                    for e in ti.static(range(d + 1)):
-                        moment[d * (d + 1) // 2 + e] += up[d - e] * vp[e]
-                for d in ti.static(range(4)):
-                    for e in ti.static(range(d + 1)):
-                        b[d * (d + 1) // 2 + e] += dz * up[d - e] * vp[e]
-                dz2 += dz * dz
-                if m > 0:  # squared: one square root per point, not per neighbour
-                    steepest = ti.max(steepest, dz * dz / d2[m])
-            a = ti.Matrix.zero(ti.f64, TERMS, TERMS)
-            for row in ti.static(range(TERMS)):  # the lower triangle: all Cholesky reads
-                for col in ti.static(range(row + 1)):
-                    a[row, col] = moment[MOMENT_OF[row][col]]
-            c = solve_terms(a, b)
+            c, b, dz2, steepest = solved_fit(idx, d2, n, point_xyz, qx, qy, z0, inv_scale)
         # the least-squares residual: sum dz^2 - c . b (A c = b)
         residual[q] = ti.sqrt(ti.max(dz2 - c.dot(b), 0.0) / n)
         chord[q] = ti.sqrt(steepest)

@@ -18,7 +18,14 @@ import numpy as np
 
 from ..kernels import envelope as envelope_kernels
 from ..types import Tool
-from .neighbours import CellIndex, build_cell_index, own_index, typical_spacing, z_order
+from .neighbours import (
+    CellIndex,
+    build_cell_index,
+    lattice_index,
+    own_index,
+    typical_spacing,
+    z_order,
+)
 
 JET_NEIGHBOURS = 21         # a 5 x 5 block less its corners: a cubic cannot absorb a kink
 SMOOTH_RESIDUAL_MM = 0.1e-6  # a quadratic fit leaving more RMS than this straddles a kink...
@@ -159,8 +166,10 @@ def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = 
     residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
     if on_lattice is None:
         on_lattice = np.empty(points.shape[0], dtype=np.int8)
-    envelope_kernels.flank_jets(points, k, *index.kernel_args(), known, jets, residual, chord,
-                                on_lattice)
+    # on a lattice's own index the stencil's points are read, not searched for
+    lattice = lattice_index(points) if k == envelope_kernels.STENCIL_POINTS else None
+    envelope_kernels.flank_jets(points, k, *(lattice or index).kernel_args(), known, jets,
+                                residual, chord, on_lattice, int(lattice is not None))
     return jets, residual, chord
 
 

@@ -57,19 +57,60 @@ def build_cell_index(points: np.ndarray, points_per_cell: float = POINTS_PER_CEL
     # never more cells than ~4 per point, whatever the shape of the bounding box
     while (int(extent[0] / cell) + 1) * (int(extent[1] / cell) + 1) > 4 * n + 16:
         cell *= 1.5
-    nx = int(extent[0] / cell) + 1
-    ny = int(extent[1] / cell) + 1
+    return binned(points, float(lo[0]), float(lo[1]), float(cell), int(extent[0] / cell) + 1,
+                  int(extent[1] / cell) + 1)
+
+
+def binned(points: np.ndarray, origin_x: float, origin_y: float, cell: float, nx: int,
+           ny: int) -> CellIndex:
+    """The counting sort of ``points`` (N, 3) into nx x ny cells of side ``cell`` from
+    (origin_x, origin_y) (:mod:`tpkern.kernels.hashgrid`)."""
+    n = points.shape[0]
     point_cell, point_rank = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.int32)
     cell_count = np.zeros(nx * ny, dtype=np.int32)
-    hashgrid.count_cells(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, point_cell,
-                         point_rank, cell_count)
+    hashgrid.count_cells(points, origin_x, origin_y, cell, nx, ny, point_cell, point_rank,
+                         cell_count)
     cell_start = np.zeros(nx * ny + 1, dtype=np.int32)
     np.cumsum(cell_count, out=cell_start[1:])
     cell_point = np.empty(n, dtype=np.int32)
     cell_xy = np.empty((n, 2), dtype=np.float64)
     hashgrid.scatter_points(points, point_cell, point_rank, cell_start, cell_point, cell_xy)
-    return CellIndex(points, float(lo[0]), float(lo[1]), float(cell), nx, ny, cell_start,
-                     cell_point, cell_xy)
+    return CellIndex(points, origin_x, origin_y, cell, nx, ny, cell_start, cell_point, cell_xy)
+
+
+LATTICE_SLACK = 0.01  # spacings: a point this near a node lies in the node's own cell
+
+
+def lattice_index(points: np.ndarray) -> CellIndex | None:
+    """The cell index of points on one square lattice (a height map's nodes, dropouts
+    allowed): a cell a node, centred on it; None where the points are not such a lattice.
+    The lattice runs through the first point, its spacing that point's nearest distance,
+    and every point must lie within LATTICE_SLACK spacings of a node. Over it a point's 21
+    nearest are the points of its 21 stencil cells wherever each holds one (the stencil
+    reaches sqrt(5) spacings, the next nodes lie sqrt(8) out), which the flank fits read
+    without a search."""
+    runtime.ensure_initialized()
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if points.shape[0] < 2:
+        return None
+    x, y = points[:, 0], points[:, 1]
+    d2 = (x - x[0]) ** 2 + (y - y[0]) ** 2
+    d2[0] = np.inf
+    h = float(np.sqrt(d2.min()))
+    if not 0.0 < h < np.inf:
+        return None
+    nodes = []
+    for v in (x, y):
+        steps = (v - v[0]) / h
+        node = np.rint(steps)
+        if not np.abs(steps - node).max() <= LATTICE_SLACK:  # NaN fails too
+            return None
+        nodes.append((float(node.min()), int(node.max() - node.min()) + 1))
+    (lo_x, nx), (lo_y, ny) = nodes
+    if nx * ny > 4 * points.shape[0] + 16:  # sparse: a cell a node would waste memory
+        return None
+    return binned(points, float(x[0]) + (lo_x - 0.5) * h, float(y[0]) + (lo_y - 0.5) * h, h,
+                  nx, ny)
 
 
 def typical_spacing(points: np.ndarray) -> float:
