@@ -308,11 +308,12 @@ def test_flank_fits_match_their_numpy_twin():
             assert not smooth[step].any() and smooth.mean() > 0.5
 
 
-def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
+def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng, monkeypatch):
     """A height map's points take the 21-point stencil's exact fit, read from the lattice's
-    own index or searched for (the same bits either way, dropouts or not); points nudged off
-    their nodes by more than LATTICE_TOL, a grid turned by 10 degrees and scattered points
-    solve their own normal equations. Every fit is numpy lstsq's of the same neighbours
+    own index or searched for (the same bits either way, dropouts or a doubled node or not);
+    points nudged off their nodes by more than LATTICE_TOL (no lattice index for them, or
+    one forced by a looser slack), a grid turned by 10 degrees and scattered points solve
+    their own normal equations. Every fit is numpy lstsq's of the same neighbours
     within 1e-9 of its largest term, and the stencil's constant is the inverse of its
     normal matrix."""
     from tpkern.kernels import envelope as kernels
@@ -333,11 +334,15 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
     scattered = rng.uniform(-0.3, 0.3, (3000, 2))
     assert lattice_index(np.column_stack([xy, np.zeros(len(xy))])).cell_point.size == len(xy)
     holes = xy[np.random.default_rng(5).random(len(xy)) > 0.05]  # 5 % dropouts
-    twice = np.vstack([xy, xy[1000] + 1e-3 * 0.01])  # a second point at one node
+    twice = np.vstack([xy, xy[1000]])  # a second point on one node
+    assert lattice_index(np.column_stack([nudged, np.zeros(len(xy))])) is None
+    slack = ("nudged, read", nudged, (0.0, 0.2))  # a lattice index despite the nudges
     for name, at, share in (("grid", xy, (0.75, 1.0)), ("holes", holes, (0.15, 0.4)),
-                            ("twice", twice, (0.75, 0.99)),
-                            ("nudged", nudged, (0.0, 0.2)), ("turned", turned, (0.0, 0.0)),
+                            ("twice", twice, (0.75, 0.99)), ("nudged", nudged, (0.0, 0.2)),
+                            slack, ("turned", turned, (0.0, 0.0)),
                             ("scattered", scattered, (0, 0))):
+        monkeypatch.setattr("tpkern.method.neighbours.LATTICE_SLACK",
+                            0.01 if name == slack[0] else 1e-10)
         points = np.column_stack([at, np.sin(7 * at[:, 0]) * np.cos(5 * at[:, 1]) * 0.01
                                   + np.abs(at[:, 0] - 0.05) * 0.2])  # a kink as well
         on_lattice = np.empty(len(points), dtype=np.int8)
@@ -349,13 +354,17 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng):
         searched = (np.empty_like(jets), np.empty_like(residual), np.empty_like(chord))
         kernels.flank_jets(points, 21, *index.kernel_args(), np.empty((1, 0), dtype=np.int32),
                            *searched, np.empty_like(on_lattice), 0)
-        assert all(np.array_equal(a, b) for a, b in zip(searched, (jets, residual, chord)))
+        if name != slack[0]:  # (read, the nudged points' fits are solved in the stencil's order)
+            assert all(np.array_equal(a, b) for a, b in zip(searched, (jets, residual, chord)))
         near, _ = tpkern.nearest_neighbours(points, 21)
-        twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
+        with np.errstate(invalid="ignore"):  # the doubled node's chord: 0 / 0
+            twin_jets, twin_residual, twin_chord = flank_jets_numpy(points, near)
         scale = np.abs(twin_jets).max(axis=0)
         assert (np.abs(jets - twin_jets) <= 1e-9 * scale).all(), name
         assert np.allclose(residual, twin_residual, rtol=1e-6, atol=1e-9), name
-        assert np.allclose(chord, twin_chord, rtol=1e-12), name
+        finite = np.isfinite(twin_chord)  # (the twin divides by a doubled node's 0)
+        assert finite.sum() >= len(points) - 2  # the doubled node's two points
+        assert np.allclose(chord[finite], twin_chord[finite], rtol=1e-12), name
 
 
 @pytest.mark.parametrize("surface, rake", [(LensletArray(0.5, 1.0, "hexagonal", False), 0.0),

@@ -138,72 +138,74 @@ def solve_terms(a, b):
 
 
 @ti.func
-def stencil_slots_searched(idx, d2, n, point_xyz: ti.template(), qx, qy, inv_scale):
+def stencil_slots_searched(idx, n, point_xyz: ti.template(), qx, qy, inv_scale):
     """Where a point's n nearest (as the search found them) lie on the 21-point stencil of
-    a square lattice, the spacing the 21st distance / sqrt(5): each node's point and squared
-    distance, in a 5 x 5 block (slot (v + 2) * 5 + u + 2), and whether all 21 are there."""
+    a square lattice, the spacing the 21st distance / sqrt(5): each node's point, in a
+    5 x 5 block (slot (v + 2) * 5 + u + 2), and whether all 21 nodes have one."""
     inv_h = SQRT5 * inv_scale
     on = n == STENCIL_POINTS
     seen = 0  # the nodes of the 5 x 5 block taken, a bit each
     node_point = ti.Vector.zero(ti.i32, 25)
-    node_d2 = ti.Vector.zero(ti.f64, 25)
     for m in range(n):
         if not on:
             break
         j = idx[m]
-        rx = (point_xyz[j, 0] - qx) * inv_h
-        ry = (point_xyz[j, 1] - qy) * inv_h
-        u = ti.floor(rx + 0.5)  # floor is one instruction, round a library call
-        v = ti.floor(ry + 0.5)
-        slot = ti.cast(v, ti.i32) * 5 + ti.cast(u, ti.i32) + 12
-        if (ti.abs(u) > 2.0 or ti.abs(v) > 2.0 or ti.abs(u) + ti.abs(v) > 3.0
-                or seen & (1 << slot)):
+        u = ti.floor((point_xyz[j, 0] - qx) * inv_h + 0.5)  # floor: one instruction
+        v = ti.floor((point_xyz[j, 1] - qy) * inv_h + 0.5)
+        # written so that NaN fails, and the node is cast only once it is in the block
+        if not (ti.abs(u) <= 2.0 and ti.abs(v) <= 2.0 and ti.abs(u) + ti.abs(v) <= 3.0):
             on = False
         else:
-            seen |= 1 << slot
-            node_point[slot] = j
-            node_d2[slot] = d2[m]
-    return on, node_point, node_d2
+            slot = ti.cast(v, ti.i32) * 5 + ti.cast(u, ti.i32) + 12
+            if seen & (1 << slot):
+                on = False  # two points on one node
+            else:
+                seen |= 1 << slot
+                node_point[slot] = j
+    return on, node_point
 
 
 @ti.func
-def stencil_slots_gathered(qx, qy, cell_xy: ti.template(), cell_start: ti.template(),
-                           cell_point: ti.template(), origin_x, origin_y, cell_size, nx, ny):
+def stencil_slots_gathered(qx, qy, cell_start: ti.template(), cell_point: ti.template(),
+                           origin_x, origin_y, cell_size, nx, ny):
     """The same from a lattice's own cell index (a cell a node, see
     :func:`tpkern.method.neighbours.lattice_index`): the 21 stencil cells' points, read
-    without a search, their largest squared distance (the 21st nearest's), and whether
-    every one of those cells holds exactly one point."""
+    without a search, and whether every one of those cells holds exactly one point."""
     hx, hy = cell_coords(qx, qy, origin_x, origin_y, cell_size, nx, ny)
     on = hx >= 2 and hx < nx - 2 and hy >= 2 and hy < ny - 2
     node_point = ti.Vector.zero(ti.i32, 25)
-    node_d2 = ti.Vector.zero(ti.f64, 25)
-    farthest = 0.0
     if on:
         for t in ti.static(range(STENCIL_POINTS)):
             du, dv = ti.static(STENCIL[t][0], STENCIL[t][1])
             c = (hy + dv) * nx + hx + du
             s = cell_start[c]
             if cell_start[c + 1] - s != 1:
-                on = False
-            ex = cell_xy[s, 0] - qx  # as the search computes it: the same bits
-            ey = cell_xy[s, 1] - qy
-            d2 = ex * ex + ey * ey
-            node_point[(dv + 2) * 5 + du + 2] = cell_point[s]
-            node_d2[(dv + 2) * 5 + du + 2] = d2
-            farthest = ti.max(farthest, d2)
-    return on, node_point, node_d2, farthest
+                on = False  # a hole or a node twice (an empty cell's start may be N)
+            else:
+                node_point[(dv + 2) * 5 + du + 2] = cell_point[s]
+    return on, node_point
 
 
 @ti.func
-def stencil_fit(node_point, node_d2, point_xyz: ti.template(), qx, qy, z0, inv_scale):
-    """The fit of a point whose 21 nearest are a square lattice's stencil (``node_point``,
-    ``node_d2`` by node, from either function above), each within LATTICE_TOL spacings of
-    its node: (True, the coefficients in spacings, R^T dz, sum dz^2, the steepest chord
-    squared), summed node by node in the stencil's order whichever way the nodes were
-    found, so a tile that searched and the cloud that gathered get the same bits.
-    (False, ...) where a node's point lies off it: the caller solves the point's own normal
+def stencil_fit(node_point, point_xyz: ti.template(), qx, qy, z0):
+    """The fit of a point from its 21 stencil nodes' points (``node_point``, from either
+    function above), every one within LATTICE_TOL spacings of its node, the spacing the
+    farthest one's distance / sqrt(5): (True, the coefficients in spacings, R^T dz,
+    sum dz^2, the steepest chord squared, 1 / the farthest distance). Everything is taken
+    from the points themselves, node by node in the stencil's order, in this one function,
+    so the nodes read from a lattice's index and the nodes a tile searched give the same
+    bits. (False, ...) where a point lies off its node: the caller solves its normal
     equations. The offsets are small integers, so R^T holds exact powers, and the
     coefficients are G^-1 R^T dz with the stencil's constant G^-1."""
+    d2 = ti.Vector.zero(ti.f64, STENCIL_POINTS)
+    farthest = 0.0
+    for t in ti.static(range(STENCIL_POINTS)):
+        j = node_point[ti.static((STENCIL[t][1] + 2) * 5 + STENCIL[t][0] + 2)]
+        ex = point_xyz[j, 0] - qx
+        ey = point_xyz[j, 1] - qy
+        d2[t] = ex * ex + ey * ey
+        farthest = ti.max(farthest, d2[t])
+    inv_scale = reciprocal_root(farthest)
     inv_h = SQRT5 * inv_scale
     on = True
     b = ti.Vector.zero(ti.f64, TERMS)
@@ -211,25 +213,40 @@ def stencil_fit(node_point, node_d2, point_xyz: ti.template(), qx, qy, z0, inv_s
     steepest = 0.0
     for t in ti.static(range(STENCIL_POINTS)):
         du, dv = ti.static(STENCIL[t][0], STENCIL[t][1])
-        slot = ti.static((dv + 2) * 5 + du + 2)
-        j = node_point[slot]
-        if (ti.abs((point_xyz[j, 0] - qx) * inv_h - du) > LATTICE_TOL
-                or ti.abs((point_xyz[j, 1] - qy) * inv_h - dv) > LATTICE_TOL):
-            on = False
+        j = node_point[ti.static((dv + 2) * 5 + du + 2)]
+        if not (ti.abs((point_xyz[j, 0] - qx) * inv_h - du) <= LATTICE_TOL
+                and ti.abs((point_xyz[j, 1] - qy) * inv_h - dv) <= LATTICE_TOL):
+            on = False  # (NaN fails too)
         dz = point_xyz[j, 2] - z0
         for e in ti.static(range(TERMS)):
             if ti.static(STENCIL_ROWS[t][e] != 0):
                 b[e] += STENCIL_ROWS[t][e] * dz
         dz2 += dz * dz
         if ti.static(du != 0 or dv != 0):
-            steepest = ti.max(steepest, dz * dz / node_d2[slot])
+            steepest = ti.max(steepest, dz * dz / d2[t])
     c = ti.Vector.zero(ti.f64, TERMS)
-    if on:
-        for t in ti.static(range(TERMS)):
-            for e in ti.static(range(TERMS)):
-                if ti.static(STENCIL_GRAM_INVERSE[t][e] != 0.0):
-                    c[t] += STENCIL_GRAM_INVERSE[t][e] * b[e]
-    return on, c, b, dz2, steepest
+    for t in ti.static(range(TERMS)):
+        for e in ti.static(range(TERMS)):
+            if ti.static(STENCIL_GRAM_INVERSE[t][e] != 0.0):
+                c[t] += STENCIL_GRAM_INVERSE[t][e] * b[e]
+    return on, c, b, dz2, steepest, inv_scale
+
+
+@ti.func
+def stencil_neighbours(node_point, point_xyz: ti.template(), qx, qy):
+    """The stencil's points as a neighbour list for the solve (the point itself first)."""
+    idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+    d2 = ti.Vector([0.0] * KMAX, dt=ti.f64)
+    order = ti.static([t for t in range(STENCIL_POINTS) if STENCIL[t] == (0, 0)]
+                      + [t for t in range(STENCIL_POINTS) if STENCIL[t] != (0, 0)])
+    for m in ti.static(range(STENCIL_POINTS)):
+        du, dv = ti.static(STENCIL[order[m]][0], STENCIL[order[m]][1])
+        j = node_point[ti.static((dv + 2) * 5 + du + 2)]
+        ex = point_xyz[j, 0] - qx
+        ey = point_xyz[j, 1] - qy
+        idx[m] = j
+        d2[m] = ex * ex + ey * ey
+    return idx, d2
 
 
 @ti.func
@@ -298,39 +315,34 @@ def flank_jets(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
         qx = point_xyz[q, 0]
         qy = point_xyz[q, 1]
         z0 = point_xyz[q, 2]
-        gathered = False  # the 21 stencil nodes read from a lattice's index
+        nodes = False  # the 21 stencil nodes' points known
         node_point = ti.Vector.zero(ti.i32, 25)
-        node_d2 = ti.Vector.zero(ti.f64, 25)
-        farthest = 0.0
-        if lattice and k == STENCIL_POINTS:
-            gathered, node_point, node_d2, farthest = stencil_slots_gathered(
-                qx, qy, cell_xy, cell_start, cell_point, origin_x, origin_y, cell_size, nx,
-                ny)
-        on = gathered
+        if lattice and k == STENCIL_POINTS:  # read from the lattice's index: no search
+            nodes, node_point = stencil_slots_gathered(qx, qy, cell_start, cell_point,
+                                                       origin_x, origin_y, cell_size, nx, ny)
+        gathered = nodes
+        idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+        d2 = ti.Vector([1.0] * KMAX, dt=ti.f64)
+        n = STENCIL_POINTS
+        if not gathered:
+            idx, d2, n = nearest_neighbours_after(q, known, point_xyz, k, cell_xy, cell_start,
+                                                  cell_point, origin_x, origin_y, cell_size,
+                                                  nx, ny)
+            nodes, node_point = stencil_slots_searched(idx, n, point_xyz, qx, qy,
+                                                       reciprocal_root(d2[n - 1]))
+        on = False
         c = ti.Vector.zero(ti.f64, TERMS)
         b = ti.Vector.zero(ti.f64, TERMS)
         dz2 = 0.0
         steepest = 0.0
-        if gathered:
-            on, c, b, dz2, steepest = stencil_fit(node_point, node_d2, point_xyz, qx, qy, z0,
-                                                  reciprocal_root(farthest))
-        idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
-        d2 = ti.Vector([0.0] * KMAX, dt=ti.f64)
-        n = STENCIL_POINTS
-        if not on:  # search; a gathered stencil off its nodes is searched to the same 21
-            idx, d2, n = nearest_neighbours_after(q, known, point_xyz, k, cell_xy, cell_start,
-                                                  cell_point, origin_x, origin_y, cell_size,
-                                                  nx, ny)
-            farthest = d2[n - 1]
-            if not gathered:
-                on, node_point, node_d2 = stencil_slots_searched(
-                    idx, d2, n, point_xyz, qx, qy, reciprocal_root(farthest))
-                if on:
-                    on, c, b, dz2, steepest = stencil_fit(node_point, node_d2, point_xyz, qx,
-                                                          qy, z0, reciprocal_root(farthest))
-        inv_scale = reciprocal_root(farthest)  # multiplied, not divided, in the fits
+        inv_scale = 1.0
+        if nodes:
+            on, c, b, dz2, steepest, inv_scale = stencil_fit(node_point, point_xyz, qx, qy, z0)
         inv_unit = SQRT5 * inv_scale  # the lattice's spacing
         if not on:
+            if gathered:  # a node's point off it (lattice_index's slack makes this rare)
+                idx, d2 = stencil_neighbours(node_point, point_xyz, qx, qy)
+            inv_scale = reciprocal_root(d2[n - 1])  # multiplied, not divided, in the fit
             inv_unit = inv_scale  # offsets in units of the 21st distance
             c, b, dz2, steepest = solved_fit(idx, d2, n, point_xyz, qx, qy, z0, inv_scale)
         # the least-squares residual: sum dz^2 - c . b (A c = b)

@@ -78,17 +78,18 @@ def binned(points: np.ndarray, origin_x: float, origin_y: float, cell: float, nx
     return CellIndex(points, origin_x, origin_y, cell, nx, ny, cell_start, cell_point, cell_xy)
 
 
-LATTICE_SLACK = 0.01  # spacings: a point this near a node lies in the node's own cell
+LATTICE_SLACK = 1e-10  # spacings: how far off its node a lattice's point may lie (rounding)
 
 
 def lattice_index(points: np.ndarray) -> CellIndex | None:
     """The cell index of points on one square lattice (a height map's nodes, dropouts
     allowed): a cell a node, centred on it; None where the points are not such a lattice.
-    The lattice runs through the first point, its spacing that point's nearest distance,
-    and every point must lie within LATTICE_SLACK spacings of a node. Over it a point's 21
+    The lattice runs through the first point, its spacing the span of x (or y) over a whole
+    number of that point's nearest distance, and every point must lie within LATTICE_SLACK
+    spacings of a node: the rounding of x0 + i h, not a jitter. Over it a point's 21
     nearest are the points of its 21 stencil cells wherever each holds one (the stencil
     reaches sqrt(5) spacings, the next nodes lie sqrt(8) out), which the flank fits read
-    without a search."""
+    without a search, and every one passes their own check of its node (1e-9 spacings)."""
     runtime.ensure_initialized()
     points = np.ascontiguousarray(points, dtype=np.float64)
     if points.shape[0] < 2:
@@ -96,14 +97,20 @@ def lattice_index(points: np.ndarray) -> CellIndex | None:
     x, y = points[:, 0], points[:, 1]
     d2 = (x - x[0]) ** 2 + (y - y[0]) ** 2
     d2[0] = np.inf
-    h = float(np.sqrt(d2.min()))
-    if not 0.0 < h < np.inf:
+    nearest = float(np.sqrt(d2.min()))
+    if not 0.0 < nearest < np.inf:
         return None
+    spans = [float(v.max() - v.min()) for v in (x, y)]
+    steps = [round(span / nearest) for span in spans]
+    spacings = [span / count for span, count in zip(spans, steps) if count > 0]
+    h = spacings[0]  # x's, or y's where all points share one x
+    if any(abs(other - h) > LATTICE_SLACK * h for other in spacings):
+        return None  # not square, or no lattice at all
     nodes = []
     for v in (x, y):
-        steps = (v - v[0]) / h
-        node = np.rint(steps)
-        if not np.abs(steps - node).max() <= LATTICE_SLACK:  # NaN fails too
+        offset = (v - v[0]) / h
+        node = np.rint(offset)
+        if not np.abs(offset - node).max() <= LATTICE_SLACK:  # NaN fails too
             return None
         nodes.append((float(node.min()), int(node.max() - node.min()) + 1))
     (lo_x, nx), (lo_y, ny) = nodes
