@@ -13,8 +13,7 @@ the smooth surface's of the same sampling (a sphere of radius 20 mm) in the same
 line sets up its own (``tpkern.runtime.keep_freed_memory``: freed arrays' pages are reused,
 not mapped afresh), so both paths run as ``tpkern toolpath`` runs them, less its start-up;
 ``--plain-process`` times them as a library call in a plain Python process (the envelope's
-larger temporaries then cost more: 2.9-3.3 s against 2.6-2.8 s for the lenslets, 1.3-1.5 s
-against 1.2-1.4 s for the sphere, 2026-12-17).
+larger temporaries then cost more; bench/README.md has both).
 
     python bench/nonsmooth.py --points 1e6 --every 10 [--rake 0 5] [--cases lenslets-square ...]
 """

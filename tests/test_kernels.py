@@ -108,7 +108,8 @@ def test_index_refuses_points_without_a_finite_xy(arch, rng):
 
 
 @pytest.mark.parametrize("cloud", ["grid", "scattered"])
-def test_flank_fits_started_from_the_normals_neighbours_are_the_same_fits(arch, rng, cloud):
+def test_flank_fits_started_from_the_normals_neighbours_are_the_same_fits(arch, rng, cloud,
+                                                                         monkeypatch):
     """The flank fits' 21-nearest search, handed each point's 9 nearest from the quadratic
     normals, finds the same 21 in the same order: the same fits to the bit, on a grid (whose
     equal distances the index order breaks) and on scattered points. Lists that cannot be
@@ -118,6 +119,8 @@ def test_flank_fits_started_from_the_normals_neighbours_are_the_same_fits(arch, 
     from tpkern.method.neighbours import build_cell_index
     from tpkern.method.normals import quadratic_fit_normals
 
+    # the search itself: a grid's points would read their stencil from a lattice index
+    monkeypatch.setattr("tpkern.method.envelope.lattice_index", lambda points: None)
     if cloud == "grid":
         pts = grid_points(n=61, h=0.01)
         pts[:, 2] = np.abs(pts[:, 0] - 0.05) * 0.3 + pts[:, 1] ** 2  # a kink along x = 0.05

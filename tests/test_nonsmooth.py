@@ -324,7 +324,7 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng, monkeypatch):
     rows = np.array([[dx ** a * dy ** b for a, b in kernels.POWERS]
                      for dx, dy in kernels.STENCIL], dtype=float)  # (21, 10)
     assert len(kernels.STENCIL) == 21 and len(set(kernels.STENCIL)) == 21
-    assert np.abs(np.array(kernels.STENCIL_GRAM_INVERSE) @ (rows.T @ rows)
+    assert np.abs(np.array(kernels.stencil_gram_inverse()) @ (rows.T @ rows)
                   - np.eye(10)).max() < 1e-14
     xy, _ = cartesian_disc(0.3, spacing=0.01)
     nudged = xy.copy()

@@ -27,6 +27,7 @@ Illinois method (:func:`refined`, :func:`polished`); two within ``contact_tol``
 on two flanks are a bridging position (:func:`write_result`). NumPy twin:
 :func:`tpkern.testing.reference.envelope_heights_numpy`.
 """
+import functools
 import math
 
 import taichi as ti
@@ -63,17 +64,23 @@ MOMENT_OF = [[(a + c + b + d) * (a + c + b + d + 1) // 2 + b + d for c, d in POW
              for a, b in POWERS]
 
 
-def lattice_gram_inverse():
-    """The inverse of the cubic fit's normal matrix over a square lattice's 21-point stencil
-    (5 x 5 less its corners, offsets in spacings), exact in rationals and rounded once: a
-    point whose 21 nearest are that stencil has the coefficients G^-1 R^T dz, its right
-    side summed over the neighbours' integer offsets, with no moments and no solve. Returns
-    the stencil's offsets and G^-1 (TERMS x TERMS)."""
+# a square lattice's 21-point stencil (5 x 5 less its corners, offsets in spacings) and its
+# cubic rows, exact integers
+STENCIL = [(dx, dy) for dy in range(-2, 3) for dx in range(-2, 3) if abs(dx) + abs(dy) < 4]
+STENCIL_ROWS = [[dx ** a * dy ** b for a, b in POWERS] for dx, dy in STENCIL]
+STENCIL_POINTS = 21  # JET_NEIGHBOURS on a square lattice
+
+
+@functools.cache
+def stencil_gram_inverse() -> list:
+    """The inverse of the cubic fit's normal matrix G over the stencil, exact in rationals
+    and rounded once: a point whose 21 nearest are the stencil has the coefficients
+    G^-1 R^T dz, with no moments and no solve. Computed when a kernel first needs it (9 ms),
+    not at import."""
     from fractions import Fraction
 
-    offsets = [(dx, dy) for dy in range(-2, 3) for dx in range(-2, 3) if abs(dx) + abs(dy) < 4]
-    rows = [[Fraction(dx) ** a * Fraction(dy) ** b for a, b in POWERS] for dx, dy in offsets]
-    gram = [[sum(r[s] * r[t] for r in rows) for t in range(TERMS)] for s in range(TERMS)]
+    gram = [[Fraction(sum(r[s] * r[t] for r in STENCIL_ROWS)) for t in range(TERMS)]
+            for s in range(TERMS)]
     inverse = [[Fraction(int(s == t)) for t in range(TERMS)] for s in range(TERMS)]
     for col in range(TERMS):  # Gauss-Jordan, exact (the Gram matrix is nonsingular)
         pivot = next(r for r in range(col, TERMS) if gram[r][col] != 0)
@@ -87,12 +94,9 @@ def lattice_gram_inverse():
                 f = gram[r][col]
                 gram[r] = [a - f * b for a, b in zip(gram[r], gram[col])]
                 inverse[r] = [a - f * b for a, b in zip(inverse[r], inverse[col])]
-    return offsets, [[float(v) for v in row] for row in inverse]
+    return [[float(v) for v in row] for row in inverse]
 
 
-STENCIL, STENCIL_GRAM_INVERSE = lattice_gram_inverse()
-STENCIL_ROWS = [[dx ** a * dy ** b for a, b in POWERS] for dx, dy in STENCIL]  # exact ints
-STENCIL_POINTS = len(STENCIL)  # 21: JET_NEIGHBOURS on a square lattice
 LATTICE_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the fit to the solve
 SQRT5 = math.sqrt(5.0)  # the stencil's farthest offsets (1, 2) lie sqrt(5) spacings out
 
@@ -225,10 +229,11 @@ def stencil_fit(node_point, point_xyz: ti.template(), qx, qy, z0):
         if ti.static(du != 0 or dv != 0):
             steepest = ti.max(steepest, dz * dz / d2[t])
     c = ti.Vector.zero(ti.f64, TERMS)
+    inverse = ti.static(stencil_gram_inverse())
     for t in ti.static(range(TERMS)):
         for e in ti.static(range(TERMS)):
-            if ti.static(STENCIL_GRAM_INVERSE[t][e] != 0.0):
-                c[t] += STENCIL_GRAM_INVERSE[t][e] * b[e]
+            if ti.static(inverse[t][e] != 0.0):
+                c[t] += inverse[t][e] * b[e]
     return on, c, b, dz2, steepest, inv_scale
 
 
