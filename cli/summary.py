@@ -64,10 +64,13 @@ def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
         f"{e['e_max']:.3g} nm, e_mean {e['e_mean']:.3g} nm (predicted over the cut, "
         f"{report['decimals']} decimals"
         + (f", budget {tolerance:g} nm" if tolerance is not None else "")
-        + f"); {report['program_points']:,} program points, {step}")
+        + f"); {report['program_points']:,} program points, {step}"
+        + (f"; cycle {report['cycle_s']:.1f} s" if report.get("cycle_s") else ""))
     for line in describe(report["dynamics"]) if "dynamics" in report else []:
         say(line)
     for line in report["warnings"]:
         warn(line)
+    for line in report.get("notes", []):
+        warn(line, "note")
     for line in advice(report["trajectory"], report["precompensate"], e["e_max"], tolerance):
         warn(line, "note")

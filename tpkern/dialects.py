@@ -52,6 +52,12 @@ class NCOptions:
     spindle_rpm: float = 20.0
     source: str = ""
     precompensate: str = "exact"
+    machine: Optional[object] = None
+
+    @property
+    def timed(self) -> bool:
+        """Whether the program plays a schedule (a profile that bounds the spindle)."""
+        return self.machine is not None and bool(getattr(self.machine, "schedules", False))
 
     def __post_init__(self):
         from .controller.trajectory import check_precompensation

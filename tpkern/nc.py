@@ -13,6 +13,7 @@ from .io.nc import (
     program_for_blocks,
     record_program,
     segment_time_ms,
+    timing_facts,
     write_program,
     write_program_blocks,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "program_for_blocks",
     "execution_report",
     "segment_time_ms",
+    "timing_facts",
     "write_program",
     "write_program_blocks",
     "check_tolerance",

@@ -12,13 +12,14 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, NCOptions, machine_axes
-from tpkern.nc import header_facts, motion_facts, segment_time_ms
+from tpkern.dialects import NCDialect, NCOptions, machine_axes, machine_program
+from tpkern.nc import header_facts, motion_facts, program_for_blocks, segment_time_ms, timing_facts
 from tpkern.types import PathSummary, ToolPath
 
 RETRACT_MM = 1.0
 APPROACH_FEED_MM_MIN = 50.0
 LINES_PER_WRITE = 50_000  # lines formatted per string operation
+FEED_DIGITS = 10  # significant digits of a timed block's inverse-time F
 
 
 def comment_text(text: str) -> str:
@@ -42,6 +43,9 @@ class GCode(NCDialect):
 
     def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
                      options: NCOptions) -> None:
+        if options.timed and self.inverse_time:
+            self.write_timed(summary, blocks, stream, options)
+            return
         d = options.decimals
         x0, z0, c0 = (float(v[0]) for v in machine_axes(summary.first, options))
         z1 = float(machine_axes(summary.last, options)[1][0])
@@ -65,6 +69,29 @@ class GCode(NCDialect):
                 rows = np.column_stack([x, z, c])[start:start + LINES_PER_WRITE]
                 stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
         stream.write(f"G94 G00 Z{z1 + RETRACT_MM:.{d}f}\n")
+        stream.write("M30\n")
+
+
+    def write_timed(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO,
+                    options: NCOptions) -> None:
+        """The schedule's section (leads and cut), every block with its own inverse time."""
+        d = options.decimals
+        program = program_for_blocks(summary, blocks, self, options)
+        (x, z, c), _ = machine_program(program, summary.tool.radius, options)
+        for fact in header_facts(summary, options) + motion_facts(self.trajectory) + \
+                timing_facts(program):
+            stream.write(f"({comment_text(fact)})\n")
+        stream.write("G90 G21 G18 (absolute, mm, ZX plane)\n")
+        stream.write(f"G00 X{x[0]:.{d}f} Z{z[0] + RETRACT_MM:.{d}f} C{c[0]:.{d}f}\n")
+        stream.write(f"G94 G01 Z{z[0]:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
+        stream.write("G93 (inverse-time feed: F = 1 / minutes per block)\n")
+        inverse = 60.0 / program.durations
+        line = f"G01 X%.{d}f Z%.{d}f C%.{d}f F%.{FEED_DIGITS}g\n"
+        table = np.column_stack([x[1:], z[1:], c[1:], inverse])
+        for start in range(0, table.shape[0], LINES_PER_WRITE):
+            rows = table[start:start + LINES_PER_WRITE]
+            stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
+        stream.write(f"G94 G00 Z{z[-1] + RETRACT_MM:.{d}f}\n")
         stream.write("M30\n")
 
 

@@ -21,13 +21,20 @@ import numpy as np
 
 from tpkern import hookimpl
 from tpkern.dialects import NCDialect, NCOptions, machine_program
-from tpkern.nc import header_facts, motion_facts, program_for_blocks, segment_time_ms
+from tpkern.nc import (
+    header_facts,
+    motion_facts,
+    program_for_blocks,
+    segment_time_ms,
+    timing_facts,
+)
 from tpkern.types import PathSummary, ToolPath
 
 PROGRAM_NUMBER = 1
 RETRACT_MM = 1.0           # height of the approach and retract above the section's ends, mm
 APPROACH_FEED_MM_MIN = 50.0
 LINES_PER_WRITE = 50_000    # lines formatted per string operation
+TIME_DECIMALS = 6           # a timed PVT move's time, ms (1 ns)
 
 
 class PowerPMAC(NCDialect):
@@ -61,20 +68,28 @@ class PowerPMAC(NCDialect):
         positions, velocities = machine_program(program, summary.tool.radius, options)
         columns = list(positions) if velocities is None else [
             v for pair in zip(positions, velocities) for v in pair]
+        line = self.move_format(d)
+        if program.durations is not None:  # a timed PVT program: each move its own time
+            durations = np.concatenate([[0.0], np.round(program.durations * 1e3, TIME_DECIMALS)])
+            columns = [durations] + columns
+            line = f"pvt%.{TIME_DECIMALS}f " + line
         table = np.column_stack(columns)
         point = f"X%.{d}f Z%.{d}f C%.{d}f"
         x0, z0, c0 = (float(v[0]) for v in positions)
         x1, z1, c1 = (float(v[-1]) for v in positions)
+        timed = program.timing is not None
         for fact in header_facts(summary, options) + motion_facts(
-                program.trajectory, program.precompensate, program.lead_points):
+                program.trajectory, program.precompensate,
+                0 if timed else program.lead_points) + timing_facts(program):
             stream.write(f"// {fact}\n")
         stream.write("open rotary\n" if self.rotary else f"open prog {PROGRAM_NUMBER}\n")
         stream.write("abs\nlinear\n")
         stream.write(f"F{APPROACH_FEED_MM_MIN:g}\n")
         stream.write(point % (x0, z0 + RETRACT_MM, c0) + "  // approach\n")
         stream.write(point % (x0, z0, c0) + "  // plunge\n")
-        stream.write(self.move_mode(segment_time_ms(summary, options)) + "\n")
-        line = self.move_format(d)
+        segment_ms = program.segment_s * 1e3 if timed else segment_time_ms(summary, options)
+        if program.durations is None:
+            stream.write(self.move_mode(segment_ms) + "\n")
         for start in range(1, table.shape[0], LINES_PER_WRITE):
             rows = table[start:start + LINES_PER_WRITE]
             stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))

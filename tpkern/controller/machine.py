@@ -47,6 +47,7 @@ AXES = ("X", "Z", "C")
 LIMITS = ("velocity", "acceleration", "jerk")
 EXAMPLE_PROFILE = Path(__file__).parent.parent / "data" / "machine-example.toml"
 BAND_ENERGY = 0.999
+SPINDLE_FIELDS = ("rpm_min", "rpm_max", "cutting_speed_min", "cutting_speed_max")
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,17 @@ class MachineProfile:
     rpm_max: Optional[float] = None
     source: str = ""
     fts: dict = field(default_factory=dict)  # "stroke" (mm), "bandwidth" (Hz)
+    # "cutting_speed_min" / "cutting_speed_max" (m/min): the tool's cutting-speed window
+    spindle: dict = field(default_factory=dict)
+    # "margin" (the share of each limit a schedule uses), "band_fraction" (Z's highest
+    # significant harmonic below this share of its bandwidth)
+    schedule: dict = field(default_factory=dict)
+
+    @property
+    def schedules(self) -> bool:
+        """Whether the profile bounds the spindle's speed, so a program can be timed."""
+        c = self.axes.get("C")
+        return self.rpm_max is not None or (c is not None and c.velocity is not None)
 
 
 def read_profile(path) -> MachineProfile:
@@ -76,7 +88,7 @@ def read_profile(path) -> MachineProfile:
         raise CloudFormatError(f"{path}: no such machine profile") from None
     except tomllib.TOMLDecodeError as exc:
         raise CloudFormatError(f"{path}: not a TOML file ({exc})") from None
-    known = {"name", "axes", "spindle", "fts"}
+    known = {"name", "axes", "spindle", "fts", "schedule"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise CloudFormatError(f"{path}: unknown field(s) {', '.join(unknown)}; a profile has "
@@ -94,21 +106,28 @@ def read_profile(path) -> MachineProfile:
                 raise CloudFormatError(f"{path}: axes.{axis}.{key} must be a number > 0, "
                                        f"got {value!r}")
         axes[axis] = AxisLimits(**{k: float(v) for k, v in limits.items()})
-    spindle = dict(data.get("spindle", {}))
-    for key, value in spindle.items():
-        if key not in ("rpm_min", "rpm_max"):
-            raise CloudFormatError(f"{path}: spindle.{key}: unknown field (rpm_min, rpm_max)")
-        if not isinstance(value, (int, float)) or not value > 0:
-            raise CloudFormatError(f"{path}: spindle.{key} must be a number > 0, got {value!r}")
+    spindle = _positive_fields(path, data, "spindle", SPINDLE_FIELDS)
+    schedule = _positive_fields(path, data, "schedule", ("margin", "band_fraction"))
+    for key in ("margin", "band_fraction"):
+        if schedule.get(key, 0.5) > 1:
+            raise CloudFormatError(f"{path}: schedule.{key} must lie in (0, 1], got "
+                                   f"{schedule[key]!r}")
+    for low, high in (("rpm_min", "rpm_max"), ("cutting_speed_min", "cutting_speed_max")):
+        if low in spindle and high in spindle and spindle[low] > spindle[high]:
+            raise CloudFormatError(f"{path}: spindle.{low} {spindle[low]:g} > spindle.{high} "
+                                   f"{spindle[high]:g}")
     return MachineProfile(name=str(data.get("name", path.stem)), axes=axes,
                           rpm_min=spindle.get("rpm_min"), rpm_max=spindle.get("rpm_max"),
                           source=str(path), fts=_positive_fields(path, data, "fts",
-                                                                 ("stroke", "bandwidth")))
+                                                                 ("stroke", "bandwidth")),
+                          spindle=spindle, schedule=schedule)
 
 
 def _positive_fields(path: Path, data: dict, table: str, names: tuple) -> dict:
     """A profile's table of positive numbers, each checked by name."""
-    values = dict(data.get(table, {}))
+    values = data.get(table, {})
+    if not isinstance(values, dict):
+        raise CloudFormatError(f"{path}: {table} must be a table, got {values!r}")
     for key, value in values.items():
         if key not in names:
             raise CloudFormatError(f"{path}: {table}.{key}: unknown field ({', '.join(names)})")
@@ -129,9 +148,11 @@ def peak_dynamics(program: AxisProgram, span: tuple[float, float], subsamples: i
     for axis in AXES:
         if program.stepped:
             s = program.positions(axis)[int(first):int(last) + 1]
-            v = np.diff(s) / program.segment_s
-            a = np.diff(v) / program.segment_s if v.size > 1 else np.zeros(1)
-            j = np.diff(a) / program.segment_s if a.size > 1 else np.zeros(1)
+            t = program.knot_times()[int(first):int(last) + 1]
+            v, tv = np.diff(s) / np.diff(t), 0.5 * (t[1:] + t[:-1])
+            a = np.diff(v) / np.diff(tv) if v.size > 1 else np.zeros(1)
+            ta = 0.5 * (tv[1:] + tv[:-1])
+            j = np.diff(a) / np.diff(ta) if a.size > 1 else np.zeros(1)
             out[axis] = {"velocity": float(np.abs(v).max(initial=0.0)),
                          "acceleration": float(np.abs(a).max(initial=0.0)),
                          "jerk": float(np.abs(j).max(initial=0.0)), "stepped": True}
@@ -161,6 +182,11 @@ def z_band(program: AxisProgram) -> float:
     z = executed(program, np.arange(k0, k1 + 1, dtype=np.float64), "Z")
     if z.size < 8:
         return 0.0
+    step = program.segment_s
+    if program.durations is not None:  # a timed program: Z on a uniform time grid
+        times = program.knot_times()[k0:k1 + 1]
+        step = float(np.median(program.durations[k0:k1]))
+        z = np.interp(np.arange(times[0], times[-1], step), times, z)
     t = np.arange(z.size)
     z = z - np.polyval(np.polyfit(t, z, 1), t)
     power = np.abs(np.fft.rfft(z)) ** 2
@@ -170,7 +196,7 @@ def z_band(program: AxisProgram) -> float:
         return 0.0
     cumulative = np.cumsum(power) / total
     index = int(np.searchsorted(cumulative, BAND_ENERGY))
-    return float(np.fft.rfftfreq(z.size, d=program.segment_s)[index])
+    return float(np.fft.rfftfreq(z.size, d=step)[index])
 
 
 def dynamics_report(program: AxisProgram, spindle_rpm: float,
@@ -210,6 +236,47 @@ def dynamics_report(program: AxisProgram, spindle_rpm: float,
     return report
 
 
+def timed_report(program: AxisProgram, profile: MachineProfile) -> dict:
+    """A timed program's facts (tpkern.controller.timed): its schedule, and the peaks of
+    every axis over the whole section, leads included, against the profile. Velocity and
+    acceleration are the schedule's limits (an excess is one); the jerk is reported against
+    the profile's figure (the schedule bounds it by smoothing, it does not enforce it)."""
+    peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
+    excess, jerk_over = [], []
+    for axis, limits in profile.axes.items():
+        for name, power in zip(LIMITS, (1, 2, 3)):
+            limit, peak = getattr(limits, name), peaks[axis][name]
+            if limit is None or peak <= limit * (1 + 1e-9):
+                continue
+            text = f"{axis} {name} {peak:.4g} > {limit:.4g} {unit(axis, power)}"
+            (jerk_over if name == "jerk" else excess).append(text)
+    return {"timed": True, "timing": program.timing, "peaks": peaks,
+            "z_band_hz": z_band(program), "profile": profile.source or profile.name,
+            "excess": excess, "jerk_over": jerk_over}
+
+
+def describe_timed(report: dict) -> list[str]:
+    """Summary lines of :func:`timed_report`."""
+    timing = report["timing"]
+    low, high = timing["rpm_range"]
+    lines = [f"schedule ({report['profile']}, {timing['margin']:.0%} of every limit): cycle "
+             f"{timing['section_s']:.2f} s (cut {timing['cut_s']:.2f} s, leads "
+             f"{timing['lead_s']:.2f} s), spindle {low:.4g} ... {high:.4g} rpm; one constant "
+             f"speed within the same limits ({timing['constant_rpm']:.4g} rpm) takes "
+             f"{timing['constant_s']:.2f} s, {timing['constant_s'] / timing['section_s']:.2f}x",
+             f"schedule: {timing['summary']}"]
+    z, c = report["peaks"]["Z"], report["peaks"]["C"]
+    lines.append(f"peaks over the whole program, leads included: Z {z['velocity']:.4g} mm/s, "
+                 f"{z['acceleration']:.4g} mm/s^2; C {c['velocity']:.4g} deg/s, "
+                 f"{c['acceleration']:.4g} deg/s^2; Z band {report['z_band_hz']:.3g} Hz; "
+                 + ("exceeded: " + "; ".join(report["excess"]) if report["excess"]
+                    else "all velocity and acceleration limits kept"))
+    if report["jerk_over"]:
+        lines.append("jerk above the profile's figure (bounded by the schedule's smoothing, "
+                     "not enforced): " + "; ".join(report["jerk_over"]))
+    return lines
+
+
 def unit(axis: str, power: int) -> str:
     base = "deg" if axis == "C" else "mm"
     return f"{base}/s" + ("" if power == 1 else f"^{power}")
@@ -217,6 +284,8 @@ def unit(axis: str, power: int) -> str:
 
 def describe(report: dict) -> list[str]:
     """Summary lines of a dynamics report."""
+    if report.get("timed"):
+        return describe_timed(report)
     z = report["peaks"]["Z"]
     lines = [f"Z peaks over the cut at {report['spindle_rpm']:g} rpm: velocity "
              f"{z['velocity']:.4g} mm/s, "

@@ -64,6 +64,11 @@ class AxisProgram:
         (the path's point i sits at knot k0 + i); knots outside are the lead-in and lead-out.
     precompensate : str
         What was applied for ``bspline`` ("none" for the other models).
+    durations : ndarray (knots - 1,) or None
+        Seconds of each segment where they differ (a timed ``linear`` or ``hermite``
+        program, tpkern.controller.timed); None: every segment takes ``segment_s``.
+    timing : dict or None
+        A timed program's schedule facts (cycle time, the constant speed's, rpm range).
     """
 
     X: np.ndarray
@@ -76,6 +81,8 @@ class AxisProgram:
     VX: Optional[np.ndarray] = None
     VZ: Optional[np.ndarray] = None
     VC: Optional[np.ndarray] = None
+    durations: Optional[np.ndarray] = None
+    timing: Optional[dict] = None
 
     def __len__(self) -> int:
         return self.X.shape[0]
@@ -102,6 +109,21 @@ class AxisProgram:
     def knots(self) -> int:
         """Number of knots of the executed motion, lead segments and stop S-curves included."""
         return len(self) + (2 if self.trajectory == "bspline" else 0)
+
+    def segment_times(self) -> np.ndarray:
+        """Seconds of every segment between consecutive knots."""
+        if self.durations is not None:
+            return self.durations
+        return np.full(self.knots - 1, self.segment_s)
+
+    def knot_times(self) -> np.ndarray:
+        """Time of every knot from the section's start, s."""
+        return np.concatenate([[0.0], np.cumsum(self.segment_times())])
+
+    @property
+    def cycle_s(self) -> float:
+        """Seconds the section takes, leads and the B-spline's end segments included."""
+        return float(self.segment_times().sum())
 
     @property
     def lead_points(self) -> int:
@@ -283,7 +305,7 @@ def executed(program: AxisProgram, knot: np.ndarray, axis: str, derivative: int 
         raise ToolpathParameterError(f"knot times must lie in [0, {last}]")
     k = np.minimum(np.floor(u).astype(np.int64), last - 1)
     f = u - k
-    T = program.segment_s
+    T = program.segment_s if program.durations is None else program.durations[k]
     scale = T ** -derivative
     if program.trajectory == "linear":
         s = program.positions(axis)
@@ -292,6 +314,8 @@ def executed(program: AxisProgram, knot: np.ndarray, axis: str, derivative: int 
         if derivative == 1:
             return (s[k + 1] - s[k]) / T
         return np.zeros_like(u)
+    if program.durations is not None and program.trajectory == "bspline":
+        raise ToolpathParameterError("a B-spline program runs every segment in one time")
     if program.trajectory == "bspline":
         c = _bspline_control(program, axis)
         p0, p1, p2, p3 = c[k], c[k + 1], c[k + 2], c[k + 3]

@@ -33,12 +33,42 @@ def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list
         f"tool: nose radius {path.tool.radius:.6f} mm, rake angle {path.tool.rake_angle:.4f} deg",
         f"spiral: r_out {path.spiral.r_out} mm, r_in {path.spiral.r_in} mm, feed "
         f"{path.spiral.feed} mm/rev, angle step {step:.6g} deg, {path.points} points",
-        f"spindle: {options.spindle_rpm:g} rpm",
+        ("spindle: timed by the machine profile (below)" if options.timed else
+         f"spindle: {options.spindle_rpm:g} rpm, one speed for the whole spiral (no machine "
+         "profile that bounds the spindle: nothing times the program)"),
         f"units: mm and degrees; C continuous; Z reference: tool "
         f"{'tip (center - r_T)' if options.z_reference == 'tip' else 'center'}"
         f"{f', Z offset {options.z_offset} mm' if options.z_offset else ''}",
         f"signs: X {'+' if options.x_sign > 0 else '-'}, C {'+' if options.c_sign > 0 else '-'}",
     ]
+
+
+def timing_facts(program) -> list[str]:
+    """Header lines of a timed program: its cycle time, the constant speed's beside it."""
+    timing = program.timing
+    if not timing:
+        return []
+    low, high = timing["rpm_range"]
+    facts = [f"schedule: the fastest within {timing['profile']} at {timing['margin']:.0%} of "
+             f"every limit, from rest to rest; cycle {timing['section_s']:.3f} s (cut "
+             f"{timing['cut_s']:.3f} s, leads {timing['lead_s']:.3f} s); spindle {low:.4g} ... "
+             f"{high:.4g} rpm over the cut",
+             f"one constant speed within the same limits: {timing['constant_rpm']:.4g} rpm, "
+             f"{timing['constant_s']:.3f} s with its spin-up and stop",
+             f"leads: {timing['lead_turns'][0]:g} and {timing['lead_turns'][1]:g} revolutions, "
+             "the spiral continued in the air (Z lifted "
+             f"{LEAD_LIFT_TEXT}), C, X and Z from rest and back to rest within the limits"]
+    if program.trajectory == "bspline":
+        facts.append(f"spline segment time {timing['segment_ms']:.4f} ms for every move; the "
+                     "angle step varies with the schedule (never above the path's)")
+    elif program.trajectory == "hermite":
+        facts.append("every move states its own time: pvt{ms} before its X:V Z:V C:V")
+    else:
+        facts.append("every block states its own time: G93 F = 1 / minutes")
+    return facts
+
+
+LEAD_LIFT_TEXT = "0.05 mm over one revolution"
 
 
 def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int = 0) -> list[str]:
@@ -61,9 +91,15 @@ def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int 
 
 
 def program_for(path: ToolPath, dialect: NCDialect, options: NCOptions):
-    """The interpolated section ``dialect`` writes for ``path`` (tpkern.controller.trajectory)."""
+    """The interpolated section ``dialect`` writes for ``path`` (tpkern.controller.trajectory;
+    timed by the machine profile where it bounds the spindle, tpkern.controller.timed)."""
     from ..controller.trajectory import programmed_axes
 
+    if options.timed:
+        from ..controller.timed import timed_program
+
+        return timed_program(path.X, path.Z, path.c, dialect.trajectory, options.machine,
+                             options.precompensate)
     return programmed_axes(path, dialect.trajectory, segment_time_ms(path, options) / 1000.0,
                            options.precompensate)
 
@@ -76,6 +112,10 @@ def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect
 
     parts = list(blocks)
     axes = [np.concatenate([getattr(p, name) for p in parts]) for name in ("X", "Z", "c")]
+    if options.timed:
+        from ..controller.timed import timed_program
+
+        return timed_program(*axes, dialect.trajectory, options.machine, options.precompensate)
     return axis_program(*axes, summary.spiral.feed, dialect.trajectory,
                         segment_time_ms(summary, options) / 1000.0, options.precompensate)
 
@@ -103,8 +143,22 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
             "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
             "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate "
             "with '3pt'")
-    if profile is not None or not program.stepped:
+    if program.timing is not None:
+        from ..controller.machine import timed_report
+
+        report["dynamics"] = timed_report(program, options.machine)
+        report["cycle_s"] = program.timing["section_s"]
+    elif profile is not None or not program.stepped:
         report["dynamics"] = dynamics_report(program, options.spindle_rpm, profile)
+        report["cycle_s"] = program.cycle_s
+    else:
+        report["cycle_s"] = program.cycle_s
+    report["notes"] = []
+    if program.timing is None and profile is None:
+        report["notes"].append(
+            f"one spindle speed ({options.spindle_rpm:g} rpm) for the whole spiral, "
+            f"{program.cycle_s:.1f} s: give --machine PROFILE.toml to time the program "
+            "within the machine's limits")
     return report
 
 
@@ -189,7 +243,10 @@ def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOpt
     if tolerance is not None:
         options = dataclasses.replace(options, decimals=decimals_for(tolerance,
                                                                      options.decimals))
-    report = execution_report(path, dialect, options, read_profile(machine) if machine else None)
+    profile = read_profile(machine) if machine else None
+    if profile is not None:
+        options = dataclasses.replace(options, machine=profile)
+    report = execution_report(path, dialect, options, profile)
     check_tolerance(report, tolerance, out)
     check_strict(report, strict)
     write_program(path, dialect, out, options)

@@ -179,7 +179,10 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
     info += edge_notes(path.stats.edge)
     execution = None
     if writer is not None:
-        execution = execution_report(path, writer, options, machine_profile(job.machine))
+        profile = machine_profile(job.machine)
+        if profile is not None:
+            options = dataclasses.replace(options, machine=profile)
+        execution = execution_report(path, writer, options, profile)
         check_strict(execution, job.strict)
     timer.seconds.update(path.stats.seconds)
     with timer("write"):

@@ -1,0 +1,285 @@
+"""Programs that play a time schedule: as fast as the machine profile allows, rest to rest.
+
+With a machine profile that bounds the spindle (``rpm_max`` or C's velocity), a program no
+longer runs the spiral at one spindle speed. Its section is the cut with a lead-in and a
+lead-out, one fixed path in X, Z and C, and :func:`tpkern.controller.schedule.time_optimal`
+times it from rest to rest, so the leads bring every axis up to the cut's speed and back to
+rest within the same limits:
+
+- the lead-in continues the spiral outward (X steady, C before its start); the lead-out
+  carries X on inward with a rate that falls smoothly to zero over one revolution (X stops
+  half a feed past the end). Z repeats the first (last) revolution of the path, made exactly
+  periodic by a degree-7 correction that keeps Z, Z', Z'' and Z''' continuous at the cut's
+  end, and rises by ``LEAD_LIFT_MM`` over one revolution (a degree-7 smooth step, flat to
+  third order at both ends): the start and stop run in the air;
+- each lead is long enough for the spindle to reach the cut's speed at C's acceleration
+  (lengthened until the cut starts and ends at the speed its own limits allow).
+
+How each controller plays the schedule (``trajectory``):
+
+``linear``  (G93 G-code) every block with its own time, F = 1 / minutes.
+``hermite`` (PVT) every move with its own time and the schedule's velocities q' ds/dt.
+``bspline`` (Power PMAC spline mode) one segment time T for every move, as the controller
+            runs a uniform B-spline; the angle step varies instead: the path is resampled at
+            the schedule's angles at times k T (its 8-point Lagrange interpolant, the same
+            reference the executed error is measured against), T the shortest of the
+            schedule's segment times so no step is longer than the path's own, then
+            pre-compensated as before.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ToolpathParameterError
+from .schedule import (
+    Schedule,
+    constant_speed,
+    derivatives,
+    describe_schedule,
+    limits_from_profile,
+    ring_harmonics,
+    spin_time,
+    time_optimal,
+)
+from .trajectory import (
+    LEAD_LIFT_MM,
+    AxisProgram,
+    check_trajectory,
+    path_between_points,
+    precompensate,
+)
+
+LIFT_SPAN_DEG = 360.0   # the lift rises over one revolution
+SPEED_KEPT = 0.995      # a lead is long enough when the cut starts at this share of its speed
+MAX_LEAD_TRIES = 6
+REST_REFINEMENT = 16    # points added in the step next to each rest (halving towards it)
+MAX_TIGHTENING = 4      # schedules tried while the executed motion passes a limit
+TIGHTENING_ROOM = 0.995  # an axis that passed its limit is scheduled this much further in
+SMOOTH_STEPS = 12       # the speed is averaged over at least this many path steps
+T_DECIMALS_MS = 4       # spline{T}: T written with this many decimals of a millisecond
+
+
+def smoothstep7(t: np.ndarray) -> np.ndarray:
+    """0 to 1 on [0, 1] with zero first, second and third derivatives at both ends."""
+    t = np.clip(t, 0.0, 1.0)
+    return t ** 4 * (35.0 - 84.0 * t + 70.0 * t * t - 20.0 * t ** 3)
+
+
+def smoothstep7_integral(t: np.ndarray) -> np.ndarray:
+    """The integral of :func:`smoothstep7` from 0 to t (1/2 at t = 1; linear beyond)."""
+    c = np.clip(t, 0.0, 1.0)
+    inside = c ** 5 * (7.0 - 14.0 * c + 10.0 * c * c - 2.5 * c ** 3)
+    return inside + np.maximum(t - 1.0, 0.0)
+
+
+def local_derivatives(s: np.ndarray, z: np.ndarray, at: float, count: int = 12) -> np.ndarray:
+    """z and its first three derivatives at ``at`` from the degree-7 polynomial fitted to
+    the ``count`` points nearest it."""
+    nearest = np.sort(np.argsort(np.abs(s - at))[:count])
+    h = float(np.median(np.diff(s[nearest])))
+    coefficients = np.polynomial.polynomial.polyfit((s[nearest] - at) / h, z[nearest], 7)
+    return np.array([coefficients[m] * math.factorial(m) / h ** m for m in range(4)])
+
+
+def periodic_before(s: np.ndarray, z: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Z at distances ``d`` > 0 before the path's start: its first revolution repeated,
+    corrected by the degree-7 polynomial that makes the repetition C^3 at every joint."""
+    if s[-1] - s[0] < 360.0 + 8 * (s[1] - s[0]):
+        raise ToolpathParameterError("a timed program needs a path of more than one "
+                                     "revolution (its leads repeat the first and last)")
+    jump = local_derivatives(s, z, s[0]) - local_derivatives(s, z, s[0] + 360.0)
+    # corr(t) = sum a_k t^k, k = 4..7: zero to third order at t = 0, jump at t = 1
+    k = np.arange(4, 8)
+    system = np.array([[math.factorial(kk) / math.factorial(kk - m) for kk in k]
+                       for m in range(4)])
+    a = np.linalg.solve(system, jump * 360.0 ** np.arange(4))
+    psi = np.mod(-np.asarray(d, dtype=np.float64), 360.0)
+    t = psi / 360.0
+    return path_between_points(s, z, s[0] + psi) + sum(a[i] * t ** k[i] for i in range(4))
+
+
+def lead_points(s: np.ndarray, X: np.ndarray, Z: np.ndarray, length_in: float,
+                length_out: float) -> dict:
+    """The section's s, X and Z: lead-in (s < 0), the cut, lead-out (s > the cut's end)."""
+    h_in, h_out = s[1] - s[0], s[-1] - s[-2]
+    # the last step before each rest is split at halves, quarters, ...: the schedule's
+    # grid resolves the constant-jerk start (a fraction of a degree) there
+    fine = 2.0 ** -np.arange(1, REST_REFINEMENT + 1)
+    n_in, n_out = math.ceil(length_in / h_in), math.ceil(length_out / h_out)
+    d_in = np.sort(np.concatenate([h_in * np.arange(1, n_in + 1),
+                                   h_in * (n_in - fine)]))[::-1]
+    d_out = np.sort(np.concatenate([h_out * np.arange(1, n_out + 1), h_out * (n_out - fine)]))
+    slope_in = (X[1] - X[0]) / h_in
+    slope_out = (X[-1] - X[-2]) / h_out
+    lift_in = LEAD_LIFT_MM * smoothstep7(d_in / LIFT_SPAN_DEG)
+    lift_out = LEAD_LIFT_MM * smoothstep7(d_out / LIFT_SPAN_DEG)
+    end = s[-1]
+    z_out = periodic_before(end - s[::-1], Z[::-1], d_out)
+    x_out = X[-1] + slope_out * LIFT_SPAN_DEG * (
+        d_out / LIFT_SPAN_DEG - smoothstep7_integral(d_out / LIFT_SPAN_DEG))
+    return {"s": np.concatenate([s[0] - d_in, s, end + d_out]),
+            "X": np.concatenate([X[0] - slope_in * d_in, X, x_out]),
+            "Z": np.concatenate([periodic_before(s, Z, d_in) + lift_in, Z, z_out + lift_out]),
+            "cut": (d_in.shape[0], d_in.shape[0] + s.shape[0] - 1)}
+
+
+def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
+                  limits=None) -> tuple:
+    """The section (leads and cut) and its schedule from rest to rest within ``limits``
+    (default: the profile's at its margin); the schedule's facts."""
+    limits = limits_from_profile(profile) if limits is None else limits
+    C = np.asarray(C, dtype=np.float64)
+    sense = 1.0 if C[-1] >= C[0] else -1.0
+    s = sense * (C - C[0])
+    X, Z = np.asarray(X, dtype=np.float64), np.asarray(Z, dtype=np.float64)
+    harmonics = ring_harmonics(s, Z)
+    smooth = smoothing_window(limits, s)
+    cut_only = time_optimal(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits,
+                            start_speed=None, end_speed=None, harmonics=harmonics,
+                            smooth_deg=smooth)
+    a_c = limits.acceleration.get("C")
+    lengths = [LIFT_SPAN_DEG + (0.0 if not a_c else 1.5 * v * v / (2.0 * a_c))
+               for v in (cut_only.speed[0], cut_only.speed[-1])]
+    for _ in range(MAX_LEAD_TRIES):
+        section = lead_points(s, X, Z, *lengths)
+        k0, k1 = section["cut"]
+        # the leads repeat the cut's end revolutions (their lift is slow and smooth)
+        ring = np.concatenate([np.full(k0, harmonics[0]), harmonics,
+                               np.full(section["s"].shape[0] - k1 - 1, harmonics[-1])])
+        schedule = time_optimal(section["s"] - section["s"][0],
+                                {"X": section["X"], "Z": section["Z"], "C": section["s"]},
+                                np.abs(section["X"]), limits, harmonics=ring,
+                                smooth_deg=smooth, rest_jerk=rest_jerk(limits, smooth))
+        short = [schedule.speed[k] < SPEED_KEPT * v for k, v in
+                 ((k0, cut_only.speed[0]), (k1, cut_only.speed[-1]))]
+        if not any(short):
+            break
+        lengths = [length * (2.0 if late else 1.0) for length, late in zip(lengths, short)]
+    section["C"] = C[0] + sense * section["s"]
+    section["sense"] = sense
+    steady = constant_speed(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits)
+    cut_s = float(schedule.durations[k0:k1].sum())
+    timing = {
+        "cut_s": cut_s, "section_s": schedule.cycle_s,
+        "lead_s": schedule.cycle_s - cut_s,
+        "constant_rpm": steady / 6.0,
+        "constant_cut_s": float(s[-1] / steady),
+        "constant_s": float(s[-1] / steady + 2.0 * spin_time(steady, limits)),
+        "rpm_range": (float(schedule.rpm[k0:k1 + 1].min()),
+                      float(schedule.rpm[k0:k1 + 1].max())),
+        "summary": describe_schedule(schedule, slice(k0, k1 + 1)),
+        "profile": profile.source or profile.name, "margin": limits.margin,
+        "lead_turns": (round(float(section["s"][k0] - section["s"][0]) / 360.0, 3),
+                       round(float(section["s"][-1] - section["s"][k1]) / 360.0, 3)),
+    }
+    return section, schedule, timing
+
+
+def smoothing_window(limits, s: np.ndarray) -> float:
+    """Spindle angle (deg) the squared speed is averaged over: enough for C's jerk limit
+    at its acceleration and speed limits (2 a v / j), and at least SMOOTH_STEPS steps."""
+    width = SMOOTH_STEPS * float(np.median(np.diff(s)))
+    a, j = limits.acceleration.get("C"), limits.jerk.get("C")
+    v = limits.velocity.get("C") or (6.0 * limits.rpm_max if limits.rpm_max else None)
+    if a and j and v:
+        width = max(width, 2.0 * a * v / j)
+    return width
+
+
+def rest_jerk(limits, smooth: float) -> float:
+    """C's jerk leaving and reaching rest: the profile's, else what the smoothing implies."""
+    j = limits.jerk.get("C")
+    if j:
+        return j
+    a = limits.acceleration.get("C") or 1e4
+    v = limits.velocity.get("C") or 6.0 * (limits.rpm_max or 1000.0)
+    return 2.0 * a * v / smooth
+
+
+def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, profile,
+                  precompensation: str = "exact") -> AxisProgram:
+    """The section a dialect of ``trajectory`` writes to play the fastest schedule that
+    ``profile`` allows (see the module's docstring)."""
+    from .machine import peak_dynamics
+
+    check_trajectory(trajectory)
+    limits = limits_from_profile(profile)
+    for _ in range(MAX_TIGHTENING):
+        program = _play(X, Z, C, trajectory, profile, limits, precompensation)
+        # what the controller executes between the points must keep the profile too: where
+        # an axis's peak passes its limit, schedule that axis tighter by the excess
+        peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
+        scale = {name: {} for name in ("velocity", "acceleration")}
+        for axis, axis_limits in profile.axes.items():
+            for name in scale:
+                limit, peak = getattr(axis_limits, name), peaks[axis][name]
+                if limit is not None and peak > limit:
+                    scale[name][axis] = limit / peak * TIGHTENING_ROOM
+        if not scale["velocity"] and not scale["acceleration"]:
+            break
+        limits = dataclasses.replace(limits, **{
+            name: {axis: value * scale[name].get(axis, 1.0)
+                   for axis, value in getattr(limits, name).items()} for name in scale})
+    program.timing["tightened"] = {name: dict(getattr(limits, name)) for name in
+                                   ("velocity", "acceleration")}
+    return program
+
+
+def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> AxisProgram:
+    """The program of one schedule within ``limits``."""
+    section, schedule, timing = timed_section(X, Z, C, profile, limits)
+    k0, k1 = section["cut"]
+    if trajectory == "bspline":
+        return _uniform_spline(section, schedule, timing, precompensation)
+    columns = {axis: section[axis] for axis in ("X", "Z", "C")}
+    common = dict(segment_s=float(np.median(schedule.durations)), trajectory=trajectory,
+                  cut=(k0, k1), durations=schedule.durations, timing=timing)
+    if trajectory == "linear":
+        return AxisProgram(**columns, **common)
+    s = section["s"]
+    velocities = {"VX": derivatives(s, section["X"], 1)[0] * schedule.speed,
+                  "VZ": derivatives(s, section["Z"], 1)[0] * schedule.speed,
+                  "VC": section["sense"] * schedule.speed}
+    return AxisProgram(**columns, **velocities, **common)
+
+
+def angles_at_times(schedule: Schedule, times: np.ndarray) -> np.ndarray:
+    """s at ``times`` (s): each segment at its constant acceleration."""
+    start = schedule.times
+    ds = np.diff(schedule.s)
+    i = np.clip(np.searchsorted(start, times, side="right") - 1, 0, ds.shape[0] - 1)
+    tau = np.clip(times - start[i], 0.0, schedule.durations[i])
+    v0, v1 = schedule.speed[i], schedule.speed[i + 1]
+    accel = (v1 * v1 - v0 * v0) / (2.0 * ds[i])
+    return np.minimum(schedule.s[i] + v0 * tau + 0.5 * accel * tau * tau, schedule.s[i + 1])
+
+
+def _uniform_spline(section: dict, schedule: Schedule, timing: dict,
+                    precompensation: str) -> AxisProgram:
+    """Power PMAC spline mode: one segment time, the angles of the schedule at its times."""
+    # the typical step at the highest speed: no step longer than the path's own (the
+    # refined steps next to a rest are shorter still)
+    shortest = float(np.median(np.diff(schedule.s)) / schedule.speed.max())
+    quantum = 10.0 ** -(T_DECIMALS_MS + 3)
+    segment = math.floor(shortest / quantum) * quantum
+    if segment <= 0:
+        raise ToolpathParameterError("the schedule's segments are shorter than the spline "
+                                     "time's resolution")
+    count = math.ceil(schedule.cycle_s / segment)
+    s_abs = section["s"] - section["s"][0]
+    at = angles_at_times(schedule, np.arange(count + 1) * segment)
+    at[-1] = s_abs[-1]
+    target = {"X": path_between_points(s_abs, section["X"], at),
+              "Z": path_between_points(s_abs, section["Z"], at),
+              "C": section["C"][0] + section["sense"] * at}
+    k0, k1 = section["cut"]
+    first = int(np.searchsorted(at, s_abs[k0], side="left"))
+    last = int(np.searchsorted(at, s_abs[k1], side="right")) - 1
+    timing = dict(timing, section_s=count * segment, segment_ms=segment * 1e3)
+    # knot k of the executed B-spline is way point k - 1 (knot 0: at rest)
+    return AxisProgram(**{a: precompensate(target[a], precompensation) for a in target},
+                       segment_s=segment, trajectory="bspline", cut=(first + 1, last + 1),
+                       precompensate=precompensation, timing=timing)
