@@ -30,6 +30,19 @@ class FilterKind(str, Enum):
     none = "none"
 
 
+class Axes(str, Enum):
+    auto = "auto"
+    xz = "xz"
+    xzc = "xzc"
+
+
+AxesOpt = Annotated[Axes, typer.Option(
+    help="Which axes the program moves. auto: X and Z only (the spindle in velocity mode: "
+         "G96/G97 S, G95 feed per rev) where the tool-center heights vary around every ring "
+         "by less than --tolerance (1 nm without one), else X, Z and C; xz: refuse a surface "
+         "that is not rotationally symmetric; xzc: always three axes.")]
+
+
 class ZReference(str, Enum):
     tip = "tip"
     center = "center"

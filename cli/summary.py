@@ -55,6 +55,17 @@ def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
     from tpkern.controller.machine import describe
     from tpkern.controller.trajectory import advice, describe_motion
 
+    if report.get("two_axis"):
+        spindle, variation = report["spindle"], report["variation"]
+        css = spindle.get("cutting_speed")
+        say(f"two-axis program ({report['dialect']}): X and Z only, the spindle in velocity "
+            f"mode at " + (f"{css:g} m/min up to {spindle['rpm_cap']:g} rpm" if css else
+                           f"{spindle['rpm_cap']:g} rpm")
+            + f"; {report['program_points']:,} profile points, chord within "
+            f"{report['chord_nm']:.3g} nm; cycle {report['cycle_s']:.1f} s")
+        say(f"rotationally symmetric: the heights vary by at most {variation['max_nm']:.3g} nm "
+            f"around a ring (largest at radius {variation['radius_mm']:.4f} mm)")
+        return
     e = report["predicted_executed"]
     step = f"angle step {report['angle_step']:.4g} deg"
     if report.get("max_arc_length"):

@@ -16,6 +16,8 @@ from .options import (
     AngleStepOpt,
     ApertureOpt,
     ArchOpt,
+    Axes,
+    AxesOpt,
     CenterOpt,
     CloudArg,
     CSignOpt,
@@ -105,6 +107,7 @@ def toolpath(
     halo: HaloOpt = None, center: CenterOpt = None, aperture: ApertureOpt = None,
     flip_z: FlipZOpt = False, units: UnitsOpt = None, tile_chunks: TileChunksOpt = None,
     tool_edge: ToolEdgeOpt = None, included_angle: IncludedAngleOpt = None,
+    axes: AxesOpt = Axes.auto,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -126,7 +129,7 @@ def toolpath(
     with handle_errors():
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
         job = ToolpathJob(
-            cloud=cloud, out=out, tool=tool, tool_edge=edge,
+            cloud=cloud, out=out, tool=tool, tool_edge=edge, axes=axes.value,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
                           max_arc_length=max_arc, start_angle=start_angle,
                           direction=-1 if reverse_spindle else 1),

@@ -82,6 +82,12 @@ def machine_axes(path: ToolPath, options: NCOptions):
     return options.x_sign * path.X, z + options.z_offset, options.c_sign * path.c
 
 
+def machine_profile_axes(profile, tool_radius: float, options: NCOptions):
+    """X and Z of a two-axis profile as the controller sees them."""
+    z_shift = options.z_offset + (tool_radius if options.z_reference == "center" else 0.0)
+    return options.x_sign * profile.X, profile.Z + z_shift
+
+
 def machine_program(program, tool_radius: float, options: NCOptions):
     """Positions (and velocities, or None) of an interpolated section as the controller sees
     them: X, Z, C and VX, VZ, VC with the signs, Z reference and offset applied."""
@@ -111,10 +117,19 @@ class NCDialect(ABC):
     # known); ``streaming_form`` names the dialect that streams them instead
     program_buffer_lines: ClassVar[Optional[int]] = None
     streaming_form: ClassVar[Optional[str]] = None
+    supports_two_axis: ClassVar[bool] = False  # X-Z programs, the spindle in velocity mode
 
     @abstractmethod
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
         """Write the whole program for ``path`` to ``stream``."""
+
+    def write_two_axis(self, profile, summary: PathSummary, spindle: dict, stream: TextIO, *,
+                       options: NCOptions) -> None:
+        """Write an X-Z program through ``profile`` (tpkern.controller.two_axis.RadialProfile)
+        with the spindle in velocity mode: ``spindle`` holds ``rpm_cap`` and, for constant
+        surface speed, ``cutting_speed`` (m/min). Dialects that can set
+        ``supports_two_axis``."""
+        raise NotImplementedError(f"{self.name} writes no two-axis programs")
 
     def write_stream(self, summary: PathSummary, blocks: Iterable[ToolPath], stream: TextIO, *,
                      options: NCOptions) -> None:

@@ -14,6 +14,7 @@ from .io.nc import (
     record_program,
     segment_time_ms,
     timing_facts,
+    two_axis_facts,
     write_program,
     write_program_blocks,
 )
@@ -27,6 +28,7 @@ __all__ = [
     "execution_report",
     "segment_time_ms",
     "timing_facts",
+    "two_axis_facts",
     "write_program",
     "write_program_blocks",
     "check_tolerance",

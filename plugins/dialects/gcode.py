@@ -12,8 +12,21 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, NCOptions, machine_axes, machine_program
-from tpkern.nc import header_facts, motion_facts, program_for_blocks, segment_time_ms, timing_facts
+from tpkern.dialects import (
+    NCDialect,
+    NCOptions,
+    machine_axes,
+    machine_profile_axes,
+    machine_program,
+)
+from tpkern.nc import (
+    header_facts,
+    motion_facts,
+    program_for_blocks,
+    segment_time_ms,
+    timing_facts,
+    two_axis_facts,
+)
 from tpkern.types import PathSummary, ToolPath
 
 RETRACT_MM = 1.0
@@ -36,7 +49,31 @@ class GCode(NCDialect):
     comment_prefix = "("
     trajectory = "linear"
     supports_inverse_time = True
+    supports_two_axis = True
     inverse_time = True  # subclass flag: G94 units-per-minute instead
+
+    def write_two_axis(self, profile, summary: PathSummary, spindle: dict, stream: TextIO, *,
+                       options: NCOptions) -> None:
+        """X-Z: G8 (X is the radius), G96 constant surface speed under a D rpm cap (or G97
+        constant rpm), G95 feed per revolution, G01 X Z through the profile."""
+        d = options.decimals
+        x, z = machine_profile_axes(profile, summary.tool.radius, options)
+        for fact in two_axis_facts(summary, profile, spindle, options):
+            stream.write(f"({comment_text(fact)})\n")
+        stream.write("G18 G21 G90 G8 (ZX plane, mm, absolute, X is the radius)\n")
+        cap, css = spindle["rpm_cap"], spindle.get("cutting_speed")
+        if css:
+            stream.write(f"G96 D{cap:g} S{css:g} M3 (constant surface speed, m/min)\n")
+        else:
+            stream.write(f"G97 S{cap:g} M3 (constant spindle speed, rpm)\n")
+        stream.write(f"G00 X{x[0]:.{d}f} Z{z[0] + RETRACT_MM:.{d}f}\n")
+        stream.write(f"G94 G01 Z{z[0]:.{d}f} F{APPROACH_FEED_MM_MIN:g}\n")
+        stream.write(f"G95 F{profile.feed:g} (feed per revolution, mm/rev)\n")
+        line = f"G01 X%.{d}f Z%.{d}f\n"
+        rows = np.column_stack([x[1:], z[1:]])
+        stream.write(line * rows.shape[0] % tuple(rows.ravel().tolist()))
+        stream.write(f"G94 G00 Z{z[-1] + RETRACT_MM:.{d}f}\n")
+        stream.write("M5\nM30\n")
 
     def write(self, path: ToolPath, stream: TextIO, *, options: NCOptions) -> None:
         self.write_stream(path.summary(), [path], stream, options=options)

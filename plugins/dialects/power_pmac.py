@@ -20,13 +20,14 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, NCOptions, machine_program
+from tpkern.dialects import NCDialect, NCOptions, machine_profile_axes, machine_program
 from tpkern.nc import (
     header_facts,
     motion_facts,
     program_for_blocks,
     segment_time_ms,
     timing_facts,
+    two_axis_facts,
 )
 from tpkern.types import PathSummary, ToolPath
 
@@ -51,6 +52,31 @@ class PowerPMAC(NCDialect):
     program_buffer_lines = 1_000_000
     streaming_form = "power-pmac-rotary"
     rotary = False             # subclass flag: write `open rotary` instead of a program
+    supports_two_axis = True
+
+    def write_two_axis(self, profile, summary: PathSummary, spindle: dict, stream: TextIO, *,
+                       options: NCOptions) -> None:
+        """X-Z in ``linear`` mode at F = feed x rpm (mm/min); the spindle's velocity mode is
+        the machine's own command, named in the header, not written."""
+        d = options.decimals
+        x, z = machine_profile_axes(profile, summary.tool.radius, options)
+        facts = two_axis_facts(summary, profile, dict(spindle, cutting_speed=None), options)
+        facts.append(f"spindle: run it in velocity mode at {spindle['rpm_cap']:g} rpm with this "
+                     "machine's own spindle command before the program starts (Power PMAC "
+                     "has no standard one: it is set up per machine); X and Z only, no C")
+        for fact in facts:
+            stream.write(f"// {fact}\n")
+        point = f"X%.{d}f Z%.{d}f"
+        stream.write("open rotary\n" if self.rotary else f"open prog {PROGRAM_NUMBER}\n")
+        stream.write("abs\nlinear\n")
+        stream.write(f"F{APPROACH_FEED_MM_MIN:g}\n")
+        stream.write(point % (x[0], z[0] + RETRACT_MM) + "  // approach\n")
+        stream.write(point % (x[0], z[0]) + "  // plunge\n")
+        stream.write(f"F{profile.feed * spindle['rpm_cap']:.6g}  // feed x rpm, mm/min\n")
+        rows = np.column_stack([x[1:], z[1:]])
+        stream.write((point + "\n") * rows.shape[0] % tuple(rows.ravel().tolist()))
+        stream.write(point % (x[-1], z[-1] + RETRACT_MM) + "  // retract\n")
+        stream.write("close\n")
 
     def move_mode(self, segment_ms: float) -> str:
         return f"spline{segment_ms:.4f}"

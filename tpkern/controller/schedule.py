@@ -154,7 +154,7 @@ def velocity_ceiling(s: np.ndarray, axes: dict, radius: np.ndarray, limits: Sche
         names.append(name)
 
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for axis, (d1, d2, d3) in axes.items():
+        for axis, (d1, _, d3) in axes.items():
             v = limits.velocity.get(axis)
             if v is not None:
                 add(np.where(np.abs(d1) > 0, (v / np.abs(d1)) ** 2, np.inf), f"{axis} velocity")
@@ -172,7 +172,7 @@ def velocity_ceiling(s: np.ndarray, axes: dict, radius: np.ndarray, limits: Sche
             add(np.where(harmonics > 0, speed ** 2, np.inf), "Z band")
         # the accelerations alone: some s'' must satisfy every axis at once at this u
         slope, reach = acceleration_rows(axes, limits)
-        for axis, (d1, d2, _) in axes.items():
+        for axis, (_, d2, _) in axes.items():
             a = limits.acceleration.get(axis)
             if a is not None:  # an axis with q' ~ 0 bounds u by itself: |q''| u <= a
                 flat = ~np.isfinite(reach[:, list(axes).index(axis)])

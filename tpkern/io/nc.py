@@ -71,6 +71,26 @@ def timing_facts(program) -> list[str]:
 LEAD_LIFT_TEXT = "0.05 mm over one revolution"
 
 
+def two_axis_facts(path: Union[ToolPath, PathSummary], profile, spindle: dict,
+                   options: NCOptions) -> list[str]:
+    """Header lines of an X-Z program (tpkern.controller.two_axis)."""
+    from ..controller.two_axis import cycle_time
+
+    facts = [line for line in header_facts(path, options) if not line.startswith("spindle:")]
+    variation = profile.variation
+    css = spindle.get("cutting_speed")
+    facts += ["two-axis program: X and Z only, the spindle in velocity mode ("
+              + (f"constant surface speed {css:g} m/min up to {spindle['rpm_cap']:g} rpm"
+                 if css else f"{spindle['rpm_cap']:g} rpm") + ")",
+              f"rotationally symmetric: the tool-center heights vary by at most "
+              f"{variation['max_nm']:.3g} nm around a ring (at radius "
+              f"{variation['radius_mm']:.4f} mm)",
+              f"motion: straight lines through {profile.X.shape[0]} profile points, chord "
+              f"within {profile.chord_nm:.3g} nm of the profile; feed {profile.feed:g} mm/rev",
+              f"cycle {cycle_time(profile, spindle['rpm_cap'], css):.3f} s"]
+    return facts
+
+
 def motion_facts(trajectory: str, precompensate: str = "none", lead_points: int = 0) -> list[str]:
     """Header lines that say how the controller moves through the section, and why."""
     facts = {"linear": ["motion: straight lines between the points (G01), the cut is the "

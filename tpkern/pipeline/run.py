@@ -50,6 +50,10 @@ class ToolpathJob:
     tile_units: Optional[int] = None
     arch: Optional[str] = None
     tool_edge: Optional[object] = None  # tpkern.edge.ToolEdge: the measured edge
+    # "xzc" (three axes), "xz" (X-Z, the spindle in velocity mode: refused for a surface that
+    # is not rotationally symmetric) or "auto" (X-Z where the heights vary around every ring
+    # by less than the tolerance, TWO_AXIS_NM without one)
+    axes: str = "auto"
 
     @property
     def judges_program(self) -> bool:
@@ -178,6 +182,14 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
     info += fold_notes(path.stats.folds) + (path.stats.check or {}).get("notes", [])
     info += edge_notes(path.stats.edge)
     execution = None
+    two_axis = two_axis_profile(job, writer, path)
+    if two_axis is not None:
+        execution = two_axis_report(job, writer, path, two_axis, options)
+        with timer("write"):
+            write_two_axis(path, writer, job.out, options, two_axis, execution["spindle"])
+        timer.seconds.update(path.stats.seconds)
+        return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
+                              seconds=timer.seconds)
     if writer is not None:
         profile = machine_profile(job.machine)
         if profile is not None:
@@ -192,6 +204,54 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
             write_toolpath(path, job.out)
     return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
                           seconds=timer.seconds)
+
+
+TWO_AXIS_NM = 1.0  # the tolerance --axes auto and xz judge symmetry by without --tolerance
+AXES_CHOICES = ("auto", "xz", "xzc")
+
+
+def two_axis_profile(job: ToolpathJob, writer, path: ToolPath):
+    """The X-Z profile where the job writes a two-axis program, else None."""
+    from ..controller.two_axis import azimuthal_variation, check_symmetric, radial_profile
+
+    if job.axes not in AXES_CHOICES:
+        raise ToolpathParameterError(f"axes must be one of {', '.join(AXES_CHOICES)}, got "
+                                     f"{job.axes!r}")
+    if writer is None or job.axes == "xzc":
+        return None
+    if not writer.supports_two_axis:
+        if job.axes == "xz":
+            raise ToolpathParameterError(f"the {writer.name} dialect writes no X-Z programs")
+        return None
+    tolerance = job.tolerance if job.tolerance is not None else TWO_AXIS_NM
+    variation = azimuthal_variation(path)
+    if job.axes == "xz":
+        check_symmetric(variation, tolerance)
+    elif variation["max_nm"] > tolerance:
+        return None
+    return radial_profile(path, tolerance)
+
+
+def two_axis_report(job: ToolpathJob, writer, path: ToolPath, profile, options) -> dict:
+    """What an X-Z program does: its spindle, chord, cycle time and the axes' peaks."""
+    from ..controller.two_axis import cycle_time
+
+    machine = machine_profile(job.machine)
+    cap = machine.rpm_max if machine is not None and machine.rpm_max else options.spindle_rpm
+    css = machine.spindle.get("cutting_speed_max") if machine is not None else None
+    spindle = {"rpm_cap": float(cap), "cutting_speed": css}
+    return {"two_axis": True, "dialect": writer.name, "spindle": spindle,
+            "variation": profile.variation, "chord_nm": profile.chord_nm,
+            "program_points": int(profile.X.shape[0]),
+            "cycle_s": cycle_time(profile, spindle["rpm_cap"], css),
+            "decimals": options.decimals}
+
+
+def write_two_axis(path: ToolPath, writer, out: Path, options, profile, spindle) -> None:
+    from ..io.atomic import atomic_path
+
+    with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
+        writer.write_two_axis(profile, path.summary(), spindle, stream, options=options)
 
 
 def edge_notes(edge: Optional[dict]) -> list:
