@@ -99,14 +99,26 @@ def test_export_records_the_program_and_simulate_cuts_with_its_motion(cloud):
 
 
 def test_machine_profile_report_and_strict(cloud, tmp_path):
+    # a profile that bounds the spindle times the program: cycle against the constant speed
     result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "m.pmc", "--dialect",
                  "power-pmac-pvt", "--machine", EXAMPLE_PROFILE, *COMMON)
+    assert result.exit_code == 0, result.output
+    flat = " ".join(result.output.split())
+    cycle, constant = (float(v) for v in re.search(
+        r"schedule .*?cycle ([0-9.]+) s .*? takes ([0-9.]+) s", flat).groups())
+    assert cycle < constant and "all velocity and acceleration limits kept" in flat
+    assert (tmp_path / "m.pmc").read_text().splitlines()[-4].startswith("pvt")
+    # one that bounds only Z: one speed, its highest within the profile, --strict above it
+    z_only = tmp_path / "z.toml"
+    z_only.write_text("name = 'z'\n[axes.Z]\nacceleration = 500.0\n")
+    result = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "m.pmc", "--dialect",
+                 "power-pmac-pvt", "--machine", z_only, *COMMON)
     assert result.exit_code == 0, result.output
     top = float(re.search(r"highest\s+spindle\s+speed\s+within\s+it\s+([0-9.e+-]+)\s+rpm",
                           result.output).group(1))
     assert top > 20
     strict = run("toolpath", cloud / "z1.npy", "-o", tmp_path / "s.pmc", "--dialect",
-                 "power-pmac-pvt", "--machine", EXAMPLE_PROFILE, "--strict",
+                 "power-pmac-pvt", "--machine", z_only, "--strict",
                  "--spindle-rpm", str(3 * top), *COMMON)
     flat = " ".join(strict.output.split())
     assert strict.exit_code == 1 and "exceeds the machine profile" in flat

@@ -264,8 +264,17 @@ def test_highest_spindle_speed_scales_as_the_limits_say(tmp_path):
 
 def test_example_profile_reads_and_bad_profiles_name_the_field(tmp_path):
     profile = read_profile(EXAMPLE_PROFILE)
-    assert profile.axes["Z"].bandwidth == 70.0 and profile.rpm_max == 1000.0
+    assert profile.axes["Z"].bandwidth == 70.0 and profile.rpm_max == 2000.0
+    assert profile.axes["C"].acceleration == 6000.0 and profile.schedules
+    assert profile.schedule == {"margin": 0.98, "band_fraction": 0.5}
     bad = tmp_path / "bad.toml"
+    bad.write_text("[spindle]\ncutting_speed_min = 300\ncutting_speed_max = 100\n")
+    with pytest.raises(tpkern.CloudFormatError, match=r"bad.toml: spindle.cutting_speed_min 300 "
+                       r"> spindle.cutting_speed_max 100"):
+        read_profile(bad)
+    bad.write_text("[schedule]\nmargin = 1.5\n")
+    with pytest.raises(tpkern.CloudFormatError, match=r"schedule.margin must lie in \(0, 1\]"):
+        read_profile(bad)
     bad.write_text("[axes.Z]\nacceleration = -1\n")
     with pytest.raises(tpkern.CloudFormatError, match=r"bad.toml: axes.Z.acceleration"):
         read_profile(bad)
