@@ -1,0 +1,239 @@
+"""Time along the fixed spiral: the phase-plane schedule against closed forms, its NumPy twin
+and TOPP-RA; timed programs read back from their text and differentiated numerically, every
+axis within the profile, leads included; their executed error."""
+import dataclasses
+import io
+import math
+import re
+
+import numpy as np
+import pytest
+
+from tpkern.controller import schedule as sc
+from tpkern.controller.machine import EXAMPLE_PROFILE, AxisLimits, read_profile
+from tpkern.controller.timed import smoothstep7, smoothstep7_integral, timed_program
+from tpkern.controller.trajectory import executed_errors
+from tpkern.dialects import NCOptions
+from tpkern.method.spiral import spiral_points
+from tpkern.registry import get_registry
+from tpkern.surfaces import CosineSurface
+from tpkern.types import Spiral, Tool, ToolPath
+
+PROFILE = read_profile(EXAMPLE_PROFILE)
+
+
+def z1_path(r_out=2.0, feed=0.02, step=1.0, b=1.0, r_tool=1.0) -> ToolPath:
+    """The seed's z1 as the tool-center surface, sampled exactly on a spiral."""
+    spiral = Spiral(r_out=r_out, feed=feed, angle_step=step)
+    c, xy = spiral_points(spiral)
+    z = CosineSurface(b).height(xy[:, 0], xy[:, 1])
+    return ToolPath(c=c, x=xy[:, 0], y=xy[:, 1], z=z, X=np.hypot(xy[:, 0], xy[:, 1]),
+                    Z=z - r_tool, cx=xy[:, 0], cy=xy[:, 1], cz=z - r_tool,
+                    tool=Tool(radius=r_tool), spiral=spiral)
+
+
+def positions(path):
+    s = path.c - path.c[0]
+    return s, {"X": path.X, "Z": path.Z, "C": s}
+
+
+# --- the schedule ------------------------------------------------------------------------------
+
+def test_a_spindle_alone_runs_the_closed_form_trapezoid():
+    """C from rest to rest over S degrees at v and a: S / v + v / a (S > v^2 / a), and the
+    triangle 2 sqrt(S / a) below it; the grid's constant-acceleration steps are exact."""
+    v, a = 600.0, 2000.0
+    limits = sc.ScheduleLimits(velocity={"C": v}, acceleration={"C": a}, jerk={})
+    for total in (3600.0, 90.0):
+        s = np.linspace(0.0, total, 4001)
+        flat = np.zeros_like(s)
+        schedule = sc.time_optimal(s, {"X": flat + 5.0, "Z": flat, "C": s}, flat + 5.0, limits)
+        expected = total / v + v / a if total > v * v / a else 2.0 * math.sqrt(total / a)
+        assert schedule.cycle_s == pytest.approx(expected, rel=1e-9)
+        assert schedule.speed.max() <= v * (1 + 1e-12)
+
+
+def test_kernel_passes_equal_their_numpy_twin():
+    rng = np.random.default_rng(3)
+    n, m = 500, 3
+    ds = rng.uniform(0.5, 1.5, n - 1)
+    slope = rng.normal(scale=0.05, size=(n, m))
+    reach = rng.uniform(10.0, 100.0, size=(n, m))
+    reach[rng.random((n, m)) < 0.2] = np.inf
+    ceiling = rng.uniform(100.0, 5000.0, n)
+    for j in range(m):  # the accelerations' own bound, as velocity_ceiling sets it
+        for k in range(m):
+            d = slope[:, j] - slope[:, k]
+            room = reach[:, j] + reach[:, k]
+            ceiling = np.where((d > 0) & np.isfinite(room), np.minimum(ceiling, room / d),
+                               ceiling)
+    ceiling[-1] = 0.0
+    from tpkern import runtime
+    from tpkern.kernels.schedule import backward_pass, forward_pass
+
+    runtime.ensure_initialized()
+    work, u = ceiling.copy(), np.zeros(n)
+    backward_pass(ds, slope, reach, work)
+    forward_pass(ds, slope, reach, work, u)
+    assert np.allclose(u, sc.passes_numpy(ds, slope, reach, ceiling, 0.0), rtol=1e-13, atol=0)
+    # and the result keeps every constraint it was given, collocated at point i
+    x = np.diff(u) / (2.0 * ds)
+    finite = np.isfinite(reach[:-1])
+    low = np.where(finite, -reach[:-1] - slope[:-1] * u[:-1, None], -np.inf)
+    high = np.where(finite, reach[:-1] - slope[:-1] * u[:-1, None], np.inf)
+    assert np.all(x[:, None] >= low - 1e-9) and np.all(x[:, None] <= high + 1e-9)
+    assert np.all(u <= ceiling * (1 + 1e-12))
+
+
+def test_the_schedule_is_topp_ras_optimum_on_the_same_grid():
+    """TOPP-RA (reachability, one LP a stage) on the same path, grid and limits: the passes
+    give its time to 0.5 %; with the margin and the jerk smoothing a program uses, within
+    1.05x of it."""
+    pytest.importorskip("toppra")
+    from tpkern.testing.toppra_bound import toppra_cycle
+
+    path = z1_path(r_out=1.5, feed=0.05)
+    s, pos = positions(path)
+    full = sc.limits_from_profile(PROFILE, margin=1.0)
+    ours = sc.time_optimal(s, pos, path.X, full).cycle_s
+    bound = toppra_cycle(s, pos, path.X, full)
+    assert ours == pytest.approx(bound, rel=5e-3)
+    used = sc.time_optimal(s, pos, path.X, sc.limits_from_profile(PROFILE),
+                           smooth_deg=12.0, rest_jerk=1e6).cycle_s
+    assert bound <= used <= 1.05 * bound
+
+
+def test_ring_harmonics_find_the_surface_s_azimuthal_order():
+    """z1 = b cos(kx) cos(ky) on a ring: harmonics 0, 4, 8 ... of which 4 holds most, and a
+    ring that does not vary has none."""
+    path = z1_path(r_out=3.0, feed=0.05)
+    s, _ = positions(path)
+    harmonics = sc.ring_harmonics(s, path.Z, energy=0.99)
+    assert set(np.unique(harmonics[:3600])) <= {4.0, 8.0}
+    assert np.all(sc.ring_harmonics(s, np.full_like(s, 0.3)) == 0.0)
+
+
+def test_smooth_steps_are_flat_to_third_order():
+    t = np.linspace(0.0, 1.0, 2001)
+    f = smoothstep7(t)
+    polynomial = np.polynomial.Polynomial.fit(t, f, 7).convert()
+    assert np.allclose(polynomial(t), f, atol=1e-12)
+    assert f[0] == 0.0 and f[-1] == pytest.approx(1.0, abs=1e-15)
+    for order in (1, 2, 3):
+        d = polynomial.deriv(order)
+        assert abs(d(0.0)) < 1e-8 and abs(d(1.0)) < 1e-8
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))])
+    assert np.allclose(smoothstep7_integral(t), integral, atol=1e-7)
+
+
+# --- timed programs, read back as a controller would -----------------------------------------
+
+NUMBER = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
+
+
+def section_of_pmac(text):
+    """(times, X, Z, C) of a written Power PMAC program's section: the plunge's point, then
+    every move; spline mode's one segment time or each PVT move's own."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.endswith("// plunge"))
+    first = [float(v) for v in re.findall(NUMBER, lines[start].split("//")[0])]
+    rows, times = [first[:3]], [0.0]
+    spline = None
+    for line in lines[start + 1:]:
+        if line.startswith("spline"):
+            spline = float(line[len("spline"):]) / 1e3
+            continue
+        if line.startswith("linear"):
+            break
+        if line.startswith("pvt"):
+            duration, rest = line[3:].split(" ", 1)
+            values = [float(v) for v in re.findall(NUMBER, rest)]
+            rows.append(values[0::2])
+            times.append(times[-1] + float(duration) / 1e3)
+        else:
+            rows.append([float(v) for v in re.findall(NUMBER, line)])
+            times.append(times[-1] + spline)
+    table = np.asarray(rows)
+    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], spline
+
+
+def section_of_gcode(text):
+    """(times, X, Z, C) of a timed G-code program, read with pygcode: the plunge's end, then
+    every G93 block (its F is 1 / minutes)."""
+    import pygcode
+
+    state, rows, times, inverse = {}, [], [], False
+    for raw in text.splitlines():
+        line = pygcode.Line(raw)
+        words = {w.letter: w.value for w in line.block.words}
+        codes = {str(g) for g in line.block.gcodes}
+        if any(code.startswith("G93") for code in codes):
+            inverse = True
+            rows, times = [[state["X"], state["Z"], state["C"]]], [0.0]
+        state.update({k: float(v) for k, v in words.items() if k in "XZC"})
+        if inverse and "G" in words and float(words["G"]) == 1 and "F" in words:
+            rows.append([state["X"], state["Z"], state["C"]])
+            times.append(times[-1] + 60.0 / float(words["F"]))
+        if any(code.startswith("G94") for code in codes) and inverse:
+            break
+    table = np.asarray(rows)
+    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None
+
+
+def numeric_peaks(times, values, spline=None):
+    """Peak |velocity| and |acceleration| of one axis from its positions and times: finite
+    differences, or, for a uniform B-spline of segment time T, its knots' documented values
+    (P(k+1) - P(k-1)) / 2T and (P(k+1) - 2 P(k) + P(k-1)) / T^2, the ends at rest."""
+    if spline is not None:
+        p = np.concatenate([values[:1], values[:1], values, values[-1:], values[-1:]])
+        v = (p[2:] - p[:-2]) / (2.0 * spline)
+        a = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / spline ** 2
+        return float(np.abs(v).max()), float(np.abs(a).max())
+    v = np.diff(values) / np.diff(times)
+    middle = 0.5 * (times[1:] + times[:-1])
+    a = np.diff(v) / np.diff(middle)
+    return float(np.abs(v).max()), float(np.abs(a).max())
+
+
+@pytest.fixture(scope="module")
+def timed_case():
+    return z1_path(r_out=2.0, feed=0.02)
+
+
+@pytest.mark.parametrize("dialect, reader", [("power-pmac", section_of_pmac),
+                                             ("power-pmac-pvt", section_of_pmac),
+                                             ("gcode", section_of_gcode)])
+def test_written_timed_programs_keep_every_limit_leads_included(timed_case, dialect, reader):
+    writer = get_registry().dialect(dialect)
+    options = NCOptions(decimals=7, machine=PROFILE)
+    stream = io.StringIO()
+    writer.write(timed_case, stream, options=options)
+    text = stream.getvalue()
+    times, X, Z, C, spline = reader(text)
+    for axis, values in (("X", X), ("Z", Z), ("C", C)):
+        velocity, acceleration = numeric_peaks(times, values, spline)
+        assert velocity <= PROFILE.axes[axis].velocity, (axis, velocity)
+        assert acceleration <= PROFILE.axes[axis].acceleration, (axis, acceleration)
+    # it starts and ends at rest, and takes the cycle time its header states
+    stated = float(re.search(r"cycle ([0-9.]+) s", text).group(1))
+    assert times[-1] == pytest.approx(stated, abs=2e-3 + (spline or 0) * 2)
+    constant = float(re.search(r"rpm, ([0-9.]+) s with its spin-up", text).group(1))
+    assert constant > 1.3 * stated  # z1's departure grows with the radius: speed varies
+
+
+@pytest.mark.parametrize("trajectory", ["bspline", "hermite"])
+def test_timed_spline_and_pvt_programs_cut_within_a_nanometre(timed_case, trajectory):
+    program = timed_program(timed_case.X, timed_case.Z, timed_case.c, trajectory, PROFILE)
+    error = executed_errors(timed_case, program, decimals=7)
+    assert error["e_max"] <= 1.0, error
+    low, high = program.timing["rpm_range"]
+    assert high > 1.5 * low
+
+
+def test_a_profile_without_spindle_limits_keeps_one_speed(timed_case):
+    only_z = dataclasses.replace(PROFILE, axes={"Z": AxisLimits(acceleration=500.0)},
+                                 rpm_max=None, rpm_min=None)
+    assert not only_z.schedules and not NCOptions(machine=only_z).timed
+    text = io.StringIO()
+    get_registry().dialect("power-pmac").write(timed_case, text, options=NCOptions())
+    assert "one speed for the whole spiral" in text.getvalue()
