@@ -36,8 +36,17 @@ def print_run(result, quiet: bool = False, tolerance: Optional[float] = None) ->
     seconds = {k: v for k, v in result.seconds.items() if k != "total"}
     say("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items())
         + f"; total {result.seconds['total']:.2f}")
+    if result.roughness:
+        say(result.roughness)
     if result.execution:
         print_execution(result.execution, tolerance)
+        for line in (result.execution.get("passes") or {}).get("lines", []):
+            say(line)
+        if result.execution.get("passes"):
+            passes = result.execution["passes"]
+            say(f"{len(passes['passes'])} passes, {passes['total_s']:.1f} s, "
+                f"{passes['removed_mm3']:.4g} mm^3 removed; wrote "
+                + ", ".join(passes["files"]))
 
 
 def tiles_line(tiles: Optional[dict]) -> str:

@@ -6,8 +6,11 @@ from typing import Annotated, Optional
 
 import typer
 
+from tpkern.controller.passes import feed_for_roughness
+from tpkern.errors import ToolpathParameterError
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
+from tpkern.pipeline.passes import PassOptions, read_stock
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
 from tpkern.types import Spiral
 
@@ -72,6 +75,26 @@ SmoothOpt = Annotated[Optional[float], typer.Option(
          "spacings, e.g. 0.4 at 21 um spacing: sigma = 2 nm noise leaves 0.85 nm in the path, "
          "bias 0.03 nm (z1 b = 1); about 1.6 s at 1E6 points.",
     show_default=False)]
+StockOpt = Annotated[Optional[str], typer.Option(
+    help="Plan roughing passes from a blank before the finishing pass: the stock as a Z "
+         "height (mm), a cloud file, or a surface NAME:KEY=VALUE,... (as `tpkern surface` "
+         "takes them). One program with every pass; needs --dialect.", show_default=False)]
+DepthOfCutOpt = Annotated[float, typer.Option(
+    help="With --stock: the most a roughing pass cuts, mm.")]
+FinishDepthOpt = Annotated[float, typer.Option(
+    help="With --stock: the stock the finishing pass takes off, mm (roughing stops this far "
+         "above the surface).")]
+RoughFeedOpt = Annotated[Optional[float], typer.Option(
+    help="With --stock: the roughing passes' feed per revolution, mm/rev (default: 5x the "
+         "finishing feed).", show_default=False)]
+FinishFeedOpt = Annotated[Optional[float], typer.Option(
+    help="The finishing pass's feed per revolution, mm/rev (instead of --feed).",
+    show_default=False)]
+PerPassOpt = Annotated[bool, typer.Option(
+    help="With --stock: one program a pass (OUT_pass01.nc, ...) instead of one with all.")]
+RoughnessOpt = Annotated[Optional[float], typer.Option(
+    help="Choose the finishing feed for this peak-to-valley of the feed marks, nm: "
+         "f = sqrt(8 r_T Rt).", show_default=False)]
 TiledOpt = Annotated[Optional[bool], typer.Option(
     "--tiled/--in-memory", help="Process a chunked store (tpkern ingest --chunked) tile by "
     "tile in bounded memory. Default: tiled when the cloud would not fit --memory-limit or "
@@ -107,7 +130,10 @@ def toolpath(
     halo: HaloOpt = None, center: CenterOpt = None, aperture: ApertureOpt = None,
     flip_z: FlipZOpt = False, units: UnitsOpt = None, tile_chunks: TileChunksOpt = None,
     tool_edge: ToolEdgeOpt = None, included_angle: IncludedAngleOpt = None,
-    axes: AxesOpt = Axes.auto,
+    axes: AxesOpt = Axes.auto, stock: StockOpt = None, depth_of_cut: DepthOfCutOpt = 0.05,
+    finish_depth: FinishDepthOpt = 0.01, rough_feed: RoughFeedOpt = None,
+    finish_feed: FinishFeedOpt = None, program_per_pass: PerPassOpt = False,
+    roughness: RoughnessOpt = None,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -124,10 +150,27 @@ def toolpath(
     --tolerance NM picks the angle step, arc limit and decimals that keep it within NM.
     --tool-edge lifts every center by the measured edge's radius error at its contact angle.
 
+    With --machine PROFILE.toml the program runs as fast as the profile's limits allow (a
+    time schedule along the spiral, from rest to rest); --axes auto writes X and Z only for a
+    rotationally symmetric surface; --stock plans the roughing passes before it.
+
     Example: tpkern toolpath part.npy -o part.nc --dialect gcode --tolerance 1 --feed 0.1
+
+    Example: tpkern toolpath asphere.npy -o a.nc --dialect gcode --machine lathe.toml
+             --stock 0.9 --depth-of-cut 0.05 --roughness 5
     """
     with handle_errors():
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
+        feed = finish_feed if finish_feed is not None else feed
+        if roughness is not None:
+            if finish_feed is not None:
+                raise ToolpathParameterError("give --roughness or --finish-feed, not both")
+            feed = feed_for_roughness(roughness, tool.radius)
+        placement = Placement(center, aperture, flip_z, units)
+        passes = None if stock is None else PassOptions(
+            stock=read_stock(stock, placement), depth_of_cut=depth_of_cut,
+            finish_depth=finish_depth, rough_feed=rough_feed,
+            program_per_pass=program_per_pass, stock_name=stock)
         job = ToolpathJob(
             cloud=cloud, out=out, tool=tool, tool_edge=edge, axes=axes.value,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
@@ -135,7 +178,7 @@ def toolpath(
                           direction=-1 if reverse_spindle else 1),
             method=resolve_method(interp, normals, neighbours), source=source,
             source_options={"spacing": spacing},
-            placement=Placement(center, aperture, flip_z, units), dialect=dialect,
+            placement=placement, dialect=dialect, passes=passes,
             nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset, spindle_rpm, cloud,
                           precompensate),
             tolerance=tolerance, machine=machine, check=check, clearance_angle=clearance_angle,

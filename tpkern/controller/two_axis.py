@@ -29,6 +29,8 @@ from .trajectory import path_between_points
 
 CHORD_FRACTION = 0.5  # the profile's chord error aims at this fraction of the tolerance
 DENSE = 16            # samples per profile segment where the chord error is measured
+MAX_STEP_MM = 1.0     # the longest radial step of a profile
+MAX_HALVINGS = 40     # rounds of halving the segments whose chord passes the tolerance
 
 
 @dataclass(frozen=True)
@@ -99,32 +101,42 @@ def radial_profile(path: ToolPath, tolerance_nm: float) -> RadialProfile:
     z = height(probe)
     curvature = np.abs(np.gradient(np.gradient(z, probe), probe))
     target = CHORD_FRACTION * tolerance_nm * 1e-6
-    for _ in range(6):
-        # local step from |Z''| step^2 / 8 <= target, at most 1 mm, at least the feed / 10
-        step = np.clip(np.sqrt(8.0 * target / np.maximum(curvature, 1e-12)), feed / 10.0, 1.0)
-        radii = [r_out]
-        while radii[-1] > r_in + 1e-12:
-            radii.append(max(r_in, radii[-1] - float(np.interp(-radii[-1], -probe, step))))
-        radii = np.asarray(radii)
+    # local step from |Z''| step^2 / 8 <= target, at most MAX_STEP_MM; the smallest within a
+    # longest step either side, so no step jumps over a sharp bend
+    step = np.clip(np.sqrt(8.0 * target / np.maximum(curvature, 1e-12)), feed / 10.0,
+                   MAX_STEP_MM)
+    spacing = abs(probe[1] - probe[0]) if probe.shape[0] > 1 else MAX_STEP_MM
+    from scipy.ndimage import minimum_filter1d
+
+    step = minimum_filter1d(step, 2 * int(math.ceil(MAX_STEP_MM / max(spacing, 1e-12))) + 1,
+                            mode="nearest")
+    radii = [r_out]
+    while radii[-1] > r_in + 1e-12:
+        radii.append(max(r_in, radii[-1] - float(np.interp(-radii[-1], -probe, step))))
+    radii = np.asarray(radii)
+    # then halve every segment whose chord still passes the tolerance (a kink, a step)
+    for _ in range(MAX_HALVINGS):
         values = height(radii)
-        chord = chord_error(radii, values, height)
-        if chord <= tolerance_nm * 1e-6:
+        errors = segment_chords(radii, values, height)
+        bad = np.flatnonzero(errors > tolerance_nm * 1e-6)
+        if bad.size == 0:
             break
-        target *= 0.5
+        radii = np.sort(np.concatenate([radii, 0.5 * (radii[bad] + radii[bad + 1])]))[::-1]
     else:
         raise ToolpathParameterError(f"no radial step keeps the X-Z program's chord within "
                                      f"{tolerance_nm:g} nm")
+    chord = float(errors.max(initial=0.0))
     return RadialProfile(X=radii, Z=values, feed=feed, chord_nm=float(chord * 1e6),
                          variation=variation)
 
 
-def chord_error(radii: np.ndarray, values: np.ndarray, height) -> float:
-    """Largest |straight line between consecutive points - the profile|, mm (DENSE per
-    segment)."""
+def segment_chords(radii: np.ndarray, values: np.ndarray, height) -> np.ndarray:
+    """Per segment, the largest |straight line between its points - the profile|, mm (DENSE
+    samples a segment)."""
     f = np.arange(1, DENSE) / DENSE
     r = radii[:-1, None] + f[None, :] * np.diff(radii)[:, None]
     line = values[:-1, None] + f[None, :] * np.diff(values)[:, None]
-    return float(np.abs(line - height(r.ravel()).reshape(r.shape)).max(initial=0.0))
+    return np.abs(line - height(r.ravel()).reshape(r.shape)).max(axis=1)
 
 
 def spindle_rpm(radius: np.ndarray, rpm_cap: float,

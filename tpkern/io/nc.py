@@ -272,3 +272,49 @@ def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOpt
     write_program(path, dialect, out, options)
     record_program(toolpath, out, options, report)
     return report, len(path)
+
+
+def join_programs(texts: list, comment: str, safe_z: float, decimals: int,
+                  titles: list) -> str:
+    """Programs of one dialect's passes as one program, cut in order: each pass's header
+    under its title, the first program's opening, the last one's end; between two passes
+    the tool rises to ``safe_z`` (above everything the program reaches), moves over the next
+    pass's start there, and the next pass's own approach takes it down."""
+    pmac = comment == "//"
+    out = []
+    for i, (text, title) in enumerate(zip(texts, titles)):
+        lines = text.splitlines()
+        if pmac:
+            note = f"// pass {i + 1}: {title}"
+            body = [line for line in lines if (i == 0 or not line.startswith("open "))
+                    and (i == len(texts) - 1 or line != "close")]
+        else:
+            note = f"(pass {i + 1}: {title})"
+            body = [line for line in lines if i == len(texts) - 1 or line not in ("M30", "M5")]
+        if i > 0:
+            approach = next(k for k, line in enumerate(body) if is_approach(line, pmac))
+            over = over_start(body[approach], safe_z, decimals, pmac)
+            body = body[:approach] + over + body[approach:]
+        out.append(note)
+        out.extend(body)
+        if i < len(texts) - 1:
+            out.append(f"Z{safe_z:.{decimals}f}  // rise between passes" if pmac else
+                       f"G00 Z{safe_z:.{decimals}f} (rise between passes)")
+    return "\n".join(out) + "\n"
+
+
+def is_approach(line: str, pmac: bool) -> bool:
+    return line.endswith("// approach") if pmac else line.startswith("G00 X")
+
+
+def over_start(approach: str, safe_z: float, decimals: int, pmac: bool) -> list:
+    """The moves at ``safe_z`` over the point an approach line goes to."""
+    import re
+
+    words = dict(re.findall(r"([XC])(-?\d+(?:\.\d+)?)", approach.split("//")[0]
+                            .split("(")[0]))
+    xc = " ".join(f"{axis}{words[axis]}" for axis in ("X", "C") if axis in words)
+    if pmac:
+        x, *c = xc.split(" ")
+        return [f"{x} Z{safe_z:.{decimals}f}" + (f" {c[0]}" if c else "")]
+    return [f"G00 {xc}"]

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Union
 
+import numpy as np
+
 from ..dialects import NCDialect, NCOptions
 from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError, naming
 from ..io.files import TOOLPATH_SUFFIXES
@@ -54,6 +56,7 @@ class ToolpathJob:
     # is not rotationally symmetric) or "auto" (X-Z where the heights vary around every ring
     # by less than the tolerance, TWO_AXIS_NM without one)
     axes: str = "auto"
+    passes: Optional[object] = None  # tpkern.pipeline.passes.PassOptions: roughing from a blank
 
     @property
     def judges_program(self) -> bool:
@@ -81,6 +84,7 @@ class ToolpathResult:
     info: list = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
     tiled: bool = False
+    roughness: str = ""   # the feed marks' peak-to-valley, a line
 
 
 def should_tile(cloud: Path, tiled: Optional[bool], memory_limit: float,
@@ -138,6 +142,8 @@ def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
     note = buffer_note(writer, result.summary.points)
     if note:
         result.notes.append(note)
+    result.roughness = roughness_line(result.summary.spiral.feed, job.tool.radius,
+                                      job.tool_edge)
     result.seconds["total"] = timer.total()
     return result
 
@@ -182,6 +188,8 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
     info += fold_notes(path.stats.folds) + (path.stats.check or {}).get("notes", [])
     info += edge_notes(path.stats.edge)
     execution = None
+    if job.passes is not None:
+        return _with_passes(job, writer, path, options, generate, findings, info, timer)
     two_axis = two_axis_profile(job, writer, path)
     if two_axis is not None:
         execution = two_axis_report(job, writer, path, two_axis, options)
@@ -204,6 +212,65 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
             write_toolpath(path, job.out)
     return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
                           seconds=timer.seconds)
+
+
+def _with_passes(job, writer, path, options, generate, findings, info, timer) -> ToolpathResult:
+    """Every pass from the blank in one program (or one a pass)."""
+    import io
+
+    from ..controller.two_axis import RadialProfile, cycle_time, radial_profile
+    from ..io.nc import execution_report, program_for
+    from .passes import ROUGH_TOLERANCE_NM, passes_program
+
+    if writer is None:
+        raise ToolpathParameterError("--stock plans passes of a program: name a dialect")
+    profile = machine_profile(job.machine)
+    if profile is not None:
+        options = dataclasses.replace(options, machine=profile)
+    two_axis = two_axis_profile(job, writer, path)
+    tolerance = job.tolerance if job.tolerance is not None else TWO_AXIS_NM
+    spindle = None
+    if two_axis is not None:
+        spindle = two_axis_report(job, writer, path, two_axis, options)["spindle"]
+
+    def pass_tolerance(kind: str) -> float:
+        return tolerance if kind == "finish" else max(tolerance, ROUGH_TOLERANCE_NM)
+
+    def text_of(pass_path: ToolPath, kind: str) -> str:
+        stream = io.StringIO()
+        if two_axis is None:
+            writer.write(pass_path, stream, options=options)
+        else:
+            writer.write_two_axis(radial_profile(pass_path, pass_tolerance(kind)),
+                                  pass_path.summary(), spindle, stream, options=options)
+        return stream.getvalue()
+
+    def timing_of(pass_path: ToolPath, dialect, opts, kind: str):
+        if two_axis is None:
+            return program_for(pass_path, dialect, opts)
+        profile_xz: RadialProfile = radial_profile(pass_path, pass_tolerance(kind))
+        seconds = cycle_time(profile_xz, spindle["rpm_cap"], spindle.get("cutting_speed"))
+        return _TwoAxisTiming(np.array([pass_path.c[0], pass_path.c[-1]]), seconds)
+
+    with timer("write"):
+        report = passes_program(path, generate, writer, job.out, options, job.passes,
+                                timing_of, text_of)
+    execution = (two_axis_report(job, writer, path, two_axis, options) if two_axis is not None
+                 else execution_report(path, writer, options, profile))
+    execution["passes"] = report
+    timer.seconds.update(path.stats.seconds)
+    return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
+                          seconds=timer.seconds)
+
+
+@dataclass
+class _TwoAxisTiming:
+    """What the passes need of an X-Z program: where its C (the spindle's turning) starts
+    and ends, and its time."""
+
+    C: np.ndarray
+    cycle_s: float
+    timing: Optional[dict] = None
 
 
 TWO_AXIS_NM = 1.0  # the tolerance --axes auto and xz judge symmetry by without --tolerance
@@ -252,6 +319,17 @@ def write_two_axis(path: ToolPath, writer, out: Path, options, profile, spindle)
 
     with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
         writer.write_two_axis(profile, path.summary(), spindle, stream, options=options)
+
+
+def roughness_line(feed: float, radius: float, edge=None) -> str:
+    """The feed marks' theoretical peak-to-valley, with the measured edge where given."""
+    from ..controller.passes import roughness_nm
+
+    line = (f"feed marks: {roughness_nm(feed, radius):.4g} nm peak to valley (f^2 / 8 r_T at "
+            f"{feed:g} mm/rev)")
+    if edge is not None:
+        line += f"; with the measured edge {roughness_nm(feed, edge.radius, edge):.4g} nm"
+    return line
 
 
 def edge_notes(edge: Optional[dict]) -> list:
