@@ -17,6 +17,7 @@ from tpkern.dialects import NCOptions
 from tpkern.method.spiral import spiral_points
 from tpkern.registry import get_registry
 from tpkern.surfaces import CosineSurface
+from tpkern.testing.programs import numeric_peaks, section_of_gcode, section_of_pmac
 from tpkern.types import Spiral, Tool, ToolPath
 
 PROFILE = read_profile(EXAMPLE_PROFILE)
@@ -127,73 +128,6 @@ def test_smooth_steps_are_flat_to_third_order():
 
 
 # --- timed programs, read back as a controller would -----------------------------------------
-
-NUMBER = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
-
-
-def section_of_pmac(text):
-    """(times, X, Z, C) of a written Power PMAC program's section: the plunge's point, then
-    every move; spline mode's one segment time or each PVT move's own."""
-    lines = text.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.endswith("// plunge"))
-    first = [float(v) for v in re.findall(NUMBER, lines[start].split("//")[0])]
-    rows, times = [first[:3]], [0.0]
-    spline = None
-    for line in lines[start + 1:]:
-        if line.startswith("spline"):
-            spline = float(line[len("spline"):]) / 1e3
-            continue
-        if line.startswith("linear"):
-            break
-        if line.startswith("pvt"):
-            duration, rest = line[3:].split(" ", 1)
-            values = [float(v) for v in re.findall(NUMBER, rest)]
-            rows.append(values[0::2])
-            times.append(times[-1] + float(duration) / 1e3)
-        else:
-            rows.append([float(v) for v in re.findall(NUMBER, line)])
-            times.append(times[-1] + spline)
-    table = np.asarray(rows)
-    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], spline
-
-
-def section_of_gcode(text):
-    """(times, X, Z, C) of a timed G-code program, read with pygcode: the plunge's end, then
-    every G93 block (its F is 1 / minutes)."""
-    import pygcode
-
-    state, rows, times, inverse = {}, [], [], False
-    for raw in text.splitlines():
-        line = pygcode.Line(raw)
-        words = {w.letter: w.value for w in line.block.words}
-        codes = {str(g) for g in line.block.gcodes}
-        if any(code.startswith("G93") for code in codes):
-            inverse = True
-            rows, times = [[state["X"], state["Z"], state["C"]]], [0.0]
-        state.update({k: float(v) for k, v in words.items() if k in "XZC"})
-        if inverse and "G" in words and float(words["G"]) == 1 and "F" in words:
-            rows.append([state["X"], state["Z"], state["C"]])
-            times.append(times[-1] + 60.0 / float(words["F"]))
-        if any(code.startswith("G94") for code in codes) and inverse:
-            break
-    table = np.asarray(rows)
-    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None
-
-
-def numeric_peaks(times, values, spline=None):
-    """Peak |velocity| and |acceleration| of one axis from its positions and times: finite
-    differences, or, for a uniform B-spline of segment time T, its knots' documented values
-    (P(k+1) - P(k-1)) / 2T and (P(k+1) - 2 P(k) + P(k-1)) / T^2, the ends at rest."""
-    if spline is not None:
-        p = np.concatenate([values[:1], values[:1], values, values[-1:], values[-1:]])
-        v = (p[2:] - p[:-2]) / (2.0 * spline)
-        a = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / spline ** 2
-        return float(np.abs(v).max()), float(np.abs(a).max())
-    v = np.diff(values) / np.diff(times)
-    middle = 0.5 * (times[1:] + times[:-1])
-    a = np.diff(v) / np.diff(middle)
-    return float(np.abs(v).max()), float(np.abs(a).max())
-
 
 @pytest.fixture(scope="module")
 def timed_case():

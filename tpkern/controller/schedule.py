@@ -299,18 +299,20 @@ def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: Sch
 
 
 def window_mean(s: np.ndarray, u: np.ndarray, width: float) -> np.ndarray:
-    """u averaged over [s - h, s + h], h = min(width / 2, the distance to either end); left
-    as it is within one typical step of an end (there the difference of the running
-    integral would cancel its digits; the rest curve shapes those steps)."""
+    """u averaged over [s - h, s + h], h = min(width / 2, the distance to either end): a rest
+    stays one and the rest curve near it keeps its shape (the window shrinks with the
+    distance, self-similarly). Where a window is so small that the difference of the running
+    integral would lose u's digits, u is left as it is."""
     from scipy.integrate import cumulative_trapezoid
 
     total = cumulative_trapezoid(u, s, initial=0.0)
     half = np.minimum(0.5 * width, np.minimum(s - s[0], s[-1] - s))
     out = u.copy()
-    inside = half >= float(np.median(np.diff(s)))
+    # the running integral carries ~1e-16 of its total: keep 1e-9 of u's own integral
+    inside = (half > 0) & (2.0 * half * np.maximum(u, 1e-300) > 1e-7 * total[-1])
     low, high = s[inside] - half[inside], s[inside] + half[inside]
     out[inside] = (np.interp(high, s, total) - np.interp(low, s, total)) / (2.0 * half[inside])
-    return out
+    return np.maximum(out, 0.0)
 
 
 def constant_speed(s: np.ndarray, positions: dict, radius: np.ndarray,

@@ -207,15 +207,17 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
 
     check_trajectory(trajectory)
     limits = limits_from_profile(profile)
-    for _ in range(MAX_TIGHTENING):
+    for rounds in range(MAX_TIGHTENING):  # noqa: B007  (the count is reported)
         program = _play(X, Z, C, trajectory, profile, limits, precompensation)
         # what the controller executes between the points must keep the profile too: where
         # an axis's peak passes its limit, schedule that axis tighter by the excess
         peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
+        differences = difference_peaks(program)
         scale = {name: {} for name in ("velocity", "acceleration")}
         for axis, axis_limits in profile.axes.items():
             for name in scale:
-                limit, peak = getattr(axis_limits, name), peaks[axis][name]
+                limit = getattr(axis_limits, name)
+                peak = max(peaks[axis][name], differences[axis][name])
                 if limit is not None and peak > limit:
                     scale[name][axis] = limit / peak * TIGHTENING_ROOM
         if not scale["velocity"] and not scale["acceleration"]:
@@ -223,9 +225,30 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
         limits = dataclasses.replace(limits, **{
             name: {axis: value * scale[name].get(axis, 1.0)
                    for axis, value in getattr(limits, name).items()} for name in scale})
+    program.timing["rounds"] = rounds + 1
     program.timing["tightened"] = {name: dict(getattr(limits, name)) for name in
                                    ("velocity", "acceleration")}
     return program
+
+
+def difference_peaks(program: AxisProgram) -> dict:
+    """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them:
+    finite differences of its positions over its times (a B-spline's knot values
+    (P(k+1) - P(k-1)) / 2T and (P(k+1) - 2 P(k) + P(k-1)) / T^2, ends at rest)."""
+    out = {}
+    t = program.knot_times()
+    for axis in ("X", "Z", "C"):
+        p = program.positions(axis)
+        if program.trajectory == "bspline":
+            T = program.segment_s
+            q = np.concatenate([p[:1], p[:1], p, p[-1:], p[-1:]])
+            v = (q[2:] - q[:-2]) / (2.0 * T)
+            a = (q[2:] - 2.0 * q[1:-1] + q[:-2]) / (T * T)
+        else:
+            v = np.diff(p) / np.diff(t)
+            a = np.diff(v) / np.diff(0.5 * (t[1:] + t[:-1]))
+        out[axis] = {"velocity": float(np.abs(v).max()), "acceleration": float(np.abs(a).max())}
+    return out
 
 
 def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> AxisProgram:
