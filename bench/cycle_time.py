@@ -2,8 +2,8 @@
 
     python bench/cycle_time.py [--points 1e6] [--profile bench/lathe-stated.toml] [--quick]
 
-1. z1 (b = 1, r_T = 1 mm, the seed's disc-12 grid of --points, r_out 10 mm, feed 0.01
-   mm/rev, 1 deg): for power-pmac, power-pmac-pvt and gcode --tolerance 1 the program is
+1. z1 (b = 1, r_T = 1 mm, the seed's disc-12 grid of --points, r_out 10 mm, each of
+   --feeds mm/rev, 1 deg): for power-pmac, power-pmac-pvt and gcode --tolerance 1 the program is
    written as the command line writes it, with the profile's limits. For each: the cycle
    time tpkern's schedule gives (leads and cut, rest to rest), TOPP-RA's optimum on the
    same section, grid and limits (the profile's full figures; tpkern schedules at its
@@ -38,6 +38,7 @@ from tpkern.testing.toppra_bound import toppra_cycle
 
 HERE = Path(__file__).parent
 CASES = [("power-pmac", None), ("power-pmac-pvt", None), ("gcode", 1.0)]
+GCODE_MIN_FEED = 0.05  # below it G01 at 1 nm needs more lines than the tolerance allows
 
 
 def independent_check(text: str, dialect: str, profile) -> str:
@@ -51,22 +52,26 @@ def independent_check(text: str, dialect: str, profile) -> str:
     return f"{max(worst):.3f}"
 
 
-def z1_table(points: float, profile_path: Path, quick: bool) -> None:
+def z1_table(points: float, feed: float, profile_path: Path, quick: bool) -> None:
     profile = read_profile(profile_path)
     limits = limits_from_profile(profile, margin=1.0)
     tmp = Path(tempfile.mkdtemp())
     np.save(tmp / "z1.npy", z1_cloud(1.0, points))
-    print(f"z1 b = 1, {points:.0e} points, r_out 10 mm, feed 0.01 mm/rev; profile "
+    print(f"\nz1 b = 1, {points:.0e} points, r_out 10 mm, feed {feed} mm/rev; profile "
           f"{profile_path.name}")
     print("| dialect | program lines | e_max nm | cycle s | TOPP-RA s | ratio | constant "
           "rpm | constant s | factor | peaks / limits (read back) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for dialect, tolerance in CASES[:1] if quick else CASES:
+        if tolerance is not None and feed < GCODE_MIN_FEED:
+            print(f"| {dialect} --tolerance {tolerance:g} | (straight lines need > 1e7 lines "
+                  f"for 1 nm at this feed: see feed {GCODE_MIN_FEED}) |")
+            continue
         out = tmp / f"z1.{dialect}"
         started = time.perf_counter()
         result = make_toolpath(ToolpathJob(
             cloud=tmp / "z1.npy", out=out, tool=tpkern.Tool(1.0),
-            spiral=tpkern.Spiral(r_out=10.0, feed=0.01, angle_step=1.0),
+            spiral=tpkern.Spiral(r_out=10.0, feed=feed, angle_step=1.0),
             method=resolve_method("high-order"), dialect=dialect, tolerance=tolerance,
             machine=profile_path, axes="xzc"))
         seconds = time.perf_counter() - started
@@ -114,9 +119,11 @@ def main() -> None:
     parser.add_argument("--profile", type=Path, default=HERE / "lathe-stated.toml")
     parser.add_argument("--spacing", type=float, default=0.02, help="asphere grid, mm")
     parser.add_argument("--quick", action="store_true", help="power-pmac only")
+    parser.add_argument("--feeds", type=float, nargs="+", default=[0.01, 0.1])
     args = parser.parse_args()
     get_registry()
-    z1_table(args.points, args.profile, args.quick)
+    for feed in args.feeds:
+        z1_table(args.points, feed, args.profile, args.quick)
     asphere_table(args.profile, args.spacing)
 
 

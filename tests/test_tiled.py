@@ -165,13 +165,19 @@ def test_scattered_bins_give_the_in_memory_path(tmp_path):
     assert_same_path(read_toolpath(out), in_memory)
 
 
-def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path):
+@pytest.mark.parametrize("timed", [False, True])
+def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path, timed):
+    """The same program whether the path came in tiles or whole; with a machine profile both
+    play the same schedule (a tiled run once refused --machine)."""
     from typer.testing import CliRunner
 
+    from tpkern.controller.machine import EXAMPLE_PROFILE
     from tpkern_cli import app
 
     runner = CliRunner()
     common = ["--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac-rotary", "-q"]
+    if timed:
+        common += ["--machine", str(EXAMPLE_PROFILE)]
     tiled = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "t.pmc"),
                                 "--tiled", "--tile-chunks", "2", *common])
     assert tiled.exit_code == 0, tiled.output
@@ -181,6 +187,7 @@ def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path):
     text = (tmp_path / "t.pmc").read_text()
     assert text == (tmp_path / "m.pmc").read_text()
     assert "open rotary" in text
+    assert ("// schedule: the fastest within" in text) == timed
 
 
 def test_halo_too_small_is_an_error_not_a_seam(grid_store, tmp_path):

@@ -112,7 +112,7 @@ def check_tiled(job: ToolpathJob) -> None:
     unsupported = [name for name, asked in (
         ("smooth_radius", job.smooth_radius), ("check", job.check or job.strict),
         ("clearance_angle", job.clearance_angle is not None),
-        ("tolerance", job.tolerance is not None), ("machine", job.machine is not None),
+        ("tolerance", job.tolerance is not None), ("stock", job.passes is not None),
         ("placement", job.placement.given), ("tool_edge", job.tool_edge is not None)) if asked]
     if unsupported:
         raise ToolpathParameterError(
@@ -152,16 +152,36 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
     from .tiled import generate_toolpath_tiled
 
     check_tiled(job)
+    options = job.nc
+    profile = machine_profile(job.machine)
+    if profile is not None:  # the streamed program plays the profile's schedule too
+        options = dataclasses.replace(options, machine=profile)
     summary = generate_toolpath_tiled(
         job.cloud, job.out, tool=job.tool, spiral=job.spiral, method=job.method,
         memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
-        writer=writer, options=job.nc if writer else None, arch=job.arch,
+        writer=writer, options=options if writer else None, arch=job.arch,
         tile_units=job.tile_units, progress=progress)
     from ..method.folds import fold_messages, fold_notes
 
+    info = fold_notes(summary.stats.folds)
+    if writer is not None and options.timed:
+        info += stated_schedule(job.out, writer.comment_prefix)
     return ToolpathResult(job.out, summary, findings=fold_messages(summary.stats.folds),
-                          info=fold_notes(summary.stats.folds),
-                          seconds=dict(summary.stats.seconds), tiled=True)
+                          info=info, seconds=dict(summary.stats.seconds), tiled=True)
+
+
+def stated_schedule(program: Path, comment: str) -> list:
+    """The schedule lines a timed program's header states (a tiled run writes it block by
+    block and keeps no report)."""
+    lines = []
+    with open(program) as stream:
+        for line in stream:
+            if not line.startswith(comment):
+                break
+            text = line[len(comment):].strip().rstrip(")")
+            if text.startswith(("schedule:", "one constant speed", "leads:")):
+                lines.append(text)
+    return lines
 
 
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
