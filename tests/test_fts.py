@@ -108,12 +108,14 @@ def test_the_command_writes_a_folder_other_readers_read(tmp_path):
     done = runner.invoke(app, args + ["-o", str(tmp_path / "fts")])
     assert done.exit_code == 0, done.output
     assert "stroke 4 um, harmonics up to k = 3" in done.output
-    assert "base program:\nexecuted as power-pmac" in done.output
+    assert "base program:\ntwo-axis program (power-pmac)" in done.output
     folder = tmp_path / "fts"
     meta = json.loads((folder / "fts.json").read_text())
-    # the base program is judged as the controller runs it: its B-spline, 6 decimals
+    # the base program is X-Z (the spindle in velocity mode at the table's speed), its
+    # straight lines within 1 nm of the base
     executed = meta["base_execution"]
-    assert executed["trajectory"] == "bspline" and executed["predicted_executed"]["e_max"] < 1.0
+    assert executed["two_axis"] and executed["chord_nm"] <= 1.0
+    assert executed["spindle"]["rpm_cap"] == 60.0
     assert meta["n_theta"] == 180 and meta["radial_step_mm"] == 0.02 and meta["rings"] == 101
     assert meta["theta_zero"] == "the workpiece's +x axis" and "C = -theta" in \
         meta["theta_direction"]
@@ -126,10 +128,11 @@ def test_the_command_writes_a_folder_other_readers_read(tmp_path):
     assert np.abs(rows[:, 0] - group["r_mm"][...]).max() < 1e-10
     assert group.attrs["tpkern"]["interpolation"].startswith("4-point Lagrange")
     program = (folder / meta["base_program"]).read_text()
+    assert not re.search(r"\bC-?\d", program.split("open prog")[1])  # no C: X and Z only
+    assert "velocity mode at 60 rpm" in program
     moves = np.array([[float(v) for v in m] for m in re.findall(
-        r"^X(-?\d+\.\d+) Z(-?\d+\.\d+) C(-?\d+\.\d+)$", program, flags=re.M)])
-    moves = moves[(moves[:, 0] > 0) & (moves[:, 0] < 2.0)]  # the cut, not its leads
-    assert len(moves) > 1000
+        r"^X(-?\d+\.\d+) Z(-?\d+\.\d+)$", program, flags=re.M)])
+    assert len(moves) >= 2  # this base is flat: the fewest points its chord allows
     # Z is the tip over the base at X (the surface's +-2 um of cos 3 theta is the servo's)
     base_tip = np.interp(moves[:, 0], group["r_mm"][...], group["base_mm"][...]) - 0.5
     assert np.abs(moves[:, 1] - base_tip).max() <= 1.5e-6  # 6 decimals, a linear reading

@@ -56,8 +56,9 @@ def table_metadata(table: FtsTable, base_program: str, dialect: str, options) ->
 
 
 def write_fts_folder(out: Path, table: FtsTable, base_path, writer, options,
-                     report: dict) -> dict:
-    """Write the folder ``out`` (see the module); returns the metadata it wrote."""
+                     report: dict, two_axis=None) -> dict:
+    """Write the folder ``out`` (see the module); returns the metadata it wrote. With
+    ``two_axis`` (an X-Z profile and its spindle) the base program is X-Z."""
     import zarr
 
     from ..plots import plot_fts_table
@@ -67,7 +68,13 @@ def write_fts_folder(out: Path, table: FtsTable, base_path, writer, options,
     meta = table_metadata(table, base_name, writer.name, options)
     with atomic_path(out, directory=True) as tmp:
         tmp.mkdir()
-        write_program(base_path, writer, tmp / base_name, options)
+        if two_axis is None:
+            write_program(base_path, writer, tmp / base_name, options)
+        else:
+            profile, spindle = two_axis
+            with open(tmp / base_name, "w", newline="\n") as stream:
+                writer.write_two_axis(profile, base_path.summary(), spindle, stream,
+                                      options=options)
         _write_csv(tmp / "fts_table.csv", table, meta)
         group = zarr.open_group(str(tmp / "fts_table.zarr"), mode="w", zarr_format=3)
         group.attrs["tpkern"] = meta

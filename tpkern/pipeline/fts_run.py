@@ -63,10 +63,25 @@ def make_fts_table(job: FtsJob) -> dict:
     options = dataclasses.replace(job.nc, source=f"{job.nc.source} -- FTS base: Z a function "
                                   "of X alone; the servo adds fts_table's dz")
     base = base_program_path(table, path)
-    # the base program judged as every program is: what its controller executes
-    report = {"servo": servo, "reconstruction": reconstruction,
-              "base_execution": execution_report(base, writer, options, profile)}
-    meta = write_fts_folder(job.out, table, base, writer, options, report)
+    two_axis = None
+    if writer.supports_two_axis:
+        # the base moves Z with X alone: an X-Z program, the spindle in velocity mode at the
+        # table's speed (the servo reads the spindle's angle), judged by its chord
+        from ..controller.two_axis import cycle_time, radial_profile
+        from .run import TWO_AXIS_NM
+
+        profile_xz = radial_profile(base, TWO_AXIS_NM)
+        spindle = {"rpm_cap": float(job.nc.spindle_rpm), "cutting_speed": None}
+        two_axis = (profile_xz, spindle)
+        execution = {"two_axis": True, "dialect": writer.name, "spindle": spindle,
+                     "variation": profile_xz.variation, "chord_nm": profile_xz.chord_nm,
+                     "program_points": int(profile_xz.X.shape[0]),
+                     "cycle_s": cycle_time(profile_xz, spindle["rpm_cap"]),
+                     "decimals": options.decimals}
+    else:  # the base program judged as every program is: what its controller executes
+        execution = execution_report(base, writer, options, profile)
+    report = {"servo": servo, "reconstruction": reconstruction, "base_execution": execution}
+    meta = write_fts_folder(job.out, table, base, writer, options, report, two_axis)
     return {**meta, **report, "out": str(job.out)}
 
 
