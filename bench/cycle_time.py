@@ -81,7 +81,7 @@ def z1_table(points: float, feed: float, profile_path: Path, quick: bool) -> Non
         section, _, _ = timed_section(path.X, path.Z, path.c, profile)
         s = section["s"] - section["s"][0]
         bound = toppra_cycle(s, {"X": section["X"], "Z": section["Z"], "C": section["s"]},
-                             np.abs(section["X"]), limits)
+                             np.abs(section["X"]), limits, harmonics=section["harmonics"])
         text = out.read_text()
         lines = text.count("\n")
         print(f"| {dialect}{' --tolerance 1' if tolerance else ''} | {lines:,} | "

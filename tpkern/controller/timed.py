@@ -55,6 +55,7 @@ from .trajectory import (
 LIFT_SPAN_DEG = 360.0   # the lift rises over one revolution
 SPEED_KEPT = 0.995      # a lead is long enough when the cut starts at this share of its speed
 MAX_LEAD_TRIES = 6
+LEAD_GAIN = 0.005       # a longer lead is kept only when it raises the cut's end speed by this
 REST_REFINEMENT = 16    # points added in the step next to each rest (halving towards it)
 MAX_TIGHTENING = 4      # schedules tried while the executed motion passes a limit
 TIGHTENING_ROOM = 0.995  # an axis that passed its limit is scheduled this much further in
@@ -143,21 +144,34 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     a_c = limits.acceleration.get("C")
     lengths = [LIFT_SPAN_DEG + (0.0 if not a_c else 1.5 * v * v / (2.0 * a_c))
                for v in (cut_only.speed[0], cut_only.speed[-1])]
-    for _ in range(MAX_LEAD_TRIES):
+    def attempt(lengths):
         section = lead_points(s, X, Z, *lengths)
         k0, k1 = section["cut"]
         # the leads repeat the cut's end revolutions (their lift is slow and smooth)
-        ring = np.concatenate([np.full(k0, harmonics[0]), harmonics,
-                               np.full(section["s"].shape[0] - k1 - 1, harmonics[-1])])
+        section["harmonics"] = np.concatenate([np.full(k0, harmonics[0]), harmonics,
+                                               np.full(section["s"].shape[0] - k1 - 1,
+                                                       harmonics[-1])])
         schedule = time_optimal(section["s"] - section["s"][0],
                                 {"X": section["X"], "Z": section["Z"], "C": section["s"]},
-                                np.abs(section["X"]), limits, harmonics=ring,
+                                np.abs(section["X"]), limits, harmonics=section["harmonics"],
                                 smooth_deg=smooth, rest_jerk=rest_jerk(limits, smooth))
-        short = [schedule.speed[k] < SPEED_KEPT * v for k, v in
-                 ((k0, cut_only.speed[0]), (k1, cut_only.speed[-1]))]
+        return section, schedule, (schedule.speed[k0], schedule.speed[k1])
+
+    # each lead grows while the cut's end next to it is slower than the cut alone allows
+    # and growing still helps (the lift's own accelerations, smoothed into the cut's first
+    # degrees, can keep it a little below)
+    section, schedule, speeds = attempt(lengths)
+    wanted = (cut_only.speed[0], cut_only.speed[-1])
+    for _ in range(MAX_LEAD_TRIES):
+        short = [speed < SPEED_KEPT * v for speed, v in zip(speeds, wanted)]
         if not any(short):
             break
-        lengths = [length * (2.0 if late else 1.0) for length, late in zip(lengths, short)]
+        longer = [length * (2.0 if late else 1.0) for length, late in zip(lengths, short)]
+        trial = attempt(longer)
+        if all(new <= old * (1.0 + LEAD_GAIN) for new, old in zip(trial[2], speeds)):
+            break  # longer leads no longer help
+        lengths, (section, schedule, speeds) = longer, trial
+    k0, k1 = section["cut"]
     section["C"] = C[0] + sense * section["s"]
     section["sense"] = sense
     steady = constant_speed(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits)

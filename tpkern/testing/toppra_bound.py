@@ -39,8 +39,9 @@ class _SampledPath:
 
 def toppra_cycle(s: np.ndarray, positions: dict, radius: np.ndarray,
                  limits: ScheduleLimits, start_speed: float = 0.0,
-                 end_speed: float = 0.0) -> float:
-    """TOPP-RA's cycle time (s) along ``positions`` at ``limits`` on the grid ``s`` (deg)."""
+                 end_speed: float = 0.0, harmonics=None) -> float:
+    """TOPP-RA's cycle time (s) along ``positions`` at ``limits`` on the grid ``s`` (deg);
+    ``harmonics`` each point's for the Z band (default: :func:`ring_harmonics`)."""
     import toppra
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
@@ -53,7 +54,8 @@ def toppra_cycle(s: np.ndarray, positions: dict, radius: np.ndarray,
     # the ceilings that are not an axis's own velocity or acceleration, as C's speed limit
     others = dataclasses.replace(limits, velocity={}, acceleration={})
     deriv = {a: derivatives(np.asarray(s, float), np.asarray(positions[a], float)) for a in axes}
-    harmonics = ring_harmonics(np.asarray(s, float), np.asarray(positions["Z"], float))
+    if harmonics is None:
+        harmonics = ring_harmonics(np.asarray(s, float), np.asarray(positions["Z"], float))
     ceiling, _ = velocity_ceiling(np.asarray(s, float), deriv, radius, others, harmonics)
     c_speed = np.sqrt(ceiling)  # deg/s
     big = 1e12
