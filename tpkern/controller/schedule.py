@@ -234,25 +234,26 @@ def passes_numpy(ds, slope, reach, ceiling, u0: float) -> np.ndarray:
 def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: ScheduleLimits,
                  start_speed: Optional[float] = 0.0, end_speed: Optional[float] = 0.0,
                  harmonics: Optional[np.ndarray] = None, smooth_deg: float = 0.0,
-                 rest_jerk: Optional[float] = None) -> Schedule:
+                 rest_jerk: Optional[float] = None,
+                 jerk_window: Optional[tuple] = None) -> Schedule:
     """The fastest schedule along the path ``positions`` (axis -> values at the spindle
     angles ``s``, degrees, growing) within ``limits``; ``radius`` (mm) at the points for the
     cutting speed. ``start_speed`` / ``end_speed`` in deg/s (None: free). ``harmonics``: each
     point's highest significant harmonic per revolution for the Z band (default: its own
     revolution's, :func:`ring_harmonics`).
 
-    With ``smooth_deg`` the squared speed is averaged over that much spindle angle (the
-    window shrinking to nothing at the ends), so s'' changes continuously and the jerk where
-    the active limit switches is bounded (~ 2 a v / smooth_deg). The ceiling is first
-    lowered to its minimum over the window, so the average keeps every velocity limit; the
-    accelerations are averages of admissible ones (exactly admissible for C and X, to the
-    variation of Z's q' and q'' over the window for Z, which the margin covers). With
-    ``rest_jerk`` (deg/s^3) a start or stop at rest follows the constant-jerk curve
-    v = (j / 2) (6 d / j)^(2/3), d the angle from the rest, until the accelerations bind:
-    the motion leaves and reaches rest without a step of s''.
+    Smoothing: the squared speed is averaged over a window of at least ``smooth_deg`` of
+    spindle angle and, with ``jerk_window`` = (a, j), of 2 a v / j at the speed v the
+    unsmoothed schedule has there (the width over which a step of 2 a in s'' keeps the jerk
+    j at that speed). The window shrinks to nothing towards a rest. s'' then changes
+    continuously. The ceiling is first lowered to its minimum over twice the window, so the
+    average keeps every velocity limit; the accelerations are averages of admissible ones
+    (exactly admissible for C and X, to the variation of Z's q' and q'' over the window for
+    Z, which the margin and the programs' check cover). With ``rest_jerk`` (deg/s^3) a start
+    or stop at rest follows the constant-jerk curve v = (j / 2) (6 d / j)^(2/3), d the angle
+    from the rest, until the accelerations bind: no step of s'' at a rest.
     """
     from .. import runtime
-    from ..kernels.schedule import backward_pass, forward_pass
 
     s = np.ascontiguousarray(s, dtype=np.float64)
     if s.shape[0] < 2 or not np.all(np.diff(s) > 0):
@@ -262,40 +263,71 @@ def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: Sch
     if harmonics is None and "Z" in positions:
         harmonics = ring_harmonics(s, positions["Z"])
     ceiling, binding = velocity_ceiling(s, axes, radius, limits, harmonics)
-    if smooth_deg > 0:
-        from scipy.ndimage import minimum_filter1d
 
-        # a window in points at the typical step (the steps next to a rest are refined)
-        reach = int(math.ceil(0.5 * smooth_deg / float(np.median(np.diff(s)))))
-        ceiling = minimum_filter1d(ceiling, 2 * reach + 1, mode="nearest")
-    if rest_jerk:
-        for rest, distance in ((start_speed, s - s[0]), (end_speed, s[-1] - s)):
-            if rest == 0:
-                curve = (0.5 * rest_jerk * (6.0 * distance / rest_jerk) ** (2.0 / 3.0)) ** 2
-                ceiling = np.minimum(ceiling, curve)
-    if end_speed is not None:
-        ceiling[-1] = min(ceiling[-1], end_speed ** 2)
+    def at_the_ends(top: np.ndarray) -> np.ndarray:
+        """The rests' jerk curves and the end speed on a ceiling."""
+        top = top.copy()
+        if rest_jerk:
+            for rest, distance in ((start_speed, s - s[0]), (end_speed, s[-1] - s)):
+                if rest == 0:
+                    curve = (0.5 * rest_jerk * (6.0 * distance / rest_jerk) ** (2 / 3)) ** 2
+                    top = np.minimum(top, curve)
+        if end_speed is not None:
+            top[-1] = min(top[-1], end_speed ** 2)
+        return top
+
     slope, reach = acceleration_rows(axes, limits)
-    ds = np.diff(s)
-    u = np.empty_like(ceiling)
-    u[0] = ceiling[0] if start_speed is None else min(ceiling[0], start_speed ** 2)
-    runtime.ensure_initialized()
-    work = np.ascontiguousarray(ceiling)
     slope, reach = np.ascontiguousarray(slope), np.ascontiguousarray(reach)
-    backward_pass(ds, slope, reach, work)
-    u[0] = min(u[0], work[0])
-    forward_pass(ds, slope, reach, work, u)
-    if smooth_deg > 0:
-        u = window_mean(s, u, smooth_deg)
+    runtime.ensure_initialized()
+    u = _passes(s, slope, reach, at_the_ends(ceiling), start_speed)
+    if smooth_deg > 0 or jerk_window:
+        width = np.full(s.shape[0], float(smooth_deg))
+        if jerk_window:
+            a, j = jerk_window
+            width = np.maximum(width, 2.0 * a * np.sqrt(u) / j)
+        typical = float(np.median(np.diff(s)))
+        lowered = range_minimum(ceiling, np.ceil(width / typical).astype(np.int64))
+        u = window_mean(s, _passes(s, slope, reach, at_the_ends(lowered), start_speed), width)
     speed = np.sqrt(u)
     with np.errstate(divide="ignore"):
-        durations = 2.0 * ds / (speed[:-1] + speed[1:])
+        durations = 2.0 * np.diff(s) / (speed[:-1] + speed[1:])
     if not np.all(np.isfinite(durations)):
         stuck = int(np.flatnonzero(~np.isfinite(durations))[0])
         raise ToolpathParameterError(
             f"the machine profile stops the path at {s[stuck]:.6g} deg swept "
             f"({binding[stuck]}): no speed keeps every limit there")
     return Schedule(s=s, speed=speed, durations=durations, binding=binding)
+
+
+def _passes(s, slope, reach, ceiling, start_speed) -> np.ndarray:
+    """u of the backward and forward passes (tpkern.kernels.schedule) under ``ceiling``."""
+    from ..kernels.schedule import backward_pass, forward_pass
+
+    work = np.ascontiguousarray(ceiling, dtype=np.float64).copy()
+    u = np.empty_like(work)
+    u[0] = work[0] if start_speed is None else min(work[0], start_speed ** 2)
+    ds = np.diff(s)
+    backward_pass(ds, slope, reach, work)
+    u[0] = min(u[0], work[0])
+    forward_pass(ds, slope, reach, work, u)
+    return u
+
+
+def range_minimum(values: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """min(values[i - radius[i] : i + radius[i] + 1]) for every i (a sparse table: two
+    overlapping power-of-two blocks a query)."""
+    n = values.shape[0]
+    radius = np.clip(radius, 0, n)
+    levels = [np.asarray(values, dtype=np.float64)]
+    while (1 << len(levels)) <= 2 * int(radius.max(initial=0)) + 1:
+        prev, width = levels[-1], 1 << (len(levels) - 1)
+        levels.append(np.minimum(prev, np.concatenate([prev[width:], prev[-1:].repeat(width)])))
+    low = np.clip(np.arange(n) - radius, 0, n - 1)
+    high = np.clip(np.arange(n) + radius, 0, n - 1)
+    length = high - low + 1
+    k = np.floor(np.log2(length)).astype(np.int64)
+    table = np.stack(levels)
+    return np.minimum(table[k, low], table[k, high - (1 << k) + 1])
 
 
 def window_mean(s: np.ndarray, u: np.ndarray, width: float) -> np.ndarray:

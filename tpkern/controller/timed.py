@@ -140,7 +140,7 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     smooth = smoothing_window(limits, s)
     cut_only = time_optimal(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits,
                             start_speed=None, end_speed=None, harmonics=harmonics,
-                            smooth_deg=smooth)
+                            smooth_deg=smooth, jerk_window=jerk_window(limits))
     a_c = limits.acceleration.get("C")
     lengths = [LIFT_SPAN_DEG + (0.0 if not a_c else 1.5 * v * v / (2.0 * a_c))
                for v in (cut_only.speed[0], cut_only.speed[-1])]
@@ -154,7 +154,8 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
         schedule = time_optimal(section["s"] - section["s"][0],
                                 {"X": section["X"], "Z": section["Z"], "C": section["s"]},
                                 np.abs(section["X"]), limits, harmonics=section["harmonics"],
-                                smooth_deg=smooth, rest_jerk=rest_jerk(limits, smooth))
+                                smooth_deg=smooth, rest_jerk=rest_jerk(limits, smooth),
+                                jerk_window=jerk_window(limits))
         return section, schedule, (schedule.speed[k0], schedule.speed[k1])
 
     # each lead grows while the cut's end next to it is slower than the cut alone allows
@@ -193,14 +194,15 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
 
 
 def smoothing_window(limits, s: np.ndarray) -> float:
-    """Spindle angle (deg) the squared speed is averaged over: enough for C's jerk limit
-    at its acceleration and speed limits (2 a v / j), and at least SMOOTH_STEPS steps."""
-    width = SMOOTH_STEPS * float(np.median(np.diff(s)))
+    """The least spindle angle (deg) the squared speed is averaged over: SMOOTH_STEPS steps
+    (C's jerk limit widens it with the speed: :func:`jerk_window`)."""
+    return SMOOTH_STEPS * float(np.median(np.diff(s)))
+
+
+def jerk_window(limits):
+    """(a, j) of C where the profile gives both: the window 2 a v / j at speed v."""
     a, j = limits.acceleration.get("C"), limits.jerk.get("C")
-    v = limits.velocity.get("C") or (6.0 * limits.rpm_max if limits.rpm_max else None)
-    if a and j and v:
-        width = max(width, 2.0 * a * v / j)
-    return width
+    return (a, j) if a and j else None
 
 
 def rest_jerk(limits, smooth: float) -> float:
