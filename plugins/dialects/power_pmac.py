@@ -35,7 +35,9 @@ PROGRAM_NUMBER = 1
 RETRACT_MM = 1.0           # height of the approach and retract above the section's ends, mm
 APPROACH_FEED_MM_MIN = 50.0
 LINES_PER_WRITE = 50_000    # lines formatted per string operation
-TIME_DECIMALS = 6           # a timed PVT move's time, ms (1 ns)
+# a timed PVT move's time, ms: 1 ps (at 0.2 ms moves 1 ns would put ~100 deg/s^2 of
+# rounding into what a reader differentiates from the positions and times)
+TIME_DECIMALS = 9
 
 
 class PowerPMAC(NCDialect):

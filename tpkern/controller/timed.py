@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -50,6 +51,7 @@ from .trajectory import (
     check_trajectory,
     path_between_points,
     precompensate,
+    rounded,
 )
 
 LIFT_SPAN_DEG = 360.0   # the lift rises over one revolution
@@ -216,9 +218,12 @@ def rest_jerk(limits, smooth: float) -> float:
 
 
 def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, profile,
-                  precompensation: str = "exact") -> AxisProgram:
+                  precompensation: str = "exact",
+                  decimals: Optional[int] = None) -> AxisProgram:
     """The section a dialect of ``trajectory`` writes to play the fastest schedule that
-    ``profile`` allows (see the module's docstring)."""
+    ``profile`` allows (see the module's docstring); its limits are checked on the program
+    as written with ``decimals`` (the rounding's noise counts too, most in the accelerations
+    of short segments)."""
     from .machine import peak_dynamics
 
     check_trajectory(trajectory)
@@ -227,8 +232,9 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
         program = _play(X, Z, C, trajectory, profile, limits, precompensation)
         # what the controller executes between the points must keep the profile too: where
         # an axis's peak passes its limit, schedule that axis tighter by the excess
-        peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
-        differences = difference_peaks(program)
+        written = program if decimals is None else rounded(program, decimals)
+        peaks = peak_dynamics(written, (0.0, float(program.knots - 1)))
+        differences = difference_peaks(written)
         scale = {name: {} for name in ("velocity", "acceleration")}
         for axis, axis_limits in profile.axes.items():
             for name in scale:
@@ -274,8 +280,10 @@ def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> Ax
     if trajectory == "bspline":
         return _uniform_spline(section, schedule, timing, precompensation)
     columns = {axis: section[axis] for axis in ("X", "Z", "C")}
-    common = dict(segment_s=float(np.median(schedule.durations)), trajectory=trajectory,
-                  cut=(k0, k1), durations=schedule.durations, timing=timing)
+    # the times as a PVT program writes them (ms to 9 decimals)
+    durations = np.round(schedule.durations * 1e3, 9) / 1e3
+    common = dict(segment_s=float(np.median(durations)), trajectory=trajectory,
+                  cut=(k0, k1), durations=durations, timing=timing)
     if trajectory == "linear":
         return AxisProgram(**columns, **common)
     s = section["s"]

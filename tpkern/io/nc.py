@@ -119,7 +119,7 @@ def program_for(path: ToolPath, dialect: NCDialect, options: NCOptions):
         from ..controller.timed import timed_program
 
         return timed_program(path.X, path.Z, path.c, dialect.trajectory, options.machine,
-                             options.precompensate)
+                             options.precompensate, options.decimals)
     return programmed_axes(path, dialect.trajectory, segment_time_ms(path, options) / 1000.0,
                            options.precompensate)
 
@@ -135,7 +135,8 @@ def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect
     if options.timed:
         from ..controller.timed import timed_program
 
-        return timed_program(*axes, dialect.trajectory, options.machine, options.precompensate)
+        return timed_program(*axes, dialect.trajectory, options.machine, options.precompensate,
+                             options.decimals)
     return axis_program(*axes, summary.spiral.feed, dialect.trajectory,
                         segment_time_ms(summary, options) / 1000.0, options.precompensate)
 
