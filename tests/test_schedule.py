@@ -171,3 +171,32 @@ def test_a_profile_without_spindle_limits_keeps_one_speed(timed_case):
     text = io.StringIO()
     get_registry().dialect("power-pmac").write(timed_case, text, options=NCOptions())
     assert "one speed for the whole spiral" in text.getvalue()
+
+
+@pytest.mark.parametrize("dialect, reader", [("power-pmac", section_of_pmac),
+                                             ("power-pmac-pvt", section_of_pmac),
+                                             ("gcode", section_of_gcode)])
+def test_timed_programs_round_trip_and_their_motion_follows_the_path(timed_case, dialect,
+                                                                     reader):
+    """As the conformance suite checks the uniform programs: the written positions and times
+    are the program tpkern built, to half a unit of the last decimal; the controller's motion
+    through what was parsed follows the path within 1 nm (spline, PVT) or its chords (G01)."""
+    from tpkern.io.nc import program_for
+
+    writer = get_registry().dialect(dialect)
+    options = NCOptions(decimals=7, machine=PROFILE)
+    stream = io.StringIO()
+    writer.write(timed_case, stream, options=options)
+    times, X, Z, C, spline = reader(stream.getvalue())
+    program = program_for(timed_case, writer, options)
+    for axis, values in (("X", X), ("Z", Z), ("C", C)):
+        # half a unit of the 7th decimal, and the float's own spacing at C's ~4e4 degrees
+        half = 0.5e-7 + 4.0 * np.spacing(np.abs(values).max())
+        assert np.abs(values - program.positions(axis)).max() <= half, axis
+    if spline is None:
+        assert np.abs(times - program.knot_times()).max() < 1e-6
+    else:
+        assert spline == pytest.approx(program.segment_s, abs=1e-10)
+    as_written = dataclasses.replace(program, X=X, Z=Z, C=C)
+    error = executed_errors(timed_case, as_written)
+    assert error["e_max"] <= (1.0 if dialect != "gcode" else 1e4), error
