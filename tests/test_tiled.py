@@ -190,6 +190,27 @@ def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path, t
     assert ("// schedule: the fastest within" in text) == timed
 
 
+def test_a_tolerance_in_tiles_picks_the_in_memory_step(grid_store, tmp_path):
+    """--tolerance on a chunked store (once refused): each step tried is a tiled run; the
+    program equals the in-memory run's, its predicted e_max within the budget."""
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    runner = CliRunner()
+    common = ["--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac",
+              "--tolerance", "2", "--axes", "xzc"]
+    tiled = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "t.pmc"),
+                                "--tiled", "--tile-chunks", "2", *common])
+    assert tiled.exit_code == 0, tiled.output
+    whole = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "m.pmc"),
+                                "--in-memory", *common])
+    assert whole.exit_code == 0, whole.output
+    assert (tmp_path / "t.pmc").read_text() == (tmp_path / "m.pmc").read_text()
+    e_max = float(re.search(r"e_max\s+([0-9.e+-]+)\s+nm", tiled.output).group(1))
+    assert e_max <= 2.0
+
+
 def test_halo_too_small_is_an_error_not_a_seam(grid_store, tmp_path):
     out = tmp_path / "p.csv"
     with pytest.raises(HaloError, match="halo"):

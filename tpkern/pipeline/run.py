@@ -112,7 +112,7 @@ def check_tiled(job: ToolpathJob) -> None:
     unsupported = [name for name, asked in (
         ("smooth_radius", job.smooth_radius), ("check", job.check or job.strict),
         ("clearance_angle", job.clearance_angle is not None),
-        ("tolerance", job.tolerance is not None), ("stock", job.passes is not None),
+        ("stock", job.passes is not None),
         ("placement", job.placement.given), ("tool_edge", job.tool_edge is not None)) if asked]
     if unsupported:
         raise ToolpathParameterError(
@@ -152,6 +152,8 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
     from .tiled import generate_toolpath_tiled
 
     check_tiled(job)
+    if job.tolerance is not None:
+        return _tiled_within_tolerance(job, writer, progress)
     options = job.nc
     profile = machine_profile(job.machine)
     if profile is not None:  # the streamed program plays the profile's schedule too
@@ -168,6 +170,42 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
         info += stated_schedule(job.out, writer.comment_prefix)
     return ToolpathResult(job.out, summary, findings=fold_messages(summary.stats.folds),
                           info=info, seconds=dict(summary.stats.seconds), tiled=True)
+
+
+def _tiled_within_tolerance(job: ToolpathJob, writer, progress) -> ToolpathResult:
+    """--tolerance on a chunked store: each step the tolerance tries is a tiled run into a
+    temporary tool-path store (the spiral's points fit in memory where the cloud does not);
+    the program is then judged and written from the path as in memory."""
+    import tempfile
+
+    from ..io.files import read_toolpath
+    from ..io.nc import check_strict, execution_report, write_program
+    from ..method.folds import fold_messages, fold_notes
+    from .tiled import generate_toolpath_tiled
+
+    with tempfile.TemporaryDirectory(prefix="tpkern-tolerance-") as scratch:
+        tries = []
+
+        def generate(spiral: Spiral) -> ToolPath:
+            out = Path(scratch) / f"try{len(tries)}.zarr"
+            tries.append(out)
+            generate_toolpath_tiled(
+                job.cloud, out, tool=job.tool, spiral=spiral, method=job.method,
+                memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
+                arch=job.arch, tile_units=job.tile_units, progress=progress)
+            return read_toolpath(out)
+
+        path, options = path_within_tolerance(job, writer, generate)
+    profile = machine_profile(job.machine)
+    if profile is not None:
+        options = dataclasses.replace(options, machine=profile)
+    execution = execution_report(path, writer, options, profile)
+    check_strict(execution, job.strict)
+    write_program(path, writer, job.out, options)
+    return ToolpathResult(job.out, path.summary(), path, execution,
+                          findings=fold_messages(path.stats.folds),
+                          info=fold_notes(path.stats.folds), seconds=dict(path.stats.seconds),
+                          tiled=True)
 
 
 def stated_schedule(program: Path, comment: str) -> list:
