@@ -43,10 +43,11 @@ GCODE_MIN_FEED = 0.05  # below it G01 at 1 nm needs more lines than the toleranc
 
 def independent_check(text: str, dialect: str, profile) -> str:
     reader = section_of_gcode if dialect.startswith("gcode") else section_of_pmac
-    times, X, Z, C, spline = reader(text)
+    times, X, Z, C, spline, velocities = reader(text)
     worst = []
     for axis, values in (("X", X), ("Z", Z), ("C", C)):
-        v, a = numeric_peaks(times, values, spline)
+        v, a = numeric_peaks(times, values, spline,
+                             None if velocities is None else velocities[axis])
         limits = profile.axes[axis]
         worst.append(max(v / limits.velocity, a / limits.acceleration))
     return f"{max(worst):.3f}"

@@ -143,9 +143,10 @@ def test_written_timed_programs_keep_every_limit_leads_included(timed_case, dial
     stream = io.StringIO()
     writer.write(timed_case, stream, options=options)
     text = stream.getvalue()
-    times, X, Z, C, spline = reader(text)
+    times, X, Z, C, spline, velocities = reader(text)
     for axis, values in (("X", X), ("Z", Z), ("C", C)):
-        velocity, acceleration = numeric_peaks(times, values, spline)
+        velocity, acceleration = numeric_peaks(times, values, spline,
+                                               None if velocities is None else velocities[axis])
         assert velocity <= PROFILE.axes[axis].velocity, (axis, velocity)
         assert acceleration <= PROFILE.axes[axis].acceleration, (axis, acceleration)
     # it starts and ends at rest, and takes the cycle time its header states
@@ -187,7 +188,7 @@ def test_timed_programs_round_trip_and_their_motion_follows_the_path(timed_case,
     options = NCOptions(decimals=7, machine=PROFILE)
     stream = io.StringIO()
     writer.write(timed_case, stream, options=options)
-    times, X, Z, C, spline = reader(stream.getvalue())
+    times, X, Z, C, spline, _ = reader(stream.getvalue())
     program = program_for(timed_case, writer, options)
     for axis, values in (("X", X), ("Z", Z), ("C", C)):
         # half a unit of the 7th decimal, and the float's own spacing at C's ~4e4 degrees

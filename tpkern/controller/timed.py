@@ -254,22 +254,17 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
 
 
 def difference_peaks(program: AxisProgram) -> dict:
-    """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them:
-    finite differences of its positions over its times (a B-spline's knot values
-    (P(k+1) - P(k-1)) / 2T and (P(k+1) - 2 P(k) + P(k-1)) / T^2, ends at rest)."""
-    out = {}
+    """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them
+    (tpkern.testing.programs.numeric_peaks: a B-spline's knot values, or the positions as a
+    2 kHz servo loop samples them, differenced)."""
+    from ..testing.programs import numeric_peaks
+
     t = program.knot_times()
+    spline = program.segment_s if program.trajectory == "bspline" else None
+    out = {}
     for axis in ("X", "Z", "C"):
-        p = program.positions(axis)
-        if program.trajectory == "bspline":
-            T = program.segment_s
-            q = np.concatenate([p[:1], p[:1], p, p[-1:], p[-1:]])
-            v = (q[2:] - q[:-2]) / (2.0 * T)
-            a = (q[2:] - 2.0 * q[1:-1] + q[:-2]) / (T * T)
-        else:
-            v = np.diff(p) / np.diff(t)
-            a = np.diff(v) / np.diff(0.5 * (t[1:] + t[:-1]))
-        out[axis] = {"velocity": float(np.abs(v).max()), "acceleration": float(np.abs(a).max())}
+        v, a = numeric_peaks(t, program.positions(axis), spline, program.velocities(axis))
+        out[axis] = {"velocity": v, "acceleration": a}
     return out
 
 

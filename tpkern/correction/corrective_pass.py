@@ -10,6 +10,7 @@ controller adds between the points.
 """
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import time
@@ -123,7 +124,10 @@ def _new_path(job: CorrectiveJob, corrected):
         path, options = path_within_tolerance(job, writer, generate)
     execution = None
     if writer is not None:
-        execution = execution_report(path, writer, options, machine_profile(job.machine))
+        profile = machine_profile(job.machine)
+        if profile is not None:  # the next pass's program plays the profile's schedule
+            options = dataclasses.replace(options, machine=profile)
+        execution = execution_report(path, writer, options, profile)
         check_strict(execution, job.strict)
     return path, writer, options, execution
 

@@ -12,12 +12,14 @@ NUMBER = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
 
 
 def section_of_pmac(text):
-    """(times, X, Z, C) of a written Power PMAC program's section: the plunge's point, then
-    every move; spline mode's one segment time or each PVT move's own."""
+    """(times, X, Z, C, spline, velocities) of a written Power PMAC program's section: the
+    plunge's point, then every move; spline mode's one segment time (else None) or each PVT
+    move's own; a PVT program's velocities (axis -> array, at rest at the plunge), else
+    None."""
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.endswith("// plunge"))
     first = [float(v) for v in re.findall(NUMBER, lines[start].split("//")[0])]
-    rows, times = [first[:3]], [0.0]
+    rows, times, speeds = [first[:3]], [0.0], [[0.0, 0.0, 0.0]]
     spline = None
     for line in lines[start + 1:]:
         if line.startswith("spline"):
@@ -29,12 +31,17 @@ def section_of_pmac(text):
             duration, rest = line[3:].split(" ", 1)
             values = [float(v) for v in re.findall(NUMBER, rest)]
             rows.append(values[0::2])
+            speeds.append(values[1::2])
             times.append(times[-1] + float(duration) / 1e3)
         else:
             rows.append([float(v) for v in re.findall(NUMBER, line)])
             times.append(times[-1] + spline)
     table = np.asarray(rows)
-    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], spline
+    velocities = None
+    if len(speeds) == len(rows):
+        v = np.asarray(speeds)
+        velocities = {"X": v[:, 0], "Z": v[:, 1], "C": v[:, 2]}
+    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], spline, velocities
 
 
 def section_of_gcode(text):
@@ -57,19 +64,42 @@ def section_of_gcode(text):
         if any(code.startswith("G94") for code in codes) and inverse:
             break
     table = np.asarray(rows)
-    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None
+    return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None, None
 
 
-def numeric_peaks(times, values, spline=None):
-    """Peak |velocity| and |acceleration| of one axis from its positions and times: finite
-    differences, or, for a uniform B-spline of segment time T, its knots' documented values
-    (P(k+1) - P(k-1)) / 2T and (P(k+1) - 2 P(k) + P(k-1)) / T^2, the ends at rest."""
+SERVO_PERIOD_S = 0.5e-3  # a servo loop samples the motion this often (2 kHz)
+
+
+def numeric_peaks(times, values, spline=None, velocity=None, servo_period=SERVO_PERIOD_S):
+    """Peak |velocity| and |acceleration| of one axis from its positions and times.
+
+    A uniform B-spline of segment time T: its knots' documented values (P(k+1) - P(k-1)) / 2T
+    and (P(k+1) - 2 P(k) + P(k-1)) / T^2, the ends at rest. PVT (``velocity`` given): its
+    cubic Hermite moves (scipy's) as a servo loop of ``servo_period`` samples them,
+    differenced. Straight lines (G01): the velocity of each stretch of blocks at least a
+    servo period long and its change from one stretch to the next over their mid-times (the
+    acceleration the blocks ask; blocks of 10 us would otherwise turn the last decimal's
+    rounding into accelerations no axis makes)."""
     if spline is not None:
         p = np.concatenate([values[:1], values[:1], values, values[-1:], values[-1:]])
         v = (p[2:] - p[:-2]) / (2.0 * spline)
         a = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / spline ** 2
         return float(np.abs(v).max()), float(np.abs(a).max())
-    v = np.diff(values) / np.diff(times)
-    middle = 0.5 * (times[1:] + times[:-1])
-    a = np.diff(v) / np.diff(middle)
+    times = np.asarray(times, dtype=np.float64)
+    if velocity is not None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        keep = np.concatenate([[True], np.diff(times) > 0])
+        motion = CubicHermiteSpline(times[keep], np.asarray(values)[keep],
+                                    np.asarray(velocity)[keep])
+        t = np.arange(times[0], times[-1], servo_period)
+        q = motion(t)
+        v = np.diff(q) / servo_period
+        a = np.diff(v) / servo_period
+        return float(np.abs(v).max()), float(np.abs(a).max())
+    grid = np.arange(times[0], times[-1], servo_period)
+    chosen = np.unique(np.concatenate([np.searchsorted(times, grid), [times.shape[0] - 1]]))
+    t, q = times[chosen], np.asarray(values)[chosen]
+    v = np.diff(q) / np.diff(t)
+    a = np.diff(v) / np.diff(0.5 * (t[1:] + t[:-1]))
     return float(np.abs(v).max()), float(np.abs(a).max())
