@@ -241,7 +241,13 @@ def timed_report(program: AxisProgram, profile: MachineProfile) -> dict:
     every axis over the whole section, leads included, against the profile. Velocity and
     acceleration are the schedule's limits (an excess is one); the jerk is reported against
     the profile's figure (the schedule bounds it by smoothing, it does not enforce it)."""
+    from .timed import difference_peaks
+
     peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
+    if program.stepped:  # G01: the accelerations the blocks ask, over stretches of 0.5 ms
+        read = difference_peaks(program)
+        for axis in AXES:
+            peaks[axis]["acceleration"] = read[axis]["acceleration"]
     excess, jerk_over = [], []
     for axis, limits in profile.axes.items():
         for name, power in zip(LIMITS, (1, 2, 3)):

@@ -103,15 +103,24 @@ class Schedule:
         return self.speed / 6.0
 
 
+THIRD_SPAN_DEG = 0.5    # the third derivative from q'' averaged over this much spindle angle
+
+
 def derivatives(s: np.ndarray, values: np.ndarray, orders: int = 3) -> list:
-    """q', q'', q''' of a path axis sampled at s: the not-a-knot cubic spline's first two,
-    the third from its second's differences (the spline's own is piecewise constant)."""
+    """q', q'' and the third derivative of a path axis sampled at s: the not-a-knot cubic
+    spline's first two, the third from its second's differences, that second first averaged
+    over THIRD_SPAN_DEG (the spline's own third is piecewise constant, and at steps of a few
+    hundredths of a degree the path's 0.01 nm of noise would rule the differences)."""
     from scipy.interpolate import CubicSpline
+    from scipy.ndimage import uniform_filter1d
 
     spline = CubicSpline(s, values)
     first, second = spline(s, 1), spline(s, 2)
-    third = np.gradient(second, s) if s.shape[0] > 2 else np.zeros_like(s)
-    return [first, second, third][:orders]
+    if s.shape[0] <= 2:
+        return [first, second, np.zeros_like(s)][:orders]
+    span = int(round(THIRD_SPAN_DEG / float(np.median(np.diff(s)))))
+    averaged = uniform_filter1d(second, span, mode="nearest") if span > 1 else second
+    return [first, second, np.gradient(averaged, s)][:orders]
 
 
 def ring_harmonics(s: np.ndarray, z: np.ndarray, energy: float = BAND_ENERGY) -> np.ndarray:

@@ -239,7 +239,10 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
         for axis, axis_limits in profile.axes.items():
             for name in scale:
                 limit = getattr(axis_limits, name)
-                peak = max(peaks[axis][name], differences[axis][name])
+                # G01's model steps the velocity at every block: its "acceleration" over a
+                # 10 us block is the rounding's; the reader's stretches judge it instead
+                model = 0.0 if program.stepped and name == "acceleration" else peaks[axis][name]
+                peak = max(model, differences[axis][name])
                 if limit is not None and peak > limit:
                     scale[name][axis] = limit / peak * TIGHTENING_ROOM
         if not scale["velocity"] and not scale["acceleration"]:
