@@ -179,3 +179,28 @@ def tool_and_edge(radius: float, rake_angle: float, edge_file: Optional[Path],
 
 def arch_value(arch: Optional[Arch]) -> Optional[str]:
     return None if arch is None else Arch(arch).value
+
+
+def finishing_feed(feed: float, finish_feed, roughness, tool_radius: float) -> float:
+    """The finishing pass's feed: --finish-feed, or the feed whose marks are --roughness nm
+    (f = sqrt(8 r_T Rt)), or --feed."""
+    from tpkern.controller.passes import feed_for_roughness
+    from tpkern.errors import ToolpathParameterError
+
+    if roughness is not None:
+        if finish_feed is not None:
+            raise ToolpathParameterError("give --roughness or --finish-feed, not both")
+        return feed_for_roughness(roughness, tool_radius)
+    return finish_feed if finish_feed is not None else feed
+
+
+def pass_options(stock, placement, depth_of_cut: float, finish_depth: float, rough_feed,
+                 program_per_pass: bool):
+    """--stock and its companions as the library's PassOptions (None without --stock)."""
+    from tpkern.pipeline.passes import PassOptions, read_stock
+
+    if stock is None:
+        return None
+    return PassOptions(stock=read_stock(stock, placement), depth_of_cut=depth_of_cut,
+                       finish_depth=finish_depth, rough_feed=rough_feed,
+                       program_per_pass=program_per_pass, stock_name=stock)

@@ -6,11 +6,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from tpkern.controller.passes import feed_for_roughness
-from tpkern.errors import ToolpathParameterError
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
-from tpkern.pipeline.passes import PassOptions, read_stock
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
 from tpkern.types import Spiral
 
@@ -53,7 +50,9 @@ from .options import (
     ZOffsetOpt,
     ZReference,
     ZRefOpt,
+    finishing_feed,
     nc_options,
+    pass_options,
     tool_and_edge,
 )
 from .summary import print_run
@@ -137,40 +136,25 @@ def toolpath(
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
-    Normals come from a quadratic fitted to the k_n nearest points, each tool center is offset
-    by the nose radius in its rake plane, and the tool-center height at every point of a
-    steady-X spiral is a local cubic fit of the tool centers (near the axis an exact contact
-    solve): --interp high-order, the default. --interp linear is the seed paper's method.
-    Rows with NaN are dropped and counted. Z in the output is the tool tip (center - r_T).
+    Quadratic-fit normals, each tool center offset by the nose radius in its rake plane, the
+    height at every point of a steady-X spiral a local cubic fit of the tool centers (near
+    the axis an exact contact solve): --interp high-order, the default; --interp linear is
+    the seed paper's method. NaN rows are dropped and counted; Z is the tool tip. A chunked
+    store too large for --memory-limit runs in tiles, and a killed run resumes.
 
-    A chunked store (tpkern ingest --chunked) too large for --memory-limit is processed in
-    tiles with halos; a killed tiled run started again with the same options resumes.
-
-    With --dialect the summary says what the controller will cut between the points, and
-    --tolerance NM picks the angle step, arc limit and decimals that keep it within NM.
-    --tool-edge lifts every center by the measured edge's radius error at its contact angle.
-
-    With --machine PROFILE.toml the program runs as fast as the profile's limits allow (a
-    time schedule along the spiral, from rest to rest); --axes auto writes X and Z only for a
-    rotationally symmetric surface; --stock plans the roughing passes before it.
+    With --dialect the summary says what the controller will cut; --tolerance NM picks the
+    step and decimals for it; --machine PROFILE.toml times the program within the machine's
+    limits, rest to rest; --axes auto writes X-Z for a symmetric part; --stock adds the
+    roughing passes; --tool-edge places the measured edge, not a perfect circle.
 
     Example: tpkern toolpath part.npy -o part.nc --dialect gcode --tolerance 1 --feed 0.1
-
-    Example: tpkern toolpath asphere.npy -o a.nc --dialect gcode --machine lathe.toml
-             --stock 0.9 --depth-of-cut 0.05 --roughness 5
     """
     with handle_errors():
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
-        feed = finish_feed if finish_feed is not None else feed
-        if roughness is not None:
-            if finish_feed is not None:
-                raise ToolpathParameterError("give --roughness or --finish-feed, not both")
-            feed = feed_for_roughness(roughness, tool.radius)
+        feed = finishing_feed(feed, finish_feed, roughness, tool.radius)
         placement = Placement(center, aperture, flip_z, units)
-        passes = None if stock is None else PassOptions(
-            stock=read_stock(stock, placement), depth_of_cut=depth_of_cut,
-            finish_depth=finish_depth, rough_feed=rough_feed,
-            program_per_pass=program_per_pass, stock_name=stock)
+        passes = pass_options(stock, placement, depth_of_cut, finish_depth, rough_feed,
+                              program_per_pass)
         job = ToolpathJob(
             cloud=cloud, out=out, tool=tool, tool_edge=edge, axes=axes.value,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,

@@ -86,9 +86,11 @@ def test_the_cli_choices_are_the_librarys():
     from tpkern.controller.trajectory import PRECOMPENSATIONS
     from tpkern.correction.form_error import FILTERS
     from tpkern.dialects import Z_REFERENCES
+    from tpkern.pipeline.run import AXES_CHOICES
     from tpkern.runtime import ARCHS
-    from tpkern_cli.options import Arch, FilterKind, Precompensation, ZReference
+    from tpkern_cli.options import Arch, Axes, FilterKind, Precompensation, ZReference
 
     for choices, library in ((Arch, ARCHS), (Precompensation, PRECOMPENSATIONS),
-                             (FilterKind, FILTERS), (ZReference, Z_REFERENCES)):
+                             (FilterKind, FILTERS), (ZReference, Z_REFERENCES),
+                             (Axes, AXES_CHOICES)):
         assert tuple(c.value for c in choices) == library, choices

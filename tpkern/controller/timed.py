@@ -49,8 +49,10 @@ from .trajectory import (
     LEAD_LIFT_MM,
     AxisProgram,
     check_trajectory,
+    one_segment_time,
     path_between_points,
     precompensate,
+    programs_velocities,
     rounded,
 )
 
@@ -263,7 +265,7 @@ def difference_peaks(program: AxisProgram) -> dict:
     from ..testing.programs import numeric_peaks
 
     t = program.knot_times()
-    spline = program.segment_s if program.trajectory == "bspline" else None
+    spline = program.segment_s if one_segment_time(program.trajectory) else None
     out = {}
     for axis in ("X", "Z", "C"):
         v, a = numeric_peaks(t, program.positions(axis), spline, program.velocities(axis))
@@ -275,14 +277,14 @@ def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> Ax
     """The program of one schedule within ``limits``."""
     section, schedule, timing = timed_section(X, Z, C, profile, limits)
     k0, k1 = section["cut"]
-    if trajectory == "bspline":
+    if one_segment_time(trajectory):
         return _uniform_spline(section, schedule, timing, precompensation)
     columns = {axis: section[axis] for axis in ("X", "Z", "C")}
     # the times as a PVT program writes them (ms to 9 decimals)
     durations = np.round(schedule.durations * 1e3, 9) / 1e3
     common = dict(segment_s=float(np.median(durations)), trajectory=trajectory,
                   cut=(k0, k1), durations=durations, timing=timing)
-    if trajectory == "linear":
+    if not programs_velocities(trajectory):  # G01: positions and times
         return AxisProgram(**columns, **common)
     s = section["s"]
     velocities = {"VX": derivatives(s, section["X"], 1)[0] * schedule.speed,

@@ -131,6 +131,25 @@ class AxisProgram:
         return self.cut[0] - (1 if self.trajectory == "bspline" else 0)
 
 
+def one_segment_time(trajectory: str) -> bool:
+    """A uniform B-spline controller: every move in one segment time (a timed program
+    varies the angle step instead, tpkern.controller.timed)."""
+    return trajectory == "bspline"
+
+
+def programs_velocities(trajectory: str) -> bool:
+    """PVT: the program states a velocity at every point."""
+    return trajectory == "hermite"
+
+
+def timing_words(trajectory: str) -> str:
+    """How a timed program of this model states its times, for its header."""
+    return {"bspline": "one spline segment time for every move; the angle step varies with "
+                       "the schedule (never above the path's)",
+            "hermite": "every move states its own time: pvt{ms} before its X:V Z:V C:V",
+            "linear": "every block states its own time: G93 F = 1 / minutes"}[trajectory]
+
+
 def check_trajectory(name: str) -> str:
     if name not in TRAJECTORIES:
         raise ToolpathParameterError(f"trajectory model must be one of {', '.join(TRAJECTORIES)}, "

@@ -58,13 +58,11 @@ def timing_facts(program) -> list[str]:
              f"leads: {timing['lead_turns'][0]:g} and {timing['lead_turns'][1]:g} revolutions, "
              "the spiral continued in the air (Z lifted "
              f"{LEAD_LIFT_TEXT}), C, X and Z from rest and back to rest within the limits"]
-    if program.trajectory == "bspline":
-        facts.append(f"spline segment time {timing['segment_ms']:.4f} ms for every move; the "
-                     "angle step varies with the schedule (never above the path's)")
-    elif program.trajectory == "hermite":
-        facts.append("every move states its own time: pvt{ms} before its X:V Z:V C:V")
-    else:
-        facts.append("every block states its own time: G93 F = 1 / minutes")
+    from ..controller.trajectory import one_segment_time, timing_words
+
+    facts.append(timing_words(program.trajectory))
+    if one_segment_time(program.trajectory):
+        facts.append(f"spline segment time {timing['segment_ms']:.4f} ms")
     return facts
 
 
