@@ -201,3 +201,17 @@ def test_timed_programs_round_trip_and_their_motion_follows_the_path(timed_case,
     as_written = dataclasses.replace(program, X=X, Z=Z, C=C)
     error = executed_errors(timed_case, as_written)
     assert error["e_max"] <= (1.0 if dialect != "gcode" else 1e4), error
+
+
+def test_the_cutting_speed_window_caps_the_rim_and_is_reported_near_the_axis(timed_case):
+    """v_c = 2 pi r n <= v_max: at the rim n = 1000 v_max / (2 pi r) x the margin, nearer
+    the axis the other limits take over; the window's lower end is reported where it fails."""
+    window = dataclasses.replace(PROFILE, spindle={**PROFILE.spindle, "cutting_speed_max": 2.0,
+                                                   "cutting_speed_min": 1.0})
+    program = timed_program(timed_case.X, timed_case.Z, timed_case.c, "hermite", window)
+    k0 = program.cut[0]
+    rpm = program.VC[k0 + 400] / 6.0  # well inside the cut, on the outer ring
+    radius = program.X[k0 + 400]
+    assert rpm == pytest.approx(0.98 * 1000.0 * 2.0 / (2 * np.pi * radius), rel=2e-3)
+    below = program.timing["below_cutting_speed_mm"]
+    assert 0.0 < below < timed_case.X[0]

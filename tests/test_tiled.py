@@ -165,25 +165,32 @@ def test_scattered_bins_give_the_in_memory_path(tmp_path):
     assert_same_path(read_toolpath(out), in_memory)
 
 
+def tiled_and_whole(store: Path, tmp_path: Path, options: list):
+    """The same toolpath command in tiles (two chunks a side) and in memory: both outputs."""
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    runner = CliRunner()
+    results = []
+    for name, mode in (("t.pmc", ["--tiled", "--tile-chunks", "2"]), ("m.pmc", ["--in-memory"])):
+        done = runner.invoke(app, ["toolpath", str(store), "-o", str(tmp_path / name), *mode,
+                                   *options])
+        assert done.exit_code == 0, done.output
+        results.append(done.output)
+    return results
+
+
 @pytest.mark.parametrize("timed", [False, True])
 def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path, timed):
     """The same program whether the path came in tiles or whole; with a machine profile both
     play the same schedule (a tiled run once refused --machine)."""
-    from typer.testing import CliRunner
-
     from tpkern.controller.machine import EXAMPLE_PROFILE
-    from tpkern_cli import app
 
-    runner = CliRunner()
     common = ["--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac-rotary", "-q"]
     if timed:
         common += ["--machine", str(EXAMPLE_PROFILE)]
-    tiled = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "t.pmc"),
-                                "--tiled", "--tile-chunks", "2", *common])
-    assert tiled.exit_code == 0, tiled.output
-    whole = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "m.pmc"),
-                                "--in-memory", *common])
-    assert whole.exit_code == 0, whole.output
+    tiled_and_whole(grid_store, tmp_path, common)
     text = (tmp_path / "t.pmc").read_text()
     assert text == (tmp_path / "m.pmc").read_text()
     assert "open rotary" in text
@@ -193,21 +200,11 @@ def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path, t
 def test_a_tolerance_in_tiles_picks_the_in_memory_step(grid_store, tmp_path):
     """--tolerance on a chunked store (once refused): each step tried is a tiled run; the
     program equals the in-memory run's, its predicted e_max within the budget."""
-    from typer.testing import CliRunner
-
-    from tpkern_cli import app
-
-    runner = CliRunner()
-    common = ["--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac",
-              "--tolerance", "2", "--axes", "xzc"]
-    tiled = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "t.pmc"),
-                                "--tiled", "--tile-chunks", "2", *common])
-    assert tiled.exit_code == 0, tiled.output
-    whole = runner.invoke(app, ["toolpath", str(grid_store), "-o", str(tmp_path / "m.pmc"),
-                                "--in-memory", *common])
-    assert whole.exit_code == 0, whole.output
+    tiled, _ = tiled_and_whole(grid_store, tmp_path, [
+        "--tool-radius", "0.5", "--feed", "0.05", "--dialect", "power-pmac", "--tolerance", "2",
+        "--axes", "xzc"])
     assert (tmp_path / "t.pmc").read_text() == (tmp_path / "m.pmc").read_text()
-    e_max = float(re.search(r"e_max\s+([0-9.e+-]+)\s+nm", tiled.output).group(1))
+    e_max = float(re.search(r"e_max\s+([0-9.e+-]+)\s+nm", tiled).group(1))
     assert e_max <= 2.0
 
 

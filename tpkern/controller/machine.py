@@ -277,6 +277,10 @@ def describe_timed(report: dict) -> list[str]:
                  f"{c['acceleration']:.4g} deg/s^2; Z band {report['z_band_hz']:.3g} Hz; "
                  + ("exceeded: " + "; ".join(report["excess"]) if report["excess"]
                     else "all velocity and acceleration limits kept"))
+    if timing.get("below_cutting_speed_mm"):
+        lines.append(f"cutting speed below the profile's window inside radius "
+                     f"{timing['below_cutting_speed_mm']:.3f} mm (2 pi r n falls to 0 at the "
+                     "axis; the spindle's rpm cap keeps it there)")
     if report["jerk_over"]:
         lines.append("jerk above the profile's figure (bounded by the schedule's smoothing, "
                      "not enforced): " + "; ".join(report["jerk_over"]))

@@ -194,6 +194,11 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
         "lead_turns": (round(float(section["s"][k0] - section["s"][0]) / 360.0, 3),
                        round(float(section["s"][-1] - section["s"][k1]) / 360.0, 3)),
     }
+    if limits.cutting_speed_min is not None:
+        # the window's lower end cannot be kept near the axis (v_c = 2 pi r n): say where
+        cutting = 2.0 * math.pi * np.abs(X) * schedule.rpm[k0:k1 + 1] / 1000.0  # m/min
+        slow = np.flatnonzero(cutting < limits.cutting_speed_min)
+        timing["below_cutting_speed_mm"] = float(np.abs(X)[slow].max()) if slow.size else 0.0
     return section, schedule, timing
 
 
