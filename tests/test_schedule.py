@@ -66,8 +66,9 @@ def test_kernel_passes_equal_their_numpy_twin():
         for k in range(m):
             d = slope[:, j] - slope[:, k]
             room = reach[:, j] + reach[:, k]
-            ceiling = np.where((d > 0) & np.isfinite(room), np.minimum(ceiling, room / d),
-                               ceiling)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                bound = np.where(d > 0, room / np.where(d > 0, d, 1.0), np.inf)
+            ceiling = np.where(np.isfinite(room), np.minimum(ceiling, bound), ceiling)
     ceiling[-1] = 0.0
     from tpkern import runtime
     from tpkern.kernels.schedule import backward_pass, forward_pass
