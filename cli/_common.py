@@ -21,7 +21,19 @@ err_console = Console(stderr=True)
 @contextlib.contextmanager
 def handle_errors() -> Iterator[None]:
     """Turn tpkern's errors into one line and exit code 1 (anything else is a bug: its
-    traceback stays)."""
+    traceback stays); tpkern's warnings into a line each."""
+    import warnings
+
+    from tpkern.errors import TpkernWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, TpkernWarning):
+            err_console.print(f"[bold yellow]warning:[/] {escape(str(message))}",
+                              highlight=False, soft_wrap=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    shown, warnings.showwarning = warnings.showwarning, show
     try:
         yield
     except MemoryError as exc:  # numpy's names the size it could not allocate
@@ -36,6 +48,8 @@ def handle_errors() -> Iterator[None]:
         err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False,
                           soft_wrap=True)
         raise typer.Exit(code=1) from None
+    finally:
+        warnings.showwarning = shown
 
 
 @contextlib.contextmanager

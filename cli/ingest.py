@@ -41,6 +41,10 @@ def ingest(
         help="Points per XY bin of a scattered cloud (--chunked).")] = 65536,
     center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
     units: UnitsOpt = None,
+    strict: Annotated[bool, typer.Option(
+        help="Refuse a file whose own checksum disagrees even where its data verify (an X3P "
+             "whose main.xml was edited after md5checksum.hex: read with a warning "
+             "otherwise).")] = False,
 ) -> None:
     """Read a measurement with a grid source and store it as a tpkern cloud.
 
@@ -53,7 +57,7 @@ def ingest(
         done = ingest_file(src, out, source=source, chunked=chunked,
                            placement=Placement(center, aperture, flip_z, units), chunk=chunk,
                            bin_points=bin_points, progress=progress, spacing=spacing,
-                           columns=columns, resample=resample)
+                           columns=columns, resample=resample, strict=strict or None)
     if done["placement"]:
         say(done["placement"])
     if chunked:

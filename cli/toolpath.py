@@ -161,7 +161,7 @@ def toolpath(
                           max_arc_length=max_arc, start_angle=start_angle,
                           direction=-1 if reverse_spindle else 1),
             method=resolve_method(interp, normals, neighbours), source=source,
-            source_options={"spacing": spacing},
+            source_options={"spacing": spacing, "strict": strict or None},
             placement=placement, dialect=dialect, passes=passes,
             nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset, spindle_rpm, cloud,
                           precompensate),

@@ -427,3 +427,68 @@ def test_every_gcode_line_passes_an_independent_rs274_parser(dialect_class):
     assert np.abs(moves[:, 0] - path.X).max() <= 0.5e-7 * (1 + 1e-9)
     assert np.abs(moves[:, 1] - path.Z).max() <= 0.5e-7 * (1 + 1e-9)
     assert np.abs(moves[:, 2] - path.c).max() <= 0.5e-7 * (1 + 1e-9)
+
+
+def edited_after_its_checksum(path, z_m):
+    """As x3ptools' csafe-logo.x3p ships: main.xml edited after md5checksum.hex was written
+    (its point data, and the MD5 main.xml states for it, intact)."""
+    independent_x3p(path, z_m, 1e-5)
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["md5checksum.hex"] = (hashlib.md5(members["main.xml"]).hexdigest()
+                                  + " *main.xml\n").encode()
+    members["main.xml"] = members["main.xml"].replace(b"<Revision>ISO5436 - 2000",
+                                                      b"<Revision>ISO5436-2000 ")
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return path
+
+
+def test_an_x3p_edited_after_its_checksum_reads_with_a_warning(tmp_path):
+    """Tried as a new user would: such a file was refused ("checksum mismatch: main.xml has
+    MD5 ..., md5checksum.hex says ..."), though its point data verify. Now it is read with a
+    warning naming both sums; strict refuses it; corrupted point data stay refused."""
+    import warnings
+
+    from tpkern.errors import ChecksumWarning
+
+    z_m = np.arange(12, dtype=float).reshape(3, 4) * 1e-7
+    path = edited_after_its_checksum(tmp_path / "logo.x3p", z_m)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cloud = X3PSource().open(path)
+    assert np.allclose(cloud.points[:, 2], z_m.ravel() * 1e3, rtol=1e-6)
+    message = " ".join(str(w.message) for w in caught if issubclass(w.category, ChecksumWarning))
+    with zipfile.ZipFile(path) as archive:
+        actual = hashlib.md5(archive.read("main.xml")).hexdigest()
+        stated = archive.read("md5checksum.hex").decode().split()[0]
+    assert actual in message and stated in message and "logo.x3p" in message
+    with pytest.raises(CloudFormatError, match="strict"):
+        X3PSource().open(path, strict=True)
+    # the data corrupted as well: refused, naming the data's sums
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["bindata/data.bin"] = members["bindata/data.bin"][:-1] + b"\x01"
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    with pytest.raises(CloudFormatError, match="bindata/data.bin has MD5"):
+        X3PSource().open(path)
+
+
+def test_the_command_line_shows_the_checksum_warning_and_strict_refuses(tmp_path):
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    z_m = np.fromfunction(lambda j, i: 1e-7 * (i + j), (40, 40))
+    path = edited_after_its_checksum(tmp_path / "logo.x3p", z_m)
+    runner = CliRunner()
+    done = runner.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "logo.zarr")])
+    flat = " ".join(done.output.split())
+    assert done.exit_code == 0, done.output
+    assert "warning:" in flat and "md5checksum.hex" in flat and "Traceback" not in flat
+    refused = runner.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "s.zarr"),
+                                  "--strict"])
+    assert refused.exit_code == 1 and not (tmp_path / "s.zarr").exists()

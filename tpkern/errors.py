@@ -10,6 +10,14 @@ class TpkernError(Exception):
     """Base class of every error tpkern raises on purpose."""
 
 
+class TpkernWarning(UserWarning):
+    """Base class of the warnings tpkern gives: the data are read, something is off."""
+
+
+class ChecksumWarning(TpkernWarning):
+    """A file's own checksum disagrees where the data it guards still verify."""
+
+
 class CloudFormatError(TpkernError, ValueError):
     """A cloud or tool-path file cannot be read: wrong suffix, shape, field or a corrupt file."""
 

@@ -10,6 +10,7 @@ spacing (and origin) are given as options; NaN marks a dropout.
 from __future__ import annotations
 
 import hashlib
+import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -18,7 +19,7 @@ from typing import Optional
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.errors import CloudFormatError
+from tpkern.errors import ChecksumWarning, CloudFormatError
 from tpkern.io import iter_npy_rows, npy_header
 from tpkern.io.atomic import atomic_path
 from tpkern.sources import GridSource
@@ -65,10 +66,13 @@ class X3PSource(GridSource):
     url = "https://www.iso.org/standard/61261.html"
     can_write = True
 
-    def open(self, path: Path) -> Cloud:
+    def open(self, path: Path, *, strict: bool = False) -> Cloud:
+        """The height map. main.xml's own checksum (md5checksum.hex) may disagree where the
+        point data verify against the MD5 main.xml states for them: a warning naming both
+        sums, or with ``strict`` an error. Point data that do not verify are refused."""
         path = Path(path)
         with self._archive(path) as archive:
-            h = self._header(archive, path)
+            h = self._header(archive, path, strict)
             raw = archive.read(h["link"])
             md5 = h["md5"]
             if md5 and hashlib.md5(raw).hexdigest().lower() != md5.lower():
@@ -91,11 +95,11 @@ class X3PSource(GridSource):
         return grid_cloud(z * M_TO_MM, h["origin"], h["spacing"],
                           {"source": str(path), "format": "x3p"})
 
-    def open_rows(self, path: Path, rows: int = 256):
+    def open_rows(self, path: Path, rows: int = 256, *, strict: bool = False):
         """Stream the height map in blocks of rows (float data; integer data reads whole)."""
         path = Path(path)
         with self._archive(path) as archive:
-            h = self._header(archive, path)
+            h = self._header(archive, path, strict)
         if h["code"] in "IL":
             return None
         grid = GridInfo(h["origin"], h["spacing"], (h["ny"], h["nx"]))
@@ -126,17 +130,20 @@ class X3PSource(GridSource):
         except (zipfile.BadZipFile, OSError) as exc:
             raise CloudFormatError(f"{path}: not an X3P file (bad zip: {exc})") from None
 
-    def _header(self, archive, path: Path) -> dict:
+    def _header(self, archive, path: Path, strict: bool = False) -> dict:
         """main.xml checked and read: the grid, the data type and where the data lie."""
         names = archive.namelist()
         main_name = self._main_xml(names, path)
         folder = main_name[:-len("main.xml")]  # "" in the standard's layout
         xml_bytes = archive.read(main_name)
-        self._check_main_checksum(archive, names, xml_bytes, path, folder)
+        mismatch = self._main_checksum_mismatch(archive, names, xml_bytes, folder)
         try:
             root = ET.fromstring(xml_bytes)
         except ET.ParseError as exc:
             raise CloudFormatError(f"{path}: main.xml is not valid XML ({exc})") from None
+        if mismatch:
+            self._judge_main_checksum(path, mismatch, self._optional_text(
+                root, "MD5ChecksumPointData"), strict)
         feature = _text(root, "FeatureType", path, "Record1")
         if feature != "SUR":
             raise CloudFormatError(f"{path}: Record1/FeatureType is {feature!r}; tpkern "
@@ -192,15 +199,32 @@ class X3PSource(GridSource):
         return folder + link if folder + link in names else link
 
     @classmethod
-    def _check_main_checksum(cls, archive, names, xml_bytes, path, folder=""):
+    def _main_checksum_mismatch(cls, archive, names, xml_bytes, folder=""):
+        """(main.xml's MD5, md5checksum.hex's) where they differ, else None."""
         name = cls._member("md5checksum.hex", folder, names)
         if name not in names:
-            return
+            return None
         stated = archive.read(name).decode("ascii", "replace").split()[:1]
-        if stated and stated[0].lower() != hashlib.md5(xml_bytes).hexdigest():
-            raise CloudFormatError(f"{path}: checksum mismatch: main.xml has MD5 "
-                                   f"{hashlib.md5(xml_bytes).hexdigest()}, md5checksum.hex "
-                                   f"says {stated[0]}")
+        actual = hashlib.md5(xml_bytes).hexdigest()
+        if stated and stated[0].lower() != actual:
+            return actual, stated[0]
+        return None
+
+    @staticmethod
+    def _judge_main_checksum(path, mismatch, data_md5, strict: bool) -> None:
+        """main.xml edited after its checksum was written: read with a warning when the point
+        data carry their own MD5 (checked when they are read), refuse otherwise or if strict."""
+        actual, stated = mismatch
+        text = (f"{path}: checksum mismatch: main.xml has MD5 {actual}, md5checksum.hex says "
+                f"{stated}")
+        if strict:
+            raise CloudFormatError(text + " (strict: refused)")
+        if not data_md5:
+            raise CloudFormatError(text + "; the point data state no MD5 of their own to "
+                                   "verify them by")
+        warnings.warn(ChecksumWarning(text + "; main.xml was changed after its checksum was "
+                                      "written, the point data are checked against the MD5 "
+                                      "main.xml states for them"), stacklevel=3)
 
     @staticmethod
     def _optional_text(node, tag) -> Optional[str]:

@@ -21,6 +21,14 @@ from .files import ASCII_SUFFIXES, CLOUD_SUFFIXES, iter_npy_rows, npy_header
 BLOCK_ROWS = 1 << 20  # points read per block from point lists
 
 
+def accepted(reader, options: dict) -> dict:
+    """The options a source's reader takes (a strict checksum, a spacing, ...)."""
+    import inspect
+
+    names = inspect.signature(reader).parameters
+    return {k: v for k, v in options.items() if k in names}
+
+
 def ingest_chunked(src, out, *, source: Optional[str] = None, chunk: int = HEIGHT_CHUNK,
                    bin_points: int = BIN_POINTS, progress=None, **options) -> dict:
     """Write ``src`` to the chunked store ``out``; return what was written.
@@ -47,9 +55,9 @@ def ingest_chunked(src, out, *, source: Optional[str] = None, chunk: int = HEIGH
         count = write_binned(out, blocks, bin_points=bin_points,
                              attrs={"source": str(src)}, progress=progress)
         return {"layout": "binned", "points": count, "streamed": True}
-    streamed = reader.open_rows(src, **given)
+    streamed = reader.open_rows(src, **accepted(reader.open_rows, given))
     if streamed is None:  # the source reads only whole files
-        cloud = reader.open(src, **given)
+        cloud = reader.open(src, **accepted(reader.open, given))
         if cloud.grid is None:
             points = cloud.points
             count = write_binned(out, lambda: iter([points]), bin_points=bin_points,
@@ -162,8 +170,8 @@ def ingest_file(src, out, *, source: Optional[str] = None, chunked: bool = False
     placement = placement or Placement()
     given = {k: v for k, v in options.items() if v is not None}
     if chunked:
-        whole_only = [k for k in given if k != "spacing"] + (["placement"] if placement.given
-                                                               else [])
+        whole_only = [k for k in given if k not in ("spacing", "strict")] + (
+            ["placement"] if placement.given else [])
         if whole_only:
             raise ToolpathParameterError(
                 f"a chunked ingest streams grids and point lists; {', '.join(whole_only)} "
