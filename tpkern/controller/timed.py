@@ -267,7 +267,7 @@ def difference_peaks(program: AxisProgram) -> dict:
     """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them
     (tpkern.testing.programs.numeric_peaks: a B-spline's knot values, or the positions as a
     2 kHz servo loop samples them, differenced)."""
-    from ..testing.programs import numeric_peaks
+    from .readback import numeric_peaks
 
     t = program.knot_times()
     spline = program.segment_s if one_segment_time(program.trajectory) else None

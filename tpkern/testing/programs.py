@@ -8,6 +8,12 @@ import re
 
 import numpy as np
 
+# the differentiation a reader applies lives with the controller models (the programs' own
+# check uses it too); here for the tests and the bench beside the parsers
+from ..controller.readback import SERVO_PERIOD_S, numeric_peaks
+
+__all__ = ["section_of_pmac", "section_of_gcode", "numeric_peaks", "SERVO_PERIOD_S"]
+
 NUMBER = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
 
 
@@ -65,41 +71,3 @@ def section_of_gcode(text):
             break
     table = np.asarray(rows)
     return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None, None
-
-
-SERVO_PERIOD_S = 0.5e-3  # a servo loop samples the motion this often (2 kHz)
-
-
-def numeric_peaks(times, values, spline=None, velocity=None, servo_period=SERVO_PERIOD_S):
-    """Peak |velocity| and |acceleration| of one axis from its positions and times.
-
-    A uniform B-spline of segment time T: its knots' documented values (P(k+1) - P(k-1)) / 2T
-    and (P(k+1) - 2 P(k) + P(k-1)) / T^2, the ends at rest. PVT (``velocity`` given): its
-    cubic Hermite moves (scipy's) as a servo loop of ``servo_period`` samples them,
-    differenced. Straight lines (G01): the velocity of each stretch of blocks at least a
-    servo period long and its change from one stretch to the next over their mid-times (the
-    acceleration the blocks ask; blocks of 10 us would otherwise turn the last decimal's
-    rounding into accelerations no axis makes)."""
-    if spline is not None:
-        p = np.concatenate([values[:1], values[:1], values, values[-1:], values[-1:]])
-        v = (p[2:] - p[:-2]) / (2.0 * spline)
-        a = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / spline ** 2
-        return float(np.abs(v).max()), float(np.abs(a).max())
-    times = np.asarray(times, dtype=np.float64)
-    if velocity is not None:
-        from scipy.interpolate import CubicHermiteSpline
-
-        keep = np.concatenate([[True], np.diff(times) > 0])
-        motion = CubicHermiteSpline(times[keep], np.asarray(values)[keep],
-                                    np.asarray(velocity)[keep])
-        t = np.arange(times[0], times[-1], servo_period)
-        q = motion(t)
-        v = np.diff(q) / servo_period
-        a = np.diff(v) / servo_period
-        return float(np.abs(v).max()), float(np.abs(a).max())
-    grid = np.arange(times[0], times[-1], servo_period)
-    chosen = np.unique(np.concatenate([np.searchsorted(times, grid), [times.shape[0] - 1]]))
-    t, q = times[chosen], np.asarray(values)[chosen]
-    v = np.diff(q) / np.diff(t)
-    a = np.diff(v) / np.diff(0.5 * (t[1:] + t[:-1]))
-    return float(np.abs(v).max()), float(np.abs(a).max())
