@@ -300,12 +300,14 @@ def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
     """Read a cloud from any file: the reader is the one
     :meth:`tpkern.registry.Registry.select_source` picks (a named source; else a source that
     recognises the file; else tpkern's own formats). ``options`` go to the source (None:
-    not given); tpkern's own formats take none."""
+    not given); tpkern's own formats take none. ``strict`` (refuse a file whose own
+    checksum disagrees though its data verify) goes to the sources that check one."""
     import inspect
 
     from ..registry import get_registry
 
     path = Path(path)
+    strict = options.pop("strict", None)
     given = {k: v for k, v in options.items() if v is not None}
     if not path.exists() and not source:
         raise CloudFormatError(f"{path}: no such file")
@@ -321,6 +323,8 @@ def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
     if unknown:
         raise CloudFormatError(f"{path}: grid source {reader.name!r} takes no option(s) "
                                f"{', '.join(unknown)}")
+    if strict and "strict" in accepted:
+        given["strict"] = True
     try:
         return reader.open(path, **given)
     except OSError as exc:  # a permission, a folder where a file should be

@@ -44,9 +44,10 @@ def ingest_chunked(src, out, *, source: Optional[str] = None, chunk: int = HEIGH
     from ..registry import get_registry
 
     given = {k: v for k, v in options.items() if v is not None}
-    # the one rule of tpkern.io.files.open_cloud: a source that recognises the file, else our own
-    reader = get_registry().select_source(src, source,
-                                          own_suffixes=() if given else CLOUD_SUFFIXES)
+    # the one rule of tpkern.io.files.open_cloud: a source that recognises the file, else our
+    # own (a strict checksum is a reading policy, not an option that names a source)
+    reader = get_registry().select_source(
+        src, source, own_suffixes=() if set(given) - {"strict"} else CLOUD_SUFFIXES)
     if reader is None:
         blocks = _point_blocks(src)
         if blocks is None:
