@@ -83,9 +83,11 @@ def read_profile(path) -> MachineProfile:
     """Read a machine profile; errors name the file and the field."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise CloudFormatError(f"{path}: no such machine profile") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CloudFormatError(f"{path}: cannot read it as a TOML file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise CloudFormatError(f"{path}: not a TOML file ({exc})") from None
     known = {"name", "axes", "spindle", "fts", "schedule"}
@@ -94,15 +96,19 @@ def read_profile(path) -> MachineProfile:
         raise CloudFormatError(f"{path}: unknown field(s) {', '.join(unknown)}; a profile has "
                                f"{', '.join(sorted(known))}")
     axes = {}
+    if not isinstance(data.get("axes", {}), dict):
+        raise CloudFormatError(f"{path}: axes must be a table of [axes.X], [axes.Z], [axes.C]")
     for axis, limits in dict(data.get("axes", {})).items():
         if axis not in AXES:
             raise CloudFormatError(f"{path}: axes.{axis}: unknown axis (X, Z or C)")
+        if not isinstance(limits, dict):
+            raise CloudFormatError(f"{path}: axes.{axis} must be a table of limits")
         bad = sorted(set(limits) - set(LIMITS) - {"bandwidth"})
         if bad:
             raise CloudFormatError(f"{path}: axes.{axis}.{bad[0]}: unknown limit (velocity, "
                                    "acceleration, jerk, bandwidth)")
         for key, value in limits.items():
-            if not isinstance(value, (int, float)) or not value > 0:
+            if not is_positive(value):
                 raise CloudFormatError(f"{path}: axes.{axis}.{key} must be a number > 0, "
                                        f"got {value!r}")
         axes[axis] = AxisLimits(**{k: float(v) for k, v in limits.items()})
@@ -123,6 +129,12 @@ def read_profile(path) -> MachineProfile:
                           spindle=spindle, schedule=schedule)
 
 
+def is_positive(value) -> bool:
+    """A finite number > 0 (a TOML true is no number here)."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0)
+
+
 def _positive_fields(path: Path, data: dict, table: str, names: tuple) -> dict:
     """A profile's table of positive numbers, each checked by name."""
     values = data.get(table, {})
@@ -131,7 +143,7 @@ def _positive_fields(path: Path, data: dict, table: str, names: tuple) -> dict:
     for key, value in values.items():
         if key not in names:
             raise CloudFormatError(f"{path}: {table}.{key}: unknown field ({', '.join(names)})")
-        if not isinstance(value, (int, float)) or not value > 0:
+        if not is_positive(value):
             raise CloudFormatError(f"{path}: {table}.{key} must be a number > 0, got {value!r}")
     return {key: float(value) for key, value in values.items()}
 
