@@ -9,10 +9,13 @@ spacing (and origin) are given as options; NaN marks a dropout.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import struct
 import warnings
 import xml.etree.ElementTree as ET
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Optional
 
@@ -58,6 +61,23 @@ def _text(node, tag, path, where, cast=str):
                                f"valid {cast.__name__}") from None
 
 
+# what a damaged zip or member raises inside zipfile, zlib and numpy, beyond our own checks
+DAMAGE = (zipfile.BadZipFile, zlib.error, EOFError, struct.error, NotImplementedError,
+          RuntimeError, KeyError, UnicodeDecodeError, OverflowError, ValueError, TypeError)
+
+
+@contextlib.contextmanager
+def damaged(path: Path):
+    """Any damage to the archive as one error that names the file."""
+    try:
+        yield
+    except CloudFormatError:
+        raise
+    except DAMAGE as exc:
+        raise CloudFormatError(f"{path}: a damaged X3P file ({type(exc).__name__}: {exc})"
+                               ) from None
+
+
 class X3PSource(GridSource):
     name = "x3p"
     description = "ISO 5436-2 X3P areal surface data (zip: main.xml + binary points)"
@@ -71,7 +91,7 @@ class X3PSource(GridSource):
         point data verify against the MD5 main.xml states for them: a warning naming both
         sums, or with ``strict`` an error. Point data that do not verify are refused."""
         path = Path(path)
-        with self._archive(path) as archive:
+        with damaged(path), self._archive(path) as archive:
             h = self._header(archive, path, strict)
             raw = archive.read(h["link"])
             md5 = h["md5"]
@@ -98,7 +118,7 @@ class X3PSource(GridSource):
     def open_rows(self, path: Path, rows: int = 256, *, strict: bool = False):
         """Stream the height map in blocks of rows (float data; integer data reads whole)."""
         path = Path(path)
-        with self._archive(path) as archive:
+        with damaged(path), self._archive(path) as archive:
             h = self._header(archive, path, strict)
         if h["code"] in "IL":
             return None
@@ -107,7 +127,7 @@ class X3PSource(GridSource):
         def blocks():
             digest = hashlib.md5()
             dtype, nx = h["dtype"], h["nx"]
-            with self._archive(path) as archive, archive.open(h["link"]) as data:
+            with damaged(path), self._archive(path) as archive, archive.open(h["link"]) as data:
                 for start in range(0, h["ny"], rows):
                     count = min(rows, h["ny"] - start)
                     raw = data.read(count * nx * dtype.itemsize)
