@@ -94,3 +94,92 @@ def test_the_cli_choices_are_the_librarys():
                              (FilterKind, FILTERS), (ZReference, Z_REFERENCES),
                              (Axes, AXES_CHOICES)):
         assert tuple(c.value for c in choices) == library, choices
+
+
+# --- the import graph ------------------------------------------------------------------------
+
+# each room imports only from rooms of a lower rank (or its own); the base modules from the
+# base alone. The pipeline runs files to files, so io sits below it; the controller models
+# are what the method's axis zone and every writer use.
+RANKS = {"kernels": 1, "controller": 2, "method": 3, "io": 4, "pipeline": 5, "correction": 6,
+         "testing": 6, "paper": 7}
+BASE = {"tpkern.errors", "tpkern.types", "tpkern.runtime", "tpkern.progress",
+        "tpkern.hookspecs"}
+
+
+def tpkern_imports():
+    """Every tpkern module and the tpkern modules it imports, at its top or in a function."""
+    def name(path):
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+        return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+    modules = {name(p): p for p in sources("tpkern")}
+    graph = {}
+    for module, path in modules.items():
+        package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                target = (".".join(base + ([node.module] if node.module else []))
+                          if node.level else node.module or "")
+                found |= {f"{target}.{a.name}" if f"{target}.{a.name}" in modules else target
+                          for a in node.names}
+            elif isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+        graph[module] = {t for t in found if t in modules and t != module}
+    return graph
+
+
+def cycles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_circle():
+    """No module imports, at its top or in a function, what imports it back: once nine files
+    ran in one circle (the simulation, the checks, the pipeline and the corrective pass)."""
+    assert cycles(tpkern_imports()) == []
+
+
+def test_the_rooms_import_downward_only():
+    graph = tpkern_imports()
+
+    def rank(module):
+        parts = module.split(".")
+        return RANKS.get(parts[1]) if len(parts) > 2 else None
+
+    upward = [f"{a} -> {b}" for a, targets in graph.items() for b in targets
+              if rank(a) is not None and rank(b) is not None and rank(b) > rank(a)]
+    upward += [f"{a} -> {b}" for a in BASE for b in graph.get(a, ()) if b not in BASE]
+    assert upward == []
+
+
+def test_the_circle_test_catches_a_circle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

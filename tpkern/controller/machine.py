@@ -253,7 +253,7 @@ def timed_report(program: AxisProgram, profile: MachineProfile) -> dict:
     every axis over the whole section, leads included, against the profile. Velocity and
     acceleration are the schedule's limits (an excess is one); the jerk is reported against
     the profile's figure (the schedule bounds it by smoothing, it does not enforce it)."""
-    from .timed import difference_peaks
+    from .readback import difference_peaks
 
     peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
     if program.stepped:  # G01: the accelerations the blocks ask, over stretches of 0.5 ms

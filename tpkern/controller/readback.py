@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .trajectory import one_segment_time
+
 SERVO_PERIOD_S = 0.5e-3  # a servo loop samples the motion this often (2 kHz)
 
 
@@ -44,3 +46,16 @@ def numeric_peaks(times, values, spline=None, velocity=None, servo_period=SERVO_
     v = np.diff(q) / np.diff(t)
     a = np.diff(v) / np.diff(0.5 * (t[1:] + t[:-1]))
     return float(np.abs(v).max()), float(np.abs(a).max())
+
+
+def difference_peaks(program) -> dict:
+    """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them
+    (tpkern.testing.programs.numeric_peaks: a B-spline's knot values, or the positions as a
+    2 kHz servo loop samples them, differenced)."""
+    t = program.knot_times()
+    spline = program.segment_s if one_segment_time(program.trajectory) else None
+    out = {}
+    for axis in ("X", "Z", "C"):
+        v, a = numeric_peaks(t, program.positions(axis), spline, program.velocities(axis))
+        out[axis] = {"velocity": v, "acceleration": a}
+    return out

@@ -232,6 +232,7 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
     as written with ``decimals`` (the rounding's noise counts too, most in the accelerations
     of short segments)."""
     from .machine import peak_dynamics
+    from .readback import difference_peaks
 
     check_trajectory(trajectory)
     limits = limits_from_profile(profile)
@@ -261,21 +262,6 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
     program.timing["tightened"] = {name: dict(getattr(limits, name)) for name in
                                    ("velocity", "acceleration")}
     return program
-
-
-def difference_peaks(program: AxisProgram) -> dict:
-    """Each axis's peak |velocity| and |acceleration| as a reader of the program finds them
-    (tpkern.testing.programs.numeric_peaks: a B-spline's knot values, or the positions as a
-    2 kHz servo loop samples them, differenced)."""
-    from .readback import numeric_peaks
-
-    t = program.knot_times()
-    spline = program.segment_s if one_segment_time(program.trajectory) else None
-    out = {}
-    for axis in ("X", "Z", "C"):
-        v, a = numeric_peaks(t, program.positions(axis), spline, program.velocities(axis))
-        out[axis] = {"velocity": v, "acceleration": a}
-    return out
 
 
 def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> AxisProgram:

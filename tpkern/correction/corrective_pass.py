@@ -26,9 +26,14 @@ from ..io.atomic import atomic_path
 from ..io.placement import Placement
 from ..method import Method
 from ..types import Spiral, Tool
-from .form_error import compensate, correction_on_part, filter_error, form_error, pv_rms
-
-AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
+from .form_error import (
+    AXIS_EXCLUSION_MM,
+    compensate,
+    correction_on_part,
+    filter_error,
+    form_error,
+    pv_rms,
+)
 
 
 @dataclass(frozen=True)

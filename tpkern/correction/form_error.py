@@ -19,6 +19,8 @@ from .filters import gaussian_filter, robust_gaussian_filter
 REMOVABLE = ("piston", "tilt")
 FILTERS = ("robust", "gaussian", "none")
 
+AXIS_EXCLUSION_MM = 0.5  # PV figures leave out the axis, where turning leaves its centre mark
+
 
 @dataclass
 class FormError:

@@ -3,34 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import runtime
-from ..errors import ToolpathParameterError
-from ..kernels import cutting
+from ..method.cutting import simulate_cut
 from ..types import ToolPath
 
-
-def simulate_cut(path: ToolPath, xy: np.ndarray, edge=None) -> np.ndarray:
-    """Height of the surface ``path`` cuts at the positions ``xy`` (M, 2), mm.
-
-    The lower envelope of the round nose over every pass of the path (rake angle 0), feed
-    marks included; +inf where the nose never reaches (beyond the path). ``edge``: the
-    measured tool edge (:class:`tpkern.edge.ToolEdge`) cuts instead of the nominal arc, over
-    its reach.
-    """
-    if path.tool.rake_angle != 0:
-        raise ToolpathParameterError("the cutting simulation models rake angle 0 only")
-    runtime.ensure_initialized()
-    c = np.asarray(path.c, float)
-    order = slice(None) if c[-1] >= c[0] else slice(None, None, -1)  # C must grow
-    if np.any(np.diff(c[order]) <= 0):
-        raise ToolpathParameterError("the path's C must be strictly monotonic")
-    z = np.empty(len(xy))
-    first, step, profile = (0.0, 0.0, np.zeros(2)) if edge is None else edge.profile()
-    cutting.cut_heights(np.ascontiguousarray(xy, dtype=np.float64),
-                        np.ascontiguousarray(c[order]), np.ascontiguousarray(path.X[order]),
-                        np.ascontiguousarray(path.z[order]), float(path.tool.radius), z,
-                        np.ascontiguousarray(profile), first, step)
-    return z
+__all__ = ["simulate_cut", "executed_toolpath", "ideal_toolpath", "executed_deviation",
+           "scallop_height", "simulate_file"]
 
 
 EXECUTED_SUBSAMPLES = 8  # executed positions per program segment fed to the cut
@@ -108,8 +85,7 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
     from ..io.files import open_cloud, read_toolpath
     from ..io.store import recorded_program
     from ..sampling import cartesian_disc
-    from .corrective_pass import AXIS_EXCLUSION_MM
-    from .form_error import measured_at, pv_rms
+    from .form_error import AXIS_EXCLUSION_MM, measured_at, pv_rms
 
     toolpath = Path(toolpath)
     path = read_toolpath(toolpath, tool_radius, rake_angle)

@@ -82,7 +82,7 @@ def corner_notes(path, check: CutCheck, points: np.ndarray) -> list[str]:
     kinks and steps), what it leaves: the simulated cut (rake 0) over those points less their
     height, the highest and where, and the width across the highest corner (its cloud points
     within half a spacing of the radial line there, where the cut stays > 1 nm above)."""
-    from ..correction.simulate import simulate_cut
+    from .cutting import simulate_cut
 
     corners = check.gouge
     head = (f"{len(corners):,} point(s) are concave with a radius of curvature below the nose "

@@ -37,7 +37,6 @@ from typing import Optional
 
 import numpy as np
 
-from .. import runtime
 from ..errors import HaloError, ToolpathParameterError
 from ..io.chunked import Tile, open_chunked
 from ..kernels import offset
@@ -56,7 +55,15 @@ from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
 from .tiled_envelope import envelope_stats, flank_scale, flanks_task, join_labels, labels_task
 from .tiles import plan_tiles, tile_index
-from .work import FOLD_BITS, PASS1_STEPS, WorkStore, fingerprint, work_path_for
+from .work import (
+    FOLD_BITS,
+    PASS1_STEPS,
+    WorkStore,
+    fingerprint,
+    start_worker,
+    work_group,
+    work_path_for,
+)
 
 HALO_NORMALS_SPACINGS = 8.0   # default normals halo, in point spacings (k_n <= 32 reach ~3)
 HALO_CENTERS_SPACINGS = 12.0  # default margin beyond the largest shift, in point spacings
@@ -107,15 +114,8 @@ def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
     return per
 
 
-def _work_group(job: TileJob):
-    import zarr
-
-    return zarr.open_group(job.work, mode="r+")
-
-
-def _init(job: TileJob) -> None:
-    if runtime.current_arch() is None:
-        runtime.init(job.arch)
+_work_group = work_group  # the tasks' names for them (tpkern.pipeline.work holds both)
+_init = start_worker
 
 
 def normals_task(job: TileJob, tile: Tile) -> dict:

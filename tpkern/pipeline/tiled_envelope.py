@@ -97,7 +97,8 @@ def raster_part(scale: FlankScale, window, inset: float = 0.0) -> tuple[int, int
 def flanks_task(job, tile: Tile) -> dict:
     """Pass F for one tile: its own points' fit residuals (stored) and steepest chord."""
     from ..io.chunked import open_chunked
-    from .tiled import _init, _work_group
+    from .work import start_worker as _init
+    from .work import work_group as _work_group
 
     _init(job)
     cloud = open_chunked(job.store)
@@ -128,7 +129,8 @@ def labels_task(job, scale: FlankScale, tile: Tile) -> dict:
     from scipy import ndimage
 
     from ..io.chunked import open_chunked
-    from .tiled import _init, _work_group
+    from .work import start_worker as _init
+    from .work import work_group as _work_group
 
     _init(job)
     cloud = open_chunked(job.store)

@@ -166,3 +166,18 @@ class WorkStore:
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
+
+
+def work_group(job):
+    """The tile job's work store, open for writing (its tasks' results land there)."""
+    import zarr
+
+    return zarr.open_group(job.work, mode="r+")
+
+
+def start_worker(job) -> None:
+    """Taichi on the job's arch in a worker process that has none yet."""
+    from .. import runtime
+
+    if runtime.current_arch() is None:
+        runtime.init(job.arch)
