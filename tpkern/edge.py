@@ -214,14 +214,19 @@ def read_edge(path, radius: Optional[float] = None, included_angle: Optional[flo
         raise CloudFormatError(f"{path}: no such tool-edge file")
     header, rows = _read_rows(path)
     points = ("x" in header[0].lower()) if header else radius is None
-    if points:
-        edge, _ = ToolEdge.from_points(rows, included_angle, smoothing)
-        return edge
-    if radius is None:
-        raise ToolpathParameterError(f"{path}: an angle_deg, delta_nm file needs the nominal "
-                                     "tool radius")
-    return ToolEdge.from_samples(radius, included_angle, np.radians(rows[:, 0]),
-                                 rows[:, 1] * 1e-6, smoothing)
+    try:
+        if points:
+            edge, _ = ToolEdge.from_points(rows, included_angle, smoothing)
+            return edge
+        if radius is None:
+            raise ToolpathParameterError("an angle_deg, delta_nm file needs the nominal tool "
+                                         "radius")
+        return ToolEdge.from_samples(radius, included_angle, np.radians(rows[:, 0]),
+                                     rows[:, 1] * 1e-6, smoothing)
+    except ToolpathParameterError as exc:  # what is wrong with the edge, said of its file
+        text = str(exc)
+        raise ToolpathParameterError(text if text.startswith(str(path)) else
+                                     f"{path}: {text}") from None
 
 
 def _read_rows(path: Path) -> tuple[Optional[list], np.ndarray]:

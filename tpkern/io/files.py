@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io as _io
 import re
+import tokenize
 from pathlib import Path
 from typing import Callable, Iterable, Optional
 
@@ -85,8 +86,12 @@ def npy_header(path: Path) -> tuple[tuple, np.dtype, bool, int]:
             shape, fortran, dtype = (fmt.read_array_header_1_0(f) if version == (1, 0)
                                      else fmt.read_array_header_2_0(f))
             return shape, dtype, fortran, f.tell()
-    except (ValueError, OSError, EOFError) as exc:
-        raise CloudFormatError(f"{path}: not a readable .npy file ({exc})") from None
+    except (ValueError, OSError, EOFError, SyntaxError, TypeError, MemoryError,
+            tokenize.TokenError) as exc:
+        # numpy tokenizes the header and reads it with ast.literal_eval: garbage there is a
+        # TokenError or a SyntaxError
+        raise CloudFormatError(f"{path}: not a readable .npy file ({type(exc).__name__}: "
+                               f"{exc})") from None
 
 
 def iter_npy_rows(path: Path, rows: int):
