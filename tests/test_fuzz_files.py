@@ -13,7 +13,7 @@ from tpkern.errors import TpkernError
 from tpkern.io.files import read_cloud, read_toolpath
 
 FUZZ_EXAMPLES = 150
-SETTINGS = dict(max_examples=FUZZ_EXAMPLES, deadline=None,
+SETTINGS = dict(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 CELLS = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
                   st.integers(-10, 10).map(str), st.sampled_from(["", "x", "nan", "1e999",
@@ -79,3 +79,12 @@ def test_tool_edge_files(tmp_path, header, rows, radius):
     path = tmp_path / "edge.csv"
     path.write_text(header + lines_of(rows, ","))
     reads_or_names(path, read_edge, radius=radius)
+
+
+def test_edge_points_that_span_no_arc_are_refused_by_name(tmp_path):
+    """Found by the fuzzing: three equal points had ended in numpy's LinAlgError."""
+    for rows in (["0,0", "0,0", "0,0"], ["0,0", "1,1", "2,2", "3,3"]):
+        path = tmp_path / "edge.csv"
+        path.write_text("x_mm,z_mm\n" + "\n".join(rows) + "\n")
+        with pytest.raises(TpkernError, match=r"edge.csv: .*do not span an arc"):
+            read_edge(path)

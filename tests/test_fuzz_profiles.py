@@ -37,7 +37,7 @@ tables = st.dictionaries(st.sampled_from(TABLES),
                          max_size=5)
 
 
-@settings(max_examples=FUZZ_EXAMPLES, deadline=None,
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(tables=tables, name=st.one_of(st.none(), values))
 def test_any_profile_reads_or_names_the_file_and_the_field(tmp_path, tables, name):
@@ -57,7 +57,7 @@ def test_any_profile_reads_or_names_the_file_and_the_field(tmp_path, tables, nam
     assert all(0 < v <= 1 for v in profile.schedule.values())
 
 
-@settings(max_examples=FUZZ_EXAMPLES // 3, deadline=None,
+@settings(max_examples=FUZZ_EXAMPLES // 3, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.binary(max_size=200))
 def test_any_bytes_read_or_name_the_file(tmp_path, data):

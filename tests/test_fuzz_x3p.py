@@ -16,7 +16,8 @@ FUZZ_EXAMPLES = 200
 Z = np.arange(20, dtype=float).reshape(4, 5) * 1e-7
 FIELDS = ["SizeX", "SizeY", "DataType", "Increment", "Offset", "AxisType", "FeatureType",
           "PointDataLink", "MD5ChecksumPointData"]
-SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+SETTINGS = dict(deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 def opens_or_names(path):

@@ -60,6 +60,9 @@ def fit_arc(points: np.ndarray) -> ArcFit:
         raise ToolpathParameterError(f"an arc fit needs 3 or more (x, z) points, got "
                                      f"shape {points.shape}")
     kept = np.isfinite(points).all(axis=1)
+    if not spans_an_arc(points[kept]):
+        raise ToolpathParameterError(f"the {int(kept.sum())} finite edge point(s) do not span "
+                                     "an arc: 3 or more distinct points, not on one line")
     centre, radius = _kasa(points[kept])
     for _ in range(MAX_ROUNDS):
         centre, radius = _gauss_newton(points[kept], centre, radius)
@@ -70,7 +73,18 @@ def fit_arc(points: np.ndarray) -> ArcFit:
             break
         kept = now
     residual = np.hypot(*(points[kept] - centre).T) - radius
+    if not (np.all(np.isfinite(centre)) and np.isfinite(radius) and radius > 0):
+        raise ToolpathParameterError("the edge points fit no circle")
     return ArcFit(centre, float(radius), float(np.sqrt(np.mean(residual ** 2))), kept)
+
+
+def spans_an_arc(points: np.ndarray) -> bool:
+    """3 or more distinct points whose spread has two directions (not all on one line)."""
+    if len(points) < 3:
+        return False
+    spread = points - points.mean(axis=0)
+    singular = np.linalg.svd(spread, compute_uv=False)
+    return bool(singular[0] > 0 and singular[-1] > 1e-9 * singular[0])
 
 
 def _kasa(points: np.ndarray) -> tuple[np.ndarray, float]:
