@@ -69,7 +69,11 @@ def _open_group(path: Path, expected: str):
             f"{path}: attribute 'tpkern.format' is "
             f"{meta.get('format') if isinstance(meta, dict) else None!r}, "
             f"expected {expected!r}")
-    if meta.get("version", 0) > FORMAT_VERSION:
+    version = meta.get("version", 0)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise CloudFormatError(f"{path}: attribute 'tpkern.version' is {version!r}, expected "
+                               "a whole number")
+    if version > FORMAT_VERSION:
         raise CloudFormatError(
             f"{path}: store format version {meta['version']} is newer than this tpkern reads "
             f"({FORMAT_VERSION})")
@@ -99,14 +103,32 @@ def read_cloud_store(path: Path) -> Cloud:
                      attrs=dict(meta.get("attrs", {})))
     points = _array(group, path, "points", 2, 3)
     kind = meta.get("kind", "scattered")
-    if kind not in CLOUD_KINDS:
+    if not isinstance(kind, str) or kind not in CLOUD_KINDS:
         raise CloudFormatError(f"{path}: attribute 'tpkern.kind' is {kind!r}, expected one "
                                f"of {CLOUD_KINDS}")
-    grid = None
-    if meta.get("grid"):
-        g = meta["grid"]
-        grid = GridInfo(tuple(g["origin"]), tuple(g["spacing"]), tuple(g["shape"]))
-    return Cloud(points, kind=kind, grid=grid, attrs=dict(meta.get("attrs", {})))
+    attrs = meta.get("attrs", {})
+    if not isinstance(attrs, dict):
+        raise CloudFormatError(f"{path}: attribute 'tpkern.attrs' is {attrs!r}, expected a "
+                               "mapping")
+    grid = _grid(path, meta["grid"]) if meta.get("grid") else None
+    return Cloud(points, kind=kind, grid=grid, attrs=dict(attrs))
+
+
+def _grid(path: Path, g) -> GridInfo:
+    """The stored lattice, each field checked: origin and spacing two numbers, the shape two
+    whole numbers."""
+    try:
+        origin = tuple(float(v) for v in g["origin"])
+        spacing = tuple(float(v) for v in g["spacing"])
+        shape = tuple(int(v) for v in g["shape"])
+        if len(origin) != 2 or len(spacing) != 2 or len(shape) != 2:
+            raise ValueError("two values each")
+        if any(isinstance(v, bool) for v in (*g["origin"], *g["spacing"], *g["shape"])):
+            raise ValueError("numbers, not true/false")
+    except (TypeError, KeyError, ValueError, OverflowError) as exc:
+        raise CloudFormatError(f"{path}: attribute 'tpkern.grid' is {g!r}, expected origin, "
+                               f"spacing and shape of two numbers each ({exc})") from None
+    return GridInfo(origin, spacing, shape)
 
 
 def write_cloud_store(cloud: Cloud, path: Path) -> None:
