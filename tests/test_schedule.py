@@ -216,3 +216,18 @@ def test_the_cutting_speed_window_caps_the_rim_and_is_reported_near_the_axis(tim
     assert rpm == pytest.approx(0.98 * 1000.0 * 2.0 / (2 * np.pi * radius), rel=2e-3)
     below = program.timing["below_cutting_speed_mm"]
     assert 0.0 < below < timed_case.X[0]
+
+
+def test_a_timed_program_is_scheduled_once_for_its_report_and_its_writer(timed_case):
+    """The summary's report and the dialect's writer ask for the same program: the second
+    ask returns the first's, a changed path or option makes a new one."""
+    from tpkern.io.nc import program_for
+
+    writer = get_registry().dialect("power-pmac-pvt")
+    options = NCOptions(decimals=7, machine=PROFILE)
+    first = program_for(timed_case, writer, options)
+    assert program_for(timed_case, writer, options) is first
+    moved = dataclasses.replace(timed_case, Z=timed_case.Z + 1e-6)
+    assert program_for(moved, writer, options) is not first
+    assert program_for(timed_case, writer, dataclasses.replace(options, decimals=6)) \
+        is not first

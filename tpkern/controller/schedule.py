@@ -357,12 +357,14 @@ def window_mean(s: np.ndarray, u: np.ndarray, width: float) -> np.ndarray:
 
 
 def constant_speed(s: np.ndarray, positions: dict, radius: np.ndarray,
-                   limits: ScheduleLimits) -> float:
+                   limits: ScheduleLimits, harmonics: Optional[np.ndarray] = None) -> float:
     """The highest single spindle speed (deg/s) that keeps every limit over the whole path:
-    with s'' = 0 each axis needs |q'| v <= v_max, |q''| v^2 <= a_max, the ceilings above."""
+    with s'' = 0 each axis needs |q'| v <= v_max, |q''| v^2 <= a_max, the ceilings above.
+    ``harmonics`` as for :func:`time_optimal`."""
     axes = {axis: derivatives(s, np.asarray(values, dtype=np.float64))
             for axis, values in positions.items()}
-    harmonics = ring_harmonics(s, positions["Z"]) if "Z" in positions else None
+    if harmonics is None and "Z" in positions:
+        harmonics = ring_harmonics(s, positions["Z"])
     ceiling, _ = velocity_ceiling(s, axes, radius, limits, harmonics)
     u = float(ceiling.min())
     for axis, (_, d2, _) in axes.items():

@@ -141,13 +141,14 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     s = sense * (C - C[0])
     X, Z = np.asarray(X, dtype=np.float64), np.asarray(Z, dtype=np.float64)
     harmonics = ring_harmonics(s, Z)
-    smooth = smoothing_window(limits, s)
+    smooth = smoothing_window(s)
     cut_only = time_optimal(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits,
                             start_speed=None, end_speed=None, harmonics=harmonics,
                             smooth_deg=smooth, jerk_window=jerk_window(limits))
     a_c = limits.acceleration.get("C")
     lengths = [LIFT_SPAN_DEG + (0.0 if not a_c else 1.5 * v * v / (2.0 * a_c))
                for v in (cut_only.speed[0], cut_only.speed[-1])]
+
     def attempt(lengths):
         section = lead_points(s, X, Z, *lengths)
         k0, k1 = section["cut"]
@@ -179,7 +180,7 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     k0, k1 = section["cut"]
     section["C"] = C[0] + sense * section["s"]
     section["sense"] = sense
-    steady = constant_speed(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits)
+    steady = constant_speed(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits, harmonics)
     cut_s = float(schedule.durations[k0:k1].sum())
     timing = {
         "cut_s": cut_s, "section_s": schedule.cycle_s,
@@ -202,7 +203,7 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     return section, schedule, timing
 
 
-def smoothing_window(limits, s: np.ndarray) -> float:
+def smoothing_window(s: np.ndarray) -> float:
     """The least spindle angle (deg) the squared speed is averaged over: SMOOTH_STEPS steps
     (C's jerk limit widens it with the speed: :func:`jerk_window`)."""
     return SMOOTH_STEPS * float(np.median(np.diff(s)))
@@ -235,6 +236,9 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
     from .readback import difference_peaks
 
     check_trajectory(trajectory)
+    key = _inputs_key(X, Z, C, trajectory, profile, precompensation, decimals)
+    if _LAST.get("key") == key:  # the summary's report, then the writer: one schedule
+        return _LAST["program"]
     limits = limits_from_profile(profile)
     for rounds in range(MAX_TIGHTENING):  # noqa: B007  (the count is reported)
         program = _play(X, Z, C, trajectory, profile, limits, precompensation)
@@ -259,9 +263,23 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
             name: {axis: value * scale[name].get(axis, 1.0)
                    for axis, value in getattr(limits, name).items()} for name in scale})
     program.timing["rounds"] = rounds + 1
+    _LAST.update(key=key, program=program)
     program.timing["tightened"] = {name: dict(getattr(limits, name)) for name in
                                    ("velocity", "acceleration")}
     return program
+
+
+_LAST: dict = {}  # the last timed program and what it was made of (treat it as read-only)
+
+
+def _inputs_key(X, Z, C, *options) -> tuple:
+    """What a timed program is made of: a digest of the path's axes and the options."""
+    import hashlib
+
+    digest = hashlib.blake2b(digest_size=16)
+    for values in (X, Z, C):
+        digest.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return digest.hexdigest(), repr(options)
 
 
 def _play(X, Z, C, trajectory: str, profile, limits, precompensation: str) -> AxisProgram:

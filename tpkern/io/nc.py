@@ -45,6 +45,9 @@ def header_facts(path: Union[ToolPath, PathSummary], options: NCOptions) -> list
 
 def timing_facts(program) -> list[str]:
     """Header lines of a timed program: its cycle time, the constant speed's beside it."""
+    from ..controller.timed import LIFT_SPAN_DEG
+    from ..controller.trajectory import LEAD_LIFT_MM
+
     timing = program.timing
     if not timing:
         return []
@@ -56,17 +59,14 @@ def timing_facts(program) -> list[str]:
              f"one constant speed within the same limits: {timing['constant_rpm']:.4g} rpm, "
              f"{timing['constant_s']:.3f} s with its spin-up and stop",
              f"leads: {timing['lead_turns'][0]:g} and {timing['lead_turns'][1]:g} revolutions, "
-             "the spiral continued in the air (Z lifted "
-             f"{LEAD_LIFT_TEXT}), C, X and Z from rest and back to rest within the limits"]
+             f"the spiral continued in the air (Z lifted {LEAD_LIFT_MM:g} mm over "
+             f"{LIFT_SPAN_DEG:g} deg), C, X and Z from rest and back to rest within the limits"]
     from ..controller.trajectory import one_segment_time, timing_words
 
     facts.append(timing_words(program.trajectory))
     if one_segment_time(program.trajectory):
         facts.append(f"spline segment time {timing['segment_ms']:.4f} ms")
     return facts
-
-
-LEAD_LIFT_TEXT = "0.05 mm over one revolution"
 
 
 def two_axis_facts(path: Union[ToolPath, PathSummary], profile, spindle: dict,
