@@ -64,7 +64,7 @@ def normal_angle_errors(n_points=4e6, b=3.0, k=5):
     x, y, h = disc_grid(n_points, 10.0)
     kz = math.pi / 8
     pts = np.column_stack([x, y, b * np.cos(kz * x) * np.cos(kz * y)])
-    exact = tpkern.surfaces.CosineSurface(b).normal(x, y)
+    exact = tpkern.surfaces.analytic.CosineSurface(b).normal(x, y)
     ours = tpkern.estimate_normals(pts, k)
     _, idx = cKDTree(pts[:, :2]).query(pts[:, :2], k=k)
     nb = pts[idx]
@@ -89,10 +89,11 @@ def normal_angle_errors(n_points=4e6, b=3.0, k=5):
 def spiral_probe_normals(dr=0.0087, b=3.0):
     """Seed Table 1's spiral rows: scan of z1 in r <= 10, dr = ds = 8.7 um, 10 deg at most."""
     import tpkern
-    from tpkern.method.scan import resample_to_grid, triangulation_normals
-    from tpkern.sampling import spiral_scan
+    from tpkern.io.resample import resample_to_grid
+    from tpkern.method.scan import triangulation_normals
+    from tpkern.surfaces.sampling import spiral_scan
 
-    surface = tpkern.surfaces.CosineSurface(b)
+    surface = tpkern.surfaces.analytic.CosineSurface(b)
     pts = surface.sample(spiral_scan(10.0, dr, dr))
 
     def mean_angle(points, normals):

@@ -18,9 +18,15 @@ import time
 import numpy as np
 
 import tpkern
-from tpkern.paper.accuracy import inverse_offset, path_errors, z1_cloud
-from tpkern.sampling import cartesian_disc, halton_disc
-from tpkern.surfaces import CosineSurface, EvenAsphere, OffAxis, XYPolynomial
+from tpkern.paper.accuracy import path_errors, z1_cloud
+from tpkern.surfaces.analytic import (
+    CosineSurface,
+    EvenAsphere,
+    OffAxis,
+    XYPolynomial,
+    inverse_offset,
+)
+from tpkern.surfaces.sampling import cartesian_disc, halton_disc
 from tpkern.testing.reference import exact_envelope_height
 
 HELD_OUT = {

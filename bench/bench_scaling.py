@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tpkern.io.chunked import write_height_map
-from tpkern.surfaces import CosineSurface
+from tpkern.surfaces.analytic import CosineSurface
 from tpkern.types import GridInfo
 
 TOOL = ["--tool-radius", "1.0", "--feed", "0.01", "--dialect", "power-pmac", "-q"]

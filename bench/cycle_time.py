@@ -30,9 +30,9 @@ from tpkern.controller.timed import timed_section
 from tpkern.method import resolve_method
 from tpkern.paper.accuracy import z1_cloud
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
-from tpkern.registry import get_registry
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import EvenAsphere
+from tpkern.plugin.registry import get_registry
+from tpkern.surfaces.analytic import EvenAsphere
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern.testing.programs import numeric_peaks, section_of_gcode, section_of_pmac
 from tpkern.testing.toppra_bound import toppra_cycle
 

@@ -28,11 +28,11 @@ import numpy as np
 import tpkern
 from tpkern.controller import trajectory as tr
 from tpkern.controller.tolerance import fit_to_tolerance
-from tpkern.dialects import NCOptions
-from tpkern.nc import program_for, write_program
+from tpkern.io.nc import program_for, write_program
 from tpkern.paper.accuracy import z1_cloud
-from tpkern.registry import get_registry
-from tpkern.surfaces import CosineSurface
+from tpkern.plugin.dialects import NCOptions
+from tpkern.plugin.registry import get_registry
+from tpkern.surfaces.analytic import CosineSurface
 
 NUMBER = r"(-?\d+(?:\.\d+)?)"
 XZC = re.compile(rf"X{NUMBER} Z{NUMBER} C{NUMBER}")

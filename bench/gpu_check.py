@@ -30,8 +30,8 @@ STEPS = ("knn", "plane_normals", "quadratic_normals", "tool_centers", "spiral",
 
 def clouds(n: float):
     from tpkern.paper.accuracy import z1_cloud
-    from tpkern.sampling import cartesian_disc
-    from tpkern.surfaces import LensletArray
+    from tpkern.surfaces.analytic import LensletArray
+    from tpkern.surfaces.sampling import cartesian_disc
 
     xy, _ = cartesian_disc(6.0, n_points=n)
     return z1_cloud(1.0, n), LensletArray(1.0, 2.0, "square", True).sample(xy)

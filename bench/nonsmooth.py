@@ -26,7 +26,7 @@ import numpy as np
 
 
 def cases():
-    from tpkern.surfaces import (
+    from tpkern.surfaces.analytic import (
         CosineSurface,
         DefectSurface,
         KinkedSurface,
@@ -76,8 +76,8 @@ def main():
 
     import tpkern
     from tpkern.runtime import keep_freed_memory
-    from tpkern.sampling import cartesian_disc
-    from tpkern.surfaces import Sphere
+    from tpkern.surfaces.analytic import Sphere
+    from tpkern.surfaces.sampling import cartesian_disc
     from tpkern.testing.reference import exact_envelope_height
 
     kept = False if args.plain_process else keep_freed_memory()

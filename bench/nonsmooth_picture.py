@@ -18,7 +18,7 @@ import numpy as np
 def section(surface, tool_radius: float = 0.5, spacing: float = 0.0213):
     import tpkern
     from tpkern.method.envelope import FlankFits, envelope_heights
-    from tpkern.sampling import cartesian_disc
+    from tpkern.surfaces.sampling import cartesian_disc
 
     xy, _ = cartesian_disc(3.6, spacing=spacing)
     fits = FlankFits.of(surface.sample(xy))
@@ -41,7 +41,7 @@ def main(out: str = "docs/nonsmooth_lenslets.png") -> None:
     import matplotlib.pyplot as plt
 
     import tpkern
-    from tpkern.surfaces import LensletArray
+    from tpkern.surfaces.analytic import LensletArray
 
     tpkern.init("cpu")
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True,

@@ -39,8 +39,8 @@ def cases():
 
 def nonsmooth_cases():
     import tpkern
-    from tpkern.sampling import cartesian_disc
-    from tpkern.surfaces import CosineSurface, DefectSurface, LensletArray, StepSurface
+    from tpkern.surfaces.analytic import CosineSurface, DefectSurface, LensletArray, StepSurface
+    from tpkern.surfaces.sampling import cartesian_disc
 
     xy, _ = cartesian_disc(6.0, n_points=2e5)
     spiral = tpkern.Spiral(r_out=5.0, feed=0.02)

@@ -81,7 +81,7 @@ def compare(args, interp: str) -> None:
 def lenslet_store(path: Path, hexagonal: bool, n: int = 1129, chunk: int = 256) -> int:
     """Lenslets of pitch 1 mm on an n x n map over [-6, 6]^2, NaN outside r = 6 mm."""
     from tpkern.io.chunked import write_height_map
-    from tpkern.surfaces import LensletArray
+    from tpkern.surfaces.analytic import LensletArray
     from tpkern.types import GridInfo
 
     surface = LensletArray(1.0, 2.0, "hexagonal" if hexagonal else "square", hexagonal)

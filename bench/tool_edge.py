@@ -25,12 +25,17 @@ import numpy as np
 
 import tpkern
 from tpkern.correction.simulate import ideal_toolpath, simulate_cut
-from tpkern.edge import ToolEdge
-from tpkern.fts import fts_table, servo_report
+from tpkern.fts.table import fts_table, servo_report
 from tpkern.method.tool_edge import first_order_error
-from tpkern.paper.accuracy import inverse_offset, inverse_offset_height, z1_cloud
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import CosineSurface, EvenAsphere
+from tpkern.paper.accuracy import z1_cloud
+from tpkern.surfaces.analytic import (
+    CosineSurface,
+    EvenAsphere,
+    inverse_offset,
+    inverse_offset_height,
+)
+from tpkern.surfaces.sampling import cartesian_disc
+from tpkern.tool.edge import ToolEdge
 
 R_T, HALF, NM = 0.5, np.radians(50.0), 1e-6
 SPIRAL = tpkern.Spiral(r_out=2.0, feed=0.01, angle_step=1.0)

@@ -56,7 +56,7 @@ app.command("fts-table")(fts_table)
 
 
 def _plugin_commands() -> None:
-    from tpkern.registry import get_registry
+    from tpkern.plugin.registry import get_registry
 
     get_registry().pm.hook.register_commands(app=app)
 

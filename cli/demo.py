@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from tpkern.examples import run_demo
+from tpkern.paper.demo import run_demo
 
 from ._common import handle_errors, progress_bar, start_backend
 from .options import ArchOpt

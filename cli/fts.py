@@ -6,8 +6,8 @@ from typing import Annotated, Optional
 
 import typer
 
+from tpkern.fts.run import FtsJob, make_fts_table, servo_line
 from tpkern.method import Interpolation, resolve_method
-from tpkern.pipeline.fts_run import FtsJob, make_fts_table, servo_line
 from tpkern.types import Spiral
 
 from ._common import handle_errors, start_backend

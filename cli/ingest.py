@@ -11,7 +11,7 @@ from rich.table import Table
 
 from tpkern.io.ingest import ingest_file
 from tpkern.io.placement import Placement
-from tpkern.registry import get_registry
+from tpkern.plugin.registry import get_registry
 
 from ._common import handle_errors, progress_bar
 from .options import ApertureOpt, CenterOpt, FlipZOpt, SourceOpt, UnitsOpt

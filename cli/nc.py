@@ -6,8 +6,8 @@ from typing import Annotated
 
 import typer
 
-from tpkern.nc import export_program
-from tpkern.registry import get_registry
+from tpkern.io.nc import export_program
+from tpkern.plugin.registry import get_registry
 
 from ._common import err_console, handle_errors
 from .options import (

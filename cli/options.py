@@ -156,7 +156,7 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, 
 
 def nc_options(decimals: int, x_sign: int, c_sign: int, z_reference: ZReference,
                z_offset: float, spindle_rpm: float, source, precompensate: Precompensation):
-    from tpkern.dialects import NCOptions
+    from tpkern.plugin.dialects import NCOptions
 
     return NCOptions(decimals=decimals, x_sign=x_sign, c_sign=c_sign,
                      z_reference=ZReference(z_reference).value, z_offset=z_offset,
@@ -168,7 +168,7 @@ def tool_and_edge(radius: float, rake_angle: float, edge_file: Optional[Path],
                   included_angle: Optional[float]):
     """The tool and its measured edge (None without a file); an edge of points sets the
     radius."""
-    from tpkern.edge import read_edge
+    from tpkern.tool.edge import read_edge
     from tpkern.types import Tool
 
     if edge_file is None:

@@ -6,8 +6,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from tpkern.examples import make_surface, sample_cloud
 from tpkern.io import write_cloud
+from tpkern.surfaces.examples import make_surface, sample_cloud
 
 from ._common import err_console, handle_errors
 

@@ -6,7 +6,7 @@ import pytest
 
 import tpkern
 from tpkern.paper.accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
-from tpkern.sampling import seed_spacing
+from tpkern.surfaces.sampling import seed_spacing
 from tpkern.testing import reference
 from tpkern.testing.reference import cubic_weights_numpy
 
@@ -19,7 +19,7 @@ def test_z1_linear_error_is_the_interpolation_bound(arch, b):
     # are 209.34 nm (b = 3) and 69.80 nm (b = 1); ours must sit on the bound within 0.5 %
     n = 2.5e5
     path = tpkern.generate_toolpath(z1_cloud(b, n), spiral=SPIRAL, interp="linear")
-    exact = tpkern.surfaces.CosineSurface(b).height(path.x, path.y)
+    exact = tpkern.surfaces.analytic.CosineSurface(b).height(path.x, path.y)
     e = path_errors(path.z, exact)
     bound = b * (math.pi / 8) ** 2 * seed_spacing(n, 12.0) ** 2 / 4 * 1e6
     assert abs(e["e_max"] - bound) / bound < 0.005
@@ -39,14 +39,14 @@ def test_z0_tilted_plane_linear(arch):
 
 
 @pytest.mark.parametrize("surface, name", [
-    (tpkern.surfaces.Sphere(40.0), "concave sphere"),
-    (tpkern.surfaces.Sphere(-25.0), "convex sphere"),
-    (tpkern.surfaces.EvenAsphere(-30.0, -0.8, (2e-5, -1e-8)), "asphere"),
+    (tpkern.surfaces.analytic.Sphere(40.0), "concave sphere"),
+    (tpkern.surfaces.analytic.Sphere(-25.0), "convex sphere"),
+    (tpkern.surfaces.analytic.EvenAsphere(-30.0, -0.8, (2e-5, -1e-8)), "asphere"),
 ])
 def test_rotationally_symmetric_surfaces_beat_or_match_faithful_scipy(arch, surface, name):
     # rotational symmetry: the normal lies in the radial plane, the tool center is the exact
     # normal offset v = w + r_T n, whose height at the spiral XY we solve by bisection
-    xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(6.0, n_points=6e4)
     pts = surface.sample(xy)
     spiral = tpkern.Spiral(r_out=5.0, feed=0.05, angle_step=2.0)
     path = tpkern.generate_toolpath(pts, tool=tpkern.Tool(radius=0.5), spiral=spiral)
@@ -73,8 +73,8 @@ def exact_offset_height(surface, rho, radius):
 
 
 def test_contact_points_lie_on_the_surface(arch):
-    surface = tpkern.surfaces.Sphere(30.0)
-    xy, _ = tpkern.sampling.cartesian_disc(4.0, spacing=0.02)
+    surface = tpkern.surfaces.analytic.Sphere(30.0)
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(4.0, spacing=0.02)
     path = tpkern.generate_toolpath(surface.sample(xy), tool=tpkern.Tool(radius=0.5),
                                     spiral=tpkern.Spiral(r_out=3.0, feed=0.1))
     # a linear interpolant of a sphere sags below it by about (circumradius)^2 / (2 R) =
@@ -94,18 +94,18 @@ def test_cubic_mode_beats_linear_to_the_edge(arch):
     spiral = tpkern.Spiral(feed=0.01)
     plane = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic", normals="plane-fit")
     assert plane.spiral.r_out > 11.9
-    exact = tpkern.surfaces.CosineSurface(3.0).height(plane.x, plane.y)
+    exact = tpkern.surfaces.analytic.CosineSurface(3.0).height(plane.x, plane.y)
     assert path_errors(plane.z, exact)["e_max"] < 32.0
     quadratic = tpkern.generate_toolpath(cloud, spiral=spiral, interp="cubic")  # the default
     assert quadratic.stats.normals == "quadratic-fit"
-    exact = tpkern.surfaces.CosineSurface(3.0).height(quadratic.x, quadratic.y)
+    exact = tpkern.surfaces.analytic.CosineSurface(3.0).height(quadratic.x, quadratic.y)
     assert path_errors(quadratic.z, exact)["e_max"] < 0.2
 
 
 def test_high_order_mode_is_sub_nanometre_where_linear_is_209_nm(arch):
     path = tpkern.generate_toolpath(z1_cloud(3.0, 2.5e5), spiral=tpkern.Spiral(feed=0.01),
                                     interp="high-order")
-    exact = tpkern.surfaces.CosineSurface(3.0).height(path.x, path.y)
+    exact = tpkern.surfaces.analytic.CosineSurface(3.0).height(path.x, path.y)
     e = path_errors(path.z, exact)
     assert e["e_max"] < 0.2 and e["e_mean"] < 0.05
     assert path.stats.normals == "quadratic-fit" and path.stats.neighbours == 9
@@ -119,9 +119,10 @@ def test_high_order_mode_meets_the_exact_envelope_with_a_rake_angle(arch, rake):
     # an asphere and an off-axis paraboloid (sloped at the axis: the tool-center cloud folds
     # there and the contact is solved instead), against the envelope solved on the analytic
     # surface; 6E4 points in a 6 mm disc
-    surfaces = [tpkern.surfaces.EvenAsphere(-40.0, -0.7, (2e-6,)),
-                tpkern.surfaces.OffAxis(tpkern.surfaces.EvenAsphere(-200.0, -1.0), 30.0)]
-    xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
+    analytic = tpkern.surfaces.analytic
+    surfaces = [analytic.EvenAsphere(-40.0, -0.7, (2e-6,)),
+                analytic.OffAxis(analytic.EvenAsphere(-200.0, -1.0), 30.0)]
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(6.0, n_points=6e4)
     tool = tpkern.Tool(radius=0.5, rake_angle=rake)
     for surface in surfaces:
         path = tpkern.generate_toolpath(surface.sample(xy), tool=tool, interp="high-order",
@@ -137,8 +138,8 @@ def test_cubic_fit_kernel_matches_numpy_qr_and_reproduces_cubics(arch):
     from tpkern.method.cubic import cubic_weights
     from tpkern.method.neighbours import nearest_neighbours
 
-    xy = tpkern.sampling.halton_disc(3.0, 5000)
-    cubic = tpkern.surfaces.XYPolynomial({(0, 0): 2.0, (1, 0): 0.3, (1, 1): -2e-2,
+    xy = tpkern.surfaces.sampling.halton_disc(3.0, 5000)
+    cubic = tpkern.surfaces.analytic.XYPolynomial({(0, 0): 2.0, (1, 0): 0.3, (1, 1): -2e-2,
                                           (3, 0): 1e-3, (1, 2): -2e-3, (0, 3): 5e-4})
     centers = cubic.sample(xy)
     angle = np.linspace(0, 2 * np.pi, 50)
@@ -158,8 +159,8 @@ def test_the_seeds_rake_plane_is_off_by_tens_of_nanometres_at_5_degrees(arch):
     from tpkern.method.cubic import cubic_weights
     from tpkern.method.normals import quadratic_fit_normals
 
-    surface = tpkern.surfaces.EvenAsphere(-40.0, -0.7, (2e-6,))
-    xy, _ = tpkern.sampling.cartesian_disc(6.0, n_points=6e4)
+    surface = tpkern.surfaces.analytic.EvenAsphere(-40.0, -0.7, (2e-6,))
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(6.0, n_points=6e4)
     points = surface.sample(xy)
     normals = quadratic_fit_normals(points)
     tool = tpkern.Tool(radius=0.5, rake_angle=5.0)
@@ -176,9 +177,9 @@ def test_contact_solve_is_exact_on_a_quartic(arch):
     # a degree-4 fit reproduces a quartic, so the contact solve meets the envelope to 1e-6 nm
     from tpkern.testing.reference import contact_heights_numpy as contact_heights
 
-    surface = tpkern.surfaces.XYPolynomial({(2, 0): 4e-3, (0, 2): -2e-3, (3, 1): 1e-5,
+    surface = tpkern.surfaces.analytic.XYPolynomial({(2, 0): 4e-3, (0, 2): -2e-3, (3, 1): 1e-5,
                                             (4, 0): -3e-6})
-    xy, _ = tpkern.sampling.cartesian_disc(2.0, spacing=0.02)
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(2.0, spacing=0.02)
     query = np.random.default_rng(3).uniform(-1.0, 1.0, (400, 2))
     for rake in (0.0, 7.0):
         z, contact = contact_heights(surface.sample(xy), query, tpkern.Tool(0.3, rake))
@@ -191,8 +192,8 @@ def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch)
     from tpkern.method import smoothing
     from tpkern.method.neighbours import build_cell_index
 
-    xy = tpkern.sampling.halton_disc(2.0, 20_000)
-    surface = tpkern.surfaces.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
+    xy = tpkern.surfaces.sampling.halton_disc(2.0, 20_000)
+    surface = tpkern.surfaces.analytic.XYPolynomial({(2, 0): 3e-2, (1, 1): -1e-2, (0, 2): 2e-2,
                                             (1, 0): 0.1, (3, 1): 2e-3, (0, 4): -1e-3})
     points = surface.sample(xy)
     smoothed = smoothing.smooth_heights(points, 0.15)
@@ -229,7 +230,7 @@ def test_smoothing_is_exact_on_quartics_and_matches_weighted_least_squares(arch)
         assert abs(twin - smoothed[row, 2]) < 1e-12
     # the noise falls to a third, and a curved surface keeps its shape
     assert np.std(smoothed[:, 2] - points[:, 2]) < 0.33 * np.std(noisy[:, 2] - points[:, 2])
-    cosine = tpkern.surfaces.CosineSurface(1.0)
+    cosine = tpkern.surfaces.analytic.CosineSurface(1.0)
     curved = cosine.sample(xy)
     bias = np.abs(smoothing.smooth_heights(curved, 0.15)[:, 2] - curved[:, 2])
     inside = np.hypot(xy[:, 0], xy[:, 1]) < 1.5
@@ -257,7 +258,7 @@ def test_height_noise_opens_no_axis_zone_and_a_real_slope_does(rng):
     (its fit's slope is noise) takes no zone, and its path near the axis stays within the
     noise (rms <= 1.5 nm, sigma = 2 nm); a slope of 0.001 under the same noise is kept."""
     from tpkern.method.axis_zone import axis_slope2
-    from tpkern.surfaces import CosineSurface, TiltedPlane
+    from tpkern.surfaces.analytic import CosineSurface, TiltedPlane
 
     clean = z1_cloud(1.0, 2e5, tool_radius=1.0)
     noisy = clean.copy()
@@ -350,8 +351,8 @@ def test_smoothing_radius_too_small_or_too_thin_is_a_clear_error():
     from tpkern.errors import CloudGeometryError
     from tpkern.method.smoothing import smooth_heights
 
-    xy, _ = tpkern.sampling.cartesian_disc(2.0, spacing=0.02)
-    points = tpkern.surfaces.CosineSurface(1.0).sample(xy)
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(2.0, spacing=0.02)
+    points = tpkern.surfaces.analytic.CosineSurface(1.0).sample(xy)
     with pytest.raises(CloudGeometryError, match="radius 0.02 mm is too small"):
         smooth_heights(points, 0.02)
     line = np.column_stack([np.linspace(4.0, 4.4, 400), np.zeros(400), np.zeros(400)])

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from tpkern.errors import CloudFormatError
-from tpkern.surfaces import EvenAsphere
+from tpkern.surfaces.analytic import EvenAsphere
 from tpkern.testing.conformance import GridSourceTests
 from tpkern_plugins.sources.cad_export import (
     PLYSource,
@@ -66,7 +66,7 @@ class TestSurfaceDefinition(GridSourceTests):
         path.write_text('units = "mm"\n[surface]\ntype = "asphere"\nradius = -40.0\n'
                         'conic = -0.5\na4 = 2e-6\n[sampling]\ngrid = "cartesian"\n'
                         'aperture = 2.0\nspacing = 0.1\n')
-        from tpkern.sampling import cartesian_disc
+        from tpkern.surfaces.sampling import cartesian_disc
 
         xy, _ = cartesian_disc(2.0, spacing=0.1)
         return path, EvenAsphere(-40.0, -0.5, (2e-6,)).sample(xy)

@@ -5,7 +5,7 @@ from typer.testing import CliRunner
 
 import tpkern
 from tpkern.method.checks import check_cut
-from tpkern.sampling import cartesian_disc
+from tpkern.surfaces.sampling import cartesian_disc
 
 
 def cloud_of(surface, radius=3.0, spacing=0.02):
@@ -14,7 +14,7 @@ def cloud_of(surface, radius=3.0, spacing=0.02):
 
 
 def test_concave_sphere_radius_is_measured_and_gouges_a_larger_nose():
-    pts, normals = cloud_of(tpkern.surfaces.Sphere(5.0))
+    pts, normals = cloud_of(tpkern.surfaces.analytic.Sphere(5.0))
     ok = check_cut(pts, normals, tool_radius=1.0)
     assert len(ok.gouge) == 0
     assert ok.min_concave_radius == pytest.approx(5.0, rel=0.02)  # every radial section: R
@@ -23,7 +23,7 @@ def test_concave_sphere_radius_is_measured_and_gouges_a_larger_nose():
 
 
 def test_convex_surfaces_never_gouge_and_slopes_are_checked():
-    pts, normals = cloud_of(tpkern.surfaces.Sphere(-5.0))
+    pts, normals = cloud_of(tpkern.surfaces.analytic.Sphere(-5.0))
     result = check_cut(pts, normals, tool_radius=10.0, clearance_deg=20.0)
     assert len(result.gouge) == 0
     steepest = np.degrees(np.arcsin(3.0 / 5.0))  # at the rim of the 3 mm aperture
@@ -36,7 +36,7 @@ def test_convex_surfaces_never_gouge_and_slopes_are_checked():
 def test_strict_toolpath_refuses_a_gouging_surface(tmp_path):
     from tpkern_cli import app
 
-    pts, _ = cloud_of(tpkern.surfaces.Sphere(2.0), radius=1.2)
+    pts, _ = cloud_of(tpkern.surfaces.analytic.Sphere(2.0), radius=1.2)
     np.save(tmp_path / "deep.npy", pts)
     out = tmp_path / "p.csv"
     result = CliRunner().invoke(app, ["toolpath", str(tmp_path / "deep.npy"), "-o", str(out),

@@ -216,7 +216,7 @@ def test_surface_command(tmp_path, grid, extra):
                  "--grid", grid, "--aperture", 3, *extra, "-o", out)
     assert result.exit_code == 0, result.output
     from tpkern.io import read_cloud
-    from tpkern.surfaces import EvenAsphere
+    from tpkern.surfaces.analytic import EvenAsphere
 
     cloud = read_cloud(out)
     assert cloud.kind == {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]

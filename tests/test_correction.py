@@ -8,9 +8,9 @@ from typer.testing import CliRunner
 import tpkern
 from tpkern.correction import form_error
 from tpkern.io import read_cloud, write_cloud
-from tpkern.sampling import cartesian_disc
+from tpkern.surfaces.sampling import cartesian_disc
 
-NOMINAL = tpkern.surfaces.EvenAsphere(radius=-60.0, conic=-0.6, coefficients=(2e-7,))
+NOMINAL = tpkern.surfaces.analytic.EvenAsphere(radius=-60.0, conic=-0.6, coefficients=(2e-7,))
 
 
 def machine_error(x, y):
@@ -113,7 +113,7 @@ def test_form_error_removes_piston_and_tilt():
 
 def test_form_error_registers_a_lateral_shift():
     # a freeform, so that a shift is no tilt; measured on another lattice
-    surface = tpkern.surfaces.CosineSurface(0.05)
+    surface = tpkern.surfaces.analytic.CosineSurface(0.05)
     nominal = grid_cloud(3.0, 0.02, surface.height)
     shifted = grid_cloud(3.3, 0.015, lambda x, y: surface.height(x - 0.01, y + 0.02))
     plain = form_error(shifted, nominal, remove=("tilt",))
@@ -154,7 +154,7 @@ def test_correction_on_a_real_aperture_with_a_partial_spiral_scan(tmp_path):
     measured by a spiral probe scan over 95 % of the aperture's area: this ended in "82801
     nominal point(s) have no filtered error" (the NaN nodes counted as unmeasured)."""
     from tpkern.io.chunked import write_height_map
-    from tpkern.sampling import spiral_scan
+    from tpkern.surfaces.sampling import spiral_scan
     from tpkern.types import GridInfo
     from tpkern_cli import app
 
@@ -238,7 +238,7 @@ def test_a_pass_that_fails_while_writing_leaves_no_folder(loop, monkeypatch):
 def test_a_scattered_nominal_is_filtered_on_an_internal_lattice():
     """Filtering needed a gridded nominal: a CAD export's scattered points were refused."""
     from tpkern.correction import correction_on_part, filter_error
-    from tpkern.sampling import halton_disc
+    from tpkern.surfaces.sampling import halton_disc
 
     xy = halton_disc(5.0, 20_000)
     nominal = tpkern.Cloud(np.column_stack([xy, NOMINAL.height(*xy.T)]), kind="scattered")

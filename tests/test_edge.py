@@ -3,8 +3,8 @@ a smooth function, and its files."""
 import numpy as np
 import pytest
 
-from tpkern.edge import ToolEdge, fit_arc, read_edge
 from tpkern.errors import CloudFormatError, ToolpathParameterError
+from tpkern.tool.edge import ToolEdge, fit_arc, read_edge
 
 R = 0.5                  # mm
 HALF = np.radians(50.0)  # half the included angle of 100 deg

@@ -11,10 +11,10 @@ from typer.testing import CliRunner
 
 import tpkern
 from tpkern.controller.machine import MachineProfile
-from tpkern.fts import FtsTable, dz_at, fts_table, reconstructed, servo_report
-from tpkern.paper.accuracy import inverse_offset, z1_cloud
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import XYPolynomial
+from tpkern.fts.table import FtsTable, dz_at, fts_table, reconstructed, servo_report
+from tpkern.paper.accuracy import z1_cloud
+from tpkern.surfaces.analytic import XYPolynomial, inverse_offset
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern_cli import app
 
 NM = 1e-6

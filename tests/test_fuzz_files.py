@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tpkern.edge import read_edge
 from tpkern.errors import TpkernError
 from tpkern.io.files import read_cloud, read_toolpath
+from tpkern.tool.edge import read_edge
 
 FUZZ_EXAMPLES = 150
 SETTINGS = dict(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,

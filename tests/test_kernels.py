@@ -168,7 +168,7 @@ def test_smallest_eigenpair_matches_numpy_eigh(arch, rng):
 @pytest.mark.parametrize("k", [3, 5, 9, 13])
 def test_normals_match_numpy_plane_fit(arch, rng, k):
     xy = rng.uniform(-5, 5, (5000, 2))
-    pts = tpkern.surfaces.CosineSurface(3.0).sample(xy)
+    pts = tpkern.surfaces.analytic.CosineSurface(3.0).sample(xy)
     normals = tpkern.estimate_normals(pts, k)
     nb = reference.knn_brute_force(pts, k)
     ref = reference.normals_numpy(pts, nb)
@@ -194,7 +194,7 @@ def test_normals_of_a_plane_are_exact(arch):
 def test_tool_center_matches_closed_form(arch, rng, rake):
     xy = rng.uniform(-4, 4, (4000, 2))
     xy[0] = 0.0  # the spindle-axis point: theta = 0
-    surface = tpkern.surfaces.EvenAsphere(radius=-30.0, conic=-0.5, coefficients=(1e-5,))
+    surface = tpkern.surfaces.analytic.EvenAsphere(radius=-30.0, conic=-0.5, coefficients=(1e-5,))
     pts = surface.sample(xy)
     normals = surface.normal(xy[:, 0], xy[:, 1])
     tool = tpkern.Tool(radius=0.8, rake_angle=rake)
@@ -206,7 +206,7 @@ def test_tool_center_matches_closed_form(arch, rng, rake):
 def test_tool_center_of_rotationally_symmetric_surface_is_the_normal_offset(arch, rng):
     # the normal of a sphere centred on the axis lies in the radial plane: no projection
     xy = rng.uniform(-4, 4, (2000, 2))
-    sphere = tpkern.surfaces.Sphere(25.0)
+    sphere = tpkern.surfaces.analytic.Sphere(25.0)
     pts, n = sphere.sample(xy), sphere.normal(xy[:, 0], xy[:, 1])
     v = tpkern.tool_center_cloud(pts, n, tpkern.Tool(radius=1.0))
     assert np.abs(v - (pts + n)).max() < 1e-14
@@ -324,8 +324,8 @@ def test_cut_kernel_matches_its_numpy_twin(arch, rng):
 def test_cut_kernel_with_an_edge_profile_matches_its_numpy_twin(arch, rng):
     """The same with a measured edge's profile (40 nm of cos 3 phi on a 0.2 mm nose) in
     place of the arc: within 1e-12 mm, inf where the edge's reach ends."""
-    from tpkern.edge import ToolEdge
     from tpkern.kernels import cutting
+    from tpkern.tool.edge import ToolEdge
 
     phi = np.radians(np.linspace(-45, 45, 181))
     edge = ToolEdge.from_samples(0.2, None, phi, 40e-6 * np.cos(3 * phi), smoothing=1e-12)

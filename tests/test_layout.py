@@ -85,8 +85,8 @@ def test_the_cli_choices_are_the_librarys():
     the library checks (a value the CLI offers and the library refuses is a bug)."""
     from tpkern.controller.trajectory import PRECOMPENSATIONS
     from tpkern.correction.form_error import FILTERS
-    from tpkern.dialects import Z_REFERENCES
     from tpkern.pipeline.run import AXES_CHOICES
+    from tpkern.plugin.dialects import Z_REFERENCES
     from tpkern.runtime import ARCHS
     from tpkern_cli.options import Arch, Axes, FilterKind, Precompensation, ZReference
 
@@ -100,11 +100,16 @@ def test_the_cli_choices_are_the_librarys():
 
 # each room imports only from rooms of a lower rank (or its own); the base modules from the
 # base alone. The pipeline runs files to files, so io sits below it; the controller models
-# are what the method's axis zone and every writer use.
-RANKS = {"kernels": 1, "controller": 2, "method": 3, "io": 4, "pipeline": 5, "correction": 6,
-         "testing": 6, "paper": 7}
+# are what the method's axis zone and every writer use. The measured tool needs nothing but
+# the base; the analytic surfaces' samplers follow the method's spiral (a probe scan), the
+# plugin contracts check options against the controller models and the method, and every
+# file reader and writer goes through them; the FTS table runs the pipeline.
+RANKS = {"tool": 0, "kernels": 1, "controller": 2, "method": 3, "surfaces": 4, "plugin": 4,
+         "io": 5, "pipeline": 6, "correction": 7, "testing": 7, "fts": 7, "paper": 8}
 BASE = {"tpkern.errors", "tpkern.types", "tpkern.runtime", "tpkern.progress",
-        "tpkern.hookspecs"}
+        "tpkern.plugin.hookspecs"}
+# at the top of tpkern/ only the base, the package's face and the pictures
+TOP_LEVEL = {"__init__.py", "errors.py", "types.py", "runtime.py", "progress.py", "plots.py"}
 
 
 def tpkern_imports():
@@ -179,6 +184,15 @@ def test_the_rooms_import_downward_only():
               if rank(a) is not None and rank(b) is not None and rank(b) > rank(a)]
     upward += [f"{a} -> {b}" for a in BASE for b in graph.get(a, ()) if b not in BASE]
     assert upward == []
+
+
+def test_every_module_has_a_room():
+    """A new module goes into a room (a folder with a rank), not loose at the top."""
+    package = ROOT / "tpkern"
+    loose = sorted(p.name for p in package.glob("*.py"))
+    assert set(loose) == TOP_LEVEL
+    rooms = sorted(p.name for p in package.iterdir() if (p / "__init__.py").exists())
+    assert set(rooms) == set(RANKS)
 
 
 def test_the_circle_test_catches_a_circle():

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tpkern.controller.machine import EXAMPLE_PROFILE, read_profile
-from tpkern.dialects import NCOptions
-from tpkern.registry import get_registry
+from tpkern.plugin.dialects import NCOptions
+from tpkern.plugin.registry import get_registry
 from tpkern.testing import linuxcnc
 from tpkern.testing.conformance import sample_toolpath
 

@@ -9,8 +9,7 @@ import tpkern
 from tpkern.method import resolve_method
 from tpkern.method.folds import find_folds
 from tpkern.paper.accuracy import z1_cloud
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import (
+from tpkern.surfaces.analytic import (
     CosineSurface,
     DefectSurface,
     KinkedSurface,
@@ -20,6 +19,7 @@ from tpkern.surfaces import (
     TiltedPlane,
     lattice_centres,
 )
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern.testing.reference import exact_envelope_height
 
 H = 0.0213  # the seed's spacing at 1E6 points in its 12 mm disc
@@ -271,7 +271,7 @@ def test_the_envelope_at_a_rake_angle(name):
 def test_flank_fits_match_their_numpy_twin():
     """The cubic fits, their residuals and the steepest chords against numpy lstsq of the
     same 21 nearest points; a step's points are no smooth flank, a sphere's all are."""
-    from tpkern.kernels import envelope as kernels
+    from tpkern.kernels.envelope.flank_fits import flank_jets
     from tpkern.method.envelope import JET_NEIGHBOURS, FlankFits
     from tpkern.testing.reference import flank_jets_numpy
 
@@ -282,7 +282,7 @@ def test_flank_fits_match_their_numpy_twin():
         jets, residual, chord = (np.empty((len(points), 10)), np.empty(len(points)),
                                  np.empty(len(points)))
         on_lattice = np.empty(len(points), dtype=np.int8)
-        kernels.flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(),
+        flank_jets(points, JET_NEIGHBOURS, *index.kernel_args(),
                            np.empty((1, 0), dtype=np.int32), jets, residual, chord, on_lattice,
                            0)  # searched, not read from a lattice's index
         # a grid: all but the rim take the stencil's fit, which must be the twin's too
@@ -316,15 +316,17 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng, monkeypatch):
     their own normal equations. Every fit is numpy lstsq's of the same neighbours
     within 1e-9 of its largest term, and the stencil's constant is the inverse of its
     normal matrix."""
-    from tpkern.kernels import envelope as kernels
+    from tpkern.kernels.envelope import stencil
+    from tpkern.kernels.envelope.cubic_terms import POWERS
+    from tpkern.kernels.envelope.flank_fits import flank_jets as jets_kernel
     from tpkern.method.envelope import flank_jets
     from tpkern.method.neighbours import build_cell_index, lattice_index
     from tpkern.testing.reference import flank_jets_numpy
 
-    rows = np.array([[dx ** a * dy ** b for a, b in kernels.POWERS]
-                     for dx, dy in kernels.STENCIL], dtype=float)  # (21, 10)
-    assert len(kernels.STENCIL) == 21 and len(set(kernels.STENCIL)) == 21
-    assert np.abs(np.array(kernels.stencil_gram_inverse()) @ (rows.T @ rows)
+    rows = np.array([[dx ** a * dy ** b for a, b in POWERS]
+                     for dx, dy in stencil.STENCIL], dtype=float)  # (21, 10)
+    assert len(stencil.STENCIL) == 21 and len(set(stencil.STENCIL)) == 21
+    assert np.abs(np.array(stencil.stencil_gram_inverse()) @ (rows.T @ rows)
                   - np.eye(10)).max() < 1e-14
     xy, _ = cartesian_disc(0.3, spacing=0.01)
     nudged = xy.copy()
@@ -352,8 +354,8 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng, monkeypatch):
         # searched over the ordinary index instead of read from the lattice's: the same bits
         index = build_cell_index(points)
         searched = (np.empty_like(jets), np.empty_like(residual), np.empty_like(chord))
-        kernels.flank_jets(points, 21, *index.kernel_args(), np.empty((1, 0), dtype=np.int32),
-                           *searched, np.empty_like(on_lattice), 0)
+        jets_kernel(points, 21, *index.kernel_args(), np.empty((1, 0), dtype=np.int32),
+                    *searched, np.empty_like(on_lattice), 0)
         if name != slack[0]:  # (read, the nudged points' fits are solved in the stencil's order)
             assert all(np.array_equal(a, b) for a, b in zip(searched, (jets, residual, chord)))
         near, _ = tpkern.nearest_neighbours(points, 21)

@@ -11,9 +11,9 @@ import pytest
 from typer.testing import CliRunner
 
 from tpkern.controller.passes import feed_for_roughness, level, rough_count, roughness_nm
-from tpkern.edge import ToolEdge
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import EvenAsphere
+from tpkern.surfaces.analytic import EvenAsphere
+from tpkern.surfaces.sampling import cartesian_disc
+from tpkern.tool.edge import ToolEdge
 from tpkern_cli import app
 
 RUNNER = CliRunner()

@@ -11,9 +11,9 @@ from typer.testing import CliRunner
 
 import tpkern
 import tpkern.controller.trajectory
-from tpkern import hookspecs
 from tpkern.errors import CloudFormatError
-from tpkern.registry import Registry
+from tpkern.plugin import hookspecs
+from tpkern.plugin.registry import Registry
 from tpkern.testing.conformance import AXES, PVT_AXES, GridSourceTests, NCDialectTests
 from tpkern_plugins.dialects.gcode import GCode, GCodeG94
 from tpkern_plugins.dialects.power_pmac import PowerPMAC, PowerPMACPVT, PowerPMACRotary
@@ -264,7 +264,7 @@ def test_entry_point_discovery_from_an_installed_distribution(monkeypatch, tmp_p
     assert registry.dialects["fake-csv"].version == "0.1"
     import io
 
-    from tpkern.dialects import NCOptions
+    from tpkern.plugin.dialects import NCOptions
     from tpkern.testing.conformance import sample_toolpath
 
     out = io.StringIO()
@@ -273,7 +273,7 @@ def test_entry_point_discovery_from_an_installed_distribution(monkeypatch, tmp_p
 
 
 def test_plugin_failing_at_import_only_warns(monkeypatch):
-    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+    monkeypatch.setattr("tpkern.plugin.registry.BUILTIN_PLUGINS",
                         ("tpkern_plugins.does_not_exist", "tpkern_plugins.dialects.gcode"))
     with pytest.warns(RuntimeWarning, match="does_not_exist.*failed to load"):
         registry = Registry(load_entry_points=False)
@@ -287,7 +287,7 @@ def test_duplicate_name_warns_and_first_wins(monkeypatch, tmp_path):
         "class Other(GCode):\n    description = 'impostor'\n"
         "@hookimpl\ndef register_nc_dialects():\n    return [Other]\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+    monkeypatch.setattr("tpkern.plugin.registry.BUILTIN_PLUGINS",
                         ("tpkern_plugins.dialects.gcode", "dup_plugin"))
     with pytest.warns(RuntimeWarning, match="'gcode' is already registered"):
         registry = Registry(load_entry_points=False)
@@ -362,7 +362,7 @@ def test_cli_plugins_export_and_ingest(tmp_path):
 def test_plugin_raising_at_import_only_warns(monkeypatch, tmp_path):
     (tmp_path / "angry_plugin.py").write_text("raise RuntimeError('licence server down')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS",
+    monkeypatch.setattr("tpkern.plugin.registry.BUILTIN_PLUGINS",
                         ("angry_plugin", "tpkern_plugins.dialects.power_pmac"))
     with pytest.warns(RuntimeWarning, match="angry_plugin.*licence server down"):
         registry = Registry(load_entry_points=False)
@@ -377,7 +377,7 @@ def test_register_commands_adds_a_command(monkeypatch, tmp_path):
         "def hello():\n    '''Say hello.'''\n    typer.echo('hello from a plugin')\n"
         "@hookimpl\ndef register_commands(app):\n    app.command()(hello)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr("tpkern.registry.BUILTIN_PLUGINS", ("cmd_plugin",))
+    monkeypatch.setattr("tpkern.plugin.registry.BUILTIN_PLUGINS", ("cmd_plugin",))
     app = typer.Typer()
     app.command()(lambda: None)  # typer needs one command of its own to make a group
     Registry(load_entry_points=False).pm.hook.register_commands(app=app)
@@ -386,8 +386,8 @@ def test_register_commands_adds_a_command(monkeypatch, tmp_path):
 
 
 def test_failing_dialect_leaves_no_program(tmp_path):
-    from tpkern.dialects import NCDialect, NCOptions
-    from tpkern.nc import write_program
+    from tpkern.io.nc import write_program
+    from tpkern.plugin.dialects import NCDialect, NCOptions
     from tpkern.testing.conformance import sample_toolpath
 
     class Broken(NCDialect):
@@ -410,7 +410,7 @@ def test_every_gcode_line_passes_an_independent_rs274_parser(dialect_class):
 
     from pygcode import Line
 
-    from tpkern.dialects import NCOptions
+    from tpkern.plugin.dialects import NCOptions
     from tpkern.testing.conformance import sample_toolpath
 
     path = sample_toolpath()

@@ -4,8 +4,8 @@ import pytest
 
 import tpkern
 from tpkern.method.tool_center import tool_center_cloud
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import OffAxis, Sphere, TiltedPlane, rake_projected_normal
+from tpkern.surfaces.analytic import OffAxis, Sphere, TiltedPlane, rake_projected_normal
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern.testing.reference import exact_envelope_height
 
 SLOPED_20 = OffAxis(Sphere(-30.0), 30.0 * np.sin(np.radians(20.0)), 0.0)  # 20 deg at the axis

@@ -4,8 +4,9 @@ import pytest
 from scipy.spatial import Delaunay
 
 import tpkern
-from tpkern.method.scan import resample_to_grid, triangulation_normals, zipper_triangles
-from tpkern.sampling import spiral_scan
+from tpkern.io.resample import resample_to_grid
+from tpkern.method.scan import triangulation_normals, zipper_triangles
+from tpkern.surfaces.sampling import spiral_scan
 from tpkern.testing.conformance import GridSourceTests
 from tpkern.testing.reference import quadratic_fit_numpy
 from tpkern_plugins.sources.spiral_probe import SpiralProbeSource
@@ -54,7 +55,7 @@ def test_triangulation_normals_of_a_plane_are_exact(scan_xy):
 
 
 def test_triangulation_normals_converge_on_z1():
-    surface = tpkern.surfaces.CosineSurface(1.0)
+    surface = tpkern.surfaces.analytic.CosineSurface(1.0)
     errors = []
     for h in (0.04, 0.02):
         xy = spiral_scan(3.0, h, h)
@@ -75,7 +76,7 @@ def test_resample_matches_lstsq_and_is_exact_for_quadratics(rng):
     assert np.abs(grid.points[:, 2] - exact).max() < 1e-13
     assert grid.kind == "grid" and np.hypot(gx, gy).max() <= 1.0 - 0.05 + 1e-12
     # a non-quadratic surface: the fit of the 16 nearest points, as numpy.linalg.lstsq does it
-    pts = tpkern.surfaces.CosineSurface(2.0).sample(xy)
+    pts = tpkern.surfaces.analytic.CosineSurface(2.0).sample(xy)
     grid = resample_to_grid(pts, 0.05)
     idx, _ = tpkern.nearest_neighbours(pts, 16, query=grid.points[:, :2])
     rows = rng.choice(len(grid), 20, replace=False)
@@ -102,7 +103,7 @@ def test_toolpath_from_a_probe_scan_with_its_own_triangulation(tmp_path):
 
     from tpkern_cli import app
 
-    surface = tpkern.surfaces.Sphere(20.0)
+    surface = tpkern.surfaces.analytic.Sphere(20.0)
     xy = spiral_scan(3.0, 0.01, 0.01)
     pts = surface.sample(xy)
     rho, theta = np.hypot(xy[:, 0], xy[:, 1]), np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))

@@ -13,10 +13,10 @@ from tpkern.controller import schedule as sc
 from tpkern.controller.machine import EXAMPLE_PROFILE, AxisLimits, read_profile
 from tpkern.controller.timed import smoothstep7, smoothstep7_integral, timed_program
 from tpkern.controller.trajectory import executed_errors
-from tpkern.dialects import NCOptions
 from tpkern.method.spiral import spiral_points
-from tpkern.registry import get_registry
-from tpkern.surfaces import CosineSurface
+from tpkern.plugin.dialects import NCOptions
+from tpkern.plugin.registry import get_registry
+from tpkern.surfaces.analytic import CosineSurface
 from tpkern.testing.programs import numeric_peaks, section_of_gcode, section_of_pmac
 from tpkern.types import Spiral, Tool, ToolPath
 

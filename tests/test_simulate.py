@@ -22,8 +22,8 @@ def test_flat_cut_has_the_theoretical_scallop(arch):
 
 
 def test_sphere_cut_matches_within_the_scallop(arch):
-    sphere = tpkern.surfaces.Sphere(30.0)
-    xy, _ = tpkern.sampling.cartesian_disc(4.0, spacing=0.01)
+    sphere = tpkern.surfaces.analytic.Sphere(30.0)
+    xy, _ = tpkern.surfaces.sampling.cartesian_disc(4.0, spacing=0.01)
     feed, radius = 0.02, 0.5
     path = tpkern.generate_toolpath(sphere.sample(xy), tool=tpkern.Tool(radius=radius),
                                     spiral=tpkern.Spiral(r_out=3.0, feed=feed, angle_step=1.0))

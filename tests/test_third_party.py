@@ -12,8 +12,8 @@ import numpy as np
 PLUGIN = '''
 import numpy as np
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, machine_axes
-from tpkern.sources import GridSource
+from tpkern.plugin.dialects import NCDialect, machine_axes
+from tpkern.plugin.sources import GridSource
 from tpkern.types import Cloud
 
 

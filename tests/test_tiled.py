@@ -21,8 +21,8 @@ from tpkern.errors import HaloError
 from tpkern.io import read_cloud, read_toolpath
 from tpkern.io.chunked import open_chunked, write_binned, write_height_map
 from tpkern.pipeline.tiled import TiledRun, generate_toolpath_tiled, normals_task
-from tpkern.sampling import halton_disc
-from tpkern.surfaces import CosineSurface
+from tpkern.surfaces.analytic import CosineSurface
+from tpkern.surfaces.sampling import halton_disc
 from tpkern.types import GridInfo, Spiral, Tool
 
 TOL_MM = 1e-12
@@ -99,7 +99,8 @@ def test_a_sloped_axis_in_tiles_gives_the_in_memory_path(tmp_path, rake):
     # a negative rake adds the hole of centers with no point in their own rake plane, and
     # the zone grows ring by ring on the window around the axis as on the whole cloud
     xy = halton_disc(3.0, 40_000)
-    points = tpkern.surfaces.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02}).sample(xy)
+    surface = tpkern.surfaces.analytic.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02})
+    points = surface.sample(xy)
     store = tmp_path / "tilted.zarr"
     write_binned(store, lambda: iter([points]), bin_points=2_000)
     out = tmp_path / "tiled.csv"
@@ -119,7 +120,7 @@ def test_a_dropout_at_the_axis_in_tiles_gives_the_in_memory_path(tmp_path):
     n, radius = 301, 3.0
     h = 2 * radius / (n - 1)
     x = -radius + np.arange(n) * h
-    surface = tpkern.surfaces.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02})
+    surface = tpkern.surfaces.analytic.XYPolynomial({(1, 0): 0.05, (2, 0): 0.01, (0, 2): 0.02})
     z = surface.height(x[None, :], x[:, None])
     r = np.hypot(x[None, :], x[:, None])
     z[(r > radius) | (r < 0.8)] = np.nan
@@ -423,7 +424,7 @@ def test_chunked_ingest_streams_grids_and_point_lists(tmp_path):
 
 def test_chunked_ingest_of_x3p_streams_rows_and_checks_the_checksum(tmp_path):
     from tpkern.io.ingest import ingest_chunked
-    from tpkern.registry import get_registry
+    from tpkern.plugin.registry import get_registry
 
     g = np.linspace(-1.0, 1.0, 201)
     x, y = np.meshgrid(g, g)
@@ -456,7 +457,7 @@ def test_a_probe_scan_goes_to_a_chunked_store_through_its_source(tmp_path):
     reader as every command does: the source that recognises the file."""
     from tpkern.io.files import read_cloud
     from tpkern.io.ingest import ingest_chunked
-    from tpkern.sampling import spiral_scan
+    from tpkern.surfaces.sampling import spiral_scan
     from tpkern_plugins.sources.spiral_probe import SpiralProbeSource
 
     xy = spiral_scan(1.0, 0.02, 0.02)
@@ -496,7 +497,7 @@ def test_lenslets_in_tiles_give_the_in_memory_envelope(tmp_path, lattice, rake):
     windows. 16+ tiles, each window smaller than the cloud; every column bit for bit, and
     the fold and envelope counts (the first fold's position is the first tile's)."""
     from tpkern.method.folds import fold_messages, fold_notes
-    from tpkern.surfaces import LensletArray
+    from tpkern.surfaces.analytic import LensletArray
 
     surface = LensletArray(1.0, 2.0, lattice, convex=lattice != "square")
     store = lenslet_store(tmp_path / "lenslets.zarr", surface, n=241, chunk=60)
@@ -519,7 +520,7 @@ def test_a_step_the_normals_miss_takes_the_envelope_in_tiles_too(tmp_path):
     """A 1 um step at 24 um spacing, which only the flank fits see (see test_nonsmooth): the
     tiles' interpolation leaning on a straddling fit takes the envelope as in memory, read
     from the flanks pass's residuals; no gouge, every column bit for bit."""
-    from tpkern.surfaces import StepSurface
+    from tpkern.surfaces.analytic import StepSurface
     from tpkern.testing.reference import exact_envelope_height
 
     surface = StepSurface(1e-3, 0.05, 0.01)
@@ -550,7 +551,7 @@ def test_an_interrupted_envelope_resumes_and_ends_identical(tmp_path, monkeypatc
     import pickle
 
     import tpkern.pipeline.tiled as tiled_module
-    from tpkern.surfaces import LensletArray
+    from tpkern.surfaces.analytic import LensletArray
 
     store = lenslet_store(tmp_path / "lenslets.zarr", LensletArray(1.0, 2.0), n=161, chunk=40)
     options = {"tool": Tool(0.3), "spiral": Spiral(r_out=2.5, feed=0.05), "tile_units": 1}

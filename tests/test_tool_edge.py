@@ -9,12 +9,16 @@ from typer.testing import CliRunner
 
 import tpkern
 from tpkern.correction.simulate import ideal_toolpath, simulate_cut
-from tpkern.edge import ToolEdge
 from tpkern.errors import ToolpathParameterError
 from tpkern.method.tool_edge import contact_angles, first_order_error
-from tpkern.paper.accuracy import inverse_offset, inverse_offset_height
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import CosineSurface, EvenAsphere
+from tpkern.surfaces.analytic import (
+    CosineSurface,
+    EvenAsphere,
+    inverse_offset,
+    inverse_offset_height,
+)
+from tpkern.surfaces.sampling import cartesian_disc
+from tpkern.tool.edge import ToolEdge
 from tpkern_cli import app
 
 R_T = 0.5

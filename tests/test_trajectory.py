@@ -18,7 +18,7 @@ from tpkern.controller.machine import (
 from tpkern.controller.tolerance import decimals_for, fit_to_tolerance
 from tpkern.errors import ToolpathParameterError
 from tpkern.paper.accuracy import z1_cloud
-from tpkern.surfaces import CosineSurface
+from tpkern.surfaces.analytic import CosineSurface
 from tpkern.testing.conformance import sample_toolpath
 
 RNG = np.random.default_rng(7)

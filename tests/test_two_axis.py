@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 from tpkern.controller.machine import EXAMPLE_PROFILE
 from tpkern.controller.two_axis import cycle_time, spindle_rpm
 from tpkern.paper.accuracy import z1_cloud
-from tpkern.sampling import cartesian_disc
-from tpkern.surfaces import EvenAsphere
+from tpkern.surfaces.analytic import EvenAsphere
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern.testing.reference import exact_envelope_height
 from tpkern_cli import app
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tpkern.surfaces import EvenAsphere, ZernikeSurface, zernike_index
+from tpkern.surfaces.analytic import EvenAsphere, ZernikeSurface, zernike_index
 
 RHO = np.linspace(0.0, 1.0, 7)[:, None]
 THETA = np.linspace(0.0, 2 * np.pi, 9)[None, :]

@@ -5,7 +5,7 @@ k_n nearest neighbours, the tool-center cloud offset in the rake plane, a steady
 the tool-center height interpolated at every spiral point. Every step runs in Taichi kernels
 (CPU by default; ``TPKERN_ARCH=cuda``), float64 throughout. Nothing initialises at import.
 """
-from . import sampling, surfaces
+from . import surfaces
 from .errors import (
     BeyondCloudError,
     CloudFormatError,
@@ -13,12 +13,12 @@ from .errors import (
     ToolpathParameterError,
     TpkernError,
 )
-from .hookspecs import hookimpl, hookspec
 from .method.neighbours import build_cell_index, nearest_neighbours
 from .method.normals import estimate_normals
 from .method.spiral import spiral_points
 from .method.tool_center import tool_center_cloud
 from .pipeline.memory import clean_points, generate_toolpath
+from .plugin.hookspecs import hookimpl, hookspec
 from .runtime import init
 from .types import Cloud, GridInfo, Spiral, Tool, ToolPath
 
@@ -27,7 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "BeyondCloudError", "Cloud", "CloudFormatError", "CloudGeometryError", "GridInfo", "Spiral",
     "Tool", "ToolPath", "ToolpathParameterError", "TpkernError", "__version__", "hookimpl",
-    "hookspec", "sampling", "surfaces",
+    "hookspec", "surfaces",
     "build_cell_index", "clean_points", "estimate_normals", "generate_toolpath", "init",
     "nearest_neighbours", "spiral_points", "tool_center_cloud",
 ]

@@ -12,20 +12,20 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import (
-    NCDialect,
-    NCOptions,
-    machine_axes,
-    machine_profile_axes,
-    machine_program,
-)
-from tpkern.nc import (
+from tpkern.io.nc import (
     header_facts,
     motion_facts,
     program_for_blocks,
     segment_time_ms,
     timing_facts,
     two_axis_facts,
+)
+from tpkern.plugin.dialects import (
+    NCDialect,
+    NCOptions,
+    machine_axes,
+    machine_profile_axes,
+    machine_program,
 )
 from tpkern.types import PathSummary, ToolPath
 

@@ -20,8 +20,7 @@ from typing import Iterable, TextIO
 import numpy as np
 
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, NCOptions, machine_profile_axes, machine_program
-from tpkern.nc import (
+from tpkern.io.nc import (
     header_facts,
     motion_facts,
     program_for_blocks,
@@ -29,6 +28,7 @@ from tpkern.nc import (
     timing_facts,
     two_axis_facts,
 )
+from tpkern.plugin.dialects import NCDialect, NCOptions, machine_profile_axes, machine_program
 from tpkern.types import PathSummary, ToolPath
 
 PROGRAM_NUMBER = 1

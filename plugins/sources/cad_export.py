@@ -25,9 +25,9 @@ import numpy as np
 
 from tpkern import hookimpl
 from tpkern.errors import CloudFormatError, TpkernError
-from tpkern.examples import make_surface, sample_cloud
 from tpkern.io import read_ascii_rows, read_cloud
-from tpkern.sources import GridSource
+from tpkern.plugin.sources import GridSource
+from tpkern.surfaces.examples import make_surface, sample_cloud
 from tpkern.types import Cloud
 
 try:
@@ -118,7 +118,10 @@ class SurfaceDefinitionSource(GridSource):
              points: Optional[float] = None) -> Cloud:
         path = Path(path)
         try:
-            spec = tomllib.loads(path.read_text())
+            spec = tomllib.loads(path.read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as exc:  # TOML is UTF-8 by its specification
+            raise CloudFormatError(f"{path}: not UTF-8 text, as TOML must be (byte "
+                                   f"{exc.start})") from None
         except tomllib.TOMLDecodeError as exc:
             raise CloudFormatError(f"{path}: not valid TOML ({exc})") from None
         scale = to_mm(path, str(spec.get("units", "mm")))

@@ -25,7 +25,7 @@ from tpkern import hookimpl
 from tpkern.errors import ChecksumWarning, CloudFormatError
 from tpkern.io import iter_npy_rows, npy_header
 from tpkern.io.atomic import atomic_path
-from tpkern.sources import GridSource
+from tpkern.plugin.sources import GridSource
 from tpkern.types import Cloud, GridInfo
 
 M_TO_MM = 1000.0

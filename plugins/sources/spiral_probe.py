@@ -16,8 +16,8 @@ import numpy as np
 from tpkern import hookimpl
 from tpkern.errors import CloudFormatError
 from tpkern.io import read_ascii_rows, read_npy_rows
-from tpkern.method.scan import resample_to_grid
-from tpkern.sources import GridSource
+from tpkern.io.resample import resample_to_grid
+from tpkern.plugin.sources import GridSource
 from tpkern.types import Cloud
 
 COLUMNS = ("auto", "xyz", "rtz")

@@ -41,7 +41,7 @@ class PassPlan:
 
 def roughness_nm(feed: float, radius: float, edge=None) -> float:
     """Theoretical peak-to-valley of the feed marks, nm: f^2 / (8 r_T) for a round nose;
-    with a measured ``edge`` (tpkern.edge.ToolEdge) the lower envelope of its shape placed
+    with a measured ``edge`` (tpkern.tool.edge.ToolEdge) the lower envelope of its shape placed
     every feed, over one feed."""
     if edge is None:
         return feed * feed / (8.0 * radius) * 1e6
@@ -148,7 +148,7 @@ def with_heights(path: ToolPath, tip: np.ndarray) -> ToolPath:
 def stock_heights(stock, path: ToolPath, radius: float) -> np.ndarray:
     """The stock's tool-tip height at ``path``'s points: a plane at a given Z, or the
     heights of a cloud (N, 3) interpolated linearly at the tool centers' XY, or a surface
-    (tpkern.surfaces) sampled there."""
+    (tpkern.surfaces.analytic) sampled there."""
     if isinstance(stock, (int, float)):
         return np.full(len(path), float(stock))
     xy = np.column_stack([path.x, path.y])

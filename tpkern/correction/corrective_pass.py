@@ -20,11 +20,11 @@ from typing import Optional
 
 import numpy as np
 
-from ..dialects import NCOptions
 from ..errors import ToolpathParameterError, naming
 from ..io.atomic import atomic_path
 from ..io.placement import Placement
 from ..method import Method
+from ..plugin.dialects import NCOptions
 from ..types import Spiral, Tool
 from .form_error import (
     AXIS_EXCLUSION_MM,
@@ -58,7 +58,7 @@ class CorrectiveJob:
     tolerance: Optional[float] = None
     machine: Optional[Path] = None
     strict: bool = False
-    tool_edge: Optional[object] = None  # tpkern.edge.ToolEdge: the measured edge
+    tool_edge: Optional[object] = None  # tpkern.tool.edge.ToolEdge: the measured edge
 
 
 @dataclass
@@ -117,7 +117,7 @@ def _new_path(job: CorrectiveJob, corrected):
     from ..io.nc import check_strict, execution_report
     from ..pipeline.memory import generate_toolpath
     from ..pipeline.run import machine_profile, path_within_tolerance
-    from ..registry import get_registry
+    from ..plugin.registry import get_registry
 
     writer = get_registry().dialect(job.dialect) if job.dialect else None
 

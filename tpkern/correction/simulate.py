@@ -77,21 +77,21 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
     the cut of the path itself between its points, ``executed_minus_points`` what the
     controller adds. With a ``nominal`` cloud both are compared with it, outside 0.5 mm of
     the axis; ``picture``: a PNG of the cut minus the nominal. ``tool_edge``: a measured
-    edge's file (:func:`tpkern.edge.read_edge`, its radius the path's) cuts instead of the
+    edge's file (:func:`tpkern.tool.edge.read_edge`, its radius the path's) cuts instead of the
     nominal circle.
     """
     from pathlib import Path
 
     from ..io.files import open_cloud, read_toolpath
     from ..io.store import recorded_program
-    from ..sampling import cartesian_disc
+    from ..surfaces.sampling import cartesian_disc
     from .form_error import AXIS_EXCLUSION_MM, measured_at, pv_rms
 
     toolpath = Path(toolpath)
     path = read_toolpath(toolpath, tool_radius, rake_angle)
     edge = None
     if tool_edge is not None:
-        from ..edge import read_edge
+        from ..tool.edge import read_edge
 
         edge = read_edge(tool_edge, radius=path.tool.radius)
     record = (recorded_program(toolpath) if toolpath.suffix.lower() == ".zarr" else None) or {}
@@ -128,9 +128,9 @@ def _executed_cut(path, name, recorded, precompensate, decimals, xy, cut, outsid
                   report, given: bool, edge=None) -> np.ndarray:
     """The cut of ``name``'s executed motion; its facts and what it adds go to ``report``."""
     from ..controller.trajectory import rounded
-    from ..dialects import NCOptions
     from ..io.nc import program_for
-    from ..registry import get_registry
+    from ..plugin.dialects import NCOptions
+    from ..plugin.registry import get_registry
     from .form_error import pv_rms
 
     writer = get_registry().dialect(name)

@@ -246,7 +246,6 @@ def read_toolpath(path, tool_radius: float | None = None,
     records a different tool, they are an error: the path was computed for its own tool.
     """
     import dataclasses
-    import json
 
     from ..types import Spiral, Tool, typical_angle_step
 
@@ -255,25 +254,13 @@ def read_toolpath(path, tool_radius: float | None = None,
         found = read_toolpath_store(path)
         record = {"tool": dataclasses.asdict(found.tool)}
     else:
-        with open(path) as f:
-            first = f.readline()
-            record = None
-            if first.startswith(CSV_RECORD.rstrip()):
-                try:
-                    record = json.loads(first[len(CSV_RECORD):])
-                    tool, spiral = Tool(**record["tool"]), Spiral(**record["spiral"])
-                except (ValueError, KeyError, TypeError) as exc:
-                    raise CloudFormatError(f"{path}: line 1: the tool path record cannot be "
-                                           f"read ({exc})") from None
-                first = f.readline()
-            header = first.strip().split(",")
-            missing = [c for c in TOOLPATH_COLUMNS if c not in header]
-            if missing:
-                raise CloudFormatError(f"{path}: header lacks column(s) {', '.join(missing)}")
-            try:
-                table = np.loadtxt(f, delimiter=",", ndmin=2)
-            except ValueError as exc:
-                raise CloudFormatError(f"{path}: {exc}") from None
+        try:
+            record, made, header, table = _toolpath_csv(path)
+        except UnicodeDecodeError as exc:
+            raise CloudFormatError(f"{path}: not a text file (byte {exc.start} is no "
+                                   "UTF-8 text)") from None
+        if made is not None:
+            tool, spiral = made
         if table.shape[1] != len(header):
             raise CloudFormatError(
                 f"{path}: rows have {table.shape[1]} fields, header has {len(header)}")
@@ -301,15 +288,44 @@ def read_toolpath(path, tool_radius: float | None = None,
     return found
 
 
+def _toolpath_csv(path: Path):
+    """A CSV tool path's record line and the tool and spiral it holds (None, None without
+    one), its header and its table."""
+    import json
+
+    from ..types import Spiral, Tool
+
+    with open(path) as f:
+        first = f.readline()
+        record = made = None
+        if first.startswith(CSV_RECORD.rstrip()):
+            try:
+                record = json.loads(first[len(CSV_RECORD):])
+                made = Tool(**record["tool"]), Spiral(**record["spiral"])
+            except (ValueError, KeyError, TypeError) as exc:
+                raise CloudFormatError(f"{path}: line 1: the tool path record cannot be "
+                                       f"read ({exc})") from None
+            first = f.readline()
+        header = first.strip().split(",")
+        missing = [c for c in TOOLPATH_COLUMNS if c not in header]
+        if missing:
+            raise CloudFormatError(f"{path}: header lacks column(s) {', '.join(missing)}")
+        try:
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise CloudFormatError(f"{path}: {exc}") from None
+    return record, made, header, table
+
+
 def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
     """Read a cloud from any file: the reader is the one
-    :meth:`tpkern.registry.Registry.select_source` picks (a named source; else a source that
+    :meth:`tpkern.plugin.registry.Registry.select_source` picks (a named source; else a source that
     recognises the file; else tpkern's own formats). ``options`` go to the source (None:
     not given); tpkern's own formats take none. ``strict`` (refuse a file whose own
     checksum disagrees though its data verify) goes to the sources that check one."""
     import inspect
 
-    from ..registry import get_registry
+    from ..plugin.registry import get_registry
 
     path = Path(path)
     strict = options.pop("strict", None)
@@ -339,7 +355,7 @@ def open_cloud(path, source: Optional[str] = None, **options) -> Cloud:
 def save_cloud(cloud: Cloud, out) -> None:
     """Write a cloud: tpkern's own formats directly, else through a source that writes the
     suffix."""
-    from ..registry import get_registry
+    from ..plugin.registry import get_registry
 
     out = Path(out)
     if out.suffix.lower() in CLOUD_SUFFIXES:

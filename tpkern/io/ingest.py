@@ -41,7 +41,7 @@ def ingest_chunked(src, out, *, source: Optional[str] = None, chunk: int = HEIGH
         raise CloudFormatError(f"{out}: a chunked store is a .zarr folder")
     if not src.exists():
         raise CloudFormatError(f"{src}: no such file")
-    from ..registry import get_registry
+    from ..plugin.registry import get_registry
 
     given = {k: v for k, v in options.items() if v is not None}
     # the one rule of tpkern.io.files.open_cloud: a source that recognises the file, else our

@@ -6,8 +6,8 @@ from typing import Callable, Iterable, Optional, Union
 
 import numpy as np
 
-from ..dialects import NCDialect, NCOptions
 from ..errors import CutCheckError, ToolpathParameterError
+from ..plugin.dialects import NCDialect, NCOptions
 from ..types import PathSummary, ToolPath
 from .atomic import atomic_path
 

@@ -5,7 +5,7 @@ center. A surface point at polar angle theta is passed by the tool whenever the 
 angle is C = -theta (mod 360), once per turn; on each pass the path is interpolated linearly
 at that C (binary search in the continuous C of the path), and the nose bottom there is
 z_c - sqrt(r_T^2 - (rho_p - X)^2). The cut surface is the lowest of all passes within
-r_T of the point: the feed marks (scallops) included. A measured edge (tpkern.edge) replaces
+r_T of the point: the feed marks (scallops) included. A measured edge (tpkern.tool.edge) replaces
 the arc by its profile: heights below the center at uniform radial offsets, interpolated
 linearly (profile_step > 0; 0 keeps the exact arc). NumPy twin:
 :func:`tpkern.testing.reference.cut_heights_numpy`.

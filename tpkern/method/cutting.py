@@ -19,7 +19,7 @@ def simulate_cut(path: ToolPath, xy: np.ndarray, edge=None) -> np.ndarray:
 
     The lower envelope of the round nose over every pass of the path (rake angle 0), feed
     marks included; +inf where the nose never reaches (beyond the path). ``edge``: the
-    measured tool edge (:class:`tpkern.edge.ToolEdge`) cuts instead of the nominal arc, over
+    measured tool edge (:class:`tpkern.tool.edge.ToolEdge`) cuts instead of the nominal arc, over
     its reach.
     """
     if path.tool.rake_angle != 0:

@@ -16,7 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import envelope as envelope_kernels
+from ..kernels.envelope import flank_fits, flank_maps, heights
+from ..kernels.envelope.cubic_terms import TERMS
+from ..kernels.envelope.stencil import STENCIL_POINTS
 from ..types import Tool
 from .neighbours import (
     CellIndex,
@@ -151,7 +153,7 @@ class FlankFits:
 def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = None,
                on_lattice: np.ndarray | None = None):
     """Every point's cubic fit of its JET_NEIGHBOURS nearest, its RMS residual and its
-    steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_jets`). ``known``
+    steepest chord to a neighbour (:func:`tpkern.kernels.envelope.flank_fits.flank_jets`). ``known``
     (N, m), if given: each point's m nearest in ``index`` as its searches order them (the
     quadratic normals' ``neighbour_index``), which the fits' search then starts from: the
     same fits, found faster. ``on_lattice`` (N,) int8, if given, is set to 1 where a point's
@@ -162,13 +164,13 @@ def flank_jets(points: np.ndarray, index: CellIndex, known: np.ndarray | None = 
     elif known.shape[0] != points.shape[0] or known.shape[1] > k or known.dtype != np.int32:
         raise ValueError(f"known neighbours {known.shape} {known.dtype} do not fit "
                          f"{points.shape[0]} points and {k} neighbours: (N, m <= k) int32")
-    jets = np.empty((points.shape[0], envelope_kernels.TERMS))
+    jets = np.empty((points.shape[0], TERMS))
     residual, chord = np.empty(points.shape[0]), np.empty(points.shape[0])
     if on_lattice is None:
         on_lattice = np.empty(points.shape[0], dtype=np.int8)
     # on a lattice's own index the stencil's points are read, not searched for
-    lattice = lattice_index(points) if k == envelope_kernels.STENCIL_POINTS else None
-    envelope_kernels.flank_jets(points, k, *(lattice or index).kernel_args(), known, jets,
+    lattice = lattice_index(points) if k == STENCIL_POINTS else None
+    flank_fits.flank_jets(points, k, *(lattice or index).kernel_args(), known, jets,
                                 residual, chord, on_lattice, int(lattice is not None))
     return jets, residual, chord
 
@@ -191,7 +193,7 @@ def nearest_raster(index: CellIndex, raster: tuple, shape: tuple, gap: float):
     # temporary or a cumsum across strided rows (0.01 s against 0.04-0.06 s at 1E6)
     np.cumsum(counts, axis=1, out=filled[1:, 1:])
     np.cumsum(filled[1:, 1:], axis=0, out=filled[1:, 1:])
-    envelope_kernels.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
+    flank_maps.nearest_map(float(x0), float(y0), float(step), int(i0), int(j0),
                                  float(gap), *index.kernel_args(), filled, near, covered)
     return (float(x0), float(y0), float(step), int(i0), int(j0), near), covered
 
@@ -200,11 +202,11 @@ def gap_flanks(index: CellIndex, near_map: tuple, covered: np.ndarray,
                labels: np.ndarray) -> np.ndarray:
     """For every raster cell in or next to a kink's gap the nearest smooth point of each
     other flank, searched once from its centre
-    (:func:`tpkern.kernels.envelope.gap_flank_map`): the samples look them up."""
+    (:func:`tpkern.kernels.envelope.flank_maps.gap_flank_map`): the samples look them up."""
     x0, y0, step, i0, j0, near = near_map
-    out = np.empty((*near.shape, envelope_kernels.OTHER_FLANKS), dtype=np.int32)
+    out = np.empty((*near.shape, flank_maps.OTHER_FLANKS), dtype=np.int32)
     if near.size:
-        envelope_kernels.gap_flank_map(x0, y0, step, i0, j0, labels, *index.kernel_args(),
+        flank_maps.gap_flank_map(x0, y0, step, i0, j0, labels, *index.kernel_args(),
                                        near, covered, out)
     return out
 
@@ -232,7 +234,7 @@ def row_reach(tool: Tool, spacing: float) -> float:
 def nose_samples(tool: Tool, spacing: float) -> int:
     """Samples over the lower half of the nose: SAMPLES_PER_SPACING per point spacing."""
     wanted = int(np.ceil(np.pi * tool.radius / spacing * SAMPLES_PER_SPACING)) + 1
-    return int(np.clip(wanted, 33, envelope_kernels.MAX_SAMPLES))
+    return int(np.clip(wanted, 33, heights.MAX_SAMPLES))
 
 
 def sample_range(samples: int, steepest: float, tool: Tool) -> tuple[int, int]:
@@ -256,7 +258,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
                    np.empty((m, 3)), np.empty(m, dtype=np.int32))
     samples = nose_samples(tool, spacing)
     tol = max(CONTACT_TOL_MM, fits.threshold)
-    scratch = np.empty((min(CHUNK, max(m, 1)), samples, envelope_kernels.GAP_SLOT + 1),
+    scratch = np.empty((min(CHUNK, max(m, 1)), samples, heights.GAP_SLOT + 1),
                        dtype=np.int32)
     g_own = np.empty(scratch.shape[:2])
     phi = -np.pi + np.arange(samples) * (np.pi / (samples - 1))  # as the kernel steps
@@ -267,7 +269,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
         z, contact = np.empty(part.size), np.empty((part.size, 3))
         kind, kinked = np.empty_like(z, dtype=np.int32), np.empty_like(z, dtype=np.int32)
         second = np.empty_like(contact)
-        envelope_kernels.envelope_heights(
+        heights.envelope_heights(
             np.ascontiguousarray(query_xy[part]), fits.points, fits.jets, fits.labels,
             fits.cloud.points, *fits.cloud.kernel_args(),
             *fits.index.kernel_args(), *fits.near_map, fits.gap_map, float(tool.radius),
@@ -282,7 +284,7 @@ def envelope_heights(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
 def kinked_rows(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
                 spacing: float | None = None) -> np.ndarray:
     """Which queries' nose arcs see more than one flank (``Envelope.kinked > 0``), told
-    without the envelope (:func:`tpkern.kernels.envelope.kinked_rows`)."""
+    without the envelope (:func:`tpkern.kernels.envelope.heights.kinked_rows`)."""
     query_xy = np.ascontiguousarray(query_xy, dtype=np.float64)
     spacing = fits.spacing if spacing is None else spacing
     samples = nose_samples(tool, spacing)
@@ -291,7 +293,7 @@ def kinked_rows(fits: FlankFits, query_xy: np.ndarray, tool: Tool,
     if query_xy.shape[0]:
         order = z_order(query_xy)  # as in envelope_heights
         kinked = np.empty_like(out)
-        envelope_kernels.kinked_rows(
+        heights.kinked_rows(
             np.ascontiguousarray(query_xy[order]), fits.points, fits.labels,
             *fits.index.kernel_args(), *fits.near_map, fits.gap_map, float(tool.radius),
             float(np.radians(tool.rake_angle)),

@@ -19,7 +19,6 @@ import numpy as np
 from .. import runtime
 from ..errors import CloudGeometryError
 from ..kernels import stitch
-from ..sampling import cartesian_disc
 
 
 def scan_angles(points: np.ndarray) -> np.ndarray:
@@ -98,42 +97,3 @@ def triangulation_normals(points: np.ndarray, triangles: np.ndarray | None = Non
 MIN_FACE_NZ = 0.05     # faces steeper than ~87 deg are slivers, not the surface
 FAN_TOLERANCE = 0.02   # rad: a point's face angles must sum to 2 pi (inside) or pi (rim)
 AXIS_SPACINGS = 20.0   # ... checked within this many point spacings of the axis
-RESAMPLE_NEIGHBOURS = 16  # points per quadratic fit: 6 unknowns, well over-determined
-
-
-def resample_to_grid(points: np.ndarray, spacing: float, radius: float | None = None):
-    """Heights of a scattered cloud (a spiral scan) on a Cartesian disc grid.
-
-    Parameters
-    ----------
-    points : ndarray (N, 3)
-        Scan points, mm.
-    spacing : float
-        Grid spacing h, mm (the scan's dr is a natural choice).
-    radius : float, optional
-        Disc to fill, mm; default: the radius the scan covers in every direction
-        (:func:`tpkern.method.linear.covered_radius`) less one spacing, so that no node is
-        extrapolated (a scan's outline need not be a circle).
-
-    Returns
-    -------
-    Cloud
-        kind "grid", nodes (i h, j h) inside the disc, heights by local quadratic fits of the
-        16 nearest scan points (:mod:`tpkern.kernels.quadratic`).
-    """
-    from ..kernels import quadratic
-    from ..types import Cloud
-    from .neighbours import build_cell_index
-
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    if radius is None:
-        from .linear import covered_radius
-
-        radius = covered_radius(points) - spacing
-    xy, grid = cartesian_disc(radius, spacing=spacing)
-    index = build_cell_index(points)
-    z = np.empty(len(xy))
-    quadratic.quadratic_heights(np.ascontiguousarray(xy), min(RESAMPLE_NEIGHBOURS, len(points)),
-                               points, *index.kernel_args(), z)
-    return Cloud(np.column_stack([xy, z]), kind="grid", grid=grid,
-                 attrs={"resampled_from": "spiral scan", "spacing_mm": spacing})

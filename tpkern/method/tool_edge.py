@@ -4,7 +4,7 @@ the nominal circle, touches the surface.
 The path is first found for the nominal nose (radius r_T): every point has its tool center c
 and its contact q on the surface. The contact angle phi_c is the angle of q - c in the rake
 plane, from the tool axis (0 at the tip, positive towards +X, away from the spindle axis),
-the frame of :mod:`tpkern.edge`. An edge of radius r_T + delta(phi) touches the same surface
+the frame of :mod:`tpkern.tool.edge`. An edge of radius r_T + delta(phi) touches the same surface
 point when the center moves by delta(phi_c) along n~ (the normal projected onto the rake
 plane, research notes section 4); the machine can move the center in Z only, and moving it
 by dz changes the gap along the surface normal n by dz * n_z, while the edge's reach along n
@@ -24,8 +24,8 @@ import dataclasses
 
 import numpy as np
 
-from ..edge import ToolEdge
 from ..errors import ToolpathParameterError
+from ..tool.edge import ToolEdge
 from ..types import ToolPath
 
 REFUSED_SHOWN = 3  # positions an error names
@@ -77,8 +77,9 @@ def check_reach(path: ToolPath, edge: ToolEdge, phi: np.ndarray) -> None:
         return
     worst = beyond[np.argmax(np.abs(phi[beyond]))]
     where = ", ".join(f"({path.cx[i]:.4f}, {path.cy[i]:.4f})" for i in beyond[:REFUSED_SHOWN])
+    of = f"{edge.source}: " if edge.source else ""
     raise ToolpathParameterError(
-        f"the contact angle reaches {np.degrees(phi[worst]):.2f} deg at {beyond.size:,} path "
+        f"{of}the contact angle reaches {np.degrees(phi[worst]):.2f} deg at {beyond.size:,} path "
         f"point(s), beyond the tool edge's {np.degrees(low):.2f} ... {np.degrees(high):.2f} "
         f"deg (its included angle and measured span): the flank would cut there. First "
         f"contacts (x, y) mm: {where}; worst at ({path.cx[worst]:.4f}, {path.cy[worst]:.4f})")

@@ -6,8 +6,8 @@ from typing import Optional
 
 import numpy as np
 
-from ..sampling import cartesian_disc
-from ..surfaces import CosineSurface, TiltedPlane, rake_projected_normal
+from ..surfaces.analytic import CosineSurface, TiltedPlane, inverse_offset
+from ..surfaces.sampling import cartesian_disc
 
 NM_PER_MM = 1e6
 
@@ -45,21 +45,3 @@ def z1_cloud(b: float, n_points: float, tool_radius: float = 1.0,
     return inverse_offset(CosineSurface(b), xy, tool_radius)
 
 
-def inverse_offset_height(surface, xy: np.ndarray, tool_radius: float = 1.0,
-                          steps: int = 60) -> np.ndarray:
-    """Height at ``xy`` (M, 2) of the surface :func:`inverse_offset` samples, mm: the center
-    position v_xy with v_xy - r_T n_tilde_xy(v) = xy by fixed-point steps (they contract by
-    ~r_T times the curvature), then v_z - r_T n_tilde_z."""
-    xy = np.asarray(xy, dtype=np.float64)
-    v = xy.copy()
-    for _ in range(steps):
-        n_tilde = rake_projected_normal(surface.normal(v[:, 0], v[:, 1]), v[:, 0], v[:, 1])
-        v = xy + tool_radius * n_tilde[:, :2]
-    return surface.height(v[:, 0], v[:, 1]) - tool_radius * n_tilde[:, 2]
-
-
-def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndarray:
-    """The surface a tool of radius r_T cuts when its center runs on ``surface`` at ``xy``:
-    w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""
-    n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
-    return surface.sample(xy) - tool_radius * n_tilde

@@ -16,11 +16,12 @@ import numpy as np
 
 from ..errors import CloudGeometryError
 from ..io.atomic import atomic_path
+from ..io.resample import resample_to_grid
 from ..method.normals import estimate_normals, quadratic_fit_normals
-from ..method.scan import resample_to_grid, triangulation_normals
+from ..method.scan import triangulation_normals
 from ..pipeline.memory import generate_toolpath
-from ..sampling import cartesian_disc, halton_disc, spiral_scan
-from ..surfaces import CosineSurface, rake_projected_normal
+from ..surfaces.analytic import CosineSurface, rake_projected_normal
+from ..surfaces.sampling import cartesian_disc, halton_disc, spiral_scan
 from ..types import Spiral
 from .accuracy import (
     inverse_offset,
@@ -363,7 +364,7 @@ def rake_surfaces() -> dict:
     """The surfaces of the rake-angle table: smooth ones and ones sloped at the axis."""
     import math
 
-    from ..surfaces import EvenAsphere, OffAxis, Sphere, TiltedPlane, XYPolynomial
+    from ..surfaces.analytic import EvenAsphere, OffAxis, Sphere, TiltedPlane, XYPolynomial
 
     return {
         "even asphere R -60, k -0.5, A4 1e-6": EvenAsphere(-60.0, -0.5, (1e-6,)),

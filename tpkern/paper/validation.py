@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..pipeline.memory import generate_toolpath
-from ..surfaces import CosineSurface
+from ..surfaces.analytic import CosineSurface
 from ..types import Spiral, Tool
 from .accuracy import path_errors, z0_cloud, z0_tool_center_height, z1_cloud
 from .tables import SEED_TABLES

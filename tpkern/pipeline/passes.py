@@ -32,8 +32,8 @@ class PassOptions:
 def read_stock(text: str, placement=None):
     """``--stock``: a number (a Z height, mm), a surface ``NAME:KEY=VALUE,...`` (as ``tpkern
     surface`` takes them), or a cloud file."""
-    from ..examples import make_surface
     from ..io.files import open_cloud
+    from ..surfaces.examples import make_surface
 
     try:
         return float(text)

@@ -14,11 +14,11 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..dialects import NCDialect, NCOptions
 from ..errors import CloudFormatError, CutCheckError, ToolpathParameterError, naming
 from ..io.files import TOOLPATH_SUFFIXES
 from ..io.placement import Placement, describe
 from ..method import Method
+from ..plugin.dialects import NCDialect, NCOptions
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, Spiral, Tool, ToolPath
 
@@ -51,7 +51,7 @@ class ToolpathJob:
     halo: Optional[float] = None
     tile_units: Optional[int] = None
     arch: Optional[str] = None
-    tool_edge: Optional[object] = None  # tpkern.edge.ToolEdge: the measured edge
+    tool_edge: Optional[object] = None  # tpkern.tool.edge.ToolEdge: the measured edge
     # "xzc" (three axes), "xz" (X-Z, the spindle in velocity mode: refused for a surface that
     # is not rotationally symmetric) or "auto" (X-Z where the heights vary around every ring
     # by less than the tolerance, TWO_AXIS_NM without one)
@@ -63,7 +63,7 @@ class ToolpathJob:
         return self.tolerance is not None or self.machine is not None
 
     def writer(self) -> Optional[NCDialect]:
-        from ..registry import get_registry
+        from ..plugin.registry import get_registry
 
         return get_registry().dialect(self.dialect) if self.dialect else None
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ..dialects import NCOptions
+from ..plugin.dialects import NCOptions
 from ..types import Cloud, Spiral, Tool, ToolPath
 
 

@@ -458,7 +458,7 @@ CUBIC_POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), 
 
 
 def flank_jets_numpy(points: np.ndarray, neighbours: np.ndarray):
-    """Twin of :func:`tpkern.kernels.envelope.flank_jets`, given each point's k nearest
+    """Twin of :func:`tpkern.kernels.envelope.flank_fits.flank_jets`, given each point's k nearest
     (itself first): the cubic least-squares fit of z - z_i in (dx, dy) by numpy.linalg.lstsq
     (coefficients in mm, in CUBIC_POWERS order), its RMS residual and the steepest chord."""
     jets = np.empty((len(points), len(CUBIC_POWERS)))
@@ -477,7 +477,7 @@ def flank_jets_numpy(points: np.ndarray, neighbours: np.ndarray):
 
 
 class _EnvelopeTwin:
-    """Twin of :func:`tpkern.kernels.envelope.envelope_heights` for one query at a time:
+    """Twin of :func:`tpkern.kernels.envelope.heights.envelope_heights` for one query at a time:
     the same samples, flanks, kink rules and refinements, written out in NumPy (neighbour
     searches by brute force, ties by index)."""
 
@@ -703,15 +703,16 @@ class _EnvelopeTwin:
 def envelope_heights_numpy(fits, query_xy: np.ndarray, tool: Tool):
     """Twin of :func:`tpkern.method.envelope.envelope_heights` (see :class:`_EnvelopeTwin`):
     heights, contacts (M, 3), kinds, second contacts (M, 3) and kinked-sample counts."""
-    from ..kernels import envelope as envelope_kernels
+    from ..kernels.envelope.corners import CROSSING_STEPS
+    from ..kernels.envelope.heights import FIRST_GOLDEN_STEPS
     from ..method import envelope as env
 
     samples = env.nose_samples(tool, fits.spacing)
     twin = _EnvelopeTwin(fits, tool, samples, *env.sample_range(samples, fits.steepest, tool),
                          env.GAP_SPACINGS * fits.spacing, max(env.CONTACT_TOL_MM,
                                                               fits.threshold),
-                         env.GOLDEN_STEPS, envelope_kernels.FIRST_GOLDEN_STEPS,
-                         envelope_kernels.CROSSING_STEPS)
+                         env.GOLDEN_STEPS, FIRST_GOLDEN_STEPS,
+                         CROSSING_STEPS)
     rows = [twin(np.asarray(p, float)) for p in query_xy]
     return (np.array([row[0] for row in rows]), np.array([row[1] for row in rows]),
             np.array([row[2] for row in rows]), np.array([row[3] for row in rows]),

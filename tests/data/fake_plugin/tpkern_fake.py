@@ -1,6 +1,6 @@
 """A third-party tpkern plugin as a package outside tpkern would ship it (tests only)."""
 from tpkern import hookimpl
-from tpkern.dialects import NCDialect, machine_axes
+from tpkern.plugin.dialects import NCDialect, machine_axes
 
 
 class CSVDialect(NCDialect):

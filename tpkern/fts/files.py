@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..fts import FtsTable
-from .atomic import atomic_path
-from .files import write_fixed
+from ..io.atomic import atomic_path
+from ..io.files import write_fixed
+from .table import FtsTable
 
-FTS_FORMAT = "tpkern.fts-table"
+FTS_FORMAT = "tpkern.fts.table-table"
 FTS_VERSION = 1
 INTERPOLATION = ("4-point Lagrange cubic in r and in theta (tensor product); periodic in "
                  "theta; ring -i is ring i turned by 180 deg; one-sided at the outermost ring")
@@ -61,8 +61,8 @@ def write_fts_folder(out: Path, table: FtsTable, base_path, writer, options,
     ``two_axis`` (an X-Z profile and its spindle) the base program is X-Z."""
     import zarr
 
+    from ..io.nc import write_program
     from ..plots import plot_fts_table
-    from .nc import write_program
 
     base_name = f"base{writer.suffix}"
     meta = table_metadata(table, base_name, writer.name, options)

@@ -19,9 +19,9 @@ from typing import Optional
 
 import pluggy
 
+from ..errors import TpkernError
 from . import hookspecs
 from .dialects import NCDialect
-from .errors import TpkernError
 from .sources import GridSource
 
 ENTRY_POINT_GROUP = "tpkern"
@@ -85,7 +85,7 @@ class Registry:
                           f"{exc.__class__.__name__}: {exc}", RuntimeWarning, stacklevel=3)
             return
         if version is None:
-            from . import __version__ as version
+            from .. import __version__ as version
         self._origin[name] = (package, version)
 
     def _collect(self, hook: str, base: type, what: str) -> dict[str, Registered]:

@@ -25,13 +25,14 @@ the geometric distances, with points farther than OUTLIER_SIGMAS robust standard
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from .errors import CloudFormatError, ToolpathParameterError
+from ..errors import CloudFormatError, ToolpathParameterError
 
 OUTLIER_SIGMAS = 4.0
 MAX_ROUNDS = 20
@@ -122,6 +123,7 @@ class ToolEdge:
     angles: np.ndarray   # the samples' contact angles, radians, increasing
     deltas: np.ndarray   # their radius errors, mm
     spline: object = None
+    source: str = ""     # the file it was read from: errors about the edge name it
 
     @classmethod
     def from_samples(cls, radius: float, included_angle: Optional[float], angles_rad, deltas_mm,
@@ -231,12 +233,13 @@ def read_edge(path, radius: Optional[float] = None, included_angle: Optional[flo
     try:
         if points:
             edge, _ = ToolEdge.from_points(rows, included_angle, smoothing)
-            return edge
-        if radius is None:
+        elif radius is None:
             raise ToolpathParameterError("an angle_deg, delta_nm file needs the nominal tool "
                                          "radius")
-        return ToolEdge.from_samples(radius, included_angle, np.radians(rows[:, 0]),
-                                     rows[:, 1] * 1e-6, smoothing)
+        else:
+            edge = ToolEdge.from_samples(radius, included_angle, np.radians(rows[:, 0]),
+                                         rows[:, 1] * 1e-6, smoothing)
+        return dataclasses.replace(edge, source=str(path))
     except ToolpathParameterError as exc:  # what is wrong with the edge, said of its file
         text = str(exc)
         raise ToolpathParameterError(text if text.startswith(str(path)) else

@@ -6,8 +6,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import ToolpathParameterError
-from .types import GridInfo, Spiral
+from ..errors import ToolpathParameterError
+from ..types import GridInfo, Spiral
 
 
 def seed_spacing(n_points: float, radius: float) -> float:
@@ -59,7 +59,7 @@ def halton_disc(radius: float, n_points: int) -> np.ndarray:
 def spiral_scan(radius: float, dr: float, ds: float, max_angle_step: float = 10.0) -> np.ndarray:
     """Points of an on-machine spiral probe scan: radial pitch dr per turn, arc spacing ds,
     at most ``max_angle_step`` degrees apart, from the rim to the axis (scan order)."""
-    from .method.spiral import spiral_points
+    from ..method.spiral import spiral_points
 
     _, xy = spiral_points(Spiral(r_out=radius, feed=dr, angle_step=max_angle_step,
                                  max_arc_length=ds))

@@ -469,3 +469,23 @@ class DefectSurface(Surface):
         x, y = np.asarray(x, float), np.asarray(y, float)
         return np.min([np.abs(np.hypot(x - at[0], y - at[1]) - radius)
                        for at, _, radius in self._features()], axis=0)
+
+
+def inverse_offset_height(surface, xy: np.ndarray, tool_radius: float = 1.0,
+                          steps: int = 60) -> np.ndarray:
+    """Height at ``xy`` (M, 2) of the surface :func:`inverse_offset` samples, mm: the center
+    position v_xy with v_xy - r_T n_tilde_xy(v) = xy by fixed-point steps (they contract by
+    ~r_T times the curvature), then v_z - r_T n_tilde_z."""
+    xy = np.asarray(xy, dtype=np.float64)
+    v = xy.copy()
+    for _ in range(steps):
+        n_tilde = rake_projected_normal(surface.normal(v[:, 0], v[:, 1]), v[:, 0], v[:, 1])
+        v = xy + tool_radius * n_tilde[:, :2]
+    return surface.height(v[:, 0], v[:, 1]) - tool_radius * n_tilde[:, 2]
+
+
+def inverse_offset(surface, xy: np.ndarray, tool_radius: float = 1.0) -> np.ndarray:
+    """The surface a tool of radius r_T cuts when its center runs on ``surface`` at ``xy``:
+    w = v - r_T n_tilde(v), n_tilde the exact normal projected on the rake plane (rake 0)."""
+    n_tilde = rake_projected_normal(surface.normal(xy[:, 0], xy[:, 1]), xy[:, 0], xy[:, 1])
+    return surface.sample(xy) - tool_radius * n_tilde

@@ -16,7 +16,8 @@ hookimpl = pluggy.HookimplMarker("tpkern")
 
 @hookspec
 def register_grid_sources() -> list[type]:
-    """Return GridSource subclasses this plugin adds (see :class:`tpkern.sources.GridSource`).
+    """Return GridSource subclasses this plugin adds (see
+    :class:`tpkern.plugin.sources.GridSource`).
 
     Called once when the registry loads. Return an empty list (or nothing) to add none.
     """
@@ -26,7 +27,7 @@ def register_grid_sources() -> list[type]:
 
 @hookspec
 def register_nc_dialects() -> list[type]:
-    """Return NCDialect subclasses this plugin adds (see :class:`tpkern.dialects.NCDialect`).
+    """Return NCDialect subclasses this plugin adds (see :class:`tpkern.plugin.dialects.NCDialect`).
 
     Called once when the registry loads. Return an empty list (or nothing) to add none.
     """

@@ -9,7 +9,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import ClassVar
 
-from .types import Cloud
+from ..types import Cloud
 
 
 class GridSource(ABC):

@@ -33,8 +33,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import ToolpathParameterError
-from .types import Spiral, Tool, ToolPath
+from ..errors import ToolpathParameterError
+from ..types import Spiral, Tool, ToolPath
 
 SIGNIFICANT_NM = 1.0  # a harmonic smaller than this is no part of the band
 
@@ -87,7 +87,7 @@ def fts_table(cloud, tool: Tool = Tool(), spiral: Spiral = Spiral(), *, method=N
     every spiral point, and half a column away from each (the table's worst place in theta).
     The heights on the grid come from the same method (:func:`tpkern.generate_toolpath` at
     the grid's nodes)."""
-    from .pipeline.memory import generate_toolpath
+    from ..pipeline.memory import generate_toolpath
 
     path = generate_toolpath(cloud, tool=tool, spiral=spiral, method=method,
                              tool_edge=tool_edge)

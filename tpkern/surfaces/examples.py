@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ToolpathParameterError
-from .paper.accuracy import inverse_offset
-from .sampling import cartesian_disc, halton_disc, spiral_scan
-from .surfaces import (
+from ..errors import ToolpathParameterError
+from ..types import Cloud
+from .analytic import (
     SURFACES,
     CosineSurface,
     EvenAsphere,
@@ -15,8 +14,9 @@ from .surfaces import (
     TiltedPlane,
     XYPolynomial,
     ZernikeSurface,
+    inverse_offset,
 )
-from .types import Cloud
+from .sampling import cartesian_disc, halton_disc, spiral_scan
 
 GRIDS = ("cartesian", "halton", "spiral")
 
@@ -138,7 +138,11 @@ def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12
         xy = halton_disc(aperture, int(n_points or 2.5e5))
     else:
         xy = spiral_scan(aperture, dr=dr, ds=ds)
-    points = surface.sample(xy)
+    try:
+        points = surface.sample(xy)
+    except ValueError as exc:  # the surface has no height there (a sphere smaller than it)
+        raise ToolpathParameterError(f"{surface.name} over an aperture of {aperture} mm: "
+                                     f"{exc}") from None
     if tool_center_radius is not None:
         points = inverse_offset(surface, xy, tool_center_radius)
     kind = {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]
@@ -148,38 +152,3 @@ def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12
     if tool_center_radius is not None:
         attrs["tool_center_surface_with_radius_mm"] = tool_center_radius
     return Cloud(np.ascontiguousarray(points), kind=kind, grid=info, attrs=attrs)
-
-
-def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None) -> dict:
-    """The whole chain on the seed's z1 (b cos(pi x/8) cos(pi y/8)), exact inverse offset for
-    a 1 mm nose so that the exact path is known (Z_center = z1): writes the cloud, the tool
-    path, a map of its Z and of its error, and ``summary.json``; returns the summary."""
-    import json
-    from pathlib import Path
-
-    from .io.files import write_cloud, write_toolpath
-    from .paper.accuracy import path_errors, z1_cloud
-    from .pipeline.memory import generate_toolpath
-    from .plots import plot_toolpath_error, plot_toolpath_z
-    from .surfaces import CosineSurface
-    from .types import Cloud, Spiral, Tool
-
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    tool = Tool(radius=1.0)
-    cloud = Cloud(z1_cloud(b, points, tool_radius=tool.radius),
-                  attrs={"surface": f"z1 b={b} (seed Test B)", "disc_mm": 12.0})
-    write_cloud(cloud, directory / "cloud.zarr")
-    path = generate_toolpath(cloud, tool=tool, spiral=Spiral(r_out=10.0), progress=progress)
-    write_toolpath(path, directory / "toolpath.csv")
-    exact = CosineSurface(b).height(path.x, path.y)
-    errors = path_errors(path.z, exact)
-    plot_toolpath_z(path, directory / "toolpath_z.png", title=f"z1, b = {b} mm")
-    plot_toolpath_error(path, exact, directory / "toolpath_error.png",
-                        title=f"z1, b = {b} mm, {len(cloud):,} points, {path.stats.interp}")
-    summary = {"cloud_points": len(cloud), "path_points": len(path), "errors_nm": errors,
-               "stats": path.stats.as_dict(),
-               "files": ["cloud.zarr", "toolpath.csv", "toolpath_z.png", "toolpath_error.png",
-                         "summary.json"]}
-    (directory / "summary.json").write_text(json.dumps(summary, indent=2))
-    return summary

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from ..dialects import NCOptions
 from ..errors import CutCheckError, naming
 from ..io.placement import Placement
 from ..method import Method
+from ..plugin.dialects import NCOptions
 from ..types import Spiral, Tool
 
 
@@ -39,12 +39,12 @@ class FtsJob:
 def make_fts_table(job: FtsJob) -> dict:
     """Compute, judge and write the table; the report (the metadata, the servo's figures,
     the reconstruction check, what was written)."""
-    from ..fts import base_program_path, fts_table, servo_report
     from ..io.files import open_cloud
-    from ..io.fts_files import write_fts_folder
     from ..io.nc import execution_report
-    from ..registry import get_registry
-    from .run import machine_profile
+    from ..pipeline.run import machine_profile
+    from ..plugin.registry import get_registry
+    from .files import write_fts_folder
+    from .table import base_program_path, fts_table, servo_report
 
     writer = get_registry().dialect(job.dialect)
     profile = machine_profile(job.machine)
@@ -68,7 +68,7 @@ def make_fts_table(job: FtsJob) -> dict:
         # the base moves Z with X alone: an X-Z program, the spindle in velocity mode at the
         # table's speed (the servo reads the spindle's angle), judged by its chord
         from ..controller.two_axis import cycle_time, radial_profile
-        from .run import TWO_AXIS_NM
+        from ..pipeline.run import TWO_AXIS_NM
 
         profile_xz = radial_profile(base, TWO_AXIS_NM)
         spindle = {"rpm_cap": float(job.nc.spindle_rpm), "cutting_speed": None}

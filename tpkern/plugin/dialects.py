@@ -11,7 +11,7 @@ from typing import ClassVar, Iterable, Optional, TextIO
 
 import numpy as np
 
-from .types import PathSummary, ToolPath
+from ..types import PathSummary, ToolPath
 
 Z_REFERENCES = ("tip", "center")  # the program's Z: the tool tip or the nose center
 
@@ -60,8 +60,8 @@ class NCOptions:
         return self.machine is not None and bool(getattr(self.machine, "schedules", False))
 
     def __post_init__(self):
-        from .controller.trajectory import check_precompensation
-        from .errors import ToolpathParameterError
+        from ..controller.trajectory import check_precompensation
+        from ..errors import ToolpathParameterError
 
         check_precompensation(self.precompensate)
 
