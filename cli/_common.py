@@ -9,7 +9,7 @@ from typing import Iterator, Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
 from tpkern.errors import ToolpathParameterError, TpkernError
 
@@ -60,7 +60,7 @@ def progress_bar(quiet: bool = False):
         return
     bars = Progress(TextColumn("{task.description:>14}"), BarColumn(), TextColumn(
         "{task.percentage:>3.0f}%"), TimeElapsedColumn(), console=err_console, transient=True)
-    tasks: dict[str, int] = {}
+    tasks: dict[str, TaskID] = {}
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
@@ -92,5 +92,6 @@ def parse_bytes(text: str) -> float:
     if not value > 0:
         raise ToolpathParameterError(f"--memory-limit {text!r}: expected a size such as 2GB "
                                      "or 800MB")
+    assert match is not None  # a value > 0 came from it
     binary = match.group(3) and match.group(3).lower().startswith("i")
     return value * (BINARY_UNITS if binary else SIZE_UNITS)[match.group(2).lower()]

@@ -21,6 +21,7 @@ from .options import (
     IncludedAngleOpt,
     InterpOpt,
     MachineOpt,
+    Precompensation,
     QuietOpt,
     RakeOpt,
     ReverseOpt,
@@ -85,7 +86,7 @@ def fts_table(
                           direction=-1 if reverse_spindle else 1),
             method=resolve_method(interp), n_theta=n_theta, radial_step=radial_step,
             dialect=dialect, nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset,
-                                           spindle_rpm, cloud, "exact"),
+                                           spindle_rpm, cloud, Precompensation.exact),
             machine=machine, strict=strict))
     servo, rebuilt = report["servo"], report["reconstruction"]
     for name, key in (("stroke", "stroke_ok"), ("band", "band_ok")):

@@ -45,7 +45,7 @@ AxesOpt = Annotated[Axes, typer.Option(
 
 class ZReference(str, Enum):
     tip = "tip"
-    center = "center"
+    center = "center"  # type: ignore[assignment]  # (a member named as str.center)
 
 
 CloudArg = Annotated[Path, typer.Argument(

@@ -88,3 +88,56 @@ def test_edge_points_that_span_no_arc_are_refused_by_name(tmp_path):
         path.write_text("x_mm,z_mm\n" + "\n".join(rows) + "\n")
         with pytest.raises(TpkernError, match=r"edge.csv: .*do not span an arc"):
             read_edge(path)
+
+
+PLY_TYPES = ["char", "uchar", "short", "ushort", "int", "uint", "float", "double", "float32",
+             "int8", "list uchar int", "bogus"]
+
+
+@settings(**SETTINGS)
+@given(fmt=st.sampled_from(["ascii", "binary_little_endian", "binary_big_endian", "utf8"]),
+       count=st.integers(-1, 4), names=st.lists(st.sampled_from(["x", "y", "z", "nx", "x"]),
+                                                max_size=4),
+       types=st.lists(st.sampled_from(PLY_TYPES), min_size=4, max_size=4),
+       body=st.one_of(st.binary(max_size=60), TEXT.map(lambda rows: lines_of(rows, " ")
+                                                         .encode())))
+def test_ply_clouds(tmp_path, fmt, count, names, types, body):
+    """A PLY header as writers vary it (format, element count, property names and types),
+    then a body that may or may not match."""
+    from tpkern_plugins.sources.cad_export import PLYSource
+
+    header = f"ply\nformat {fmt} 1.0\nelement vertex {count}\n" + "".join(
+        f"property {kind} {name}\n" for kind, name in zip(types, names)) + "end_header\n"
+    path = tmp_path / "cloud.ply"
+    path.write_bytes(header.encode() + body)
+    cloud = reads_or_names(path, PLYSource().open)
+    if cloud is not None:
+        assert cloud.points.shape[1] == 3 and cloud.points.dtype == np.float64
+
+
+@settings(**SETTINGS)
+@given(ascii=st.booleans(), facets=st.integers(0, 3), count=st.integers(0, 5),
+       values=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=40),
+       cut=st.integers(0, 400))
+def test_stl_clouds(tmp_path, ascii, facets, count, values, cut):
+    """ASCII STL (solid/facet/vertex lines, some missing) and binary STL (the 80-byte
+    header, a facet count that may lie, 50 bytes a facet), truncated anywhere."""
+    import struct
+
+    from tpkern_plugins.sources.cad_export import STLSource
+
+    numbers = iter(values + [0.0] * 40)
+    if ascii:
+        text = "solid part\n" + "".join(
+            "facet normal 0 0 1\nouter loop\n" + "".join(
+                f"vertex {next(numbers)!r} {next(numbers)!r} {next(numbers)!r}\n"
+                for _ in range(count % 4)) + "endloop\nendfacet\n" for _ in range(facets))
+        data = (text + "endsolid part\n").encode()
+    else:
+        data = b"\0" * 80 + struct.pack("<I", count) + b"".join(
+            struct.pack("<12fH", *[next(numbers) for _ in range(12)], 0) for _ in range(facets))
+    path = tmp_path / "cloud.stl"
+    path.write_bytes(data[:cut] if cut < len(data) else data)
+    cloud = reads_or_names(path, STLSource().open)
+    if cloud is not None:
+        assert cloud.points.shape[1] == 3 and cloud.points.dtype == np.float64

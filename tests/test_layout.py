@@ -80,6 +80,33 @@ def test_ruff_is_clean():
     assert result.returncode == 0, result.stdout[-3000:]
 
 
+def mypy(*args: str) -> subprocess.CompletedProcess:
+    pytest.importorskip("mypy", reason="mypy is not installed (pip install '.[test]')")
+    return subprocess.run([sys.executable, "-m", "mypy", "--config-file",
+                           str(ROOT / "pyproject.toml"), *args], capture_output=True, text=True,
+                          cwd=ROOT)
+
+
+def test_mypy_is_clean():
+    """The library, the command line and the built-in plugins type-check (pyproject.toml's
+    [tool.mypy]: the kernels' Taichi bodies skipped)."""
+    result = mypy()
+    assert result.returncode == 0, result.stdout[-3000:]
+
+
+def test_mypy_catches_a_wrong_type_crossing_a_layer(tmp_path):
+    """The check is strict enough to see a caller hand a layer the wrong type."""
+    caller = tmp_path / "caller.py"
+    caller.write_text("from tpkern.controller.two_axis import cycle_time\n"
+                      "from tpkern.types import Spiral\n"
+                      "Spiral(r_out='10')\n"
+                      "cycle_time(Spiral(), 2000.0)\n")
+    result = mypy(str(caller))
+    assert result.returncode == 1
+    assert 'Argument "r_out" to "Spiral" has incompatible type "str"' in result.stdout
+    assert 'Argument 1 to "cycle_time" has incompatible type "Spiral"' in result.stdout
+
+
 def test_the_cli_choices_are_the_librarys():
     """The command line's enum choices are written out for typer; they must stay the lists
     the library checks (a value the CLI offers and the library refuses is a bug)."""

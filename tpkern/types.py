@@ -142,6 +142,13 @@ class Spiral:
         if self.direction not in (1, -1):
             raise ToolpathParameterError(f"direction must be +1 or -1, got {self.direction}")
 
+    @property
+    def outer(self) -> float:
+        """r_out, which a path's spiral always has (None only until the cloud resolves it)."""
+        if self.r_out is None:
+            raise ToolpathParameterError("spiral.r_out must be set (mm)")
+        return self.r_out
+
 
 TOOLPATH_COLUMNS = ("c", "x", "y", "z", "X", "Z", "cx", "cy", "cz")
 

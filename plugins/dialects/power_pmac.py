@@ -15,7 +15,7 @@ to it at a feed, the interpolated section, a ``linear`` retract, ``close``.
 """
 from __future__ import annotations
 
-from typing import Iterable, TextIO
+from typing import ClassVar, Iterable, Optional, TextIO
 
 import numpy as np
 
@@ -51,8 +51,8 @@ class PowerPMAC(NCDialect):
     supports_streaming = True  # the rotary-buffer form
     # a program buffer holds about this many lines (it depends on the controller's memory
     # setup); beyond it the rotary buffer streams the same moves
-    program_buffer_lines = 1_000_000
-    streaming_form = "power-pmac-rotary"
+    program_buffer_lines: ClassVar[Optional[int]] = 1_000_000
+    streaming_form: ClassVar[Optional[str]] = "power-pmac-rotary"
     rotary = False             # subclass flag: write `open rotary` instead of a program
     supports_two_axis = True
 

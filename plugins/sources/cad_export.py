@@ -18,6 +18,7 @@ analytic surface and how to sample it -- the seed paper's preprocessing step::
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -30,9 +31,9 @@ from tpkern.plugin.sources import GridSource
 from tpkern.surfaces.examples import make_surface, sample_cloud
 from tpkern.types import Cloud
 
-try:
+if sys.version_info >= (3, 11):
     import tomllib
-except ImportError:  # Python < 3.11
+else:  # Python < 3.11
     import tomli as tomllib
 
 UNITS_TO_MM = {"mm": 1.0, "um": 1e-3, "µm": 1e-3, "m": 1e3, "in": 25.4}
@@ -79,7 +80,9 @@ class PLYSource(GridSource):
         scale = to_mm(path, units)
         plyfile = optional_package("plyfile", "plyfile", "PLY")
         try:
-            vertex = plyfile.PlyData.read(str(path))["vertex"]
+            # not memory-mapped: a binary element with no properties (zero bytes a row) made
+            # numpy's memmap divide by zero and kill the process (found by the fuzzing)
+            vertex = plyfile.PlyData.read(str(path), mmap=False)["vertex"]
             points = np.column_stack([vertex[a] for a in ("x", "y", "z")]).astype(np.float64)
         except (KeyError, ValueError) as exc:
             raise CloudFormatError(f"{path}: no vertex element with x, y, z ({exc})") from None

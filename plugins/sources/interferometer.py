@@ -40,9 +40,9 @@ def grid_cloud(z_mm: np.ndarray, origin, spacing, attrs) -> Cloud:
     y = origin[1] + spacing[1] * np.arange(ny)
     gx, gy = np.meshgrid(x, y)
     points = np.column_stack([gx.ravel(), gy.ravel(), z_mm.ravel()])
-    return Cloud(points, kind="grid", grid=GridInfo(tuple(map(float, origin)),
-                                                    tuple(map(float, spacing)), (ny, nx)),
-                 attrs=attrs)
+    grid = GridInfo((float(origin[0]), float(origin[1])),
+                    (float(spacing[0]), float(spacing[1])), (ny, nx))
+    return Cloud(points, kind="grid", grid=grid, attrs=attrs)
 
 
 def _child(node, tag: str, path: Path, where: str):
@@ -115,7 +115,9 @@ class X3PSource(GridSource):
         return grid_cloud(z * M_TO_MM, h["origin"], h["spacing"],
                           {"source": str(path), "format": "x3p"})
 
-    def open_rows(self, path: Path, rows: int = 256, *, strict: bool = False):
+    # a source takes the options it names; the registry passes each only those (accepted())
+    def open_rows(self, path: Path, *, rows: int = 256,  # type: ignore[override]
+                  strict: bool = False):
         """Stream the height map in blocks of rows (float data; integer data reads whole)."""
         path = Path(path)
         with damaged(path), self._archive(path) as archive:
@@ -342,7 +344,8 @@ class GriddedNpySource(GridSource):
         return grid_cloud(np.asarray(z, float), origin, (spacing, spacing),
                           {"source": str(path), "format": "npy-grid"})
 
-    def open_rows(self, path: Path, *, spacing: Optional[float] = None,
+    def open_rows(self, path: Path, *,  # type: ignore[override]  # (see X3PSource's)
+                  spacing: Optional[float] = None,
                   origin: Optional[tuple[float, float]] = None, rows: int = 256):
         """Stream the height map a block of rows at a time (plain reads, no memory map)."""
         path = Path(path)
@@ -354,7 +357,8 @@ class GriddedNpySource(GridSource):
         ny, nx = shape
         if origin is None:
             origin = (-(nx - 1) / 2 * spacing, -(ny - 1) / 2 * spacing)
-        grid = GridInfo(tuple(map(float, origin)), (float(spacing), float(spacing)), (ny, nx))
+        grid = GridInfo((float(origin[0]), float(origin[1])), (float(spacing), float(spacing)),
+                        (ny, nx))
         return grid, iter_npy_rows(path, rows), {"source": str(path), "format": "npy-grid"}
 
 

@@ -260,7 +260,8 @@ def timed_report(program: AxisProgram, profile: MachineProfile) -> dict:
         read = difference_peaks(program)
         for axis in AXES:
             peaks[axis]["acceleration"] = read[axis]["acceleration"]
-    excess, jerk_over = [], []
+    excess: list[str] = []
+    jerk_over: list[str] = []
     for axis, limits in profile.axes.items():
         for name, power in zip(LIMITS, (1, 2, 3)):
             limit, peak = getattr(limits, name), peaks[axis][name]

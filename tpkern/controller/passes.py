@@ -109,7 +109,8 @@ def plan_passes(finish: ToolPath, rough: ToolPath, stock_finish: np.ndarray,
     check_passes(depth_of_cut, finish_depth)
     count = rough_count(stock_rough, rough.Z, depth_of_cut, finish_depth)
     weights = area_weights(rough)
-    plans, previous = [], np.asarray(stock_rough, dtype=np.float64)
+    plans: list = []
+    previous = np.asarray(stock_rough, dtype=np.float64)
     for k in range(1, count + 1):
         current = level(stock_rough, rough.Z, k, depth_of_cut, finish_depth)
         cut = previous - current

@@ -56,6 +56,7 @@ def difference_peaks(program) -> dict:
     spline = program.segment_s if one_segment_time(program.trajectory) else None
     out = {}
     for axis in ("X", "Z", "C"):
-        v, a = numeric_peaks(t, program.positions(axis), spline, program.velocities(axis))
+        carried = program.velocities(axis) if program.VX is not None else None
+        v, a = numeric_peaks(t, program.positions(axis), spline, carried)
         out[axis] = {"velocity": v, "acceleration": a}
     return out

@@ -339,7 +339,7 @@ def range_minimum(values: np.ndarray, radius: np.ndarray) -> np.ndarray:
     return np.minimum(table[k, low], table[k, high - (1 << k) + 1])
 
 
-def window_mean(s: np.ndarray, u: np.ndarray, width: float) -> np.ndarray:
+def window_mean(s: np.ndarray, u: np.ndarray, width) -> np.ndarray:
     """u averaged over [s - h, s + h], h = min(width / 2, the distance to either end): a rest
     stays one and the rest curve near it keeps its shape (the window shrinks with the
     distance, self-similarly). Where a window is so small that the difference of the running

@@ -225,6 +225,11 @@ def rest_jerk(limits, smooth: float) -> float:
     return 2.0 * a * v / smooth
 
 
+def tightened(limits: dict, scale: dict) -> dict:
+    """Each axis's limit times its scale (1 where the axis kept its limit)."""
+    return {axis: value * scale.get(axis, 1.0) for axis, value in limits.items()}
+
+
 def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, profile,
                   precompensation: str = "exact",
                   decimals: Optional[int] = None) -> AxisProgram:
@@ -247,7 +252,7 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
         written = program if decimals is None else rounded(program, decimals)
         peaks = peak_dynamics(written, (0.0, float(program.knots - 1)))
         differences = difference_peaks(written)
-        scale = {name: {} for name in ("velocity", "acceleration")}
+        scale: dict[str, dict[str, float]] = {"velocity": {}, "acceleration": {}}
         for axis, axis_limits in profile.axes.items():
             for name in scale:
                 limit = getattr(axis_limits, name)
@@ -259,13 +264,14 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
                     scale[name][axis] = limit / peak * TIGHTENING_ROOM
         if not scale["velocity"] and not scale["acceleration"]:
             break
-        limits = dataclasses.replace(limits, **{
-            name: {axis: value * scale[name].get(axis, 1.0)
-                   for axis, value in getattr(limits, name).items()} for name in scale})
+        limits = dataclasses.replace(
+            limits, velocity=tightened(limits.velocity, scale["velocity"]),
+            acceleration=tightened(limits.acceleration, scale["acceleration"]))
+    assert program.timing is not None  # a played program carries its timing
     program.timing["rounds"] = rounds + 1
     _LAST.update(key=key, program=program)
-    program.timing["tightened"] = {name: dict(getattr(limits, name)) for name in
-                                   ("velocity", "acceleration")}
+    program.timing["tightened"] = {"velocity": dict(limits.velocity),
+                                   "acceleration": dict(limits.acceleration)}
     return program
 
 

@@ -79,6 +79,7 @@ def steps_for(path: ToolPath, errors_nm: np.ndarray, target_nm: float, order: in
         count = estimated_points(path, step, cap)
         if best is None or count < best[0]:
             best = (count, step, cap)
+    assert best is not None  # the loop ran at least once
     return best[1], best[2]
 
 

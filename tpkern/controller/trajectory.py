@@ -102,8 +102,12 @@ class AxisProgram:
     def positions(self, axis: str) -> np.ndarray:
         return getattr(self, axis)
 
-    def velocities(self, axis: str) -> Optional[np.ndarray]:
-        return getattr(self, "V" + axis)
+    def velocities(self, axis: str) -> np.ndarray:
+        """An axis's velocities, where the trajectory carries them (hermite)."""
+        found = getattr(self, "V" + axis)
+        if found is None:
+            raise ValueError(f"a {self.trajectory} program carries no velocities")
+        return found
 
     @property
     def knots(self) -> int:
@@ -289,18 +293,21 @@ def axis_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, feed: float, traje
     columns = {"X": np.asarray(X, float), "Z": np.asarray(Z, float), "C": np.asarray(C, float)}
     n = columns["C"].shape[0]
     if trajectory == "linear":
-        return AxisProgram(**columns, segment_s=segment_s, trajectory=trajectory, cut=(0, n - 1))
+        return AxisProgram(columns["X"], columns["Z"], columns["C"], segment_s=segment_s,
+                           trajectory=trajectory, cut=(0, n - 1))
     lead_in, lead_out = lead_in_out(columns["X"], columns["Z"], columns["C"], feed)
     first = lead_in["X"].shape[0]
     sequence = {a: np.concatenate([lead_in[a], columns[a], lead_out[a]]) for a in AXES}
     if trajectory == "bspline":
         check_precompensation(precompensation)
         # knot k of the executed B-spline is way point k - 1 of the sequence (knot 0: at rest)
-        return AxisProgram(**{a: precompensate(sequence[a], precompensation) for a in AXES},
-                           segment_s=segment_s, trajectory=trajectory,
+        pre = {a: precompensate(sequence[a], precompensation) for a in AXES}
+        return AxisProgram(pre["X"], pre["Z"], pre["C"], segment_s=segment_s,
+                           trajectory=trajectory,
                            cut=(first + 1, first + n), precompensate=precompensation)
-    velocities = {"V" + a: spline_velocities(sequence[a], segment_s) for a in AXES}
-    return AxisProgram(**sequence, **velocities, segment_s=segment_s, trajectory=trajectory,
+    v = {a: spline_velocities(sequence[a], segment_s) for a in AXES}
+    return AxisProgram(sequence["X"], sequence["Z"], sequence["C"], VX=v["X"], VZ=v["Z"],
+                       VC=v["C"], segment_s=segment_s, trajectory=trajectory,
                        cut=(first, first + n - 1))
 
 
@@ -457,10 +464,14 @@ def rounded(program: AxisProgram, decimals: int) -> AxisProgram:
     """The program as written with ``decimals`` decimals (positions and velocities)."""
     import dataclasses
 
-    fields = {a: np.round(program.positions(a), decimals) for a in AXES}
-    if program.VX is not None:
-        fields.update({"V" + a: np.round(program.velocities(a), decimals) for a in AXES})
-    return dataclasses.replace(program, **fields)
+    program = dataclasses.replace(program, X=np.round(program.X, decimals),
+                                  Z=np.round(program.Z, decimals),
+                                  C=np.round(program.C, decimals))
+    if program.VX is None:
+        return program
+    return dataclasses.replace(program, VX=np.round(program.velocities("X"), decimals),
+                               VZ=np.round(program.velocities("Z"), decimals),
+                               VC=np.round(program.velocities("C"), decimals))
 
 
 NOISE_WARN_NM = 1.0  # point-to-point noise in a path above which exact pre-compensation warns

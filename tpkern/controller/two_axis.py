@@ -110,10 +110,10 @@ def radial_profile(path: ToolPath, tolerance_nm: float) -> RadialProfile:
 
     step = minimum_filter1d(step, 2 * int(math.ceil(MAX_STEP_MM / max(spacing, 1e-12))) + 1,
                             mode="nearest")
-    radii = [r_out]
-    while radii[-1] > r_in + 1e-12:
-        radii.append(max(r_in, radii[-1] - float(np.interp(-radii[-1], -probe, step))))
-    radii = np.asarray(radii)
+    walked = [r_out]
+    while walked[-1] > r_in + 1e-12:
+        walked.append(max(r_in, walked[-1] - float(np.interp(-walked[-1], -probe, step))))
+    radii = np.asarray(walked)
     # then halve every segment whose chord still passes the tolerance (a kink, a step)
     for _ in range(MAX_HALVINGS):
         values = height(radii)
@@ -153,10 +153,11 @@ def spindle_rpm(radius: np.ndarray, rpm_cap: float,
 def cycle_time(profile: RadialProfile, rpm_cap: float,
                cutting_speed: Optional[float] = None) -> float:
     """Seconds from the outer radius to the inner one at feed per revolution."""
+    from scipy.integrate import trapezoid  # numpy's name changed at 2.0; scipy's did not
+
     r = np.linspace(profile.X[-1], profile.X[0], 20001)
     rate = profile.feed * spindle_rpm(r, rpm_cap, cutting_speed) / 60.0  # mm/s of X
-    return float(np.trapezoid(1.0 / rate, r)) if hasattr(np, "trapezoid") else float(
-        np.trapz(1.0 / rate, r))
+    return float(trapezoid(1.0 / rate, r))
 
 
 def check_symmetric(variation: dict, tolerance_nm: float) -> None:

@@ -50,13 +50,13 @@ def _regression(z: np.ndarray, weight: np.ndarray, cutoff: float, spacing: tuple
             return np.where(den > 1e-12 * den.max(), num / np.where(den > 0, den, 1), np.nan)
     # second order: z ~ a + b u + c v + d u^2 + e u v + f v^2 around each node
     powers = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
-    kx = {p: _kernels(cutoff, spacing[0], p) for p in range(5)}
-    ky = {p: _kernels(cutoff, spacing[1], p) for p in range(5)}
+    kx_of = {p: _kernels(cutoff, spacing[0], p) for p in range(5)}
+    ky_of = {p: _kernels(cutoff, spacing[1], p) for p in range(5)}
     moment = {}
     for p in range(5):
         for q in range(5 - p):
-            moment[p, q] = _smooth(weight, kx[p], ky[q])
-    rhs = np.stack([_smooth(weight * zz, kx[p], ky[q]) for p, q in powers], axis=-1)
+            moment[p, q] = _smooth(weight, kx_of[p], ky_of[q])
+    rhs = np.stack([_smooth(weight * zz, kx_of[p], ky_of[q]) for p, q in powers], axis=-1)
     lhs = np.empty(z.shape + (6, 6))
     for i, (pi_, qi) in enumerate(powers):
         for j, (pj, qj) in enumerate(powers):
@@ -134,8 +134,10 @@ def _check(z, spacing, cutoff, order):
     z = np.asarray(z, dtype=np.float64)
     if z.ndim != 2:
         raise ToolpathParameterError(f"the height map must be 2-D z[ny, nx], got {z.shape}")
-    spacing = ((float(spacing), float(spacing)) if np.isscalar(spacing)
-               else tuple(map(float, spacing)))
+    given = np.atleast_1d(np.asarray(spacing, dtype=np.float64))
+    if given.size not in (1, 2):
+        raise ToolpathParameterError(f"the spacing is one number or (dx, dy), got {spacing!r}")
+    spacing = (float(given[0]), float(given[-1]))
     if not (cutoff > 0 and min(spacing) > 0):
         raise ToolpathParameterError("cut-off wavelength and spacing must be > 0 mm")
     if order not in (0, 2):

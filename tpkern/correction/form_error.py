@@ -7,6 +7,7 @@ error filtered on the nominal grid; corrected cloud = nominal - gain * filtered 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -86,7 +87,7 @@ def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = Fals
     else:
         xy_m = xy
     error = measured_at(meas, xy_m) - nom[:, 2]
-    removed = {}
+    removed: dict[str, Any] = {}
     ok = np.isfinite(error)
     if not ok.any():
         raise CloudGeometryError("the measurement does not overlap the nominal cloud")
@@ -132,7 +133,8 @@ def filter_error(nominal: Cloud, error: np.ndarray, cutoff: float, method: str =
     image[row, col] = error
     if method == "gaussian":
         mean = gaussian_filter(image, nominal.grid.spacing, cutoff, order=order, fill=True)
-        report = {"filter": "gaussian", "rejected": np.zeros(len(error), bool)}
+        report: dict[str, Any] = {"filter": "gaussian",
+                                  "rejected": np.zeros(len(error), bool)}
     else:
         mean, report = robust_gaussian_filter(image, nominal.grid.spacing, cutoff, order=order,
                                               fill=True)

@@ -1,6 +1,8 @@
 """Predict what a tool path cuts before spending a day on the machine."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..method.cutting import simulate_cut
@@ -100,7 +102,7 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
     # without a dialect: straight lines through the points; with one, the path itself
     # between its points is the reference the executed cut is held to
     cut = simulate_cut(path if name is None else ideal_toolpath(path), xy, edge)
-    report = {"points": len(xy),
+    report: dict[str, Any] = {"points": len(xy),
               "scallop_flat_nm": scallop_height(path.spiral.feed, path.tool.radius) * 1e6}
     outside_axis = np.hypot(*xy.T) >= AXIS_EXCLUSION_MM
     reference = measured_at(open_cloud(nominal).points, xy) if nominal else None

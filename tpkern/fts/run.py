@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 from ..errors import CutCheckError, naming
 from ..io.placement import Placement
@@ -71,7 +71,8 @@ def make_fts_table(job: FtsJob) -> dict:
         from ..pipeline.run import TWO_AXIS_NM
 
         profile_xz = radial_profile(base, TWO_AXIS_NM)
-        spindle = {"rpm_cap": float(job.nc.spindle_rpm), "cutting_speed": None}
+        spindle: dict[str, Any] = {"rpm_cap": float(job.nc.spindle_rpm),
+                                   "cutting_speed": None}
         two_axis = (profile_xz, spindle)
         execution = {"two_axis": True, "dialect": writer.name, "spindle": spindle,
                      "variation": profile_xz.variation, "chord_nm": profile_xz.chord_nm,

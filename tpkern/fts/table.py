@@ -29,7 +29,7 @@ Peak velocity and acceleration are bounded by sum_k k Omega A_k and sum_k (k Ome
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def fts_table(cloud, tool: Tool = Tool(), spiral: Spiral = Spiral(), *, method=N
     path = generate_toolpath(cloud, tool=tool, spiral=spiral, method=method,
                              tool_edge=tool_edge)
     step = radial_step or path.spiral.feed
-    grid = polar_grid(path.spiral.r_out, step, n_theta)
+    grid = polar_grid(path.spiral.outer, step, n_theta)
     half = np.radians(180.0 / n_theta)  # the spiral turned by half a column
     between = np.column_stack([path.x * np.cos(half) - path.y * np.sin(half),
                                path.x * np.sin(half) + path.y * np.cos(half)])
@@ -177,7 +177,7 @@ def servo_report(table: FtsTable, spindle_rpm: float, profile=None,
     carried = np.flatnonzero(peak[1:] >= significant_nm * 1e-6) + 1
     highest = int(carried.max()) if carried.size else 0
     omega = 2 * np.pi * spindle_rpm / 60.0
-    report = {
+    report: dict[str, Any] = {
         "stroke_um": float(np.ptp(table.dz) * 1e3), "spindle_rpm": spindle_rpm,
         "significant_nm": significant_nm, "highest_harmonic": highest,
         "band_hz": highest * spindle_rpm / 60.0,

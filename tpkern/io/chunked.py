@@ -30,7 +30,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, Optional
+from typing import Any, Iterable, Iterator, Optional
 
 import numpy as np
 
@@ -76,7 +76,7 @@ class Window:
     owned: np.ndarray
     open_lo: np.ndarray
     open_hi: np.ndarray
-    slots: object = None
+    slots: Any = None  # each layout's own tuple
 
     def inside_distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from each XY to the nearest open side (inf when none is open)."""
@@ -508,7 +508,7 @@ def write_binned(path, blocks, *, bin_points: int = BIN_POINTS, attrs: Optional[
     with atomic_path(Path(path), directory=True) as tmp, \
             tempfile.TemporaryDirectory(dir=Path(path).parent) as spill:
         # bucket the points by bin on disk, then write every bin's rows in one piece
-        spill = Path(spill)
+        spill_dir = Path(spill)
         done = 0
         for block in blocks():
             block = _finite_rows(block)
@@ -517,7 +517,7 @@ def write_binned(path, blocks, *, bin_points: int = BIN_POINTS, attrs: Optional[
             b, block = b[order], block[order]
             edges = np.flatnonzero(np.diff(b)) + 1
             for piece, key in zip(np.split(block, edges), b[np.r_[0, edges]] if b.size else []):
-                with open(spill / f"{key}.bin", "ab") as f:
+                with open(spill_dir / f"{key}.bin", "ab") as f:
                     f.write(piece.tobytes())
             done += block.shape[0]
             if progress:
@@ -526,7 +526,7 @@ def write_binned(path, blocks, *, bin_points: int = BIN_POINTS, attrs: Optional[
         points = group.create_array("points", shape=(int(start[-1]), 3), dtype="float64",
                                     chunks=(BIN_ROWS, 3), fill_value=np.nan)
         for key in np.flatnonzero(count):
-            rows = np.fromfile(spill / f"{key}.bin", dtype=np.float64).reshape(-1, 3)
+            rows = np.fromfile(spill_dir / f"{key}.bin", dtype=np.float64).reshape(-1, 3)
             out = np.full((int(padded[key]), 3), np.nan)
             out[:rows.shape[0]] = rows
             points[int(start[key]):int(start[key + 1])] = out
@@ -560,8 +560,11 @@ def read_whole(path) -> tuple[np.ndarray, Optional[GridInfo], dict]:
         points[:, 0] = np.tile(x, ny)
         points[:, 1] = np.repeat(y, nx)
         points[:, 2] = z.ravel()
-        grid = GridInfo(tuple(cloud.origin), tuple(cloud.spacing), cloud.shape)
+        grid = GridInfo((float(cloud.origin[0]), float(cloud.origin[1])),
+                        (float(cloud.spacing[0]), float(cloud.spacing[1])),
+                        (int(ny), int(nx)))
         return points, grid, cloud.meta
+    assert isinstance(cloud, BinnedCloud)  # the one other layout
     rows = np.asarray(cloud.points[...], dtype=np.float64)
     keep = np.zeros(rows.shape[0], dtype=bool)  # the bins' points, not their padding
     for start, count in zip(cloud.bin_start[:-1], cloud.bin_count):
@@ -572,5 +575,7 @@ def read_whole(path) -> tuple[np.ndarray, Optional[GridInfo], dict]:
 def iter_height_rows(path, rows: int = 256) -> Iterator[np.ndarray]:
     """Blocks of rows of a height-map store (for re-chunking or export)."""
     cloud = open_chunked(path)
+    if not isinstance(cloud, HeightMapCloud):
+        raise CloudFormatError(f"{path}: holds XY bins, not a height map's rows")
     for start in range(0, cloud.shape[0], rows):
         yield np.asarray(cloud.height[start:start + rows], dtype=np.float64)

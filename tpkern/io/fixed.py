@@ -45,8 +45,8 @@ def format_fixed(table: np.ndarray, decimals: int) -> str:
     width = 1 + INTEGER_DIGITS + 1 + decimals + 1
     field = np.full((values.size, width), PAD, dtype=np.uint8)
     # the integer part right-aligned before the point, its sign just before its first digit
-    length = np.searchsorted(10 ** np.arange(1, INTEGER_DIGITS, dtype=np.int64), whole,
-                             side="right") + 1
+    length = np.asarray(np.searchsorted(10 ** np.arange(1, INTEGER_DIGITS, dtype=np.int64),
+                                        whole, side="right")) + 1
     longest = int(length.max())  # the columns left of it stay padding
     field[:, 1 + INTEGER_DIGITS - longest:INTEGER_DIGITS + 1] = _digits(whole, longest)
     for short in range(1, longest):  # the leading zeros of the shorter ones

@@ -105,6 +105,8 @@ def _point_blocks(src: Path):
         if "points" not in group:
             raise CloudFormatError(f"{src}: array 'points' is missing")
         points = group["points"]
+        if not isinstance(points, zarr.Array):
+            raise CloudFormatError(f"{src}: 'points' is a group, not an array")
         return lambda: (np.asarray(points[i:i + BLOCK_ROWS], dtype=np.float64)
                         for i in range(0, points.shape[0], BLOCK_ROWS))
     return None

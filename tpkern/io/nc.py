@@ -129,13 +129,13 @@ def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect
     from ..controller.trajectory import axis_program
 
     parts = list(blocks)
-    axes = [np.concatenate([getattr(p, name) for p in parts]) for name in ("X", "Z", "c")]
+    X, Z, C = (np.concatenate([getattr(p, name) for p in parts]) for name in ("X", "Z", "c"))
     if options.timed:
         from ..controller.timed import timed_program
 
-        return timed_program(*axes, dialect.trajectory, options.machine, options.precompensate,
-                             options.decimals)
-    return axis_program(*axes, summary.spiral.feed, dialect.trajectory,
+        return timed_program(X, Z, C, dialect.trajectory, options.machine,
+                             options.precompensate, options.decimals)
+    return axis_program(X, Z, C, summary.spiral.feed, dialect.trajectory,
                         segment_time_ms(summary, options) / 1000.0, options.precompensate)
 
 
@@ -162,7 +162,7 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
             "pre-compensation programs it up to 3x larger (the way points keep it as is, the "
             "Z accelerations grow): smooth the cloud first (smooth_radius) or pre-compensate "
             "with '3pt'")
-    if program.timing is not None:
+    if program.timing is not None and options.machine is not None:
         from ..controller.machine import timed_report
 
         report["dynamics"] = timed_report(program, options.machine)

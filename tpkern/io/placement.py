@@ -106,8 +106,9 @@ def place(cloud: Cloud, center: Center = None, aperture: Optional[float] = None,
         scale = UNITS_TO_MM[units]
         points *= scale
         if grid is not None:
-            grid = dataclasses.replace(grid, origin=tuple(scale * v for v in grid.origin),
-                                       spacing=tuple(scale * v for v in grid.spacing))
+            (ox, oy), (sx, sy) = grid.origin, grid.spacing
+            grid = dataclasses.replace(grid, origin=(scale * ox, scale * oy),
+                                       spacing=(scale * sx, scale * sy))
         done["units"] = units
     if flip_z:
         points[:, 2] = -points[:, 2]

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable, cast
 
 import numpy as np
 
@@ -41,6 +41,7 @@ from ..types import (
     CLOUD_KINDS,
     TOOLPATH_COLUMNS,
     Cloud,
+    CloudKind,
     GridInfo,
     PathSummary,
     RunStats,
@@ -84,8 +85,12 @@ def _open_group(path: Path, expected: str):
 
 
 def _array(group, path: Path, name: str, ndim: int, width: int | None = None) -> np.ndarray:
+    import zarr
+
     if name not in group:
         raise CloudFormatError(f"{path}: array '{name}' is missing")
+    if not isinstance(group[name], zarr.Array):
+        raise CloudFormatError(f"{path}: '{name}' is a group, not an array")
     data = np.asarray(group[name][...], dtype=np.float64)
     if data.ndim != ndim or (width is not None and data.shape[1] != width):
         raise CloudFormatError(f"{path}: array '{name}' has shape {data.shape}, expected "
@@ -111,7 +116,7 @@ def read_cloud_store(path: Path) -> Cloud:
         raise CloudFormatError(f"{path}: attribute 'tpkern.attrs' is {attrs!r}, expected a "
                                "mapping")
     grid = _grid(path, meta["grid"]) if meta.get("grid") else None
-    return Cloud(points, kind=kind, grid=grid, attrs=dict(attrs))
+    return Cloud(points, kind=cast(CloudKind, kind), grid=grid, attrs=dict(attrs))
 
 
 def _grid(path: Path, g) -> GridInfo:
@@ -134,8 +139,8 @@ def _grid(path: Path, g) -> GridInfo:
 def write_cloud_store(cloud: Cloud, path: Path) -> None:
     import zarr
 
-    meta = {"format": CLOUD_FORMAT, "version": FORMAT_VERSION, "units": "mm", "kind": cloud.kind,
-            "attrs": cloud.attrs}
+    meta: dict[str, Any] = {"format": CLOUD_FORMAT, "version": FORMAT_VERSION, "units": "mm",
+                            "kind": cloud.kind, "attrs": cloud.attrs}
     if cloud.grid is not None:
         meta["grid"] = {"origin": list(cloud.grid.origin), "spacing": list(cloud.grid.spacing),
                         "shape": list(cloud.grid.shape)}
@@ -157,10 +162,11 @@ def write_toolpath_store_blocks(summary: PathSummary, blocks: Iterable[ToolPath]
     """Write a tool-path store from consecutive blocks of ``summary.points`` points."""
     import zarr
 
-    meta = {"format": TOOLPATH_FORMAT, "version": FORMAT_VERSION, "units": "mm",
-            "angle_units": "deg", "z_reference": "tool tip",
-            "tool": dataclasses.asdict(summary.tool),
-            "spiral": dataclasses.asdict(summary.spiral), "stats": summary.stats.as_dict()}
+    meta: dict[str, Any] = {"format": TOOLPATH_FORMAT, "version": FORMAT_VERSION, "units": "mm",
+                            "angle_units": "deg", "z_reference": "tool tip",
+                            "tool": dataclasses.asdict(summary.tool),
+                            "spiral": dataclasses.asdict(summary.spiral),
+                            "stats": summary.stats.as_dict()}
     with atomic_path(path, directory=True) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         group.attrs["tpkern"] = meta

@@ -59,8 +59,8 @@ def with_r_out(spiral: Spiral, covered: float) -> Spiral:
 
 
 def _sweep_args(spiral: Spiral) -> tuple:
-    phi_total = (spiral.r_out - spiral.r_in) * 360.0 / spiral.feed
-    return (float(spiral.r_out), float(spiral.feed), float(spiral.angle_step),
+    phi_total = (spiral.outer - spiral.r_in) * 360.0 / spiral.feed
+    return (float(spiral.outer), float(spiral.feed), float(spiral.angle_step),
             float(spiral.max_arc_length or 0.0), float(phi_total))
 
 
@@ -101,6 +101,6 @@ def angles_to_points(spiral: Spiral, phi: np.ndarray) -> tuple[np.ndarray, np.nd
     count = phi.shape[0]
     c = np.empty(count, dtype=np.float64)
     xy = np.empty((count, 2), dtype=np.float64)
-    spiral_kernels.spiral_points(phi, float(spiral.r_out), float(spiral.feed),
+    spiral_kernels.spiral_points(phi, float(spiral.outer), float(spiral.feed),
                                  float(spiral.start_angle), float(spiral.direction), c, xy)
     return c, xy

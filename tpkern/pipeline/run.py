@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Union
+from typing import Any, Optional, Protocol, Union
 
 import numpy as np
 
@@ -21,6 +21,20 @@ from ..method import Method
 from ..plugin.dialects import NCDialect, NCOptions
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, Spiral, Tool, ToolPath
+
+
+class PathJob(Protocol):
+    """What :func:`path_within_tolerance` reads of a job (a tool path's or a corrective
+    pass's)."""
+
+    @property
+    def spiral(self) -> Spiral: ...
+
+    @property
+    def tolerance(self) -> Optional[float]: ...
+
+    @property
+    def nc(self) -> NCOptions: ...
 
 
 @dataclass(frozen=True)
@@ -184,7 +198,7 @@ def _tiled_within_tolerance(job: ToolpathJob, writer, progress) -> ToolpathResul
     from .tiled import generate_toolpath_tiled
 
     with tempfile.TemporaryDirectory(prefix="tpkern-tolerance-") as scratch:
-        tries = []
+        tries: list[Path] = []
 
         def generate(spiral: Spiral) -> ToolPath:
             out = Path(scratch) / f"try{len(tries)}.zarr"
@@ -287,7 +301,7 @@ def _with_passes(job, writer, path, options, generate, findings, info, timer) ->
         options = dataclasses.replace(options, machine=profile)
     two_axis = two_axis_profile(job, writer, path)
     tolerance = job.tolerance if job.tolerance is not None else TWO_AXIS_NM
-    spindle = None
+    spindle: dict[str, Any] = {}
     if two_axis is not None:
         spindle = two_axis_report(job, writer, path, two_axis, options)["spindle"]
 
@@ -364,7 +378,7 @@ def two_axis_report(job: ToolpathJob, writer, path: ToolPath, profile, options) 
     machine = machine_profile(job.machine)
     cap = machine.rpm_max if machine is not None and machine.rpm_max else options.spindle_rpm
     css = machine.spindle.get("cutting_speed_max") if machine is not None else None
-    spindle = {"rpm_cap": float(cap), "cutting_speed": css}
+    spindle: dict[str, Any] = {"rpm_cap": float(cap), "cutting_speed": css}
     return {"two_axis": True, "dialect": writer.name, "spindle": spindle,
             "variation": profile.variation, "chord_nm": profile.chord_nm,
             "program_points": int(profile.X.shape[0]),
@@ -399,7 +413,7 @@ def edge_notes(edge: Optional[dict]) -> list:
             f"{high:.2f} deg, the centers lifted by {down:.2f} ... {up:.2f} nm"]
 
 
-def path_within_tolerance(job: ToolpathJob, writer, generate):
+def path_within_tolerance(job: PathJob, writer, generate):
     """The path, and the NC options it is written with (a tolerance picks the step and the
     decimals)."""
     from ..controller.tolerance import fit_to_tolerance

@@ -94,7 +94,7 @@ class Scheduler:
                 on_result(futures[future], future.result())
 
     def close(self) -> None:
-        if self._owns_client:
+        if self._owns_client and self.client is not None:
             self.client.close()
 
     def __enter__(self):

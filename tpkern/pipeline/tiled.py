@@ -211,7 +211,7 @@ def _window_normals(job: TileJob, tile: Tile, window):
         index = build_cell_index(points)
         normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
                                              residual=roughness, neighbour_index=near)
-        rough = rough_points(points, roughness, index) if quadratic else None
+        rough = rough_points(points, roughness, index) if roughness is not None else None
     mine = points[owned]
     raise_for_flags(mine, flags[owned])
     room = window.inside_distance(mine)
@@ -250,9 +250,10 @@ def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np
     rho_min = float(np.hypot(*near))
     far = np.maximum(np.abs(lo), np.abs(hi))
     rho_max = float(np.hypot(*far))
-    slack = 1e-9 * (1 + spiral.r_out)
-    phi_lo = (spiral.r_out - rho_max - slack) * 360.0 / spiral.feed
-    phi_hi = (spiral.r_out - rho_min + slack) * 360.0 / spiral.feed
+    r_out = spiral.outer
+    slack = 1e-9 * (1 + r_out)
+    phi_lo = (r_out - rho_max - slack) * 360.0 / spiral.feed
+    phi_hi = (r_out - rho_min + slack) * 360.0 / spiral.feed
     parts, held = [], 0
     for j in range(checkpoints.shape[0] - 1):
         first, last = int(checkpoints[j, 0]), int(checkpoints[j + 1, 0])
@@ -339,8 +340,8 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     if not results:
         return np.empty(0, np.int64), np.empty((0, 4)), 0, None
     index, values = (np.concatenate(p) for p in zip(*results))
-    envelope = tuple(np.concatenate(p) for p in zip(*records)) if records else None
-    return index, values, non_delaunay, envelope
+    joined = tuple(np.concatenate(p) for p in zip(*records)) if records else None
+    return index, values, non_delaunay, joined
 
 
 def _check_reach(job, tile, xy, weights, window, shift: float, covered: float) -> None:
@@ -465,8 +466,8 @@ class TiledRun:
                                               self.method, self.tool, used,
                                               envelope=scale is not None)
         folds = _tiled_folds(work)
-        if scale is not None:
-            folds.update(envelope_stats(work, flanks))
+        if scale is not None and flanks is not None:  # the envelope's counts join the folds'
+            folds = {**(folds or {}), **envelope_stats(work, flanks)}
         read = self.cloud.points_stored
         stats = RunStats(
             points_read=read, points_dropped=read - used, points_used=used,

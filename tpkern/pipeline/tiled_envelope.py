@@ -27,6 +27,7 @@ import numpy as np
 from ..io.chunked import Tile
 from ..method.envelope import (
     KINDS,
+    Envelope,
     FlankFits,
     FlankScale,
     envelope_heights,
@@ -91,7 +92,7 @@ def raster_part(scale: FlankScale, window, inset: float = 0.0) -> tuple[int, int
         first = 0 if not np.isfinite(lo) else int(np.floor((lo + inset - origin) / step))
         last = count if not np.isfinite(hi) else int(np.floor((hi - inset - origin) / step)) + 1
         limits += [min(max(first, 0), count), min(max(last, 0), count)]
-    return tuple(limits)
+    return limits[0], limits[1], limits[2], limits[3]
 
 
 def flanks_task(job, tile: Tile) -> dict:
@@ -255,7 +256,7 @@ class TileEnvelope:
     interpolation there (as :class:`tpkern.pipeline.memory.Envelopes`)."""
 
     rows: np.ndarray     # the batch's spiral points near a mark (indices into it)
-    env: object          # their :class:`tpkern.method.envelope.Envelope`
+    env: Envelope        # their envelope heights, contacts and kinds
     taken: np.ndarray    # which of them take the envelope's height
 
     def apply(self, values: np.ndarray, sources: np.ndarray, folded: np.ndarray) -> None:

@@ -21,7 +21,7 @@ def plan_tiles(units: tuple[int, int], per_side: int) -> list[Tile]:
     """Tiles of at most ``per_side`` x ``per_side`` units over a unit grid, row-major, as even
     in size as the grid allows."""
     ys, xs = _splits(units[0], per_side), _splits(units[1], per_side)
-    tiles = []
+    tiles: list[Tile] = []
     for uy0, uy1 in zip(ys[:-1], ys[1:]):
         for ux0, ux1 in zip(xs[:-1], xs[1:]):
             tiles.append(Tile(len(tiles), int(uy0), int(uy1), int(ux0), int(ux1)))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import HaloError
+from ..errors import CloudFormatError, HaloError
 
 WORK_FORMAT = "tpkern.work.5"  # .2: the rough points of pass 1; .3: its seconds per step;
                                # .4: every point's fold flags, the envelope's passes; .5: the
@@ -47,7 +47,8 @@ class WorkStore:
         if self.path.exists():
             try:
                 group = zarr.open_group(str(self.path), mode="r+")
-                meta = dict(group.attrs).get("tpkern", {})
+                meta = dict(group.attrs).get("tpkern")
+                meta = meta if isinstance(meta, dict) else {}
                 if meta.get("format") == WORK_FORMAT and meta.get("job") == job:
                     self.group, self.reopened = group, True
                     return
@@ -68,17 +69,26 @@ class WorkStore:
         self.group, self.reopened = group, False
 
     def __getitem__(self, name: str):
-        return self.group[name]
+        return self.array(name)
+
+    def array(self, name: str):
+        """The store's array ``name`` (a zarr group holds groups too: this one holds none)."""
+        import zarr
+
+        found = self.group[name]
+        if not isinstance(found, zarr.Array):
+            raise CloudFormatError(f"{self.path}: {name} is a group, not an array")
+        return found
 
     def whole(self, name: str) -> np.ndarray:
-        return np.asarray(self.group[name][...])
+        return np.asarray(self.array(name)[...])
 
     # -- pass 1 -------------------------------------------------------------------------------
     def record_tile(self, number: int, stats: dict) -> None:
         for name in TILE_RECORDS:
-            self.group[name][number] = stats[name]
-        self.group["sector_reach"][number] = stats["reach"]
-        self.group["done"][number] = 1
+            self.array(name)[number] = stats[name]
+        self.array("sector_reach")[number] = stats["reach"]
+        self.array("done")[number] = 1
 
     # -- the envelope's passes (flanks, labels) -----------------------------------------------
     def start_pass(self, name: str, tiles: int, records: dict) -> None:
@@ -92,8 +102,8 @@ class WorkStore:
 
     def record_pass(self, name: str, number: int, stats: dict) -> None:
         for record, value in stats.items():
-            self.group[record][number] = value
-        self.group[f"done_{name}"][number] = 1
+            self.array(record)[number] = value
+        self.array(f"done_{name}")[number] = 1
 
     # -- pass 2 -------------------------------------------------------------------------------
     def start_envelope_rows(self, total: int, chunk: int) -> None:
@@ -126,7 +136,7 @@ class WorkStore:
 
     def write_rows(self, index: np.ndarray, values: np.ndarray, name: str = "path") -> None:
         """Put path rows (``index`` ascending) into a path-long array, chunk by chunk."""
-        path_rows = self.group[name]
+        path_rows = self.array(name)
         chunk = path_rows.chunks[0]
         cuts = np.flatnonzero(np.diff(index // chunk)) + 1
         for rows, vals in zip(np.split(index, cuts), np.split(values, cuts)):
@@ -139,7 +149,7 @@ class WorkStore:
             path_rows[first:last] = block
 
     def path_rows(self, first: int, last: int) -> np.ndarray:
-        values = np.asarray(self.group["path"][first:last])
+        values = np.asarray(self.array("path")[first:last])
         missing = np.flatnonzero(np.isnan(values).any(axis=1))
         if missing.size:
             raise HaloError(f"{self.path}: spiral point {first + missing[0]} was never "
@@ -158,11 +168,11 @@ class WorkStore:
         return float(np.sqrt(max(float((hi[0] - lo[0]) * (hi[1] - lo[1])), 1e-300) / used))
 
     def heights_at(self, rows: np.ndarray) -> np.ndarray:
-        return np.asarray(self.group["path"].get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
+        return np.asarray(self.array("path").get_orthogonal_selection((rows, slice(0, 1))))[:, 0]
 
     def rows_of(self, name: str, rows: np.ndarray) -> np.ndarray:
         """The values of a path-long array at ``rows``."""
-        return np.asarray(self.group[name].get_orthogonal_selection((rows,)))
+        return np.asarray(self.array(name).get_orthogonal_selection((rows,)))
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)

@@ -7,11 +7,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar, Iterable, Optional, TextIO
+from typing import TYPE_CHECKING, ClassVar, Iterable, Optional, TextIO
 
 import numpy as np
 
 from ..types import PathSummary, ToolPath
+
+if TYPE_CHECKING:  # the profile's module imports nothing of this one
+    from ..controller.machine import MachineProfile
 
 Z_REFERENCES = ("tip", "center")  # the program's Z: the tool tip or the nose center
 
@@ -52,7 +55,7 @@ class NCOptions:
     spindle_rpm: float = 20.0
     source: str = ""
     precompensate: str = "exact"
-    machine: Optional[object] = None
+    machine: Optional[MachineProfile] = None
 
     @property
     def timed(self) -> bool:

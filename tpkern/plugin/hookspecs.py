@@ -21,16 +21,19 @@ def register_grid_sources() -> list[type]:
 
     Called once when the registry loads. Return an empty list (or nothing) to add none.
     """
+    return []
 
 
 # --- outputs ------------------------------------------------------------------------------
 
 @hookspec
 def register_nc_dialects() -> list[type]:
-    """Return NCDialect subclasses this plugin adds (see :class:`tpkern.plugin.dialects.NCDialect`).
+    """Return NCDialect subclasses this plugin adds (see
+    :class:`tpkern.plugin.dialects.NCDialect`).
 
     Called once when the registry loads. Return an empty list (or nothing) to add none.
     """
+    return []
 
 
 # --- command line -------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import warnings
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import pluggy
 
@@ -48,7 +48,7 @@ class UnknownPluginError(TpkernError, KeyError):
 class Registered:
     """A registered class and where it came from."""
 
-    cls: type
+    cls: Any  # a GridSource or NCDialect subclass
     plugin: str
     package: str
     version: str
@@ -63,7 +63,7 @@ class Registry:
         self.trace = os.environ.get(ENV_TRACE, "") not in ("", "0")
         if only is None and ENV_LOAD in os.environ:
             only = {n.strip() for n in os.environ[ENV_LOAD].split(",") if n.strip()}
-        self._origin: dict[str, tuple[str, str, str]] = {}
+        self._origin: dict[str, tuple[str, str]] = {}
         for module in BUILTIN_PLUGINS:
             if only is None or module in only:
                 self._load(module, lambda m=module: importlib.import_module(m), "tpkern", None)

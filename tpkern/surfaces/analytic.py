@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -248,7 +249,7 @@ class ZernikeSurface(Surface):
     coefficients: dict = field(default_factory=dict)
     norm_radius: float = 10.0
     ordering: str = "fringe"
-    radius: float = None
+    radius: Optional[float] = None
     conic: float = 0.0
     name = "zernike"
 
@@ -431,7 +432,7 @@ class DefectSurface(Surface):
     point spacings to be seen at all: a sampled cloud says nothing of what lies between its
     points (the defaults span ~5 at the seed's 1E6-point spacing)."""
 
-    base: Surface = None
+    base: Optional[Surface] = None
     dig_at: tuple = (1.0, 0.5)
     dig_depth: float = 2e-3
     dig_radius: float = 0.1

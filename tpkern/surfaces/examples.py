@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ToolpathParameterError
-from ..types import Cloud
+from ..types import Cloud, CloudKind
 from .analytic import (
     SURFACES,
     CosineSurface,
@@ -36,6 +36,7 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
             raise ToolpathParameterError(f"surface parameter {key!r} must be a number") from None
 
     params = dict(params)
+    surface: Surface
     if name == "z0":
         surface = TiltedPlane(number("alpha", 5.0))
     elif name == "z1":
@@ -48,13 +49,13 @@ def make_surface(name: str, params: dict[str, str]) -> Surface:
             coeffs = coeffs[:-1]
         surface = EvenAsphere(number("radius", 50.0), number("conic", 0.0), coeffs)
     elif name == "xypoly":
-        terms = {}
+        powers: dict[tuple[int, int], float] = {}
         for key in list(params):
             if len(key) == 3 and key[0] == "c" and key[1:].isdigit():
-                terms[(int(key[1]), int(key[2]))] = number(key, 0.0)
-        surface = XYPolynomial(terms) if terms else XYPolynomial()
+                powers[(int(key[1]), int(key[2]))] = number(key, 0.0)
+        surface = XYPolynomial(powers) if powers else XYPolynomial()
     elif name == "zernike":
-        terms = {}
+        terms: dict[int, float] = {}
         for key in list(params):
             if key[0] == "z" and key[1:].isdigit():
                 terms[int(key[1:])] = number(key, 0.0)
@@ -145,7 +146,9 @@ def sample_cloud(surface: Surface, grid: str = "cartesian", aperture: float = 12
                                      f"{exc}") from None
     if tool_center_radius is not None:
         points = inverse_offset(surface, xy, tool_center_radius)
-    kind = {"cartesian": "grid", "halton": "scattered", "spiral": "spiral"}[grid]
+    kinds: dict[str, CloudKind] = {"cartesian": "grid", "halton": "scattered",
+                                   "spiral": "spiral"}
+    kind = kinds[grid]
     if tool_center_radius is not None:
         kind, info = "scattered", None  # the inverse offset moves points off the lattice
     attrs = {"surface": surface.name, "grid": grid, "aperture_mm": aperture}

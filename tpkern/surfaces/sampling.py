@@ -27,7 +27,12 @@ def cartesian_disc(radius: float, spacing: Optional[float] = None,
     """
     if (spacing is None) == (n_points is None):
         raise ToolpathParameterError("give exactly one of spacing and n_points")
-    h = spacing if spacing is not None else seed_spacing(n_points, radius)
+    if spacing is not None:
+        h = spacing
+    elif n_points is not None and n_points > 0:
+        h = seed_spacing(n_points, radius)
+    else:
+        raise ToolpathParameterError(f"the number of points must be > 0, got {n_points}")
     if not h > 0:
         raise ToolpathParameterError(f"grid spacing must be > 0 mm, got {h}")
     m = int(math.floor(radius / h))

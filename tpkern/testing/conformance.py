@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ..plugin.dialects import NCOptions
+from ..plugin.dialects import NCDialect, NCOptions
+from ..plugin.sources import GridSource
 from ..types import Cloud, Spiral, Tool, ToolPath
 
 
@@ -48,7 +49,7 @@ class NCDialectTests:
     path.
     """
 
-    dialect_class: type = None
+    dialect_class: type[NCDialect]
 
     def parse(self, text: str) -> tuple[np.ndarray, ...]:
         """X, Z, C (and VX, VZ, VC for PVT dialects) of the interpolated section, in order."""
@@ -143,7 +144,7 @@ class NCDialectTests:
 class GridSourceTests:
     """Checks every grid source must pass. Set ``source_class``; implement ``make_file``."""
 
-    source_class: type = None
+    source_class: type[GridSource]
 
     def make_file(self, tmp_path: Path) -> tuple[Path, np.ndarray]:
         """Write a sample file; return it and the points (N, 3, mm, NaN = dropout) it holds."""

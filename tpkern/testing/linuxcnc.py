@@ -33,6 +33,8 @@ def is_gcode(path: Path) -> bool:
 
 def canonical_moves(path: Path, timeout: float = 600.0) -> tuple[list, np.ndarray, str]:
     """(kinds, X Z C per move, the interpreter's output) of ``rs274 -g path``."""
+    if RS274 is None:
+        raise FileNotFoundError("rs274 (Debian's linuxcnc-uspace) is not installed")
     done = subprocess.run([RS274, "-g", str(path)], capture_output=True, text=True,
                           timeout=timeout)
     if done.returncode != 0:

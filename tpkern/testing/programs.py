@@ -26,7 +26,7 @@ def section_of_pmac(text):
     start = next(i for i, line in enumerate(lines) if line.endswith("// plunge"))
     first = [float(v) for v in re.findall(NUMBER, lines[start].split("//")[0])]
     rows, times, speeds = [first[:3]], [0.0], [[0.0, 0.0, 0.0]]
-    spline = None
+    spline = 0.0  # the segment time, s (a spline line comes before the moves)
     for line in lines[start + 1:]:
         if line.startswith("spline"):
             spline = float(line[len("spline"):]) / 1e3
@@ -55,7 +55,10 @@ def section_of_gcode(text):
     every G93 block (its F is 1 / minutes)."""
     import pygcode
 
-    state, rows, times, inverse = {}, [], [], False
+    state: dict[str, float] = {}
+    rows: list = []
+    times: list = []
+    inverse = False
     for raw in text.splitlines():
         line = pygcode.Line(raw)
         words = {w.letter: w.value for w in line.block.words}

@@ -611,7 +611,7 @@ class _EnvelopeTwin:
                 if kept is not None:
                     flanks[j] = kept
                 else:
-                    for t in self.nearest(pts, *arc[j], self.k_gap):
+                    for t in self.nearest(pts, arc[j][0], arc[j][1], self.k_gap):
                         self.add(flanks[j], int(t))
         kinked = sum(len(flanks[j]) > 1 for j in span)
         for j in span:
@@ -641,7 +641,7 @@ class _EnvelopeTwin:
                 if only < 0 or only == k:
                     self.keep(best, (self.g(p, u, e, [s], False, phis[j]), phis[j], [s], lo,
                                      hi, False, 2 if step else 0))
-        results = []
+        results: list = []
         for c in best:
             if c is None:
                 continue

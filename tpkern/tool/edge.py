@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -122,7 +122,7 @@ class ToolEdge:
     included_angle: Optional[float]
     angles: np.ndarray   # the samples' contact angles, radians, increasing
     deltas: np.ndarray   # their radius errors, mm
-    spline: object = None
+    spline: Any = None   # scipy's BSpline of delta(phi)
     source: str = ""     # the file it was read from: errors about the edge name it
 
     @classmethod
@@ -248,7 +248,8 @@ def read_edge(path, radius: Optional[float] = None, included_angle: Optional[flo
 
 def _read_rows(path: Path) -> tuple[Optional[list], np.ndarray]:
     """(header fields or None, rows (M, 2)) of a two-column text file; a bad line is named."""
-    header, rows = None, []
+    header: Optional[list] = None
+    rows: list[list[float]] = []
     # utf-8-sig: a spreadsheet's byte-order mark is no part of the first field
     text_all = path.read_text(encoding="utf-8-sig", errors="replace")
     for number, line in enumerate(text_all.splitlines(), start=1):
