@@ -39,8 +39,13 @@ def cases():
 
 def nonsmooth_cases():
     import tpkern
-    from tpkern.surfaces.analytic import CosineSurface, DefectSurface, LensletArray, StepSurface
-    from tpkern.surfaces.sampling import cartesian_disc
+
+    try:
+        from tpkern.surfaces.analytic import CosineSurface, DefectSurface, LensletArray, StepSurface
+        from tpkern.surfaces.sampling import cartesian_disc
+    except ImportError:  # a checkout from before tpkern/surfaces/ held them
+        from tpkern.sampling import cartesian_disc
+        from tpkern.surfaces import CosineSurface, DefectSurface, LensletArray, StepSurface
 
     xy, _ = cartesian_disc(6.0, n_points=2e5)
     spiral = tpkern.Spiral(r_out=5.0, feed=0.02)

@@ -30,3 +30,13 @@ def linuxcnc_reads_every_gcode_program(request):
         if path.is_file() and path.suffix.lower() in (".nc", ".ngc", ".gcode", ".tap") \
                 and linuxcnc.is_gcode(path):
             linuxcnc.check_program(path)
+            READ_BY_RS274.append(path.name)
+
+
+READ_BY_RS274: list = []  # the G-code programs rs274 read this session
+
+
+def pytest_terminal_summary(terminalreporter):
+    if READ_BY_RS274:
+        terminalreporter.write_line(f"rs274 read {len(READ_BY_RS274)} G-code programs the "
+                                    "tests wrote; every one's moves equal the program's own")
