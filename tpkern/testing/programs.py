@@ -5,6 +5,7 @@ Independent of tpkern's own program model (tpkern.controller.trajectory): the te
 from __future__ import annotations
 
 import re
+from typing import Optional
 
 import numpy as np
 
@@ -26,7 +27,7 @@ def section_of_pmac(text):
     start = next(i for i, line in enumerate(lines) if line.endswith("// plunge"))
     first = [float(v) for v in re.findall(NUMBER, lines[start].split("//")[0])]
     rows, times, speeds = [first[:3]], [0.0], [[0.0, 0.0, 0.0]]
-    spline = 0.0  # the segment time, s (a spline line comes before the moves)
+    spline: Optional[float] = None  # spline mode's segment time, s (None: PVT)
     for line in lines[start + 1:]:
         if line.startswith("spline"):
             spline = float(line[len("spline"):]) / 1e3
@@ -40,6 +41,8 @@ def section_of_pmac(text):
             speeds.append(values[1::2])
             times.append(times[-1] + float(duration) / 1e3)
         else:
+            if spline is None:
+                raise ValueError(f"a move before any spline or pvt line: {line!r}")
             rows.append([float(v) for v in re.findall(NUMBER, line)])
             times.append(times[-1] + spline)
     table = np.asarray(rows)
