@@ -61,8 +61,9 @@ def main():
     same = (dug_centers[fits] == centers[fits]).all(axis=(1, 2))
     blind = same & ~np.isin(fits, moved).any(axis=1)
     far = np.hypot(path.x[rows] - at[0], path.y[rows] - at[1])
-    print(f"a dig of radius {radius:.3f} mm at ({at[0]:.3f}, {at[1]:.3f}) mm moves {moved.size} points, "
-          f"{read[moved].sum()} of them read by a fit; it changes {rows.size} path rows "
+    print(f"a dig of radius {radius:.3f} mm at ({at[0]:.3f}, {at[1]:.3f}) mm moves "
+          f"{moved.size} points, {read[moved].sum()} of them read by a fit; it changes "
+          f"{rows.size} path rows "
           f"(max {np.abs(other.z - path.z).max() * 1e6:.2g} nm), {blind.sum()} of them rows "
           f"whose fit reads the very same tool centers, up to {far.max():.3f} mm from the dig")
 

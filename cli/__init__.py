@@ -11,6 +11,7 @@ from .correct import correct, error, simulate
 from .demo import demo
 from .fts import fts_table
 from .ingest import ingest, plugins
+from .loop import loop_app
 from .nc import export
 from .surface import surface
 from .toolpath import toolpath
@@ -53,6 +54,7 @@ app.command()(correct)
 app.command()(error)
 app.command()(simulate)
 app.command("fts-table")(fts_table)
+app.add_typer(loop_app, name="loop")
 
 
 def _plugin_commands() -> None:

@@ -59,6 +59,23 @@ RemoveOpt = Annotated[str, typer.Option(help="Remove piston and/or tilt: 'piston
                                         "'piston' or 'none'.")]
 RegisterOpt = Annotated[bool, typer.Option(help="Fit an x/y shift and rotation first.")]
 MeasuredArg = Annotated[Path, typer.Argument(help="Measured cloud (any grid source).")]
+MeasuredListArg = Annotated[list[Path], typer.Argument(
+    help="Measured cloud(s) (any grid source). Several: parts cut with one program; their "
+         "scatter is what does not repeat, and each band of wavelengths takes the gain its "
+         "repeatability earns.")]
+CutoffOpt = Annotated[float, typer.Option(help="Filter cut-off wavelength, mm.")]
+FilterOpt = Annotated[FilterKind, typer.Option(help="The error's filter.")]
+OrderOpt = Annotated[int, typer.Option(help="Regression order of the filter: 2 follows the "
+                                       "form's slope and curvature to the rim; 0 is the "
+                                       "classic Gaussian mean.")]
+StrictOpt = Annotated[bool, typer.Option(
+    help="Make an excess of the --machine profile an error: nothing written.")]
+GainOpt = Annotated[float, typer.Option(
+    help="Fraction of the filtered error taken off (with several measurements or "
+         "--repeatability: the most any band may take).")]
+RepeatabilityOpt = Annotated[Optional[float], typer.Option(
+    help="The machine's repeatability, nm RMS (parts cut with one program differ by sqrt 2 "
+         "of it): one measurement then takes gains by band too.", show_default=False)]
 
 
 def removed(option: str) -> tuple[str, ...]:
@@ -91,15 +108,11 @@ def error(
 def correct(
     nominal: Annotated[Path, typer.Argument(help="Nominal cloud: a height map (NaN outside the "
                                             "part) or scattered points (filtered on a lattice).")],
-    measured: MeasuredArg,
+    measured: MeasuredListArg,
     out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the corrected cloud, "
                                       "tool path, program, pictures and report.")],
-    gain: Annotated[float, typer.Option(help="Fraction of the filtered error taken off.")] = 1.0,
-    cutoff: Annotated[float, typer.Option(help="Filter cut-off wavelength, mm.")] = 0.8,
-    filter: Annotated[FilterKind, typer.Option(help="The error's filter.")] = FilterKind.robust,
-    order: Annotated[int, typer.Option(help="Regression order of the filter: 2 follows the "
-                                       "form's slope and curvature to the rim; 0 is the classic "
-                                       "Gaussian mean.")] = 2,
+    gain: GainOpt = 1.0, repeatability: RepeatabilityOpt = None,
+    cutoff: CutoffOpt = 0.8, filter: FilterOpt = FilterKind.robust, order: OrderOpt = 2,
     remove: RemoveOpt = "piston,tilt", register: RegisterOpt = False,
     tool_radius: ToolRadiusOpt = 1.0, rake_angle: RakeOpt = 0.0, feed: FeedOpt = 0.01,
     angle_step: AngleStepOpt = 1.0, r_out: ROutOpt = None, r_in: RInOpt = 0.0,
@@ -108,9 +121,8 @@ def correct(
     c_sign: CSignOpt = 1, z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
     spindle_rpm: RpmOpt = 20.0, precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None, machine: MachineOpt = None,
-    strict: Annotated[bool, typer.Option(
-        help="Make an excess of the --machine profile an error: nothing written.")] = False,
-    arch: ArchOpt = None, center: CenterOpt = None, aperture: ApertureOpt = None,
+    strict: StrictOpt = False, arch: ArchOpt = None, center: CenterOpt = None,
+    aperture: ApertureOpt = None,
     flip_z: FlipZOpt = False, units: UnitsOpt = None, tool_edge: ToolEdgeOpt = None,
     included_angle: IncludedAngleOpt = None,
 ) -> None:
@@ -124,13 +136,17 @@ def correct(
     points (--tolerance picks the step for a budget). The placement options act on the
     measurement.
 
+    Several measurements or --repeatability: each band of wavelengths takes the gain
+    S_rep / (S_rep + S_nonrep / n) (report.json's "repeatability"); a loop: `tpkern loop`.
+
     Example: tpkern correct nominal.zarr scan.x3p -o pass2 --cutoff 0.8 --dialect power-pmac
     """
     with handle_errors():
         start_backend(arch)
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
         result = corrective_pass(CorrectiveJob(
-            nominal=nominal, measured=measured, out=out, gain=gain, cutoff=cutoff,
+            nominal=nominal, measured=measured[0], out=out, gain=gain, cutoff=cutoff,
+            more_measured=tuple(measured[1:]), repeatability=repeatability,
             filter=FilterKind(filter).value, order=order, remove=removed(remove),
             register=register, tool=tool, tool_edge=edge,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,

@@ -59,6 +59,8 @@ class CorrectiveJob:
     machine: Optional[Path] = None
     strict: bool = False
     tool_edge: Optional[object] = None  # tpkern.tool.edge.ToolEdge: the measured edge
+    more_measured: tuple = ()           # further parts cut with the same program
+    repeatability: Optional[float] = None  # nm RMS: gains by band from one measurement
 
 
 @dataclass
@@ -81,15 +83,20 @@ def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
     error = form_error(measured, nominal, remove=job.remove, register=job.register)
     filtered, filter_report = filter_error(nominal, error.error, job.cutoff, job.filter,
                                            job.order)
+    by_band = None
+    if job.more_measured or job.repeatability is not None:
+        by_band = _gains_by_band(job, nominal, measured)
+        filtered = by_band.correction  # the gains already in it
+        error.error = np.nanmean(by_band.errors, axis=0)
     correction, coverage = correction_on_part(nominal, error.error, filtered, job.cutoff)
-    corrected = compensate(nominal, correction, job.gain)
+    corrected = compensate(nominal, correction, 1.0 if by_band else job.gain)
     path, writer, options, execution = _new_path(job, corrected)
     rejected = filter_report.pop("rejected")
     # figures over the measured area, outside the axis; the residual without the points the
     # robust filter rejected (outliers): what the next pass leaves if the machine repeats its
     # error and the rest is measurement noise
     area = np.isfinite(error.error) & (np.hypot(*error.xy.T) >= AXIS_EXCLUSION_MM)
-    residual = error.error - job.gain * filtered
+    residual = error.error - (1.0 if by_band else job.gain) * filtered
     report = {
         "measured_error": pv_rms(error.error, area),
         "filtered_error": pv_rms(filtered, area),
@@ -97,6 +104,9 @@ def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
         "rejected_points": int(rejected.sum()), "coverage": coverage,
         "removed": error.removed, "registration": error.registration,
         "filter": filter_report, "gain": job.gain, "toolpath_points": len(path)}
+    if by_band is not None:
+        report["repeatability"] = by_band.report["gains"]
+        report["registration"] = by_band.report["registration"] or error.registration
     if execution:
         report.update(_executed_residual(path, writer, options, execution, error.xy,
                                          residual, area & ~rejected))
@@ -110,6 +120,19 @@ def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
         "predicted_residual.png": (np.where(rejected, np.nan, residual), "Predicted residual")}
     _write_folder(job, corrected, path, writer, options, execution, error.xy, pictures, report)
     return CorrectiveResult(report, execution, list(pictures))
+
+
+def _gains_by_band(job: CorrectiveJob, nominal, first):
+    """The pass's measurements, the gains their repeatability earns band by band, and the
+    correction (:func:`tpkern.correction.loop_step.loop_step`, from a correction of zero)."""
+    from ..io.files import open_cloud
+    from .loop_step import LoopMemory, loop_step
+
+    clouds = [first] + [job.placement.apply(open_cloud(m)) for m in job.more_measured]
+    return loop_step(nominal, [c.points for c in clouds], np.zeros(len(nominal.points)),
+                     LoopMemory(), cutoff=job.cutoff, filter=job.filter, order=job.order,
+                     repeatability_nm=job.repeatability, gain=job.gain,
+                     register=job.register)
 
 
 def _new_path(job: CorrectiveJob, corrected):

@@ -1,0 +1,241 @@
+"""The corrective loop on a machine that does not repeat (tpkern.testing.machine_twin), the
+six-degree-of-freedom registration, and the gains by band."""
+import numpy as np
+import pytest
+
+from tpkern.correction.form_error import AXIS_EXCLUSION_MM, grid_indices
+from tpkern.correction.registration import NAMES, register_rigid, rotation
+from tpkern.surfaces.analytic import EvenAsphere, Sphere, TiltedPlane, XYPolynomial
+from tpkern.surfaces.sampling import cartesian_disc
+from tpkern.testing.machine_twin import MachineTwin, floor_rms_nm, loop_on_twin
+from tpkern.types import Cloud
+
+FREEFORM = XYPolynomial({(2, 0): 0.004, (0, 2): 0.002, (1, 1): 0.001, (3, 0): 2e-4,
+                         (1, 2): -3e-4})
+
+
+def measured_as(surface, motion, radius=5.3, spacing=0.08, noise_nm=2.0):
+    """The part measured in its own frame moved by ``motion`` (NAMES order): an instrument
+    point q sees the part point n with q = R n + t."""
+    xy, _ = cartesian_disc(radius, spacing=spacing)
+    rot = rotation(*motion[3:])
+    # q = R n + t: solve n for each q's (x, y) by fixed-point steps (tilts are small)
+    n = xy.copy()
+    for _ in range(6):
+        full = np.column_stack([n, surface.height(n[:, 0], n[:, 1])])
+        q = full @ rot.T + motion[:3]
+        n = n + (xy - q[:, :2])
+    full = np.column_stack([n, surface.height(n[:, 0], n[:, 1])])
+    z = (full @ rot.T + motion[:3])[:, 2]
+    return np.column_stack([xy, z + np.random.default_rng(0).normal(0, noise_nm * 1e-6,
+                                                                    len(xy))])
+
+
+def test_a_turned_and_shifted_freeform_is_registered_within_its_uncertainty():
+    """Turned by 2 deg, shifted by 50 um (and tilted, lifted): clocking to 0.01 deg and the
+    shift to 0.5 um, every parameter within twice its stated standard uncertainty."""
+    xy, grid = cartesian_disc(5.0, spacing=0.05)
+    nominal = Cloud(FREEFORM.sample(xy), kind="grid", grid=grid)
+    truth = np.array([0.05, -0.03, 2e-4, 3e-5, -2e-5, np.radians(2.0)])
+    found = register_rigid(measured_as(FREEFORM, truth), nominal.points,
+                           grid_indices(nominal))
+    assert found.unobservable == ()
+    error = np.array([found.values[n] for n in NAMES]) - truth
+    u = np.array([found.uncertainty[n] for n in NAMES])
+    assert abs(np.degrees(error[5])) < 0.01 and np.abs(error[:2]).max() < 0.5e-3
+    assert np.all(np.abs(error) <= 2 * u), (error, u)
+    assert np.all(u > 0)
+
+
+@pytest.mark.parametrize("surface, unseen", [
+    (EvenAsphere(50.0, -0.5, (1e-5,)), {"clocking"}),     # rotationally symmetric
+    (TiltedPlane(1.0), {"clocking", "dx", "dy"}),         # a plane: its shifts are a piston
+    (Sphere(50.0), {"clocking", "dx", "dy"}),             # a sphere's shift is one of its tilts
+])
+def test_what_the_surface_cannot_show_is_reported_not_fitted(surface, unseen):
+    xy, _ = cartesian_disc(5.0, spacing=0.1)
+    found = register_rigid(measured_as(surface, np.array([0.01, 0, 0, 0, 0, 0])),
+                           surface.sample(xy))
+    assert set(found.unobservable) == unseen
+    assert all(found.values[n] == 0.0 and found.uncertainty[n] == 0.0 for n in unseen)
+    report = found.as_report()
+    assert all(not report[n]["observable"] for n in unseen)
+
+
+TWINS = 8  # machines, each its own seed: the floor's realisations vary from cut to cut
+
+
+@pytest.fixture(scope="module")
+def twin_runs():
+    """Every twin's loops: adaptive with 1 part a pass (the shop's stated repeatability) and
+    3 parts a pass, and gain 1 in every band with 1 part a pass; the last pass's residual
+    over the floor of the parts it judges, and every pass's PVs."""
+    xy, grid = cartesian_disc(5.0, spacing=0.125)
+    nominal = Cloud(FREEFORM.sample(xy), kind="grid", grid=grid)
+    area = np.hypot(*xy.T) >= AXIS_EXCLUSION_MM
+    runs = []
+    for seed in range(TWINS):
+        twin = MachineTwin(FREEFORM, measure_spacing=0.11, seed=seed)
+        floor = floor_rms_nm(twin, xy[area])
+        runs.append({"one": loop_on_twin(twin, nominal, xy, area, 1, repeatability_nm=floor),
+                     "three": loop_on_twin(twin, nominal, xy, area, 3),
+                     "fixed": loop_on_twin(twin, nominal, xy, area, 1, adaptive=False)})
+    return runs
+
+
+def test_the_loop_reaches_the_non_repeatable_floor(twin_runs):
+    """After 3 passes, on 8 twins: 3 parts a pass, every twin within 1.15x the floor; 1 part a
+    pass, the median within 1.15x (sqrt(1 + 1/3) = 1.155 is what averaging three parts' own
+    errors allows in expectation, where they all lie in the corrected band); a loop of gain 1
+    stays above 1.35x at the median and is worse on most twins; PV never rises from one pass
+    to the next beyond its scatter over parts cut with one program."""
+    last = {kind: np.array([run[kind][0][-1] for run in twin_runs]) for kind in twin_runs[0]}
+    assert all(run["one"][0][0] > 1.5 for run in twin_runs)  # there is something to correct
+    assert last["three"].max() <= 1.15, last["three"]
+    assert np.median(last["one"]) <= 1.15, last["one"]
+    assert np.median(last["fixed"]) >= 1.35, last["fixed"]
+    assert (last["one"] < last["fixed"]).sum() >= TWINS - 2, (last["one"], last["fixed"])
+    for run in twin_runs:
+        for _ratios, pv in (run["one"], run["three"]):
+            scatter = float(np.std(pv[-1]))  # PV over the parts cut with one program
+            means = [np.mean(p) for p in pv]
+            assert all(b <= a + 3 * scatter for a, b in zip(means, means[1:])), means
+
+
+@pytest.fixture(scope="module")
+def loop_files(tmp_path_factory):
+    """A nominal height map on disk and the twin's measurements of two passes' parts."""
+    from tpkern.io.files import write_cloud
+
+    folder = tmp_path_factory.mktemp("loop")
+    xy, grid = cartesian_disc(3.0, spacing=0.1)
+    nominal = Cloud(FREEFORM.sample(xy), kind="grid", grid=grid)
+    write_cloud(nominal, folder / "nominal.zarr")
+    twin = MachineTwin(FREEFORM, aperture=3.0, measure_spacing=0.09)
+    parts = [twin.cut(nominal, i) for i in range(2)]
+    files = []
+    for i, part in enumerate(parts):
+        np.save(folder / f"m{i}.npy", part.measure(i))
+        files.append(folder / f"m{i}.npy")
+    return folder, files
+
+
+def loop_cli(*args):
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    return CliRunner().invoke(app, ["loop", *map(str, args)])
+
+
+def started_loop(loop_files, out):
+    folder, files = loop_files
+    result = loop_cli("init", folder / "nominal.zarr", "-o", out, "--feed", "0.1",
+                      "--angle-step", "5", "--tool-radius", "0.5", "--dialect", "gcode")
+    assert result.exit_code == 0, result.output
+    result = loop_cli("add", out, *files)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def tree_bytes(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_a_loop_folder_keeps_every_pass_and_refuses_a_hand_edit(loop_files, tmp_path):
+    loop = started_loop(loop_files, tmp_path / "loop")
+    result = loop_cli("next", loop)
+    assert result.exit_code == 0, result.output
+    assert "gains" in result.output and "floor" in result.output
+    import json
+
+    manifest = json.loads((loop / "loop.json").read_text())
+    assert [p["number"] for p in manifest["passes"]] == [0, 1]
+    report = json.loads((loop / "pass-01" / "report.json").read_text())
+    assert report["gains"]["measurements"] == 2
+    assert len(report["registration"]) == 2 and len(report["zernike_repeatable"]) == 16
+    for name in ("program.nc", "correction.npy", "corrected.zarr", "report.html",
+                 "gains_and_trend.png", "measured_error.png"):
+        assert (loop / "pass-01" / name).exists(), name
+    # the correction is against the original nominal: pass 1's program cuts nominal - it
+    correction = np.load(loop / "pass-01" / "correction.npy")
+    assert np.isfinite(correction).all() and np.abs(correction).max() > 10e-6
+    # a file edited by hand is refused, naming it
+    (loop / "pass-01" / "report.json").write_text("{}")
+    result = loop_cli("status", loop)
+    assert result.exit_code == 1 and "pass-01/report.json" in result.output
+    assert "changed since the loop wrote it" in result.output
+
+
+def test_a_killed_loop_next_leaves_nothing_half_written_and_reruns_to_the_same_bytes(
+        loop_files, tmp_path, monkeypatch):
+    """Interrupted inside the pass folder, between the folder and the manifest, and killed
+    (SIGKILL) at three moments: every time the rerun gives the uninterrupted run's bytes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tpkern.correction import loop_folder
+
+    reference = started_loop(loop_files, tmp_path / "reference")
+    assert loop_cli("next", reference).exit_code == 0
+    expected = tree_bytes(reference)
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    for where in ("_pictures", "_write_manifest"):
+        loop = started_loop(loop_files, tmp_path / f"stopped-in-{where}")
+        with monkeypatch.context() as patch:
+            patch.setattr(loop_folder, where, interrupted)
+            with pytest.raises(KeyboardInterrupt):
+                loop_folder.next_pass(loop)
+        left = sorted(p.name for p in loop.iterdir())
+        # inside the folder: only a temporary name; after it: a pass the manifest lacks
+        assert ("pass-01" in left) == (where == "_write_manifest"), left
+        assert loop_cli("next", loop).exit_code == 0
+        assert tree_bytes(loop) == expected, where
+    for delay in (2.0, 4.0, 6.0):
+        loop = started_loop(loop_files, tmp_path / f"killed-{delay:g}")
+        process = subprocess.Popen([sys.executable, "-m", "tpkern_cli", "loop", "next",
+                                    str(loop)], stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        if process.poll() is None:
+            os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+        if process.returncode != 0:  # killed: the rerun finishes the pass
+            result = loop_cli("next", loop)
+            assert result.exit_code == 0, result.output
+        assert tree_bytes(loop) == expected, delay
+
+
+def test_correct_takes_several_measurements_and_gains_by_band(loop_files, tmp_path):
+    from typer.testing import CliRunner
+
+    from tpkern_cli import app
+
+    folder, files = loop_files
+    out = tmp_path / "pass"
+    result = CliRunner().invoke(app, ["correct", str(folder / "nominal.zarr"), *map(str, files),
+                                      "-o", str(out), "--register", "--tool-radius", "0.5",
+                                      "--feed", "0.1", "--angle-step", "5"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    report = json.loads((out / "report.json").read_text())
+    gains = report["repeatability"]
+    assert gains["measurements"] == 2 and gains["nonrepeatable_from"].startswith("the scatter")
+    assert all(0.0 <= b["gain"] <= 1.0 for b in gains["bands"])
+    assert len(report["registration"]) == 2
+    # one measurement with the shop's stated repeatability: gains by band too
+    result = CliRunner().invoke(app, ["correct", str(folder / "nominal.zarr"), str(files[0]),
+                                      "-o", str(tmp_path / "one"), "--repeatability", "15",
+                                      "--tool-radius", "0.5", "--feed", "0.1",
+                                      "--angle-step", "5"])
+    assert result.exit_code == 0, result.output
+    one = json.loads((tmp_path / "one" / "report.json").read_text())
+    assert one["repeatability"]["nonrepeatable_from"] == "the stated repeatability, 15 nm"

@@ -1,0 +1,299 @@
+"""A corrective loop kept in one folder: every pass's program, measurements, registration,
+gains, correction and report, and the loop's memory (what repeats, what does not).
+
+    LOOP/loop.json          the loop: options, the passes and every file's SHA-256
+    LOOP/nominal.zarr       the original nominal (each correction is against it)
+    LOOP/pass-00/           program.<suffix>, correction.npy (zeros), report.json
+    LOOP/pass-00/measured/  the pass's measurements, as given (``loop add``)
+    LOOP/pass-01/           from ``loop next``: correction.npy, corrected.zarr, the program,
+                            report.json, report.html, PNG maps of the residual and the gains
+
+Writes are atomic: a pass folder is built under a temporary name and renamed, then
+``loop.json`` is replaced. A ``loop next`` that was killed leaves either a temporary folder or
+a pass folder ``loop.json`` does not list; the next command removes it and computes the pass
+again, to the same bytes (nothing in a pass depends on the clock). A listed file whose SHA-256
+differs, or is missing, was edited or lost by hand: the loop is refused, naming it.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import CloudFormatError, ToolpathParameterError
+from ..io.atomic import atomic_path
+
+FORMAT = "tpkern.loop"
+VERSION = 1
+MANIFEST = "loop.json"
+
+
+def pass_name(number: int) -> str:
+    return f"pass-{number:02d}"
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def files_of(folder: Path, root: Path) -> dict:
+    """Every file under ``folder``, by its path relative to ``root``, with its SHA-256."""
+    return {str(p.relative_to(root)): sha256(p) for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def init_loop(nominal: Path, out: Path, options: dict) -> dict:
+    """A new loop folder: the nominal, and pass 0's program cut from it."""
+    from ..io.files import open_cloud, write_cloud
+
+    out = Path(out)
+    if out.exists():
+        raise ToolpathParameterError(f"{out}: already exists; a loop starts in a new folder")
+    cloud = open_cloud(Path(nominal))
+    if cloud.grid is None:
+        raise CloudFormatError(f"{nominal}: a loop needs a gridded nominal (a height map): "
+                               "its corrections are filtered on the lattice")
+    with atomic_path(out, directory=True) as tmp:
+        tmp.mkdir()
+        write_cloud(cloud, tmp / "nominal.zarr")
+        folder = tmp / pass_name(0)
+        folder.mkdir()
+        correction = np.zeros(len(cloud.points))
+        report = _program(cloud, correction, folder, options)
+        np.save(folder / "correction.npy", correction)
+        (folder / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
+        manifest = {"format": FORMAT, "version": VERSION, "nominal_source": str(nominal),
+                    "options": options, "memory": None,
+                    "files": files_of(tmp, tmp),
+                    "passes": [{"number": 0, "measured": []}]}
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
+    return manifest
+
+
+def read_loop(loop: Path) -> dict:
+    """The manifest, every listed file checked; the leftovers of a killed command removed."""
+    loop = Path(loop)
+    path = loop / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CloudFormatError(f"{loop}: not a loop folder (no {MANIFEST})") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise CloudFormatError(f"{path}: not readable JSON ({exc})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise CloudFormatError(f"{path}: not a tpkern loop manifest")
+    if manifest.get("version") != VERSION:
+        raise CloudFormatError(f"{path}: loop version {manifest.get('version')!r}, this "
+                               f"tpkern reads {VERSION}")
+    for name, digest in manifest["files"].items():
+        file = loop / name
+        if not file.is_file():
+            raise CloudFormatError(f"{file}: listed in {MANIFEST} but missing: the pass is "
+                                   "incomplete (restore it or start the loop again)")
+        if sha256(file) != digest:
+            raise CloudFormatError(f"{file}: changed since the loop wrote it (its SHA-256 "
+                                   "differs): edited by hand?")
+    listed = {pass_name(p["number"]) for p in manifest["passes"]}
+    for entry in loop.iterdir():
+        interrupted = entry.name.startswith(".") and entry.name.endswith(".partial")
+        if interrupted or (entry.is_dir() and entry.name.startswith("pass-")
+                           and entry.name not in listed):
+            # a killed command's own output, never listed: computed again
+            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+    return manifest
+
+
+def _write_manifest(loop: Path, manifest: dict) -> None:
+    with atomic_path(loop / MANIFEST) as tmp:
+        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True))
+
+
+def add_measurements(loop: Path, measured: list) -> dict:
+    """The last pass's measurements (files copied as they are)."""
+    from ..io.files import open_cloud
+
+    loop = Path(loop)
+    manifest = read_loop(loop)
+    last = manifest["passes"][-1]
+    folder = loop / pass_name(last["number"]) / "measured"
+    folder.mkdir(exist_ok=True)
+    for source in map(Path, measured):
+        open_cloud(source)  # refuse a file that does not read, before anything is kept
+        name = f"{len(last['measured']) + 1:02d}-{source.name}"
+        with atomic_path(folder / name, directory=source.is_dir()) as tmp:
+            if source.is_dir():
+                shutil.copytree(source, tmp)
+            else:
+                shutil.copyfile(source, tmp)
+        last["measured"].append(name)
+    manifest["files"].update(files_of(folder, loop))
+    _write_manifest(loop, manifest)
+    return manifest
+
+
+def next_pass(loop: Path) -> dict:
+    """The next pass from the last one's measurements: its correction, program and report."""
+    from ..io.files import open_cloud
+    from .loop_step import LoopMemory, loop_step
+
+    loop = Path(loop)
+    manifest = read_loop(loop)
+    last = manifest["passes"][-1]
+    if not last["measured"]:
+        raise ToolpathParameterError(
+            f"{loop / pass_name(last['number'])}: no measurements yet; add them with "
+            f"`tpkern loop add {loop} MEASURED...`")
+    options = manifest["options"]
+    nominal = open_cloud(loop / "nominal.zarr")
+    here = loop / pass_name(last["number"])
+    correction = np.load(here / "correction.npy")
+    measured = [open_cloud(here / "measured" / name).points for name in last["measured"]]
+    memory = LoopMemory.from_dict(manifest["memory"]) if manifest["memory"] else LoopMemory()
+    step = loop_step(nominal, measured, correction, memory, cutoff=options["cutoff"],
+                     filter=options["filter"], order=options["order"],
+                     repeatability_nm=options.get("repeatability_nm"), gain=options["gain"])
+    number = last["number"] + 1
+    with atomic_path(loop / pass_name(number), directory=True) as folder:
+        folder.mkdir()
+        np.save(folder / "correction.npy", step.correction)
+        report = dict(step.report, number=number, measured_pass=last["number"])
+        report["program"] = _program(nominal, step.correction, folder, options)
+        report["zernike_repeatable"] = _zernike(nominal, step)
+        report["trend"] = _trend(manifest, step)
+        (folder / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
+        _pictures(nominal, step, folder, report)
+        (folder / "report.html").write_text(pass_html(report))
+    manifest["passes"].append({"number": number, "measured": []})
+    manifest["memory"] = step.memory.as_dict()
+    manifest["files"].update(files_of(loop / pass_name(number), loop))
+    _write_manifest(loop, manifest)
+    return report
+
+
+def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> dict:
+    """The pass's program from nominal - correction: its tool path and NC program."""
+    from ..io.files import write_cloud
+    from ..io.nc import write_program
+    from ..pipeline.memory import generate_toolpath
+    from ..plugin.dialects import NCOptions
+    from ..plugin.registry import get_registry
+    from ..types import Cloud, Spiral, Tool
+    from .form_error import compensate
+
+    corrected = compensate(nominal, correction) if np.any(correction) else Cloud(
+        nominal.points.copy(), kind=nominal.kind, grid=nominal.grid, attrs=dict(nominal.attrs))
+    if np.any(correction):
+        write_cloud(corrected, folder / "corrected.zarr")
+    tool = Tool(options["tool_radius"], options["rake_angle"])
+    spiral = Spiral(r_out=options["r_out"], feed=options["feed"],
+                    angle_step=options["angle_step"])
+    path = generate_toolpath(corrected, tool=tool, spiral=spiral)
+    writer = get_registry().dialect(options["dialect"])
+    name = f"program{writer.suffix}"
+    write_program(path, writer, folder / name, NCOptions(decimals=options["decimals"]))
+    return {"file": name, "dialect": writer.name, "points": len(path)}
+
+
+def _zernike(nominal, step) -> list:
+    from .zernike import fringe_terms
+
+    xy = nominal.points[:, :2]
+    radius = float(np.hypot(*xy[np.isfinite(nominal.points[:, 2])].T).max())
+    gained = step.correction  # what this pass takes off (accumulated): the repeatable error
+    return fringe_terms(xy, gained, radius)
+
+
+def _trend(manifest: dict, step) -> list:
+    """Measured RMS and the floor per pass so far (nm), this one last."""
+    earlier = manifest.get("trend", [])
+    row = {"pass": manifest["passes"][-1]["number"], "measured_rms_nm": step.report[
+        "measured_rms_nm"], "floor_rms_nm": step.gains.floor_rms_nm(),
+        "predicted_next_rms_nm": float(np.sqrt(step.gains.predicted_next.sum()) * 1e6)}
+    manifest["trend"] = [*earlier, row]
+    return manifest["trend"]
+
+
+def _pictures(nominal, step, folder: Path, report: dict) -> None:
+    """Maps of the mean measured error and the correction; the gains by band; the trend."""
+    from ..plots import _pyplot, _save, plot_form_error
+
+    xy = nominal.points[:, :2]
+    plot_form_error(xy, np.nanmean(step.errors, axis=0), folder / "measured_error.png",
+                    title=f"Mean measured error, pass {report['measured_pass']}")
+    plot_form_error(xy, step.correction, folder / "correction.png",
+                    title=f"Correction taken off in pass {report['number']}")
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
+    labels = step.gains.labels
+    left.bar(range(len(labels)), step.gains.gain, color="#4477aa")
+    left.set_xticks(range(len(labels)), labels, rotation=20, fontsize=8)
+    left.set_ylim(0, 1.05)
+    left.set_ylabel("gain")
+    left.set_title("Gain by band of wavelengths")
+    trend = report["trend"]
+    passes = [t["pass"] for t in trend]
+    right.plot(passes, [t["measured_rms_nm"] for t in trend], "o-", label="measured (in band)")
+    right.plot(passes, [t["floor_rms_nm"] for t in trend], "s--", label="non-repeatable floor")
+    right.set_xlabel("pass")
+    right.set_ylabel("RMS nm")
+    right.set_title("Trend over passes")
+    right.legend(fontsize=8)
+    _save(fig, folder / "gains_and_trend.png")
+
+
+def pass_html(report: dict) -> str:
+    """One page a pass: the figures against the floor, the gains by band, the registration
+    with its uncertainties, the repeatable error's Fringe Zernike terms, the pictures."""
+    import html
+
+    gains = report["gains"]
+    bands = "".join(f"<tr><td>{html.escape(b['wavelengths'])}</td><td>{b['mean_rms_nm']:.2f}"
+                    f"</td><td>{b['repeatable_rms_nm']:.2f}</td>"
+                    f"<td>{b['nonrepeatable_rms_nm']:.2f}</td><td>{b['gain']:.2f}</td></tr>"
+                    for b in gains["bands"])
+    registration = "".join(
+        f"<tr><td>{i + 1}</td>" + "".join(
+            f"<td>{r[n]['value']:.6g} &plusmn; {r[n]['u']:.2g} {r[n]['unit']}</td>"
+            if r[n]["observable"] else "<td>not observable</td>"
+            for n in ("dx", "dy", "dz", "tilt_x", "tilt_y", "clocking")) + "</tr>"
+        for i, r in enumerate(report["registration"]))
+    zernike = "".join(f"<tr><td>{z['term']}</td><td>{z['nm']:.2f}</td></tr>"
+                      for z in report["zernike_repeatable"])
+    flag = ("<p style='color:#b00'>This pass measured worse than predicted: the next gain "
+            "is lowered.</p>" if report["flagged"] else "")
+    predicted = report.get("predicted_rms_nm")
+    return (f"<!doctype html><meta charset=utf-8><title>tpkern loop, pass "
+            f"{report['number']}</title><body style='font-family:sans-serif;max-width:1100px'>"
+            f"<h1>Pass {report['number']} (from the measurements of pass "
+            f"{report['measured_pass']})</h1>{flag}"
+            f"<p>measured in band {report['measured_rms_nm']:.2f} nm RMS"
+            + (f", predicted {predicted:.2f} nm" if predicted is not None else "")
+            + f"; non-repeatable floor {gains['floor_rms_nm']:.2f} nm (from "
+            f"{html.escape(gains['nonrepeatable_from'])}); next pass predicted "
+            f"{gains['predicted_next_rms_nm']:.2f} nm</p>"
+            "<h2>Gains by band</h2><table border=1 cellpadding=4><tr><th>wavelengths</th>"
+            "<th>mean nm</th><th>repeatable nm</th><th>non-repeatable nm</th><th>gain</th>"
+            f"</tr>{bands}</table><h2>Registration</h2><table border=1 cellpadding=4><tr>"
+            "<th>#</th><th>dx</th><th>dy</th><th>dz</th><th>tilt x</th><th>tilt y</th>"
+            f"<th>clocking</th></tr>{registration}</table>"
+            "<h2>Repeatable error, Fringe Zernike (peak nm)</h2><table border=1 "
+            f"cellpadding=4>{zernike}</table>"
+            "<p><img src='measured_error.png' style='width:48%'><img src='correction.png' "
+            "style='width:48%'></p><p><img src='gains_and_trend.png' style='width:96%'></p>"
+            "</body>")
+
+
+def loop_status(loop: Path) -> Optional[dict]:
+    """The manifest as read (checked); None where ``loop`` is no loop folder."""
+    try:
+        return read_loop(loop)
+    except CloudFormatError:
+        return None
