@@ -30,8 +30,10 @@ class FormError:
     xy: np.ndarray
     error: np.ndarray
     removed: dict = field(default_factory=dict)       # piston (mm), tilt_x, tilt_y (mm/mm)
-    # where the measurement sits relative to the nominal: m(R x + (dx, dy)) matches n(x)
-    registration: dict = field(default_factory=dict)  # dx, dy (mm), rotation_deg
+    # where the measurement sits relative to the nominal: m(R n + t) matches n
+    # (tpkern.correction.registration): dx, dy (mm), rotation_deg, and all six with their
+    # uncertainties under "rigid"
+    registration: dict = field(default_factory=dict)
 
 
 def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -80,13 +82,22 @@ def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = Fals
     meas, _ = clean_points(measured.points)
     nom = nominal.points
     xy = nom[:, :2]
-    registration = {}
-    if register:
-        registration = register_laterally(meas, nom)
-        xy_m = _transform(xy, registration.pop("_params"))
+    registration: dict[str, Any] = {}
+    if register:  # six degrees of freedom, each with its uncertainty
+        from .registration import NAMES, register_rigid, residual
+
+        lattice = grid_indices(nominal) if nominal.grid is not None else None
+        found = register_rigid(meas, nom, lattice)
+        registration = {"dx": found.values["dx"], "dy": found.values["dy"],
+                        "rotation_deg": float(np.degrees(found.values["clocking"])),
+                        "rigid": found.as_report(),
+                        "unobservable": list(found.unobservable)}
+        error = np.full(len(nom), np.nan)
+        finite = np.isfinite(nom).all(axis=1)
+        error[finite] = residual(meas, nom[finite],
+                                 np.array([found.values[n] for n in NAMES]))
     else:
-        xy_m = xy
-    error = measured_at(meas, xy_m) - nom[:, 2]
+        error = measured_at(meas, xy) - nom[:, 2]
     removed: dict[str, Any] = {}
     ok = np.isfinite(error)
     if not ok.any():

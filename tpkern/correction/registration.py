@@ -87,11 +87,13 @@ def moved(points: np.ndarray, params: np.ndarray) -> np.ndarray:
 
 
 def residual(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray) -> np.ndarray:
-    """m(p_xy) - p_z at every nominal point (NaN where the measurement does not reach)."""
-    from .form_error import measured_at
+    """m(p_xy) - p_z at every nominal point (NaN where the measurement does not reach): the
+    measurement interpolated linearly, as the form error interpolates it."""
+    from ..method.linear import linear_weights
 
     p = moved(nominal, params)
-    return measured_at(measured, np.ascontiguousarray(p[:, :2])) - p[:, 2]
+    at = np.ascontiguousarray(p[:, :2])
+    return linear_weights(measured, at, outside="nan").apply(measured[:, 2]) - p[:, 2]
 
 
 def register_rigid(measured: np.ndarray, nominal: np.ndarray,
