@@ -87,10 +87,14 @@ def error(
     remove: RemoveOpt = "piston,tilt", register: RegisterOpt = False,
     out: Annotated[Optional[Path], typer.Option("-o", "--out",
                                                 help="PNG map of the error.")] = None,
+    report_file: Annotated[Optional[Path], typer.Option(
+        "--json", help="Keep the report (what is printed) in this JSON file.")] = None,
     center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
     units: UnitsOpt = None,
 ) -> None:
-    """Form error of a measurement against the nominal cloud: PV and RMS in nm.
+    """Form error of a measurement against the nominal cloud: PV and RMS in nm, the Fringe
+    Zernike terms Z1...Z37 (normalised to the measured aperture) and the ISO 10110-5 figures
+    (sagitta deviation, irregularity, rotationally symmetric irregularity, RMSt/i/a).
 
     The placement options (--center, --aperture, --flip-z, --units) act on the measurement,
     to put it in the nominal's frame.
@@ -102,6 +106,11 @@ def error(
                                    register=register,
                                    placement=Placement(center, aperture, flip_z, units),
                                    picture=out)
+        if report_file is not None:
+            from tpkern.io.atomic import atomic_path
+
+            with atomic_path(report_file) as tmp:
+                tmp.write_text(json.dumps(report, indent=2))
     typer.echo(json.dumps(report, indent=2))
 
 

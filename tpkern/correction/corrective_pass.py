@@ -226,4 +226,20 @@ def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"
     if picture:
         plot_form_error(result.xy, result.error, picture, title="Form error")
     return {"form_error": pv_rms(result.error, np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM),
-            "removed": result.removed, "registration": result.registration}
+            "removed": result.removed, "registration": result.registration,
+            **drawing_figures(result.xy, result.error)}
+
+
+def drawing_figures(xy: np.ndarray, error: np.ndarray) -> dict:
+    """The Fringe Zernike terms (Z1...Z37) and the ISO 10110-5 figures of a form error over
+    the measured aperture (the largest radius the error reaches: the normalisation radius)."""
+    from .figures import iso10110_5
+    from .zernike import REPORT_TERMS, fringe_terms
+
+    finite = np.isfinite(error)
+    radius = float(np.hypot(*xy[finite].T).max()) if finite.any() else 0.0
+    if not radius > 0:
+        return {}
+    return {"zernike_fringe": {"normalisation_radius_mm": radius,
+                               "terms": fringe_terms(xy, error, radius, REPORT_TERMS)},
+            "iso10110_5": iso10110_5(xy, error, radius)}
