@@ -89,6 +89,9 @@ def error(
                                                 help="PNG map of the error.")] = None,
     report_file: Annotated[Optional[Path], typer.Option(
         "--json", help="Keep the report (what is printed) in this JSON file.")] = None,
+    page: Annotated[Optional[Path], typer.Option(
+        "--html", help="The report as a page (map, profile, Zernike terms, ISO 10110-5); "
+                       "default: report.html beside -o's map.", show_default=False)] = None,
     center: CenterOpt = None, aperture: ApertureOpt = None, flip_z: FlipZOpt = False,
     units: UnitsOpt = None,
 ) -> None:
@@ -102,10 +105,17 @@ def error(
     Example: tpkern error scan.x3p nominal.zarr -o form_error.png
     """
     with handle_errors():
-        report = form_error_report(measured, nominal, remove=removed(remove),
-                                   register=register,
-                                   placement=Placement(center, aperture, flip_z, units),
-                                   picture=out)
+        from tpkern.pages.report import form_error_with_page
+
+        page = page or (out.parent / "report.html" if out else None)
+        placement = Placement(center, aperture, flip_z, units)
+        if page is None:
+            report = form_error_report(measured, nominal, remove=removed(remove),
+                                       register=register, placement=placement, picture=out)
+        else:
+            report = form_error_with_page(measured, nominal, page, remove=removed(remove),
+                                          register=register, placement=placement,
+                                          picture=out)
         if report_file is not None:
             from tpkern.io.atomic import atomic_path
 

@@ -132,7 +132,8 @@ def test_the_cli_choices_are_the_librarys():
 # plugin contracts check options against the controller models and the method, and every
 # file reader and writer goes through them; the FTS table runs the pipeline.
 RANKS = {"tool": 0, "kernels": 1, "controller": 2, "method": 3, "surfaces": 4, "plugin": 4,
-         "io": 5, "pipeline": 6, "correction": 7, "testing": 7, "fts": 7, "paper": 8}
+         "io": 5, "pipeline": 6, "correction": 7, "testing": 7, "fts": 7, "paper": 8,
+         "pages": 8}
 BASE = {"tpkern.errors", "tpkern.types", "tpkern.runtime", "tpkern.progress",
         "tpkern.plugin.hookspecs"}
 # at the top of tpkern/ only the base, the package's face and the pictures

@@ -215,9 +215,10 @@ def report_html(report: dict, nominal, measured, pictures) -> str:
 
 def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"),
                       register: bool = False, placement: Placement = Placement(),
-                      picture: Optional[Path] = None) -> dict:
+                      picture: Optional[Path] = None, with_map: bool = False):
     """Form error of a measurement file against the nominal one: PV and RMS in nm outside
-    the axis, what was removed, the registration; ``picture``: a PNG map of it."""
+    the axis, what was removed, the registration, the Zernike terms and ISO 10110-5 figures;
+    ``picture``: a PNG map of it; ``with_map``: (the report, the nominal's XY, the error)."""
     from ..io.files import open_cloud
     from ..plots import plot_form_error
 
@@ -225,9 +226,11 @@ def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"
                         remove=remove, register=register)
     if picture:
         plot_form_error(result.xy, result.error, picture, title="Form error")
-    return {"form_error": pv_rms(result.error, np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM),
-            "removed": result.removed, "registration": result.registration,
-            **drawing_figures(result.xy, result.error)}
+    report = {"form_error": pv_rms(result.error,
+                                   np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM),
+              "removed": result.removed, "registration": result.registration,
+              **drawing_figures(result.xy, result.error)}
+    return (report, result.xy, result.error) if with_map else report
 
 
 def drawing_figures(xy: np.ndarray, error: np.ndarray) -> dict:

@@ -1,0 +1,69 @@
+"""The pages people look at, opened in a real browser (headless Chromium, no network): no
+console message, no reference leaving the page's folder, the scripts ran (the profile drawn),
+and a screenshot."""
+import numpy as np
+import pytest
+
+from tpkern.testing import browser
+
+needs_chromium = pytest.mark.skipif(browser.CHROMIUM is None,
+                                    reason="chromium is not installed (.ci/run installs it)")
+
+
+@pytest.fixture(scope="module")
+def error_page(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from tpkern.io.files import write_cloud
+    from tpkern.surfaces.analytic import Sphere
+    from tpkern.surfaces.sampling import cartesian_disc
+    from tpkern.types import Cloud
+    from tpkern_cli import app
+
+    folder = tmp_path_factory.mktemp("error")
+    xy, grid = cartesian_disc(3.0, spacing=0.05)
+    nominal = Sphere(40.0).sample(xy)
+    measured = nominal.copy()
+    u, v = xy[:, 0] / 3.0, xy[:, 1] / 3.0
+    measured[:, 2] += 1e-6 * (50.0 * (2 * (u * u + v * v) - 1) + 20.0 * (u * u - v * v))
+    measured[::97, 2] = np.nan  # dropouts: masked on the map
+    write_cloud(Cloud(nominal, kind="grid", grid=grid), folder / "nominal.zarr")
+    np.save(folder / "measured.npy", measured)
+    result = CliRunner().invoke(app, ["error", str(folder / "measured.npy"),
+                                      str(folder / "nominal.zarr"), "-o",
+                                      str(folder / "out" / "form_error.png")])
+    assert result.exit_code == 0, result.output
+    return folder / "out" / "report.html"
+
+
+def test_the_error_page_holds_its_figures(error_page):
+    text = error_page.read_text()
+    assert "Content-Security-Policy" in text and "default-src 'none'" in text
+    for needed in ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta_deviation_nm",
+                   "form_error.png", "SHA-256", "<svg"):
+        assert needed in text, needed
+    assert browser.outside_references(error_page) == []
+
+
+@needs_chromium
+def test_the_error_page_renders_in_chromium_with_no_network(error_page, tmp_path):
+    shot = tmp_path / "error.png"
+    messages, dom = browser.open_page(error_page, screenshot=shot)
+    assert messages == [], messages
+    # the profile's polyline was drawn by the page's own script
+    drawn = [p for p in __import__("re").findall(r"<polyline[^>]*points=\"([^\"]*)\"", dom)]
+    assert drawn and len(drawn[0].split()) > 100
+    assert shot.exists() and shot.stat().st_size > 20_000
+
+
+@needs_chromium
+def test_the_browser_check_catches_an_outside_request_and_a_script_error(tmp_path):
+    """The check itself: a page that loads an outside image and throws is caught."""
+    bad = tmp_path / "bad.html"
+    bad.write_text("<!doctype html><meta http-equiv='Content-Security-Policy' content=\""
+                   "default-src 'none'; script-src 'unsafe-inline'\"><img src='http://example."
+                   "com/x.png'><script>undefinedFunction()</script>")
+    messages, _ = browser.open_page(bad)
+    assert any("Content Security Policy" in m for m in messages)
+    assert any("undefinedFunction" in m for m in messages)
+    assert browser.outside_references(bad) == ["http://example.com/x.png"]

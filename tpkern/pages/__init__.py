@@ -1,0 +1,2 @@
+"""Pages people look at: a self-contained ``report.html`` beside a run's outputs
+(:mod:`.report`)."""
