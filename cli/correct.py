@@ -217,9 +217,18 @@ def simulate(
     beside the theoretical scallop height.
     """
     with handle_errors():
-        report = simulate_file(
-            toolpath, nominal=nominal, spacing=spacing, dialect=dialect,
-            precompensate=None if precompensate is None else Precompensation(precompensate).value,
-            decimals=decimals, tool_radius=tool_radius, rake_angle=rake_angle, picture=out,
-            tool_edge=tool_edge)
+        from tpkern.pages.report import simulate_with_page
+
+        chosen = None if precompensate is None else Precompensation(precompensate).value
+        if out is not None and nominal is not None:  # a map: its page beside it
+            report = simulate_with_page(
+                toolpath, out.parent / "report.html", nominal=nominal, spacing=spacing,
+                dialect=dialect, precompensate=chosen, decimals=decimals,
+                tool_radius=tool_radius, rake_angle=rake_angle, picture=out,
+                tool_edge=tool_edge)
+        else:
+            report = simulate_file(
+                toolpath, nominal=nominal, spacing=spacing, dialect=dialect,
+                precompensate=chosen, decimals=decimals, tool_radius=tool_radius,
+                rake_angle=rake_angle, picture=out, tool_edge=tool_edge)
     typer.echo(json.dumps(report, indent=2))

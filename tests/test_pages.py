@@ -67,3 +67,40 @@ def test_the_browser_check_catches_an_outside_request_and_a_script_error(tmp_pat
     assert any("Content Security Policy" in m for m in messages)
     assert any("undefinedFunction" in m for m in messages)
     assert browser.outside_references(bad) == ["http://example.com/x.png"]
+
+
+@pytest.fixture(scope="module")
+def simulate_page(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from tpkern.surfaces.analytic import CosineSurface
+    from tpkern.surfaces.sampling import cartesian_disc
+    from tpkern_cli import app
+
+    folder = tmp_path_factory.mktemp("simulate")
+    xy, _ = cartesian_disc(2.0, spacing=0.02)
+    np.save(folder / "nominal.npy", CosineSurface(0.05).sample(xy))
+    runner = CliRunner()
+    result = runner.invoke(app, ["toolpath", str(folder / "nominal.npy"), "-o",
+                                 str(folder / "path.csv"), "--tool-radius", "0.5", "--feed",
+                                 "0.02", "--r-out", "1.2", "--angle-step", "2", "-q"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["simulate", str(folder / "path.csv"), "--nominal",
+                                 str(folder / "nominal.npy"), "--spacing", "0.02", "-o",
+                                 str(folder / "out" / "cut.png")])
+    assert result.exit_code == 0, result.output
+    return folder / "out" / "report.html"
+
+
+def test_the_simulate_page_holds_the_cut(simulate_page):
+    text = simulate_page.read_text()
+    for needed in ("Simulated cut - nominal", "scallop_flat_nm", "PVr nm", "cut.png"):
+        assert needed in text, needed
+    assert browser.outside_references(simulate_page) == []
+
+
+@needs_chromium
+def test_the_simulate_page_renders_in_chromium_with_no_network(simulate_page, tmp_path):
+    messages, dom = browser.open_page(simulate_page, screenshot=tmp_path / "simulate.png")
+    assert messages == [], messages
+    assert "<polyline" in dom and (tmp_path / "simulate.png").stat().st_size > 20_000

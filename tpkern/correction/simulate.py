@@ -71,8 +71,9 @@ def scallop_height(feed: float, tool_radius: float, surface_radius: float = np.i
 
 def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None,
                   precompensate=None, decimals=None, tool_radius=None, rake_angle=None,
-                  picture=None, tool_edge=None) -> dict:
-    """Cut a tool-path file in simulation on a grid of ``spacing`` mm; the report (nm).
+                  picture=None, tool_edge=None, with_map: bool = False):
+    """Cut a tool-path file in simulation on a grid of ``spacing`` mm; the report (nm)
+    (``with_map``: and the grid's XY and the cut minus the nominal, mm, or None).
 
     With a dialect (given, or recorded in a .zarr tool path by an export) the tool moves as
     that controller moves it: ``form_error`` is then the executed cut, ``form_error_points``
@@ -123,6 +124,8 @@ def simulate_file(toolpath, *, nominal=None, spacing: float = 0.05, dialect=None
 
         plot_form_error(xy, shown - reference, picture, title="Simulated cut - nominal"
                         + (f" ({name})" if name else ""))
+    if with_map:
+        return report, xy, (None if reference is None else shown - reference)
     return report
 
 

@@ -248,3 +248,22 @@ def form_error_with_page(measured: Path, nominal: Path, page: Path, **options) -
     written = [p for p in (options.get("picture"),) if p is not None]
     write_report(error_page(report, xy, error, [measured, nominal], written), page)
     return report
+
+
+def simulate_with_page(toolpath: Path, page: Path, **options) -> dict:
+    """`tpkern simulate --nominal` with its page: the cut's error map and its figures."""
+    from ..correction.corrective_pass import drawing_figures
+    from ..correction.simulate import simulate_file
+
+    report, xy, error = simulate_file(toolpath, with_map=True, **options)
+    if error is not None:
+        figures = drawing_figures(xy, error)
+        written = [p for p in (options.get("picture"),) if p is not None]
+        inputs = [toolpath] + [p for p in (options.get("nominal"),) if p is not None]
+        view = error_page(figures, xy, error, inputs, written, title="Simulated cut")
+        view.maps[0].title = "Simulated cut - nominal"
+        view.facts = {k: v if not isinstance(v, dict) else ", ".join(
+            f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}" for a, b in v.items())
+            for k, v in report.items()}
+        write_report(view, page)
+    return report
