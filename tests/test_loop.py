@@ -207,7 +207,10 @@ def test_a_killed_loop_next_leaves_nothing_half_written_and_reruns_to_the_same_b
         if process.poll() is None:
             os.kill(process.pid, signal.SIGKILL)
         process.wait()
-        if process.returncode != 0:  # killed: the rerun finishes the pass
+        import json
+
+        listed = [p["number"] for p in json.loads((loop / "loop.json").read_text())["passes"]]
+        if 1 not in listed:  # killed before the pass was recorded: the rerun finishes it
             result = loop_cli("next", loop)
             assert result.exit_code == 0, result.output
         assert tree_bytes(loop) == expected, delay
