@@ -1,6 +1,6 @@
-"""The pages of `tpkern error` and `tpkern simulate`, written for a sample part and
-photographed by headless Chromium with name resolution off; each page's size and the console's
-messages (there should be none).
+"""The pages of `tpkern error`, `tpkern simulate` and `tpkern toolpath`, written for a sample
+part and photographed by headless Chromium with name resolution off; each page's size and the
+console's messages (there should be none).
 
     python bench/page_screenshots.py [OUT]   (default bench/out/pages)
 """
@@ -38,11 +38,17 @@ def main(out: Path) -> None:
     runner.invoke(app, ["toolpath", str(out / "z1.npy"), "-o", str(out / "path.csv"),
                         "--tool-radius", "0.5", "--feed", "0.02", "--r-out", "1.2",
                         "--angle-step", "2", "-q"], catch_exceptions=False)
+    (out / "toolpath").mkdir(exist_ok=True)
+    runner.invoke(app, ["toolpath", str(out / "z1.npy"), "-o",
+                        str(out / "toolpath" / "part.pmc"),
+                        "--dialect", "power-pmac", "--tool-radius", "0.5", "--feed", "0.02",
+                        "--r-out", "1.2", "--angle-step", "2", "-q"], catch_exceptions=False)
     runner.invoke(app, ["simulate", str(out / "path.csv"), "--nominal", str(out / "z1.npy"),
                         "--spacing", "0.02", "-o", str(out / "simulate" / "cut.png")],
                   catch_exceptions=False)
-    for name in ("error", "simulate"):
-        page = out / name / "report.html"
+    for name, page in (("error", out / "error" / "report.html"),
+                       ("simulate", out / "simulate" / "report.html"),
+                       ("toolpath", out / "toolpath" / "part.pmc.report.html")):
         messages, _ = browser.open_page(page, screenshot=out / f"{name}.png")
         print(f"{page}: {page.stat().st_size / 1e3:.0f} kB, console messages: {len(messages)}, "
               f"outside references: {len(browser.outside_references(page))}, screenshot "

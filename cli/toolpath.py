@@ -171,4 +171,7 @@ def toolpath(
             tile_units=tile_chunks, arch=start_backend(arch))
         with progress_bar(quiet) as progress:
             result = make_toolpath(job, progress)
+        from tpkern.pages.report import write_toolpath_page
+
+        write_toolpath_page(result, cloud)
     print_run(result, quiet, tolerance)

@@ -163,8 +163,12 @@ def test_a_damaged_file_is_read_or_refused_in_one_line(tmp_path, reader, toolpat
         result = runner.invoke(app, args)
         return result, sorted(p.name for p in work.iterdir() if p.name != name)
 
+    def outputs(written):  # a run's page beside its output (tpkern.pages) goes with it
+        return [w for w in written if not w.endswith(".report.html")]
+
     result, written = outcome(good)  # the command reads the good file and writes its output
-    assert result.exit_code == 0 and len(written) == 1, (result.output, repr(result.exception))
+    assert result.exit_code == 0 and len(outputs(written)) == 1, (result.output,
+                                                                   repr(result.exception))
 
     @settings(**SETTINGS)
     @given(damage=DAMAGE)
@@ -176,7 +180,7 @@ def test_a_damaged_file_is_read_or_refused_in_one_line(tmp_path, reader, toolpat
         text = result.output.strip()
         assert "Traceback" not in text, text
         if result.exit_code == 0:
-            assert len(written) == 1 and written[0].startswith("out."), written
+            assert len(outputs(written)) == 1 and outputs(written)[0].startswith("out."), written
             return
         assert result.exit_code == 1 and isinstance(result.exception, SystemExit), (
             result.exit_code, text, repr(result.exception))

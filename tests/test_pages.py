@@ -104,3 +104,42 @@ def test_the_simulate_page_renders_in_chromium_with_no_network(simulate_page, tm
     messages, dom = browser.open_page(simulate_page, screenshot=tmp_path / "simulate.png")
     assert messages == [], messages
     assert "<polyline" in dom and (tmp_path / "simulate.png").stat().st_size > 20_000
+
+
+@pytest.fixture(scope="module")
+def toolpath_page(tmp_path_factory):
+    from importlib.resources import files
+
+    from typer.testing import CliRunner
+
+    from tpkern.surfaces.analytic import CosineSurface
+    from tpkern.surfaces.sampling import cartesian_disc
+    from tpkern_cli import app
+
+    folder = tmp_path_factory.mktemp("toolpath")
+    xy, _ = cartesian_disc(2.0, spacing=0.02)
+    np.save(folder / "nominal.npy", CosineSurface(0.05).sample(xy))
+    profile = folder / "lathe.toml"
+    profile.write_bytes(files("tpkern").joinpath("data/machine-example.toml").read_bytes())
+    result = CliRunner().invoke(app, ["toolpath", str(folder / "nominal.npy"), "-o",
+                                      str(folder / "part.pmc"), "--dialect", "power-pmac-pvt",
+                                      "--machine", str(profile), "--tool-radius", "0.5",
+                                      "--feed", "0.05", "--r-out", "1.2", "--angle-step", "3",
+                                      "-q"])
+    assert result.exit_code == 0, result.output
+    return folder / "part.pmc.report.html"
+
+
+def test_the_toolpath_page_holds_the_path_and_the_program(toolpath_page):
+    text = toolpath_page.read_text()
+    for needed in ("Tool tip height Z over XY", "power-pmac-pvt", "cycle_s", "peaks under the "
+                   "machine profile", "part.pmc", "um"):
+        assert needed in text, needed
+    assert browser.outside_references(toolpath_page) == []
+
+
+@needs_chromium
+def test_the_toolpath_page_renders_in_chromium_with_no_network(toolpath_page, tmp_path):
+    messages, dom = browser.open_page(toolpath_page, screenshot=tmp_path / "toolpath.png")
+    assert messages == [], messages
+    assert "<polyline" in dom and (tmp_path / "toolpath.png").stat().st_size > 20_000

@@ -36,6 +36,8 @@ class MapPanel:
     xy: np.ndarray
     values: np.ndarray
     radius: float
+    scale: float = 1e6   # the values' unit per mm: nm by default
+    unit: str = "nm"
 
 
 @dataclass
@@ -70,7 +72,7 @@ def raster(panel: MapPanel) -> tuple[np.ndarray, float]:
     ticks = -panel.radius + step * np.arange(GRID)
     gx, gy = np.meshgrid(ticks, ticks)
     ok = np.isfinite(panel.values)
-    z = griddata(panel.xy[ok], panel.values[ok] * 1e6, (gx, gy), method="linear")
+    z = griddata(panel.xy[ok], panel.values[ok] * panel.scale, (gx, gy), method="linear")
     z[np.hypot(gx, gy) > panel.radius] = np.nan
     return z, step
 
@@ -85,7 +87,7 @@ def map_svg(panel: MapPanel, z: np.ndarray) -> str:
     ax.set_xlabel("x mm")
     ax.set_ylabel("y mm")
     ax.set_title(panel.title, fontsize=10)
-    fig.colorbar(image, ax=ax, label="nm")
+    fig.colorbar(image, ax=ax, label=panel.unit)
     buffer = io.StringIO()
     fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
@@ -95,9 +97,13 @@ def map_svg(panel: MapPanel, z: np.ndarray) -> str:
 
 def _figures(panel: MapPanel) -> dict:
     ok = np.isfinite(panel.values) & (np.hypot(*panel.xy.T) <= panel.radius)
-    v = panel.values[ok] * 1e6
-    return {"PV nm": float(np.ptp(v)), "RMS nm": float(np.sqrt(np.mean((v - v.mean()) ** 2))),
-            "PVr nm": robust_pv_nm(panel.xy, panel.values, panel.radius),
+    v = panel.values[ok] * panel.scale
+    u = panel.unit
+    figures = {f"PV {u}": float(np.ptp(v)),
+               f"RMS {u}": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
+    if panel.unit == "nm":  # an error map: its robust PV too
+        figures["PVr nm"] = robust_pv_nm(panel.xy, panel.values, panel.radius)
+    return {**figures,
             "aperture radius mm": panel.radius,
             "points": int(ok.sum()), "masked points": int((~np.isfinite(panel.values)).sum())}
 
@@ -127,7 +133,7 @@ function drawProfile(id) {
   svg.querySelector('polyline').setAttribute('points', points.join(' '));
   svg.querySelector('text.range').textContent =
     'angle ' + (angle * 180 / Math.PI).toFixed(0) + ' deg: ' + lo.toFixed(2) + ' ... ' +
-    hi.toFixed(2) + ' nm';
+    hi.toFixed(2) + ' ' + map.unit;
 }
 document.querySelectorAll('input.angle').forEach(function (input) {
   const id = input.id.slice(0, -6);
@@ -152,7 +158,7 @@ def render(page: Page, folder: Path) -> str:
     for number, panel in enumerate(page.maps):
         z, step = raster(panel)
         ident = f"map{number}"
-        data = {"n": GRID, "radius": panel.radius, "step": step,
+        data = {"n": GRID, "radius": panel.radius, "step": step, "unit": panel.unit,
                 "z": [None if not np.isfinite(v) else round(float(v), 4) for v in z.ravel()]}
         figures = _figures(panel)
         parts.append(f"<h2>{html.escape(panel.title)}</h2><div class=map>{map_svg(panel, z)}"
@@ -267,3 +273,46 @@ def simulate_with_page(toolpath: Path, page: Path, **options) -> dict:
             for k, v in report.items()}
         write_report(view, page)
     return report
+
+
+def toolpath_page(result, cloud: Path) -> Page:
+    """The page of `tpkern toolpath`: the run's facts, the path's height over XY (in memory),
+    what the program makes the controller do, and the axes against the machine's limits."""
+    summary = result.summary
+    stats = summary.stats
+    facts = {"output": str(result.out), "spiral points": summary.points,
+             "r_out mm": summary.spiral.r_out, "feed mm": summary.spiral.feed,
+             "tool radius mm": summary.tool.radius, "rake angle deg": summary.tool.rake_angle,
+             "method": f"{stats.interp}, {stats.normals} normals, k {stats.neighbours}",
+             "points read / used": f"{stats.points_read:,} / {stats.points_used:,}",
+             "seconds": round(float(result.seconds.get("total", 0.0)), 2)}
+    execution = result.execution or {}
+    for key in ("dialect", "trajectory", "decimals", "program_points", "cycle_s",
+                "angle_step", "predicted_executed"):
+        if key in execution:
+            value = execution[key]
+            facts[key] = value if not isinstance(value, dict) else ", ".join(
+                f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}" for a, b in value.items())
+    page = Page("Tool path", inputs=[cloud], outputs=[result.out], facts=facts)
+    if result.path is not None:
+        path = result.path
+        page.maps.append(MapPanel("Tool tip height Z over XY (the spiral's points)",
+                                  np.column_stack([path.x, path.y]), path.Z,
+                                  float(summary.spiral.r_out), scale=1e3, unit="um"))
+    dynamics = execution.get("dynamics") or {}
+    rows = [[axis, name, float(peak)] for axis, kinds in dynamics.get("peaks", {}).items()
+            for name, peak in kinds.items()]
+    if rows:
+        over = dynamics.get("excess", []) + dynamics.get("jerk_over", [])
+        title = ("The axes' peaks (no machine profile given)" if not dynamics.get("timed")
+                 else f"The axes' peaks under the machine profile ({dynamics.get('profile')}): "
+                 + ("; ".join(over) if over else "every limit kept"))
+        page.tables.append((title, ["axis", "quantity", "peak (mm or deg, per s, s^2, s^3)"],
+                            rows))
+    return page
+
+
+def write_toolpath_page(result, cloud: Path) -> Path:
+    """``<output>.report.html`` beside the tool path or program."""
+    out = Path(result.out)
+    return write_report(toolpath_page(result, cloud), out.with_name(out.name + ".report.html"))
