@@ -8,6 +8,7 @@ import typer
 
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
+from tpkern.pages.report import write_toolpath_page
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
 from tpkern.types import Spiral
 
@@ -114,14 +115,13 @@ TileChunksOpt = Annotated[Optional[int], typer.Option(
 
 def toolpath(
     cloud: CloudArg, out: OutOpt, tool_radius: ToolRadiusOpt = 1.0, rake_angle: RakeOpt = 0.0,
-    r_out: ROutOpt = None, r_in: RInOpt = 0.0, feed: FeedOpt = 0.01,
-    angle_step: AngleStepOpt = 1.0, max_arc: MaxArcOpt = None,
-    start_angle: StartAngleOpt = 0.0, reverse_spindle: ReverseOpt = False,
-    interp: InterpOpt = Interpolation.high_order, normals: NormalsOpt = None,
-    neighbours: NeighboursOpt = None, arch: ArchOpt = None, quiet: QuietOpt = False,
-    dialect: DialectOpt = None, source: SourceOpt = None, spacing: GridSpacingOpt = None,
-    decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
-    z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
+    r_out: ROutOpt = None, r_in: RInOpt = 0.0, feed: FeedOpt = 0.01, angle_step: AngleStepOpt = 1.0,
+    max_arc: MaxArcOpt = None, start_angle: StartAngleOpt = 0.0,
+    reverse_spindle: ReverseOpt = False, interp: InterpOpt = Interpolation.high_order,
+    normals: NormalsOpt = None, neighbours: NeighboursOpt = None, arch: ArchOpt = None,
+    quiet: QuietOpt = False, dialect: DialectOpt = None, source: SourceOpt = None,
+    spacing: GridSpacingOpt = None, decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1,
+    c_sign: CSignOpt = 1, z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
     spindle_rpm: RpmOpt = 20.0, precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None, machine: MachineOpt = None, check: CheckOpt = False,
     clearance_angle: ClearanceOpt = None, strict: StrictOpt = False, smooth: SmoothOpt = None,
@@ -171,7 +171,5 @@ def toolpath(
             tile_units=tile_chunks, arch=start_backend(arch))
         with progress_bar(quiet) as progress:
             result = make_toolpath(job, progress)
-        from tpkern.pages.report import write_toolpath_page
-
-        write_toolpath_page(result, cloud)
+        write_toolpath_page(result, cloud)  # <output>.report.html beside it
     print_run(result, quiet, tolerance)
