@@ -21,7 +21,6 @@ from .form_error import (
     grid_indices,
     measured_at,
     pv_rms,
-    register_laterally,
 )
 
 __all__ = [
@@ -35,7 +34,6 @@ __all__ = [
     "FILTERS",
     "FormError",
     "measured_at",
-    "register_laterally",
     "form_error",
     "grid_indices",
     "filter_error",

@@ -41,38 +41,6 @@ def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
 
 
-def _transform(xy, params):
-    dx, dy, rotation = params
-    c, s = np.cos(rotation), np.sin(rotation)
-    return np.column_stack([c * xy[:, 0] - s * xy[:, 1] + dx, s * xy[:, 0] + c * xy[:, 1] + dy])
-
-
-def register_laterally(measured: np.ndarray, nominal: np.ndarray, iterations: int = 8) -> dict:
-    """x/y shift and rotation about Z of the measurement that best fits the nominal (LSQ).
-
-    Gauss-Newton on r(p) = m(R(p) x + t(p)) - n(x), the Jacobian by central differences.
-    """
-    params = np.zeros(3)
-    steps = np.array([1e-4, 1e-4, 1e-5])  # mm, mm, rad
-    for _ in range(iterations):
-        base = measured_at(measured, _transform(nominal[:, :2], params)) - nominal[:, 2]
-        columns = []
-        for k in range(3):
-            d = np.zeros(3)
-            d[k] = steps[k]
-            plus = measured_at(measured, _transform(nominal[:, :2], params + d))
-            minus = measured_at(measured, _transform(nominal[:, :2], params - d))
-            columns.append((plus - minus) / (2 * steps[k]))
-        jac = np.column_stack(columns)
-        ok = np.isfinite(base) & np.isfinite(jac).all(axis=1)
-        delta = np.linalg.lstsq(jac[ok], -(base[ok] - base[ok].mean()), rcond=None)[0]
-        params += delta
-        if np.abs(delta / steps).max() < 1e-3:
-            break
-    return {"dx": float(params[0]), "dy": float(params[1]),
-            "rotation_deg": float(np.degrees(params[2])), "_params": params}
-
-
 def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = False) -> FormError:
     """measured - nominal (mm) at the nominal points."""
     unknown = [r for r in remove if r not in REMOVABLE]

@@ -20,7 +20,6 @@ import hashlib
 import json
 import shutil
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -289,11 +288,3 @@ def pass_html(report: dict) -> str:
             "<p><img src='measured_error.png' style='width:48%'><img src='correction.png' "
             "style='width:48%'></p><p><img src='gains_and_trend.png' style='width:96%'></p>"
             "</body>")
-
-
-def loop_status(loop: Path) -> Optional[dict]:
-    """The manifest as read (checked); None where ``loop`` is no loop folder."""
-    try:
-        return read_loop(loop)
-    except CloudFormatError:
-        return None

@@ -22,7 +22,6 @@ from .repeatability import (
     band_cutoffs,
     band_gains,
     power,
-    remaining,
     split,
     white_fractions,
 )
@@ -33,12 +32,12 @@ FLAG_RATIO = 1.25  # a pass measuring this far above its prediction (RMS) is fla
 @dataclass
 class LoopMemory:
     """What a loop carries from pass to pass, per band (mm^2): the non-repeatable power (with
-    how many degrees of freedom it was measured), the repeatable power its correction still
-    leaves (None before the first pass), and the power it predicted for this pass."""
+    how many degrees of freedom it was measured), the power it predicted for this pass, the
+    gain cap, and the last pass's repeatable power and gain, from which the repeatable power
+    still in the part is counted again with what the loop now knows of its noise."""
 
     nonrepeatable: Optional[np.ndarray] = None
     degrees: int = 0
-    remaining: Optional[np.ndarray] = None
     predicted: Optional[np.ndarray] = None
     gain_cap: float = 1.0
     # the last pass's repeatable power, gain and measurement count: what the innovation of a
@@ -51,7 +50,7 @@ class LoopMemory:
         def listed(a):
             return None if a is None else [float(v) for v in a]
         return {"nonrepeatable": listed(self.nonrepeatable), "degrees": self.degrees,
-                "remaining": listed(self.remaining), "predicted": listed(self.predicted),
+                "predicted": listed(self.predicted),
                 "gain_cap": self.gain_cap, "last_repeatable": listed(self.last_repeatable),
                 "last_gain": listed(self.last_gain),
                 "last_measurements": self.last_measurements}
@@ -61,7 +60,7 @@ class LoopMemory:
         def array(v):
             return None if v is None else np.asarray(v, dtype=float)
         return cls(array(d.get("nonrepeatable")), int(d.get("degrees", 0)),
-                   array(d.get("remaining")), array(d.get("predicted")),
+                   array(d.get("predicted")),
                    float(d.get("gain_cap", 1.0)), array(d.get("last_repeatable")),
                    array(d.get("last_gain")), int(d.get("last_measurements", 1)))
 
@@ -146,7 +145,7 @@ def loop_step(nominal: Cloud, measured: list, correction: np.ndarray, memory: Lo
         report["predicted_rms_nm"] = float(np.sqrt(memory.predicted.sum()) * 1e6)
     report["measured_rms_nm"] = float(np.sqrt(measured_power.sum()) * 1e6)
     return StepResult(accumulated, gains,
-                      LoopMemory(nonrep, degrees, remaining(gains), gains.predicted_next, cap,
+                      LoopMemory(nonrep, degrees, gains.predicted_next, cap,
                                  gains.repeatable, gains.gain, gains.measurements),
                       registrations, errors, flagged, report)
 

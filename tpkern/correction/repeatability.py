@@ -14,7 +14,7 @@ repeatability (spread over the bands as a white field spreads). The gain per ban
 G = S_r / (S_r + S_n / n) in [0, cap]: a band that is mostly noise is left alone, a band the
 machine repeats is taken off. In a loop the repeatable power still in the part is the loop's
 own account after the first pass (the remaining error of its estimate, a Kalman filter's
-variance: P <- P (1 - G)), so the gains go 1, 1/2, 1/3, ... as the estimate averages more
+variance: P (1 - G)), so the gains go 1, 1/2, 1/3, ... as the estimate averages more
 parts, instead of re-reading a power the noise of one map makes uncertain.
 """
 from __future__ import annotations
@@ -24,7 +24,6 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import ToolpathParameterError
 from ..types import Cloud
 from .filters import gaussian_filter
 
@@ -113,25 +112,18 @@ def white_fractions(nominal: Cloud, area: np.ndarray, cutoffs: tuple, filtered_o
 
 
 def band_gains(nominal: Cloud, filtered: np.ndarray, area: np.ndarray, cutoffs: tuple, *,
-               nonrepeatable: Optional[np.ndarray] = None, source: str = "",
+               nonrepeatable: np.ndarray, source: str = "",
                repeatable: Optional[np.ndarray] = None, cap: float = 1.0) -> BandGains:
     """Gains per band from the pass's filtered error maps ``filtered`` (n, N).
 
-    ``nonrepeatable``: S_n per band where one measurement cannot give it (``source`` says
-    whence); ``repeatable``: the loop's account of S_r (else from the measurements)."""
+    ``nonrepeatable``: S_n per band (``source`` says whence: the scatter, the loop's history
+    or a stated repeatability, :func:`tpkern.correction.loop_step.pooled_nonrepeatable`);
+    ``repeatable``: the loop's account of S_r (else the mean's power less S_n / n)."""
     filtered = np.atleast_2d(filtered)
     n = filtered.shape[0]
     mean = filtered.mean(axis=0)
     bands = split(nominal, mean, cutoffs)
     mean_power = power(bands, area)
-    if nonrepeatable is None and n >= 2:
-        scatter = sum(power(split(nominal, f - mean, cutoffs), area) for f in filtered)
-        nonrepeatable, source = scatter / (n - 1), f"the scatter of {n} measurements"
-    elif nonrepeatable is None:
-        raise ToolpathParameterError(
-            "one measurement cannot tell what repeats: give the machine's repeatability "
-            "(--repeatability NM, the RMS of two measurements' difference / sqrt 2), a loop "
-            "whose passes measured more than once, or measure again")
     nonrepeatable = np.asarray(nonrepeatable, dtype=float)
     if repeatable is None:
         repeatable = np.maximum(mean_power - nonrepeatable / n, 0.0)
@@ -146,10 +138,3 @@ def band_gains(nominal: Cloud, filtered: np.ndarray, area: np.ndarray, cutoffs: 
     predicted = (1 - gain) ** 2 * repeatable + gain ** 2 * nonrepeatable / n + nonrepeatable
     return BandGains(tuple(cutoffs), n, source, mean_power, nonrepeatable, repeatable, gain,
                      correction, predicted)
-
-
-def remaining(gains: BandGains) -> np.ndarray:
-    """The repeatable power the corrected part still holds, as the loop counts it: the
-    estimate's error after this pass (P (1 - G), P the repeatable power before it)."""
-    n = gains.measurements
-    return (1 - gains.gain) ** 2 * gains.repeatable + gains.gain ** 2 * gains.nonrepeatable / n

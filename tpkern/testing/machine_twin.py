@@ -135,15 +135,6 @@ def floor_rms_nm(twin: MachineTwin, xy: np.ndarray, cuts: int = 24) -> float:
     return float(np.sqrt(np.mean(powers)) * 1e6)
 
 
-def detrended_rms(values: np.ndarray, xy: np.ndarray) -> float:
-    """RMS (mm) with piston and tilt removed: what a registered measurement keeps."""
-    ok = np.isfinite(values)
-    basis = np.column_stack([np.ones(ok.sum()), xy[ok]])
-    coef = np.linalg.lstsq(basis, values[ok], rcond=None)[0]
-    rest = values[ok] - basis @ coef
-    return float(np.sqrt(np.mean(rest ** 2)))
-
-
 def registered(values: np.ndarray, xy: np.ndarray, surface) -> np.ndarray:
     """An error (mm, its finite values) once a registration has taken what a rigid motion of
     the part can make of it (piston, tilts, shifts along the surface's slope, clocking): what
