@@ -16,7 +16,6 @@ differs, or is missing, was edited or lost by hand: the loop is refused, naming 
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 
 from ..errors import CloudFormatError, ToolpathParameterError
 from ..io.atomic import atomic_path
+from ..io.digest import sha256
 
 FORMAT = "tpkern.loop"
 VERSION = 1
@@ -33,14 +33,6 @@ MANIFEST = "loop.json"
 
 def pass_name(number: int) -> str:
     return f"pass-{number:02d}"
-
-
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def files_of(folder: Path, root: Path) -> dict:

@@ -10,7 +10,6 @@ data URI inside the SVG), the profile a polyline the script draws: no plotting l
 """
 from __future__ import annotations
 
-import hashlib
 import html
 import io
 import json
@@ -22,6 +21,7 @@ from typing import Optional
 import numpy as np
 
 from ..io.atomic import atomic_path
+from ..io.digest import sha256
 
 POLICY = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
           "script-src 'unsafe-inline'")
@@ -173,7 +173,7 @@ def render(page: Page, folder: Path) -> str:
                      f"</script>")
     for title, header, rows in page.tables:
         parts.append(_table(title, header, rows))
-    inputs = [[str(p), _sha256(Path(p))] for p in page.inputs if Path(p).exists()]
+    inputs = [[str(p), sha256(p)] for p in page.inputs if Path(p).exists()]
     links = "".join(f"<li><a href='{html.escape(_relative(p, folder))}'>"
                     f"{html.escape(_relative(p, folder))}</a></li>" for p in page.outputs)
     parts.append(f"<h2>Run</h2><p><code>{html.escape(' '.join(map(str, page.command)))}"
@@ -203,19 +203,6 @@ def _table(title: str, header: list, rows: list) -> str:
                    for row in rows)
     caption = f"<h3>{html.escape(title)}</h3>" if title else ""
     return f"{caption}<table><tr>{head}</tr>{body}</table>"
-
-
-def _sha256(path: Path) -> str:
-    """A file's SHA-256; a folder's (a zarr store) over its files' names and bytes in order."""
-    digest = hashlib.sha256()
-    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
-    for file in files:
-        if file != path:
-            digest.update(str(file.relative_to(path)).encode())
-        with open(file, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-    return digest.hexdigest()
 
 
 def _relative(path, folder: Path) -> str:
