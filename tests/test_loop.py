@@ -161,6 +161,15 @@ def test_a_loop_folder_keeps_every_pass_and_refuses_a_hand_edit(loop_files, tmp_
     # the correction is against the original nominal: pass 1's program cuts nominal - it
     correction = np.load(loop / "pass-01" / "correction.npy")
     assert np.isfinite(correction).all() and np.abs(correction).max() > 10e-6
+    # the manifest itself edited by hand: the field named
+    kept = (loop / "loop.json").read_text()
+    broken = json.loads(kept)
+    del broken["options"]["cutoff"]
+    (loop / "loop.json").write_text(json.dumps(broken))
+    result = loop_cli("next", loop)
+    assert result.exit_code == 1 and "loop.json: field 'options'" in result.output
+    assert not (loop / "pass-02").exists()
+    (loop / "loop.json").write_text(kept)
     # a file edited by hand is refused, naming it
     (loop / "pass-01" / "report.json").write_text("{}")
     result = loop_cli("status", loop)
@@ -242,3 +251,7 @@ def test_correct_takes_several_measurements_and_gains_by_band(loop_files, tmp_pa
     assert result.exit_code == 0, result.output
     one = json.loads((tmp_path / "one" / "report.json").read_text())
     assert one["repeatability"]["nonrepeatable_from"] == "the stated repeatability, 15 nm"
+    result = CliRunner().invoke(app, ["correct", str(folder / "nominal.zarr"), str(files[0]),
+                                      "-o", str(tmp_path / "none"), "--repeatability", "0"])
+    assert result.exit_code == 1 and "repeatability must be > 0 nm" in result.output
+    assert not (tmp_path / "none").exists()

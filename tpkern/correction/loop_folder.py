@@ -84,6 +84,7 @@ def read_loop(loop: Path) -> dict:
     if manifest.get("version") != VERSION:
         raise CloudFormatError(f"{path}: loop version {manifest.get('version')!r}, this "
                                f"tpkern reads {VERSION}")
+    _check_fields(path, manifest)
     for name, digest in manifest["files"].items():
         file = loop / name
         if not file.is_file():
@@ -100,6 +101,32 @@ def read_loop(loop: Path) -> dict:
             # a killed command's own output, never listed: computed again
             shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
     return manifest
+
+
+OPTIONS = ("dialect", "tool_radius", "rake_angle", "r_out", "feed", "angle_step", "decimals",
+           "cutoff", "filter", "order", "gain", "repeatability_nm")
+
+
+def _check_fields(path: Path, manifest: dict) -> None:
+    """The manifest is the one file no checksum guards: each field it must hold, by name."""
+    def refuse(field: str, wanted: str):
+        raise CloudFormatError(f"{path}: field '{field}' is {manifest.get(field)!r}, "
+                               f"expected {wanted}")
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                              for k, v in files.items()):
+        refuse("files", "a mapping of file names to SHA-256 digests")
+    passes = manifest.get("passes")
+    if not (isinstance(passes, list) and passes and all(
+            isinstance(p, dict) and type(p.get("number")) is int
+            and isinstance(p.get("measured"), list) for p in passes)
+            and [p["number"] for p in passes] == list(range(len(passes)))):
+        refuse("passes", "the passes 0, 1, ... each with its number and measured files")
+    options = manifest.get("options")
+    if not isinstance(options, dict) or any(k not in options for k in OPTIONS):
+        refuse("options", f"a mapping with {', '.join(OPTIONS)}")
+    if manifest.get("memory") is not None and not isinstance(manifest["memory"], dict):
+        refuse("memory", "null or a mapping")
 
 
 def _write_manifest(loop: Path, manifest: dict) -> None:

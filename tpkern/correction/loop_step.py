@@ -109,6 +109,9 @@ def loop_step(nominal: Cloud, measured: list, correction: np.ndarray, memory: Lo
     filtered = np.array([filtered_of(e) for e in errors])
     cutoffs = band_cutoffs(cutoff, nominal)
     stated = None
+    if repeatability_nm is not None and not (np.isfinite(repeatability_nm)
+                                             and repeatability_nm > 0):
+        raise ToolpathParameterError(f"repeatability must be > 0 nm RMS, got {repeatability_nm}")
     if repeatability_nm is not None:
         stated = (repeatability_nm * 1e-6) ** 2 * white_fractions(nominal, area, cutoffs,
                                                                   filtered_of)
