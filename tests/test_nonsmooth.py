@@ -273,7 +273,7 @@ def test_flank_fits_match_their_numpy_twin():
     same 21 nearest points; a step's points are no smooth flank, a sphere's all are."""
     from tpkern.kernels.envelope.flank_fits import flank_jets
     from tpkern.method.envelope import JET_NEIGHBOURS, FlankFits
-    from tpkern.testing.reference import flank_jets_numpy
+    from tpkern.testing.envelope_twin import flank_jets_numpy
 
     xy, _ = cartesian_disc(0.6, spacing=H)
     for smooth_one, surface in ((True, Sphere(3.0)), (False, StepSurface(1e-3, 0.1, 0.01))):
@@ -321,7 +321,7 @@ def test_flank_fits_on_a_lattice_are_the_least_squares_fits(rng, monkeypatch):
     from tpkern.kernels.envelope.flank_fits import flank_jets as jets_kernel
     from tpkern.method.envelope import flank_jets
     from tpkern.method.neighbours import build_cell_index, lattice_index
-    from tpkern.testing.reference import flank_jets_numpy
+    from tpkern.testing.envelope_twin import flank_jets_numpy
 
     rows = np.array([[dx ** a * dy ** b for a, b in POWERS]
                      for dx, dy in stencil.STENCIL], dtype=float)  # (21, 10)
@@ -378,7 +378,7 @@ def test_envelope_kernel_matches_its_numpy_twin(surface, rake):
     contacts' kinds; and the cheap test of which arcs see two flanks says what the twin's
     count does. The queries are scattered, so both kernels' Z-order is undone row by row."""
     from tpkern.method.envelope import FlankFits, envelope_heights, kinked_rows
-    from tpkern.testing.reference import envelope_heights_numpy
+    from tpkern.testing.envelope_twin import envelope_heights_numpy
 
     xy, _ = cartesian_disc(1.2, spacing=H)
     fits = FlankFits.of(surface.sample(xy))

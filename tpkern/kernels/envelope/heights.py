@@ -15,7 +15,7 @@ The best candidate and the best on another flank are refined by golden-section s
 again on each flank's fit nearest the contact, made exact at a ridge's corner
 (:func:`refined`, :func:`.corners.polished`); two within ``contact_tol`` on two flanks are a
 bridging position (:func:`write_result`). NumPy twin:
-:func:`tpkern.testing.reference.envelope_heights_numpy`.
+:func:`tpkern.testing.envelope_twin.envelope_heights_numpy`.
 """
 import math
 
