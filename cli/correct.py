@@ -16,6 +16,7 @@ from tpkern.correction.corrective_pass import (
 from tpkern.correction.simulate import simulate_file
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
+from tpkern.pages.errors import correct_page
 from tpkern.types import Spiral
 
 from ._common import handle_errors, start_backend
@@ -105,7 +106,7 @@ def error(
     Example: tpkern error scan.x3p nominal.zarr -o form_error.png
     """
     with handle_errors():
-        from tpkern.pages.report import form_error_with_page
+        from tpkern.pages.errors import form_error_with_page
 
         page = page or (out.parent / "report.html" if out else None)
         placement = Placement(center, aperture, flip_z, units)
@@ -173,7 +174,7 @@ def correct(
             method=resolve_method(interp), placement=Placement(center, aperture, flip_z, units),
             dialect=dialect, nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset,
                                            spindle_rpm, nominal, precompensate),
-            tolerance=tolerance, machine=machine, strict=strict))
+            tolerance=tolerance, machine=machine, strict=strict), page=correct_page)
     if result.execution:
         print_execution(result.execution, tolerance)
     m, r, c = (result.report[k] for k in ("measured_error", "predicted_residual", "coverage"))
@@ -217,7 +218,7 @@ def simulate(
     beside the theoretical scallop height.
     """
     with handle_errors():
-        from tpkern.pages.report import simulate_with_page
+        from tpkern.pages.errors import simulate_with_page
 
         chosen = None if precompensate is None else Precompensation(precompensate).value
         if out is not None and nominal is not None:  # a map: its page beside it

@@ -8,6 +8,7 @@ import typer
 
 from tpkern.fts.run import FtsJob, make_fts_table, servo_line
 from tpkern.method import Interpolation, resolve_method
+from tpkern.pages.paths import write_fts_page
 from tpkern.types import Spiral
 
 from ._common import handle_errors, start_backend
@@ -88,6 +89,7 @@ def fts_table(
             dialect=dialect, nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset,
                                            spindle_rpm, cloud, Precompensation.exact),
             machine=machine, strict=strict))
+        write_fts_page(report, cloud, machine)  # report.html in the folder
     servo, rebuilt = report["servo"], report["reconstruction"]
     for name, key in (("stroke", "stroke_ok"), ("band", "band_ok")):
         if servo.get(key) is False:

@@ -72,8 +72,9 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> Non
     """The next pass: gains by band from what repeats, the correction, the program, a report."""
     with handle_errors():
         from tpkern.correction.loop_folder import next_pass, pass_name
+        from tpkern.pages.errors import loop_page
 
-        report = next_pass(loop)
+        report = next_pass(loop, page=loop_page)
         gains = report["gains"]
         say(f"{loop / pass_name(report['number'])}: measured "
             f"{report['measured_rms_nm']:.2f} nm RMS in band, floor "

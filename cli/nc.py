@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from tpkern.io.nc import export_program
+from tpkern.pages.paths import write_export_page
 from tpkern.plugin.registry import get_registry
 
 from ._common import err_console, handle_errors
@@ -59,6 +60,8 @@ def export(
         report, points = export_program(
             toolpath, get_registry().dialect(dialect), out, options, tolerance=tolerance,
             machine=machine, strict=strict, tool_radius=tool_radius, rake_angle=rake_angle)
+        write_export_page(toolpath, out, dialect, options, report, machine, tool_radius,
+                          rake_angle)  # <program>.report.html beside it
     if not quiet:
         print_execution(report, tolerance)
     err_console.print(f"wrote {points:,} points as {dialect} to {out}", highlight=False)

@@ -8,7 +8,7 @@ import typer
 
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
-from tpkern.pages.report import write_toolpath_page
+from tpkern.pages.paths import write_toolpath_page
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
 from tpkern.types import Spiral
 

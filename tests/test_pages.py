@@ -1,59 +1,73 @@
-"""The pages people look at, opened in a real browser (headless Chromium, no network): no
-console message, no reference leaving the page's folder, the scripts ran (the profile drawn),
-and a screenshot."""
-import numpy as np
+"""The pages people look at: every command that writes files writes a report.html, opened here
+in a real browser (headless Chromium, no network): no console message, no reference leaving
+the page's folder, every map and figure there, the scripts ran (the profiles drawn, the path
+inside its zoomable picture), and a screenshot."""
+import re
+
 import pytest
 
 from tpkern.testing import browser
+from tpkern.testing.sample_pages import write_sample_pages
 
 needs_chromium = pytest.mark.skipif(browser.CHROMIUM is None,
                                     reason="chromium is not installed (.ci/run installs it)")
 
+# what each command's page must hold, besides the run's facts
+HOLDS = {
+    "error": ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta_deviation_nm",
+              "form_error.png", "masked points"),
+    "toolpath": ("Tool tip height Z over XY", "The path over XY", "Executed error against the "
+                 "radius", "gcode (linear)", "power-pmac (bspline)", "power-pmac-pvt (hermite)"),
+    "toolpath --dialect": ("power-pmac-pvt (hermite) - written", "cycle_s", "program bytes",
+                           "The axes against the radius", "lathe.toml dashed",
+                           "peaks under the machine profile", "part.pmc"),
+    "export": ("NC program", "gcode (linear) - written", "The axes against the radius",
+               "part.nc", "program bytes"),
+    "simulate": ("Simulated cut - nominal", "scallop_flat_nm", "PVr nm", "cut.png"),
+    "correct": ("Measured form error", "Correction taken off", "Predicted residual",
+                "Fringe Zernike terms of the measured error", "ISO 10110-5 figures of the "
+                "measured error", "Gains by band", "power-pmac (bspline) - written",
+                "corrected.zarr"),
+    "fts-table": ("FTS offsets dz over XY", "Harmonics of dz per revolution", "base.pmc",
+                  "fts_table.zarr"),
+    "loop next": ("Corrective loop, pass 1", "Mean measured error", "non-repeatable floor",
+                  "Registration of each measurement", "Repeatable error taken off",
+                  "Gains and trend", "gcode (linear) - written"),
+}
+
 
 @pytest.fixture(scope="module")
-def error_page(tmp_path_factory):
-    from typer.testing import CliRunner
-
-    from tpkern.io.files import write_cloud
-    from tpkern.surfaces.analytic import Sphere
-    from tpkern.surfaces.sampling import cartesian_disc
-    from tpkern.types import Cloud
-    from tpkern_cli import app
-
-    folder = tmp_path_factory.mktemp("error")
-    xy, grid = cartesian_disc(3.0, spacing=0.05)
-    nominal = Sphere(40.0).sample(xy)
-    measured = nominal.copy()
-    u, v = xy[:, 0] / 3.0, xy[:, 1] / 3.0
-    measured[:, 2] += 1e-6 * (50.0 * (2 * (u * u + v * v) - 1) + 20.0 * (u * u - v * v))
-    measured[::97, 2] = np.nan  # dropouts: masked on the map
-    write_cloud(Cloud(nominal, kind="grid", grid=grid), folder / "nominal.zarr")
-    np.save(folder / "measured.npy", measured)
-    result = CliRunner().invoke(app, ["error", str(folder / "measured.npy"),
-                                      str(folder / "nominal.zarr"), "-o",
-                                      str(folder / "out" / "form_error.png")])
-    assert result.exit_code == 0, result.output
-    return folder / "out" / "report.html"
+def pages(tmp_path_factory):
+    return write_sample_pages(tmp_path_factory.mktemp("pages"))
 
 
-def test_the_error_page_holds_its_figures(error_page):
-    text = error_page.read_text()
-    assert "Content-Security-Policy" in text and "default-src 'none'" in text
-    for needed in ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta_deviation_nm",
-                   "form_error.png", "SHA-256", "<svg"):
-        assert needed in text, needed
-    assert browser.outside_references(error_page) == []
+def test_every_command_that_writes_files_writes_a_page(pages):
+    assert set(pages) == set(HOLDS)
+    for command, page in pages.items():
+        text = page.read_text()
+        assert "Content-Security-Policy" in text and "default-src 'none'" in text, command
+        for needed in HOLDS[command] + ("SHA-256", "<svg", f"tpkern {command.split()[0]}"):
+            assert needed in text, (command, needed)
+        assert browser.outside_references(page) == [], command
+        for link in re.findall(r"<li><a href='([^']+)'", text):  # every file written, linked
+            assert (page.parent / link).exists(), (command, link)
 
 
 @needs_chromium
-def test_the_error_page_renders_in_chromium_with_no_network(error_page, tmp_path):
-    shot = tmp_path / "error.png"
-    messages, dom = browser.open_page(error_page, screenshot=shot)
+@pytest.mark.parametrize("command", sorted(HOLDS))
+def test_each_page_renders_in_chromium_with_no_network(pages, command, tmp_path):
+    shot = tmp_path / "page.png"
+    messages, dom = browser.open_page(pages[command], screenshot=shot)
     assert messages == [], messages
-    # the profile's polyline was drawn by the page's own script
-    drawn = [p for p in __import__("re").findall(r"<polyline[^>]*points=\"([^\"]*)\"", dom)]
-    assert drawn and len(drawn[0].split()) > 100
-    assert shot.exists() and shot.stat().st_size > 20_000
+    # every map's profile was drawn by the page's own script
+    profiles = re.findall(r"<polyline fill=\"none\"[^>]*points=\"([^\"]*)\"", dom)
+    maps = pages[command].read_text().count("class=angle")
+    assert maps >= 1 and len([p for p in profiles if len(p.split()) > 50]) == maps
+    if "The path over XY" in HOLDS[command] or "written" in " ".join(HOLDS[command]):
+        # the path sits in its zoomable picture (not swallowed by an unclosed element)
+        assert re.search(r"<svg class=\"zoomable\"[^>]*>(<line[^>]*></line>){2}"
+                         r"<polyline class=\"path\"", dom)
+    assert shot.stat().st_size > 20_000
 
 
 @needs_chromium
@@ -69,77 +83,51 @@ def test_the_browser_check_catches_an_outside_request_and_a_script_error(tmp_pat
     assert browser.outside_references(bad) == ["http://example.com/x.png"]
 
 
-@pytest.fixture(scope="module")
-def simulate_page(tmp_path_factory):
-    from typer.testing import CliRunner
-
+def test_the_executed_error_by_radius_is_the_controllers_own():
+    """The page's curve for a dialect is the ring-wise maximum of the per-segment executed
+    error, sampled as the execution report samples it: its peak is the program's e_max."""
+    import tpkern
+    from tpkern.io.nc import execution_report
+    from tpkern.pages.program import executed_by_radius
+    from tpkern.plugin.dialects import NCOptions
+    from tpkern.plugin.registry import get_registry
     from tpkern.surfaces.analytic import CosineSurface
     from tpkern.surfaces.sampling import cartesian_disc
-    from tpkern_cli import app
 
-    folder = tmp_path_factory.mktemp("simulate")
     xy, _ = cartesian_disc(2.0, spacing=0.02)
-    np.save(folder / "nominal.npy", CosineSurface(0.05).sample(xy))
-    runner = CliRunner()
-    result = runner.invoke(app, ["toolpath", str(folder / "nominal.npy"), "-o",
-                                 str(folder / "path.csv"), "--tool-radius", "0.5", "--feed",
-                                 "0.02", "--r-out", "1.2", "--angle-step", "2", "-q"])
-    assert result.exit_code == 0, result.output
-    result = runner.invoke(app, ["simulate", str(folder / "path.csv"), "--nominal",
-                                 str(folder / "nominal.npy"), "--spacing", "0.02", "-o",
-                                 str(folder / "out" / "cut.png")])
-    assert result.exit_code == 0, result.output
-    return folder / "out" / "report.html"
+    path = tpkern.generate_toolpath(tpkern.Cloud(CosineSurface(0.05).sample(xy)),
+                                    tool=tpkern.Tool(0.5),
+                                    spiral=tpkern.Spiral(r_out=1.2, feed=0.02, angle_step=4))
+    options = NCOptions(decimals=8)
+    curves = executed_by_radius(path, options, "gcode")
+    assert list(curves) == ["gcode (linear)", "power-pmac (bspline)",
+                            "power-pmac-pvt (hermite)"]
+    for label in curves:
+        dialect = label.split()[0]
+        predicted = execution_report(path, get_registry().dialect(dialect), options)[
+            "predicted_executed"]["e_max"]
+        rings, peak = curves[label]
+        assert peak.max() == pytest.approx(predicted, rel=1e-12), label
+        assert rings.min() >= 0 and rings.max() <= 1.2 + 0.5
+    # chords grow with the curvature along the turn: G01 is worse than the exact B-spline
+    assert curves["gcode (linear)"][1].max() > 10 * curves["power-pmac (bspline)"][1].max()
 
 
-def test_the_simulate_page_holds_the_cut(simulate_page):
-    text = simulate_page.read_text()
-    for needed in ("Simulated cut - nominal", "scallop_flat_nm", "PVr nm", "cut.png"):
-        assert needed in text, needed
-    assert browser.outside_references(simulate_page) == []
+def test_the_path_drawn_keeps_its_turns_smooth():
+    """At most TURN_DEGREES between drawn points, and a dense path thinned by whole turns."""
+    import numpy as np
 
+    import tpkern
+    from tpkern.pages.program import PATH_POINTS, TURN_DEGREES, drawn_points
 
-@needs_chromium
-def test_the_simulate_page_renders_in_chromium_with_no_network(simulate_page, tmp_path):
-    messages, dom = browser.open_page(simulate_page, screenshot=tmp_path / "simulate.png")
-    assert messages == [], messages
-    assert "<polyline" in dom and (tmp_path / "simulate.png").stat().st_size > 20_000
-
-
-@pytest.fixture(scope="module")
-def toolpath_page(tmp_path_factory):
-    from importlib.resources import files
-
-    from typer.testing import CliRunner
-
-    from tpkern.surfaces.analytic import CosineSurface
-    from tpkern.surfaces.sampling import cartesian_disc
-    from tpkern_cli import app
-
-    folder = tmp_path_factory.mktemp("toolpath")
-    xy, _ = cartesian_disc(2.0, spacing=0.02)
-    np.save(folder / "nominal.npy", CosineSurface(0.05).sample(xy))
-    profile = folder / "lathe.toml"
-    profile.write_bytes(files("tpkern").joinpath("data/machine-example.toml").read_bytes())
-    result = CliRunner().invoke(app, ["toolpath", str(folder / "nominal.npy"), "-o",
-                                      str(folder / "part.pmc"), "--dialect", "power-pmac-pvt",
-                                      "--machine", str(profile), "--tool-radius", "0.5",
-                                      "--feed", "0.05", "--r-out", "1.2", "--angle-step", "3",
-                                      "-q"])
-    assert result.exit_code == 0, result.output
-    return folder / "part.pmc.report.html"
-
-
-def test_the_toolpath_page_holds_the_path_and_the_program(toolpath_page):
-    text = toolpath_page.read_text()
-    for needed in ("Tool tip height Z over XY", "power-pmac-pvt", "cycle_s", "peaks under the "
-                   "machine profile", "part.pmc", "um"):
-        assert needed in text, needed
-    assert browser.outside_references(toolpath_page) == []
-
-
-@needs_chromium
-def test_the_toolpath_page_renders_in_chromium_with_no_network(toolpath_page, tmp_path):
-    messages, dom = browser.open_page(toolpath_page, screenshot=tmp_path / "toolpath.png")
-    assert messages == [], messages
-    assert "<polyline" in dom and (tmp_path / "toolpath.png").stat().st_size > 20_000
+    turns = 600
+    c = np.arange(0, turns * 360.0, 0.5)
+    r = 5.0 - c / 360.0 * 0.01
+    zeros = np.zeros_like(c)
+    x, y = r * np.cos(np.radians(c)), r * np.sin(np.radians(c))
+    path = tpkern.ToolPath(c, x, y, zeros, r, zeros, x, y, zeros)
+    pick, stride, every = drawn_points(path)
+    assert stride * 0.5 <= TURN_DEGREES and len(pick) <= PATH_POINTS * 1.01
+    assert every > 1
+    kept_turns = np.unique(np.floor(c[pick] / 360.0))
+    assert np.all(kept_turns % every == 0)

@@ -6,9 +6,9 @@ from .corrective_pass import (
     AXIS_EXCLUSION_MM,
     CorrectiveJob,
     CorrectiveResult,
+    PassView,
     corrective_pass,
     form_error_report,
-    report_html,
 )
 from .form_error import (
     FILTERS,
@@ -28,7 +28,7 @@ __all__ = [
     "CorrectiveJob",
     "CorrectiveResult",
     "corrective_pass",
-    "report_html",
+    "PassView",
     "form_error_report",
     "REMOVABLE",
     "FILTERS",

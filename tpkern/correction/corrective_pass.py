@@ -11,12 +11,11 @@ controller adds between the points.
 from __future__ import annotations
 
 import dataclasses
-import html
 import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -64,15 +63,35 @@ class CorrectiveJob:
 
 
 @dataclass
+class PassView:
+    """What a pass's page shows (the page is drawn by :mod:`tpkern.pages`, which passes a
+    :data:`PageWriter`): the report, the maps (name -> (values mm at ``xy``, title)), the
+    files read, and the new path with its program's dialect and options."""
+
+    report: dict
+    xy: np.ndarray
+    maps: dict
+    inputs: list
+    path: Optional[object] = None       # tpkern.types.ToolPath
+    dialect: Optional[str] = None
+    options: Optional[NCOptions] = None
+
+
+# writes report.html into the pass's folder (still under its temporary name)
+PageWriter = Callable[[Path, PassView], None]
+
+
+@dataclass
 class CorrectiveResult:
     report: dict
     execution: Optional[dict] = None
     pictures: list = field(default_factory=list)
 
 
-def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
+def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> CorrectiveResult:
     """Run the pass and write its folder (``corrected.zarr``, ``toolpath.zarr``, a program with
-    a dialect, PNG maps, ``report.json``, ``report.html``); returns the report."""
+    a dialect, PNG maps, ``report.json``, and with ``page`` its ``report.html``); returns the
+    report."""
     from ..io.files import open_cloud
 
     started = time.perf_counter()
@@ -118,7 +137,9 @@ def corrective_pass(job: CorrectiveJob) -> CorrectiveResult:
         "filtered_error.png": (np.where(np.isfinite(error.error), filtered, np.nan),
                                f"Filtered ({job.filter}, lc {job.cutoff} mm)"),
         "predicted_residual.png": (np.where(rejected, np.nan, residual), "Predicted residual")}
-    _write_folder(job, corrected, path, writer, options, execution, error.xy, pictures, report)
+    view = PassView(report, error.xy, pictures, [job.nominal, job.measured, *job.more_measured],
+                    path, writer.name if writer else None, options)
+    _write_folder(job, corrected, path, writer, options, execution, view, page)
     return CorrectiveResult(report, execution, list(pictures))
 
 
@@ -177,7 +198,8 @@ def _executed_residual(path, writer, options, execution, xy, residual, where) ->
             "predicted_residual_executed": pv_rms(residual + added, where)}
 
 
-def _write_folder(job, corrected, path, writer, options, execution, xy, pictures, report):
+def _write_folder(job, corrected, path, writer, options, execution, view: PassView,
+                  page: Optional[PageWriter]):
     """Everything into a temporary folder renamed at the end: never a half-written pass."""
     from ..io.files import write_cloud, write_toolpath
     from ..io.nc import record_program, write_program
@@ -191,26 +213,11 @@ def _write_folder(job, corrected, path, writer, options, execution, xy, pictures
             name = f"program{writer.suffix}"
             write_program(path, writer, folder / name, options)
             record_program(folder / "toolpath.zarr", job.out / name, options, execution)
-        for name, (values, title) in pictures.items():
-            plot_form_error(xy, values, folder / name, title=title)
-        (folder / "report.json").write_text(json.dumps(report, indent=2))
-        (folder / "report.html").write_text(report_html(report, job.nominal, job.measured,
-                                                        list(pictures)))
-
-
-def report_html(report: dict, nominal, measured, pictures) -> str:
-    """A one-page HTML report: the PV/RMS table and the pictures."""
-    rows = "".join(f"<tr><td>{html.escape(k.replace('_', ' '))}</td><td>{v['pv_nm']:.1f}</td>"
-                   f"<td>{v['rms_nm']:.1f}</td></tr>"
-                   for k, v in report.items() if isinstance(v, dict) and "pv_nm" in v)
-    images = "".join(f'<img src="{p}" style="width:32%">' for p in pictures)
-    return (f"<!doctype html><meta charset=utf-8><title>tpkern corrective pass</title>"
-            f"<body style='font-family:sans-serif;max-width:1100px'>"
-            f"<h1>Corrective pass</h1><p>nominal <code>{html.escape(str(nominal))}</code>, "
-            f"measured <code>{html.escape(str(measured))}</code>, gain {report['gain']}, "
-            f"filter {html.escape(str(report['filter']))}</p>"
-            f"<table border=1 cellpadding=4><tr><th></th><th>PV nm</th><th>RMS nm</th></tr>"
-            f"{rows}</table><p>outside {AXIS_EXCLUSION_MM} mm of the axis</p>{images}</body>")
+        for name, (values, title) in view.maps.items():
+            plot_form_error(view.xy, values, folder / name, title=title)
+        (folder / "report.json").write_text(json.dumps(view.report, indent=2))
+        if page is not None:
+            page(folder, view)
 
 
 def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"),

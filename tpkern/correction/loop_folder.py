@@ -19,12 +19,14 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
 from ..errors import CloudFormatError, ToolpathParameterError
 from ..io.atomic import atomic_path
 from ..io.digest import sha256
+from .corrective_pass import PageWriter, PassView
 
 FORMAT = "tpkern.loop"
 VERSION = 1
@@ -58,7 +60,7 @@ def init_loop(nominal: Path, out: Path, options: dict) -> dict:
         folder = tmp / pass_name(0)
         folder.mkdir()
         correction = np.zeros(len(cloud.points))
-        report = _program(cloud, correction, folder, options)
+        report = _program(cloud, correction, folder, options)[0]
         np.save(folder / "correction.npy", correction)
         (folder / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
         manifest = {"format": FORMAT, "version": VERSION, "nominal_source": str(nominal),
@@ -157,8 +159,9 @@ def add_measurements(loop: Path, measured: list) -> dict:
     return manifest
 
 
-def next_pass(loop: Path) -> dict:
-    """The next pass from the last one's measurements: its correction, program and report."""
+def next_pass(loop: Path, page: Optional[PageWriter] = None) -> dict:
+    """The next pass from the last one's measurements: its correction, program, report and,
+    with ``page`` (:mod:`tpkern.pages`), its ``report.html``."""
     from ..io.files import open_cloud
     from .loop_step import LoopMemory, loop_step
 
@@ -183,12 +186,16 @@ def next_pass(loop: Path) -> dict:
         folder.mkdir()
         np.save(folder / "correction.npy", step.correction)
         report = dict(step.report, number=number, measured_pass=last["number"])
-        report["program"] = _program(nominal, step.correction, folder, options)
+        report["program"], path, nc = _program(nominal, step.correction, folder, options)
         report["zernike_repeatable"] = _zernike(nominal, step)
         report["trend"] = _trend(manifest, step)
         (folder / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
-        _pictures(nominal, step, folder, report)
-        (folder / "report.html").write_text(pass_html(report))
+        maps = _pictures(nominal, step, folder, report)
+        if page is not None:
+            page(folder, PassView(report, nominal.points[:, :2], maps,
+                                  [loop / "nominal.zarr"] + [here / "measured" / name
+                                                             for name in last["measured"]],
+                                  path, report["program"]["dialect"], nc))
     manifest["passes"].append({"number": number, "measured": []})
     manifest["memory"] = step.memory.as_dict()
     manifest["files"].update(files_of(loop / pass_name(number), loop))
@@ -196,7 +203,7 @@ def next_pass(loop: Path) -> dict:
     return report
 
 
-def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> dict:
+def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> tuple:
     """The pass's program from nominal - correction: its tool path and NC program."""
     from ..io.files import write_cloud
     from ..io.nc import write_program
@@ -216,8 +223,9 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> di
     path = generate_toolpath(corrected, tool=tool, spiral=spiral)
     writer = get_registry().dialect(options["dialect"])
     name = f"program{writer.suffix}"
-    write_program(path, writer, folder / name, NCOptions(decimals=options["decimals"]))
-    return {"file": name, "dialect": writer.name, "points": len(path)}
+    nc = NCOptions(decimals=options["decimals"])
+    write_program(path, writer, folder / name, nc)
+    return {"file": name, "dialect": writer.name, "points": len(path)}, path, nc
 
 
 def _zernike(nominal, step) -> list:
@@ -239,15 +247,18 @@ def _trend(manifest: dict, step) -> list:
     return manifest["trend"]
 
 
-def _pictures(nominal, step, folder: Path, report: dict) -> None:
-    """Maps of the mean measured error and the correction; the gains by band; the trend."""
+def _pictures(nominal, step, folder: Path, report: dict) -> dict:
+    """Maps of the mean measured error and the correction; the gains by band; the trend.
+    Returns the maps (name -> (values mm, title))."""
     from ..plots import _pyplot, _save, plot_form_error
 
     xy = nominal.points[:, :2]
-    plot_form_error(xy, np.nanmean(step.errors, axis=0), folder / "measured_error.png",
-                    title=f"Mean measured error, pass {report['measured_pass']}")
-    plot_form_error(xy, step.correction, folder / "correction.png",
-                    title=f"Correction taken off in pass {report['number']}")
+    maps = {"measured_error.png": (np.nanmean(step.errors, axis=0),
+                                   f"Mean measured error, pass {report['measured_pass']}"),
+            "correction.png": (step.correction,
+                               f"Correction taken off in pass {report['number']}")}
+    for name, (values, title) in maps.items():
+        plot_form_error(xy, values, folder / name, title=title)
     plt = _pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
     labels = step.gains.labels
@@ -265,45 +276,6 @@ def _pictures(nominal, step, folder: Path, report: dict) -> None:
     right.set_title("Trend over passes")
     right.legend(fontsize=8)
     _save(fig, folder / "gains_and_trend.png")
+    return maps
 
 
-def pass_html(report: dict) -> str:
-    """One page a pass: the figures against the floor, the gains by band, the registration
-    with its uncertainties, the repeatable error's Fringe Zernike terms, the pictures."""
-    import html
-
-    gains = report["gains"]
-    bands = "".join(f"<tr><td>{html.escape(b['wavelengths'])}</td><td>{b['mean_rms_nm']:.2f}"
-                    f"</td><td>{b['repeatable_rms_nm']:.2f}</td>"
-                    f"<td>{b['nonrepeatable_rms_nm']:.2f}</td><td>{b['gain']:.2f}</td></tr>"
-                    for b in gains["bands"])
-    registration = "".join(
-        f"<tr><td>{i + 1}</td>" + "".join(
-            f"<td>{r[n]['value']:.6g} &plusmn; {r[n]['u']:.2g} {r[n]['unit']}</td>"
-            if r[n]["observable"] else "<td>not observable</td>"
-            for n in ("dx", "dy", "dz", "tilt_x", "tilt_y", "clocking")) + "</tr>"
-        for i, r in enumerate(report["registration"]))
-    zernike = "".join(f"<tr><td>{z['term']}</td><td>{z['nm']:.2f}</td></tr>"
-                      for z in report["zernike_repeatable"])
-    flag = ("<p style='color:#b00'>This pass measured worse than predicted: the next gain "
-            "is lowered.</p>" if report["flagged"] else "")
-    predicted = report.get("predicted_rms_nm")
-    return (f"<!doctype html><meta charset=utf-8><title>tpkern loop, pass "
-            f"{report['number']}</title><body style='font-family:sans-serif;max-width:1100px'>"
-            f"<h1>Pass {report['number']} (from the measurements of pass "
-            f"{report['measured_pass']})</h1>{flag}"
-            f"<p>measured in band {report['measured_rms_nm']:.2f} nm RMS"
-            + (f", predicted {predicted:.2f} nm" if predicted is not None else "")
-            + f"; non-repeatable floor {gains['floor_rms_nm']:.2f} nm (from "
-            f"{html.escape(gains['nonrepeatable_from'])}); next pass predicted "
-            f"{gains['predicted_next_rms_nm']:.2f} nm</p>"
-            "<h2>Gains by band</h2><table border=1 cellpadding=4><tr><th>wavelengths</th>"
-            "<th>mean nm</th><th>repeatable nm</th><th>non-repeatable nm</th><th>gain</th>"
-            f"</tr>{bands}</table><h2>Registration</h2><table border=1 cellpadding=4><tr>"
-            "<th>#</th><th>dx</th><th>dy</th><th>dz</th><th>tilt x</th><th>tilt y</th>"
-            f"<th>clocking</th></tr>{registration}</table>"
-            "<h2>Repeatable error, Fringe Zernike (peak nm)</h2><table border=1 "
-            f"cellpadding=4>{zernike}</table>"
-            "<p><img src='measured_error.png' style='width:48%'><img src='correction.png' "
-            "style='width:48%'></p><p><img src='gains_and_trend.png' style='width:96%'></p>"
-            "</body>")

@@ -11,17 +11,17 @@ data URI inside the SVG), the profile a polyline the script draws: no plotting l
 from __future__ import annotations
 
 import html
-import io
 import json
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from ..io.atomic import atomic_path
 from ..io.digest import sha256
+from .program import ZOOM_SCRIPT, svg_text
 
 POLICY = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
           "script-src 'unsafe-inline'")
@@ -49,6 +49,7 @@ class Page:
     maps: list = field(default_factory=list)
     tables: list = field(default_factory=list)        # (title, header, rows)
     facts: dict = field(default_factory=dict)
+    figures: list = field(default_factory=list)       # (title, caption, inline SVG)
 
 
 def robust_pv_nm(xy: np.ndarray, values: np.ndarray, radius: float) -> float:
@@ -80,19 +81,14 @@ def raster(panel: MapPanel) -> tuple[np.ndarray, float]:
 def map_svg(panel: MapPanel, z: np.ndarray) -> str:
     from ..plots import _pyplot
 
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    fig, ax = _pyplot().subplots(figsize=(5.2, 4.4))
     r = panel.radius
     image = ax.imshow(z, origin="lower", extent=(-r, r, -r, r), cmap="jet")
     ax.set_xlabel("x mm")
     ax.set_ylabel("y mm")
     ax.set_title(panel.title, fontsize=10)
     fig.colorbar(image, ax=ax, label=panel.unit)
-    buffer = io.StringIO()
-    fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
-    plt.close(fig)
-    text = buffer.getvalue()
-    return text[text.index("<svg"):]
+    return svg_text(fig)
 
 
 def _figures(panel: MapPanel) -> dict:
@@ -171,16 +167,18 @@ def render(page: Page, folder: Path) -> str:
                      f"font-size=12></text></svg></div></div>"
                      f"<script type='application/json' id={ident}-data>{json.dumps(data)}"
                      f"</script>")
+    for title, caption, svg in page.figures:
+        parts.append(f"<h2>{html.escape(title)}</h2><p>{html.escape(caption)}</p>{svg}")
     for title, header, rows in page.tables:
         parts.append(_table(title, header, rows))
-    inputs = [[str(p), sha256(p)] for p in page.inputs if Path(p).exists()]
+    inputs = [[_relative(p, folder), sha256(p)] for p in page.inputs if Path(p).exists()]
     links = "".join(f"<li><a href='{html.escape(_relative(p, folder))}'>"
                     f"{html.escape(_relative(p, folder))}</a></li>" for p in page.outputs)
     parts.append(f"<h2>Run</h2><p><code>{html.escape(' '.join(map(str, page.command)))}"
                  f"</code></p><p>tpkern {__version__}</p>"
                  + _table("Inputs", ["file", "SHA-256"], inputs)
                  + f"<h3>Written</h3><ul>{links}</ul>")
-    parts.append(f"<script>{PROFILE_SCRIPT}</script></body></html>")
+    parts.append(f"<script>{PROFILE_SCRIPT}{ZOOM_SCRIPT}</script></body></html>")
     return "".join(parts)
 
 
@@ -191,6 +189,14 @@ def write_report(page: Page, out: Path) -> Path:
     with atomic_path(out) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return out
+
+
+def one_line(value) -> object:
+    """A report's value for a facts table: a dict as 'key value, ...', others as they are."""
+    if not isinstance(value, dict):
+        return value
+    return ", ".join(f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}"
+                     for a, b in value.items())
 
 
 def _table(title: str, header: list, rows: list) -> str:
@@ -206,100 +212,6 @@ def _table(title: str, header: list, rows: list) -> str:
 
 
 def _relative(path, folder: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(Path(folder).resolve()))
-    except ValueError:
-        return str(path)
-
-
-def error_page(report: dict, xy: np.ndarray, error: np.ndarray, inputs: list,
-               outputs: list, title: str = "Form error") -> Page:
-    """The page of `tpkern error`: the map, its Zernike terms and ISO 10110-5 figures."""
-    radius = report.get("zernike_fringe", {}).get("normalisation_radius_mm") or float(
-        np.hypot(*xy[np.isfinite(error)].T).max())
-    page = Page(title, inputs=inputs, outputs=outputs,
-                maps=[MapPanel("Form error (measured - nominal)", xy, error, radius)])
-    zernike = report.get("zernike_fringe")
-    if zernike:
-        page.tables.append((f"Fringe Zernike terms (normalisation radius "
-                            f"{zernike['normalisation_radius_mm']:.4g} mm, peak nm)",
-                            ["term", "n", "m", "nm"],
-                            [[t["term"], t["n"], t["m"], t["nm"]] for t in zernike["terms"]]))
-    iso: Optional[dict] = report.get("iso10110_5")
-    if iso:
-        page.tables.append(("ISO 10110-5 figures (nm of surface)", ["figure", "value"],
-                            [[k, v] for k, v in iso.items()]))
-    return page
-
-
-def form_error_with_page(measured: Path, nominal: Path, page: Path, **options) -> dict:
-    """`tpkern error` with its page: the report (:func:`tpkern.correction.form_error_report`)
-    and ``page`` beside the files it wrote."""
-    from ..correction.corrective_pass import form_error_report
-
-    report, xy, error = form_error_report(measured, nominal, with_map=True, **options)
-    written = [p for p in (options.get("picture"),) if p is not None]
-    write_report(error_page(report, xy, error, [measured, nominal], written), page)
-    return report
-
-
-def simulate_with_page(toolpath: Path, page: Path, **options) -> dict:
-    """`tpkern simulate --nominal` with its page: the cut's error map and its figures."""
-    from ..correction.corrective_pass import drawing_figures
-    from ..correction.simulate import simulate_file
-
-    report, xy, error = simulate_file(toolpath, with_map=True, **options)
-    if error is not None:
-        figures = drawing_figures(xy, error)
-        written = [p for p in (options.get("picture"),) if p is not None]
-        inputs = [toolpath] + [p for p in (options.get("nominal"),) if p is not None]
-        view = error_page(figures, xy, error, inputs, written, title="Simulated cut")
-        view.maps[0].title = "Simulated cut - nominal"
-        view.facts = {k: v if not isinstance(v, dict) else ", ".join(
-            f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}" for a, b in v.items())
-            for k, v in report.items()}
-        write_report(view, page)
-    return report
-
-
-def toolpath_page(result, cloud: Path) -> Page:
-    """The page of `tpkern toolpath`: the run's facts, the path's height over XY (in memory),
-    what the program makes the controller do, and the axes against the machine's limits."""
-    summary = result.summary
-    stats = summary.stats
-    facts = {"output": str(result.out), "spiral points": summary.points,
-             "r_out mm": summary.spiral.r_out, "feed mm": summary.spiral.feed,
-             "tool radius mm": summary.tool.radius, "rake angle deg": summary.tool.rake_angle,
-             "method": f"{stats.interp}, {stats.normals} normals, k {stats.neighbours}",
-             "points read / used": f"{stats.points_read:,} / {stats.points_used:,}",
-             "seconds": round(float(result.seconds.get("total", 0.0)), 2)}
-    execution = result.execution or {}
-    for key in ("dialect", "trajectory", "decimals", "program_points", "cycle_s",
-                "angle_step", "predicted_executed"):
-        if key in execution:
-            value = execution[key]
-            facts[key] = value if not isinstance(value, dict) else ", ".join(
-                f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}" for a, b in value.items())
-    page = Page("Tool path", inputs=[cloud], outputs=[result.out], facts=facts)
-    if result.path is not None:
-        path = result.path
-        page.maps.append(MapPanel("Tool tip height Z over XY (the spiral's points)",
-                                  np.column_stack([path.x, path.y]), path.Z,
-                                  float(summary.spiral.r_out), scale=1e3, unit="um"))
-    dynamics = execution.get("dynamics") or {}
-    rows = [[axis, name, float(peak)] for axis, kinds in dynamics.get("peaks", {}).items()
-            for name, peak in kinds.items()]
-    if rows:
-        over = dynamics.get("excess", []) + dynamics.get("jerk_over", [])
-        title = ("The axes' peaks (no machine profile given)" if not dynamics.get("timed")
-                 else f"The axes' peaks under the machine profile ({dynamics.get('profile')}): "
-                 + ("; ".join(over) if over else "every limit kept"))
-        page.tables.append((title, ["axis", "quantity", "peak (mm or deg, per s, s^2, s^3)"],
-                            rows))
-    return page
-
-
-def write_toolpath_page(result, cloud: Path) -> Path:
-    """``<output>.report.html`` beside the tool path or program."""
-    out = Path(result.out)
-    return write_report(toolpath_page(result, cloud), out.with_name(out.name + ".report.html"))
+    """``path`` as seen from the page's folder: the page and its files can move together (and a
+    loop's pass recomputed elsewhere writes the same page)."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()

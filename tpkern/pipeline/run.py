@@ -99,6 +99,7 @@ class ToolpathResult:
     seconds: dict = field(default_factory=dict)
     tiled: bool = False
     roughness: str = ""   # the feed marks' peak-to-valley, a line
+    options: Optional[NCOptions] = None  # the program's, as written (its page redraws it)
 
 
 def should_tile(cloud: Path, tiled: Optional[bool], memory_limit: float,
@@ -219,7 +220,7 @@ def _tiled_within_tolerance(job: ToolpathJob, writer, progress) -> ToolpathResul
     return ToolpathResult(job.out, path.summary(), path, execution,
                           findings=fold_messages(path.stats.folds),
                           info=fold_notes(path.stats.folds), seconds=dict(path.stats.seconds),
-                          tiled=True)
+                          tiled=True, options=options)
 
 
 def stated_schedule(program: Path, comment: str) -> list:
@@ -283,7 +284,7 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
         else:
             write_toolpath(path, job.out)
     return ToolpathResult(job.out, path.summary(), path, execution, findings, info=info,
-                          seconds=timer.seconds)
+                          seconds=timer.seconds, options=options if writer else None)
 
 
 def _with_passes(job, writer, path, options, generate, findings, info, timer) -> ToolpathResult:
