@@ -313,12 +313,12 @@ def test_nothing_can_open_lists_the_sources(tmp_path):
         Registry(load_entry_points=False).guess_source(tmp_path / "part.step")
 
 
-def test_every_hookspec_is_documented_in_the_readme():
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+def test_every_hookspec_is_documented_in_the_plugin_guide():
+    guide = (Path(__file__).parents[1] / "docs" / "plugins.md").read_text()
     specs = [name for name in dir(hookspecs) if name.startswith("register_")]
     assert specs
     for name in specs:
-        assert f"`{name}" in readme, f"hook {name} is not in README's hook reference"
+        assert f"`{name}" in guide, f"hook {name} is not in docs/plugins.md's hook reference"
 
 
 def test_cli_plugins_export_and_ingest(tmp_path):

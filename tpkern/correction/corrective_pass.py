@@ -31,6 +31,7 @@ from .form_error import (
     correction_on_part,
     filter_error,
     form_error,
+    mean_of_parts,
     pv_rms,
 )
 
@@ -106,7 +107,7 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> Co
     if job.more_measured or job.repeatability is not None:
         by_band = _gains_by_band(job, nominal, measured)
         filtered = by_band.correction  # the gains already in it
-        error.error = np.nanmean(by_band.errors, axis=0)
+        error.error = mean_of_parts(by_band.errors)
     correction, coverage = correction_on_part(nominal, error.error, filtered, job.cutoff)
     corrected = compensate(nominal, correction, 1.0 if by_band else job.gain)
     path, writer, options, execution = _new_path(job, corrected)

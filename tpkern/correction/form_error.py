@@ -41,6 +41,15 @@ def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
 
 
+def mean_of_parts(errors: np.ndarray) -> np.ndarray:
+    """The mean over measurements (rows) at every point, NaN where none measured it (no
+    warning: a point outside every measurement is normal)."""
+    known = np.isfinite(errors)
+    count = known.sum(axis=0)
+    total = np.where(known, errors, 0.0).sum(axis=0)
+    return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
 def deviation_at(measured: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     """measured - nominal (mm) at the nominal points; NaN outside the measurement.
 

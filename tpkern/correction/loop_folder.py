@@ -251,9 +251,10 @@ def _pictures(nominal, step, folder: Path, report: dict) -> dict:
     """Maps of the mean measured error and the correction; the gains by band; the trend.
     Returns the maps (name -> (values mm, title))."""
     from ..plots import _pyplot, _save, plot_form_error
+    from .form_error import mean_of_parts
 
     xy = nominal.points[:, :2]
-    maps = {"measured_error.png": (np.nanmean(step.errors, axis=0),
+    maps = {"measured_error.png": (mean_of_parts(step.errors),
                                    f"Mean measured error, pass {report['measured_pass']}"),
             "correction.png": (step.correction,
                                f"Correction taken off in pass {report['number']}")}

@@ -66,14 +66,27 @@ def robust_pv_nm(xy: np.ndarray, values: np.ndarray, radius: float) -> float:
 
 def raster(panel: MapPanel) -> tuple[np.ndarray, float]:
     """The map on a GRID x GRID raster over [-R, R]^2 (nm; NaN outside the data) and its
-    step (mm)."""
-    from scipy.interpolate import griddata
-
+    step (mm): each pixel the mean of the values in it where they are dense (a few per pixel:
+    a measured or nominal map, a spiral's points; in one pass), else the linear interpolant
+    of the values (scipy's griddata, whose triangulation took 7 s of 196,000 points)."""
     step = 2.0 * panel.radius / (GRID - 1)
     ticks = -panel.radius + step * np.arange(GRID)
     gx, gy = np.meshgrid(ticks, ticks)
     ok = np.isfinite(panel.values)
-    z = griddata(panel.xy[ok], panel.values[ok] * panel.scale, (gx, gy), method="linear")
+    if ok.sum() >= 4 * GRID * GRID:
+        column = np.rint((panel.xy[ok, 0] + panel.radius) / step).astype(np.int64)
+        row = np.rint((panel.xy[ok, 1] + panel.radius) / step).astype(np.int64)
+        inside = (column >= 0) & (column < GRID) & (row >= 0) & (row < GRID)
+        pixel = row[inside] * GRID + column[inside]
+        count = np.bincount(pixel, minlength=GRID * GRID)
+        total = np.bincount(pixel, panel.values[ok][inside] * panel.scale,
+                            minlength=GRID * GRID)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = np.where(count > 0, total / np.maximum(count, 1), np.nan).reshape(GRID, GRID)
+    else:
+        from scipy.interpolate import griddata
+
+        z = griddata(panel.xy[ok], panel.values[ok] * panel.scale, (gx, gy), method="linear")
     z[np.hypot(gx, gy) > panel.radius] = np.nan
     return z, step
 
