@@ -23,13 +23,14 @@ MOTIONS = {"linear": "gcode", "bspline": "power-pmac", "hermite": "power-pmac-pv
 
 def svg_text(fig) -> str:
     """A matplotlib figure as inline SVG; no date and a fixed salt for its element ids, so the
-    same figure writes the same text (a loop's pass is recomputed to the same bytes)."""
+    same figure writes the same text (a loop's pass is recomputed to the same bytes); its
+    words as text, not glyph outlines (a third smaller, a third faster to write)."""
     import matplotlib
 
     from ..plots import _pyplot
 
     buffer = io.StringIO()
-    with matplotlib.rc_context({"svg.hashsalt": "tpkern"}):
+    with matplotlib.rc_context({"svg.hashsalt": "tpkern", "svg.fonttype": "none"}):
         fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
     _pyplot().close(fig)
     text = buffer.getvalue()
