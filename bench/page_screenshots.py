@@ -1,4 +1,4 @@
-"""Every command's page (error, toolpath, toolpath --dialect, export, simulate, correct,
+"""Every command's page (demo, error, toolpath, toolpath --dialect, export, simulate, correct,
 fts-table, loop next), written for sample parts and photographed by headless Chromium with
 name resolution off; each page's size, the console's messages (there should be none) and
 the references that leave the page's folder (none).

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from tpkern.pages.paths import write_demo_page
 from tpkern.paper.demo import run_demo
 
 from ._common import handle_errors, progress_bar, start_backend
@@ -24,8 +25,9 @@ def demo(
 ) -> None:
     """Run the whole chain on a built-in freeform and write the cloud, path and plots.
 
-    The outputs: the cloud, the tool path, and two PNG plots (tool-path Z over XY; error
-    against the exact path).
+    The outputs: the cloud, the tool path, two PNG plots (tool-path Z over XY; error against
+    the exact path) and report.html (open it in a browser: the maps with their profiles,
+    the path over XY, what each controller's motion would add between the points).
 
     z1 is the seed's tool-center surface; the cloud to cut is its exact inverse offset for a
     1 mm nose, so the exact path is known: Z_center = z1(x, y).
@@ -34,7 +36,7 @@ def demo(
         started = time.perf_counter()
         start_backend(arch)
         with progress_bar() as progress:
-            summary = run_demo(directory, points, b, progress)
+            summary = run_demo(directory, points, b, progress, page=write_demo_page)
     errors = summary["errors_nm"]
     say(f"cloud {summary['cloud_points']:,} points -> tool path {summary['path_points']:,} "
         f"points in {time.perf_counter() - started:.1f} s\n"

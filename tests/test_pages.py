@@ -14,6 +14,8 @@ needs_chromium = pytest.mark.skipif(browser.CHROMIUM is None,
 
 # what each command's page must hold, besides the run's facts
 HOLDS = {
+    "demo": ("Tool-center height - exact (nm)", "The path over XY", "Executed error against the "
+             "radius", "toolpath.csv", "summary.json"),
     "error": ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta_deviation_nm",
               "form_error.png", "masked points"),
     "toolpath": ("Tool tip height Z over XY", "The path over XY", "Executed error against the "
@@ -85,7 +87,9 @@ def test_the_browser_check_catches_an_outside_request_and_a_script_error(tmp_pat
 
 def test_the_executed_error_by_radius_is_the_controllers_own():
     """The page's curve for a dialect is the ring-wise maximum of the per-segment executed
-    error, sampled as the execution report samples it: its peak is the program's e_max."""
+    error: for the program written, sampled as its execution report samples it (its peak is
+    the program's e_max); for the others at the segments' ends and middles, a subset of those
+    samples (their peak at most e_max, and near it: chords and spline errors peak midway)."""
     import tpkern
     from tpkern.io.nc import execution_report
     from tpkern.pages.program import executed_by_radius
@@ -107,7 +111,10 @@ def test_the_executed_error_by_radius_is_the_controllers_own():
         predicted = execution_report(path, get_registry().dialect(dialect), options)[
             "predicted_executed"]["e_max"]
         rings, peak = curves[label]
-        assert peak.max() == pytest.approx(predicted, rel=1e-12), label
+        if dialect == "gcode":
+            assert peak.max() == pytest.approx(predicted, rel=1e-12), label
+        else:
+            assert 0.8 * predicted <= peak.max() <= predicted * (1 + 1e-12), label
         assert rings.min() >= 0 and rings.max() <= 1.2 + 0.5
     # chords grow with the curvature along the turn: G01 is worse than the exact B-spline
     assert curves["gcode (linear)"][1].max() > 10 * curves["power-pmac (bspline)"][1].max()

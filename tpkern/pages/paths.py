@@ -168,3 +168,23 @@ def harmonics_figure(dz: np.ndarray, servo: dict):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return fig
+
+
+def write_demo_page(folder: Path, path, exact: np.ndarray, summary: dict) -> Path:
+    """``report.html`` of `tpkern demo`: the path's error against the exact one as a map, its
+    height, the path over XY and what each kind of controller motion would add to it."""
+    errors = summary["errors_nm"]
+    facts = {"cloud points": summary["cloud_points"], "path points": summary["path_points"],
+             "method": summary["stats"].get("interp"),
+             "error against the exact path, nm": one_line(errors)}
+    folder = Path(folder)
+    page = Page("tpkern demo: the seed's freeform z1", inputs=[],
+                outputs=[folder / name for name in summary["files"] if name != "report.html"],
+                facts=facts)
+    xy = np.column_stack([path.x, path.y])
+    page.maps.append(MapPanel("Tool-center height - exact (nm)", xy, path.z - exact,
+                              float(path.spiral.r_out)))
+    page.maps.append(tip_height_map(path))
+    program_figures(page, path, None, None)
+    return write_report(page, folder / "report.html")
+

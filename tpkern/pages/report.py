@@ -26,6 +26,7 @@ from .program import ZOOM_SCRIPT, svg_text
 POLICY = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
           "script-src 'unsafe-inline'")
 GRID = 160  # the map's raster for the page and its profile, a side
+PVR_POINTS = 60_000  # the robust PV's fit takes at most this many of a map's points
 
 
 @dataclass
@@ -53,10 +54,12 @@ class Page:
 
 
 def robust_pv_nm(xy: np.ndarray, values: np.ndarray, radius: float) -> float:
-    """PVr: PV of the 37-term Fringe Zernike fit + 3 x RMS of the fit's residual (nm)."""
+    """PVr: PV of the 37-term Fringe Zernike fit + 3 x RMS of the fit's residual (nm), on at
+    most PVR_POINTS of the points (an even stride: the fit of a smooth map is the same)."""
     from ..correction.figures import fringe_basis
 
-    ok = np.isfinite(values) & (np.hypot(xy[:, 0], xy[:, 1]) <= radius)
+    ok = np.flatnonzero(np.isfinite(values) & (np.hypot(xy[:, 0], xy[:, 1]) <= radius))
+    ok = ok[::max(1, -(-ok.size // PVR_POINTS))]
     basis = fringe_basis(xy[ok, 0] / radius, xy[ok, 1] / radius, 37)
     z = values[ok] * 1e6
     coef = np.linalg.lstsq(basis, z, rcond=None)[0]

@@ -3,10 +3,13 @@ and pictures, and the path's error against the exact one."""
 from __future__ import annotations
 
 
-def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None) -> dict:
+def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None,
+             page=None) -> dict:
     """The whole chain on the seed's z1 (b cos(pi x/8) cos(pi y/8)), exact inverse offset for
     a 1 mm nose so that the exact path is known (Z_center = z1): writes the cloud, the tool
-    path, a map of its Z and of its error, and ``summary.json``; returns the summary."""
+    path, a map of its Z and of its error, ``summary.json`` and, with ``page`` (called with
+    the folder, the path, its exact heights and the summary: :mod:`tpkern.pages`), its
+    ``report.html``; returns the summary."""
     import json
     from pathlib import Path
 
@@ -30,9 +33,11 @@ def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None) ->
     plot_toolpath_z(path, directory / "toolpath_z.png", title=f"z1, b = {b} mm")
     plot_toolpath_error(path, exact, directory / "toolpath_error.png",
                         title=f"z1, b = {b} mm, {len(cloud):,} points, {path.stats.interp}")
+    files = ["cloud.zarr", "toolpath.csv", "toolpath_z.png", "toolpath_error.png",
+             "summary.json"] + (["report.html"] if page is not None else [])
     summary = {"cloud_points": len(cloud), "path_points": len(path), "errors_nm": errors,
-               "stats": path.stats.as_dict(),
-               "files": ["cloud.zarr", "toolpath.csv", "toolpath_z.png", "toolpath_error.png",
-                         "summary.json"]}
+               "stats": path.stats.as_dict(), "files": files}
     (directory / "summary.json").write_text(json.dumps(summary, indent=2))
+    if page is not None:
+        page(directory, path, exact, summary)
     return summary

@@ -56,8 +56,8 @@ def measured_parts(folder: Path) -> tuple[Path, list]:
 
 
 def write_sample_pages(folder: Path) -> dict:
-    """Run error, simulate, toolpath, export, correct, fts-table and a loop's next pass into
-    ``folder``; returns {command: its report.html}."""
+    """Run demo, error, simulate, toolpath, export, correct, fts-table and a loop's next pass
+    into ``folder``; returns {command: its report.html}."""
     from ..surfaces.analytic import CosineSurface
     from ..surfaces.sampling import cartesian_disc
 
@@ -69,6 +69,8 @@ def write_sample_pages(folder: Path) -> dict:
     profile = folder / "lathe.toml"
     profile.write_bytes(files("tpkern").joinpath("data/machine-example.toml").read_bytes())
     pages = {}
+    run("demo", folder / "demo", "--points", "3e4")
+    pages["demo"] = folder / "demo" / "report.html"
     run("error", measured[0], nominal, "-o", folder / "error" / "form_error.png")
     pages["error"] = folder / "error" / "report.html"
     run("toolpath", folder / "cosine.npy", "-o", folder / "path.zarr", *PATH_OPTIONS)
