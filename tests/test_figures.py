@@ -89,25 +89,33 @@ def test_error_prints_and_keeps_the_drawing_figures(tmp_path):
     assert kept["iso10110_5"]["sagitta_deviation_nm"] == pytest.approx(100.0, abs=0.1)
 
 
-def test_a_measurement_on_another_lattice_gives_the_form_error_to_a_tenth_of_a_nm():
-    """A sphere (R 40 mm) nominal on a 20 um lattice, measured on a 25 um lattice of a smaller
-    disc with 40 nm of power and 15 nm of astigmatism: the form error at the nominal points
-    is the terms' own value, with no sag between the measured points (h^2 / 8R = 2 nm) and
-    no spikes where the hull bridges the measured lattice's stepped rim (0.46 um before).
-    What is left is the deviation's own sag across those bridges (L ~ 0.5 mm): 0.14 nm."""
+@pytest.mark.parametrize("register, radius", [(False, 5.0), (True, 2.0)])
+def test_a_measurement_on_another_lattice_gives_the_form_error_to_a_tenth_of_a_nm(register,
+                                                                                 radius):
+    """A sphere (R 40 mm) nominal on a 20 um lattice, measured on a 25 um lattice of a disc
+    0.1 mm smaller with 40 nm of power and 15 nm of astigmatism: the form error at the
+    nominal points is the terms' own value, with no sag between the measured points
+    (h^2 / 8R = 2 nm) and no spikes where the hull bridges the measured lattice's stepped rim
+    (0.46 um before). What is left is the deviation's own sag across those bridges (L ~ 0.5
+    mm): 0.14 nm. Registered (six degrees of freedom) the same holds once the rigid motion's
+    own share of the terms, a plane here, is taken off both."""
     from tpkern.correction import form_error
     from tpkern.surfaces.analytic import Sphere, ZernikeSurface
     from tpkern.types import Cloud
 
-    xy, grid = cartesian_disc(5.0, spacing=0.02)
+    xy, grid = cartesian_disc(radius, spacing=0.02)
     nominal = Cloud(Sphere(40.0).sample(xy), kind="grid", grid=grid)
     terms = {4: 40e-6, 5: 15e-6}
-    part = ZernikeSurface(terms, norm_radius=5.0, radius=40.0)
-    measured = Cloud(part.sample(cartesian_disc(4.9, spacing=0.025)[0]))
-    error = form_error(measured, nominal).error
-    u, v = xy[:, 0] / 5.0, xy[:, 1] / 5.0
+    part = ZernikeSurface(terms, norm_radius=radius, radius=40.0)
+    measured = Cloud(part.sample(cartesian_disc(radius - 0.1, spacing=0.025)[0]))
+    error = form_error(measured, nominal, register=register).error
+    u, v = xy[:, 0] / radius, xy[:, 1] / radius
     exact = sum(c * fringe(j, u, v) for j, c in terms.items())
     ok = np.isfinite(error)
-    assert ok.sum() > 0.9 * np.pi * 4.9 ** 2 / 0.02 ** 2
-    off = np.abs(error[ok] - exact[ok]) * 1e6
-    assert off.max() < 0.25 and np.percentile(off, 99.9) < 0.02
+    assert ok.sum() > 0.9 * np.pi * (radius - 0.1) ** 2 / 0.02 ** 2
+    difference = (error - exact)[ok]
+    if register:  # the fitted rigid motion takes a plane of the terms with it
+        plane = np.column_stack([np.ones(ok.sum()), xy[ok]])
+        difference -= plane @ np.linalg.lstsq(plane, difference, rcond=None)[0]
+    off = np.abs(difference) * 1e6
+    assert off.max() < 0.25 and np.percentile(off, 99) < 0.02

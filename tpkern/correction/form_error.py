@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import CloudGeometryError, ToolpathParameterError
-from ..method.linear import linear_weights
 from ..pipeline.memory import clean_points
 from ..types import Cloud
+from .deviation import deviation_at, measured_at
 from .filters import gaussian_filter, robust_gaussian_filter
 
 REMOVABLE = ("piston", "tilt")
@@ -36,11 +36,6 @@ class FormError:
     registration: dict = field(default_factory=dict)
 
 
-def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """The measured heights interpolated linearly at ``xy``; NaN outside the measurement."""
-    return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
-
-
 def mean_of_parts(errors: np.ndarray) -> np.ndarray:
     """The mean over measurements (rows) at every point, NaN where none measured it (no
     warning: a point outside every measurement is normal)."""
@@ -48,31 +43,6 @@ def mean_of_parts(errors: np.ndarray) -> np.ndarray:
     count = known.sum(axis=0)
     total = np.where(known, errors, 0.0).sum(axis=0)
     return np.where(count > 0, total / np.maximum(count, 1), np.nan)
-
-
-def deviation_at(measured: np.ndarray, nominal: np.ndarray) -> np.ndarray:
-    """measured - nominal (mm) at the nominal points; NaN outside the measurement.
-
-    The deviation is taken at the measured points (the nominal there from its local cubic
-    fit, :mod:`tpkern.method.cubic`) and that is interpolated linearly onto the nominal
-    points, not the measured heights: a straight line between two points of a curved surface
-    sags by L^2 / 8R (2 nm between points 25 um apart on R 40 mm, and 0.8 um across the
-    long edges the hull draws over a lattice's stepped rim), while the deviation is smooth.
-    """
-    from ..method.cubic import cubic_weights
-
-    finite = np.isfinite(nominal).all(axis=1)
-    known = nominal[finite]
-    inside = np.isfinite(linear_weights(known, measured[:, :2], outside="nan").weight).all(
-        axis=1)  # measured points within the nominal: the fit interpolates there
-    there = measured[inside]
-    if there.shape[0] < 3:
-        return np.full(len(nominal), np.nan)
-    height = cubic_weights(known, there[:, :2]).apply(known[:, 2])
-    error = np.full(len(nominal), np.nan)
-    error[finite] = measured_at(np.column_stack([there[:, :2], there[:, 2] - height]),
-                                known[:, :2])
-    return error
 
 
 def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = False) -> FormError:
@@ -86,7 +56,7 @@ def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = Fals
     xy = nom[:, :2]
     registration: dict[str, Any] = {}
     if register:  # six degrees of freedom, each with its uncertainty
-        from .registration import NAMES, register_rigid, residual
+        from .registration import NAMES, register_rigid, registered_error
 
         lattice = grid_indices(nominal) if nominal.grid is not None else None
         found = register_rigid(meas, nom, lattice)
@@ -96,8 +66,8 @@ def form_error(measured: Cloud, nominal: Cloud, remove=(), register: bool = Fals
                         "unobservable": list(found.unobservable)}
         error = np.full(len(nom), np.nan)
         finite = np.isfinite(nom).all(axis=1)
-        error[finite] = residual(meas, nom[finite],
-                                 np.array([found.values[n] for n in NAMES]))
+        error[finite] = registered_error(meas, nom[finite],
+                                         np.array([found.values[n] for n in NAMES]))
     else:
         error = deviation_at(meas, nom)
     removed: dict[str, Any] = {}

@@ -192,10 +192,10 @@ def pooled_nonrepeatable(nominal, filtered, area, cutoffs, mean_power, memory: L
 
 def _error(points: np.ndarray, nominal: Cloud, found: Registration) -> np.ndarray:
     """measured - nominal at the nominal points, the measurement registered onto them."""
-    from .registration import NAMES, residual
+    from .registration import NAMES, registered_error
 
     params = np.array([found.values[n] for n in NAMES])
     out = np.full(len(nominal.points), np.nan)
     finite = np.isfinite(nominal.points).all(axis=1)
-    out[finite] = residual(points, nominal.points[finite], params)
+    out[finite] = registered_error(points, nominal.points[finite], params)
     return out

@@ -96,6 +96,15 @@ def residual(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray) -> n
     return linear_weights(measured, at, outside="nan").apply(measured[:, 2]) - p[:, 2]
 
 
+def registered_error(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """measured - nominal at every nominal point moved by ``params``, as the form error takes
+    it (:func:`tpkern.correction.deviation.deviation_at`: the deviation where it was measured,
+    carried over smooth); the fit itself iterates on :func:`residual`, cheaper."""
+    from .deviation import deviation_at
+
+    return deviation_at(measured, moved(nominal, params))
+
+
 def register_rigid(measured: np.ndarray, nominal: np.ndarray,
                    lattice: Optional[tuple] = None, free=NAMES) -> Registration:
     """The rigid motion of the nominal into the measurement (see the module's docs).
