@@ -57,11 +57,11 @@ def export(
     with handle_errors():
         options = nc_options(decimals, x_sign, c_sign, z_reference, z_offset, spindle_rpm,
                              toolpath, precompensate)
-        report, points = export_program(
+        report, path, written = export_program(
             toolpath, get_registry().dialect(dialect), out, options, tolerance=tolerance,
             machine=machine, strict=strict, tool_radius=tool_radius, rake_angle=rake_angle)
-        write_export_page(toolpath, out, dialect, options, report, machine, tool_radius,
-                          rake_angle)  # <program>.report.html beside it
+        write_export_page(path, out, written, report,
+                          [toolpath] + ([machine] if machine else []))  # beside the program
     if not quiet:
         print_execution(report, tolerance)
-    err_console.print(f"wrote {points:,} points as {dialect} to {out}", highlight=False)
+    err_console.print(f"wrote {len(path):,} points as {dialect} to {out}", highlight=False)

@@ -248,10 +248,11 @@ def record_program(toolpath: Path, out: Path, options: NCOptions, report: dict) 
 def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOptions, *,
                    tolerance: Optional[float] = None, machine: Optional[Path] = None,
                    strict: bool = False, tool_radius: Optional[float] = None,
-                   rake_angle: Optional[float] = None) -> tuple[dict, int]:
-    """Write a tool-path file as a program of ``dialect``; returns the execution report and
-    the number of points. With ``tolerance`` (nm) the decimals follow the budget and a
-    program over it is refused: the points are fixed here."""
+                   rake_angle: Optional[float] = None) -> tuple[dict, ToolPath, NCOptions]:
+    """Write a tool-path file as a program of ``dialect``; returns the execution report, the
+    path and the options it was written with (the decimals the budget chose, the machine
+    profile). With ``tolerance`` (nm) the decimals follow the budget and a program over it is
+    refused: the points are fixed here."""
     import dataclasses
 
     from ..controller.machine import read_profile
@@ -270,7 +271,7 @@ def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOpt
     check_strict(report, strict)
     write_program(path, dialect, out, options)
     record_program(toolpath, out, options, report)
-    return report, len(path)
+    return report, path, options
 
 
 def join_programs(texts: list, comment: str, safe_z: float, decimals: int,

@@ -114,6 +114,7 @@ def loop_page(folder: Path, view) -> None:
     """``report.html`` of a loop's pass (a :data:`tpkern.correction.PageWriter`): the figures
     against the non-repeatable floor, the maps, the gains by band and the trend, the
     registration with its uncertainties, the repeatable error's Zernike terms, the program."""
+    from .paths import program_figures
     from .program import svg_text
 
     report = view.report
@@ -139,8 +140,6 @@ def loop_page(folder: Path, view) -> None:
                          for i, r in enumerate(report["registration"])]))
     page.tables.append(("Repeatable error taken off, Fringe Zernike (peak nm)", ["term", "nm"],
                         [[z["term"], z["nm"]] for z in report["zernike_repeatable"]]))
-    from .paths import program_figures
-
     program_figures(page, view.path, view.dialect, view.options)
     write_report(page, folder / "report.html")
 

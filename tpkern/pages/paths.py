@@ -4,7 +4,6 @@ the points against the radius (the written dialect beside one of every other kin
 the axes against the machine profile's limits, and the program's size and cycle time."""
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Optional
 
@@ -16,9 +15,10 @@ PROGRAM_FACTS = ("dialect", "trajectory", "precompensate", "decimals", "program_
                  "cycle_s", "angle_step", "predicted_executed")
 
 
-def program_figures(page: Page, path, dialect: Optional[str], options, profile=None) -> None:
+def program_figures(page: Page, path, dialect: Optional[str], options) -> None:
     """The path over XY, the executed error against the radius per kind of motion, and
-    (with a dialect) the axes' velocity and acceleration against the profile's limits."""
+    (with a dialect) the axes' velocity and acceleration against the limits of the machine
+    profile the options carry."""
     from ..io.nc import program_for
     from ..plugin.dialects import NCOptions
     from ..plugin.registry import get_registry
@@ -27,17 +27,19 @@ def program_figures(page: Page, path, dialect: Optional[str], options, profile=N
     if path is None or len(path) < 2:
         return
     options = options or NCOptions()
+    profile = options.machine
+    # the written program once, for both its executed error and its axes
+    program = program_for(path, get_registry().dialect(dialect), options) if dialect else None
     caption, svg = path_svg(path)
     page.figures.append(("The path over XY", caption, svg))
-    curves = executed_by_radius(path, options, dialect)
+    curves = executed_by_radius(path, options, dialect, program)
     page.figures.append((
         "Executed error against the radius, per kind of motion",
         f"The largest |executed Z - path| in each ring, nm, with {options.decimals} decimals: "
         "straight lines (G01), the controller's B-spline, PVT cubics"
         + (f"; {dialect} is the program written." if dialect else "."),
         executed_svg(curves, dialect)))
-    if dialect:
-        program = program_for(path, get_registry().dialect(dialect), options)
+    if program is not None:
         limits = "" if profile is None else f", the limits of {profile.source or profile.name}"
         page.figures.append((
             "The axes against the radius",
@@ -90,9 +92,7 @@ def toolpath_page(result, cloud: Path) -> Page:
         path = result.path
         page.maps.append(tip_height_map(path))
         if not execution.get("two_axis") and "passes" not in execution:
-            options = getattr(result, "options", None)
-            program_figures(page, path, execution.get("dialect"), options,
-                            getattr(options, "machine", None))
+            program_figures(page, path, execution.get("dialect"), result.options)
     dynamics_table(page, execution)
     return page
 
@@ -103,21 +103,14 @@ def write_toolpath_page(result, cloud: Path) -> Path:
     return write_report(toolpath_page(result, cloud), out.with_name(out.name + ".report.html"))
 
 
-def write_export_page(toolpath: Path, out: Path, dialect: str, options, execution: dict,
-                      machine: Optional[Path] = None, tool_radius=None, rake_angle=None) -> Path:
-    """``<program>.report.html`` of `tpkern export`: the program's facts and figures (the
-    options as the program was written: the decimals the tolerance chose, the profile)."""
-    from ..controller.machine import read_profile
-    from ..io.files import read_toolpath
-
-    path = read_toolpath(toolpath, tool_radius, rake_angle)
-    profile = read_profile(machine) if machine else None
-    options = dataclasses.replace(options, decimals=execution["decimals"], machine=profile)
-    page = Page("NC program", inputs=[toolpath] + ([machine] if machine else []),
-                outputs=[out], facts={"program": str(out), "points": len(path),
-                                      **program_facts(execution, out)})
+def write_export_page(path, out: Path, options, execution: dict, inputs: list) -> Path:
+    """``<program>.report.html`` of `tpkern export`: the program's facts and figures, with the
+    path and the options it was written with (the decimals the tolerance chose, the profile)."""
+    page = Page("NC program", inputs=inputs, outputs=[out],
+                facts={"program": str(out), "points": len(path),
+                       **program_facts(execution, out)})
     page.maps.append(tip_height_map(path))
-    program_figures(page, path, dialect, options, profile)
+    program_figures(page, path, execution["dialect"], options)
     dynamics_table(page, execution)
     out = Path(out)
     return write_report(page, out.with_name(out.name + ".report.html"))

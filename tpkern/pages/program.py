@@ -112,11 +112,13 @@ def ring_envelope(radius: np.ndarray, values: np.ndarray, r_max: float,
     return 0.5 * (edges[1:] + edges[:-1])[kept], peak[kept]
 
 
-def executed_by_radius(path: ToolPath, options, written: Optional[str] = None) -> dict:
+def executed_by_radius(path: ToolPath, options, written: Optional[str] = None,
+                       written_program=None) -> dict:
     """The largest executed error (nm) in each ring of radius, for the written dialect (8
     samples a segment, as its execution report: the curve's peak is its e_max) and one
     built-in dialect of every other kind of motion (2 samples a segment, the middle one where
-    chords and spline errors peak: a quarter of the time), with the same options."""
+    chords and spline errors peak: a quarter of the time), with the same options.
+    ``written_program``: the written dialect's program where the caller has it already."""
     from ..controller.trajectory import segment_errors
     from ..io.nc import program_for
     from ..plugin.registry import get_registry
@@ -132,7 +134,9 @@ def executed_by_radius(path: ToolPath, options, written: Optional[str] = None) -
     curves = {}
     for name in names:
         dialect = registry.dialect(name)  # (its pre-compensation ignored but by B-splines)
-        errors = segment_errors(path, program_for(path, dialect, options),
+        program = written_program if name == written and written_program is not None else (
+            program_for(path, dialect, options))
+        errors = segment_errors(path, program,
                                 subsamples=8 if name == written else 2,
                                 decimals=options.decimals)
         # segment i runs from the path's point i to point i + 1
