@@ -24,7 +24,7 @@ from ..io.atomic import atomic_path
 from ..io.placement import Placement
 from ..method import Method
 from ..plugin.dialects import NCOptions
-from ..types import Spiral, Tool
+from ..types import Spiral, Tool, ToolPath
 from .form_error import (
     AXIS_EXCLUSION_MM,
     compensate,
@@ -73,9 +73,9 @@ class PassView:
     xy: np.ndarray
     maps: dict
     inputs: list
-    path: Optional[object] = None       # tpkern.types.ToolPath
-    dialect: Optional[str] = None
-    options: Optional[NCOptions] = None
+    path: ToolPath
+    dialect: Optional[str]   # None: no program written, the path only
+    options: NCOptions
 
 
 # writes report.html into the pass's folder (still under its temporary name)
@@ -140,7 +140,7 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> Co
         "predicted_residual.png": (np.where(rejected, np.nan, residual), "Predicted residual")}
     view = PassView(report, error.xy, pictures, [job.nominal, job.measured, *job.more_measured],
                     path, writer.name if writer else None, options)
-    _write_folder(job, corrected, path, writer, options, execution, view, page)
+    _write_folder(job, corrected, writer, execution, view, page)
     return CorrectiveResult(report, execution, list(pictures))
 
 
@@ -199,7 +199,7 @@ def _executed_residual(path, writer, options, execution, xy, residual, where) ->
             "predicted_residual_executed": pv_rms(residual + added, where)}
 
 
-def _write_folder(job, corrected, path, writer, options, execution, view: PassView,
+def _write_folder(job, corrected, writer, execution, view: PassView,
                   page: Optional[PageWriter]):
     """Everything into a temporary folder renamed at the end: never a half-written pass."""
     from ..io.files import write_cloud, write_toolpath
@@ -209,11 +209,11 @@ def _write_folder(job, corrected, path, writer, options, execution, view: PassVi
     with atomic_path(job.out, directory=True) as folder:
         folder.mkdir()
         write_cloud(corrected, folder / "corrected.zarr")
-        write_toolpath(path, folder / "toolpath.zarr")
+        write_toolpath(view.path, folder / "toolpath.zarr")
         if writer:
             name = f"program{writer.suffix}"
-            write_program(path, writer, folder / name, options)
-            record_program(folder / "toolpath.zarr", job.out / name, options, execution)
+            write_program(view.path, writer, folder / name, view.options)
+            record_program(folder / "toolpath.zarr", job.out / name, view.options, execution)
         for name, (values, title) in view.maps.items():
             plot_form_error(view.xy, values, folder / name, title=title)
         (folder / "report.json").write_text(json.dumps(view.report, indent=2))
