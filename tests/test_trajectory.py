@@ -89,6 +89,53 @@ def test_linear_model_is_numpy_interp():
                        np.interp(u, np.arange(len(program)), program.Z), atol=1e-13)
 
 
+def _lagrange_exact(nodes, values, x):
+    """The polynomial through (nodes, values) at x, in exact rational arithmetic."""
+    from fractions import Fraction
+
+    nodes, x = [Fraction(v) for v in nodes], Fraction(x)
+    total = Fraction(0)
+    for j, value in enumerate(values):
+        basis = Fraction(1)
+        for k, node in enumerate(nodes):
+            if k != j:
+                basis *= (x - node) / (nodes[j] - node)
+        total += basis * Fraction(value)
+    return float(total)
+
+
+@pytest.mark.parametrize("n", [5, 400])
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_path_between_points_is_the_polynomial_through_its_eight_neighbours(n, direction):
+    """The reference height between the path's points: at each query, the polynomial through
+    the 8 points around it (all of them where fewer; the window held inside at the ends),
+    within 1e-6 nm of the same polynomial in exact rational arithmetic; on the nodes, their
+    heights. Uneven steps in C (--max-arc), C rising or falling, heights of a few mm."""
+    rng = np.random.default_rng(11)
+    c = direction * (1e5 + np.cumsum(rng.uniform(0.3, 1.7, n)))   # degrees, far from zero
+    z = 2.0 + 0.05 * np.sin(np.radians(c) * 0.37) + 1e-4 * rng.normal(size=n)
+    span = np.sort(c)
+    q = np.concatenate([rng.uniform(span[0], span[-1], 300), c[:3], c[-3:],
+                        [0.5 * (c[0] + c[1]), 0.5 * (c[-2] + c[-1])]])
+    found = tr.path_between_points(c, z, q)
+    m = min(tr.REFERENCE_POINTS, n)
+    cs, qs = c * direction, q * direction
+    window = np.clip(np.searchsorted(cs, qs) - m // 2, 0, n - m)
+    exact = np.array([_lagrange_exact(c[w:w + m], z[w:w + m], x) for w, x in zip(window, q)])
+    assert np.abs(found - exact).max() * 1e6 < 1e-6
+    assert np.abs(tr.path_between_points(c, z, c) - z).max() * 1e6 < 1e-6
+
+
+def test_path_between_points_reproduces_a_degree_seven_polynomial():
+    c = np.linspace(0.0, 720.0, 200)
+    u = (c - 360.0) / 360.0
+    z = 1.0 + u - 2 * u ** 3 + 0.5 * u ** 7
+    q = np.linspace(0.0, 720.0, 1999)
+    v = (q - 360.0) / 360.0
+    assert np.abs(tr.path_between_points(c, z, q) - (1.0 + v - 2 * v ** 3 + 0.5 * v ** 7)
+                  ).max() * 1e6 < 1e-6
+
+
 # --- pre-compensation ---------------------------------------------------------------------------
 
 def test_exact_precompensation_way_points_equal_the_path_to_1e_12_mm():

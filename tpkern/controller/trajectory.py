@@ -389,11 +389,17 @@ REFERENCE_POINTS = 8  # the reference between points: the degree-7 polynomial th
 
 def path_between_points(c: np.ndarray, z: np.ndarray, c_query: np.ndarray) -> np.ndarray:
     """The path's height at spindle angles ``c_query``: the polynomial through the 8 path
-    points around each query (Lagrange, in C), an O(h^8) reference between the points.
+    points around each query (in C), an O(h^8) reference between the points.
 
     The path's points are the exact tool-center heights (to ~0.01 nm); between them the
     spiral's height is smooth wherever the surface is, so this is the height the tool should
     have there, to well below the error of any controller model (O(h^2) or O(h^4)).
+
+    The polynomial is taken in Newton's form: the divided differences of every window of 8
+    points once, then Horner's rule at each query (8 products where Lagrange's basis takes
+    56, and many queries share a window). Against the same polynomial in exact rational
+    arithmetic it is within a unit or two in the heights' last place (4e-10 nm at 2 mm;
+    tests/test_trajectory.py).
     """
     c = np.asarray(c, float)
     z = np.asarray(z, float)
@@ -402,18 +408,23 @@ def path_between_points(c: np.ndarray, z: np.ndarray, c_query: np.ndarray) -> np
     q = np.asarray(c_query, float) * order
     n = cs.shape[0]
     m = min(REFERENCE_POINTS, n)
-    i = np.clip(np.searchsorted(cs, q) - m // 2, 0, n - m)
+    window = np.clip(np.searchsorted(cs, q) - m // 2, 0, n - m)
+    # only the windows the queries use (callers ask block by block along the path)
+    first = int(window.min(initial=0))
+    last = int(window.max(initial=0)) + m
+    window = window - first
+    nodes = np.lib.stride_tricks.sliding_window_view(cs[first:last], m)  # w: w ... w + m - 1
+    coef = np.lib.stride_tricks.sliding_window_view(z[first:last], m).copy()
+    for level in range(1, m):  # divided differences of every window, in place from the top
+        coef[:, level:] = (coef[:, level:] - coef[:, level - 1:-1]) / (
+            nodes[:, level:] - nodes[:, :m - level])
     out = np.empty_like(q)
     for start in range(0, q.shape[0], 1 << 18):
         part = slice(start, start + (1 << 18))
-        idx = i[part, None] + np.arange(m)[None, :]
-        nodes, values, x = cs[idx], z[idx], q[part, None]
-        total = np.zeros(x.shape[0])
-        for j in range(m):
-            others = np.delete(np.arange(m), j)
-            basis = np.prod((x - nodes[:, others]) / (nodes[:, j, None] - nodes[:, others]),
-                            axis=1)
-            total += basis * values[:, j]
+        w, x = window[part], q[part]
+        total = coef[w, m - 1]
+        for k in range(m - 2, -1, -1):
+            total = total * (x - nodes[w, k]) + coef[w, k]
         out[part] = total
     return out
 
