@@ -171,5 +171,5 @@ def toolpath(
             tile_units=tile_chunks, arch=start_backend(arch))
         with progress_bar(quiet) as progress:
             result = make_toolpath(job, progress)
-        write_toolpath_page(result, cloud)  # <output>.report.html beside it
+            write_toolpath_page(result, cloud, progress)  # <output>.report.html beside it
     print_run(result, quiet, tolerance)

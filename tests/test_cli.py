@@ -252,6 +252,22 @@ def test_demo(tmp_path):
     assert summary["errors_nm"]["e_max"] < 1000
 
 
+def test_the_page_is_a_step_of_the_progress(tmp_path):
+    """The page takes seconds on a large run: the progress shows it as its own step, last,
+    done once the page is on disk (not seconds of silence after a finished bar)."""
+    from tpkern.pages.paths import write_demo_page
+    from tpkern.paper.demo import run_demo
+
+    seen = []
+
+    def progress(step, done, total):
+        seen.append((step, done, total, (tmp_path / "demo" / "report.html").exists()))
+
+    run_demo(tmp_path / "demo", 2e4, progress=progress, page=write_demo_page)
+    assert seen[-2:] == [("report.html", 0, 1, False), ("report.html", 1, 1, True)]
+    assert "report.html" not in {step for step, *_ in seen[:-2]}
+
+
 def test_help_and_version():
     assert "steady-X" in run("--help").output
     assert run("--version").output.startswith("tpkern 0.1.0")

@@ -40,3 +40,14 @@ class StepTimer:
 
     def total(self) -> float:
         return time.perf_counter() - self.started
+
+
+@contextlib.contextmanager
+def one_step(progress: Optional[ProgressCallback], step: str) -> Iterator[None]:
+    """A step with no parts to count (a run's page): shown at 0 % while it runs, then done,
+    so that a bar's elapsed time tells the user what is being waited for."""
+    if progress is not None:
+        progress(step, 0, 1)
+    yield
+    if progress is not None:
+        progress(step, 1, 1)

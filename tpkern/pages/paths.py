@@ -9,6 +9,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..progress import ProgressCallback, one_step
 from .report import MapPanel, Page, one_line, write_report
 
 PROGRAM_FACTS = ("dialect", "trajectory", "precompensate", "decimals", "program_points",
@@ -97,10 +98,13 @@ def toolpath_page(result, cloud: Path) -> Page:
     return page
 
 
-def write_toolpath_page(result, cloud: Path) -> Path:
-    """``<output>.report.html`` beside the tool path or program."""
+def write_toolpath_page(result, cloud: Path, progress: Optional[ProgressCallback] = None
+                        ) -> Path:
+    """``<output>.report.html`` beside the tool path or program (a step of ``progress``)."""
     out = Path(result.out)
-    return write_report(toolpath_page(result, cloud), out.with_name(out.name + ".report.html"))
+    with one_step(progress, "report.html"):
+        return write_report(toolpath_page(result, cloud),
+                            out.with_name(out.name + ".report.html"))
 
 
 def write_export_page(path, out: Path, options, execution: dict, inputs: list) -> Path:

@@ -16,6 +16,7 @@ def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None,
     from ..io.files import write_cloud, write_toolpath
     from ..pipeline.memory import generate_toolpath
     from ..plots import plot_toolpath_error, plot_toolpath_z
+    from ..progress import one_step
     from ..surfaces.analytic import CosineSurface
     from ..types import Cloud, Spiral, Tool
     from .accuracy import path_errors, z1_cloud
@@ -39,5 +40,6 @@ def run_demo(directory, points: float = 2.5e5, b: float = 1.0, progress=None,
                "stats": path.stats.as_dict(), "files": files}
     (directory / "summary.json").write_text(json.dumps(summary, indent=2))
     if page is not None:
-        page(directory, path, exact, summary)
+        with one_step(progress, "report.html"):
+            page(directory, path, exact, summary)
     return summary
