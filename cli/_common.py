@@ -65,7 +65,7 @@ def progress_bar(quiet: bool = False):
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
             tasks[step] = bars.add_task(step, total=total)
-        bars.update(tasks[step], completed=done)
+        bars.update(tasks[step], completed=done, total=total)  # a step begun as 0 of 1
 
     with bars:
         yield update

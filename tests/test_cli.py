@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import tpkern
 from tpkern_cli import app
 
 runner = CliRunner()
@@ -266,6 +267,26 @@ def test_the_page_is_a_step_of_the_progress(tmp_path):
     run_demo(tmp_path / "demo", 2e4, progress=progress, page=write_demo_page)
     assert seen[-2:] == [("report.html", 0, 1, False), ("report.html", 1, 1, True)]
     assert "report.html" not in {step for step, *_ in seen[:-2]}
+
+
+def test_every_step_of_a_path_shows_in_the_progress():
+    """The default mode's steps count no parts of their own (a kernel over every point at
+    once), so a run of 1E7 points had shown no bar at all: each step is reported begun (0 of
+    1) and done (1 of 1), in the order they run, and a linear run's counted parts too."""
+    from tpkern.surfaces.analytic import Sphere
+    from tpkern.surfaces.sampling import cartesian_disc
+
+    points = Sphere(40.0).sample(cartesian_disc(2.0, spacing=0.05)[0])
+    spiral = tpkern.Spiral(r_out=1.9, feed=0.05)
+    for interp, counted in (("high-order", set()), ("linear", {"normals", "interpolation"})):
+        seen = []
+        tpkern.generate_toolpath(points, tool=tpkern.Tool(radius=0.5), spiral=spiral,
+                                 interp=interp, progress=lambda *a: seen.append(a))
+        begun = [step for step, done, total in seen if (done, total) == (0, 1)]
+        assert [step for step, done, total in seen if (done, total) == (1, 1)] == begun
+        assert begun[0] == "normals" and begun[-1] == "interpolation"
+        assert {"tool_center", "spiral"} <= set(begun)
+        assert {step for step, done, total in seen if total > 1} == counted
 
 
 def test_help_and_version():

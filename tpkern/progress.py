@@ -24,17 +24,22 @@ def chunks(total: int, progress: Optional[ProgressCallback], step: str):
 
 
 class StepTimer:
-    """Seconds per step of a run: ``with timer("normals"): ...`` adds to ``timer.seconds``."""
+    """Seconds per step of a run: ``with timer("normals"): ...`` adds to ``timer.seconds``.
 
-    def __init__(self):
+    With ``progress``, each step is also reported as begun (0 of 1) and done (1 of 1), so a
+    step that counts no parts of its own (a kernel over every point at once) still shows."""
+
+    def __init__(self, progress: Optional[ProgressCallback] = None):
         self.started = time.perf_counter()
         self.seconds: dict[str, float] = {}
+        self.progress = progress
 
     @contextlib.contextmanager
     def __call__(self, step: str) -> Iterator[None]:
         t = time.perf_counter()
         try:
-            yield
+            with one_step(self.progress, step):
+                yield
         finally:
             self.seconds[step] = self.seconds.get(step, 0.0) + time.perf_counter() - t
 

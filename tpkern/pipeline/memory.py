@@ -91,7 +91,7 @@ def generate_toolpath(cloud: Union[Cloud, np.ndarray], tool: Tool = Tool(),
     """
     method = method or resolve_method(interp, normals, renamed(neighbours, neighbors))
     raw = cloud.points if isinstance(cloud, Cloud) else cloud
-    timer = StepTimer()
+    timer = StepTimer(progress)
     points, dropped, normal, findings, index, fits = _surface(
         method, raw, tool, smooth_radius, check or clearance_angle is not None, clearance_angle,
         timer, progress)

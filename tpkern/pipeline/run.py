@@ -148,7 +148,7 @@ def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
     if job.judges_program and writer is None:
         raise ToolpathParameterError("tolerance and machine judge a program: name a dialect "
                                      "(and an NC program as the output)")
-    timer = StepTimer()
+    timer = StepTimer(progress)
     with naming(job.cloud):
         if should_tile(job.cloud, job.tiled, job.memory_limit, job.scheduler):
             result = _tiled(job, writer, progress)
