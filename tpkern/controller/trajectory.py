@@ -395,11 +395,11 @@ def path_between_points(c: np.ndarray, z: np.ndarray, c_query: np.ndarray) -> np
     spiral's height is smooth wherever the surface is, so this is the height the tool should
     have there, to well below the error of any controller model (O(h^2) or O(h^4)).
 
-    The polynomial is taken in Newton's form: the divided differences of every window of 8
-    points once, then Horner's rule at each query (8 products where Lagrange's basis takes
-    56, and many queries share a window). Against the same polynomial in exact rational
-    arithmetic it is within a unit or two in the heights' last place (4e-10 nm at 2 mm;
-    tests/test_trajectory.py).
+    The polynomial is taken in Newton's form: the divided differences of each window of 8
+    points the queries use, once, then Horner's rule at each query (8 products where
+    Lagrange's basis takes 56, and many queries share a window). Against the same polynomial
+    in exact rational arithmetic it is within a unit or two in the heights' last place
+    (4e-10 nm at 2 mm; tests/test_trajectory.py).
     """
     c = np.asarray(c, float)
     z = np.asarray(z, float)
@@ -415,7 +415,7 @@ def path_between_points(c: np.ndarray, z: np.ndarray, c_query: np.ndarray) -> np
     window = window - first
     nodes = np.lib.stride_tricks.sliding_window_view(cs[first:last], m)  # w: w ... w + m - 1
     coef = np.lib.stride_tricks.sliding_window_view(z[first:last], m).copy()
-    for level in range(1, m):  # divided differences of every window, in place from the top
+    for level in range(1, m):  # divided differences of those windows, in place from the top
         coef[:, level:] = (coef[:, level:] - coef[:, level - 1:-1]) / (
             nodes[:, level:] - nodes[:, :m - level])
     out = np.empty_like(q)

@@ -184,4 +184,3 @@ def write_demo_page(folder: Path, path, exact: np.ndarray, summary: dict) -> Pat
     page.maps.append(tip_height_map(path))
     program_figures(page, path, None, None)
     return write_report(page, folder / "report.html")
-
