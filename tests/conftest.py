@@ -39,4 +39,5 @@ READ_BY_RS274: list = []  # the G-code programs rs274 read this session
 def pytest_terminal_summary(terminalreporter):
     if READ_BY_RS274:
         terminalreporter.write_line(f"rs274 read {len(READ_BY_RS274)} G-code programs the "
-                                    "tests wrote; every one's moves equal the program's own")
+                                    "tests wrote; every one's moves, feed modes and feed "
+                                    "rates equal the program's own")

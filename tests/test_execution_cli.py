@@ -107,7 +107,8 @@ def test_machine_profile_report_and_strict(cloud, tmp_path):
     cycle, constant = (float(v) for v in re.search(
         r"schedule .*?cycle ([0-9.]+) s .*? takes ([0-9.]+) s", flat).groups())
     assert cycle < constant and "all velocity and acceleration limits kept" in flat
-    assert (tmp_path / "m.pmc").read_text().splitlines()[-4].startswith("pvt")
+    # the last PVT move, then linear mode, the retract's own speed, the retract, close
+    assert (tmp_path / "m.pmc").read_text().splitlines()[-5].startswith("pvt")
     # one that bounds only Z: one speed, its highest within the profile, --strict above it
     z_only = tmp_path / "z.toml"
     z_only.write_text("name = 'z'\n[axes.Z]\nacceleration = 500.0\n")

@@ -131,7 +131,7 @@ def test_the_command_writes_a_folder_other_readers_read(tmp_path):
     assert not re.search(r"\bC-?\d", program.split("open prog")[1])  # no C: X and Z only
     assert "velocity mode at 60 rpm" in program
     moves = np.array([[float(v) for v in m] for m in re.findall(
-        r"^X(-?\d+\.\d+) Z(-?\d+\.\d+)$", program, flags=re.M)])
+        r"^tm\d+\.\d+ X(-?\d+\.\d+) Z(-?\d+\.\d+)$", program, flags=re.M)])
     assert len(moves) >= 2  # this base is flat: the fewest points its chord allows
     # Z is the tip over the base at X (the surface's +-2 um of cos 3 theta is the servo's)
     base_tip = np.interp(moves[:, 0], group["r_mm"][...], group["base_mm"][...]) - 0.5

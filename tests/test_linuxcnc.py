@@ -30,8 +30,8 @@ def test_rs274_reads_each_form_move_for_move(tmp_path, dialect, options):
     moves = linuxcnc.check_program(out)
     assert moves >= len(path) + 1  # the rapid, the plunge and every point (leads when timed)
     kinds, xzc, _ = linuxcnc.canonical_moves(out)
-    assert kinds[0] == "STRAIGHT_TRAVERSE" and set(kinds[1:]) == {"STRAIGHT_FEED",
-                                                                    "STRAIGHT_TRAVERSE"}
+    # the rapid above the start, then feeds alone: the plunge, the cut and the retract
+    assert kinds[0] == "STRAIGHT_TRAVERSE" and set(kinds[1:]) == {"STRAIGHT_FEED"}
     assert np.isfinite(xzc).all()
 
 

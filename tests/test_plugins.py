@@ -94,8 +94,8 @@ def test_pmac_segment_time_follows_spindle_speed():
     from tpkern.testing.conformance import sample_toolpath
 
     text = TestPowerPMAC().write(sample_toolpath(step=7.0), spindle_rpm=30.0)
-    # 7 deg at 30 rpm (180 deg/s): 38.8889 ms
-    assert "\nspline38.8889\n" in text
+    # 7 deg at 30 rpm (180 deg/s): 38.888... ms, to 1 ps
+    assert "\nspline38.888888889\n" in text
 
 
 # --- grid sources -----------------------------------------------------------------------------

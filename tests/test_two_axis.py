@@ -15,6 +15,7 @@ from tpkern.controller.two_axis import cycle_time, spindle_rpm
 from tpkern.paper.accuracy import z1_cloud
 from tpkern.surfaces.analytic import EvenAsphere
 from tpkern.surfaces.sampling import cartesian_disc
+from tpkern.testing.program_units import Asked, check_units, read_gcode, read_power_pmac
 from tpkern.testing.reference import exact_envelope_height
 from tpkern_cli import app
 
@@ -65,7 +66,12 @@ def test_auto_writes_an_x_z_program_of_the_asphere(clouds, tmp_path):
     flat = " ".join(result.output.split())
     assert "two-axis program (gcode)" in flat and "2000 rpm" in flat
     text = out.read_text()
-    assert "G97 S2000 M3" in text and "G95 F0.02" in text and " C" not in text.split("G18")[1]
+    assert "G97 S2000 M3" in text and "G95 (feed per revolution" in text
+    assert " C" not in text.split("G18")[1]
+    # read as RS-274 reads G95: X advances 0.02 mm every revolution at 2000 rpm
+    read = check_units(read_gcode(text), Asked(feed=0.02, rpm=2000.0, two_axis=True,
+                                               plunge=0.5, retract=5.0), rtol=1e-6)
+    assert read["cycle_s"] == pytest.approx(4.0 / (0.02 * 2000 / 60.0), rel=1e-3)
     moves = gcode_moves(text)
     # every move on the exact envelope of the asphere (the tool tip: center - r_T)
     exact = exact_envelope_height(ASPHERE, np.column_stack([moves[:, 0], 0 * moves[:, 0]]),
@@ -94,9 +100,10 @@ def test_linuxcnc_reads_the_x_z_program_move_for_move(clouds, tmp_path):
     feeds = re.findall(r"STRAIGHT_FEED\(([^)]*)\)", canon.stdout)
     xyzabc = np.array([[float(v) for v in f.split(",")] for f in feeds])
     moves = gcode_moves(out.read_text())
-    assert xyzabc.shape[0] == moves.shape[0] + 1  # the plunge, then every profile move
-    assert np.abs(xyzabc[1:, 0] - moves[:, 0]).max() <= 5e-5 + 1e-12  # rs274 prints 4 decimals
-    assert np.abs(xyzabc[1:, 2] - moves[:, 1]).max() <= 5e-5 + 1e-12
+    # the plunge, every profile move, the retract
+    assert xyzabc.shape[0] == moves.shape[0] + 2
+    assert np.abs(xyzabc[1:-1, 0] - moves[:, 0]).max() <= 5e-5 + 1e-12  # 4 decimals printed
+    assert np.abs(xyzabc[1:-1, 2] - moves[:, 1]).max() <= 5e-5 + 1e-12
     assert np.all(xyzabc[:, 5] == 0.0)  # no C
 
 
@@ -118,8 +125,13 @@ def test_pmac_x_z_program_names_the_spindle_command(clouds, tmp_path):
                  "--machine", EXAMPLE_PROFILE, *COMMON)
     assert result.exit_code == 0, result.output
     text = out.read_text()
-    assert "velocity mode at 2000 rpm" in text and "F40  // feed x rpm" in text
+    assert "velocity mode at 2000 rpm" in text and "Coord[x].FeedTime = 1000 ms" in text
     assert not re.search(r"\bC-?\d", text.split("open prog")[1])
+    # each move timed (tm, ms): 0.02 mm of X a revolution at 2000 rpm, under any FeedTime
+    for feed_time in (1000.0, 60000.0):
+        read = check_units(read_power_pmac(text, feed_time), Asked(feed=0.02, rpm=2000.0,
+                                                                   two_axis=True), rtol=1e-6)
+        assert read["cycle_s"] == pytest.approx(4.0 / (0.02 * 2000 / 60.0), rel=1e-3)
 
 
 def test_constant_surface_speed_time_integrates_the_capped_rpm():

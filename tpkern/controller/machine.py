@@ -15,6 +15,12 @@ whose numbers are placeholders, not any vendor's):
     [fts]                    # a fast tool servo, for `tpkern fts-table`
     stroke = 0.1             # mm: its travel, max - min of the table's offsets
     bandwidth = 500.0        # Hz
+    [feeds]                  # the moves around the cut, mm/s (defaults: MoveFeeds)
+    approach = 5.0           # to the point above the start
+    plunge = 0.5             # down onto the start
+    retract = 5.0            # up from the end
+    [controller]
+    feed_time_ms = 1000.0    # Power PMAC Coord[x].FeedTime: F and PVT velocities per this
 
 From the executed trajectory (tpkern.controller.trajectory) the peak velocity, acceleration and
 jerk of every axis are measured over the cut, where the limits are checked, and apart over the
@@ -48,6 +54,21 @@ LIMITS = ("velocity", "acceleration", "jerk")
 EXAMPLE_PROFILE = Path(__file__).parent.parent / "data" / "machine-example.toml"
 BAND_ENERGY = 0.999
 SPINDLE_FIELDS = ("rpm_min", "rpm_max", "cutting_speed_min", "cutting_speed_max")
+FEED_FIELDS = ("approach", "plunge", "retract")
+CONTROLLER_FIELDS = ("feed_time_ms",)
+# Power PMAC as delivered: Coord[x].FeedTime = 1000 ms, F and PVT velocities per second
+DEFAULT_FEED_TIME_MS = 1000.0
+
+
+@dataclass(frozen=True)
+class MoveFeeds:
+    """Speeds of the moves around the cut, mm/s: to the point above the start, down onto it
+    (of the order of the cutting feed, far from a rapid: the tool meets the part at this
+    speed if the work is set higher than the program expects) and up from the end."""
+
+    approach: float = 5.0
+    plunge: float = 0.5
+    retract: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -71,6 +92,15 @@ class MachineProfile:
     # "margin" (the share of each limit a schedule uses), "band_fraction" (Z's highest
     # significant harmonic below this share of its bandwidth)
     schedule: dict = field(default_factory=dict)
+    # "approach", "plunge", "retract" (mm/s): the moves around the cut
+    feeds: dict = field(default_factory=dict)
+    # "feed_time_ms": the Power PMAC's Coord[x].FeedTime the programs are written for
+    controller: dict = field(default_factory=dict)
+
+    @property
+    def feed_time_ms(self) -> float:
+        """The time unit, ms, of a Power PMAC's F and PVT velocities on this machine."""
+        return float(self.controller.get("feed_time_ms", DEFAULT_FEED_TIME_MS))
 
     @property
     def schedules(self) -> bool:
@@ -90,7 +120,7 @@ def read_profile(path) -> MachineProfile:
         raise CloudFormatError(f"{path}: cannot read it as a TOML file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise CloudFormatError(f"{path}: not a TOML file ({exc})") from None
-    known = {"name", "axes", "spindle", "fts", "schedule"}
+    known = {"name", "axes", "spindle", "fts", "schedule", "feeds", "controller"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise CloudFormatError(f"{path}: unknown field(s) {', '.join(unknown)}; a profile has "
@@ -126,7 +156,26 @@ def read_profile(path) -> MachineProfile:
                           rpm_min=spindle.get("rpm_min"), rpm_max=spindle.get("rpm_max"),
                           source=str(path), fts=_positive_fields(path, data, "fts",
                                                                  ("stroke", "bandwidth")),
-                          spindle=spindle, schedule=schedule)
+                          spindle=spindle, schedule=schedule,
+                          feeds=_positive_fields(path, data, "feeds", FEED_FIELDS),
+                          controller=_positive_fields(path, data, "controller",
+                                                      CONTROLLER_FIELDS))
+
+
+def move_feeds(profile: Optional[MachineProfile]) -> MoveFeeds:
+    """The approach, plunge and retract speeds (mm/s): the profile's ``[feeds]`` or the
+    defaults, none above the X and Z slides' velocity limits at the schedule's margin."""
+    feeds = MoveFeeds(**(profile.feeds if profile is not None else {}))
+    if profile is None:
+        return feeds
+    slides = [profile.axes[a].velocity for a in ("X", "Z")
+              if a in profile.axes and profile.axes[a].velocity]
+    if not slides:
+        return feeds
+    from .schedule import MARGIN
+
+    ceiling = float(profile.schedule.get("margin", MARGIN)) * min(slides)
+    return MoveFeeds(**{name: min(getattr(feeds, name), ceiling) for name in FEED_FIELDS})
 
 
 def is_positive(value) -> bool:

@@ -74,6 +74,8 @@ def make_fts_table(job: FtsJob) -> dict:
         spindle: dict[str, Any] = {"rpm_cap": float(job.nc.spindle_rpm),
                                    "cutting_speed": None}
         two_axis = (profile_xz, spindle)
+        # the profile's feeds and controller units reach the base program's writer
+        options = dataclasses.replace(options, machine=profile)
         execution = {"two_axis": True, "dialect": writer.name, "spindle": spindle,
                      "variation": profile_xz.variation, "chord_nm": profile_xz.chord_nm,
                      "program_points": int(profile_xz.X.shape[0]),

@@ -87,3 +87,14 @@ def _fits(table: np.ndarray, decimals: int) -> bool:
     return (table.ndim == 2 and table.size > 0 and 0 < decimals <= MAX_DECIMALS
             and bool(np.isfinite(table).all())
             and float(np.abs(table).max()) < 10.0 ** INTEGER_DIGITS)
+
+
+def as_written(values: np.ndarray, decimals: int) -> np.ndarray:
+    """``values`` as their ``"%.<d>f"`` text reads back: what a controller takes from the
+    program (the times and speeds written beside them follow from these), with a value that
+    rounds to zero from below read as 0, not -0."""
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if values.size == 0:
+        return values.copy()
+    text = format_fixed(values[:, None], decimals)
+    return np.array(text.split(), dtype=np.float64) + 0.0

@@ -265,6 +265,9 @@ def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> Toolpath
         return _with_passes(job, writer, path, options, generate, findings, info, timer)
     two_axis = two_axis_profile(job, writer, path)
     if two_axis is not None:
+        # the profile's feeds and controller units reach the writer; an X-Z program is
+        # timed by its spindle, not scheduled
+        options = dataclasses.replace(options, machine=machine_profile(job.machine))
         execution = two_axis_report(job, writer, path, two_axis, options)
         with timer("write"):
             write_two_axis(path, writer, job.out, options, two_axis, execution["spindle"])

@@ -79,6 +79,15 @@ class NCOptions:
             raise ToolpathParameterError(f"spindle speed must be > 0 rpm, got {self.spindle_rpm}")
 
 
+def program_feeds(options: NCOptions):
+    """The approach, plunge and retract speeds (mm/s) a program writes around its cut: the
+    machine profile's ``[feeds]`` or the defaults (tpkern.controller.machine.MoveFeeds), within
+    the slides' velocity limits. Each dialect writes them in its controller's own unit."""
+    from ..controller.machine import move_feeds
+
+    return move_feeds(options.machine)
+
+
 def machine_axes(path: ToolPath, options: NCOptions):
     """X, Z, C as the controller sees them (signs, Z reference and offset applied)."""
     z = path.Z if options.z_reference == "tip" else path.z

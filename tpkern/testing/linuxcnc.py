@@ -18,6 +18,8 @@ import numpy as np
 RS274 = shutil.which("rs274")
 PRINTED = 5e-5 + 1e-9   # half a unit of rs274's 4 decimals
 MOVE = re.compile(r"(STRAIGHT_TRAVERSE|STRAIGHT_FEED)\(([^)]*)\)")
+FEED_EVENT = re.compile(r"(SET_FEED_MODE|SET_FEED_RATE|STRAIGHT_FEED)\(([^)]*)\)")
+PER_REVOLUTION = 1  # SET_FEED_MODE's second argument under G95 (0: units per minute)
 WORD = re.compile(r"([GXZCF])(-?\d+(?:\.\d+)?)")
 
 
@@ -68,6 +70,43 @@ def program_moves(path: Path) -> tuple[list, np.ndarray, bool]:
     return kinds, np.asarray(rows).reshape(-1, 3), inverse
 
 
+def feed_readout(output: str) -> list:
+    """(mode, rate) in force at every STRAIGHT_FEED of rs274's output: mode 0 units per
+    minute (G93's blocks arrive as the rate they need), 1 units per revolution."""
+    mode, rate, out = 0, 0.0, []
+    for name, values in FEED_EVENT.findall(output):
+        if name == "SET_FEED_MODE":
+            mode = int(float(values.split(",")[-1]))
+        elif name == "SET_FEED_RATE":
+            rate = float(values)
+        else:
+            out.append((mode, rate))
+    return out
+
+
+def check_feeds(path: Path, output: str) -> int:
+    """rs274's feed rate and mode at every feed move against the program's own feeds read
+    as LinuxCNC reads them; the number of feed moves compared."""
+    from .program_units import LINUXCNC_INVERSE_TIME_FLOOR, read_gcode
+
+    theirs = feed_readout(output)
+    ours = [m for m in read_gcode(Path(path).read_text(),
+                                  inverse_time_floor=LINUXCNC_INVERSE_TIME_FLOOR).moves
+            if m.kind == "feed"]
+    if len(theirs) != len(ours):
+        raise AssertionError(f"{path}: rs274 made {len(theirs)} feed moves, the units reader "
+                             f"{len(ours)}")
+    for k, ((mode, rate), move) in enumerate(zip(theirs, ours)):
+        expected = PER_REVOLUTION if move.word == "G95" else 0
+        if mode != expected:
+            raise AssertionError(f"{path}: feed move {k}: rs274's feed mode {mode}, the "
+                                 f"program's {move.word}")
+        if abs(rate - move.rate) > PRINTED + 1e-9 * abs(move.rate):
+            raise AssertionError(f"{path}: feed move {k}: rs274's feed rate {rate}, the "
+                                 f"program's {move.rate:.6g} ({move.word})")
+    return len(ours)
+
+
 def check_program(path: Path) -> int:
     """rs274 reads ``path`` without error and moves as its words say; the number of moves."""
     kinds, moves, output = canonical_moves(path)
@@ -82,4 +121,5 @@ def check_program(path: Path) -> int:
         raise AssertionError(f"{path}: rs274's moves differ from the program's by {worst} mm")
     if inverse and "feed mode set to inverse time" not in output:
         raise AssertionError(f"{path}: G93 was not read as inverse time")
+    check_feeds(path, output)
     return len(kinds)

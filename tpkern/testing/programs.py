@@ -69,11 +69,11 @@ def section_of_gcode(text):
         if any(code.startswith("G93") for code in codes):
             inverse = True
             rows, times = [[state["X"], state["Z"], state["C"]]], [0.0]
+        if any(code.startswith("G94") for code in codes) and inverse:
+            break  # the retract, at its own feed
         state.update({k: float(v) for k, v in words.items() if k in "XZC"})
         if inverse and "G" in words and float(words["G"]) == 1 and "F" in words:
             rows.append([state["X"], state["Z"], state["C"]])
             times.append(times[-1] + 60.0 / float(words["F"]))
-        if any(code.startswith("G94") for code in codes) and inverse:
-            break
     table = np.asarray(rows)
     return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None, None
