@@ -34,6 +34,8 @@ import numpy as np
 
 AS_DELIVERED_FEED_TIME_MS = 1000.0  # Power PMAC's Coord[x].FeedTime on a new controller
 LINUXCNC_INVERSE_TIME_FLOOR = 0.1   # units/min: LinuxCNC's least G93 rate
+# Power PMAC's move modes, as the reader names its moves
+LINEAR, RAPID, SPLINE, PVT = "linear", "rapid", "spline", "pvt"
 NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 PMAC_TOKEN = re.compile(rf"(open\s+\w+(?:\s+\d+)?|close|abs|inc|linear|rapid|"
                         rf"spline(?:{NUMBER})?|pvt(?:{NUMBER})?|tm{NUMBER}|F{NUMBER}|"
@@ -93,7 +95,8 @@ class Program:
 
     def passes(self) -> list:
         """Each plunge-to-retract section of a program of several passes."""
-        out, current = [], None
+        out: list = []
+        current: Optional[list] = None
         for m in self.moves:
             if m.label.startswith("plunge"):
                 current = []
@@ -109,7 +112,7 @@ def read_power_pmac(text: str, feed_time_ms: float = AS_DELIVERED_FEED_TIME_MS) 
     """The moves of a Power PMAC program under ``Coord[x].FeedTime = feed_time_ms`` (or the
     FeedTime the program sets)."""
     position = {"X": 0.0, "Z": 0.0, "C": 0.0}
-    mode, absolute = "linear", True
+    mode, absolute = LINEAR, True
     timing: Optional[tuple] = None  # ("F", speed per FeedTime) or ("tm", ms)
     segment_ms: dict = {}
     moves, comments = [], []
@@ -128,10 +131,10 @@ def read_power_pmac(text: str, feed_time_ms: float = AS_DELIVERED_FEED_TIME_MS) 
                 continue
             if low in ("abs", "inc"):
                 absolute = low == "abs"
-            elif low in ("linear", "rapid"):
+            elif low in (LINEAR, RAPID):
                 mode = low
-            elif low.startswith(("spline", "pvt")):
-                name = "spline" if low.startswith("spline") else "pvt"
+            elif low.startswith((SPLINE, PVT)):
+                name = SPLINE if low.startswith(SPLINE) else PVT
                 mode = name
                 if len(token) > len(name):
                     segment_ms[name] = float(token[len(name):])
@@ -155,7 +158,7 @@ def read_power_pmac(text: str, feed_time_ms: float = AS_DELIVERED_FEED_TIME_MS) 
         end = (position["X"], position["Z"], position["C"])
         move = Move(mode, start, end, None, comment)
         per_second = 1000.0 / feed_time_ms
-        if mode == "linear":
+        if mode == LINEAR:
             if timing is None:
                 raise ValueError(f"a linear move with no F or tm before it: {raw!r}")
             move.word = timing[0]
@@ -168,11 +171,11 @@ def read_power_pmac(text: str, feed_time_ms: float = AS_DELIVERED_FEED_TIME_MS) 
                     raise ValueError(f"a C-only linear move is timed by AltFeedRate, which "
                                      f"no program sets: {raw!r}")
                 move.seconds = length / move.rate
-        elif mode in ("spline", "pvt"):
+        elif mode in (SPLINE, PVT):
             if mode not in segment_ms:
                 raise ValueError(f"a {mode} move with no segment time: {raw!r}")
             move.word, move.seconds = mode, segment_ms[mode] / 1e3
-            if mode == "pvt":
+            if mode == PVT:
                 move.velocity = tuple(velocities.get(a, 0.0) * per_second for a in "XZC")
         moves.append(move)
     return Program(_spline_way_points(moves), comments, feed_time_ms)
@@ -182,11 +185,11 @@ def _spline_way_points(moves: list) -> list:
     """Each run of spline moves between its way points (see the module)."""
     k = 0
     while k < len(moves):
-        if moves[k].kind != "spline":
+        if moves[k].kind != SPLINE:
             k += 1
             continue
         end = k
-        while end < len(moves) and moves[end].kind == "spline":
+        while end < len(moves) and moves[end].kind == SPLINE:
             end += 1
         run = moves[k:end]
         control = np.array([run[0].start] + [m.end for m in run])  # P_0 ... P_n
@@ -205,7 +208,7 @@ def read_gcode(text: str, inverse_time_floor: Optional[float] = None) -> Program
     (LINUXCNC_INVERSE_TIME_FLOOR) G93 rates below it are raised to it, as LinuxCNC does."""
     position = {"X": 0.0, "Z": 0.0, "C": 0.0}
     motion, feed_mode, feed = None, "G94", None
-    spindle = {"mode": "G97", "S": None, "D": None}
+    spindle: dict = {"mode": "G97", "S": None, "D": None}
     moves, comments = [], []
     for raw in text.splitlines():
         comment = " ".join(re.findall(r"\(([^)]*)\)", raw))

@@ -14,10 +14,18 @@ from typing import Optional
 
 import numpy as np
 
-from .program_units import Asked, Program, check_units, header_cycle_s, read_gcode, read_power_pmac
+from .program_units import (
+    PVT,
+    Asked,
+    Program,
+    check_units,
+    header_cycle_s,
+    read_gcode,
+    read_power_pmac,
+)
 
 RPM = 1500.0            # the lathe's spindle cap: X-Z programs run at it
-FEEDS = {"approach": 4.0, "plunge": 0.2, "retract": 3.0}  # the profile's [feeds], mm/s
+APPROACH, PLUNGE, RETRACT = 4.0, 0.2, 3.0  # the profile's [feeds], mm/s
 UNTIMED_RPM = 300.0     # --spindle-rpm of the three-axis programs without a profile
 CSS = 20.0              # m/min: the constant-surface-speed profile's cutting speed
 FTS_RPM = 60.0
@@ -59,23 +67,30 @@ class Form:
 
 def write_inputs(folder: Path) -> dict:
     """The clouds and machine profiles the forms read; their paths by name."""
-    from ..paper.accuracy import z1_cloud
-    from ..surfaces.analytic import Sphere
+    from ..surfaces.analytic import CosineSurface, Sphere, inverse_offset
     from ..surfaces.sampling import cartesian_disc
 
     folder.mkdir(parents=True, exist_ok=True)
     xy, _ = cartesian_disc(3.0, spacing=0.05)
     sphere = np.column_stack([xy, Sphere(40.0).height(xy[:, 0], xy[:, 1])])
     np.save(folder / "sphere.npy", sphere)
-    np.save(folder / "z1.npy", z1_cloud(1.0, 3e4, tool_radius=0.5, radius=3.0))
+    # the seed's z1 (b = 1) as the tool-center surface, the cloud its exact inverse offset
+    xy_z1, _ = cartesian_disc(3.0, n_points=3e4)
+    np.save(folder / "z1.npy", inverse_offset(CosineSurface(1.0), xy_z1, 0.5))
     paths = {"sphere": folder / "sphere.npy", "z1": folder / "z1.npy"}
     for name, css, controller in (("lathe", "", ""),
                                   ("css", f"cutting_speed_max = {CSS}", ""),
                                   ("feedtime60000", "", "[controller]\nfeed_time_ms = 60000.0")):
         path = folder / f"{name}.toml"
-        path.write_text(PROFILE.format(rpm=RPM, css=css, controller=controller, **FEEDS))
+        path.write_text(PROFILE.format(rpm=RPM, css=css, controller=controller,
+                                       approach=APPROACH, plunge=PLUNGE, retract=RETRACT))
         paths[name] = path
     return paths
+
+
+def profiled(feed: float, **asked) -> Asked:
+    """What a program written under the audit's profiles was asked: their [feeds] too."""
+    return Asked(feed=feed, approach=APPROACH, plunge=PLUNGE, retract=RETRACT, **asked)
 
 
 def forms() -> list:
@@ -91,13 +106,13 @@ def forms() -> list:
     out: list = []
     for dialect in pmac + ("gcode",):
         out.append(Form(dialect, "X-Z", xz + ["--feed", "0.004", "--dialect", dialect],
-                        Asked(feed=0.004, rpm=RPM, two_axis=True, **FEEDS)))
+                        profiled(0.004, rpm=RPM, two_axis=True)))
     out.append(Form("gcode", "X-Z, constant surface speed",
                     xz + ["--feed", "0.004", "--dialect", "gcode"],
-                    Asked(feed=0.004, two_axis=True, **FEEDS), profile="css"))
+                    profiled(0.004, two_axis=True), profile="css"))
     out.append(Form("power-pmac", "X-Z, FeedTime 60000 ms",
                     xz + ["--feed", "0.004", "--dialect", "power-pmac"],
-                    Asked(feed=0.004, rpm=RPM, two_axis=True, **FEEDS), feed_time_ms=60000.0,
+                    profiled(0.004, rpm=RPM, two_axis=True), feed_time_ms=60000.0,
                     profile="feedtime60000"))
     for dialect in pmac + ("gcode", "gcode-g94"):
         out.append(Form(dialect, "three-axis, one speed",
@@ -107,26 +122,26 @@ def forms() -> list:
     for dialect in ("power-pmac", "power-pmac-pvt", "gcode", "gcode-g94"):
         out.append(Form(dialect, "three-axis, timed",
                         three + ["--machine", "{profile}", "--dialect", dialect],
-                        Asked(feed=0.02, **FEEDS)))
+                        profiled(0.02)))
     out.append(Form("power-pmac-pvt", "three-axis, timed, FeedTime 60000 ms",
                     three + ["--machine", "{profile}", "--dialect", "power-pmac-pvt"],
-                    Asked(feed=0.02, **FEEDS), feed_time_ms=60000.0, profile="feedtime60000"))
+                    profiled(0.02), feed_time_ms=60000.0, profile="feedtime60000"))
     for dialect in ("power-pmac", "gcode"):
         out.append(Form(dialect, "X-Z passes from a blank, joined",
                         xz + ["--feed", "0.02", "--dialect", dialect] + stock,
-                        Asked(feed=0.02, rpm=RPM, two_axis=True, **FEEDS),
+                        profiled(0.02, rpm=RPM, two_axis=True),
                         per_pass=[0.1, 0.1, 0.1, 0.02]))
     out.append(Form("power-pmac", "X-Z passes from a blank, a program each",
                     xz + ["--feed", "0.02", "--dialect", "power-pmac", "--program-per-pass"]
-                    + stock, Asked(feed=0.02, rpm=RPM, two_axis=True, **FEEDS),
+                    + stock, profiled(0.02, rpm=RPM, two_axis=True),
                     per_pass=[0.1, 0.1, 0.1, 0.02]))
     out.append(Form("power-pmac-pvt", "three-axis passes from a blank, joined",
                     [a if a != "xz" else "xzc" for a in xz] + [
                         "--feed", "0.02", "--angle-step", "2", "--dialect", "power-pmac-pvt"]
-                    + stock, Asked(feed=0.02, **FEEDS), per_pass=[0.1, 0.1, 0.1, 0.02]))
+                    + stock, profiled(0.02), per_pass=[0.1, 0.1, 0.1, 0.02]))
     for dialect in ("power-pmac", "gcode"):
         out.append(Form(dialect, "FTS base program", fts + ["--dialect", dialect],
-                        Asked(feed=0.02, rpm=FTS_RPM, two_axis=True, **FEEDS), out="fts"))
+                        profiled(0.02, rpm=FTS_RPM, two_axis=True), out="fts"))
     return out
 
 
@@ -195,7 +210,7 @@ def read_rows(form: Form, path: Path) -> list:
         read = check_units(one, asked, rtol=1e-3)
         where = label if len(sections) == 1 else f"{label}, pass {k + 1}"
         rows += describe(form.dialect, where, read, asked, program, gcode)
-    if any(m.kind == "pvt" for m in program.moves):
+    if any(m.kind == PVT for m in program.moves):
         rows.append(pvt_velocity_row(form, label, program))
     return rows
 
@@ -262,7 +277,7 @@ def pvt_velocity_ratio(program: Program) -> float:
     """Median over the PVT moves of C's read velocity over its central difference (within
     each run of PVT moves: a joined program has one a pass)."""
     ratios = []
-    kinds = "".join("p" if m.kind == "pvt" else "." for m in program.moves)
+    kinds = "".join("p" if m.kind == PVT else "." for m in program.moves)
     for run in re.finditer(r"p{3,}", kinds):
         moves = program.moves[run.start():run.end()]
         c = np.array([m.end[2] for m in moves])
