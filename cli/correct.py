@@ -19,7 +19,7 @@ from tpkern.method import Interpolation, resolve_method
 from tpkern.pages.errors import correct_page
 from tpkern.types import Spiral
 
-from ._common import handle_errors, start_backend
+from ._common import handle_errors, progress_bar, start_backend
 from .options import (
     AngleStepOpt,
     ApertureOpt,
@@ -110,13 +110,15 @@ def error(
 
         page = page or (out.parent / "report.html" if out else None)
         placement = Placement(center, aperture, flip_z, units)
-        if page is None:
-            report = form_error_report(measured, nominal, remove=removed(remove),
-                                       register=register, placement=placement, picture=out)
-        else:
-            report = form_error_with_page(measured, nominal, page, remove=removed(remove),
-                                          register=register, placement=placement,
-                                          picture=out)
+        with progress_bar() as progress:
+            if page is None:
+                report = form_error_report(measured, nominal, remove=removed(remove),
+                                           register=register, placement=placement,
+                                           picture=out, progress=progress)
+            else:
+                report = form_error_with_page(measured, nominal, page, remove=removed(remove),
+                                              register=register, placement=placement,
+                                              picture=out, progress=progress)
         if report_file is not None:
             from tpkern.io.atomic import atomic_path
 
@@ -164,7 +166,7 @@ def correct(
     with handle_errors():
         start_backend(arch)
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
-        result = corrective_pass(CorrectiveJob(
+        job = CorrectiveJob(
             nominal=nominal, measured=measured[0], out=out, gain=gain, cutoff=cutoff,
             more_measured=tuple(measured[1:]), repeatability=repeatability,
             filter=FilterKind(filter).value, order=order, remove=removed(remove),
@@ -174,10 +176,16 @@ def correct(
             method=resolve_method(interp), placement=Placement(center, aperture, flip_z, units),
             dialect=dialect, nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset,
                                            spindle_rpm, nominal, precompensate),
-            tolerance=tolerance, machine=machine, strict=strict), page=correct_page)
+            tolerance=tolerance, machine=machine, strict=strict)
+        with progress_bar() as progress:
+            result = corrective_pass(job, page=correct_page, progress=progress)
     if result.execution:
         print_execution(result.execution, tolerance)
-    m, r, c = (result.report[k] for k in ("measured_error", "predicted_residual", "coverage"))
+    say_pass(result.report, out)
+
+
+def say_pass(report: dict, out: Path) -> None:
+    m, r, c = (report[k] for k in ("measured_error", "predicted_residual", "coverage"))
     say(f"measured error PV {m['pv_nm']:.1f} nm, RMS {m['rms_nm']:.1f} nm -> predicted "
         f"residual PV {r['pv_nm']:.1f} nm, RMS {r['rms_nm']:.1f} nm (outside "
         f"{AXIS_EXCLUSION_MM} mm of the axis); wrote {out}/")

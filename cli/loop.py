@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ._common import handle_errors
+from ._common import handle_errors, progress_bar
 from .summary import say
 
 loop_app = typer.Typer(
@@ -74,7 +74,8 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> Non
         from tpkern.correction.loop_folder import next_pass, pass_name
         from tpkern.pages.errors import loop_page
 
-        report = next_pass(loop, page=loop_page)
+        with progress_bar() as progress:
+            report = next_pass(loop, page=loop_page, progress=progress)
         gains = report["gains"]
         say(f"{loop / pass_name(report['number'])}: measured "
             f"{report['measured_rms_nm']:.2f} nm RMS in band, floor "

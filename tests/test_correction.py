@@ -91,13 +91,20 @@ def test_corrected_path_moves_by_minus_gain_times_the_filtered_error(loop):
     before = tpkern.generate_toolpath(nominal, tool=tool, spiral=spiral)
     after = tpkern.io.files.read_toolpath(tmp / "pass2" / "toolpath.zarr")
     shift = corrected.points[:, 2] - nominal.points[:, 2]  # = -gain * filtered error
-    from tpkern.correction import measured_at
+    from tpkern.method.linear import linear_weights
 
-    expected = measured_at(np.column_stack([nominal.points[:, :2], shift]),
-                           np.column_stack([before.cx, before.cy]))
-    ok = np.hypot(before.x, before.y) >= 0.5
+    # on the triangles, as the path interpolates its tool centers (measured_at would take
+    # the lattice's cells: bilinear, 1 % of the PV apart on this coarse map)
+    expected = linear_weights(nominal.points[:, :2].copy(), np.column_stack(
+        [before.cx, before.cy]), outside="nan").apply(shift)
+    rho = np.hypot(before.x, before.y)
+    # off the axis; and a nose radius from the ring of dropouts (4.0-4.08 mm), which the
+    # filter's regression fills (no plane bridges it on the lattice): the nose reads its bend
+    ok = (rho >= 0.5) & ((rho < 3.5) | (rho > 4.6))
     pv = np.ptp(shift)
-    assert np.abs((after.z - before.z) - expected)[ok].max() < 0.01 * pv
+    miss = np.abs((after.z - before.z) - expected)
+    worst = np.nanargmax(np.where(ok, miss, np.nan))
+    assert miss[ok].max() < 0.01 * pv, (miss[worst], np.hypot(before.x, before.y)[worst])
 
 
 def test_form_error_removes_piston_and_tilt():

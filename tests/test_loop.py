@@ -207,15 +207,24 @@ def test_a_killed_loop_next_leaves_nothing_half_written_and_reruns_to_the_same_b
         assert ("pass-01" in left) == (where == "_write_manifest"), left
         assert loop_cli("next", loop).exit_code == 0
         assert tree_bytes(loop) == expected, where
-    for delay in (2.0, 4.0, 6.0):
-        loop = started_loop(loop_files, tmp_path / f"killed-{delay:g}")
+    # killed at a quarter, half and three quarters of an uninterrupted run's time
+    timed = started_loop(loop_files, tmp_path / "timed")
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "tpkern_cli", "loop", "next", str(timed)],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    whole = time.perf_counter() - started
+    killed = 0
+    for delay in (0.25 * whole, 0.5 * whole, 0.75 * whole):
+        loop = started_loop(loop_files, tmp_path / f"killed-{delay:.2f}")
         process = subprocess.Popen([sys.executable, "-m", "tpkern_cli", "loop", "next",
                                     str(loop)], stdout=subprocess.DEVNULL,
                                    stderr=subprocess.DEVNULL)
         time.sleep(delay)
-        if process.poll() is None:
-            os.kill(process.pid, signal.SIGKILL)
+        if process.poll() is not None:
+            continue  # it finished first: no kill to recover from (its page names its argv)
+        os.kill(process.pid, signal.SIGKILL)
         process.wait()
+        killed += 1
         import json
 
         listed = [p["number"] for p in json.loads((loop / "loop.json").read_text())["passes"]]
@@ -223,6 +232,7 @@ def test_a_killed_loop_next_leaves_nothing_half_written_and_reruns_to_the_same_b
             result = loop_cli("next", loop)
             assert result.exit_code == 0, result.output
         assert tree_bytes(loop) == expected, delay
+    assert killed >= 2, whole
 
 
 def test_correct_takes_several_measurements_and_gains_by_band(loop_files, tmp_path):

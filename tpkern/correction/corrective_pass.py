@@ -24,6 +24,7 @@ from ..io.atomic import atomic_path
 from ..io.placement import Placement
 from ..method import Method
 from ..plugin.dialects import NCOptions
+from ..progress import ProgressCallback, one_step
 from ..types import Spiral, Tool, ToolPath
 from .form_error import (
     AXIS_EXCLUSION_MM,
@@ -89,10 +90,12 @@ class CorrectiveResult:
     pictures: list = field(default_factory=list)
 
 
-def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> CorrectiveResult:
+def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None,
+                    progress: Optional[ProgressCallback] = None) -> CorrectiveResult:
     """Run the pass and write its folder (``corrected.zarr``, ``toolpath.zarr``, a program with
     a dialect, PNG maps, ``report.json``, and with ``page`` its ``report.html``); returns the
-    report."""
+    report. ``progress`` hears of each step: form error (and registration), filter, the
+    path's own steps, the page."""
     from ..io.files import open_cloud
 
     started = time.perf_counter()
@@ -100,17 +103,19 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> Co
         raise ToolpathParameterError("tolerance and machine judge a program: name a dialect")
     nominal = open_cloud(job.nominal)
     measured = job.placement.apply(open_cloud(job.measured))  # into the nominal's frame
-    error = form_error(measured, nominal, remove=job.remove, register=job.register)
-    filtered, filter_report = filter_error(nominal, error.error, job.cutoff, job.filter,
-                                           job.order)
+    with one_step(progress, "registration" if job.register else "form error"):
+        error = form_error(measured, nominal, remove=job.remove, register=job.register)
+    with one_step(progress, "filter"):
+        filtered, filter_report = filter_error(nominal, error.error, job.cutoff, job.filter,
+                                               job.order)
     by_band = None
     if job.more_measured or job.repeatability is not None:
-        by_band = _gains_by_band(job, nominal, measured)
+        by_band = _gains_by_band(job, nominal, measured, progress)
         filtered = by_band.correction  # the gains already in it
         error.error = mean_of_parts(by_band.errors)
     correction, coverage = correction_on_part(nominal, error.error, filtered, job.cutoff)
     corrected = compensate(nominal, correction, 1.0 if by_band else job.gain)
-    path, writer, options, execution = _new_path(job, corrected)
+    path, writer, options, execution = _new_path(job, corrected, progress)
     rejected = filter_report.pop("rejected")
     # figures over the measured area, outside the axis; the residual without the points the
     # robust filter rejected (outliers): what the next pass leaves if the machine repeats its
@@ -140,11 +145,12 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None) -> Co
         "predicted_residual.png": (np.where(rejected, np.nan, residual), "Predicted residual")}
     view = PassView(report, error.xy, pictures, [job.nominal, job.measured, *job.more_measured],
                     path, writer.name if writer else None, options)
-    _write_folder(job, corrected, writer, execution, view, page)
+    with one_step(progress, "program and page"):
+        _write_folder(job, corrected, writer, execution, view, page)
     return CorrectiveResult(report, execution, list(pictures))
 
 
-def _gains_by_band(job: CorrectiveJob, nominal, first):
+def _gains_by_band(job: CorrectiveJob, nominal, first, progress=None):
     """The pass's measurements, the gains their repeatability earns band by band, and the
     correction (:func:`tpkern.correction.loop_step.loop_step`, from a correction of zero)."""
     from ..io.files import open_cloud
@@ -154,10 +160,10 @@ def _gains_by_band(job: CorrectiveJob, nominal, first):
     return loop_step(nominal, [c.points for c in clouds], np.zeros(len(nominal.points)),
                      LoopMemory(), cutoff=job.cutoff, filter=job.filter, order=job.order,
                      repeatability_nm=job.repeatability, gain=job.gain,
-                     register=job.register)
+                     register=job.register, progress=progress)
 
 
-def _new_path(job: CorrectiveJob, corrected):
+def _new_path(job: CorrectiveJob, corrected, progress=None):
     """The corrected cloud's tool path, and its program's writer, options and report."""
     from ..io.nc import check_strict, execution_report
     from ..pipeline.memory import generate_toolpath
@@ -168,7 +174,7 @@ def _new_path(job: CorrectiveJob, corrected):
 
     def generate(spiral: Spiral):
         return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method,
-                                 tool_edge=job.tool_edge)
+                                 tool_edge=job.tool_edge, progress=progress)
 
     with naming(f"{job.nominal} (corrected)"):
         path, options = path_within_tolerance(job, writer, generate)
@@ -223,15 +229,17 @@ def _write_folder(job, corrected, writer, execution, view: PassView,
 
 def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"),
                       register: bool = False, placement: Placement = Placement(),
-                      picture: Optional[Path] = None, with_map: bool = False):
+                      picture: Optional[Path] = None, with_map: bool = False,
+                      progress: Optional[ProgressCallback] = None):
     """Form error of a measurement file against the nominal one: PV and RMS in nm outside
     the axis, what was removed, the registration, the Zernike terms and ISO 10110-5 figures;
     ``picture``: a PNG map of it; ``with_map``: (the report, the nominal's XY, the error)."""
     from ..io.files import open_cloud
     from ..plots import plot_form_error
 
-    result = form_error(placement.apply(open_cloud(measured)), open_cloud(nominal),
-                        remove=remove, register=register)
+    with one_step(progress, "registration" if register else "form error"):
+        result = form_error(placement.apply(open_cloud(measured)), open_cloud(nominal),
+                            remove=remove, register=register)
     if picture:
         plot_form_error(result.xy, result.error, picture, title="Form error")
     report = {"form_error": pv_rms(result.error,

@@ -1,16 +1,24 @@
 """Where a measurement meets the nominal: its heights interpolated at given points
 (:func:`measured_at`), and its deviation from the nominal at the nominal points
-(:func:`deviation_at`), taken where it was measured and carried over smooth."""
+(:func:`deviation_at`), taken where it was measured and carried over smooth.
+
+Both interpolate linearly: in the cells of the cloud's own lattice where it is one (an
+interferometer's map, x y z rows of one, turned or not: tpkern.method.lattice), else on its
+Delaunay triangles."""
 from __future__ import annotations
+
+from typing import Optional
 
 import numpy as np
 
-from ..method.linear import linear_weights
+from ..method.lattice import Lattice, interpolation_weights
 
 
-def measured_at(measured: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """The measured heights interpolated linearly at ``xy``; NaN outside the measurement."""
-    return linear_weights(measured, xy, outside="nan").apply(measured[:, 2])
+def measured_at(measured: np.ndarray, xy: np.ndarray,
+                lattice: Optional[Lattice] = None) -> np.ndarray:
+    """The measured heights interpolated linearly at ``xy``; NaN outside the measurement.
+    ``lattice``: the measurement's (tpkern.method.lattice.detect_lattice), where known."""
+    return interpolation_weights(measured, xy, lattice).apply(measured[:, 2])
 
 
 def deviation_at(measured: np.ndarray, nominal: np.ndarray) -> np.ndarray:
@@ -26,7 +34,7 @@ def deviation_at(measured: np.ndarray, nominal: np.ndarray) -> np.ndarray:
 
     finite = np.isfinite(nominal).all(axis=1)
     known = nominal[finite]
-    inside = np.isfinite(linear_weights(known, measured[:, :2], outside="nan").weight).all(
+    inside = np.isfinite(interpolation_weights(known, measured[:, :2]).weight).all(
         axis=1)  # measured points within the nominal: the fit interpolates there
     there = measured[inside]
     if there.shape[0] < 3:

@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import CloudFormatError, ToolpathParameterError
 from ..io.atomic import atomic_path
 from ..io.digest import sha256
+from ..progress import ProgressCallback, one_step
 from .corrective_pass import PageWriter, PassView
 
 FORMAT = "tpkern.loop"
@@ -159,9 +160,11 @@ def add_measurements(loop: Path, measured: list) -> dict:
     return manifest
 
 
-def next_pass(loop: Path, page: Optional[PageWriter] = None) -> dict:
+def next_pass(loop: Path, page: Optional[PageWriter] = None,
+              progress: Optional[ProgressCallback] = None) -> dict:
     """The next pass from the last one's measurements: its correction, program, report and,
-    with ``page`` (:mod:`tpkern.pages`), its ``report.html``."""
+    with ``page`` (:mod:`tpkern.pages`), its ``report.html``; ``progress`` hears of each step
+    (registration, filter, the path's own steps, program, page)."""
     from ..io.files import open_cloud
     from .loop_step import LoopMemory, loop_step
 
@@ -180,22 +183,25 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None) -> dict:
     memory = LoopMemory.from_dict(manifest["memory"]) if manifest["memory"] else LoopMemory()
     step = loop_step(nominal, measured, correction, memory, cutoff=options["cutoff"],
                      filter=options["filter"], order=options["order"],
-                     repeatability_nm=options.get("repeatability_nm"), gain=options["gain"])
+                     repeatability_nm=options.get("repeatability_nm"), gain=options["gain"],
+                     progress=progress)
     number = last["number"] + 1
     with atomic_path(loop / pass_name(number), directory=True) as folder:
         folder.mkdir()
         np.save(folder / "correction.npy", step.correction)
         report = dict(step.report, number=number, measured_pass=last["number"])
-        report["program"], path, nc = _program(nominal, step.correction, folder, options)
+        report["program"], path, nc = _program(nominal, step.correction, folder, options,
+                                               progress)
         report["zernike_repeatable"] = _zernike(nominal, step)
         report["trend"] = _trend(manifest, step)
         (folder / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
         maps = _pictures(nominal, step, folder, report)
         if page is not None:
-            page(folder, PassView(report, nominal.points[:, :2], maps,
-                                  [loop / "nominal.zarr"] + [here / "measured" / name
-                                                             for name in last["measured"]],
-                                  path, report["program"]["dialect"], nc))
+            with one_step(progress, "report.html"):
+                page(folder, PassView(report, nominal.points[:, :2], maps,
+                                      [loop / "nominal.zarr"] + [here / "measured" / name
+                                                                 for name in last["measured"]],
+                                      path, report["program"]["dialect"], nc))
     manifest["passes"].append({"number": number, "measured": []})
     manifest["memory"] = step.memory.as_dict()
     manifest["files"].update(files_of(loop / pass_name(number), loop))
@@ -203,7 +209,8 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None) -> dict:
     return report
 
 
-def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> tuple:
+def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
+             progress: Optional[ProgressCallback] = None) -> tuple:
     """The pass's program from nominal - correction: its tool path and NC program."""
     from ..io.files import write_cloud
     from ..io.nc import write_program
@@ -220,11 +227,12 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict) -> tu
     tool = Tool(options["tool_radius"], options["rake_angle"])
     spiral = Spiral(r_out=options["r_out"], feed=options["feed"],
                     angle_step=options["angle_step"])
-    path = generate_toolpath(corrected, tool=tool, spiral=spiral)
+    path = generate_toolpath(corrected, tool=tool, spiral=spiral, progress=progress)
     writer = get_registry().dialect(options["dialect"])
     name = f"program{writer.suffix}"
     nc = NCOptions(decimals=options["decimals"])
-    write_program(path, writer, folder / name, nc)
+    with one_step(progress, "program"):
+        write_program(path, writer, folder / name, nc)
     return {"file": name, "dialect": writer.name, "points": len(path)}, path, nc
 
 

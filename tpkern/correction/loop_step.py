@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import ToolpathParameterError
+from ..progress import ProgressCallback, one_step
 from ..types import Cloud
 from .form_error import AXIS_EXCLUSION_MM, filter_error, grid_indices, pv_rms
 from .registration import Registration, register_rigid
@@ -79,34 +80,24 @@ class StepResult:
 def loop_step(nominal: Cloud, measured: list, correction: np.ndarray, memory: LoopMemory, *,
               cutoff: float = 0.8, filter: str = "robust", order: int = 2,
               repeatability_nm: Optional[float] = None, gain: float = 1.0,
-              register: bool = True, adaptive: bool = True) -> StepResult:
+              register: bool = True, adaptive: bool = True,
+              progress: Optional[ProgressCallback] = None) -> StepResult:
     """The next correction from one pass's measurements (arrays (M, 3), mm) of parts cut
     with one program: their scatter is the machine's non-repeatability. (One part measured
     again shows only the instrument's; its scatter would call the machine's own error of that
     cut repeatable.) ``adaptive`` False: the fixed ``gain`` in every band, as a loop that
-    does not look at its repeatability corrects."""
-    lattice = grid_indices(nominal)
+    does not look at its repeatability corrects. ``progress`` hears of each
+    measurement's registration and of the filter."""
     xy = nominal.points[:, :2]
     area = np.isfinite(nominal.points[:, 2]) & (np.hypot(*xy.T) >= AXIS_EXCLUSION_MM)
-    found_errors, registrations = [], []
-    for points in measured:
-        points = points[np.isfinite(points).all(axis=1)]
-        if register:
-            found = register_rigid(points, nominal.points, lattice)
-            registrations.append(found)
-            found_errors.append(_error(points, nominal, found))
-        else:  # piston and tilt off, as a registration would take them
-            from .form_error import form_error
-
-            found_errors.append(form_error(Cloud(points), nominal,
-                                           remove=("piston", "tilt")).error)
-    errors = np.array(found_errors)
+    errors, registrations = measured_errors(nominal, measured, register, progress)
     area &= np.isfinite(errors).all(axis=0)
 
     def filtered_of(values):
         return filter_error(nominal, values, cutoff, filter, order)[0]
 
-    filtered = np.array([filtered_of(e) for e in errors])
+    with one_step(progress, "filter"):
+        filtered = np.array([filtered_of(e) for e in errors])
     cutoffs = band_cutoffs(cutoff, nominal)
     stated = None
     if repeatability_nm is not None and not (np.isfinite(repeatability_nm)
@@ -151,6 +142,30 @@ def loop_step(nominal: Cloud, measured: list, correction: np.ndarray, memory: Lo
                       LoopMemory(nonrep, degrees, gains.predicted_next, cap,
                                  gains.repeatable, gains.gain, gains.measurements),
                       registrations, errors, flagged, report)
+
+
+def measured_errors(nominal: Cloud, measured: list, register: bool,
+                    progress: Optional[ProgressCallback] = None) -> tuple[np.ndarray, list]:
+    """Each measurement's error at the nominal points (rows), registered in six degrees of
+    freedom or with piston and tilt off, and the registrations."""
+    lattice = grid_indices(nominal)
+    found_errors, registrations = [], []
+    for k, points in enumerate(measured):
+        if progress is not None:
+            progress("registration", k, len(measured))
+        points = points[np.isfinite(points).all(axis=1)]
+        if register:
+            found = register_rigid(points, nominal.points, lattice)
+            registrations.append(found)
+            found_errors.append(_error(points, nominal, found))
+        else:  # piston and tilt off, as a registration would take them
+            from .form_error import form_error
+
+            found_errors.append(form_error(Cloud(points), nominal,
+                                           remove=("piston", "tilt")).error)
+    if progress is not None:
+        progress("registration", len(measured), len(measured))
+    return np.array(found_errors), registrations
 
 
 def pooled_nonrepeatable(nominal, filtered, area, cutoffs, mean_power, memory: LoopMemory,

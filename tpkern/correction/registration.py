@@ -86,14 +86,15 @@ def moved(points: np.ndarray, params: np.ndarray) -> np.ndarray:
     return points @ rotation(*params[3:]).T + params[:3]
 
 
-def residual(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray) -> np.ndarray:
+def residual(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray,
+             grid=None) -> np.ndarray:
     """m(p_xy) - p_z at every nominal point (NaN where the measurement does not reach): the
-    measurement interpolated linearly, as the form error interpolates it."""
-    from ..method.linear import linear_weights
+    measurement interpolated linearly, as the form error interpolates it (in its lattice's
+    cells where ``grid``, the measurement's tpkern.method.lattice.Lattice, is given)."""
+    from .deviation import measured_at
 
     p = moved(nominal, params)
-    at = np.ascontiguousarray(p[:, :2])
-    return linear_weights(measured, at, outside="nan").apply(measured[:, 2]) - p[:, 2]
+    return measured_at(measured, np.ascontiguousarray(p[:, :2]), grid) - p[:, 2]
 
 
 def registered_error(measured: np.ndarray, nominal: np.ndarray, params: np.ndarray) -> np.ndarray:
@@ -116,12 +117,15 @@ def register_rigid(measured: np.ndarray, nominal: np.ndarray,
     nominal = nominal[keep]
     if lattice is not None:
         lattice = (lattice[0][keep], lattice[1][keep], lattice[2])
+    from ..method.lattice import detect_lattice
+
     normals = surface_normals(nominal)
+    grid = detect_lattice(measured[:, :2])  # interpolated in its cells, not on triangles
     active = [NAMES.index(n) for n in free]
     unobservable: list[str] = []
     while True:
-        params, iterations = _fitted(measured, nominal, normals, active)
-        base, jac = _linearised(measured, nominal, params, normals)
+        params, iterations = _fitted(measured, nominal, normals, active, grid)
+        base, jac = _linearised(measured, nominal, params, normals, grid)
         ok = np.isfinite(base) & np.isfinite(jac).all(axis=1)
         n_eff = effective_points(base, ok, nominal, lattice)
         weak = _unobserved(jac[ok][:, active], active)
@@ -134,20 +138,29 @@ def register_rigid(measured: np.ndarray, nominal: np.ndarray,
     cov = np.linalg.pinv(jac[ok][:, active].T @ jac[ok][:, active]) * s2 * (ok.sum() / n_eff)
     u = np.zeros(6)
     u[active] = np.sqrt(np.maximum(np.diag(cov), 0.0) + interpolation_bias(
-        measured, nominal, normals, active, params) ** 2)
+        measured, nominal, normals, active, params, grid) ** 2)
     return Registration({n: float(v) for n, v in zip(NAMES, params)},
                         {n: float(v) for n, v in zip(NAMES, u)}, tuple(unobservable),
                         float(np.sqrt(np.mean(r * r))), float(n_eff), iterations)
 
 
 def interpolation_bias(measured, nominal, normals, active: list,
-                       params: np.ndarray) -> np.ndarray:
+                       params: np.ndarray, grid=None) -> np.ndarray:
     """What the measurement's linear interpolation moves the fit by, per active parameter:
-    the fit again on a random half of the measured points (their spacing sqrt(2) times, the
+    the fit again on half of the measured points (their spacing sqrt(2) times, the
     interpolation's error twice) differs from the fit by about that error. It is mostly a
-    piston and a tilt (h^2 times the curvature), which the residual cannot show."""
-    half = np.random.default_rng(0).random(len(measured)) < 0.5
-    coarse, _ = _fitted(measured[half], nominal, normals, active)
+    piston and a tilt (h^2 times the curvature), which the residual cannot show. The half is
+    a random one, or on a lattice its checkerboard: the lattice turned 45 degrees at sqrt(2)
+    times the spacing."""
+    from ..method.lattice import detect_lattice
+
+    if grid is not None:
+        half = (grid.i + grid.j) % 2 == 0
+        coarse, _ = _fitted(measured[half], nominal, normals, active,
+                            detect_lattice(measured[half, :2]))
+    else:
+        half = np.random.default_rng(0).random(len(measured)) < 0.5
+        coarse, _ = _fitted(measured[half], nominal, normals, active)
     return np.abs(coarse - params)[active]
 
 
@@ -158,11 +171,11 @@ def surface_normals(nominal: np.ndarray) -> np.ndarray:
     return resolve_method("high-order").surface_normals(np.ascontiguousarray(nominal))
 
 
-def _fitted(measured, nominal, normals, active: list) -> tuple[np.ndarray, int]:
+def _fitted(measured, nominal, normals, active: list, grid=None) -> tuple[np.ndarray, int]:
     """Gauss-Newton from zero on the ``active`` parameters."""
     params = np.zeros(6)
     for iteration in range(1, MAX_ITERATIONS + 1):
-        base, jac = _linearised(measured, nominal, params, normals)
+        base, jac = _linearised(measured, nominal, params, normals, grid)
         ok = np.isfinite(base) & np.isfinite(jac).all(axis=1)
         if ok.sum() < 12:
             raise CloudGeometryError("the measurement overlaps fewer than 12 nominal points: "
@@ -177,12 +190,12 @@ def _fitted(measured, nominal, normals, active: list) -> tuple[np.ndarray, int]:
     return params, MAX_ITERATIONS
 
 
-def _linearised(measured, nominal, params, normals):
+def _linearised(measured, nominal, params, normals, grid=None):
     """The residual at ``params`` and its Jacobian (N, 6): the measured surface's gradient
     there taken from the nominal's own normals, turned by R (smooth, where the measurement's
     linear interpolant's would carry its facets into the fit and blur the degeneracies)."""
     rot = rotation(*params[3:])
-    base = residual(measured, nominal, params)
+    base = residual(measured, nominal, params, grid)
     n = normals @ rot.T
     gradient = -n[:, :2] / n[:, 2:3]
     columns = [np.column_stack([gradient[:, 0], gradient[:, 1]]) @ e[:2] - e[2]

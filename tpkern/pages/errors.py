@@ -26,10 +26,12 @@ def form_error_with_page(measured: Path, nominal: Path, page: Path, **options) -
     """`tpkern error` with its page: the report (:func:`tpkern.correction.form_error_report`)
     and ``page`` beside the files it wrote."""
     from ..correction.corrective_pass import form_error_report
+    from ..progress import one_step
 
     report, xy, error = form_error_report(measured, nominal, with_map=True, **options)
     written = [p for p in (options.get("picture"),) if p is not None]
-    write_report(error_page(report, xy, error, [measured, nominal], written), page)
+    with one_step(options.get("progress"), "report.html"):
+        write_report(error_page(report, xy, error, [measured, nominal], written), page)
     return report
 
 

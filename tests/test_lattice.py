@@ -1,0 +1,132 @@
+"""Clouds that are lattices (tpkern.method.lattice): found from x y z rows alone, turned and
+shuffled or not, and interpolated in their own cells; scattered clouds are not taken for
+one. The registration of a lattice measurement against its scattered twin."""
+import numpy as np
+import pytest
+
+from tpkern.method.lattice import detect_lattice, interpolation_weights
+
+
+def turned_lattice(spacing=0.04, turn_deg=17.0, n=41, decimals=None, seed=0):
+    grid = np.arange(n) * spacing
+    u, v = [a.ravel() for a in np.meshgrid(grid, grid)]
+    t = np.radians(turn_deg)
+    xy = np.column_stack([np.cos(t) * u - np.sin(t) * v + 0.3,
+                          np.sin(t) * u + np.cos(t) * v - 0.7])
+    if decimals is not None:
+        xy = np.round(xy, decimals)
+    order = np.random.default_rng(seed).permutation(len(xy))
+    return xy[order], (u[order], v[order])
+
+
+@pytest.mark.parametrize("turn", [0.0, 17.0, -33.0, 45.0])
+def test_a_turned_shuffled_lattice_is_found_as_written(turn):
+    xy, _ = turned_lattice(turn_deg=turn, decimals=6)
+    lattice = detect_lattice(xy)
+    assert lattice is not None
+    assert lattice.spacing == pytest.approx((0.04, 0.04), abs=1e-9)
+    assert abs((lattice.angle_deg - turn + 45.0) % 90.0 - 45.0) < 1e-4
+    assert lattice.shape == (41, 41) and lattice.deviation_mm <= 1e-6  # 6 decimals
+    # every point at its own node
+    nodes = lattice.origin + np.outer(lattice.i, lattice.a) + np.outer(lattice.j, lattice.b)
+    assert np.abs(nodes - xy).max() <= 1e-6
+
+
+def test_a_rectangular_lattice_and_one_with_missing_nodes_are_found():
+    x, y = [a.ravel() for a in np.meshgrid(np.arange(30) * 0.01, np.arange(20) * 0.025)]
+    xy = np.column_stack([x, y])
+    lattice = detect_lattice(xy)
+    assert sorted(lattice.spacing) == pytest.approx([0.01, 0.025], abs=1e-12)
+    column = np.abs(x - 0.12) > 1e-9  # a NaN column of a map, its rows dropped
+    holed = detect_lattice(xy[column])
+    assert holed is not None and holed.shape == lattice.shape
+
+
+@pytest.mark.parametrize("cloud", ["random", "halton", "jittered"])
+def test_scattered_clouds_are_no_lattice(cloud):
+    from scipy.stats import qmc
+
+    rng = np.random.default_rng(1)
+    if cloud == "random":
+        xy = rng.random((2000, 2))
+    elif cloud == "halton":
+        xy = qmc.Halton(d=2, seed=3).random(2000)
+    else:  # a lattice whose points stray by 1 um: not one to interpolate by index
+        xy, _ = turned_lattice()
+        xy = xy + rng.normal(scale=1e-3, size=xy.shape)
+    assert detect_lattice(xy) is None
+
+
+def test_bilinear_in_the_cells_reproduces_a_bilinear_function_exactly():
+    """z = a + b u + c v + d u v in the lattice's own coordinates is what bilinear
+    interpolation reproduces; queries outside the lattice are NaN."""
+    xy, (u, v) = turned_lattice(decimals=None)
+    z = 1.0 + 2.0 * u - 3.0 * v + 5.0 * u * v
+    rng = np.random.default_rng(2)
+    qu, qv = rng.uniform(-0.2, 1.8, 4000), rng.uniform(-0.2, 1.8, 4000)
+    t = np.radians(17.0)
+    query = np.column_stack([np.cos(t) * qu - np.sin(t) * qv + 0.3,
+                             np.sin(t) * qu + np.cos(t) * qv - 0.7])
+    got = interpolation_weights(np.column_stack([xy, z]), query).apply(z)
+    inside = (qu >= 0) & (qu <= 1.6) & (qv >= 0) & (qv <= 1.6)
+    assert np.isfinite(got[inside]).all() and np.isnan(got[~inside]).all()
+    exact = 1.0 + 2.0 * qu - 3.0 * qv + 5.0 * qu * qv
+    assert np.abs(got[inside] - exact[inside]).max() < 1e-12
+
+
+def test_a_dropout_leaves_the_cells_around_it_linear_on_their_three_nodes():
+    """Beside a missing node a cell keeps the triangle of its three: a plane exactly; the
+    half of the cell that touches the missing node is outside (NaN)."""
+    xy, (u, v) = turned_lattice(n=11, spacing=0.1, decimals=None)
+    missing = (np.abs(u - 0.5) < 1e-9) & (np.abs(v - 0.5) < 1e-9)
+    xy, u, v = xy[~missing], u[~missing], v[~missing]
+    plane = 0.5 + 0.25 * xy[:, 0] - 0.75 * xy[:, 1]
+    t = np.radians(17.0)
+    qu, qv = np.meshgrid(np.linspace(0.301, 0.699, 41), np.linspace(0.301, 0.699, 41))
+    qu, qv = qu.ravel(), qv.ravel()
+    query = np.column_stack([np.cos(t) * qu - np.sin(t) * qv + 0.3,
+                             np.sin(t) * qu + np.cos(t) * qv - 0.7])
+    got = interpolation_weights(np.column_stack([xy, plane]), query).apply(plane)
+    exact = 0.5 + 0.25 * query[:, 0] - 0.75 * query[:, 1]
+    finite = np.isfinite(got)
+    assert np.abs(got[finite] - exact[finite]).max() < 1e-14
+    # the diamond |u - 0.5| + |v - 0.5| < 0.1 around the dropout is outside; the rest is in
+    diamond = np.abs(qu - 0.5) + np.abs(qv - 0.5) < 0.1 - 1e-9
+    assert not finite[diamond].any() and finite[np.abs(qu - 0.5) + np.abs(qv - 0.5) > 0.1
+                                              + 1e-9].all()
+
+
+def test_a_lattice_measurement_registers_as_its_scattered_twin():
+    """The same part measured on a turned lattice (interpolated in its cells) and on a
+    scattered cloud of the same density (the lattice jittered, on its triangles): the six
+    parameters agree within their uncertainties."""
+    from tpkern.correction.registration import NAMES, moved, register_rigid
+    from tpkern.surfaces.analytic import XYPolynomial
+
+    surface = XYPolynomial({(2, 0): 0.004, (0, 2): 0.002, (1, 1): 0.001, (3, 0): 2e-4})
+    grid = np.arange(-3.0, 3.0001, 0.1)
+    gx, gy = [a.ravel() for a in np.meshgrid(grid, grid)]
+    keep = np.hypot(gx, gy) <= 3.0
+    nominal = np.column_stack([gx[keep], gy[keep], surface.height(gx[keep], gy[keep])])
+    truth = np.array([0.004, -0.003, 2e-5, 1e-4, -5e-5, 2e-3])
+    xy, _ = turned_lattice(spacing=0.06, n=121, turn_deg=17.0)
+    xy = xy - xy.mean(axis=0)
+    # the twin: every node jittered by up to a third of the spacing, no lattice left
+    scattered = xy + np.random.default_rng(5).uniform(-0.02, 0.02, xy.shape)
+
+    def measured(points_xy):
+        # the part's surface where the nominal, moved by the truth, lies
+        inside = np.hypot(*points_xy.T) <= 3.3
+        p = points_xy[inside]
+        back = moved(np.column_stack([p, np.zeros(len(p))]), -truth)[:, :2]  # ~ inverse
+        return np.column_stack([p, surface.height(back[:, 0], back[:, 1]) + truth[2]])
+
+    assert detect_lattice(measured(xy)[:, :2]) is not None
+    assert detect_lattice(measured(scattered)[:, :2]) is None
+    on_lattice = register_rigid(measured(xy), nominal)
+    on_triangles = register_rigid(measured(scattered), nominal)
+    for name in NAMES:
+        if name in on_lattice.unobservable or name in on_triangles.unobservable:
+            continue
+        u = np.hypot(on_lattice.uncertainty[name], on_triangles.uncertainty[name])
+        assert abs(on_lattice.values[name] - on_triangles.values[name]) <= 2 * u + 1e-12, name
