@@ -58,4 +58,5 @@ nav:
   - Reference:
       - Command reference: command-reference.md
       - Python API: api.md
+      - Plugin API: plugin-api.md
       - Layout of the code: layout.md

@@ -13,6 +13,7 @@ from .fts import fts_table
 from .ingest import ingest, plugins
 from .loop import loop_app
 from .nc import export
+from .plugin import machine_app, plugin_app
 from .surface import surface
 from .toolpath import toolpath
 from .validate import validate
@@ -55,9 +56,17 @@ app.command()(error)
 app.command()(simulate)
 app.command("fts-table")(fts_table)
 app.add_typer(loop_app, name="loop")
+app.add_typer(plugin_app, name="plugin")
+app.add_typer(machine_app, name="machine")
 
 
 def _plugin_commands() -> None:
+    import warnings
+
+    # tpkern's own deprecations (a plugin's old imports) reach the shop: Python would show
+    # them only in __main__
+    warnings.filterwarnings("default", category=DeprecationWarning, message=r"tpkern\.")
+
     from tpkern.plugin.registry import get_registry
 
     get_registry().pm.hook.register_commands(app=app)

@@ -69,7 +69,10 @@ def ingest(
 
 
 def plugins() -> None:
-    """List the installed grid sources and NC dialects, with their package and version."""
+    """List the installed grid sources and NC dialects, with their package and version; a
+    plugin that failed to load with what failed and the mend, and deprecated imports.
+
+    Write a new one with `tpkern plugin new dialect NAME -o DIR` (or `source`)."""
     registry = get_registry()
     table = Table(title="tpkern plugins")
     for col in ("kind", "name", "package", "version", "reads / writes", "description"):
@@ -80,4 +83,11 @@ def plugins() -> None:
     for name, entry in sorted(registry.dialects.items()):
         table.add_row("NC dialect", name, entry.package, entry.version, entry.cls.suffix,
                       escape(entry.cls.description))
-    Console(width=160).print(table)
+    console = Console(width=160)
+    console.print(table)
+    for name, why in sorted(registry.failures.items()):
+        console.print(f"skipped plugin {name!r}: {escape(why)}", highlight=False)
+    for name, messages in sorted(registry.deprecations.items()):
+        for message in dict.fromkeys(messages):
+            console.print(f"plugin {name!r} uses a deprecated import: {escape(message)}",
+                          highlight=False)

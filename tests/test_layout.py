@@ -136,8 +136,10 @@ RANKS = {"tool": 0, "kernels": 1, "controller": 2, "method": 3, "surfaces": 4, "
          "pages": 8}
 BASE = {"tpkern.errors", "tpkern.types", "tpkern.runtime", "tpkern.progress",
         "tpkern.plugin.hookspecs"}
-# at the top of tpkern/ only the base, the package's face and the pictures
-TOP_LEVEL = {"__init__.py", "errors.py", "types.py", "runtime.py", "progress.py", "plots.py"}
+# at the top of tpkern/ only the base, the package's face and the pictures, and the 0.1.0
+# import paths kept as deprecated aliases until 0.3.0 (CHANGELOG.md)
+TOP_LEVEL = {"__init__.py", "errors.py", "types.py", "runtime.py", "progress.py", "plots.py",
+             "dialects.py", "sources.py", "nc.py", "hookspecs.py"}
 
 
 def tpkern_imports():

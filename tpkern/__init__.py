@@ -22,7 +22,7 @@ from .plugin.hookspecs import hookimpl, hookspec
 from .runtime import init
 from .types import Cloud, GridInfo, Spiral, Tool, ToolPath
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "BeyondCloudError", "Cloud", "CloudFormatError", "CloudGeometryError", "GridInfo", "Spiral",

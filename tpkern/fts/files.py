@@ -11,6 +11,9 @@ A folder, written under a temporary name and renamed when complete:
   ``dz_mm`` (n_r, N_theta), the metadata in the group's attributes under ``tpkern``;
 - ``fts.json``: the metadata, the servo report and the reconstruction check;
 - ``fts_table.png``: the table as an image.
+
+:func:`read_fts_table` reads the table back from either file (a shop's servo software may
+take the CSV), refusing a format version newer than it reads.
 """
 from __future__ import annotations
 
@@ -20,11 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..errors import CloudFormatError
 from ..io.atomic import atomic_path
 from ..io.files import write_fixed
 from .table import FtsTable
 
-FTS_FORMAT = "tpkern.fts.table-table"
+FTS_FORMAT = "tpkern.fts-table"
+# written by mistake from the package reshape (2026-12-22) to 0.2.0 for FTS_FORMAT; read as it
+LEGACY_FORMATS = ("tpkern.fts.table-table",)
 FTS_VERSION = 1
 INTERPOLATION = ("4-point Lagrange cubic in r and in theta (tensor product); periodic in "
                  "theta; ring -i is ring i turned by 180 deg; one-sided at the outermost ring")
@@ -94,3 +100,65 @@ def _write_csv(path: Path, table: FtsTable, meta: dict) -> None:
         stream.write("\n".join(comments) + "\n" + header + "\n")
         write_fixed(stream, rows, decimals=10)
 
+
+
+def read_fts_table(path: Path) -> dict:
+    """The table from ``fts_table.zarr`` or ``fts_table.csv``: ``r_mm``, ``theta_deg``,
+    ``base_mm``, ``dz_mm`` (arrays) and ``meta`` (the metadata it was written with)."""
+    path = Path(path)
+    if not path.exists():
+        raise CloudFormatError(f"{path}: no such FTS table")
+    if path.is_dir():
+        import zarr
+
+        try:
+            group = zarr.open_group(str(path), mode="r")
+        except Exception as exc:  # zarr raises several kinds for a folder that is not a store
+            raise CloudFormatError(f"{path}: not a zarr store ({exc.__class__.__name__})") \
+                from None
+        meta = _checked(path, dict(group.attrs).get("tpkern"))
+        table = {name: np.asarray(group[name], dtype=np.float64)
+                 for name in ("r_mm", "theta_deg", "base_mm", "dz_mm")}
+        return {**table, "meta": meta}
+    return _read_csv(path)
+
+
+def _checked(path: Path, meta) -> dict:
+    found = meta.get("format") if isinstance(meta, dict) else None
+    if found != FTS_FORMAT and found not in LEGACY_FORMATS:
+        raise CloudFormatError(f"{path}: field 'format' is {found!r}, expected {FTS_FORMAT!r}")
+    version = meta.get("version")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise CloudFormatError(f"{path}: field 'version' is {version!r}, expected a whole "
+                               "number")
+    if version > FTS_VERSION:
+        raise CloudFormatError(f"{path}: FTS table format version {version} is newer than "
+                               f"this tpkern ({__version__}) reads ({FTS_VERSION})")
+    return meta
+
+
+def _read_csv(path: Path) -> dict:
+    meta, header, rows = {}, None, []
+    with open(path, encoding="utf-8") as stream:
+        for number, line in enumerate(stream, 1):
+            if line.startswith("# ") and header is None:
+                key, _, value = line[2:].partition(": ")
+                try:
+                    meta[key] = json.loads(value)
+                except ValueError:
+                    raise CloudFormatError(f"{path}: line {number}: metadata {key!r} is not "
+                                           "JSON") from None
+            elif header is None:
+                header = line.strip().split(",")
+            elif line.strip():
+                rows.append(line)
+    meta = _checked(path, meta)
+    if header is None or header[:2] != ["r_mm", "base_mm"]:
+        raise CloudFormatError(f"{path}: header must start 'r_mm,base_mm', got {header}")
+    try:
+        table = np.loadtxt(rows, delimiter=",", ndmin=2)
+        theta = np.array([float(t) for t in header[2:]])
+    except ValueError as exc:
+        raise CloudFormatError(f"{path}: {exc}") from None
+    return {"r_mm": table[:, 0], "theta_deg": theta, "base_mm": table[:, 1],
+            "dz_mm": table[:, 2:], "meta": meta}

@@ -8,6 +8,7 @@ is skipped; the rest keeps working.
 """
 from __future__ import annotations
 
+import difflib
 import importlib
 import os
 import sys
@@ -44,6 +45,33 @@ class UnknownPluginError(TpkernError, KeyError):
         return str(self.args[0])
 
 
+class UnknownHookError(TpkernError):
+    """A plugin implements a hook tpkern does not have (a misspelt name)."""
+
+
+# import paths of tpkern 0.1.0 that moved, and where their names are now
+MOVED = {"tpkern.dialects": "tpkern.plugin", "tpkern.sources": "tpkern.plugin",
+         "tpkern.nc": "tpkern.plugin (program_for) or tpkern.io.nc",
+         "tpkern.hookspecs": "tpkern.plugin", "tpkern.registry": "tpkern.plugin.registry"}
+
+
+def mend(exc: Exception) -> str:
+    """What to change, where tpkern knows it: a moved or missing import names the public
+    one; an unknown hook is named by its error."""
+    if isinstance(exc, ImportError) and exc.name:
+        if exc.name in MOVED:
+            return f" (mend: import from {MOVED[exc.name]})"
+        missing = str(exc).split("'")[1] if str(exc).startswith("cannot import name") else ""
+        from . import __all__ as public
+
+        if missing in public:
+            return f" (mend: from tpkern.plugin import {missing})"
+        if exc.name.startswith("tpkern.") and exc.name not in sys.modules:
+            return (" (mend: tpkern.plugin exports what plugins use: "
+                    "python -c 'import tpkern.plugin; print(tpkern.plugin.__all__)')")
+    return ""
+
+
 @dataclass(frozen=True)
 class Registered:
     """A registered class and where it came from."""
@@ -64,6 +92,8 @@ class Registry:
         if only is None and ENV_LOAD in os.environ:
             only = {n.strip() for n in os.environ[ENV_LOAD].split(",") if n.strip()}
         self._origin: dict[str, tuple[str, str]] = {}
+        self.failures: dict[str, str] = {}  # plugin name -> what failed and the mend
+        self.deprecations: dict[str, list[str]] = {}  # plugin name -> deprecated imports
         for module in BUILTIN_PLUGINS:
             if only is None or module in only:
                 self._load(module, lambda m=module: importlib.import_module(m), "tpkern", None)
@@ -78,15 +108,38 @@ class Registry:
 
     def _load(self, name, loader, package, version) -> None:
         try:
-            plugin = loader()
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                plugin = loader()
+            self._check_hooks(plugin)
             self.pm.register(plugin, name=name)
         except Exception as exc:  # a broken plugin must not break tpkern
+            self.failures[name] = f"{exc.__class__.__name__}: {exc}{mend(exc)}"
             warnings.warn(f"tpkern plugin {name!r} failed to load and is skipped: "
-                          f"{exc.__class__.__name__}: {exc}", RuntimeWarning, stacklevel=3)
+                          f"{self.failures[name]}", RuntimeWarning, stacklevel=3)
             return
+        finally:
+            for w in caught:  # said again where the caller's filters decide
+                if issubclass(w.category, DeprecationWarning) and "tpkern" in str(w.message):
+                    self.deprecations.setdefault(name, []).append(str(w.message))
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         if version is None:
             from .. import __version__ as version
         self._origin[name] = (package, version)
+
+    def _check_hooks(self, plugin) -> None:
+        """A function marked @hookimpl under a name tpkern has no hook for is an error
+        naming the hooks (pluggy would leave it silently uncalled)."""
+        known = {n for n in dir(hookspecs) if n.startswith("register_")}
+        for attr in dir(plugin):
+            if attr.startswith("_") or attr in known:
+                continue
+            if self.pm.parse_hookimpl_opts(plugin, attr) is not None:
+                close = difflib.get_close_matches(attr, sorted(known), n=1)
+                hint = f"; did you mean {close[0]}?" if close else ""
+                raise UnknownHookError(
+                    f"{attr} is marked @hookimpl but tpkern has no hook of that name (the "
+                    f"hookspecs in tpkern.plugin.hookspecs: {', '.join(sorted(known))}){hint}")
 
     def _collect(self, hook: str, base: type, what: str) -> dict[str, Registered]:
         found: dict[str, Registered] = {}
@@ -121,14 +174,25 @@ class Registry:
     def source(self, name: str) -> GridSource:
         if name not in self.sources:
             raise UnknownPluginError(f"no grid source named {name!r}; installed: "
-                                     f"{', '.join(sorted(self.sources)) or 'none'}")
+                                     f"{', '.join(sorted(self.sources)) or 'none'}"
+                                     f"{self._failed_note(name)}")
         return self.sources[name].cls()
 
     def dialect(self, name: str) -> NCDialect:
         if name not in self.dialects:
             raise UnknownPluginError(f"no NC dialect named {name!r}; installed: "
-                                     f"{', '.join(sorted(self.dialects)) or 'none'}")
+                                     f"{', '.join(sorted(self.dialects)) or 'none'}"
+                                     f"{self._failed_note(name)}")
         return self.dialects[name].cls()
+
+    def _failed_note(self, name: str) -> str:
+        """Why a name may be missing: a plugin that failed to load (its own, by name)."""
+        if name in self.failures:
+            return f". Plugin {name!r} failed to load: {self.failures[name]}"
+        if self.failures:
+            return (f". {len(self.failures)} plugin(s) failed to load "
+                    f"({', '.join(sorted(self.failures))}): `tpkern plugins` says why")
+        return ""
 
     def select_source(self, path: Path, source: Optional[str] = None,
                       own_suffixes: tuple = ()) -> Optional[GridSource]:
