@@ -141,7 +141,7 @@ def correct(
     max_arc: MaxArcOpt = None, interp: InterpOpt = Interpolation.high_order,
     dialect: DialectOpt = None, decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1,
     c_sign: CSignOpt = 1, z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
-    spindle_rpm: RpmOpt = 20.0, precompensate: PrecompOpt = Precompensation.exact,
+    spindle_rpm: RpmOpt = None, precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None, machine: MachineOpt = None,
     strict: StrictOpt = False, arch: ArchOpt = None, center: CenterOpt = None,
     aperture: ApertureOpt = None,

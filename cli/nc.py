@@ -37,7 +37,7 @@ def export(
     out: Annotated[Path, typer.Option("-o", "--out", help="NC program to write.")],
     decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1, c_sign: CSignOpt = 1,
     z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
-    spindle_rpm: RpmOpt = 20.0, precompensate: PrecompOpt = Precompensation.exact,
+    spindle_rpm: RpmOpt = None, precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None, machine: MachineOpt = None,
     strict: Annotated[bool, typer.Option(
         help="Make an excess of the machine profile an error: nothing written.")] = False,

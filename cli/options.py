@@ -128,7 +128,10 @@ CSignOpt = Annotated[int, typer.Option(help="Sign of C on the machine: 1 or -1 (
 ZRefOpt = Annotated[ZReference, typer.Option(help="Z of the program: the tool tip "
                                              "(center - r_T) or the center.")]
 ZOffsetOpt = Annotated[float, typer.Option(help="Added to every Z, mm (machine Z zero).")]
-RpmOpt = Annotated[float, typer.Option(help="Spindle speed, rev/min: sets segment times.")]
+RpmOpt = Annotated[Optional[float], typer.Option(
+    help="Spindle speed, rev/min: sets segment times. Default 20 rpm for X-Z-C programs "
+         "(the slow tool servo's), 1000 rpm for X-Z programs (a lathe's finishing speed); "
+         "--machine times the program within its profile instead.", show_default=False)]
 PrecompOpt = Annotated[Precompensation, typer.Option(
     help="For spline dialects (power-pmac): the controller runs a B-spline that passes inside "
          "the points (~880 nm on a 10 mm freeform at 1 deg). exact: program the points whose "
@@ -155,12 +158,14 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, 
 
 
 def nc_options(decimals: int, x_sign: int, c_sign: int, z_reference: ZReference,
-               z_offset: float, spindle_rpm: float, source, precompensate: Precompensation):
+               z_offset: float, spindle_rpm: Optional[float], source,
+               precompensate: Precompensation):
     from tpkern.plugin.dialects import NCOptions
 
     return NCOptions(decimals=decimals, x_sign=x_sign, c_sign=c_sign,
                      z_reference=ZReference(z_reference).value, z_offset=z_offset,
-                     spindle_rpm=spindle_rpm, source=str(source),
+                     spindle_rpm=20.0 if spindle_rpm is None else spindle_rpm,
+                     spindle_rpm_stated=spindle_rpm is not None, source=str(source),
                      precompensate=Precompensation(precompensate).value)
 
 

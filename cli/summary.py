@@ -70,6 +70,7 @@ def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
         say(f"two-axis program ({report['dialect']}): X and Z only, the spindle in velocity "
             f"mode at " + (f"{css:g} m/min up to {spindle['rpm_cap']:g} rpm" if css else
                            f"{spindle['rpm_cap']:g} rpm")
+            + (f" ({spindle['rpm_source']})" if spindle.get("rpm_source") else "")
             + f"; {report['program_points']:,} profile points, chord within "
             f"{report['chord_nm']:.3g} nm; cycle {report['cycle_s']:.1f} s")
         say(f"rotationally symmetric: the heights vary by at most {variation['max_nm']:.3g} nm "

@@ -122,7 +122,7 @@ def toolpath(
     quiet: QuietOpt = False, dialect: DialectOpt = None, source: SourceOpt = None,
     spacing: GridSpacingOpt = None, decimals: DecimalsOpt = 6, x_sign: XSignOpt = 1,
     c_sign: CSignOpt = 1, z_reference: ZRefOpt = ZReference.tip, z_offset: ZOffsetOpt = 0.0,
-    spindle_rpm: RpmOpt = 20.0, precompensate: PrecompOpt = Precompensation.exact,
+    spindle_rpm: RpmOpt = None, precompensate: PrecompOpt = Precompensation.exact,
     tolerance: ToleranceOpt = None, machine: MachineOpt = None, check: CheckOpt = False,
     clearance_angle: ClearanceOpt = None, strict: StrictOpt = False, smooth: SmoothOpt = None,
     tiled: TiledOpt = None, memory_limit: MemoryOpt = "2GB", scheduler: SchedulerOpt = None,

@@ -130,3 +130,77 @@ def test_a_lattice_measurement_registers_as_its_scattered_twin():
             continue
         u = np.hypot(on_lattice.uncertainty[name], on_triangles.uncertainty[name])
         assert abs(on_lattice.values[name] - on_triangles.values[name]) <= 2 * u + 1e-12, name
+
+
+def _sphere_lattice(spacing=0.02, half=2.0):
+    from tpkern.surfaces.analytic import EvenAsphere
+    from tpkern.types import GridInfo
+
+    g = np.arange(-half, half + spacing / 2, spacing)
+    x, y = np.meshgrid(g, g)
+    z = EvenAsphere(radius=20.0).height(x, y)
+    return x, y, z, GridInfo((-half, -half), (spacing, spacing), (len(g), len(g)))
+
+
+def test_a_store_whose_grid_misstates_the_spacing_is_refused_naming_it(tmp_path):
+    """Points on a 0.04 mm lattice, the grid attribute saying 0.05 mm: one line naming the
+    file, the attribute and a point off it; no program written."""
+    from typer.testing import CliRunner
+
+    from tpkern.io.files import write_cloud
+    from tpkern.types import Cloud, GridInfo
+    from tpkern_cli import app
+
+    g = np.arange(-1.0, 1.0001, 0.04)
+    x, y = np.meshgrid(g, g)
+    points = np.column_stack([x.ravel(), y.ravel(), (x * x + y * y).ravel() / 80])
+    write_cloud(Cloud(points, kind="grid", grid=GridInfo((-1.0, -1.0), (0.05, 0.05),
+                                                         (len(g), len(g)))),
+                tmp_path / "map.zarr")
+    result = CliRunner().invoke(app, ["toolpath", str(tmp_path / "map.zarr"), "-o",
+                                      str(tmp_path / "part.nc"), "--dialect", "gcode",
+                                      "--tool-radius", "0.5", "--feed", "0.05"])
+    assert result.exit_code == 1
+    line = " ".join(result.output.split())
+    assert "map.zarr: attribute 'tpkern.grid'" in line and "spacing (0.05, 0.05) mm" in line
+    assert "is on no node; the points' x step is 0.04 mm" in line
+    assert not (tmp_path / "part.nc").exists()
+
+
+def test_a_lattice_with_a_nan_column_gives_the_full_lattices_path():
+    """A column of dropouts across the aperture (x = 0.4 mm): the fits beside it reach over
+    it; the path is the full lattice's within 0.001 nm, no NaN."""
+    import tpkern
+    from tpkern.types import Cloud
+
+    x, y, z, grid = _sphere_lattice()
+    holed = z.copy()
+    holed[:, 120] = np.nan
+    kw = dict(tool=tpkern.Tool(radius=0.5), spiral=tpkern.Spiral(r_out=1.4, feed=0.02))
+    full = tpkern.generate_toolpath(Cloud(np.column_stack([x.ravel(), y.ravel(), z.ravel()]),
+                                          kind="grid", grid=grid), **kw)
+    hole = tpkern.generate_toolpath(Cloud(np.column_stack([x.ravel(), y.ravel(),
+                                                           holed.ravel()]),
+                                          kind="grid", grid=grid), **kw)
+    assert np.isfinite(hole.z).all()
+    assert np.abs(hole.z - full.z).max() * 1e6 < 0.001
+
+
+def test_a_one_node_wide_lattice_is_one_clear_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from tpkern.io.files import write_cloud
+    from tpkern.types import Cloud, GridInfo
+    from tpkern_cli import app
+
+    g = np.arange(-2.0, 2.0001, 0.04)
+    write_cloud(Cloud(np.column_stack([g, np.zeros_like(g), g * g / 80]), kind="grid",
+                      grid=GridInfo((-2.0, 0.0), (0.04, 0.04), (1, len(g)))),
+                tmp_path / "line.zarr")
+    result = CliRunner().invoke(app, ["toolpath", str(tmp_path / "line.zarr"), "-o",
+                                      str(tmp_path / "part.nc"), "--dialect", "gcode",
+                                      "--tool-radius", "0.5", "--feed", "0.05"])
+    assert result.exit_code == 1
+    assert "line.zarr" in result.output and "collinear" in result.output
+    assert len(result.output.strip().splitlines()) <= 3  # one message, wrapped
+    assert not (tmp_path / "part.nc").exists()

@@ -146,3 +146,25 @@ def test_constant_surface_speed_time_integrates_the_capped_rpm():
     expected = 60.0 / 0.01 * (np.pi * (81.0 - r_c ** 2) / (1000.0 * v) + r_c / cap)
     assert cycle_time(profile, cap, v) == pytest.approx(expected, rel=1e-6)
     assert spindle_rpm(np.array([9.0]), cap, v)[0] == pytest.approx(1000 * v / (2 * np.pi * 9))
+
+
+@pytest.mark.parametrize("given, rpm, whence", [
+    ((), 1000.0, "the X-Z default, 1000 rpm: set it with --spindle-rpm or --machine"),
+    (("--spindle-rpm", "20"), 20.0, "--spindle-rpm"),
+])
+def test_without_a_profile_an_x_z_program_turns_at_a_lathes_speed_and_says_why(
+        clouds, tmp_path, given, rpm, whence):
+    """No --machine and no --spindle-rpm: the slow tool servo's 20 rpm would make an X-Z
+    finishing pass 50 times longer than any lathe runs it; 1000 rpm, stated in the summary
+    and the header with how to set it. Stated, the user's speed is kept."""
+    out = tmp_path / "asphere.ngc"
+    result = run("toolpath", clouds / "asphere.npy", "-o", out, "--dialect", "gcode",
+                 *given, *COMMON)
+    assert result.exit_code == 0, result.output
+    flat = " ".join(result.output.split())
+    assert f"at {rpm:g} rpm ({whence})" in flat
+    text = out.read_text()
+    assert f"the speed from {whence}" in " ".join(text.split())
+    read = check_units(read_gcode(text), Asked(feed=0.02, rpm=rpm, two_axis=True,
+                                               plunge=0.5, retract=5.0), rtol=1e-6)
+    assert read["cycle_s"] == pytest.approx(4.0 / (0.02 * rpm / 60.0), rel=1e-3)

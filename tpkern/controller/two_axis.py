@@ -139,6 +139,12 @@ def segment_chords(radii: np.ndarray, values: np.ndarray, height) -> np.ndarray:
     return np.abs(line - height(r.ravel()).reshape(r.shape)).max(axis=1)
 
 
+# the spindle speed of an X-Z program given neither --spindle-rpm nor a profile's rpm_max: a
+# diamond-turning lathe finishes at 1000-3000 rpm; the lowest of them keeps the cut's X speed
+# (feed x rpm / 60: 0.17 mm/s at 0.01 mm/rev) within any slide's reach
+DEFAULT_XZ_RPM = 1000.0
+
+
 def spindle_rpm(radius: np.ndarray, rpm_cap: float,
                 cutting_speed: Optional[float] = None) -> np.ndarray:
     """The spindle's speed at ``radius`` (mm): constant surface speed (m/min) under the cap,

@@ -79,7 +79,9 @@ def two_axis_facts(path: Union[ToolPath, PathSummary], profile, spindle: dict,
     css = spindle.get("cutting_speed")
     facts += ["two-axis program: X and Z only, the spindle in velocity mode ("
               + (f"constant surface speed {css:g} m/min up to {spindle['rpm_cap']:g} rpm"
-                 if css else f"{spindle['rpm_cap']:g} rpm") + ")",
+                 if css else f"{spindle['rpm_cap']:g} rpm")
+              + (f"; the speed from {spindle['rpm_source']}" if spindle.get("rpm_source")
+                 else "") + ")",
               f"rotationally symmetric: the tool-center heights vary by at most "
               f"{variation['max_nm']:.3g} nm around a ring (at radius "
               f"{variation['radius_mm']:.4f} mm)",

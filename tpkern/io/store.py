@@ -116,7 +116,36 @@ def read_cloud_store(path: Path) -> Cloud:
         raise CloudFormatError(f"{path}: attribute 'tpkern.attrs' is {attrs!r}, expected a "
                                "mapping")
     grid = _grid(path, meta["grid"]) if meta.get("grid") else None
+    if grid is not None:
+        check_on_grid(path, points, grid)
     return Cloud(points, kind=cast(CloudKind, kind), grid=grid, attrs=dict(attrs))
+
+
+GRID_TOLERANCE = 1e-6  # of a step: a coordinate written with its lattice's digits is on it
+_CHECK_ROWS = 1 << 20
+
+
+def check_on_grid(path: Path, points: np.ndarray, grid: GridInfo) -> None:
+    """Every point on a node of the stored lattice: a file whose grid attribute misstates
+    the spacing or the origin is refused, naming the first point off it (the lattice's
+    steps feed the filters, the tiles and the normals' stencils)."""
+    (x0, y0), (dx, dy), (ny, nx) = grid.origin, grid.spacing, grid.shape
+    for first in range(0, len(points), _CHECK_ROWS):
+        block = points[first:first + _CHECK_ROWS, :2]
+        u, v = (block[:, 0] - x0) / dx, (block[:, 1] - y0) / dy
+        iu, iv = np.rint(u), np.rint(v)
+        off = ((np.abs(u - iu) > GRID_TOLERANCE) | (np.abs(v - iv) > GRID_TOLERANCE)
+               | (iu < 0) | (iu >= nx) | (iv < 0) | (iv >= ny))
+        off &= np.isfinite(block).all(axis=1)
+        if off.any():
+            k = int(np.flatnonzero(off)[0])
+            steps = np.diff(np.unique(np.round(points[:4096, 0], 9)))
+            seen = f"; the points' x step is {float(np.min(steps)):.6g} mm" if steps.size else ""
+            raise CloudFormatError(
+                f"{path}: attribute 'tpkern.grid' (origin {grid.origin}, spacing "
+                f"{grid.spacing} mm, shape {grid.shape}) disagrees with the points: point "
+                f"{first + k} at x = {block[k, 0]:.6f}, y = {block[k, 1]:.6f} mm is on no "
+                f"node{seen}")
 
 
 def _grid(path: Path, g) -> GridInfo:

@@ -380,14 +380,28 @@ def two_axis_report(job: ToolpathJob, writer, path: ToolPath, profile, options) 
     from ..controller.two_axis import cycle_time
 
     machine = machine_profile(job.machine)
-    cap = machine.rpm_max if machine is not None and machine.rpm_max else options.spindle_rpm
+    cap, source = xz_spindle(machine, options)
     css = machine.spindle.get("cutting_speed_max") if machine is not None else None
-    spindle: dict[str, Any] = {"rpm_cap": float(cap), "cutting_speed": css}
+    spindle: dict[str, Any] = {"rpm_cap": float(cap), "cutting_speed": css,
+                               "rpm_source": source}
     return {"two_axis": True, "dialect": writer.name, "spindle": spindle,
             "variation": profile.variation, "chord_nm": profile.chord_nm,
             "program_points": int(profile.X.shape[0]),
             "cycle_s": cycle_time(profile, spindle["rpm_cap"], css),
             "decimals": options.decimals}
+
+
+def xz_spindle(machine, options) -> tuple[float, str]:
+    """An X-Z program's spindle speed (rpm) and whence: the profile's rpm_max, the stated
+    --spindle-rpm, or the X-Z default (never the slow tool servo's 20 rpm unasked)."""
+    from ..controller.two_axis import DEFAULT_XZ_RPM
+
+    if machine is not None and machine.rpm_max:
+        return machine.rpm_max, "the machine profile's rpm_max"
+    if options.spindle_rpm_stated:
+        return options.spindle_rpm, "--spindle-rpm"
+    return DEFAULT_XZ_RPM, (f"the X-Z default, {DEFAULT_XZ_RPM:g} rpm: set it with "
+                            "--spindle-rpm or --machine")
 
 
 def write_two_axis(path: ToolPath, writer, out: Path, options, profile, spindle) -> None:

@@ -38,6 +38,10 @@ class NCOptions:
     spindle_rpm : float
         Spindle speed, rev/min; sets the segment time of time-based dialects and the feed of
         feed-based ones.
+    spindle_rpm_stated : bool
+        Whether the user gave ``spindle_rpm`` (False: the three-axis default of 20 rpm, which
+        an X-Z program without a machine profile replaces by
+        ``tpkern.controller.two_axis.DEFAULT_XZ_RPM``).
     source : str
         The file the path came from, for the header.
     precompensate : {"exact", "3pt", "none"}
@@ -53,6 +57,7 @@ class NCOptions:
     z_reference: str = "tip"
     z_offset: float = 0.0
     spindle_rpm: float = 20.0
+    spindle_rpm_stated: bool = True
     source: str = ""
     precompensate: str = "exact"
     machine: Optional[MachineProfile] = None
