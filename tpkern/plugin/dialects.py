@@ -57,10 +57,10 @@ class NCOptions:
     z_reference: str = "tip"
     z_offset: float = 0.0
     spindle_rpm: float = 20.0
-    spindle_rpm_stated: bool = True
     source: str = ""
     precompensate: str = "exact"
     machine: Optional[MachineProfile] = None
+    spindle_rpm_stated: bool = True  # last: a new field never moves the others' positions
 
     @property
     def timed(self) -> bool:
