@@ -291,7 +291,7 @@ def test_every_step_of_a_path_shows_in_the_progress():
 
 def test_help_and_version():
     assert "steady-X" in run("--help").output
-    assert run("--version").output.startswith("tpkern 0.1.0")
+    assert run("--version").output.strip() == f"tpkern {tpkern.__version__}"
     assert "--tool-radius" in run("toolpath", "--help").output
 
 

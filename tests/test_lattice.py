@@ -204,3 +204,66 @@ def test_a_one_node_wide_lattice_is_one_clear_line(tmp_path):
     assert "line.zarr" in result.output and "collinear" in result.output
     assert len(result.output.strip().splitlines()) <= 3  # one message, wrapped
     assert not (tmp_path / "part.nc").exists()
+
+
+def test_the_stencil_normals_are_the_general_fits_and_skip_the_holes():
+    """On a square lattice with dropouts the 3 x 3 stencil gives the general quadratic fit's
+    slopes, residuals, reach and neighbours (to rounding); the points beside a dropout or at
+    the edge take the general fit, bit for bit; a shuffled copy gives the same normals."""
+    from tpkern.kernels import quadratic
+    from tpkern.method.neighbours import build_cell_index, lattice_nodes
+    from tpkern.method.normals import quadratic_fit_normals
+
+    x, y, z, _ = _sphere_lattice(spacing=0.05, half=1.5)
+    z = z + 1e-4 * np.sin(7 * x) * np.cos(5 * y) + 2e-6 * (x * x * y)  # more than a quadratic
+    z[np.random.default_rng(3).random(z.shape) < 0.02] = np.nan
+    keep = np.isfinite(z)
+    points = np.ascontiguousarray(np.column_stack([x[keep], y[keep], z[keep]]))
+    n = len(points)
+    index = build_cell_index(points)
+    general = {"slope": np.empty((2, n)), "reach": np.empty(n), "residual": np.empty(n),
+               "twin": np.empty(n, dtype=np.int32), "near": np.empty((n, 9), dtype=np.int32)}
+    quadratic.quadratic_slopes(points, 9, *index.kernel_args(), general["slope"],
+                               general["reach"], general["residual"], general["twin"],
+                               general["near"])
+    residual, near = np.empty(n), np.empty((n, 9), dtype=np.int32)
+    used = np.empty(n, dtype=np.int32)
+    normal = quadratic_fit_normals(points, 9, index=index, residual=residual,
+                                   neighbour_index=near, on_stencil=used)
+    on = used == 1
+    assert 0.7 < on.mean() < 0.95  # the holes' neighbours and the edge take the search
+    fx, fy = -normal[:, 0] / normal[:, 2], -normal[:, 1] / normal[:, 2]
+    assert np.abs(fx - general["slope"][0])[on].max() < 1e-12
+    assert np.abs(fy - general["slope"][1])[on].max() < 1e-12
+    assert np.abs(residual - general["residual"])[on].max() < 1e-15
+    assert np.array_equal(near[on], general["near"][on])  # the search's order, ties too
+    assert np.array_equal(near[on, 0], np.flatnonzero(on))  # itself first
+    # off the stencil: the general fit's own bits
+    assert np.array_equal(residual[~on], general["residual"][~on])
+    assert np.array_equal(fx[~on], (-normal[:, 0] / normal[:, 2])[~on])
+    # the same lattice in another order: the same stencil normals, point for point (the
+    # general fit's ties at the edge may go another way in another order)
+    order = np.random.default_rng(4).permutation(n)
+    assert lattice_nodes(points[order]) is not None
+    used_again = np.empty(n, dtype=np.int32)
+    again = quadratic_fit_normals(np.ascontiguousarray(points[order]), 9,
+                                  on_stencil=used_again)
+    assert np.array_equal(used_again, used[order])
+    assert np.array_equal(again[used_again == 1], normal[order][used_again == 1])
+
+
+def test_a_scattered_cloud_takes_no_stencil():
+    from tpkern.method.neighbours import lattice_nodes
+
+    x, y, z, _ = _sphere_lattice(spacing=0.05, half=1.0)
+    jitter = np.random.default_rng(1).uniform(-1e-4, 1e-4, (x.size, 2))
+    points = np.column_stack([x.ravel() + jitter[:, 0], y.ravel() + jitter[:, 1], z.ravel()])
+    assert lattice_nodes(points) is None
+    # a 0.05 x 0.1 mm grid is found as a square lattice with every other row empty: no 3 x 3
+    # block is full, so no point takes the stencil (its 9 nearest are no block)
+    image = lattice_nodes(np.column_stack([x.ravel(), 2 * y.ravel(), z.ravel()]))[0]
+    full = np.ones((image.shape[0] - 2, image.shape[1] - 2), dtype=bool)
+    for dj in range(3):
+        for di in range(3):
+            full &= image[dj:dj + image.shape[0] - 2, di:di + image.shape[1] - 2] >= 0
+    assert not full.any()

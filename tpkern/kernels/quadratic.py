@@ -151,3 +151,140 @@ def quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i3
         slope[0, q] = c[1] / scale
         slope[1, q] = c[2] / scale
         reach[q] = scale
+
+
+# the 3 x 3 block of a square lattice's node, nearest first (itself, the 4 at one spacing, the
+# 4 at sqrt 2): a node's 9 nearest wherever every one has its point
+BLOCK = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
+BLOCK_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the point to the search
+SQRT2 = 1.4142135623730951
+
+
+@ti.func
+def block_points(i, j, node_of: ti.template()):
+    """The points of node (i, j)'s 3 x 3 block from the lattice's node image, and whether
+    every node of it has one."""
+    full = i >= 1 and j >= 1 and i < node_of.shape[1] - 1 and j < node_of.shape[0] - 1
+    block = ti.Vector.zero(ti.i32, 9)
+    if full:
+        for t in ti.static(range(9)):
+            p = node_of[j + ti.static(BLOCK[t][1]), i + ti.static(BLOCK[t][0])]
+            block[t] = p
+            if p < 0:
+                full = False
+    return full, block
+
+
+@ti.func
+def block_quadratic(block, point_xyz: ti.template()):
+    """The least-squares quadratic of a full 3 x 3 block by its fixed weights (a 2-D
+    Savitzky-Golay stencil): the basis 1, u, v, uv, u^2 - 2/3, v^2 - 2/3 is orthogonal over
+    the block, so each coefficient is one weighted sum of the heights. Returns whether every
+    point lies within BLOCK_TOL spacings of its node, f_x, f_y, the farthest distance (the
+    search's k-th) and the RMS residual: the general fit's values to rounding."""
+    q = block[0]
+    qx, qy, z0 = point_xyz[q, 0], point_xyz[q, 1], point_xyz[q, 2]
+    farthest = 0.0
+    for t in ti.static(range(9)):
+        ex = point_xyz[block[t], 0] - qx
+        ey = point_xyz[block[t], 1] - qy
+        farthest = ti.max(farthest, ex * ex + ey * ey)
+    scale = ti.sqrt(farthest)
+    inv_h = SQRT2 / scale
+    on = True
+    s = ti.Vector.zero(ti.f64, 6)  # sums of dz times 1, u, v, uv, u^2 - 2/3, v^2 - 2/3
+    for t in ti.static(range(9)):
+        du, dv = ti.static(BLOCK[t][0], BLOCK[t][1])
+        j = block[t]
+        if not (ti.abs((point_xyz[j, 0] - qx) * inv_h - du) <= BLOCK_TOL
+                and ti.abs((point_xyz[j, 1] - qy) * inv_h - dv) <= BLOCK_TOL):
+            on = False  # (NaN fails too)
+        dz = point_xyz[j, 2] - z0
+        s[0] += dz
+        if ti.static(du != 0):
+            s[1] += du * dz
+        if ti.static(dv != 0):
+            s[2] += dv * dz
+        if ti.static(du * dv != 0):
+            s[3] += du * dv * dz
+        s[4] += (du * du - 2.0 / 3.0) * dz
+        s[5] += (dv * dv - 2.0 / 3.0) * dz
+    a = ti.Vector([s[0] / 9.0, s[1] / 6.0, s[2] / 6.0, s[3] / 4.0, s[4] / 2.0, s[5] / 2.0])
+    rest = 0.0
+    for t in ti.static(range(9)):
+        du, dv = ti.static(BLOCK[t][0], BLOCK[t][1])
+        fit = (a[0] + a[1] * du + a[2] * dv + a[3] * (du * dv) + a[4] * (du * du - 2.0 / 3.0)
+               + a[5] * (dv * dv - 2.0 / 3.0))
+        e = point_xyz[block[t], 2] - z0 - fit
+        rest += e * e
+    return on, a[1] * inv_h, a[2] * inv_h, scale, ti.sqrt(rest / 9.0)
+
+
+@ti.func
+def nearest_first(block, point_xyz: ti.template()):
+    """The block's points in the search's order: by squared distance as the search computes
+    it, then by index (:func:`tpkern.kernels.hashgrid.completed_neighbours`), so the folds
+    and the flank fits see the same neighbour lists either way."""
+    q = block[0]
+    d2 = ti.Vector.zero(ti.f64, 9)
+    order = block
+    for t in range(9):
+        ex = point_xyz[order[t], 0] - point_xyz[q, 0]
+        ey = point_xyz[order[t], 1] - point_xyz[q, 1]
+        d2[t] = ex * ex + ey * ey
+    for t in range(1, 9):  # insertion sort of nine
+        pos = t
+        while pos > 0 and (d2[pos] < d2[pos - 1] or (d2[pos] == d2[pos - 1]
+                                                      and order[pos] < order[pos - 1])):
+            d2[pos], d2[pos - 1] = d2[pos - 1], d2[pos]
+            order[pos], order[pos - 1] = order[pos - 1], order[pos]
+            pos -= 1
+    return order
+
+
+@ti.kernel
+def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                             node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                             node_i: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             node_j: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                             cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                             nx: ti.i32, ny: ti.i32,
+                             slope: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                             reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                             residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                             twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                             stencil: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """:func:`quadratic_slopes` on a square lattice (k = 9): a point whose 3 x 3 block is
+    full and on its nodes takes the block's fixed weights, with no search and no solve; the
+    rest (beside a dropout, at the edge) the general fit through the cell index. ``stencil``
+    says which took the weights."""
+    for s in range(cell_point.shape[0]):
+        q = cell_point[s]
+        full, block = block_points(node_i[q], node_j[q], node_of)
+        on = False
+        fx, fy, scale, rms = 0.0, 0.0, 0.0, 0.0
+        if full:
+            on, fx, fy, scale, rms = block_quadratic(block, point_xyz)
+        if on:
+            twin[q] = 0
+            order = nearest_first(block, point_xyz)
+            for m in range(neighbour_index.shape[1]):
+                neighbour_index[q, m] = order[m]
+        else:
+            c, sc, _z0, r, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+                                                         point_xyz, cell_xy, cell_start,
+                                                         cell_point, origin_x, origin_y,
+                                                         cell_size, nx, ny)
+            twin[q] = 1 if second == 0.0 else 0
+            for m in range(neighbour_index.shape[1]):
+                neighbour_index[q, m] = idx[m]
+            fx, fy, scale, rms = c[1] / sc, c[2] / sc, sc, r
+        stencil[q] = 1 if on else 0
+        residual[q] = rms
+        slope[0, q] = fx
+        slope[1, q] = fy
+        reach[q] = scale

@@ -120,6 +120,45 @@ def lattice_index(points: np.ndarray) -> CellIndex | None:
                   nx, ny)
 
 
+MAX_NODES_PER_POINT = 16  # a node image beyond 16 nodes a point (a sparse set) is not built
+
+
+def lattice_nodes(points: np.ndarray):
+    """Where points on one square lattice sit on it: the node image (rows j, columns i; the
+    point at each node, -1 where none) and each point's (i, j); None where the points are
+    not such a lattice (within LATTICE_SLACK spacings of its nodes) or too sparse on it. The
+    spacing is the smallest step between consecutive points in x or y (a height map's rows,
+    a shuffled map's many pairs), checked by every point; any subset of a lattice (a tile's
+    window, a map with dropouts) is found as one, so that a point's 3 x 3 block is read the
+    same in memory and in tiles."""
+    n = points.shape[0]
+    if n < 9:
+        return None
+    x, y = points[:, 0], points[:, 1]
+    steps = np.concatenate([np.abs(np.diff(x)), np.abs(np.diff(y))])
+    span = max(float(np.ptp(x)), float(np.ptp(y)))
+    steps = steps[steps > 1e-9 * span]
+    if not steps.size or not np.isfinite(span):
+        return None
+    h = float(steps.min())
+    nodes = []
+    for v in (x, y):
+        offset = (v - v[0]) / h
+        node = np.rint(offset)
+        if not np.abs(offset - node).max() <= LATTICE_SLACK:  # NaN fails too
+            return None
+        low = node.min()
+        nodes.append(((node - low).astype(np.int32), int(node.max() - low) + 1))
+    (i, nx), (j, ny) = nodes
+    if nx * ny > MAX_NODES_PER_POINT * n + 1024:
+        return None
+    image = np.full((ny, nx), -1, dtype=np.int32)
+    image[j, i] = np.arange(n, dtype=np.int32)
+    if int((image >= 0).sum()) != n:
+        return None  # two points on one node
+    return image, i, j
+
+
 def typical_spacing(points: np.ndarray) -> float:
     """Mean point spacing of a cloud, mm: sqrt(bounding-box area / N)."""
     area = float(np.ptp(points[:, 0]) * np.ptp(points[:, 1]))

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
-from .neighbours import K_MAX, CellIndex, check_k, own_index
+from .neighbours import K_MAX, CellIndex, check_k, lattice_nodes, own_index
 
 
 def estimate_normals(points: np.ndarray, k: int = 5, *, index: Optional[CellIndex] = None,
@@ -107,7 +107,9 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
                           index: Optional[CellIndex] = None,
                           reach: Optional[np.ndarray] = None,
                           residual: Optional[np.ndarray] = None,
-                          neighbour_index: Optional[np.ndarray] = None) -> np.ndarray:
+                          neighbour_index: Optional[np.ndarray] = None,
+                          on_stencil: Optional[np.ndarray] = None,
+                          flags: Optional[np.ndarray] = None) -> np.ndarray:
     """Unit normals from a local quadratic least-squares fit of the k nearest points.
 
     n = (-f_x, -f_y, 1) / |.| with the gradient of the quadratic fitted around each point
@@ -119,6 +121,14 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     k-th neighbour distance (a tiled run checks it against its halo), ``residual`` (N,) each
     fit's RMS residual (a kink or a step the fit straddles leaves one: the folds' finding),
     ``neighbour_index`` (N, m), m <= k, each point's m nearest (the folds' neighbours).
+
+    On a square lattice (k = 9, :func:`tpkern.method.neighbours.lattice_nodes`) a point whose
+    3 x 3 block is full takes the fit's fixed weights (a Savitzky-Golay stencil: no search, no
+    solve; the same fit to rounding); ``on_stencil`` (N,), if given, says which (1) did. A
+    point beside a dropout or at the edge, and every point of a scattered cloud, takes the
+    general fit, bit for bit as before. ``flags`` (N,) int32, if given, receives the
+    covariance kernel's flags (duplicate, collinear) instead of raising: a tile judges only
+    the points it owns (a point at its window's edge may see two rows only).
     """
     from ..kernels import quadratic
 
@@ -132,10 +142,18 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     reach = np.empty(n) if reach is None else reach
     residual = np.empty(n) if residual is None else residual
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
-    quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual, twins,
-                               kept)
+    nodes = lattice_nodes(points) if k == QUADRATIC_NEIGHBOURS else None
+    if nodes is None:
+        quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual,
+                                   twins, kept)
+    else:  # a square lattice: its full blocks by fixed weights, no search
+        stencil = np.empty(n, dtype=np.int32) if on_stencil is None else on_stencil
+        quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(), slope,
+                                           reach, residual, twins, kept, stencil)
+    if flags is not None:  # the tile raises for its own points (raise_for_flags)
+        flags |= np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
-    if twins.any():
+    if flags is None and twins.any():
         twin = np.flatnonzero(twins)
         x, y, _ = points[twin[0]]
         raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
@@ -148,7 +166,9 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     np.divide(-fx, length, out=normal[:, 0])
     np.divide(-fy, length, out=normal[:, 1])
     np.divide(1.0, length, out=normal[:, 2])
-    if not np.isfinite(length).all():  # a NaN or inf slope: its normal is not finite
+    if flags is not None:
+        flags |= np.where(np.isfinite(length), 0, covariance.FLAG_COLLINEAR).astype(np.int32)
+    elif not np.isfinite(length).all():  # a NaN or inf slope: its normal is not finite
         bad = np.flatnonzero(~np.isfinite(length))
         x, y, _ = points[bad[0]]
         raise CloudGeometryError(f"{bad.size} point(s) whose neighbours admit no quadratic fit "

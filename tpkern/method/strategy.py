@@ -95,7 +95,8 @@ class Method:
             return triangulation_normals(points)
         if self.normals is NormalFit.quadratic_fit:
             return quadratic_fit_normals(points, self.neighbours, index=index, reach=reach,
-                                         residual=residual, neighbour_index=neighbour_index)
+                                         residual=residual, neighbour_index=neighbour_index,
+                                         flags=flags)
         return estimate_normals(points, self.neighbours, index=index, reach=reach,
                                 flags=flags, progress=progress)
 
