@@ -141,6 +141,11 @@ def lattice_nodes(points: np.ndarray):
     if not steps.size or not np.isfinite(span):
         return None
     h = float(steps.min())
+    # the span over its whole number of steps: a step taken from two coordinates carries
+    # their rounding (1e-13), which 2000 steps would carry past the slack
+    spans = [float(np.ptp(v)) for v in (x, y)]
+    count = round(max(spans) / h)
+    h = max(spans) / count if count > 0 else h
     nodes = []
     for v in (x, y):
         offset = (v - v[0]) / h
