@@ -257,11 +257,14 @@ def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), 
                              residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                              twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
                              neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                             stencil: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                             stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                             normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
     """:func:`quadratic_slopes` on a square lattice (k = 9): a point whose 3 x 3 block is
     full and on its nodes takes the block's fixed weights, with no search and no solve; the
     rest (beside a dropout, at the edge) the general fit through the cell index. ``stencil``
-    says which took the weights."""
+    says which took the weights; ``normal`` receives (-f_x, -f_y, 1) / |.| (a lattice's
+    arrays are large: no NumPy pass over them); returns how many slopes are not finite."""
+    bad = 0
     for s in range(cell_point.shape[0]):
         q = cell_point[s]
         full, block = block_points(node_i[q], node_j[q], node_of)
@@ -288,3 +291,10 @@ def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), 
         slope[0, q] = fx
         slope[1, q] = fy
         reach[q] = scale
+        length = ti.sqrt(fx * fx + fy * fy + 1.0)
+        normal[q, 0] = -fx / length
+        normal[q, 1] = -fy / length
+        normal[q, 2] = 1.0 / length
+        if not (length < ti.math.inf):  # NaN or inf
+            bad += 1
+    return bad

@@ -121,6 +121,7 @@ def lattice_index(points: np.ndarray) -> CellIndex | None:
 
 
 MAX_NODES_PER_POINT = 16  # a node image beyond 16 nodes a point (a sparse set) is not built
+STEP_SAMPLE = 1 << 20  # consecutive pairs whose steps give the spacing
 
 
 def lattice_nodes(points: np.ndarray):
@@ -128,38 +129,35 @@ def lattice_nodes(points: np.ndarray):
     point at each node, -1 where none) and each point's (i, j); None where the points are
     not such a lattice (within LATTICE_SLACK spacings of its nodes) or too sparse on it. The
     spacing is the smallest step between consecutive points in x or y (a height map's rows,
-    a shuffled map's many pairs), checked by every point; any subset of a lattice (a tile's
-    window, a map with dropouts) is found as one, so that a point's 3 x 3 block is read the
-    same in memory and in tiles."""
+    a shuffled map's many pairs; the first 2^20 pairs) made exact as the span over its whole
+    number of steps, and checked by every point; any subset of a lattice (a tile's window, a
+    map with dropouts) is found as one, so that a point's 3 x 3 block is read the same in
+    memory and in tiles. Two passes in Taichi kernels (:mod:`tpkern.kernels.lattice`)."""
+    from ..kernels import lattice
+
+    runtime.ensure_initialized()
     n = points.shape[0]
     if n < 9:
         return None
-    x, y = points[:, 0], points[:, 1]
-    steps = np.concatenate([np.abs(np.diff(x)), np.abs(np.diff(y))])
-    span = max(float(np.ptp(x)), float(np.ptp(y)))
+    head = points[:STEP_SAMPLE + 1]
+    steps = np.concatenate([np.abs(np.diff(head[:, 0])), np.abs(np.diff(head[:, 1]))])
+    low = [float(points[:, c].min()) for c in (0, 1)]
+    spans = [float(points[:, c].max()) - low[c] for c in (0, 1)]
+    span = max(spans)
     steps = steps[steps > 1e-9 * span]
     if not steps.size or not np.isfinite(span):
         return None
-    h = float(steps.min())
     # the span over its whole number of steps: a step taken from two coordinates carries
     # their rounding (1e-13), which 2000 steps would carry past the slack
-    spans = [float(np.ptp(v)) for v in (x, y)]
-    count = round(max(spans) / h)
-    h = max(spans) / count if count > 0 else h
-    nodes = []
-    for v in (x, y):
-        offset = (v - v[0]) / h
-        node = np.rint(offset)
-        if not np.abs(offset - node).max() <= LATTICE_SLACK:  # NaN fails too
-            return None
-        low = node.min()
-        nodes.append(((node - low).astype(np.int32), int(node.max() - low) + 1))
-    (i, nx), (j, ny) = nodes
+    h = span / round(span / float(steps.min()))
+    nx, ny = (round(s / h) + 1 for s in spans)
     if nx * ny > MAX_NODES_PER_POINT * n + 1024:
         return None
+    i, j = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.int32)
+    if lattice.assign_nodes(points, low[0], low[1], 1.0 / h, LATTICE_SLACK, i, j):
+        return None
     image = np.full((ny, nx), -1, dtype=np.int32)
-    image[j, i] = np.arange(n, dtype=np.int32)
-    if int((image >= 0).sum()) != n:
+    if lattice.fill_image(i, j, image):
         return None  # two points on one node
     return image, i, j
 

@@ -143,13 +143,16 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     residual = np.empty(n) if residual is None else residual
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
     nodes = lattice_nodes(points) if k == QUADRATIC_NEIGHBOURS else None
+    normal = None
     if nodes is None:
         quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual,
                                    twins, kept)
     else:  # a square lattice: its full blocks by fixed weights, no search
         stencil = np.empty(n, dtype=np.int32) if on_stencil is None else on_stencil
-        quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(), slope,
-                                           reach, residual, twins, kept, stencil)
+        normal = np.empty_like(points)
+        if quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(), slope,
+                                              reach, residual, twins, kept, stencil, normal):
+            normal = None  # a slope not finite: said below
     if flags is not None:  # the tile raises for its own points (raise_for_flags)
         flags |= np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
@@ -160,6 +163,8 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
     # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1) with
     # numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6 points)
+    if normal is not None and flags is None:
+        return normal
     fx, fy = slope
     length = np.sqrt(fx * fx + fy * fy + 1.0)
     normal = np.empty_like(points)
