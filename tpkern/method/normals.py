@@ -150,9 +150,9 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     else:  # a square lattice: its full blocks by fixed weights, no search
         stencil = np.empty(n, dtype=np.int32) if on_stencil is None else on_stencil
         normal = np.empty_like(points)
-        if quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(), slope,
-                                              reach, residual, twins, kept, stencil, normal):
-            normal = None  # a slope not finite: said below
+        unfit = quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(),
+                                                   slope, reach, residual, twins, kept,
+                                                   stencil, normal)
     if flags is not None:  # the tile raises for its own points (raise_for_flags)
         flags |= np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
@@ -163,18 +163,20 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
                                  f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
     # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1) with
     # numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6 points)
-    if normal is not None and flags is None:
-        return normal
-    fx, fy = slope
-    length = np.sqrt(fx * fx + fy * fy + 1.0)
-    normal = np.empty_like(points)
-    np.divide(-fx, length, out=normal[:, 0])
-    np.divide(-fy, length, out=normal[:, 1])
-    np.divide(1.0, length, out=normal[:, 2])
-    if flags is not None:
-        flags |= np.where(np.isfinite(length), 0, covariance.FLAG_COLLINEAR).astype(np.int32)
-    elif not np.isfinite(length).all():  # a NaN or inf slope: its normal is not finite
-        bad = np.flatnonzero(~np.isfinite(length))
+    if normal is not None:  # normalised in the kernel; it counted the slopes not finite
+        finite = np.isfinite(normal[:, 2]) if unfit else None
+    else:
+        fx, fy = slope
+        length = np.sqrt(fx * fx + fy * fy + 1.0)
+        normal = np.empty_like(points)
+        np.divide(-fx, length, out=normal[:, 0])
+        np.divide(-fy, length, out=normal[:, 1])
+        np.divide(1.0, length, out=normal[:, 2])
+        finite = np.isfinite(length)
+    if finite is not None and flags is not None:
+        flags |= np.where(finite, 0, covariance.FLAG_COLLINEAR).astype(np.int32)
+    elif finite is not None and not finite.all():  # a NaN or inf slope: no finite normal
+        bad = np.flatnonzero(~finite)
         x, y, _ = points[bad[0]]
         raise CloudGeometryError(f"{bad.size} point(s) whose neighbours admit no quadratic fit "
                                  f"(collinear or duplicate XY); first at x = {x:.6f} mm, "
