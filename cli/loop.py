@@ -34,6 +34,15 @@ def init(
         help="The machine's repeatability, nm RMS (parts cut with one program differ by "
              "sqrt 2 of it): what a pass of one measurement needs before the loop has "
              "measured its own.")] = None,
+    machine: Annotated[Optional[Path], typer.Option(
+        help="Machine profile (TOML): every pass's program timed within it, its cycle time "
+             "in the pass's report (copied into the loop folder).")] = None,
+    tolerance: Annotated[Optional[float], typer.Option(
+        help="Executed-error budget between the points, nm: picks the angle step and the "
+             "decimals, as `tpkern toolpath --tolerance` does.")] = None,
+    axes: Annotated[str, typer.Option(
+        help="xzc (three axes), xz (X-Z, the spindle in velocity mode) or auto (X-Z where "
+             "the part is rotationally symmetric), as `tpkern toolpath --axes`.")] = "auto",
 ) -> None:
     """Start a loop: the nominal kept, and pass 0's program cut from it.
 
@@ -45,8 +54,8 @@ def init(
         options = {"dialect": dialect, "tool_radius": tool_radius, "rake_angle": rake_angle,
                    "r_out": r_out, "feed": feed, "angle_step": angle_step, "decimals": decimals,
                    "cutoff": cutoff, "filter": filter, "order": 2, "gain": gain,
-                   "repeatability_nm": repeatability}
-        init_loop(nominal, out, options)
+                   "repeatability_nm": repeatability, "tolerance": tolerance, "axes": axes}
+        init_loop(nominal, out, options, machine)
         say(f"{out}: loop started; cut pass-00's program, then `tpkern loop add {out} "
             "MEASURED...`")
 
@@ -82,6 +91,9 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> Non
             f"{gains['floor_rms_nm']:.2f} nm, gains "
             + ", ".join(f"{b['gain']:.2f}" for b in gains["bands"])
             + f"; program {report['program']['file']}"
+            + (" (X-Z)" if report["program"].get("axes") == "xz" else "")
+            + (f", cycle {report['program']['cycle_s']:.1f} s"
+               if report["program"].get("cycle_s") is not None else "")
             + ("; FLAGGED: worse than predicted, next gain lowered" if report["flagged"] else ""))
 
 

@@ -265,3 +265,57 @@ def test_correct_takes_several_measurements_and_gains_by_band(loop_files, tmp_pa
                                       "-o", str(tmp_path / "none"), "--repeatability", "0"])
     assert result.exit_code == 1 and "repeatability must be > 0 nm" in result.output
     assert not (tmp_path / "none").exists()
+
+
+def test_loop_init_takes_the_machine_the_tolerance_and_the_axes(tmp_path):
+    """A loop's programs are production programs: a rotationally symmetric nominal with
+    --axes auto and --machine gives an X-Z program at the profile's spindle, its cycle in
+    the pass's report; the profile is kept in the loop folder and hashed; a freeform with
+    --tolerance and --machine gives a timed three-axis program."""
+    import json
+
+    from tpkern.controller.machine import EXAMPLE_PROFILE
+    from tpkern.io.files import write_cloud
+
+    xy, grid = cartesian_disc(3.0, spacing=0.05)
+    sphere = Sphere(40.0)
+    write_cloud(Cloud(np.column_stack([xy, sphere.height(xy[:, 0], xy[:, 1])]), kind="grid",
+                      grid=grid), tmp_path / "sphere.zarr")
+    loop = tmp_path / "sphere-loop"
+    result = loop_cli("init", tmp_path / "sphere.zarr", "-o", loop, "--dialect", "gcode",
+                      "--tool-radius", "0.5", "--feed", "0.02", "--r-out", "2.5",
+                      "--machine", EXAMPLE_PROFILE)
+    assert result.exit_code == 0, result.output
+    report = json.loads((loop / "pass-00" / "report.json").read_text())
+    assert report["axes"] == "xz" and report["cycle_s"] > 0
+    text = (loop / "pass-00" / "program.nc").read_text()
+    assert "two-axis program" in text and "G95" in text
+    assert report["cycle_s"] == pytest.approx(2.5 / (0.02 * 2000 / 60.0), rel=1e-2)
+    manifest = json.loads((loop / "loop.json").read_text())
+    assert manifest["options"]["machine"] is True and "machine.toml" in manifest["files"]
+    assert (loop / "machine.toml").read_bytes() == EXAMPLE_PROFILE.read_bytes()
+
+    xy, grid = cartesian_disc(2.0, spacing=0.05)
+    write_cloud(Cloud(FREEFORM.sample(xy), kind="grid", grid=grid), tmp_path / "free.zarr")
+    result = loop_cli("init", tmp_path / "free.zarr", "-o", tmp_path / "free-loop",
+                      "--dialect", "power-pmac-pvt", "--tool-radius", "0.5", "--feed", "0.05",
+                      "--r-out", "1.5", "--machine", EXAMPLE_PROFILE, "--tolerance", "1")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "free-loop" / "pass-00" / "report.json").read_text())
+    assert "axes" not in report and report["cycle_s"] > 0
+    assert "timed by the machine profile" in (tmp_path / "free-loop" / "pass-00" /
+                                              "program.pmc").read_text()
+
+
+@pytest.mark.parametrize("args, says", [
+    (("--axes", "xy"), "axes must be one of auto, xz, xzc, got 'xy'"),
+    (("--tolerance", "-1"), "tolerance must be > 0 nm"),
+])
+def test_loop_init_refuses_bad_program_options_writing_nothing(tmp_path, args, says):
+    from tpkern.io.files import write_cloud
+
+    xy, grid = cartesian_disc(1.0, spacing=0.1)
+    write_cloud(Cloud(FREEFORM.sample(xy), kind="grid", grid=grid), tmp_path / "n.zarr")
+    result = loop_cli("init", tmp_path / "n.zarr", "-o", tmp_path / "loop", *args)
+    assert result.exit_code == 1 and says in " ".join(result.output.split())
+    assert not (tmp_path / "loop").exists()

@@ -30,6 +30,7 @@ from ..progress import ProgressCallback, one_step
 from .corrective_pass import PageWriter, PassView
 
 FORMAT = "tpkern.loop"
+MACHINE = "machine.toml"  # the loop's machine profile, copied in at init (hashed like the rest)
 VERSION = 1
 MANIFEST = "loop.json"
 
@@ -44,13 +45,27 @@ def files_of(folder: Path, root: Path) -> dict:
             if p.is_file()}
 
 
-def init_loop(nominal: Path, out: Path, options: dict) -> dict:
-    """A new loop folder: the nominal, and pass 0's program cut from it."""
+def init_loop(nominal: Path, out: Path, options: dict,
+              machine: Optional[Path] = None) -> dict:
+    """A new loop folder: the nominal, and pass 0's program cut from it. ``options`` may
+    hold ``tolerance`` (nm) and ``axes`` as `tpkern toolpath` takes them; ``machine``, a
+    profile, is copied into the folder and times every pass's program."""
+    from ..controller.machine import read_profile
     from ..io.files import open_cloud, write_cloud
+    from ..pipeline.run import AXES_CHOICES
 
     out = Path(out)
     if out.exists():
         raise ToolpathParameterError(f"{out}: already exists; a loop starts in a new folder")
+    tolerance = options.get("tolerance")
+    if tolerance is not None and not (np.isfinite(tolerance) and tolerance > 0):
+        raise ToolpathParameterError(f"tolerance must be > 0 nm, got {tolerance}")
+    if options.get("axes", "xzc") not in AXES_CHOICES:
+        raise ToolpathParameterError(f"axes must be one of {', '.join(AXES_CHOICES)}, got "
+                                     f"{options['axes']!r}")
+    if machine is not None:
+        read_profile(machine)  # its errors name the file and the field, before anything
+    options = dict(options, machine=machine is not None)
     cloud = open_cloud(Path(nominal))
     if cloud.grid is None:
         raise CloudFormatError(f"{nominal}: a loop needs a gridded nominal (a height map): "
@@ -58,6 +73,8 @@ def init_loop(nominal: Path, out: Path, options: dict) -> dict:
     with atomic_path(out, directory=True) as tmp:
         tmp.mkdir()
         write_cloud(cloud, tmp / "nominal.zarr")
+        if machine is not None:
+            shutil.copyfile(machine, tmp / MACHINE)
         folder = tmp / pass_name(0)
         folder.mkdir()
         correction = np.zeros(len(cloud.points))
@@ -211,12 +228,14 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None,
 
 def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
              progress: Optional[ProgressCallback] = None) -> tuple:
-    """The pass's program from nominal - correction: its tool path and NC program."""
+    """The pass's program from nominal - correction: its tool path and NC program, made as
+    `tpkern toolpath` makes one (within the loop's tolerance, timed within its machine
+    profile, X-Z where its axes allow)."""
     from ..io.files import write_cloud
-    from ..io.nc import write_program
-    from ..pipeline.memory import generate_toolpath
+    from ..pipeline.run import ToolpathJob, cloud_program
     from ..plugin.dialects import NCOptions
     from ..plugin.registry import get_registry
+    from ..progress import StepTimer
     from ..types import Cloud, Spiral, Tool
     from .form_error import compensate
 
@@ -224,16 +243,26 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
         nominal.points.copy(), kind=nominal.kind, grid=nominal.grid, attrs=dict(nominal.attrs))
     if np.any(correction):
         write_cloud(corrected, folder / "corrected.zarr")
-    tool = Tool(options["tool_radius"], options["rake_angle"])
-    spiral = Spiral(r_out=options["r_out"], feed=options["feed"],
-                    angle_step=options["angle_step"])
-    path = generate_toolpath(corrected, tool=tool, spiral=spiral, progress=progress)
     writer = get_registry().dialect(options["dialect"])
     name = f"program{writer.suffix}"
-    nc = NCOptions(decimals=options["decimals"])
-    with one_step(progress, "program"):
-        write_program(path, writer, folder / name, nc)
-    return {"file": name, "dialect": writer.name, "points": len(path)}, path, nc
+    machine = folder.parent / MACHINE if options.get("machine") else None
+    job = ToolpathJob(cloud=folder / "corrected.zarr", out=folder / name,
+                      tool=Tool(options["tool_radius"], options["rake_angle"]),
+                      spiral=Spiral(r_out=options["r_out"], feed=options["feed"],
+                                    angle_step=options["angle_step"]),
+                      dialect=writer.name, nc=NCOptions(decimals=options["decimals"]),
+                      tolerance=options.get("tolerance"), machine=machine,
+                      axes=options.get("axes", "xzc"))
+    result = cloud_program(corrected, job, writer, StepTimer(progress), progress)
+    path = result.path
+    assert path is not None  # in memory: the path is kept
+    execution = result.execution or {}
+    program = {"file": name, "dialect": writer.name, "points": len(path)}
+    if execution.get("two_axis"):
+        program.update(axes="xz", program_points=execution["program_points"])
+    if execution.get("cycle_s") is not None:
+        program["cycle_s"] = float(execution["cycle_s"])
+    return program, path, result.options or job.nc
 
 
 def _zernike(nominal, step) -> list:

@@ -238,13 +238,23 @@ def stated_schedule(program: Path, comment: str) -> list:
 
 
 def _in_memory(job: ToolpathJob, writer, timer: StepTimer, progress) -> ToolpathResult:
-    from ..io.files import open_cloud, write_toolpath
+    from ..io.files import open_cloud
+
+    with timer("read"):
+        cloud = job.placement.apply(open_cloud(job.cloud, job.source, **job.source_options))
+    return cloud_program(cloud, job, writer, timer, progress)
+
+
+def cloud_program(cloud, job: ToolpathJob, writer, timer: StepTimer,
+                  progress=None) -> ToolpathResult:
+    """The job's path of a cloud already read, judged and written (a tool path, or a program
+    timed within the machine, X-Z where the part allows): what `tpkern toolpath` does after
+    reading, for a loop's pass too."""
+    from ..io.files import write_toolpath
     from ..io.nc import check_strict, execution_report, write_program
     from ..method.folds import fold_messages, fold_notes
     from .memory import generate_toolpath
 
-    with timer("read"):
-        cloud = job.placement.apply(open_cloud(job.cloud, job.source, **job.source_options))
     info = [line for line in [describe(cloud)] if line]
 
     def generate(spiral: Spiral) -> ToolPath:
