@@ -9,7 +9,8 @@ from tpkern.io import read_cloud, read_toolpath, write_cloud, write_toolpath
 
 @pytest.fixture
 def cloud(rng):
-    pts = rng.normal(size=(500, 3))
+    gx, gy = np.meshgrid(0.1 * np.arange(25), 0.1 * np.arange(20))  # on its grid's nodes
+    pts = np.column_stack([gx.ravel(), gy.ravel(), rng.normal(size=500)])
     pts[7] = np.nan
     return tpkern.Cloud(pts, kind="grid", grid=tpkern.GridInfo((0.0, 0.0), (0.1, 0.1), (20, 25)),
                         attrs={"source": "test"})

@@ -139,7 +139,8 @@ def check_on_grid(path: Path, points: np.ndarray, grid: GridInfo) -> None:
         off &= np.isfinite(block).all(axis=1)
         if off.any():
             k = int(np.flatnonzero(off)[0])
-            steps = np.diff(np.unique(np.round(points[:4096, 0], 9)))
+            head = points[:4096, 0]
+            steps = np.diff(np.unique(np.round(head[np.isfinite(head)], 9)))
             seen = f"; the points' x step is {float(np.min(steps)):.6g} mm" if steps.size else ""
             raise CloudFormatError(
                 f"{path}: attribute 'tpkern.grid' (origin {grid.origin}, spacing "
