@@ -267,3 +267,29 @@ def test_a_scattered_cloud_takes_no_stencil():
         for di in range(3):
             full &= image[dj:dj + image.shape[0] - 2, di:di + image.shape[1] - 2] >= 0
     assert not full.any()
+
+
+def test_a_lattice_as_shuffled_xyz_rows_takes_the_stencil_and_its_gridded_path(tmp_path):
+    """The same map as a gridded store and as an x y z file in shuffled order (an
+    interferometer's export): both take the lattice's stencil for every full block and give
+    the same tool path (z within 1e-6 nm; the general fits beside the rim may break ties in
+    another order)."""
+    import tpkern
+    from tpkern.io.files import read_cloud, write_cloud
+    from tpkern.method.neighbours import lattice_nodes
+    from tpkern.types import Cloud
+
+    x, y, z, grid = _sphere_lattice(spacing=0.02, half=1.6)
+    z[np.hypot(x, y) > 1.6] = np.nan
+    write_cloud(Cloud(np.column_stack([x.ravel(), y.ravel(), z.ravel()]), kind="grid",
+                      grid=grid), tmp_path / "map.zarr")
+    rows = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    rows = rows[np.isfinite(rows[:, 2])][np.random.default_rng(8).permutation(
+        int(np.isfinite(z).sum()))]
+    np.savetxt(tmp_path / "map.xyz", rows, fmt="%.17g")  # every bit of the map
+    shuffled = read_cloud(tmp_path / "map.xyz")
+    assert lattice_nodes(np.ascontiguousarray(shuffled.points)) is not None
+    kw = dict(tool=tpkern.Tool(radius=0.5), spiral=tpkern.Spiral(r_out=1.2, feed=0.02))
+    gridded = tpkern.generate_toolpath(read_cloud(tmp_path / "map.zarr"), **kw)
+    again = tpkern.generate_toolpath(shuffled, **kw)
+    assert np.abs(again.z - gridded.z).max() * 1e6 < 1e-6
