@@ -140,17 +140,29 @@ def quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i3
     done once; a (1, 0) array keeps none)."""
     for s in range(cell_point.shape[0]):
         q = cell_point[s]  # in cell order, whatever order the cloud came in (cache)
-        c, scale, _z0, rms, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
-                                                     point_xyz, cell_xy, cell_start,
-                                                     cell_point, origin_x, origin_y,
-                                                     cell_size, nx, ny)
-        twin[q] = 1 if second == 0.0 else 0
-        for m in range(neighbour_index.shape[1]):
-            neighbour_index[q, m] = idx[m]
+        fx, fy, scale, rms = searched_slopes(q, k, point_xyz, cell_xy, cell_start, cell_point,
+                                             origin_x, origin_y, cell_size, nx, ny, twin,
+                                             neighbour_index)
         residual[q] = rms
-        slope[0, q] = c[1] / scale
-        slope[1, q] = c[2] / scale
+        slope[0, q] = fx
+        slope[1, q] = fy
         reach[q] = scale
+
+
+@ti.func
+def searched_slopes(q, k, point_xyz: ti.template(), cell_xy: ti.template(),
+                    cell_start: ti.template(), cell_point: ti.template(), origin_x, origin_y,
+                    cell_size, nx, ny, twin: ti.template(), neighbour_index: ti.template()):
+    """Point q's fit of its k nearest by the search: f_x, f_y, the k-th distance and the RMS
+    residual; its twin flag and first neighbours written in place."""
+    c, scale, _z0, rms, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
+                                                      point_xyz, cell_xy, cell_start,
+                                                      cell_point, origin_x, origin_y,
+                                                      cell_size, nx, ny)
+    twin[q] = 1 if second == 0.0 else 0
+    for m in range(neighbour_index.shape[1]):
+        neighbour_index[q, m] = idx[m]
+    return c[1] / scale, c[2] / scale, scale, rms
 
 
 # the 3 x 3 block of a square lattice's node, nearest first (itself, the 4 at one spacing, the
@@ -252,16 +264,16 @@ def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), 
                              cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
                              origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
                              nx: ti.i32, ny: ti.i32,
-                             slope: ti.types.ndarray(dtype=ti.f64, ndim=2),
                              reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                              residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                              twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
                              neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
                              stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
                              normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
-    """:func:`quadratic_slopes` on a square lattice (k = 9): a point whose 3 x 3 block is
-    full and on its nodes takes the block's fixed weights, with no search and no solve; the
-    rest (beside a dropout, at the edge) the general fit through the cell index. ``stencil``
+    """:func:`quadratic_slopes` on a square lattice (k = 9), the slopes given as normals: a
+    point whose 3 x 3 block is full and on its nodes takes the block's fixed weights, with
+    no search and no solve; the rest (beside a dropout, at the edge) the general fit
+    through the cell index (:func:`searched_slopes`, the same bits). ``stencil``
     says which took the weights; ``normal`` receives (-f_x, -f_y, 1) / |.| (a lattice's
     arrays are large: no NumPy pass over them); returns how many slopes are not finite."""
     bad = 0
@@ -278,18 +290,11 @@ def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), 
             for m in range(neighbour_index.shape[1]):
                 neighbour_index[q, m] = order[m]
         else:
-            c, sc, _z0, r, second, idx = local_quadratic(point_xyz[q, 0], point_xyz[q, 1], k,
-                                                         point_xyz, cell_xy, cell_start,
-                                                         cell_point, origin_x, origin_y,
-                                                         cell_size, nx, ny)
-            twin[q] = 1 if second == 0.0 else 0
-            for m in range(neighbour_index.shape[1]):
-                neighbour_index[q, m] = idx[m]
-            fx, fy, scale, rms = c[1] / sc, c[2] / sc, sc, r
+            fx, fy, scale, rms = searched_slopes(q, k, point_xyz, cell_xy, cell_start,
+                                                 cell_point, origin_x, origin_y, cell_size,
+                                                 nx, ny, twin, neighbour_index)
         stencil[q] = 1 if on else 0
         residual[q] = rms
-        slope[0, q] = fx
-        slope[1, q] = fy
         reach[q] = scale
         length = ti.sqrt(fx * fx + fy * fy + 1.0)
         normal[q, 0] = -fx / length

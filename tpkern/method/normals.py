@@ -138,21 +138,22 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     check_k(k, points.shape[0])
     index = own_index(points, index)
     n = points.shape[0]
-    slope, twins = np.empty((2, n)), np.empty(n, dtype=np.int32)
+    twins = np.empty(n, dtype=np.int32)
     reach = np.empty(n) if reach is None else reach
     residual = np.empty(n) if residual is None else residual
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
     nodes = lattice_nodes(points) if k == QUADRATIC_NEIGHBOURS else None
     normal = None
     if nodes is None:
+        slope = np.empty((2, n))
         quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual,
                                    twins, kept)
     else:  # a square lattice: its full blocks by fixed weights, no search
         stencil = np.empty(n, dtype=np.int32) if on_stencil is None else on_stencil
         normal = np.empty_like(points)
         unfit = quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(),
-                                                   slope, reach, residual, twins, kept,
-                                                   stencil, normal)
+                                                   reach, residual, twins, kept, stencil,
+                                                   normal)
     if flags is not None:  # the tile raises for its own points (raise_for_flags)
         flags |= np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
     # a repeated XY is a merged or corrupt file: the same error as the plane fit's
