@@ -83,59 +83,53 @@ LATTICE_SLACK = 1e-10  # spacings: how far off its node a lattice's point may li
 
 def lattice_index(points: np.ndarray) -> CellIndex | None:
     """The cell index of points on one square lattice (a height map's nodes, dropouts
-    allowed): a cell a node, centred on it; None where the points are not such a lattice.
-    The lattice runs through the first point, its spacing the span of x (or y) over a whole
-    number of that point's nearest distance, and every point must lie within LATTICE_SLACK
-    spacings of a node: the rounding of x0 + i h, not a jitter. Over it a point's 21
-    nearest are the points of its 21 stencil cells wherever each holds one (the stencil
-    reaches sqrt(5) spacings, the next nodes lie sqrt(8) out), which the flank fits read
-    without a search, and every one passes their own check of its node (1e-9 spacings)."""
-    runtime.ensure_initialized()
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    if points.shape[0] < 2:
+    allowed): a cell a node, centred on it; None where the points are not such a lattice
+    (:func:`square_lattice`) or fill under a quarter of its box (a cell a node would waste
+    memory). Over it a point's 21 nearest are the points of its 21 stencil cells wherever
+    each holds one (the stencil reaches sqrt(5) spacings, the next nodes lie sqrt(8) out),
+    which the flank fits read without a search, and every one passes their own check of its
+    node (1e-9 spacings)."""
+    found = square_lattice(points, SPARSE_INDEX)
+    if found is None:
         return None
-    x, y = points[:, 0], points[:, 1]
-    d2 = (x - x[0]) ** 2 + (y - y[0]) ** 2
-    d2[0] = np.inf
-    nearest = float(np.sqrt(d2.min()))
-    if not 0.0 < nearest < np.inf:
-        return None
-    spans = [float(v.max() - v.min()) for v in (x, y)]
-    steps = [round(span / nearest) for span in spans]
-    spacings = [span / count for span, count in zip(spans, steps) if count > 0]
-    h = spacings[0]  # x's, or y's where all points share one x
-    if any(abs(other - h) > LATTICE_SLACK * h for other in spacings):
-        return None  # not square, or no lattice at all
-    nodes = []
-    for v in (x, y):
-        offset = (v - v[0]) / h
-        node = np.rint(offset)
-        if not np.abs(offset - node).max() <= LATTICE_SLACK:  # NaN fails too
-            return None
-        nodes.append((float(node.min()), int(node.max() - node.min()) + 1))
-    (lo_x, nx), (lo_y, ny) = nodes
-    if nx * ny > 4 * points.shape[0] + 16:  # sparse: a cell a node would waste memory
-        return None
-    return binned(points, float(x[0]) + (lo_x - 0.5) * h, float(y[0]) + (lo_y - 0.5) * h, h,
-                  nx, ny)
+    h, (low_x, low_y), (nx, ny), _i, _j = found
+    return binned(points, low_x - 0.5 * h, low_y - 0.5 * h, h, nx, ny)
 
 
 MAX_NODES_PER_POINT = 16  # a node image beyond 16 nodes a point (a sparse set) is not built
+SPARSE_INDEX = 4  # a cell index of one cell a node: at most 4 cells a point
 STEP_SAMPLE = 1 << 20  # consecutive pairs whose steps give the spacing
 
 
 def lattice_nodes(points: np.ndarray):
-    """Where points on one square lattice sit on it: the node image (rows j, columns i; the
-    point at each node, -1 where none) and each point's (i, j); None where the points are
-    not such a lattice (within LATTICE_SLACK spacings of its nodes) or too sparse on it. The
-    spacing is the smallest step between consecutive points in x or y (a height map's rows,
-    a shuffled map's many pairs; the first 2^20 pairs) made exact as the span over its whole
-    number of steps, and checked by every point; any subset of a lattice (a tile's window, a
-    map with dropouts) is found as one, so that a point's 3 x 3 block is read the same in
-    memory and in tiles. Two passes in Taichi kernels (:mod:`tpkern.kernels.lattice`)."""
+    """Where points on one square lattice (:func:`square_lattice`) sit on it: the node
+    image (rows j, columns i; the point at each node, -1 where none) and each point's
+    (i, j); None where they are no such lattice, or two points share a node."""
+    from ..kernels import lattice
+
+    found = square_lattice(points, MAX_NODES_PER_POINT)
+    if found is None:
+        return None
+    _h, _low, (nx, ny), i, j = found
+    image = np.full((ny, nx), -1, dtype=np.int32)
+    if lattice.fill_image(i, j, image):
+        return None  # two points on one node
+    return image, i, j
+
+
+def square_lattice(points: np.ndarray, nodes_per_point: float):
+    """Points on one square lattice: its spacing h, the low corner node (x, y), the nodes
+    (nx, ny) of its box and each point's node (i, j); None where any point lies more than
+    LATTICE_SLACK spacings off a node, or the box holds more than ``nodes_per_point`` nodes
+    a point. The spacing is the smallest step between consecutive points in x or y (a height
+    map's rows, a shuffled map's many pairs; the first 2^20 pairs) made exact as the span
+    over its whole number of steps, so any subset of a lattice (a tile's window, a map with
+    dropouts, any order) is found as one: a point's block is read the same in memory and in
+    tiles. Two passes in Taichi kernels (:mod:`tpkern.kernels.lattice`)."""
     from ..kernels import lattice
 
     runtime.ensure_initialized()
+    points = np.ascontiguousarray(points, dtype=np.float64)
     n = points.shape[0]
     if n < 9:
         return None
@@ -150,16 +144,16 @@ def lattice_nodes(points: np.ndarray):
     # the span over its whole number of steps: a step taken from two coordinates carries
     # their rounding (1e-13), which 2000 steps would carry past the slack
     h = span / round(span / float(steps.min()))
+    offsets = (head[:, :2] - points[0, :2]) / h
+    if not np.abs(offsets - np.rint(offsets)).max() <= LATTICE_SLACK:
+        return None  # the sample is off the lattice already: no pass over every point
     nx, ny = (round(s / h) + 1 for s in spans)
-    if nx * ny > MAX_NODES_PER_POINT * n + 1024:
+    if nx * ny > nodes_per_point * n + 1024:
         return None
     i, j = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.int32)
     if lattice.assign_nodes(points, low[0], low[1], 1.0 / h, LATTICE_SLACK, i, j):
         return None
-    image = np.full((ny, nx), -1, dtype=np.int32)
-    if lattice.fill_image(i, j, image):
-        return None  # two points on one node
-    return image, i, j
+    return h, (low[0], low[1]), (nx, ny), i, j
 
 
 def typical_spacing(points: np.ndarray) -> float:
