@@ -246,7 +246,8 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
     writer = get_registry().dialect(options["dialect"])
     name = f"program{writer.suffix}"
     machine = folder.parent / MACHINE if options.get("machine") else None
-    job = ToolpathJob(cloud=folder / "corrected.zarr", out=folder / name,
+    cut = folder / "corrected.zarr" if np.any(correction) else folder.parent / "nominal.zarr"
+    job = ToolpathJob(cloud=cut, out=folder / name,
                       tool=Tool(options["tool_radius"], options["rake_angle"]),
                       spiral=Spiral(r_out=options["r_out"], feed=options["feed"],
                                     angle_step=options["angle_step"]),
