@@ -238,6 +238,13 @@ def test_the_stencil_normals_are_the_general_fits_and_skip_the_holes():
     assert np.abs(residual - general["residual"])[on].max() < 1e-15
     assert np.array_equal(near[on], general["near"][on])  # the search's order, ties too
     assert np.array_equal(near[on, 0], np.flatnonzero(on))  # itself first
+    # and against an independent reference: numpy.linalg.lstsq on the same nine points
+    from tpkern.testing.reference import quadratic_fit_numpy
+
+    rows = np.flatnonzero(on)[::37]
+    twin = quadratic_fit_numpy(points, near[rows], points[rows, :2])
+    assert np.abs(fx[rows] - twin[:, 1]).max() < 1e-13  # slopes ~0.1: rounding only
+    assert np.abs(fy[rows] - twin[:, 2]).max() < 1e-13
     # off the stencil: the general fit's own bits
     assert np.array_equal(residual[~on], general["residual"][~on])
     assert np.array_equal(fx[~on], (-normal[:, 0] / normal[:, 2])[~on])
