@@ -158,7 +158,8 @@ def _owned_centers(job: TileJob, window, mine, normals, index, rough, near, stat
         if kept is not None:
             every[~kept] = np.nan
         folds = find_folds(points, normals, every, job.tool, index=index, neighbour_index=near)
-        centers = every[owned]
+        # np.compress: a row gather 3-4x faster than boolean indexing of an (N, 3) array
+        centers = np.compress(owned, every, axis=0)
         real = np.isfinite(centers[:, 0])
         # without a hole every center is real: views, not copies (0.3 s a 4E6-point tile each)
         every_real = bool(real.all())
@@ -212,7 +213,7 @@ def _window_normals(job: TileJob, tile: Tile, window):
         normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
                                              residual=roughness, neighbour_index=near)
         rough = rough_points(points, roughness, index) if roughness is not None else None
-    mine = points[owned]
+    mine = np.compress(owned, points, axis=0)
     raise_for_flags(mine, flags[owned])
     room = window.inside_distance(mine)
     reach = reach[owned]
