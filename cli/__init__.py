@@ -16,6 +16,7 @@ from .nc import export
 from .plugin import machine_app, plugin_app
 from .surface import surface
 from .toolpath import toolpath
+from .toolset import toolset
 from .validate import validate
 
 app = typer.Typer(
@@ -54,6 +55,7 @@ app.command()(plugins)
 app.command()(correct)
 app.command()(error)
 app.command()(simulate)
+app.command()(toolset)
 app.command("fts-table")(fts_table)
 app.add_typer(loop_app, name="loop")
 app.add_typer(plugin_app, name="plugin")

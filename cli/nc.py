@@ -9,6 +9,7 @@ import typer
 from tpkern.io.nc import export_program
 from tpkern.pages.paths import write_export_page
 from tpkern.plugin.registry import get_registry
+from tpkern.tool.tool_set import parse_tool_offset
 
 from ._common import err_console, handle_errors
 from .options import (
@@ -21,6 +22,7 @@ from .options import (
     PrecompOpt,
     RpmOpt,
     ToleranceOpt,
+    ToolOffsetOpt,
     XSignOpt,
     ZOffsetOpt,
     ZReference,
@@ -43,6 +45,7 @@ def export(
         help="Make an excess of the machine profile an error: nothing written.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
     tool_radius: CsvToolOpt = None, rake_angle: CsvRakeOpt = None,
+    tool_offset: ToolOffsetOpt = None,
 ) -> None:
     """Write a tool path as an NC program for a controller, and say what it will cut.
 
@@ -59,7 +62,8 @@ def export(
                              toolpath, precompensate)
         report, path, written = export_program(
             toolpath, get_registry().dialect(dialect), out, options, tolerance=tolerance,
-            machine=machine, strict=strict, tool_radius=tool_radius, rake_angle=rake_angle)
+            machine=machine, strict=strict, tool_radius=tool_radius, rake_angle=rake_angle,
+            tool_offset=parse_tool_offset(tool_offset))
         write_export_page(path, out, written, report,
                           [toolpath] + ([machine] if machine else []))  # beside the program
     if not quiet:

@@ -128,6 +128,13 @@ CSignOpt = Annotated[int, typer.Option(help="Sign of C on the machine: 1 or -1 (
 ZRefOpt = Annotated[ZReference, typer.Option(help="Z of the program: the tool tip "
                                              "(center - r_T) or the center.")]
 ZOffsetOpt = Annotated[float, typer.Option(help="Added to every Z, mm (machine Z zero).")]
+ToolOffsetOpt = Annotated[Optional[str], typer.Option(
+    "--tool-offset", metavar="DX,DH",
+    help="Program for a tool known to be off, mm: its tip passes the axis at X + DX and "
+         "sits DH above (+) or below centre height (`tpkern toolset` measures both). X is "
+         "written as sqrt(X^2 - DH^2) - DX and C turned by the tip's angle, so the tip cuts "
+         "where the part needs it (nothing reaches inside radius |DH|). Example: 0.003,-0.008.",
+    show_default=False)]
 RpmOpt = Annotated[Optional[float], typer.Option(
     help="Spindle speed, rev/min: sets segment times. Default 20 rpm for X-Z-C programs "
          "(the slow tool servo's), 1000 rpm for X-Z programs (a lathe's finishing speed); "

@@ -10,6 +10,7 @@ from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
 from tpkern.pages.paths import write_toolpath_page
 from tpkern.pipeline.run import ToolpathJob, make_toolpath
+from tpkern.tool.tool_set import parse_tool_offset
 from tpkern.types import Spiral
 
 from ._common import handle_errors, parse_bytes, progress_bar, start_backend
@@ -45,6 +46,7 @@ from .options import (
     StartAngleOpt,
     ToleranceOpt,
     ToolEdgeOpt,
+    ToolOffsetOpt,
     ToolRadiusOpt,
     UnitsOpt,
     XSignOpt,
@@ -132,7 +134,7 @@ def toolpath(
     axes: AxesOpt = Axes.auto, stock: StockOpt = None, depth_of_cut: DepthOfCutOpt = 0.05,
     finish_depth: FinishDepthOpt = 0.01, rough_feed: RoughFeedOpt = None,
     finish_feed: FinishFeedOpt = None, program_per_pass: PerPassOpt = False,
-    roughness: RoughnessOpt = None,
+    roughness: RoughnessOpt = None, tool_offset: ToolOffsetOpt = None,
 ) -> None:
     """Compute the tool path that cuts the surface sampled by CLOUD.
 
@@ -168,7 +170,8 @@ def toolpath(
             tolerance=tolerance, machine=machine, check=check, clearance_angle=clearance_angle,
             strict=strict, smooth_radius=smooth, tiled=tiled,
             memory_limit=parse_bytes(memory_limit), scheduler=scheduler, halo=halo,
-            tile_units=tile_chunks, arch=start_backend(arch))
+            tile_units=tile_chunks, arch=start_backend(arch),
+            tool_offset=parse_tool_offset(tool_offset))
         with progress_bar(quiet) as progress:
             result = make_toolpath(job, progress)
             write_toolpath_page(result, cloud, progress)  # <output>.report.html beside it

@@ -250,18 +250,21 @@ def record_program(toolpath: Path, out: Path, options: NCOptions, report: dict) 
 def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOptions, *,
                    tolerance: Optional[float] = None, machine: Optional[Path] = None,
                    strict: bool = False, tool_radius: Optional[float] = None,
-                   rake_angle: Optional[float] = None) -> tuple[dict, ToolPath, NCOptions]:
+                   rake_angle: Optional[float] = None,
+                   tool_offset=None) -> tuple[dict, ToolPath, NCOptions]:
     """Write a tool-path file as a program of ``dialect``; returns the execution report, the
     path and the options it was written with (the decimals the budget chose, the machine
     profile). With ``tolerance`` (nm) the decimals follow the budget and a program over it is
-    refused: the points are fixed here."""
+    refused: the points are fixed here. ``tool_offset`` (tpkern.tool.tool_set.ToolSet): X and C
+    programmed for a tool known to be off."""
     import dataclasses
 
     from ..controller.machine import read_profile
     from ..controller.tolerance import decimals_for
+    from ..tool.tool_set import compensated
     from .files import read_toolpath
 
-    path = read_toolpath(toolpath, tool_radius, rake_angle)
+    path = compensated(read_toolpath(toolpath, tool_radius, rake_angle), tool_offset)
     if tolerance is not None:
         options = dataclasses.replace(options, decimals=decimals_for(tolerance,
                                                                      options.decimals))

@@ -71,6 +71,7 @@ class ToolpathJob:
     # by less than the tolerance, TWO_AXIS_NM without one)
     axes: str = "auto"
     passes: Optional[object] = None  # tpkern.pipeline.passes.PassOptions: roughing from a blank
+    tool_offset: Optional[object] = None  # tpkern.tool.tool_set.ToolSet: program for a tool off
 
     @property
     def judges_program(self) -> bool:
@@ -128,7 +129,8 @@ def check_tiled(job: ToolpathJob) -> None:
         ("smooth_radius", job.smooth_radius), ("check", job.check or job.strict),
         ("clearance_angle", job.clearance_angle is not None),
         ("stock", job.passes is not None),
-        ("placement", job.placement.given), ("tool_edge", job.tool_edge is not None)) if asked]
+        ("placement", job.placement.given), ("tool_edge", job.tool_edge is not None),
+        ("tool_offset", job.tool_offset is not None)) if asked]
     if unsupported:
         raise ToolpathParameterError(
             f"tiled runs do not take {', '.join(unsupported)}: run in memory (or place the "
@@ -253,16 +255,22 @@ def cloud_program(cloud, job: ToolpathJob, writer, timer: StepTimer,
     from ..io.files import write_toolpath
     from ..io.nc import check_strict, execution_report, write_program
     from ..method.folds import fold_messages, fold_notes
+    from ..tool.tool_set import compensated
     from .memory import generate_toolpath
 
     info = [line for line in [describe(cloud)] if line]
 
     def generate(spiral: Spiral) -> ToolPath:
-        return generate_toolpath(cloud, tool=job.tool, spiral=spiral, method=job.method,
+        path = generate_toolpath(cloud, tool=job.tool, spiral=spiral, method=job.method,
                                  check=job.check or job.strict,
                                  clearance_angle=job.clearance_angle,
                                  smooth_radius=job.smooth_radius, progress=progress,
                                  tool_edge=job.tool_edge)
+        return compensated(path, job.tool_offset)  # X and C for the tool as it is set
+
+    if job.tool_offset is not None:
+        info.append(job.tool_offset.check(job.tool.radius).describe()
+                    + ": X programmed as sqrt(X^2 - dh^2) - dx, C turned by the tip's angle")
 
     path, options = path_within_tolerance(job, writer, generate)
     findings = (path.stats.check or {}).get("messages", []) + fold_messages(path.stats.folds)
