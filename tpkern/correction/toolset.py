@@ -13,8 +13,10 @@ Two features, each read from the map that can show it:
   piston where they are not. Uncertainty: s² (BᵀB)⁻¹, inflated by N / N_eff for correlated
   residuals (tpkern.correction.registration.effective_points).
 - **|δh| from a fine map of the centre**: inside radius |δh| the nose's plane never reaches,
-  so a cylinder of uncut stock (the pip) stands there. Its radius is √(area / π) of the
-  connected region around the axis above half the pip's height; uncertainty from the
+  so a cylinder of uncut stock (the pip) stands there. The connected region around the axis
+  above half the pip's height holds N nodes: its wall lies between the N-th and (N+1)-th
+  node distance from the region's centroid, the radius their mean; uncertainty from that
+  bracket (uniform: width / √12), from the
   lattice's quantisation of its area (each edge node in or out as its share of the wall falls,
   a variance of at most 1/4 of a node's area: σ_A = s² √(edge / 4)) and
   from the half-height threshold (the radius at 1/4 and 3/4 of the height), in quadrature.
@@ -60,8 +62,8 @@ class ToolSetFit:
             if abs(self.dx) <= SIGNIFICANT * self.dx_sigma:
                 lines.append(f"X: leave it (dx {_um(self.dx)} +/- {_um(self.dx_sigma)} um)")
             else:
-                lines.append(f"X: move the tool {_um(-self.dx)} um in X (its tip passes the "
-                             f"axis at X {_um(self.dx)} um)")
+                lines.append(f"X: move the tool {-1e3 * self.dx:+.1f} um in X (its tip "
+                             f"passes the axis at X {1e3 * self.dx:+.1f} um)")
         if self.dh is not None:
             size = abs(self.dh)
             if self.dh_signed:
@@ -249,12 +251,23 @@ def fit_pip(measured: np.ndarray, nominal: np.ndarray, name: str = "the map") ->
         return {**facts, "why_not": f"{name}: the pip reaches the map's edge: map a wider "
                                     "centre"}
     edge = int((region & ~ndimage.binary_erosion(region)).sum())
+    jj, ii = np.nonzero(region)
+    centre = lattice.origin + ii.mean() * lattice.a + jj.mean() * lattice.b
+    # the radius the lattice's own count gives: the pip holds the N nodes nearest its centre,
+    # so its wall lies between the N-th and the (N+1)-th distance (a wide bracket where the
+    # nodes sit symmetric about the centre, as on a map centred on the axis node)
+    rows, cols = np.nonzero(np.isfinite(image))
+    nodes = lattice.origin + cols[:, None] * lattice.a + rows[:, None] * lattice.b
+    distance = np.sort(np.hypot(*(nodes - centre).T))
+    count = int(region.sum())
+    low, high = distance[count - 1], distance[min(count, distance.size - 1)]
+    radius = 0.5 * (low + high)
     quantised = spacing ** 2 * np.sqrt(edge / 4.0) / (2 * np.pi * radius)
     spread = (abs(radii[0.25][1] - radii[0.75][1]) / 2 if 0.25 in radii and 0.75 in radii
               else spacing)
-    jj, ii = np.nonzero(region)
-    centre = lattice.origin + ii.mean() * lattice.a + jj.mean() * lattice.b
-    return {**facts, "radius": (radius, float(np.hypot(quantised, spread))),
+    bracket = (high - low) / np.sqrt(12.0)
+    return {**facts, "radius": (radius, float(np.sqrt(quantised ** 2 + spread ** 2
+                                                       + bracket ** 2))),
             "height_um": 1e3 * height, "centre_xy_um": (1e3 * centre).tolist(),
             "nodes": int(region.sum())}
 

@@ -103,13 +103,25 @@ def compensated(path, tool_set: Optional[ToolSet], three_axis: bool = True):
     tool_set.check(path.tool.radius)
     X, C = programmed(path.X, path.c, tool_set)
     if not three_axis:
-        C = path.c
-    step = np.diff(C)
-    if step.size and not ((step > 0).all() or (step < 0).all()):
-        raise ToolpathParameterError(
-            f"{tool_set.describe()}: turning C by the tip's angle makes it run backwards near "
-            "the axis; start the spiral farther out (--r-in) or reset the tool")
-    return dataclasses.replace(path, X=X, c=C)
+        return dataclasses.replace(path, X=X)
+    return dataclasses.replace(path, X=X, c=_held_turning(path.c, C))
+
+
+def _held_turning(nominal_c: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``c`` with every step at least half the path's own step: near radius |δh| the tip's
+    angle turns faster than the spindle (up to 90° within a few steps, inside ~1.6 |δh| at
+    finishing feeds), which would run C backwards; there, where the nose cuts nothing it
+    could hit anyway, C is held to that pace."""
+    step = np.diff(nominal_c)
+    new = np.diff(c)
+    slow = new * np.sign(step) < 0.5 * np.abs(step)
+    if not slow.any():
+        return c
+    first = int(np.flatnonzero(slow)[0])
+    new = np.where(slow, 0.5 * step, new)
+    out = c.copy()
+    out[first + 1:] = c[first] + np.cumsum(new[first:])
+    return out
 
 
 def twin_heights(height: Callable, xy: np.ndarray, tool_set: ToolSet, tool_radius: float,
@@ -123,7 +135,7 @@ def twin_heights(height: Callable, xy: np.ndarray, tool_set: ToolSet, tool_radiu
     rho = np.hypot(x, y)
     theta = np.arctan2(y, x)
     dx, dh = tool_set.dx, tool_set.dh
-    reached = rho > abs(dh)
+    reached = rho >= abs(dh)  # the nose plane touches radius |dh| itself
     along = np.sqrt(np.maximum(rho * rho - dh * dh, 0.0))  # the point's place on the nose plane
     uncut = height(x, y) + stock
     centre = float(np.asarray(height(np.zeros(1), np.zeros(1)))[0])
