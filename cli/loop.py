@@ -6,7 +6,10 @@ from typing import Annotated, Optional
 
 import typer
 
+from tpkern.tool.tool_set import parse_tool_offset
+
 from ._common import handle_errors, progress_bar
+from .options import ToolOffsetOpt
 from .summary import say
 
 loop_app = typer.Typer(
@@ -43,6 +46,7 @@ def init(
     axes: Annotated[str, typer.Option(
         help="xzc (three axes), xz (X-Z, the spindle in velocity mode) or auto (X-Z where "
              "the part is rotationally symmetric), as `tpkern toolpath --axes`.")] = "auto",
+    tool_offset: ToolOffsetOpt = None,
 ) -> None:
     """Start a loop: the nominal kept, and pass 0's program cut from it.
 
@@ -55,6 +59,9 @@ def init(
                    "r_out": r_out, "feed": feed, "angle_step": angle_step, "decimals": decimals,
                    "cutoff": cutoff, "filter": filter, "order": 2, "gain": gain,
                    "repeatability_nm": repeatability, "tolerance": tolerance, "axes": axes}
+        offset = parse_tool_offset(tool_offset)
+        if offset is not None:
+            options["tool_offset"] = [offset.check(tool_radius).dx, offset.dh]
         init_loop(nominal, out, options, machine)
         say(f"{out}: loop started; cut pass-00's program, then `tpkern loop add {out} "
             "MEASURED...`")
@@ -77,12 +84,17 @@ def add(
 
 
 @loop_app.command("next")
-def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> None:
-    """The next pass: gains by band from what repeats, the correction, the program, a report."""
+def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
+          tool_offset: ToolOffsetOpt = None) -> None:
+    """The next pass: gains by band from what repeats, the correction, the program, a report
+    (with the tool set the parts show: `tpkern toolset`). --tool-offset: this pass's program
+    and the next ones' for a tool known to be off (kept in the loop)."""
     with handle_errors():
-        from tpkern.correction.loop_folder import next_pass, pass_name
+        from tpkern.correction.loop_folder import next_pass, pass_name, set_tool_offset
         from tpkern.pages.errors import loop_page
 
+        if tool_offset is not None:
+            set_tool_offset(loop, parse_tool_offset(tool_offset))
         with progress_bar() as progress:
             report = next_pass(loop, page=loop_page, progress=progress)
         gains = report["gains"]
@@ -95,6 +107,12 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> Non
             + (f", cycle {report['program']['cycle_s']:.1f} s"
                if report["program"].get("cycle_s") is not None else "")
             + ("; FLAGGED: worse than predicted, next gain lowered" if report["flagged"] else ""))
+        tool_set = report.get("tool_set") or {}
+        if tool_set.get("dx_um") is not None:
+            say(f"tool set: dx {tool_set['dx_um']:+.3f} +/- {tool_set['dx_sigma_um']:.3f} um"
+                + (f", dh {tool_set['dh_um']:+.3f} +/- {tool_set['dh_sigma_um']:.3f} um"
+                   if tool_set.get("dh_um") is not None else "")
+                + " (`tpkern toolset` for the correction)")
 
 
 @loop_app.command("status")

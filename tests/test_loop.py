@@ -310,6 +310,7 @@ def test_loop_init_takes_the_machine_the_tolerance_and_the_axes(tmp_path):
 @pytest.mark.parametrize("args, says", [
     (("--axes", "xy"), "axes must be one of auto, xz, xzc, got 'xy'"),
     (("--tolerance", "-1"), "tolerance must be > 0 nm"),
+    (("--tool-offset", "1.5,0"), "DX is not smaller than the nose radius 1 mm"),
 ])
 def test_loop_init_refuses_bad_program_options_writing_nothing(tmp_path, args, says):
     from tpkern.io.files import write_cloud
@@ -319,3 +320,42 @@ def test_loop_init_refuses_bad_program_options_writing_nothing(tmp_path, args, s
     result = loop_cli("init", tmp_path / "n.zarr", "-o", tmp_path / "loop", *args)
     assert result.exit_code == 1 and says in " ".join(result.output.split())
     assert not (tmp_path / "loop").exists()
+
+
+def test_every_loop_pass_reads_the_tool_set_and_writes_for_the_offset_kept(tmp_path):
+    """A sphere cut by a tool 3 um past the axis (tpkern.tool.tool_set's twin, 2 nm noise):
+    the pass's report fits dx against the cloud that pass cut, within 0.1 um and 2 sigma;
+    --tool-offset given to init and to next is kept and moves the programs' X."""
+    import json
+
+    from tpkern.io.files import write_cloud
+    from tpkern.tool.tool_set import ToolSet, twin_heights
+
+    sphere = Sphere(40.0)
+    xy, grid = cartesian_disc(3.0, spacing=0.05)
+    write_cloud(Cloud(np.column_stack([xy, sphere.height(xy[:, 0], xy[:, 1])]), kind="grid",
+                      grid=grid), tmp_path / "sphere.zarr")
+    fine, _ = cartesian_disc(3.0, spacing=0.025)
+    cut = twin_heights(sphere.height, fine, ToolSet(0.003, 0.0), 0.5, 0.002, symmetric=True)
+    noise = 2e-6 * np.random.default_rng(5).standard_normal(len(fine))
+    np.save(tmp_path / "part.npy", np.column_stack([fine, cut + noise]))
+    loop = tmp_path / "loop"
+    result = loop_cli("init", tmp_path / "sphere.zarr", "-o", loop, "--dialect", "gcode",
+                      "--tool-radius", "0.5", "--feed", "0.05", "--r-out", "2.5",
+                      "--axes", "xzc", "--angle-step", "5", "--tool-offset", "0.001,0",
+                      "--repeatability", "2")
+    assert result.exit_code == 0, result.output
+    first = [line for line in (loop / "pass-00" / "program.nc").read_text().splitlines()
+             if line.startswith("G01 X")][0]
+    assert float(first.split()[1][1:]) == pytest.approx(2.5 - 0.001, abs=1e-6)
+    assert loop_cli("add", loop, tmp_path / "part.npy").exit_code == 0
+    result = loop_cli("next", loop, "--tool-offset", "0.003,0")
+    assert result.exit_code == 0, result.output
+    assert "tool set: dx +3.0" in result.output
+    report = json.loads((loop / "pass-01" / "report.json").read_text())
+    found = report["tool_set"]
+    assert abs(found["dx_um"] - 3.0) <= 0.1
+    assert abs(found["dx_um"] - 3.0) <= 2 * found["dx_sigma_um"] + 1e-3
+    assert found["against"] == "nominal.zarr"
+    manifest = json.loads((loop / "loop.json").read_text())
+    assert manifest["options"]["tool_offset"] == [0.003, 0.0]

@@ -89,6 +89,16 @@ def init_loop(nominal: Path, out: Path, options: dict,
     return manifest
 
 
+def set_tool_offset(loop: Path, tool_set) -> dict:
+    """Keep ``tool_set`` (tpkern.tool.tool_set.ToolSet) as the loop's: the next passes'
+    programs are written for a tool that far off."""
+    manifest = read_loop(Path(loop))
+    tool_set.check(manifest["options"]["tool_radius"])
+    manifest["options"]["tool_offset"] = [tool_set.dx, tool_set.dh]
+    _write_manifest(Path(loop), manifest)
+    return manifest
+
+
 def read_loop(loop: Path) -> dict:
     """The manifest, every listed file checked; the leftovers of a killed command removed."""
     loop = Path(loop)
@@ -203,10 +213,13 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None,
                      repeatability_nm=options.get("repeatability_nm"), gain=options["gain"],
                      progress=progress)
     number = last["number"] + 1
+    with one_step(progress, "tool set"):
+        tool_set = _tool_set(here, loop, last["measured"], measured)
     with atomic_path(loop / pass_name(number), directory=True) as folder:
         folder.mkdir()
         np.save(folder / "correction.npy", step.correction)
-        report = dict(step.report, number=number, measured_pass=last["number"])
+        report = dict(step.report, number=number, measured_pass=last["number"],
+                      tool_set=tool_set)
         report["program"], path, nc = _program(nominal, step.correction, folder, options,
                                                progress)
         report["zernike_repeatable"] = _zernike(nominal, step)
@@ -226,6 +239,22 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None,
     return report
 
 
+def _tool_set(here: Path, loop: Path, names: list, measured: list) -> dict:
+    """The tool set (tpkern.correction.toolset) the pass's parts show, against the cloud
+    that pass cut (its corrected cloud: the loop's own correction takes up the cone a tool
+    set leaves, so the nominal would hide it), or why it could not be fitted."""
+    from ..errors import TpkernError
+    from ..io.files import open_cloud
+    from .toolset import fit_tool_set
+
+    cut = here / "corrected.zarr" if (here / "corrected.zarr").exists() else loop / "nominal.zarr"
+    try:
+        fit = fit_tool_set(open_cloud(cut).points, list(zip(names, measured)))
+    except TpkernError as exc:
+        return {"not_fitted": str(exc)}
+    return {**fit.as_report(), "against": cut.name}
+
+
 def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
              progress: Optional[ProgressCallback] = None) -> tuple:
     """The pass's program from nominal - correction: its tool path and NC program, made as
@@ -236,6 +265,7 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
     from ..plugin.dialects import NCOptions
     from ..plugin.registry import get_registry
     from ..progress import StepTimer
+    from ..tool.tool_set import ToolSet
     from ..types import Cloud, Spiral, Tool
     from .form_error import compensate
 
@@ -253,7 +283,9 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
                                     angle_step=options["angle_step"]),
                       dialect=writer.name, nc=NCOptions(decimals=options["decimals"]),
                       tolerance=options.get("tolerance"), machine=machine,
-                      axes=options.get("axes", "xzc"))
+                      axes=options.get("axes", "xzc"),
+                      tool_offset=ToolSet(*options["tool_offset"])
+                      if options.get("tool_offset") else None)
     result = cloud_program(corrected, job, writer, StepTimer(progress), progress)
     path = result.path
     assert path is not None  # in memory: the path is kept
