@@ -155,8 +155,6 @@ def toolpath(
         tool, edge = tool_and_edge(tool_radius, rake_angle, tool_edge, included_angle)
         feed = finishing_feed(feed, finish_feed, roughness, tool.radius)
         placement = Placement(center, aperture, flip_z, units)
-        passes = pass_options(stock, placement, depth_of_cut, finish_depth, rough_feed,
-                              program_per_pass)
         job = ToolpathJob(
             cloud=cloud, out=out, tool=tool, tool_edge=edge, axes=axes.value,
             spiral=Spiral(r_out=r_out, r_in=r_in, feed=feed, angle_step=angle_step,
@@ -164,14 +162,15 @@ def toolpath(
                           direction=-1 if reverse_spindle else 1),
             method=resolve_method(interp, normals, neighbours), source=source,
             source_options={"spacing": spacing, "strict": strict or None},
-            placement=placement, dialect=dialect, passes=passes,
+            placement=placement, dialect=dialect, passes=pass_options(
+                stock, placement, depth_of_cut, finish_depth, rough_feed, program_per_pass),
             nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset, spindle_rpm, cloud,
                           precompensate),
             tolerance=tolerance, machine=machine, check=check, clearance_angle=clearance_angle,
             strict=strict, smooth_radius=smooth, tiled=tiled,
             memory_limit=parse_bytes(memory_limit), scheduler=scheduler, halo=halo,
-            tile_units=tile_chunks, arch=start_backend(arch),
-            tool_offset=parse_tool_offset(tool_offset))
+            tile_units=tile_chunks, arch=start_backend(arch), tool_offset=parse_tool_offset(
+                tool_offset))
         with progress_bar(quiet) as progress:
             result = make_toolpath(job, progress)
             write_toolpath_page(result, cloud, progress)  # <output>.report.html beside it

@@ -24,8 +24,9 @@ Two features, each read from the map that can show it:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -45,12 +46,12 @@ class ToolSetFit:
     and one line for every parameter a map could not show."""
 
     dx: Optional[float] = None
-    dx_sigma: Optional[float] = None
+    dx_sigma: float = math.nan
     dh: Optional[float] = None          # signed where the part shows the sign, else |dh|
-    dh_sigma: Optional[float] = None
+    dh_sigma: float = math.nan
     dh_signed: bool = False
     dh_tangential: Optional[float] = None   # the whole map's signed estimate, where shown
-    dh_tangential_sigma: Optional[float] = None
+    dh_tangential_sigma: float = math.nan
     pip: Optional[dict] = None
     maps: dict = field(default_factory=dict)
     refused: list = field(default_factory=list)
@@ -85,7 +86,7 @@ class ToolSetFit:
         return f"{(self.dx or 0.0):.4f},{(dh or 0.0):.4f}"
 
     def as_report(self) -> dict:
-        um = lambda v: None if v is None else 1e3 * v  # noqa: E731
+        um = lambda v: None if v is None or math.isnan(v) else 1e3 * v  # noqa: E731
         return {"dx_um": um(self.dx), "dx_sigma_um": um(self.dx_sigma),
                 "dh_um": um(self.dh), "dh_sigma_um": um(self.dh_sigma),
                 "dh_sign_shown": self.dh_signed,
@@ -151,7 +152,7 @@ def fit_offsets(measured: np.ndarray, nominal: np.ndarray, name: str = "the map"
             continue
         columns.append(left)
         names.append(label)
-    out = {"dx": None, "dh": None, "points": int(use.sum()), "why_not": why}
+    out: dict[str, Any] = {"dx": None, "dh": None, "points": int(use.sum()), "why_not": why}
     if not columns:
         return out
     B = np.column_stack(columns)
@@ -328,7 +329,7 @@ def fit_tool_set(nominal: np.ndarray, maps: list) -> ToolSetFit:
             fit.refused.append(f"dx: {offsets['why_not']['dx']} ({name})")
         if offsets["dh"] is not None:
             fit.dh_tangential, fit.dh_tangential_sigma = offsets["dh"]
-    if shown:
+    if finest_pip is not None:
         _, name, pip = finest_pip
         radius, sigma = pip["radius"]
         fit.pip = {"radius_um": 1e3 * radius, "radius_sigma_um": 1e3 * sigma,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Protocol, Union
+from typing import TYPE_CHECKING, Any, Optional, Protocol, Union
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from ..method import Method
 from ..plugin.dialects import NCDialect, NCOptions
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, Spiral, Tool, ToolPath
+
+if TYPE_CHECKING:
+    from ..tool.tool_set import ToolSet
 
 
 class PathJob(Protocol):
@@ -71,7 +74,7 @@ class ToolpathJob:
     # by less than the tolerance, TWO_AXIS_NM without one)
     axes: str = "auto"
     passes: Optional[object] = None  # tpkern.pipeline.passes.PassOptions: roughing from a blank
-    tool_offset: Optional[object] = None  # tpkern.tool.tool_set.ToolSet: program for a tool off
+    tool_offset: Optional["ToolSet"] = None  # program for a tool known to be off
 
     @property
     def judges_program(self) -> bool:
