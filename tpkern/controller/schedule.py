@@ -19,6 +19,7 @@ and the tests compare the two on one grid.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Optional
@@ -30,6 +31,8 @@ from ..errors import ToolpathParameterError
 MARGIN = 0.98           # every limit is scheduled at this fraction of the profile's figure
 BAND_FRACTION = 0.5     # Z's highest significant harmonic below this fraction of its bandwidth
 BAND_ENERGY = 0.999     # a ring's harmonics up to the one holding this share of its energy
+MAX_LOWERING = 40       # rounds of lowering the ceiling where the averaged speed passes it
+LOWERING_ROOM = 0.999   # ... each to this share below what the average needs
 NEGLIGIBLE_SLOPE = 1e-12  # |q'| below this times its largest: the axis does not bound s''
 
 
@@ -47,6 +50,19 @@ class ScheduleLimits:
     z_bandwidth: Optional[float] = None         # Hz
     band_fraction: float = BAND_FRACTION
     margin: float = MARGIN
+    # where the executed motion passed an acceleration limit: (s, {axis: scale}), the scale
+    # applied around those spindle angles only (tpkern.controller.timed tightens locally)
+    local: Optional[tuple] = None
+
+    def on(self, s: np.ndarray) -> "ScheduleLimits":
+        """These limits at the spindle angles ``s``: the accelerations, where tightened
+        locally, as arrays over the points."""
+        if self.local is None:
+            return self
+        at, scales = self.local
+        acceleration = {axis: (value * np.interp(s, at, scales[axis]) if axis in scales
+                               else value) for axis, value in self.acceleration.items()}
+        return dataclasses.replace(self, acceleration=acceleration, local=None)
 
 
 def limits_from_profile(profile, margin: Optional[float] = None) -> ScheduleLimits:
@@ -215,8 +231,8 @@ def acceleration_rows(axes: dict, limits: ScheduleLimits) -> tuple[np.ndarray, n
             big = np.zeros_like(big)
         with np.errstate(divide="ignore", invalid="ignore"):
             columns_slope.append(np.where(big, d2 / np.where(big, d1, 1.0), 0.0))
-            columns_reach.append(np.where(big, (a or 0.0) / np.abs(np.where(big, d1, 1.0)),
-                                          np.inf))
+            columns_reach.append(np.where(big, (0.0 if a is None else a)
+                                          / np.abs(np.where(big, d1, 1.0)), np.inf))
     return np.column_stack(columns_slope), np.column_stack(columns_reach)
 
 
@@ -255,8 +271,10 @@ def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: Sch
     spindle angle and, with ``jerk_window`` = (a, j), of 2 a v / j at the speed v the
     unsmoothed schedule has there (the width over which a step of 2 a in s'' keeps the jerk
     j at that speed). The window shrinks to nothing towards a rest. s'' then changes
-    continuously. The ceiling is first lowered to its minimum over twice the window, so the
-    average keeps every velocity limit; the accelerations are averages of admissible ones
+    continuously. Where the average would pass the ceiling, the ceiling is lowered around
+    that point and the passes rerun (:func:`_smoothed_within`), so the average keeps every
+    velocity limit and the speed elsewhere keeps the bound; the accelerations are averages
+    of admissible ones
     (exactly admissible for C and X, to the variation of Z's q' and q'' over the window for
     Z, which the margin and the programs' check cover). With ``rest_jerk`` (deg/s^3) a start
     or stop at rest follows the constant-jerk curve v = (j / 2) (6 d / j)^(2/3), d the angle
@@ -295,8 +313,8 @@ def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: Sch
             a, j = jerk_window
             width = np.maximum(width, 2.0 * a * np.sqrt(u) / j)
         typical = float(np.median(np.diff(s)))
-        lowered = range_minimum(ceiling, np.ceil(width / typical).astype(np.int64))
-        u = window_mean(s, _passes(s, slope, reach, at_the_ends(lowered), start_speed), width)
+        spread = np.ceil(width / typical).astype(np.int64)
+        u = _smoothed_within(s, slope, reach, ceiling, at_the_ends, start_speed, width, spread)
     speed = np.sqrt(u)
     with np.errstate(divide="ignore"):
         durations = 2.0 * np.diff(s) / (speed[:-1] + speed[1:])
@@ -306,6 +324,27 @@ def time_optimal(s: np.ndarray, positions: dict, radius: np.ndarray, limits: Sch
             f"the machine profile stops the path at {s[stuck]:.6g} deg swept "
             f"({binding[stuck]}): no speed keeps every limit there")
     return Schedule(s=s, speed=speed, durations=durations, binding=binding)
+
+
+def _smoothed_within(s, slope, reach, ceiling, at_the_ends, start_speed, width,
+                     spread) -> np.ndarray:
+    """The passes' u averaged over ``width``, its ceiling lowered only where the average
+    would pass it: around each such point, to the passes' own u there times the excess
+    (so the average there falls below the ceiling, and nowhere rises); repeated until none
+    is left. Where the ceiling varies slowly nothing is lowered: the speed keeps the bound."""
+    lowered = ceiling
+    for _ in range(MAX_LOWERING):
+        u0 = _passes(s, slope, reach, at_the_ends(lowered), start_speed)
+        u = window_mean(s, u0, width)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            excess = np.where(ceiling > 0, u / ceiling, np.inf)
+        over = excess > 1.0 + 1e-12
+        if not over.any():
+            return u
+        with np.errstate(divide="ignore"):
+            factor = range_minimum(np.where(over, LOWERING_ROOM / excess, 1.0), spread)
+        lowered = np.minimum(lowered, np.where(factor < 1.0, u0 * factor, np.inf))
+    return np.minimum(u, ceiling)  # not reached on the paths tried: MAX_LOWERING is slack
 
 
 def _passes(s, slope, reach, ceiling, start_speed) -> np.ndarray:

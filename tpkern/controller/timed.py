@@ -61,8 +61,9 @@ SPEED_KEPT = 0.995      # a lead is long enough when the cut starts at this shar
 MAX_LEAD_TRIES = 6
 LEAD_GAIN = 0.005       # a longer lead is kept only when it raises the cut's end speed by this
 REST_REFINEMENT = 16    # points added in the step next to each rest (halving towards it)
-MAX_TIGHTENING = 4      # schedules tried while the executed motion passes a limit
+MAX_TIGHTENING = 6      # schedules tried while the executed motion passes a limit
 TIGHTENING_ROOM = 0.995  # an axis that passed its limit is scheduled this much further in
+LOCAL_SPREAD_STEPS = 24  # path steps either side of an excess that its tightening covers
 SMOOTH_STEPS = 12       # the speed is averaged over at least this many path steps
 T_DECIMALS_MS = 4       # spline{T}: T written with this many decimals of a millisecond
 
@@ -142,7 +143,7 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
     X, Z = np.asarray(X, dtype=np.float64), np.asarray(Z, dtype=np.float64)
     harmonics = ring_harmonics(s, Z)
     smooth = smoothing_window(s)
-    cut_only = time_optimal(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits,
+    cut_only = time_optimal(s, {"X": X, "Z": Z, "C": s}, np.abs(X), limits.on(s),
                             start_speed=None, end_speed=None, harmonics=harmonics,
                             smooth_deg=smooth, jerk_window=jerk_window(limits))
     a_c = limits.acceleration.get("C")
@@ -158,7 +159,8 @@ def timed_section(X: np.ndarray, Z: np.ndarray, C: np.ndarray, profile,
                                                        harmonics[-1])])
         schedule = time_optimal(section["s"] - section["s"][0],
                                 {"X": section["X"], "Z": section["Z"], "C": section["s"]},
-                                np.abs(section["X"]), limits, harmonics=section["harmonics"],
+                                np.abs(section["X"]), limits.on(section["s"]),
+                                harmonics=section["harmonics"],
                                 smooth_deg=smooth, rest_jerk=rest_jerk(limits, smooth),
                                 jerk_window=jerk_window(limits))
         return section, schedule, (schedule.speed[k0], schedule.speed[k1])
@@ -252,28 +254,56 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
         written = program if decimals is None else rounded(program, decimals)
         peaks = peak_dynamics(written, (0.0, float(program.knots - 1)))
         differences = difference_peaks(written)
-        scale: dict[str, dict[str, float]] = {"velocity": {}, "acceleration": {}}
+        scale: dict[str, float] = {}
         for axis, axis_limits in profile.axes.items():
-            for name in scale:
-                limit = getattr(axis_limits, name)
-                # G01's model steps the velocity at every block: its "acceleration" over a
-                # 10 us block is the rounding's; the reader's stretches judge it instead
-                model = 0.0 if program.stepped and name == "acceleration" else peaks[axis][name]
-                peak = max(model, differences[axis][name])
-                if limit is not None and peak > limit:
-                    scale[name][axis] = limit / peak * TIGHTENING_ROOM
-        if not scale["velocity"] and not scale["acceleration"]:
+            limit = axis_limits.velocity
+            peak = max(peaks[axis]["velocity"], differences[axis]["velocity"])
+            if limit is not None and peak > limit:
+                scale[axis] = limit / peak * TIGHTENING_ROOM
+        # G01's model steps the velocity at every block: its "acceleration" over a 10 us
+        # block is the rounding's; the reader's stretches judge it (acceleration_by_knot)
+        local = _tightened_locally(written, profile, limits, C)
+        if not scale and local is None:
             break
-        limits = dataclasses.replace(
-            limits, velocity=tightened(limits.velocity, scale["velocity"]),
-            acceleration=tightened(limits.acceleration, scale["acceleration"]))
+        limits = dataclasses.replace(limits, velocity=tightened(limits.velocity, scale),
+                                     local=local if local is not None else limits.local)
     assert program.timing is not None  # a played program carries its timing
     program.timing["rounds"] = rounds + 1
     _LAST.update(key=key, program=program)
     program.timing["tightened"] = {"velocity": dict(limits.velocity),
                                    "acceleration": dict(limits.acceleration)}
+    if limits.local is not None:  # the least share of each axis's limit any stretch keeps
+        program.timing["tightened"]["acceleration_locally"] = {
+            axis: float(scale.min()) for axis, scale in limits.local[1].items()}
     return program
 
+
+def _tightened_locally(program, profile, limits, C: np.ndarray) -> Optional[tuple]:
+    """Where the executed motion passes an axis's acceleration limit: the limits' local
+    scales (tpkern.controller.schedule.ScheduleLimits.local) lowered there by the excess,
+    spread over LOCAL_SPREAD_STEPS either side (the schedule's smoothing reaches that far);
+    None where every acceleration is kept."""
+    from .readback import acceleration_by_knot
+    from .schedule import range_minimum
+    from .trajectory import executed
+
+    found = acceleration_by_knot(program)
+    sense = 1.0 if C[-1] >= C[0] else -1.0
+    at = sense * (executed(program, np.arange(program.knots, dtype=np.float64), "C") - C[0])
+    old_at, old = limits.local if limits.local is not None else (at, {})
+    scales, passed = {}, False
+    for axis, axis_limits in profile.axes.items():
+        before = np.interp(at, old_at, old[axis]) if axis in old else np.ones(at.shape[0])
+        limit = axis_limits.acceleration
+        if limit is None or axis not in found:
+            continue
+        ratio = found[axis] / limit
+        if (ratio > 1.0).any():
+            passed = True
+            factor = np.where(ratio > 1.0, TIGHTENING_ROOM / ratio, 1.0)
+            before = before * range_minimum(factor, np.full(at.shape[0], LOCAL_SPREAD_STEPS))
+        scales[axis] = before
+    return (at, scales) if passed else None
 
 _LAST: dict = {}  # the last timed program and what it was made of (treat it as read-only)
 
