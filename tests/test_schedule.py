@@ -231,3 +231,77 @@ def test_a_timed_program_is_scheduled_once_for_its_report_and_its_writer(timed_c
     assert program_for(moved, writer, options) is not first
     assert program_for(timed_case, writer, dataclasses.replace(options, decimals=6)) \
         is not first
+
+
+# --- within 1.05x of the bound on profiles of several shapes; jerk kept as written --------
+
+SHAPES = {
+    "no jerk": "[axes.X]\nvelocity = 15.0\nacceleration = 400.0\n[axes.Z]\nvelocity = 15.0\n"
+               "acceleration = 400.0\n[axes.C]\nvelocity = 1800.0\nacceleration = 7200.0\n"
+               "[spindle]\nrpm_max = 300.0\n",
+    "acceleration-limited": "[axes.X]\nvelocity = 30.0\nacceleration = 100.0\n[axes.Z]\n"
+                            "velocity = 30.0\nacceleration = 60.0\n[axes.C]\nvelocity = 3600.0"
+                            "\nacceleration = 3000.0\n[spindle]\nrpm_max = 600.0\n",
+}
+
+
+@pytest.fixture(scope="module")
+def shape_case():
+    return z1_path(r_out=3.0, feed=0.02, b=1.0)
+
+
+@pytest.mark.parametrize("shape", sorted(SHAPES))
+def test_the_schedule_keeps_within_five_percent_of_the_bound(shape_case, shape, tmp_path):
+    """Where no jerk is given, the timed PVT program (leads and cut, rest to rest) takes at
+    most 1.05x the phase-plane optimum of its own section at the profile's full figures
+    (before: the ceiling lowered to its minimum over twice the smoothing window everywhere,
+    1.09x on the first shape), and every velocity and acceleration read back from its text
+    is within 1.01x of the profile."""
+    from tpkern.controller.timed import timed_section
+
+    path = tmp_path / "lathe.toml"
+    path.write_text(SHAPES[shape])
+    profile = read_profile(path)
+    writer = get_registry().dialect("power-pmac-pvt")
+    stream = io.StringIO()
+    writer.write(shape_case, stream, options=NCOptions(decimals=7, machine=profile))
+    times, X, Z, C, spline, velocities = section_of_pmac(stream.getvalue())
+    for axis, values in (("X", X), ("Z", Z), ("C", C)):
+        v, a = numeric_peaks(times, values, spline, velocities[axis])
+        assert v <= 1.01 * profile.axes[axis].velocity, (axis, v)
+        assert a <= 1.01 * profile.axes[axis].acceleration, (axis, a)
+    section, _, _ = timed_section(shape_case.X, shape_case.Z, shape_case.c, profile)
+    s = section["s"] - section["s"][0]
+    bound = sc.time_optimal(s, {"X": section["X"], "Z": section["Z"], "C": section["s"]},
+                            np.abs(section["X"]), sc.limits_from_profile(profile, margin=1.0),
+                            harmonics=section["harmonics"]).cycle_s
+    assert times[-1] <= 1.05 * bound, (times[-1], bound)
+
+
+def test_a_jerk_limit_is_kept_as_written(shape_case, tmp_path):
+    """A profile with jerk figures: the decimals are raised until rounding the positions no
+    longer asks more jerk than the slides have (1 nm in a 0.6 ms cubic is ~6e4 mm/s^3), and
+    every axis's jerk read back from the PVT cubics is within 1.01x of its figure; a profile
+    without jerk keeps its decimals."""
+    from tpkern.io.nc import decimals_for_jerk
+    from tpkern.testing.programs import jerk_peak
+
+    path = tmp_path / "jerk.toml"
+    path.write_text(SHAPES["no jerk"].replace("acceleration = 400.0\n",
+                                              "acceleration = 400.0\njerk = 8000.0\n")
+                    .replace("acceleration = 7200.0\n", "acceleration = 7200.0\njerk = 5e4\n"))
+    profile = read_profile(path)
+    writer = get_registry().dialect("power-pmac-pvt")
+    options, note = decimals_for_jerk(shape_case, writer, NCOptions(decimals=6,
+                                                                    machine=profile))
+    assert options.decimals > 6 and note.startswith("decimals raised from 6 to")
+    stream = io.StringIO()
+    writer.write(shape_case, stream, options=options)
+    times, X, Z, C, spline, velocities = section_of_pmac(stream.getvalue())
+    for axis, values in (("X", X), ("Z", Z), ("C", C)):
+        jerk = jerk_peak(times, values, spline, velocities[axis])
+        assert jerk <= 1.01 * profile.axes[axis].jerk, (axis, jerk)
+    plain = read_profile(tmp_path.joinpath("plain.toml") if tmp_path.joinpath(
+        "plain.toml").write_text(SHAPES["no jerk"]) else None)
+    assert decimals_for_jerk(shape_case, writer, NCOptions(decimals=6, machine=plain)) == (
+        NCOptions(decimals=6, machine=plain), None)

@@ -300,8 +300,9 @@ def dynamics_report(program: AxisProgram, spindle_rpm: float,
 def timed_report(program: AxisProgram, profile: MachineProfile) -> dict:
     """A timed program's facts (tpkern.controller.timed): its schedule, and the peaks of
     every axis over the whole section, leads included, against the profile. Velocity and
-    acceleration are the schedule's limits (an excess is one); the jerk is reported against
-    the profile's figure (the schedule bounds it by smoothing, it does not enforce it)."""
+    acceleration are the schedule's limits (an excess is one); the jerk against the profile's
+    figure, the schedule's (cruise ceiling and smoothing) and the decimals' (rounding:
+    tpkern.io.nc.decimals_for_jerk) together."""
     from .readback import difference_peaks
 
     peaks = peak_dynamics(program, (0.0, float(program.knots - 1)))
@@ -344,8 +345,9 @@ def describe_timed(report: dict) -> list[str]:
                      f"{timing['below_cutting_speed_mm']:.3f} mm (2 pi r n falls to 0 at the "
                      "axis; the spindle's rpm cap keeps it there)")
     if report["jerk_over"]:
-        lines.append("jerk above the profile's figure (bounded by the schedule's smoothing, "
-                     "not enforced): " + "; ".join(report["jerk_over"]))
+        lines.append("jerk above the profile's figure, as written: " + "; ".join(
+            report["jerk_over"]) + " (the schedule keeps it; the decimals' rounding does not"
+            " below 9 decimals)")
     return lines
 
 

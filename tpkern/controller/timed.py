@@ -300,7 +300,7 @@ def _tightened_locally(program, profile, limits, C: np.ndarray) -> Optional[tupl
         ratio = found[axis] / limit
         if (ratio > 1.0).any():
             passed = True
-            factor = np.where(ratio > 1.0, TIGHTENING_ROOM / ratio, 1.0)
+            factor = TIGHTENING_ROOM / np.maximum(ratio, 1.0)  # 1 where it kept the limit
             before = before * range_minimum(factor, np.full(at.shape[0], LOCAL_SPREAD_STEPS))
         scales[axis] = before
     return (at, scales) if passed else None

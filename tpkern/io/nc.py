@@ -1,6 +1,7 @@
 """Writing NC programs: the dialect-independent part (header facts, atomic files)."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Callable, Iterable, Optional, Union
 
@@ -122,6 +123,46 @@ def program_for(path: ToolPath, dialect: NCDialect, options: NCOptions):
                              options.precompensate, options.decimals)
     return programmed_axes(path, dialect.trajectory, segment_time_ms(path, options) / 1000.0,
                            options.precompensate)
+
+
+JERK_ROOM = 1.01  # a jerk read back within this share of the profile's figure is kept
+
+
+def decimals_for_jerk(path: ToolPath, dialect: NCDialect,
+                      options: NCOptions) -> tuple[NCOptions, Optional[str]]:
+    """The options with as many decimals (up to 9) as the profile's jerk limits need, and a
+    line saying why, where they need more: rounding a position to 1 nm puts up to
+    12 q / T^3 of jerk into a cubic of T seconds (6e4 mm/s^3 at 0.6 ms), more than a slow
+    slide's limit, whatever the schedule. Only for timed programs whose profile states a
+    jerk and whose motion has one (not G01's steps)."""
+    from ..controller.machine import peak_dynamics
+    from ..controller.trajectory import rounded
+
+    profile = options.machine
+    if not options.timed or profile is None:
+        return options, None
+    jerks = {axis: limits.jerk for axis, limits in profile.axes.items() if limits.jerk}
+    if not jerks:
+        return options, None
+    first = None
+    for decimals in range(options.decimals, 10):
+        trial = dataclasses.replace(options, decimals=decimals)
+        program = program_for(path, dialect, trial)
+        if program.stepped:
+            return options, None
+        peaks = peak_dynamics(rounded(program, decimals), (0.0, float(program.knots - 1)))
+        over = {axis: peaks[axis]["jerk"] for axis, limit in jerks.items()
+                if peaks[axis]["jerk"] > JERK_ROOM * limit}
+        if first is None:
+            first = over
+        if not over:
+            break
+    if decimals == options.decimals:
+        return options, None
+    said = "; ".join(f"{axis} {jerk:.3g} > {jerks[axis]:.3g}" for axis, jerk in first.items())
+    return trial, (f"decimals raised from {options.decimals} to {decimals}: with "
+                   f"{options.decimals}, the rounding alone asks more jerk than the profile "
+                   f"gives ({said})")
 
 
 def program_for_blocks(summary: PathSummary, blocks: Iterable[ToolPath], dialect: NCDialect,
@@ -271,7 +312,10 @@ def export_program(toolpath: Path, dialect: NCDialect, out: Path, options: NCOpt
     profile = read_profile(machine) if machine else None
     if profile is not None:
         options = dataclasses.replace(options, machine=profile)
+    options, jerk_note = decimals_for_jerk(path, dialect, options)
     report = execution_report(path, dialect, options, profile)
+    if jerk_note:
+        report["notes"].append(jerk_note)
     check_tolerance(report, tolerance, out)
     check_strict(report, strict)
     write_program(path, dialect, out, options)

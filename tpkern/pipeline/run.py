@@ -256,7 +256,7 @@ def cloud_program(cloud, job: ToolpathJob, writer, timer: StepTimer,
     timed within the machine, X-Z where the part allows): what `tpkern toolpath` does after
     reading, for a loop's pass too."""
     from ..io.files import write_toolpath
-    from ..io.nc import check_strict, execution_report, write_program
+    from ..io.nc import check_strict, decimals_for_jerk, execution_report, write_program
     from ..method.folds import fold_messages, fold_notes
     from ..tool.tool_set import compensated
     from .memory import generate_toolpath
@@ -299,6 +299,8 @@ def cloud_program(cloud, job: ToolpathJob, writer, timer: StepTimer,
         profile = machine_profile(job.machine)
         if profile is not None:
             options = dataclasses.replace(options, machine=profile)
+        options, jerk_note = decimals_for_jerk(path, writer, options)
+        info += [jerk_note] if jerk_note else []
         execution = execution_report(path, writer, options, profile)
         check_strict(execution, job.strict)
     timer.seconds.update(path.stats.seconds)

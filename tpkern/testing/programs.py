@@ -13,7 +13,8 @@ import numpy as np
 # check uses it too); here for the tests and the bench beside the parsers
 from ..controller.readback import SERVO_PERIOD_S, numeric_peaks
 
-__all__ = ["section_of_pmac", "section_of_gcode", "numeric_peaks", "SERVO_PERIOD_S"]
+__all__ = ["section_of_pmac", "section_of_gcode", "numeric_peaks", "jerk_peak",
+           "SERVO_PERIOD_S"]
 
 NUMBER = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
 
@@ -77,3 +78,22 @@ def section_of_gcode(text):
             times.append(times[-1] + 60.0 / float(words["F"]))
     table = np.asarray(rows)
     return np.asarray(times), table[:, 0], table[:, 1], table[:, 2], None, None
+
+
+def jerk_peak(times, values, spline=None, velocity=None) -> Optional[float]:
+    """Peak |jerk| of one axis as its program's own cubics have it: a PVT move's Hermite
+    cubic through the written positions and velocities (its jerk 6 (2 (p0 - p1) + T (v0 +
+    v1)) / T^3, constant over the move), a uniform B-spline's (p3 - 3 p2 + 3 p1 - p0) / T^3
+    of its control points; None for straight lines, whose blocks step the velocity."""
+    values = np.asarray(values, dtype=np.float64)
+    if spline is not None:
+        p = np.concatenate([values[:1], values[:1], values, values[-1:], values[-1:]])
+        return float(np.abs(np.diff(p, 3)).max() / spline ** 3)
+    if velocity is None:
+        return None
+    times = np.asarray(times, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    h = np.diff(times)
+    keep = h > 0
+    h, p0, p1, v0, v1 = h[keep], values[:-1][keep], values[1:][keep], v[:-1][keep], v[1:][keep]
+    return float(np.abs(6.0 * (2.0 * (p0 - p1) + h * (v0 + v1)) / h ** 3).max(initial=0.0))
