@@ -129,3 +129,24 @@ def test_roughness_closed_form_and_with_a_measured_edge():
     wavy = ToolEdge.from_samples(0.5, 80.0, angles, 2e-5 * np.sin(angles * 200.0),
                                  smoothing=1e-12)
     assert roughness_nm(0.01, 0.5, wavy) > roughness_nm(0.01, 0.5, perfect) + 1.0
+
+
+def test_timed_passes_are_scheduled_once_each(sphere_cloud, tmp_path, monkeypatch):
+    """A three-axis program of passes timed by a machine profile: one schedule a pass (its
+    report and its text; the text's pass starts whole turns later, the same schedule with
+    C shifted), where each was scheduled twice before."""
+    from tpkern.controller import timed
+    from tpkern.controller.machine import EXAMPLE_PROFILE
+
+    played = []
+    real = timed._play
+    monkeypatch.setattr(timed, "_play", lambda *a, **k: played.append(1) or real(*a, **k))
+    out = tmp_path / "p.pmc"
+    result = RUNNER.invoke(app, [str(a) for a in (
+        "toolpath", sphere_cloud, "-o", out, "--dialect", "power-pmac-pvt", "--tool-radius",
+        TOOL, "--r-out", 2.0, "--feed", 0.05, "--angle-step", 4, "--stock", STOCK,
+        "--depth-of-cut", 0.2, "--axes", "xzc", "--machine", EXAMPLE_PROFILE)])
+    assert result.exit_code == 0, result.output
+    passes = len(re.findall(r"^// pass \d+: ", out.read_text(), flags=re.M))
+    assert passes >= 2 and timed._LAST["program"].timing["rounds"] == 1
+    assert len(played) == passes, (len(played), passes)

@@ -245,7 +245,10 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
     check_trajectory(trajectory)
     key = _inputs_key(X, Z, C, trajectory, profile, precompensation, decimals)
     if _LAST.get("key") == key:  # the summary's report, then the writer: one schedule
-        return _LAST["program"]
+        # (a pass started whole turns later is the same schedule, its C shifted)
+        shift = float(C[0]) - _LAST["c0"]
+        cached = _LAST["program"]
+        return cached if shift == 0 else dataclasses.replace(cached, C=cached.C + shift)
     limits = limits_from_profile(profile)
     for rounds in range(MAX_TIGHTENING):  # noqa: B007  (the count is reported)
         program = _play(X, Z, C, trajectory, profile, limits, precompensation)
@@ -269,7 +272,7 @@ def timed_program(X: np.ndarray, Z: np.ndarray, C: np.ndarray, trajectory: str, 
                                      local=local if local is not None else limits.local)
     assert program.timing is not None  # a played program carries its timing
     program.timing["rounds"] = rounds + 1
-    _LAST.update(key=key, program=program)
+    _LAST.update(key=key, program=program, c0=float(C[0]))
     program.timing["tightened"] = {"velocity": dict(limits.velocity),
                                    "acceleration": dict(limits.acceleration)}
     if limits.local is not None:  # the least share of each axis's limit any stretch keeps
@@ -309,11 +312,13 @@ _LAST: dict = {}  # the last timed program and what it was made of (treat it as 
 
 
 def _inputs_key(X, Z, C, *options) -> tuple:
-    """What a timed program is made of: a digest of the path's axes and the options."""
+    """What a timed program is made of: a digest of the path's axes and the options; C from
+    its start (to 1e-9 deg), since where the spindle starts does not change the schedule."""
     import hashlib
 
     digest = hashlib.blake2b(digest_size=16)
-    for values in (X, Z, C):
+    C = np.asarray(C, dtype=np.float64)
+    for values in (X, Z, np.round(C - C[0], 9)):
         digest.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
     return digest.hexdigest(), repr(options)
 
