@@ -17,6 +17,7 @@ from tpkern.correction.simulate import simulate_file
 from tpkern.io.placement import Placement
 from tpkern.method import Interpolation, resolve_method
 from tpkern.pages.errors import correct_page
+from tpkern.tool.tool_set import parse_tool_offset
 from tpkern.types import Spiral
 
 from ._common import handle_errors, progress_bar, start_backend
@@ -45,6 +46,7 @@ from .options import (
     RpmOpt,
     ToleranceOpt,
     ToolEdgeOpt,
+    ToolOffsetOpt,
     ToolRadiusOpt,
     UnitsOpt,
     XSignOpt,
@@ -147,6 +149,11 @@ def correct(
     aperture: ApertureOpt = None,
     flip_z: FlipZOpt = False, units: UnitsOpt = None, tool_edge: ToolEdgeOpt = None,
     included_angle: IncludedAngleOpt = None,
+    axes: Annotated[str, typer.Option(
+        help="xzc (three axes), xz (X-Z, the spindle in velocity mode) or auto (X-Z where "
+             "the corrected part is rotationally symmetric), as `tpkern toolpath --axes`; "
+             "xzc by default, as before.")] = "xzc",
+    tool_offset: ToolOffsetOpt = None,
 ) -> None:
     """One corrective pass: form error, filter, compensated cloud, new tool path, report.
 
@@ -176,7 +183,8 @@ def correct(
             method=resolve_method(interp), placement=Placement(center, aperture, flip_z, units),
             dialect=dialect, nc=nc_options(decimals, x_sign, c_sign, z_reference, z_offset,
                                            spindle_rpm, nominal, precompensate),
-            tolerance=tolerance, machine=machine, strict=strict)
+            tolerance=tolerance, machine=machine, strict=strict, axes=axes,
+            tool_offset=parse_tool_offset(tool_offset))
         with progress_bar() as progress:
             result = corrective_pass(job, page=correct_page, progress=progress)
     if result.execution:

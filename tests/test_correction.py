@@ -258,3 +258,32 @@ def test_a_scattered_nominal_is_filtered_on_an_internal_lattice():
     assert report["scattered"]["lattice_spacing_mm"] > 0
     correction, coverage = correction_on_part(nominal, smooth + ripple, filtered, 0.8)
     assert np.isfinite(correction).all() and coverage["measured_fraction"] == 1.0
+
+
+def test_correct_takes_the_axes_and_the_tool_offset(tmp_path):
+    """`correct --axes auto` on a rotationally symmetric part writes the next program X-Z
+    (G95, no C), as `toolpath --axes auto` does; --tool-offset programs X for the tool as
+    it is set (the first cut's X shorter by dx at the rim)."""
+    import re
+
+    from tpkern.surfaces.analytic import Sphere
+    from tpkern_cli import app
+
+    sphere = Sphere(40.0)
+    write_cloud(grid_cloud(3.0, 0.05, sphere.height), tmp_path / "nominal.zarr")
+    measured = grid_cloud(2.9, 0.04, lambda x, y: sphere.height(x, y) + 2e-5 * (x * x + y * y))
+    write_cloud(measured, tmp_path / "measured.zarr")
+    outs = {}
+    for name, extra in (("xz", ["--axes", "auto"]), ("offset", ["--axes", "auto",
+                                                                 "--tool-offset", "0.002,0"])):
+        out = tmp_path / name
+        result = CliRunner().invoke(app, [
+            "correct", str(tmp_path / "nominal.zarr"), str(tmp_path / "measured.zarr"),
+            "-o", str(out), "--dialect", "gcode", "--tool-radius", "0.5", "--feed", "0.02",
+            "--r-out", "2.5", "--repeatability", "2", *extra])
+        assert result.exit_code == 0, result.output
+        assert "two-axis program" in " ".join(result.output.split())
+        text = (out / "program.nc").read_text()
+        assert "G95" in text and not re.search(r"^G0?1 .*C-?\d", text, flags=re.M)
+        outs[name] = float(re.findall(r"^G01 X(-?[\d.]+)", text, flags=re.M)[0])
+    assert outs["offset"] == pytest.approx(outs["xz"] - 0.002, abs=2e-6)

@@ -15,7 +15,7 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from .form_error import (
     mean_of_parts,
     pv_rms,
 )
+
+if TYPE_CHECKING:
+    from ..tool.tool_set import ToolSet
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,8 @@ class CorrectiveJob:
     tool_edge: Optional[object] = None  # tpkern.tool.edge.ToolEdge: the measured edge
     more_measured: tuple = ()           # further parts cut with the same program
     repeatability: Optional[float] = None  # nm RMS: gains by band from one measurement
+    axes: str = "xzc"                   # as ToolpathJob.axes: "auto" and "xz" write X-Z
+    tool_offset: Optional["ToolSet"] = None  # a tool known to be off
 
 
 @dataclass
@@ -132,7 +137,7 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None,
     if by_band is not None:
         report["repeatability"] = by_band.report["gains"]
         report["registration"] = by_band.report["registration"] or error.registration
-    if execution:
+    if execution and not execution.get("two_axis"):
         report.update(_executed_residual(path, writer, options, execution, error.xy,
                                          residual, area & ~rejected))
     report["seconds"] = time.perf_counter() - started
@@ -165,16 +170,23 @@ def _gains_by_band(job: CorrectiveJob, nominal, first, progress=None):
 
 def _new_path(job: CorrectiveJob, corrected, progress=None):
     """The corrected cloud's tool path, and its program's writer, options and report."""
-    from ..io.nc import check_strict, execution_report
+    from ..io.nc import check_strict, decimals_for_jerk, execution_report
     from ..pipeline.memory import generate_toolpath
-    from ..pipeline.run import machine_profile, path_within_tolerance
+    from ..pipeline.run import (
+        machine_profile,
+        path_within_tolerance,
+        two_axis_profile,
+        two_axis_report,
+    )
     from ..plugin.registry import get_registry
+    from ..tool.tool_set import compensated
 
     writer = get_registry().dialect(job.dialect) if job.dialect else None
 
     def generate(spiral: Spiral):
-        return generate_toolpath(corrected, tool=job.tool, spiral=spiral, method=job.method,
-                                 tool_edge=job.tool_edge, progress=progress)
+        return compensated(generate_toolpath(corrected, tool=job.tool, spiral=spiral,
+                                             method=job.method, tool_edge=job.tool_edge,
+                                             progress=progress), job.tool_offset)
 
     with naming(f"{job.nominal} (corrected)"):
         path, options = path_within_tolerance(job, writer, generate)
@@ -183,7 +195,16 @@ def _new_path(job: CorrectiveJob, corrected, progress=None):
         profile = machine_profile(job.machine)
         if profile is not None:  # the next pass's program plays the profile's schedule
             options = dataclasses.replace(options, machine=profile)
+        two_axis = two_axis_profile(job, writer, path)  # type: ignore[arg-type]
+        if two_axis is not None:  # an X-Z program, timed by its spindle as toolpath's
+            execution = two_axis_report(job, writer, path, two_axis,  # type: ignore[arg-type]
+                                        options)
+            execution["profile_xz"] = two_axis
+            return path, writer, options, execution
+        options, jerk_note = decimals_for_jerk(path, writer, options)
         execution = execution_report(path, writer, options, profile)
+        if jerk_note:
+            execution["notes"].append(jerk_note)
         check_strict(execution, job.strict)
     return path, writer, options, execution
 
@@ -210,13 +231,20 @@ def _write_folder(job, corrected, writer, execution, view: PassView,
     """Everything into a temporary folder renamed at the end: never a half-written pass."""
     from ..io.files import write_cloud, write_toolpath
     from ..io.nc import record_program, write_program
+    from ..pipeline.run import machine_profile
     from ..plots import plot_form_error
 
     with atomic_path(job.out, directory=True) as folder:
         folder.mkdir()
         write_cloud(corrected, folder / "corrected.zarr")
         write_toolpath(view.path, folder / "toolpath.zarr")
-        if writer:
+        if writer and execution and execution.get("two_axis"):
+            from ..pipeline.run import write_two_axis
+
+            options = dataclasses.replace(view.options, machine=machine_profile(job.machine))
+            write_two_axis(view.path, writer, folder / f"program{writer.suffix}", options,
+                           execution.pop("profile_xz"), execution["spindle"])
+        elif writer:
             name = f"program{writer.suffix}"
             write_program(view.path, writer, folder / name, view.options)
             record_program(folder / "toolpath.zarr", job.out / name, view.options, execution)

@@ -159,7 +159,8 @@ def decimals_for_jerk(path: ToolPath, dialect: NCDialect,
             break
     if decimals == options.decimals:
         return options, None
-    said = "; ".join(f"{axis} {jerk:.3g} > {jerks[axis]:.3g}" for axis, jerk in first.items())
+    said = "; ".join(f"{axis} {jerk:.3g} > {jerks[axis]:.3g}"
+                     for axis, jerk in (first or {}).items())
     return trial, (f"decimals raised from {options.decimals} to {decimals}: with "
                    f"{options.decimals}, the rounding alone asks more jerk than the profile "
                    f"gives ({said})")
