@@ -8,6 +8,11 @@ from rich.markup import escape
 from ._common import err_console
 
 
+def plain(value: float, decimals: int = 6) -> str:
+    """A number to ``decimals``, never "-0.000000"."""
+    return f"{round(float(value), decimals) + 0.0:.{decimals}f}"
+
+
 def say(line: str) -> None:
     err_console.print(line, highlight=False)
 
@@ -30,8 +35,8 @@ def print_run(result, quiet: bool = False, tolerance: Optional[float] = None) ->
     say(f"points read {s.points_read:,}, dropped (NaN/inf) {s.points_dropped:,}; "
         f"{s.interp} from {s.normals} normals" + tiles_line(s.tiles))
     say(f"spiral {s.spiral_points:,} points, r_out {spiral.r_out:.6f} mm (cloud covers "
-        f"{s.covered_radius:.6f} mm)" + (f"; Z (tool tip) {result.path.Z.min():.6f} ... "
-                                         f"{result.path.Z.max():.6f} mm" if result.path else "")
+        f"{s.covered_radius:.6f} mm)" + (f"; Z (tool tip) {plain(result.path.Z.min())} ... "
+                                         f"{plain(result.path.Z.max())} mm" if result.path else "")
         + f"; wrote {result.out}")
     seconds = {k: v for k, v in result.seconds.items() if k != "total"}
     say("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items())

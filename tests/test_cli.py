@@ -178,14 +178,15 @@ def wrong_suffix(t):
     (collinear, "line.npy: "), (duplicate, "dup.npy: 2 point(s) with duplicate XY"),
     (truncated, "cut.npy: truncated"),
     (wrong_suffix, "no installed grid source can open this file. Installed sources: npy-grid"),
+    (wrong_suffix, "name the one to read it with: --source NAME"),  # the option, by name
     (lambda t: t / "absent.npy", "no such file"),
 ])
 def test_bad_clouds_fail_cleanly(tmp_path, make, message):
     out = tmp_path / "p.csv"
     result = run("toolpath", make(tmp_path), "-o", out)
     assert result.exit_code == 1, result.output
-    assert message in result.output and "Traceback" not in result.output
-    assert len(result.output.strip().splitlines()) <= 3  # one message (wrapped at 80 columns)
+    assert message in " ".join(result.output.split()) and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) <= 4  # one message (wrapped at 80 columns)
     assert not out.exists()
 
 
@@ -383,3 +384,25 @@ def test_a_cloud_beyond_memory_is_refused_in_one_line(tmp_path, monkeypatch):
     flat = " ".join(result.output.split())
     assert result.exit_code == 1 and "out of memory: Unable to allocate 28.5 GiB" in flat
     assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("dialect", ["gcode", "power-pmac", "power-pmac-pvt"])
+def test_no_output_writes_a_negative_zero(tmp_path, dialect):
+    """z1 as the tool-center surface with r_T = b: the tool tip is at Z = 0 on the axis, where
+    rounding left "-0.000000" in the summary and "Z-0.000000" in the programs."""
+    import re
+
+    from tpkern.surfaces.analytic import CosineSurface, inverse_offset
+    from tpkern.surfaces.sampling import cartesian_disc
+
+    xy, _ = cartesian_disc(1.3, spacing=0.02)
+    np.save(tmp_path / "z1.npy", inverse_offset(CosineSurface(0.5), xy, 0.5))
+    out = tmp_path / "z1.prog"
+    result = run("toolpath", tmp_path / "z1.npy", "-o", out, "--dialect", dialect,
+                 "--tool-radius", 0.5, "--r-out", 1.2, "--feed", 0.05, "--angle-step", 5,
+                 "--axes", "xzc")
+    assert result.exit_code == 0, result.output
+    assert "-0.000000" not in result.output
+    text = out.read_text()
+    assert re.search(r"Z0\.0+\b", text)  # the axis point is there, written as zero
+    assert not re.search(r"[XZC:]-0\.0+(?![0-9])", text)

@@ -15,6 +15,8 @@ def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
+    # plain tick labels: an offset ("1e-8 + 1.2e2") hides the value a reader came for
+    matplotlib.rcParams["axes.formatter.useoffset"] = False
     import matplotlib.pyplot as plt
 
     return plt

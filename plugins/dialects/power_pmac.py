@@ -47,6 +47,7 @@ from tpkern.plugin.dialects import (
     machine_profile_axes,
     machine_program,
     program_feeds,
+    signless_zero,
 )
 from tpkern.types import PathSummary, ToolPath
 
@@ -131,7 +132,7 @@ class PowerPMAC(NCDialect):
         positions, velocities = machine_program(program, summary.tool.radius, options)
         if velocities is not None:  # units per FeedTime, as the controller reads them
             per_feed_time = feed_time_ms(options) / 1000.0
-            velocities = tuple(v * per_feed_time for v in velocities)
+            velocities = tuple(signless_zero(v * per_feed_time, d) for v in velocities)
         columns = list(positions) if velocities is None else [
             v for pair in zip(positions, velocities) for v in pair]
         line = self.move_format(d)

@@ -209,6 +209,9 @@ def dynamics_svg(program, profile=None) -> str:
                 ax.axhline(limit, color="#b22", ls="--", lw=1.2, label=f"limit {limit:.4g}")
                 ax.legend(fontsize=7)
             ax.set_title(f"{axis} {name}, {unit(axis, power)}", fontsize=9)
+            ax.set_ylim(bottom=0.0, top=max(1.1 * float(np.max(peak, initial=0.0)),
+                                           1.1 * (limit or 0.0), 1e-12))  # magnitudes from 0
+            ax.set_ylabel(unit(axis, power), fontsize=8)
             ax.grid(alpha=0.3)
             if row == 1:
                 ax.set_xlabel("radius X mm")

@@ -93,23 +93,34 @@ def program_feeds(options: NCOptions):
     return move_feeds(options.machine)
 
 
+def signless_zero(values, decimals: int):
+    """``values`` with those that the program's decimals write as zero set to +0.0: a
+    program (and its reader) should never see "Z-0.000000"."""
+    values = np.asarray(values, dtype=np.float64)
+    return np.where(np.abs(values) < 0.5 * 10.0 ** -decimals, 0.0, values)
+
+
 def machine_axes(path: ToolPath, options: NCOptions):
     """X, Z, C as the controller sees them (signs, Z reference and offset applied)."""
     z = path.Z if options.z_reference == "tip" else path.z
-    return options.x_sign * path.X, z + options.z_offset, options.c_sign * path.c
+    return tuple(signless_zero(v, options.decimals) for v in (
+        options.x_sign * path.X, z + options.z_offset, options.c_sign * path.c))
 
 
 def machine_profile_axes(profile, tool_radius: float, options: NCOptions):
     """X and Z of a two-axis profile as the controller sees them."""
     z_shift = options.z_offset + (tool_radius if options.z_reference == "center" else 0.0)
-    return options.x_sign * profile.X, profile.Z + z_shift
+    return (signless_zero(options.x_sign * profile.X, options.decimals),
+            signless_zero(profile.Z + z_shift, options.decimals))
 
 
 def machine_program(program, tool_radius: float, options: NCOptions):
     """Positions (and velocities, or None) of an interpolated section as the controller sees
     them: X, Z, C and VX, VZ, VC with the signs, Z reference and offset applied."""
     z_shift = options.z_offset + (tool_radius if options.z_reference == "center" else 0.0)
-    positions = (options.x_sign * program.X, program.Z + z_shift, options.c_sign * program.C)
+    d = options.decimals
+    positions = tuple(signless_zero(v, d) for v in (
+        options.x_sign * program.X, program.Z + z_shift, options.c_sign * program.C))
     if program.VX is None:
         return positions, None
     return positions, (options.x_sign * program.VX, program.VZ, options.c_sign * program.VC)

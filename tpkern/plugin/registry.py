@@ -219,7 +219,8 @@ class Registry:
         listing = "; ".join(f"{n} ({', '.join(e.cls.suffixes) or 'no suffix'})"
                             for n, e in sorted(self.sources.items()))
         raise UnknownPluginError(f"{path}: no installed grid source can open this file. "
-                                 f"Installed sources: {listing or 'none'}; name the source to use.")
+                                 f"Installed sources: {listing or 'none'}; name the one to read "
+                                 "it with: --source NAME (Python: source=NAME).")
 
 
 _registry: Optional[Registry] = None
