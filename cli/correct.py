@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -91,7 +92,9 @@ def error(
     out: Annotated[Optional[Path], typer.Option("-o", "--out",
                                                 help="PNG map of the error.")] = None,
     report_file: Annotated[Optional[Path], typer.Option(
-        "--json", help="Keep the report (what is printed) in this JSON file.")] = None,
+        "--json", help="Keep the full record (every Zernike term, the ISO figures, what was "
+                       "removed) in this JSON file; '-' prints it instead of the summary.")
+    ] = None,
     page: Annotated[Optional[Path], typer.Option(
         "--html", help="The report as a page (map, profile, Zernike terms, ISO 10110-5); "
                        "default: report.html beside -o's map.", show_default=False)] = None,
@@ -121,12 +124,61 @@ def error(
                 report = form_error_with_page(measured, nominal, page, remove=removed(remove),
                                               register=register, placement=placement,
                                               picture=out, progress=progress)
-        if report_file is not None:
+        if report_file is not None and str(report_file) != "-":
             from tpkern.io.atomic import atomic_path
 
             with atomic_path(report_file) as tmp:
                 tmp.write_text(json.dumps(report, indent=2))
-    typer.echo(json.dumps(report, indent=2))
+    if report_file is not None and str(report_file) == "-":
+        typer.echo(json.dumps(report, indent=2))
+        return
+    for line in form_error_lines(report):
+        typer.echo(line)
+
+
+SHOWN_TERMS = 6       # the largest Zernike terms the summary names
+TERM_FLOOR_NM = 0.05  # terms below this are not told from the fit's own noise here
+
+
+def form_error_lines(report: dict) -> list[str]:
+    """The few lines a person reads of `tpkern error`'s record (its keys, in words, nm)."""
+    form, iso = report["form_error"], report["iso10110_5"]
+    lines = [f"form error outside {AXIS_EXCLUSION_MM} mm of the axis: PV {form['pv_nm']:.2f} "
+             f"nm, RMS {form['rms_nm']:.2f} nm ({iso['points']:,} points)"]
+    removed = report.get("removed") or {}
+    if removed:
+        words = {"piston": ("piston", 1e6, "nm"), "tilt_x": ("tilt about y (x slope)", 1e6,
+                                                           "urad"),
+                 "tilt_y": ("tilt about x (y slope)", 1e6, "urad")}
+        lines.append("removed: " + ", ".join(
+            f"{words[k][0]} {v * words[k][1]:.4g} {words[k][2]}" for k, v in removed.items()
+            if k in words))
+    rigid = (report.get("registration") or {}).get("rigid") or {}
+    if rigid:
+        shown = []
+        for name, p in rigid.items():
+            if not isinstance(p, dict) or not p.get("observable"):
+                continue
+            scale, unit = (1e3, "um") if p["unit"] == "mm" else (math.pi / 180 * 1e6, "urad")
+            shown.append(f"{name} {p['value'] * scale:+.3g} +/- {p['u'] * scale:.2g} {unit}")
+        unseen = (report["registration"].get("unobservable") or [])
+        lines.append("registered: " + ", ".join(shown)
+                     + (f"; not shown by this part: {', '.join(unseen)}" if unseen else ""))
+    zernike = report["zernike_fringe"]
+    terms = sorted((t for t in zernike["terms"] if t["term"] != "Z1"),
+                   key=lambda t: -abs(t["nm"]))
+    big = [t for t in terms if abs(t["nm"]) >= TERM_FLOOR_NM][:SHOWN_TERMS]
+    lines.append(f"largest Fringe Zernike terms (normalised to r = "
+                 f"{zernike['normalisation_radius_mm']:.4g} mm): "
+                 + (", ".join(f"{t['term']} {t['nm']:+.2f} nm" for t in big)
+                    or f"none above {TERM_FLOOR_NM} nm"))
+    lines.append(f"ISO 10110-5: sagitta deviation {iso['sagitta_deviation_nm']:.2f} nm, "
+                 f"irregularity {iso['irregularity_nm']:.2f} nm, rotationally symmetric "
+                 f"irregularity {iso['rotationally_symmetric_irregularity_nm']:.2f} nm; RMSt "
+                 f"{iso['rms_total_nm']:.2f}, RMSi {iso['rms_irregularity_nm']:.2f}, RMSa "
+                 f"{iso['rms_asymmetric_nm']:.2f} nm")
+    lines.append("the full record: --json FILE (or --json - to print it)")
+    return lines
 
 
 def correct(

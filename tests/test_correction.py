@@ -137,9 +137,15 @@ def test_error_and_simulate_commands(loop):
 
     runner = CliRunner()
     result = runner.invoke(app, ["error", str(tmp / "measured.zarr"), str(tmp / "nominal.zarr"),
-                                 "-o", str(tmp / "error.png")])
+                                 "-o", str(tmp / "error.png"), "--json", "-"])
     assert result.exit_code == 0, result.output
     stats = json.loads(result.output)["form_error"]
+    summary = runner.invoke(app, ["error", str(tmp / "measured.zarr"),
+                                  str(tmp / "nominal.zarr")])
+    lines = summary.output.strip().splitlines()
+    assert summary.exit_code == 0 and len(lines) <= 40  # a summary, not the record
+    assert f"PV {stats['pv_nm']:.2f} nm, RMS {stats['rms_nm']:.2f} nm" in lines[0]
+    assert lines[-1].startswith("the full record: --json FILE")
     assert 500 < stats["pv_nm"] < 1500 and (tmp / "error.png").stat().st_size > 1000
     result = runner.invoke(app, ["simulate", str(tmp / "pass2" / "toolpath.zarr"), "--nominal",
                                  str(tmp / "pass2" / "corrected.zarr"), "--spacing", "0.2"])

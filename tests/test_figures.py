@@ -82,7 +82,8 @@ def test_error_prints_and_keeps_the_drawing_figures(tmp_path):
                                       str(tmp_path / "error.json")])
     assert result.exit_code == 0, result.output
     kept = json.loads((tmp_path / "error.json").read_text())
-    assert kept == json.loads(result.output)
+    assert f"PV {kept['form_error']['pv_nm']:.2f} nm" in result.output  # its summary
+    assert "Z4 +50.00 nm" in result.output and "Z5 +20.00 nm" in result.output
     terms = {t["term"]: t["nm"] for t in kept["zernike_fringe"]["terms"]}
     assert len(terms) == 37 and terms["Z4"] == pytest.approx(50.0, abs=0.05)
     assert terms["Z5"] == pytest.approx(20.0, abs=0.05)
