@@ -4,6 +4,7 @@ the page's folder, every map and figure there, the scripts ran (the profiles dra
 inside its zoomable picture), and a screenshot."""
 import re
 
+import numpy as np
 import pytest
 
 from tpkern.testing import browser
@@ -70,6 +71,48 @@ def test_each_page_renders_in_chromium_with_no_network(pages, command, tmp_path)
         assert re.search(r"<svg class=\"zoomable\"[^>]*>(<line[^>]*></line>){2}"
                          r"<polyline class=\"path\"", dom)
     assert shot.stat().st_size > 20_000
+
+
+@needs_chromium
+def test_no_map_shows_the_background_inside_its_aperture(pages):
+    """Chromium draws every map's raster and reads its pixels: none inside the aperture is
+    transparent. The demo's tool-center map had 4 (bins finer than the spiral's arc step
+    near the rim left empty, taken for dropouts)."""
+    for command, page in pages.items():
+        holes = browser.map_holes(page, margin=3)  # a raster cell (2 px) from the rim
+        assert holes and not any(holes), (command, holes)
+
+
+@needs_chromium
+def test_a_dropout_is_drawn_masked_and_the_pixel_check_sees_a_hole(tmp_path):
+    """A real dropout (a 0.4 mm hole in the data) is drawn grey, the masked colour, not the
+    background; and the check of the check: the same page with a transparent hole punched
+    into its raster is caught."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    from tpkern.pages.report import MASKED_RGBA, MapPanel, Page, write_report
+
+    xy = np.random.default_rng(0).uniform(-1, 1, (200_000, 2))
+    xy = xy[np.hypot(*xy.T) <= 1.0]
+    values = np.where(np.hypot(xy[:, 0] - 0.3, xy[:, 1]) < 0.2, np.nan, 1e-6 * xy[:, 0])
+    page = write_report(Page("holes", maps=[MapPanel("a map with a dropout", xy, values, 1.0)]),
+                        tmp_path / "report.html")
+    assert browser.map_holes(page) == [0]
+    text = page.read_text()
+    data = re.search(r'href="data:image/png;base64,([^"]+)"', text).group(1)
+    pixels = np.array(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGBA"))
+    grey = np.all(np.abs(pixels[..., :3] / 255.0 - MASKED_RGBA[:3]) < 0.02, axis=2)
+    assert grey.sum() > 100  # the dropout, masked
+    pixels[grey] = 0  # now punch it through: the background would show
+    out = io.BytesIO()
+    Image.fromarray(pixels).save(out, format="PNG")
+    (tmp_path / "punched.html").write_text(text.replace(data, base64.b64encode(
+        out.getvalue()).decode()))
+    (holes,) = browser.map_holes(tmp_path / "punched.html")
+    assert holes > 100
 
 
 @needs_chromium

@@ -26,6 +26,7 @@ from .program import ZOOM_SCRIPT, svg_text
 POLICY = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
           "script-src 'unsafe-inline'")
 GRID = 160  # the map's raster for the page and its profile, a side
+MASKED_RGBA = (0.78, 0.78, 0.78, 1.0)  # an unmeasured cell inside the aperture: grey
 PVR_POINTS = 60_000  # the robust PV's fit takes at most this many of a map's points
 
 
@@ -90,16 +91,65 @@ def raster(panel: MapPanel) -> tuple[np.ndarray, float]:
         from scipy.interpolate import griddata
 
         z = griddata(panel.xy[ok], panel.values[ok] * panel.scale, (gx, gy), method="linear")
+    z = _filled(z, gx, gy, panel, ok, max(step, 1.5 * _spacing(panel.xy[ok])))
     z[np.hypot(gx, gy) > panel.radius] = np.nan
     return z, step
 
 
+def _spacing(xy: np.ndarray, sample: int = 20_000) -> float:
+    """The data's typical nearest-neighbour distance (mm), from an even sample of points."""
+    from scipy.spatial import cKDTree
+
+    if xy.shape[0] < 2:
+        return 0.0
+    some = xy[::max(1, xy.shape[0] // sample)]
+    distance, _ = cKDTree(xy).query(some, k=2)
+    return float(np.median(distance[:, 1]))
+
+
+def _filled(z: np.ndarray, gx, gy, panel: MapPanel, ok: np.ndarray, reach: float) -> np.ndarray:
+    """Empty pixels inside the aperture given the value of the nearest sample within
+    ``reach`` (a pixel, or 1.5 data spacings where the data are coarser) of their centre:
+    where the data are sparser than the raster (a spiral's arc step near the rim is coarser
+    than a pixel) a bin holds no point, and a lattice's stepped rim leaves its hull short of
+    the disc; either would show as a dropout. A true dropout, wider than that, stays empty
+    (drawn grey: masked)."""
+    from scipy.spatial import cKDTree
+
+    empty = np.isnan(z) & (np.hypot(gx, gy) <= panel.radius)
+    if not empty.any():
+        return z
+    distance, nearest = cKDTree(panel.xy[ok]).query(
+        np.column_stack([gx[empty], gy[empty]]), distance_upper_bound=reach)
+    found = np.isfinite(distance)
+    z = z.copy()
+    rows, cols = np.nonzero(empty)
+    z[rows[found], cols[found]] = panel.values[ok][nearest[found]] * panel.scale
+    return z
+
+
 def map_svg(panel: MapPanel, z: np.ndarray) -> str:
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
     from ..plots import _pyplot
 
     fig, ax = _pyplot().subplots(figsize=(5.2, 4.4))
     r = panel.radius
-    image = ax.imshow(z, origin="lower", extent=(-r, r, -r, r), cmap="jet")
+    cmap = colormaps["jet"]
+    finite = z[np.isfinite(z)]
+    norm = Normalize(*(float(finite.min()), float(finite.max())) if finite.size else (0, 1))
+    # one RGBA raster: masked (unmeasured) cells inside the aperture grey, never the page's
+    # background; outside the aperture transparent
+    ticks = np.linspace(-r, r, z.shape[0])
+    gx, gy = np.meshgrid(ticks, ticks)
+    rgba = cmap(norm(np.nan_to_num(z, nan=0.0)))
+    rgba[np.isnan(z)] = MASKED_RGBA
+    rgba[np.hypot(gx, gy) > r] = (0.0, 0.0, 0.0, 0.0)
+    half = r / (z.shape[0] - 1)  # the raster's cells centred on its ticks, -r ... r
+    ax.imshow(rgba, origin="lower", extent=(-r - half, r + half, -r - half, r + half))
+    image = ScalarMappable(norm=norm, cmap=cmap)
     ax.set_xlabel("x mm")
     ax.set_ylabel("y mm")
     ax.set_title(panel.title, fontsize=10)

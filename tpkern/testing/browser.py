@@ -45,3 +45,57 @@ def outside_references(page: Path) -> list:
         if "://" in ref or not target.is_relative_to(Path(page).parent.resolve()):
             found.append(ref)
     return found
+
+
+
+HOLES_SCRIPT = """
+const srcs = JSON.parse(document.getElementById('maps').textContent);
+const results = [];
+let left = srcs.length;
+if (!left) document.getElementById('out').textContent = 'holes';
+srcs.forEach(function (src, k) {
+  const im = new Image();
+  im.onload = function () {
+    const c = document.createElement('canvas');
+    c.width = im.width; c.height = im.height;
+    const g = c.getContext('2d');
+    g.drawImage(im, 0, 0);
+    const d = g.getImageData(0, 0, im.width, im.height).data;
+    const r = Math.min(im.width, im.height) / 2 - MARGIN;
+    let holes = im.width === im.height ? 0 : -1;  // a colour bar's strip is not a map
+    for (let y = 0; y < im.height; y++) for (let x = 0; x < im.width; x++) {
+      const inside = Math.hypot(x + 0.5 - im.width / 2, y + 0.5 - im.height / 2) <= r;
+      if (holes >= 0 && inside && d[4 * (y * im.width + x) + 3] === 0) holes++;
+    }
+    results[k] = holes;
+    if (--left === 0) document.getElementById('out').textContent = 'holes ' + results.join(' ');
+  };
+  im.src = src;
+});
+"""
+
+
+def map_holes(page: Path, margin: int = 2, timeout: float = 120.0) -> list:
+    """For every raster map on ``page`` (matplotlib's ``<image>`` inside its SVG), how many
+    of its pixels inside the aperture's disc (less ``margin`` pixels at the rim) Chromium
+    draws transparent, i.e. where the page's background shows through: each map drawn on a
+    canvas in headless Chromium and its pixels read there."""
+    import json
+    import tempfile
+
+    if CHROMIUM is None:
+        raise FileNotFoundError("chromium is not installed (Debian's chromium)")
+    text = Path(page).read_text(encoding="utf-8")
+    sources = re.findall(r'<image[^>]*?href="(data:image/png;base64,[^"]+)"', text)
+    harness = ("<html><body><pre id='out'>pending</pre><script type='application/json' "
+               f"id='maps'>{json.dumps(sources)}</script><script>"
+               f"{HOLES_SCRIPT.replace('MARGIN', str(int(margin)))}</script></body></html>")
+    with tempfile.TemporaryDirectory(prefix="tpkern-holes-") as folder:
+        path = Path(folder) / "holes.html"
+        path.write_text(harness, encoding="utf-8")
+        done = subprocess.run([CHROMIUM, *FLAGS, "--virtual-time-budget=20000", "--dump-dom",
+                               path.as_uri()], capture_output=True, text=True, timeout=timeout)
+    found = re.search(r"<pre id=\"out\">holes([ 0-9-]*)</pre>", done.stdout)
+    if found is None:
+        raise RuntimeError(f"{page}: Chromium did not read the maps' pixels")
+    return [int(v) for v in found.group(1).split() if int(v) >= 0]
