@@ -128,6 +128,22 @@ def _filled(z: np.ndarray, gx, gy, panel: MapPanel, ok: np.ndarray, reach: float
     return z
 
 
+PROFILE_LEVELS = 20_000  # the profile's values: this many steps over the map's range
+
+
+def _quantised(z: np.ndarray) -> dict:
+    """The raster for the profile script as whole numbers of a quantum (1 / PROFILE_LEVELS of
+    the map's range, or 1e-4 of its unit for a flat one): z = offset + quantum k, null where masked. A
+    third of the text the values as decimals took (a page's maps were most of its MB)."""
+    finite = z[np.isfinite(z)]
+    offset = float(finite.min()) if finite.size else 0.0
+    quantum = float(np.ptp(finite)) / PROFILE_LEVELS if finite.size else 1.0
+    quantum = quantum if quantum > 0 else 1e-4
+    steps = [None if not np.isfinite(v) else int(round((v - offset) / quantum))
+             for v in z.ravel()]
+    return {"offset": offset, "quantum": quantum, "z": steps}
+
+
 def map_svg(panel: MapPanel, z: np.ndarray) -> str:
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
@@ -148,7 +164,10 @@ def map_svg(panel: MapPanel, z: np.ndarray) -> str:
     rgba[np.isnan(z)] = MASKED_RGBA
     rgba[np.hypot(gx, gy) > r] = (0.0, 0.0, 0.0, 0.0)
     half = r / (z.shape[0] - 1)  # the raster's cells centred on its ticks, -r ... r
-    ax.imshow(rgba, origin="lower", extent=(-r - half, r + half, -r - half, r + half))
+    # "none": the SVG carries the raster at its own GRID x GRID cells (a quarter of the bytes
+    # of one resampled to the figure's dots) and the browser scales it
+    ax.imshow(rgba, origin="lower", extent=(-r - half, r + half, -r - half, r + half),
+              interpolation="none")
     image = ScalarMappable(norm=norm, cmap=cmap)
     ax.set_xlabel("x mm")
     ax.set_ylabel("y mm")
@@ -187,7 +206,8 @@ function drawProfile(id) {
     const c = map.z[(i0 + 1) * n + j0], d = map.z[(i0 + 1) * n + j0 + 1];
     if (a === null || b === null || c === null || d === null) continue;
     const u = j - j0, v = i - i0;
-    xs.push(t); zs.push((1 - v) * ((1 - u) * a + u * b) + v * ((1 - u) * c + u * d));
+    const level = (1 - v) * ((1 - u) * a + u * b) + v * ((1 - u) * c + u * d);
+    xs.push(t); zs.push(map.offset + map.quantum * level);
   }
   const lo = Math.min(...zs), hi = Math.max(...zs), span = Math.max(hi - lo, 1e-9);
   const points = xs.map((t, k) =>
@@ -221,7 +241,7 @@ def render(page: Page, folder: Path) -> str:
         z, step = raster(panel)
         ident = f"map{number}"
         data = {"n": GRID, "radius": panel.radius, "step": step, "unit": panel.unit,
-                "z": [None if not np.isfinite(v) else round(float(v), 4) for v in z.ravel()]}
+                **_quantised(z)}
         figures = _figures(panel)
         parts.append(f"<h2>{html.escape(panel.title)}</h2><div class=map>{map_svg(panel, z)}"
                      f"<div>{_table('', ['', ''], [[k, v] for k, v in figures.items()])}"
