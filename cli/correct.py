@@ -246,9 +246,13 @@ def correct(
 
 def say_pass(report: dict, out: Path) -> None:
     m, r, c = (report[k] for k in ("measured_error", "predicted_residual", "coverage"))
-    say(f"measured error PV {m['pv_nm']:.1f} nm, RMS {m['rms_nm']:.1f} nm -> predicted "
-        f"residual PV {r['pv_nm']:.1f} nm, RMS {r['rms_nm']:.1f} nm (outside "
-        f"{AXIS_EXCLUSION_MM} mm of the axis); wrote {out}/")
+    executed = report.get("predicted_residual_executed")
+    say(f"measured error PV {m['pv_nm']:.2f} nm, RMS {m['rms_nm']:.2f} nm -> predicted "
+        f"residual, geometric (the corrected cloud's points) PV {r['pv_nm']:.2f} nm, RMS "
+        f"{r['rms_nm']:.2f} nm" + (f"; executed (as the controller moves) PV "
+                                   f"{executed['pv_nm']:.2f} nm, RMS {executed['rms_nm']:.2f} "
+                                   "nm" if executed else "")
+        + f" (outside {AXIS_EXCLUSION_MM} mm of the axis); wrote {out}/")
     say(f"measured {100 * c['measured_fraction']:.1f} % of the part: corrected "
         f"{c['corrected_area_mm2']:.4g} mm^2, uncovered {c['uncovered_area_mm2']:.4g} mm^2 "
         f"(kept nominal, the correction faded over {c['taper_mm']:g} mm)")

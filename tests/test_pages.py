@@ -79,7 +79,7 @@ def test_no_map_shows_the_background_inside_its_aperture(pages):
     transparent. The demo's tool-center map had 4 (bins finer than the spiral's arc step
     near the rim left empty, taken for dropouts)."""
     for command, page in pages.items():
-        holes = browser.map_holes(page, margin=3)  # a raster cell (2 px) from the rim
+        holes = browser.map_holes(page, margin=1)  # the rim cell aside
         assert holes and not any(holes), (command, holes)
 
 

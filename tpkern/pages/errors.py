@@ -8,6 +8,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..correction.form_error import AXIS_EXCLUSION_MM
 from .report import MapPanel, Page, one_line, write_report
 
 
@@ -17,7 +18,8 @@ def error_page(report: dict, xy: np.ndarray, error: np.ndarray, inputs: list,
     radius = report.get("zernike_fringe", {}).get("normalisation_radius_mm") or float(
         np.hypot(*xy[np.isfinite(error)].T).max())
     page = Page(title, inputs=inputs, outputs=outputs,
-                maps=[MapPanel("Form error (measured - nominal)", xy, error, radius)])
+                maps=[MapPanel("Form error (measured - nominal)", xy, error, radius,
+                               axis_excluded_mm=AXIS_EXCLUSION_MM)])
     drawing_tables(page, report)
     return page
 
@@ -73,7 +75,17 @@ def folder_files(folder: Path) -> list:
 
 def pass_maps(view) -> list:
     radius = float(np.hypot(*view.xy[np.isfinite(next(iter(view.maps.values()))[0])].T).max())
-    return [MapPanel(title, view.xy, values, radius) for values, title in view.maps.values()]
+    return [MapPanel(title, view.xy, values, radius, axis_excluded_mm=AXIS_EXCLUSION_MM)
+            for values, title in view.maps.values()]
+
+
+# one name for each figure, on the page as on the console (cli/correct.py)
+RESIDUAL_NAMES = {
+    "measured_error": "measured error",
+    "filtered_error": "filtered error",
+    "predicted_residual": "predicted residual, geometric (the corrected cloud's points)",
+    "predicted_residual_executed": "predicted residual, executed (as the controller moves)",
+}
 
 
 def correct_page(folder: Path, view) -> None:
@@ -88,10 +100,9 @@ def correct_page(folder: Path, view) -> None:
              "toolpath points": report["toolpath_points"],
              "rejected points (outliers)": report["rejected_points"],
              "coverage": one_line(report["coverage"]), "seconds": round(report["seconds"], 2)}
-    for key in ("measured_error", "filtered_error", "predicted_residual",
-                "predicted_residual_executed"):
+    for key, name in RESIDUAL_NAMES.items():
         if key in report:
-            facts[f"{key.replace('_', ' ')} (PV / RMS nm)"] = (
+            facts[f"{name}, PV / RMS nm (outside {AXIS_EXCLUSION_MM:g} mm of the axis)"] = (
                 f"{report[key]['pv_nm']:.2f} / {report[key]['rms_nm']:.2f}")
     page = Page("Corrective pass", inputs=view.inputs, outputs=folder_files(folder),
                 facts=facts, maps=pass_maps(view))

@@ -40,6 +40,9 @@ class MapPanel:
     radius: float
     scale: float = 1e6   # the values' unit per mm: nm by default
     unit: str = "nm"
+    # the figures (PV, RMS, PVr) leave out this radius about the axis, as the command's own
+    # (tpkern.correction.form_error.AXIS_EXCLUSION_MM for a form error): one number, one name
+    axis_excluded_mm: float = 0.0
 
 
 @dataclass
@@ -132,9 +135,10 @@ PROFILE_LEVELS = 20_000  # the profile's values: this many steps over the map's 
 
 
 def _quantised(z: np.ndarray) -> dict:
-    """The raster for the profile script as whole numbers of a quantum (1 / PROFILE_LEVELS of
-    the map's range, or 1e-4 of its unit for a flat one): z = offset + quantum k, null where masked. A
-    third of the text the values as decimals took (a page's maps were most of its MB)."""
+    """The raster for the profile script as whole numbers of a quantum (1 / PROFILE_LEVELS
+    of the map's range, or 1e-4 of its unit for a flat one): z = offset + quantum k, null
+    where masked. A third of the text the values as decimals took (a page's maps were most
+    of its MB)."""
     finite = z[np.isfinite(z)]
     offset = float(finite.min()) if finite.size else 0.0
     quantum = float(np.ptp(finite)) / PROFILE_LEVELS if finite.size else 1.0
@@ -177,13 +181,17 @@ def map_svg(panel: MapPanel, z: np.ndarray) -> str:
 
 
 def _figures(panel: MapPanel) -> dict:
-    ok = np.isfinite(panel.values) & (np.hypot(*panel.xy.T) <= panel.radius)
+    rho = np.hypot(*panel.xy.T)
+    ok = np.isfinite(panel.values) & (rho <= panel.radius) & (rho >= panel.axis_excluded_mm)
     v = panel.values[ok] * panel.scale
     u = panel.unit
-    figures = {f"PV {u}": float(np.ptp(v)),
-               f"RMS {u}": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
+    where = (f" (outside {panel.axis_excluded_mm:g} mm of the axis)"
+             if panel.axis_excluded_mm else "")
+    figures = {f"PV {u}{where}": float(np.ptp(v)),
+               f"RMS {u}{where}": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
     if panel.unit == "nm":  # an error map: its robust PV too
-        figures["PVr nm"] = robust_pv_nm(panel.xy, panel.values, panel.radius)
+        outside = np.where(rho >= panel.axis_excluded_mm, panel.values, np.nan)
+        figures[f"PVr nm{where}"] = robust_pv_nm(panel.xy, outside, panel.radius)
     return {**figures,
             "aperture radius mm": panel.radius,
             "points": int(ok.sum()), "masked points": int((~np.isfinite(panel.values)).sum())}
