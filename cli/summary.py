@@ -65,38 +65,12 @@ def tiles_line(tiles: Optional[dict]) -> str:
 
 
 def print_execution(report: dict, tolerance: Optional[float] = None) -> None:
-    """The summary lines of what the machine will cut."""
-    from tpkern.controller.machine import describe
-    from tpkern.controller.trajectory import advice, describe_motion
+    """The summary lines of what the machine will cut (the pages show the same lines:
+    tpkern.io.nc.execution_lines)."""
+    from tpkern.io.nc import execution_lines
 
-    if report.get("two_axis"):
-        spindle, variation = report["spindle"], report["variation"]
-        css = spindle.get("cutting_speed")
-        say(f"two-axis program ({report['dialect']}): X and Z only, the spindle in velocity "
-            f"mode at " + (f"{css:g} m/min up to {spindle['rpm_cap']:g} rpm" if css else
-                           f"{spindle['rpm_cap']:g} rpm")
-            + (f" ({spindle['rpm_source']})" if spindle.get("rpm_source") else "")
-            + f"; {report['program_points']:,} profile points, chord within "
-            f"{report['chord_nm']:.3g} nm; cycle {report['cycle_s']:.1f} s")
-        say(f"rotationally symmetric: the heights vary by at most {variation['max_nm']:.3g} nm "
-            f"around a ring (largest at radius {variation['radius_mm']:.4f} mm)")
-        return
-    e = report["predicted_executed"]
-    step = f"angle step {report['angle_step']:.4g} deg"
-    if report.get("max_arc_length"):
-        step += f", arc <= {report['max_arc_length'] * 1e3:.4g} um"
-    say(f"executed as {report['dialect']} "
-        f"({describe_motion(report['trajectory'], report['precompensate'])}): e_max "
-        f"{e['e_max']:.3g} nm, e_mean {e['e_mean']:.3g} nm (predicted over the cut, "
-        f"{report['decimals']} decimals"
-        + (f", budget {tolerance:g} nm" if tolerance is not None else "")
-        + f"); {report['program_points']:,} program points, {step}"
-        + (f"; cycle {report['cycle_s']:.1f} s" if report.get("cycle_s") else ""))
-    for line in describe(report["dynamics"]) if "dynamics" in report else []:
-        say(line)
-    for line in report["warnings"]:
-        warn(line)
-    for line in report.get("notes", []):
-        warn(line, "note")
-    for line in advice(report["trajectory"], report["precompensate"], e["e_max"], tolerance):
-        warn(line, "note")
+    for kind, line in execution_lines(report, tolerance):
+        if kind == "fact":
+            say(line)
+        else:
+            warn(line, kind)

@@ -74,6 +74,10 @@ def test_correct_names_each_residual_the_same_everywhere(parts):
                         r"of the axis\)</td><td>([0-9.]+) / ([0-9.]+)</td>", text)
         assert row, words
         assert same(float(row.group(1)), report[key]["pv_nm"])
+    for line in report["program"]["lines"]:  # the new program, in the console's words
+        assert " ".join(line.split()) in said, line
+        assert html.escape(line) in text, line
+    assert "cycle time s (the new program)" in text
     measured_row = re.search(r"measured error PV ([0-9.]+) nm", said)
     assert same(float(measured_row.group(1)), report["measured_error"]["pv_nm"])
     assert np.isfinite(report["measured_error"]["pv_nm"])

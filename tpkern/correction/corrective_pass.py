@@ -140,6 +140,8 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None,
     if execution and not execution.get("two_axis"):
         report.update(_executed_residual(path, writer, options, execution, error.xy,
                                          residual, area & ~rejected))
+    if execution:
+        report["program"] = program_record(execution, job.tolerance)
     report["seconds"] = time.perf_counter() - started
     pictures = {
         "form_error.png": (error.error, "Measured form error"),
@@ -153,6 +155,15 @@ def corrective_pass(job: CorrectiveJob, page: Optional[PageWriter] = None,
     with one_step(progress, "program and page"):
         _write_folder(job, corrected, writer, execution, view, page)
     return CorrectiveResult(report, execution, list(pictures))
+
+
+def program_record(execution: dict, tolerance=None) -> dict:
+    """The new program as the console tells it (tpkern.io.nc.execution_lines): its cycle
+    time, spindle and every limit it keeps or passes, for the pass's report and page."""
+    from ..io.nc import execution_lines
+
+    return {"cycle_s": execution.get("cycle_s"),
+            "lines": [line for _, line in execution_lines(execution, tolerance)]}
 
 
 def _gains_by_band(job: CorrectiveJob, nominal, first, progress=None):

@@ -295,6 +295,10 @@ def _program(nominal, correction: np.ndarray, folder: Path, options: dict,
         program.update(axes="xz", program_points=execution["program_points"])
     if execution.get("cycle_s") is not None:
         program["cycle_s"] = float(execution["cycle_s"])
+    if execution:
+        from .corrective_pass import program_record
+
+        program["lines"] = program_record(execution, options.get("tolerance"))["lines"]
     return program, path, result.options or job.nc
 
 

@@ -225,6 +225,45 @@ def execution_report(path: ToolPath, dialect: NCDialect, options: NCOptions,
     return report
 
 
+def execution_lines(report: dict, tolerance: Optional[float] = None) -> list:
+    """What the machine will cut, as (kind, line) pairs: "fact", "warning" or "note". The
+    console prints them (cli/summary.py) and the pages show them, in the same words."""
+    from ..controller.machine import describe
+    from ..controller.trajectory import advice, describe_motion
+
+    if report.get("two_axis"):
+        spindle, variation = report["spindle"], report["variation"]
+        css = spindle.get("cutting_speed")
+        return [
+            ("fact", f"two-axis program ({report['dialect']}): X and Z only, the spindle in "
+                     f"velocity mode at " + (f"{css:g} m/min up to {spindle['rpm_cap']:g} rpm"
+                                             if css else f"{spindle['rpm_cap']:g} rpm")
+             + (f" ({spindle['rpm_source']})" if spindle.get("rpm_source") else "")
+             + f"; {report['program_points']:,} profile points, chord within "
+             f"{report['chord_nm']:.3g} nm; cycle {report['cycle_s']:.1f} s"),
+            ("fact", f"rotationally symmetric: the heights vary by at most "
+                     f"{variation['max_nm']:.3g} nm around a ring (largest at radius "
+                     f"{variation['radius_mm']:.4f} mm)")]
+    e = report["predicted_executed"]
+    step = f"angle step {report['angle_step']:.4g} deg"
+    if report.get("max_arc_length"):
+        step += f", arc <= {report['max_arc_length'] * 1e3:.4g} um"
+    lines = [("fact", f"executed as {report['dialect']} "
+                      f"({describe_motion(report['trajectory'], report['precompensate'])}): "
+                      f"e_max {e['e_max']:.3g} nm, e_mean {e['e_mean']:.3g} nm (predicted over "
+                      f"the cut, {report['decimals']} decimals"
+              + (f", budget {tolerance:g} nm" if tolerance is not None else "")
+              + f"); {report['program_points']:,} program points, {step}"
+              + (f"; cycle {report['cycle_s']:.1f} s" if report.get("cycle_s") else ""))]
+    lines += [("fact", line) for line in (describe(report["dynamics"])
+                                          if "dynamics" in report else [])]
+    lines += [("warning", line) for line in report["warnings"]]
+    lines += [("note", line) for line in report.get("notes", [])]
+    lines += [("note", line) for line in advice(report["trajectory"], report["precompensate"],
+                                                 e["e_max"], tolerance)]
+    return lines
+
+
 def segment_time_ms(path: Union[ToolPath, PathSummary], options: NCOptions) -> float:
     """Time per segment at the typical angle step and the spindle speed, ms."""
     return angle_step(path) / (360.0 * options.spindle_rpm / 60.0) * 1000.0

@@ -111,9 +111,19 @@ def correct_page(folder: Path, view) -> None:
     bands = (report.get("repeatability") or {}).get("bands", [])
     if bands:
         page.tables.append(band_table(bands))
+    program_lines(page, report.get("program"))
     if view.dialect:
         program_figures(page, view.path, view.dialect, view.options)
     write_report(page, folder / "report.html")
+
+
+def program_lines(page: Page, program: Optional[dict]) -> None:
+    """The new program's cycle time, spindle and limits, in the console's words."""
+    if program and program.get("lines"):
+        page.tables.append(("The new program (as the console says)", ["", ""],
+                            [[k + 1, line] for k, line in enumerate(program["lines"])]))
+        if program.get("cycle_s") is not None:
+            page.facts["cycle time s (the new program)"] = round(float(program["cycle_s"]), 2)
 
 
 def band_table(bands: list) -> tuple:
@@ -153,8 +163,20 @@ def loop_page(folder: Path, view) -> None:
                          for i, r in enumerate(report["registration"])]))
     page.tables.append(("Repeatable error taken off, Fringe Zernike (peak nm)", ["term", "nm"],
                         [[z["term"], z["nm"]] for z in report["zernike_repeatable"]]))
+    tool_set = report.get("tool_set") or {}
+    if tool_set.get("dx_um") is not None or tool_set.get("not_shown"):
+        rows = [["dx um", _plus_minus(tool_set, "dx")], ["dh um", _plus_minus(tool_set, "dh")]]
+        rows += [["to do", line] for line in tool_set.get("correction", [])]
+        rows += [["not shown", line] for line in tool_set.get("not_shown", [])]
+        page.tables.append(("The tool set these parts show (tpkern toolset)", ["", ""], rows))
+    program_lines(page, report.get("program"))
     program_figures(page, view.path, view.dialect, view.options)
     write_report(page, folder / "report.html")
+
+
+def _plus_minus(record: dict, name: str) -> str:
+    value, sigma = record.get(f"{name}_um"), record.get(f"{name}_sigma_um")
+    return "-" if value is None else f"{value:+.4f} +/- {sigma:.4f}"
 
 
 def gains_and_trend(bands: list, trend: list):
