@@ -54,6 +54,7 @@ nav:
   - Results:
       - Accuracy: accuracy.md
       - Validation report: validation.md
+      - The test suite: testing.md
       - Speed: speed.md
   - Reference:
       - Command reference: command-reference.md
