@@ -97,6 +97,9 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
             set_tool_offset(loop, parse_tool_offset(tool_offset))
         with progress_bar() as progress:
             report = next_pass(loop, page=loop_page, progress=progress)
+        from tpkern.pages.loop import loop_overview
+
+        loop_overview(loop)  # LOOP/report.html: every pass in one page
         gains = report["gains"]
         say(f"{loop / pass_name(report['number'])}: measured "
             f"{report['measured_rms_nm']:.2f} nm RMS in band, floor "
@@ -116,12 +119,21 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
 
 
 @loop_app.command("status")
-def status(loop: Annotated[Path, typer.Argument(help="The loop folder.")]) -> None:
+def status(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
+           html: Annotated[bool, typer.Option(
+               "--html", help="Write LOOP/report.html: every pass in one page (the trend, "
+                              "the gains by band, registration and tool set pass by pass, "
+                              "links to each pass's page). `loop next` keeps it up to "
+                              "date.")] = False) -> None:
     """The passes so far, every file checked against the loop's record."""
     with handle_errors():
         from tpkern.correction.loop_folder import read_loop
 
         manifest = read_loop(loop)
+        if html:
+            from tpkern.pages.loop import loop_overview
+
+            say(f"wrote {loop_overview(loop)}")
         for row in manifest.get("trend", []):
             say(f"pass {row['pass']}: measured {row['measured_rms_nm']:.2f} nm, floor "
                 f"{row['floor_rms_nm']:.2f} nm, next predicted "

@@ -351,7 +351,10 @@ def test_every_loop_pass_reads_the_tool_set_and_writes_for_the_offset_kept(tmp_p
     assert loop_cli("add", loop, tmp_path / "part.npy").exit_code == 0
     result = loop_cli("next", loop, "--tool-offset", "0.003,0")
     assert result.exit_code == 0, result.output
-    assert "tool set: dx +3.0" in result.output
+    import re
+
+    said = float(re.search(r"tool set: dx ([-+0-9.]+) \+/- ", result.output).group(1))
+    assert abs(said - 3.0) <= 0.1
     report = json.loads((loop / "pass-01" / "report.json").read_text())
     found = report["tool_set"]
     assert abs(found["dx_um"] - 3.0) <= 0.1

@@ -33,10 +33,16 @@ HOLDS = {
                 "corrected.zarr"),
     "fts-table": ("FTS offsets dz over XY", "Harmonics of dz per revolution", "base.pmc",
                   "fts_table.zarr"),
+    "loop": ("The trend over the passes", "Measured, predicted and floor; the gains each band",
+             "Registration (first measurement) and the tool set", "The programs",
+             "pass-01/report.html"),
     "loop next": ("Corrective loop, pass 1", "Mean measured error", "non-repeatable floor",
                   "Registration of each measurement", "Repeatable error taken off",
                   "Gains and trend", "gcode (linear) - written"),
 }
+
+
+MAPLESS = {"loop"}  # the loop's own page: its trend and tables; the maps are on each pass's
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +71,8 @@ def test_each_page_renders_in_chromium_with_no_network(pages, command, tmp_path)
     # every map's profile was drawn by the page's own script
     profiles = re.findall(r"<polyline fill=\"none\"[^>]*points=\"([^\"]*)\"", dom)
     maps = pages[command].read_text().count("class=angle")
-    assert maps >= 1 and len([p for p in profiles if len(p.split()) > 50]) == maps
+    assert maps >= (0 if command in MAPLESS else 1)
+    assert len([p for p in profiles if len(p.split()) > 50]) == maps
     if "The path over XY" in HOLDS[command] or "written" in " ".join(HOLDS[command]):
         # the path sits in its zoomable picture (not swallowed by an unclosed element)
         assert re.search(r"<svg class=\"zoomable\"[^>]*>(<line[^>]*></line>){2}"
@@ -80,7 +87,7 @@ def test_no_map_shows_the_background_inside_its_aperture(pages):
     near the rim left empty, taken for dropouts)."""
     for command, page in pages.items():
         holes = browser.map_holes(page, margin=1)  # the rim cell aside
-        assert holes and not any(holes), (command, holes)
+        assert (command in MAPLESS or holes) and not any(holes), (command, holes)
 
 
 @needs_chromium

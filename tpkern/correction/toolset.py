@@ -6,21 +6,22 @@ Two features, each read from the map that can show it:
   through the tool set, m(ρ, θ) = f(√(ρ² − δh²) − δx, θ − atan2(δh, ρ)), so to first order
   m − f = −f_ρ δx − g_t δh, f_ρ the radial slope and g_t = ∂f/∂θ / ρ the tangential one
   (zero on a rotationally symmetric part: there δh does not show). Least squares at the
-  nominal's points beyond ``AXIS_EXCLUSION_MM``, with piston, tilt and the measurement's
-  lateral placement fitted alongside and any of them the part cannot tell apart from the
-  others dropped (a sphere's shift is a tilt). Left out of the model: the second-order terms
-  (f_ρρ δx² / 2, f_ρ δh² / 2ρ; below 0.1 nm for µm offsets at ρ ≥ 0.5 mm), taken up by the
-  piston where they are not. Uncertainty: s² (BᵀB)⁻¹, inflated by N / N_eff for correlated
-  residuals (tpkern.correction.registration.effective_points).
+  nominal's points beyond ``AXIS_EXCLUSION_MM``, with piston, tilt, the measurement's
+  lateral placement and the low-order form errors a machine leaves anyway (power,
+  astigmatism, coma, spherical) fitted alongside, and any of them the part cannot tell
+  apart from the others dropped (a sphere's shift is a tilt). The model's higher orders
+  (f_θθ (δh/ρ)² / 2, f_ρ δh² / 2ρ) come from the exact map, iterated. Uncertainty:
+  s² (BᵀB)⁻¹, inflated by N / N_eff for correlated residuals
+  (tpkern.correction.registration.effective_points).
 - **|δh| from a fine map of the centre**: inside radius |δh| the nose's plane never reaches,
   so a cylinder of uncut stock (the pip) stands there. The connected region around the axis
   above half the pip's height holds N nodes: its wall lies between the N-th and (N+1)-th
   node distance from the region's centroid, the radius their mean; uncertainty from that
-  bracket (uniform: width / √12), from the
-  lattice's quantisation of its area (each edge node in or out as its share of the wall falls,
-  a variance of at most 1/4 of a node's area: σ_A = s² √(edge / 4)) and
-  from the half-height threshold (the radius at 1/4 and 3/4 of the height), in quadrature.
-  Its sign shows only where the whole-map fit sees the tangential term (a freeform).
+  bracket (uniform: width / √12), from the lattice's quantisation of its area (each edge
+  node in or out as its share of the wall falls, a variance of at most 1/4 of a node's
+  area: σ_A = s² √(edge / 4)) and from the half-height threshold (the radius at 1/4 and
+  3/4 of the height), in quadrature. Its sign shows only where the whole-map fit sees the
+  tangential term (a freeform).
 """
 from __future__ import annotations
 
@@ -133,9 +134,15 @@ def fit_offsets(measured: np.ndarray, nominal: np.ndarray, name: str = "the map"
     radial = (x * fx + y * fy) / r
     tangential = (-y * fx + x * fy) / r
     scale = max(float(np.max(r)), 1e-9)
-    nuisance = np.column_stack([np.ones_like(x), x / scale, y / scale, fx, fy])
-    u, s, _ = np.linalg.svd(nuisance / np.linalg.norm(nuisance, axis=0), full_matrices=False)
-    basis = u[:, s > 1e-8 * s[0]]
+    u, v, q = x / scale, y / scale, r / scale
+    # piston, tilt and the map's placement; and the low-order form errors a machine leaves
+    # whatever the tool set (power, astigmatism, coma, spherical: smooth across the axis,
+    # where a tool set's cone is not), so that they are not taken for dx
+    nuisance = np.column_stack([np.ones_like(x), u, v, fx, fy, q * q, u * u - v * v, 2 * u * v,
+                                q * q * u, q * q * v, q ** 4])
+    left_vectors, s, _ = np.linalg.svd(nuisance / np.linalg.norm(nuisance, axis=0),
+                                       full_matrices=False)
+    basis = left_vectors[:, s > 1e-8 * s[0]]
     project = lambda v: v - basis @ (basis.T @ v)  # noqa: E731
     target = project(e[use])
     columns, names, why = [], [], {}

@@ -96,4 +96,5 @@ def write_sample_pages(folder: Path) -> dict:
     run("loop", "add", folder / "loop", *measured)
     run("loop", "next", folder / "loop")
     pages["loop next"] = folder / "loop" / "pass-01" / "report.html"
+    pages["loop"] = folder / "loop" / "report.html"  # every pass in one page (loop next)
     return pages
