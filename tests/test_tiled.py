@@ -196,6 +196,10 @@ def test_program_from_tiles_equals_the_in_memory_program(grid_store, tmp_path, t
     assert text == (tmp_path / "m.pmc").read_text()
     assert "open rotary" in text
     assert ("// schedule: the fastest within" in text) == timed
+    if not timed:  # the tiled run's page draws its maps and path too, from the path written
+        page = (tmp_path / "t.pmc.report.html").read_text()
+        assert "Tool tip height Z over XY" in page and "The path over XY" in page
+        assert "page drawn from" in page
 
 
 def test_a_tolerance_in_tiles_picks_the_in_memory_step(grid_store, tmp_path):

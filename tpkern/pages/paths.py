@@ -94,6 +94,20 @@ def toolpath_page(result, cloud: Path) -> Page:
         page.maps.append(tip_height_map(path))
         if not execution.get("two_axis") and "passes" not in execution:
             program_figures(page, path, execution.get("dialect"), result.options)
+    elif getattr(result, "preview", None) is not None and len(result.preview) > 1:
+        # a tiled run: its path kept one point in preview_stride as it was written
+        from .program import path_svg
+
+        preview, every = result.preview, result.preview_stride
+        panel = tip_height_map(preview)
+        panel.title += f", one point in {every}" if every > 1 else ""
+        page.maps.append(panel)
+        caption, svg = path_svg(preview)
+        page.figures.append(("The path over XY", caption + (
+            f" Of the tiled run's path as written, one point in {every}." if every > 1
+            else ""), svg))
+        page.facts["page drawn from"] = (f"the written path, one point in {every} "
+                                         f"({len(preview):,} of {summary.points:,})")
     dynamics_table(page, execution)
     return page
 

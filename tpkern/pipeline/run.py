@@ -104,6 +104,9 @@ class ToolpathResult:
     tiled: bool = False
     roughness: str = ""   # the feed marks' peak-to-valley, a line
     options: Optional[NCOptions] = None  # the program's, as written (its page redraws it)
+    # a tiled run's path, every preview_stride-th point (its page's maps and path)
+    preview: Optional[ToolPath] = None
+    preview_stride: int = 1
 
 
 def should_tile(cloud: Path, tiled: Optional[bool], memory_limit: float,
@@ -169,7 +172,7 @@ def make_toolpath(job: ToolpathJob, progress: Optional[ProgressCallback] = None
 
 
 def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
-    from .tiled import generate_toolpath_tiled
+    from .tiled import TiledRun
 
     check_tiled(job)
     if job.tolerance is not None:
@@ -178,18 +181,18 @@ def _tiled(job: ToolpathJob, writer, progress) -> ToolpathResult:
     profile = machine_profile(job.machine)
     if profile is not None:  # the streamed program plays the profile's schedule too
         options = dataclasses.replace(options, machine=profile)
-    summary = generate_toolpath_tiled(
-        job.cloud, job.out, tool=job.tool, spiral=job.spiral, method=job.method,
-        memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
-        writer=writer, options=options if writer else None, arch=job.arch,
-        tile_units=job.tile_units, progress=progress)
+    run = TiledRun(job.cloud, job.out, tool=job.tool, spiral=job.spiral, method=job.method,
+                   memory_limit=job.memory_limit, scheduler=job.scheduler, halo=job.halo,
+                   arch=job.arch, tile_units=job.tile_units, progress=progress)
+    summary = run.run(writer=writer, options=options if writer else None)
     from ..method.folds import fold_messages, fold_notes
 
     info = fold_notes(summary.stats.folds)
     if writer is not None and options.timed:
         info += stated_schedule(job.out, writer.comment_prefix)
     return ToolpathResult(job.out, summary, findings=fold_messages(summary.stats.folds),
-                          info=info, seconds=dict(summary.stats.seconds), tiled=True)
+                          info=info, seconds=dict(summary.stats.seconds), tiled=True,
+                          preview=run.preview, preview_stride=run.preview_stride)
 
 
 def _tiled_within_tolerance(job: ToolpathJob, writer, progress) -> ToolpathResult:

@@ -73,6 +73,7 @@ BASE_BYTES = 500e6            # the interpreter, Taichi and zarr before any tile
 CHECKPOINT_POINTS = 1 << 16   # spiral points between sweep checkpoints (= work path chunk)
 BLOCK_POINTS = 1 << 20        # spiral points per block written to the output
 FIT_BATCH_POINTS = 1 << 17    # spiral points per cubic-fit batch (~150 MB of temporaries)
+PREVIEW_POINTS = 400_000      # the path points a tiled run keeps for its page, at most
 
 
 @dataclass(frozen=True)
@@ -391,6 +392,8 @@ class TiledRun:
                            self.method, float(halo_normals), float(halo_centers), arch, per,
                            sector_count(self.cloud.points_valid), spacing, float(memory_limit))
         self.resumed = {"normals": 0, "heights": 0}
+        self.preview: Optional[ToolPath] = None  # every preview_stride-th point, for the page
+        self.preview_stride = 1
 
     def _identity(self) -> dict:
         marker = self.store / "zarr.json"
@@ -507,7 +510,8 @@ class TiledRun:
     # -- assembling the path ------------------------------------------------------------------
     def _write(self, work, spiral, checkpoints, total, stats, writer, options) -> PathSummary:
         summary = self._summary(work, spiral, checkpoints, total, stats)
-        blocks = functools.partial(self._blocks, work, spiral, checkpoints)
+        blocks = functools.partial(self._previewed, functools.partial(
+            self._blocks, work, spiral, checkpoints), max(1, -(-total // PREVIEW_POINTS)))
         if writer is not None:
             from ..io.nc import write_program_blocks
 
@@ -517,6 +521,21 @@ class TiledRun:
 
             write_toolpath_blocks(summary, blocks, self.out)
         return summary
+
+    def _previewed(self, blocks, stride: int):
+        """The blocks as they are, every ``stride``-th point kept in ``self.preview`` (a
+        ToolPath of at most PREVIEW_POINTS) for the run's page: its maps and the path."""
+        kept, start = [], 0
+        for block in blocks():
+            first = (-start) % stride
+            kept.append({name: values[first::stride] for name, values in block.columns().items()})
+            start += len(block)
+            yield block
+        if kept:
+            columns = {name: np.concatenate([k[name] for k in kept]) for name in kept[0]}
+            self.preview = ToolPath(**columns, tool=self.tool,  # type: ignore[arg-type]
+                                    spiral=block.spiral)
+            self.preview_stride = stride
 
     def _blocks(self, work, spiral, checkpoints):
         """The path in blocks of BLOCK_POINTS, regenerated from the checkpoints."""
