@@ -282,6 +282,15 @@ def write_program_blocks(summary: PathSummary, blocks: Callable[[], Iterable[Too
     ``blocks()`` yields the path's points in order as tool paths of a few thousand to a few
     million points. Dialects that stream (``write_stream``) never see the whole path.
     """
+    if options.timed and options.machine is not None and any(
+            limits.jerk for limits in options.machine.axes.values()):
+        # the decimals a profile's jerk needs, as a path in memory gets them (the axes are
+        # held whole for the schedule anyway)
+        parts = list(blocks())
+        whole = ToolPath(**{name: np.concatenate([getattr(p, name) for p in parts])
+                            for name in parts[0].columns()},  # type: ignore[arg-type]
+                         tool=summary.tool, spiral=summary.spiral)
+        options, _ = decimals_for_jerk(whole, dialect, options)
     with atomic_path(out) as tmp, open(tmp, "w", newline="\n") as stream:
         dialect.write_stream(summary, blocks(), stream, options=options)
 
