@@ -20,7 +20,7 @@ CONSOLE = re.compile(r":CONSOLE(?:\(\d+\))?[^\]]*\] (.*)")
 def open_page(page: Path, screenshot: Optional[Path] = None,
               timeout: float = 120.0) -> tuple[list, str]:
     """(the console's messages, the DOM after the scripts ran) of ``page``; with
-    ``screenshot``, a PNG of it as well (1200 x 2600)."""
+    ``screenshot``, a PNG of it as well (1280 x 2600: a laptop's width)."""
     if CHROMIUM is None:
         raise FileNotFoundError("chromium is not installed (Debian's chromium)")
     url = Path(page).resolve().as_uri()
@@ -29,7 +29,7 @@ def open_page(page: Path, screenshot: Optional[Path] = None,
     messages = [m.group(1) for m in CONSOLE.finditer(done.stderr)]
     if screenshot is not None:
         subprocess.run([CHROMIUM, *FLAGS, f"--screenshot={screenshot}",
-                        "--window-size=1200,2600", url], capture_output=True,
+                        "--window-size=1280,2600", url], capture_output=True,
                        timeout=timeout, check=False)
     return messages, done.stdout
 
