@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 from typing import Annotated, Optional
 
+import numpy as np
 import typer
 
 from ._common import handle_errors
@@ -21,6 +22,9 @@ def toolset(
         "--json", help="Keep the full record in this JSON file.")] = None,
     source: Annotated[Optional[str], typer.Option(
         help="Grid source to read the measurements with (default: by the file).")] = None,
+    no_centre: Annotated[bool, typer.Option(
+        "--no-centre", help="Accept maps that miss the spindle axis: dx only (no pip, no "
+                            "|dh|).")] = False,
 ) -> None:
     """Where the tool's tip really is: dx (it passes the axis at X + dx) and dh (above or
     below centre height), each with its standard uncertainty, from the measured form.
@@ -36,12 +40,21 @@ def toolset(
     """
     with handle_errors():
         from tpkern.correction.toolset import fit_tool_set
+        from tpkern.errors import ToolpathParameterError
         from tpkern.io.atomic import atomic_path
         from tpkern.io.files import open_cloud
 
         nominal_points = open_cloud(nominal).points
         maps = [(str(path), open_cloud(path, source).points) for path in measured]
         fit = fit_tool_set(nominal_points, maps)
+        nearest = min(float(np.nanmin(np.hypot(p[:, 0], p[:, 1]))) for _, p in maps)
+        covered = any("does not cover the spindle axis" not in (
+            m.get("centre", {}).get("why_not") or "") for m in fit.maps.values())
+        if not no_centre and not covered:
+            raise ToolpathParameterError(
+                f"{', '.join(name for name, _ in maps)}: no map covers the spindle axis (the "
+                f"nearest point lies {nearest:.4g} mm from it), so there is no pip and no "
+                "|dh|: add a map of the centre, or give --no-centre for dx alone")
         report = fit.as_report()
         if report_file is not None:
             with atomic_path(report_file) as tmp:

@@ -21,7 +21,7 @@ HOLDS = {
               "form_error.png", "masked points"),
     "toolpath": ("Tool tip height Z over XY", "The path over XY", "Executed error against the "
                  "radius", "gcode (linear)", "power-pmac (bspline)", "power-pmac-pvt (hermite)"),
-    "toolpath --dialect": ("power-pmac-pvt (hermite) - written", "cycle_s", "program bytes",
+    "toolpath --dialect": ("power-pmac-pvt (hermite) - written", "cycle time s", "program bytes",
                            "The axes against the radius", "lathe.toml dashed",
                            "peaks under the machine profile", "part.pmc"),
     "export": ("NC program", "gcode (linear) - written", "The axes against the radius",

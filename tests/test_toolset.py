@@ -183,3 +183,23 @@ def test_the_compensated_program_puts_the_tip_on_the_part(tmp_path):
         misses[name] = float(np.abs(Z - exact)[rho >= 0.02].max())
     assert misses["offset"] <= 1e-6
     assert misses["plain"] >= 1e-4
+
+
+def test_a_measurement_without_the_axis_is_refused_in_one_line(tmp_path, sphere_twin):
+    """No map covers the spindle axis: one line, exit 1, no record written; --no-centre
+    takes dx alone."""
+    nominal, whole, _ = sphere_twin
+    ring = whole[np.hypot(whole[:, 0], whole[:, 1]) > 1.0]
+    np.save(tmp_path / "nominal.npy", nominal)
+    np.save(tmp_path / "ring.npy", ring)
+    record = tmp_path / "toolset.json"
+    args = ["toolset", str(tmp_path / "nominal.npy"), str(tmp_path / "ring.npy"), "--json",
+            str(record)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 1 and not record.exists()
+    said = " ".join(result.output.split())
+    assert "no map covers the spindle axis (the nearest point lies 1" in said
+    assert len(result.output.strip().splitlines()) <= 3  # one message, wrapped at 80
+    result = CliRunner().invoke(app, args + ["--no-centre"])
+    assert result.exit_code == 0 and record.exists()
+    assert "dx +3.0" in result.output or "dx +2.9" in result.output

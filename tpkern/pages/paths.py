@@ -12,8 +12,12 @@ import numpy as np
 from ..progress import ProgressCallback, one_step
 from .report import MapPanel, Page, one_line, write_report
 
-PROGRAM_FACTS = ("dialect", "trajectory", "precompensate", "decimals", "program_points",
-                 "cycle_s", "angle_step", "predicted_executed")
+# a program's facts on its page, in words (the JSON keeps its keys)
+PROGRAM_FACTS = {"dialect": "dialect", "trajectory": "motion between the points",
+                 "precompensate": "pre-compensation", "decimals": "decimals",
+                 "program_points": "program points", "cycle_s": "cycle time s",
+                 "angle_step": "angle step deg",
+                 "predicted_executed": "predicted executed error (nm)"}
 
 
 def program_figures(page: Page, path, dialect: Optional[str], options) -> None:
@@ -50,7 +54,8 @@ def program_figures(page: Page, path, dialect: Optional[str], options) -> None:
 
 
 def program_facts(execution: dict, program: Path) -> dict:
-    facts = {key: one_line(execution[key]) for key in PROGRAM_FACTS if key in execution}
+    facts = {words: one_line(execution[key]) for key, words in PROGRAM_FACTS.items()
+             if key in execution}
     if Path(program).is_file():
         facts["program bytes"] = f"{Path(program).stat().st_size:,}"
     return facts

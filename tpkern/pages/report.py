@@ -289,7 +289,10 @@ def one_line(value) -> object:
     """A report's value for a facts table: a dict as 'key value, ...', others as they are."""
     if not isinstance(value, dict):
         return value
-    return ", ".join(f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}"
+    def word(key) -> str:  # a JSON key in words: "radius_mm" -> "radius mm"
+        return str(key).replace("_", " ")
+
+    return ", ".join(f"{word(a)} {b:.4g}" if isinstance(b, float) else f"{word(a)} {b}"
                      for a, b in value.items())
 
 
