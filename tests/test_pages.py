@@ -170,21 +170,21 @@ def test_the_executed_error_by_radius_is_the_controllers_own():
     assert curves["gcode (linear)"][1].max() > 10 * curves["power-pmac (bspline)"][1].max()
 
 
-def test_the_path_drawn_keeps_its_turns_smooth():
-    """At most TURN_DEGREES between drawn points, and a dense path thinned by whole turns."""
+def test_the_path_drawn_is_every_point_of_the_turns_nearest_the_axis():
+    """No thinned whole path (a moire of spokes): every point of the NEAR_AXIS_TURNS turns
+    nearest the axis, at most PATH_POINTS, and nothing farther out than they reach."""
     import numpy as np
 
     import tpkern
-    from tpkern.pages.program import PATH_POINTS, TURN_DEGREES, drawn_points
+    from tpkern.pages.program import NEAR_AXIS_TURNS, PATH_POINTS, drawn_points
 
     turns = 600
     c = np.arange(0, turns * 360.0, 0.5)
-    r = 5.0 - c / 360.0 * 0.01
+    r = 6.0 - c / 360.0 * 0.01
     zeros = np.zeros_like(c)
     x, y = r * np.cos(np.radians(c)), r * np.sin(np.radians(c))
     path = tpkern.ToolPath(c, x, y, zeros, r, zeros, x, y, zeros)
-    pick, stride, every = drawn_points(path)
-    assert stride * 0.5 <= TURN_DEGREES and len(pick) <= PATH_POINTS * 1.01
-    assert every > 1
-    kept_turns = np.unique(np.floor(c[pick] / 360.0))
-    assert np.all(kept_turns % every == 0)
+    pick, reach = drawn_points(path)
+    assert len(pick) == min(PATH_POINTS, NEAR_AXIS_TURNS * 720 + 1)
+    assert np.all(np.diff(pick) == 1) and pick[-1] == len(c) - 1  # consecutive: the last turns
+    assert reach == pytest.approx(r[pick].max()) and reach < 0.1 + NEAR_AXIS_TURNS * 0.01

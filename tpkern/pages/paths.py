@@ -27,7 +27,7 @@ def program_figures(page: Page, path, dialect: Optional[str], options) -> None:
     from ..io.nc import program_for
     from ..plugin.dialects import NCOptions
     from ..plugin.registry import get_registry
-    from .program import dynamics_svg, executed_by_radius, executed_svg, path_svg
+    from .program import dynamics_svg, executed_by_radius, executed_svg, path_svg, speed_maps
 
     if path is None or len(path) < 2:
         return
@@ -44,6 +44,8 @@ def program_figures(page: Page, path, dialect: Optional[str], options) -> None:
         "straight lines (G01), the controller's B-spline, PVT cubics"
         + (f"; {dialect} is the program written." if dialect else "."),
         executed_svg(curves, dialect)))
+    if program is not None and not program.stepped:
+        page.maps.extend(speed_maps(program, profile))
     if program is not None:
         limits = "" if profile is None else f", the limits of {profile.source or profile.name}"
         page.figures.append((

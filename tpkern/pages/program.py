@@ -14,8 +14,8 @@ import numpy as np
 
 from ..types import ToolPath
 
-PATH_POINTS = 24_000     # at most this many points of the path drawn
-TURN_DEGREES = 6.0       # the drawn polyline's largest angle step: smooth turns, no false spokes
+PATH_POINTS = 24_000     # at most this many points of the path drawn one by one
+NEAR_AXIS_TURNS = 5      # the turns nearest the axis drawn point by point
 RADIUS_BINS = 120        # the executed error and the dynamics, as envelopes over this many rings
 # one dialect per kind of motion the built-in controllers make between the points
 MOTIONS = {"linear": "gcode", "bspline": "power-pmac", "hermite": "power-pmac-pvt"}
@@ -37,19 +37,19 @@ def svg_text(fig) -> str:
     return text[text.index("<svg"):]
 
 
-def drawn_points(path: ToolPath) -> tuple[np.ndarray, int, int]:
-    """Indices of the path's points drawn: a stride keeping turns smooth, then every m-th
-    turn where that is still too many; returns (indices, stride, turns skipped + 1)."""
+def drawn_points(path: ToolPath, turns: int = NEAR_AXIS_TURNS) -> tuple[np.ndarray, float]:
+    """Indices of the path's points drawn one by one: every point of the ``turns`` turns
+    nearest the axis (at most PATH_POINTS), and the radius they reach. The whole path is on
+    the speed maps: drawn whole at this scale its turns beat against the pixels (a moire of
+    spokes that shows nothing of the path)."""
     n = len(path)
-    step = abs(float(np.median(np.diff(path.c)))) if n > 1 else TURN_DEGREES
-    stride = max(1, int(TURN_DEGREES // max(step, 1e-12)))
-    pick = np.arange(0, n, stride)
-    every = 1
-    if pick.size > PATH_POINTS:
-        turn = np.floor((path.c[pick] - path.c[0]) / 360.0).astype(np.int64)
-        every = int(np.ceil(pick.size / PATH_POINTS))
-        pick = pick[turn % every == 0]
-    return pick, stride, every
+    if n < 2:
+        return np.arange(n), float(np.abs(path.X).max(initial=0.0))
+    order = np.argsort(np.abs(path.X), kind="stable")
+    step = abs(float(np.median(np.diff(path.c))))
+    count = min(n, PATH_POINTS, int(np.ceil(turns * 360.0 / max(step, 1e-12))) + 1)
+    pick = np.sort(order[:count])
+    return pick, float(np.abs(path.X[pick]).max())
 
 
 ZOOM_SCRIPT = """
@@ -81,23 +81,27 @@ document.querySelectorAll('svg.zoomable').forEach(function (svg) {
 
 
 def path_svg(path: ToolPath) -> tuple[str, str]:
-    """(the caption, an SVG polyline of the tool center over XY, mm, +y up) for the page's
-    zoom script: the wheel zooms about the pointer, a drag pans, a double click resets."""
-    pick, stride, every = drawn_points(path)
+    """(the caption, an SVG of the tool center over XY near the axis, mm, +y up: every point
+    of the turns nearest it, a dot each, joined) for the page's zoom script: the wheel zooms
+    about the pointer, a drag pans, a double click resets."""
+    pick, reach = drawn_points(path)
     x, y = path.cx[pick], -path.cy[pick]  # SVG's y runs down
-    r = float(max(np.abs(x).max(initial=0.0), np.abs(y).max(initial=0.0))) * 1.05 or 1.0
-    points = " ".join(f"{a:.5g},{b:.5g}" for a, b in zip(x, y))
+    r = 1.05 * max(reach, float(np.abs(x).max(initial=0.0)), float(np.abs(y).max(
+        initial=0.0))) or 1.0
+    points = " ".join(f"{a:.6g},{b:.6g}" for a, b in zip(x, y))
     pixel = "vector-effect='non-scaling-stroke' stroke-width='1'"  # a screen pixel at any zoom
+    dot = r / 350.0
+    dots = "".join(f"<circle cx='{a:.6g}' cy='{b:.6g}' r='{dot:.3g}'/>" for a, b in zip(x, y))
     svg = (f"<svg class=zoomable viewBox='{-r:.6g} {-r:.6g} {2 * r:.6g} {2 * r:.6g}' "
            f"width=700 height=700 style='border:1px solid #ccc;cursor:crosshair'>"
            f"<line x1='{-r:.6g}' y1=0 x2='{r:.6g}' y2=0 stroke='#bbb' {pixel}/>"
            f"<line x1=0 y1='{-r:.6g}' x2=0 y2='{r:.6g}' stroke='#bbb' {pixel}/>"
            f"<polyline class=path fill=none stroke='#2255aa' {pixel} points='{points}'/>"
-           f"</svg>")
-    caption = (f"Tool center over XY, {len(pick):,} of {len(path):,} points drawn ("
-               + ("every point" if stride == 1 else f"one point in {stride}")
-               + ("" if every == 1 else f", one turn in {every}") + "). The wheel zooms, a "
-               "drag pans, a double click resets; x to the right, y up, mm.")
+           f"<g fill='#b22'>{dots}</g></svg>")
+    caption = (f"The tool center over XY within {reach * 1e3:.4g} um of the axis: every point "
+               f"of the {NEAR_AXIS_TURNS} turns nearest it ({len(pick):,} of {len(path):,}), "
+               "a dot each. The whole path's speeds are on the maps above. The wheel zooms, "
+               "a drag pans, a double click resets; x to the right, y up, mm.")
     return caption, svg
 
 
@@ -184,6 +188,34 @@ def axis_series(program) -> dict:
         out[axis] = (X, np.abs(executed(program, knots, axis, 1)),
                      np.abs(executed(program, knots, axis, 2)))
     return out
+
+
+SPEED_SAMPLES = 300_000  # executed samples a speed map is drawn from, at most
+
+
+def speed_maps(program, profile=None) -> list:
+    """What the schedule does, over XY: Z's speed (mm/s, or its share of the Z velocity
+    limit where the profile gives one) and, for a timed program, the spindle's rpm; from the
+    executed motion over the cut."""
+    from ..controller.trajectory import executed
+    from .report import MapPanel
+
+    k0, k1 = program.cut
+    knots = np.linspace(k0, k1, int(min(SPEED_SAMPLES, 2 * (k1 - k0) + 1)))
+    X, C = executed(program, knots, "X"), executed(program, knots, "C")
+    theta = -np.radians(C)
+    xy = np.column_stack([X * np.cos(theta), X * np.sin(theta)])
+    radius = float(np.abs(X).max(initial=0.0)) or 1.0
+    vz = np.abs(executed(program, knots, "Z", 1))
+    limit = getattr(profile.axes.get("Z"), "velocity", None) if profile is not None else None
+    panels = [MapPanel("Z speed over XY" + (" (share of its limit, %)" if limit else ", mm/s"),
+                       xy, vz, radius, scale=100.0 / limit if limit else 1.0,
+                       unit="%" if limit else "mm/s")]
+    if program.timing is not None:
+        rpm = np.abs(executed(program, knots, "C", 1)) / 6.0
+        panels.append(MapPanel("Spindle speed over XY, rpm", xy, rpm, radius, scale=1.0,
+                               unit="rpm"))
+    return panels
 
 
 def dynamics_svg(program, profile=None) -> str:

@@ -187,6 +187,11 @@ def _figures(panel: MapPanel) -> dict:
     u = panel.unit
     where = (f" (outside {panel.axis_excluded_mm:g} mm of the axis)"
              if panel.axis_excluded_mm else "")
+    if u not in ("nm", "um"):  # a speed or a share of a limit: its range, not a form's PV
+        return {f"largest {u}": float(v.max()) if v.size else 0.0,
+                f"least {u}": float(v.min()) if v.size else 0.0,
+                "aperture radius mm": panel.radius,
+                "points": int(ok.sum())}
     figures = {f"PV {u}{where}": float(np.ptp(v)),
                f"RMS {u}{where}": float(np.sqrt(np.mean((v - v.mean()) ** 2)))}
     if panel.unit == "nm":  # an error map: its robust PV too
