@@ -305,3 +305,20 @@ def test_a_jerk_limit_is_kept_as_written(shape_case, tmp_path):
         "plain.toml").write_text(SHAPES["no jerk"]) else None)
     assert decimals_for_jerk(shape_case, writer, NCOptions(decimals=6, machine=plain)) == (
         NCOptions(decimals=6, machine=plain), None)
+
+
+def test_a_timed_spline_program_has_at_most_one_and_a_half_lines_a_path_point(timed_case):
+    """Power PMAC spline mode runs one segment time: chosen at the fastest speed's step, a
+    program had 3.5x the path's lines where the spindle slows. Now at most 1.5x (the step at
+    the highest speed within 2.5 path steps), its executed error still far below 1 nm."""
+    writer = get_registry().dialect("power-pmac")
+    options = NCOptions(decimals=7, machine=PROFILE)
+    program = timed_program(timed_case.X, timed_case.Z, timed_case.c, "bspline", PROFILE,
+                            "exact", 7)
+    k0, k1 = program.cut
+    assert (k1 - k0 + 1) <= 1.5 * len(timed_case) + 2
+    stream = io.StringIO()
+    writer.write(timed_case, stream, options=options)
+    moves = [line for line in stream.getvalue().splitlines() if line.startswith("X")]
+    assert len(moves) <= 1.5 * len(timed_case) + 2 * program.lead_points + 10  # + leads
+    assert executed_errors(timed_case, program, decimals=7)["e_max"] < 0.5

@@ -95,3 +95,4 @@ def acceleration_by_knot(program, subsamples: int = 8) -> dict:
         padded = np.concatenate([segment[:1], segment, segment[-1:]])
         out[axis] = np.maximum(padded[:-1], padded[1:])[:n]
     return out
+

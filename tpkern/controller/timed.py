@@ -66,6 +66,8 @@ TIGHTENING_ROOM = 0.995  # an axis that passed its limit is scheduled this much 
 LOCAL_SPREAD_STEPS = 24  # path steps either side of an excess that its tightening covers
 SMOOTH_STEPS = 12       # the speed is averaged over at least this many path steps
 T_DECIMALS_MS = 4       # spline{T}: T written with this many decimals of a millisecond
+SPLINE_LINES = 1.5      # a timed spline program's lines, at most, per path point ...
+SPLINE_STRETCH = 2.5    # ... unless its step at the highest speed passes this many path steps
 
 
 def smoothstep7(t: np.ndarray) -> np.ndarray:
@@ -357,11 +359,16 @@ def angles_at_times(schedule: Schedule, times: np.ndarray) -> np.ndarray:
 def _uniform_spline(section: dict, schedule: Schedule, timing: dict,
                     precompensation: str) -> AxisProgram:
     """Power PMAC spline mode: one segment time, the angles of the schedule at its times."""
-    # the typical step at the highest speed: no step longer than the path's own (the
-    # refined steps next to a rest are shorter still)
-    shortest = float(np.median(np.diff(schedule.s)) / schedule.speed.max())
+    # one segment time for the whole section: at most SPLINE_LINES times the path's points
+    # (a shorter time only multiplies lines where the spindle is slow), and no step at the
+    # highest speed longer than SPLINE_STRETCH path steps (the B-spline's chord error grows
+    # with the step's square: the executed error is checked on the program as written)
+    step = float(np.median(np.diff(schedule.s)))
+    shortest = step / schedule.speed.max()
+    k0, k1 = section["cut"]
+    lines = schedule.cycle_s / (SPLINE_LINES * (k1 - k0 + 1))
     quantum = 10.0 ** -(T_DECIMALS_MS + 3)
-    segment = math.floor(shortest / quantum) * quantum
+    segment = math.floor(min(max(shortest, lines), SPLINE_STRETCH * shortest) / quantum) * quantum
     if segment <= 0:
         raise ToolpathParameterError("the schedule's segments are shorter than the spline "
                                      "time's resolution")
