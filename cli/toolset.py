@@ -5,7 +5,6 @@ import json
 from pathlib import Path
 from typing import Annotated, Optional
 
-import numpy as np
 import typer
 
 from ._common import handle_errors
@@ -47,18 +46,20 @@ def toolset(
         nominal_points = open_cloud(nominal).points
         maps = [(str(path), open_cloud(path, source).points) for path in measured]
         fit = fit_tool_set(nominal_points, maps)
-        nearest = min(float(np.nanmin(np.hypot(p[:, 0], p[:, 1]))) for _, p in maps)
-        covered = any("does not cover the spindle axis" not in (
-            m.get("centre", {}).get("why_not") or "") for m in fit.maps.values())
-        if not no_centre and not covered:
+        if not no_centre and not fit.covers_axis():
             raise ToolpathParameterError(
                 f"{', '.join(name for name, _ in maps)}: no map covers the spindle axis (the "
-                f"nearest point lies {nearest:.4g} mm from it), so there is no pip and no "
-                "|dh|: add a map of the centre, or give --no-centre for dx alone")
+                f"nearest point lies {fit.nearest_axis_mm():.4g} mm from it), so there is no "
+                "pip and no |dh|: add a map of the centre, or give --no-centre for dx alone")
         report = fit.as_report()
         if report_file is not None:
             with atomic_path(report_file) as tmp:
                 tmp.write_text(json.dumps(report, indent=2))
+    say_tool_set(fit)
+
+
+def say_tool_set(fit) -> None:
+    """The fit in a few lines: the offsets, the centre, what no map shows, what to do."""
     if fit.dx is not None:
         say(f"dx {1e3 * fit.dx:+.4f} +/- {1e3 * fit.dx_sigma:.4f} um (whole map)")
     if fit.dh is not None and fit.dh_signed:

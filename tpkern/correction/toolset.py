@@ -79,6 +79,14 @@ class ToolSetFit:
                              "rotationally symmetric part turns every side alike)")
         return lines
 
+    def covers_axis(self) -> bool:
+        """Whether any map reaches the spindle axis (its centre could show a pip)."""
+        return any("does not cover the spindle axis" not in (
+            m.get("centre", {}).get("why_not") or "") for m in self.maps.values())
+
+    def nearest_axis_mm(self) -> float:
+        return min((m["nearest_axis_mm"] for m in self.maps.values()), default=math.inf)
+
     def tool_offset_option(self) -> Optional[str]:
         """The --tool-offset that cuts the next part right with the tool as it is."""
         if self.dx is None and self.dh is None:
@@ -311,8 +319,9 @@ def fit_tool_set(nominal: np.ndarray, maps: list) -> ToolSetFit:
         finite = points[np.isfinite(points).all(axis=1)]
         rho = np.hypot(finite[:, 0], finite[:, 1])
         reach.append(int((rho >= AXIS_EXCLUSION_MM).sum()))
-        fit.maps[name] = {"points": int(finite.shape[0]), "largest_radius_mm": float(rho.max())
-                          if rho.size else 0.0}
+        fit.maps[name] = {"points": int(finite.shape[0]),
+                          "largest_radius_mm": float(rho.max()) if rho.size else 0.0,
+                          "nearest_axis_mm": float(rho.min()) if rho.size else np.inf}
     pips = []
     for name, points in maps:
         pip = fit_pip(points, nominal, name)

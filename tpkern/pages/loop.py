@@ -75,7 +75,7 @@ def loop_overview(loop: Path) -> Path:
                      "predicted": predicted_before, "floor": gains["floor_rms_nm"],
                      "folder": folder, "report": report})
         predicted_before = gains.get("predicted_next_rms_nm")
-    page = Page(f"Corrective loop {loop.name}: {len(reports)} pass(es)",
+    page = Page(f"Corrective loop: {len(reports)} pass(es)",  # no path: a copy, the same page
                 inputs=[loop / "loop.json"],
                 outputs=[folder / "report.html" for folder, _ in reports
                          if (folder / "report.html").exists()])

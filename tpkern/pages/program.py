@@ -190,34 +190,6 @@ def axis_series(program) -> dict:
     return out
 
 
-SPEED_SAMPLES = 300_000  # executed samples a speed map is drawn from, at most
-
-
-def speed_maps(program, profile=None) -> list:
-    """What the schedule does, over XY: Z's speed (mm/s, or its share of the Z velocity
-    limit where the profile gives one) and, for a timed program, the spindle's rpm; from the
-    executed motion over the cut."""
-    from ..controller.trajectory import executed
-    from .report import MapPanel
-
-    k0, k1 = program.cut
-    knots = np.linspace(k0, k1, int(min(SPEED_SAMPLES, 2 * (k1 - k0) + 1)))
-    X, C = executed(program, knots, "X"), executed(program, knots, "C")
-    theta = -np.radians(C)
-    xy = np.column_stack([X * np.cos(theta), X * np.sin(theta)])
-    radius = float(np.abs(X).max(initial=0.0)) or 1.0
-    vz = np.abs(executed(program, knots, "Z", 1))
-    limit = getattr(profile.axes.get("Z"), "velocity", None) if profile is not None else None
-    panels = [MapPanel("Z speed over XY" + (" (share of its limit, %)" if limit else ", mm/s"),
-                       xy, vz, radius, scale=100.0 / limit if limit else 1.0,
-                       unit="%" if limit else "mm/s")]
-    if program.timing is not None:
-        rpm = np.abs(executed(program, knots, "C", 1)) / 6.0
-        panels.append(MapPanel("Spindle speed over XY, rpm", xy, rpm, radius, scale=1.0,
-                               unit="rpm"))
-    return panels
-
-
 def dynamics_svg(program, profile=None) -> str:
     """Velocity and acceleration of X, Z and C against the radius (envelopes by ring), the
     machine profile's limits dashed."""
