@@ -137,7 +137,6 @@ def error(
 
 
 SHOWN_TERMS = 6       # the largest Zernike terms the summary names
-TERM_FLOOR_NM = 0.05  # terms below this are not told from the fit's own noise here
 
 
 def form_error_lines(report: dict) -> list[str]:
@@ -164,6 +163,8 @@ def form_error_lines(report: dict) -> list[str]:
         unseen = (report["registration"].get("unobservable") or [])
         lines.append("registered: " + ", ".join(shown)
                      + (f"; not shown by this part: {', '.join(unseen)}" if unseen else ""))
+    from tpkern.correction.figures import TERM_FLOOR_NM
+
     zernike = report["zernike_fringe"]
     terms = sorted((t for t in zernike["terms"] if t["term"] != "Z1"),
                    key=lambda t: -abs(t["nm"]))

@@ -17,7 +17,7 @@ needs_chromium = pytest.mark.skipif(browser.CHROMIUM is None,
 HOLDS = {
     "demo": ("Tool-center height - exact (nm)", "The path over XY", "Executed error against the "
              "radius", "toolpath.csv", "summary.json"),
-    "error": ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta_deviation_nm",
+    "error": ("PVr nm", "Fringe Zernike terms", "ISO 10110-5", "sagitta deviation nm",
               "form_error.png", "masked points"),
     "toolpath": ("Tool tip height Z over XY", "The path over XY", "Executed error against the "
                  "radius", "gcode (linear)", "power-pmac (bspline)", "power-pmac-pvt (hermite)"),

@@ -21,6 +21,9 @@ import numpy as np
 
 from ..surfaces.analytic import zernike_index, zernike_value_and_gradient
 
+# a Zernike term below this, nm, is not told from the fit's own noise here: the console's
+# summary leaves it out and the pages write "-" (one floor for both)
+TERM_FLOOR_NM = 0.05
 
 def fringe_basis(u: np.ndarray, v: np.ndarray, count: int) -> np.ndarray:
     """Fringe Zernike terms Z1...Z<count> (unnormalised, peak 1) at unit-disc (u, v)."""

@@ -8,6 +8,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..correction.figures import TERM_FLOOR_NM
 from ..correction.form_error import AXIS_EXCLUSION_MM
 from .report import MapPanel, Page, one_line, write_report
 
@@ -59,13 +60,15 @@ def drawing_tables(page: Page, figures: dict, what: str = "") -> None:
     zernike = figures.get("zernike_fringe")
     if zernike:
         page.tables.append((f"Fringe Zernike terms{what} (normalisation radius "
-                            f"{zernike['normalisation_radius_mm']:.4g} mm, peak nm)",
-                            ["term", "n", "m", "nm"],
-                            [[t["term"], t["n"], t["m"], t["nm"]] for t in zernike["terms"]]))
+                            f"{zernike['normalisation_radius_mm']:.4g} mm, peak nm; below "
+                            f"{TERM_FLOOR_NM} nm: -)", ["term", "n", "m", "nm"],
+                            [[t["term"], t["n"], t["m"],
+                              t["nm"] if abs(t["nm"]) >= TERM_FLOOR_NM else "-"]
+                             for t in zernike["terms"]]))
     iso: Optional[dict] = figures.get("iso10110_5")
     if iso:
         page.tables.append((f"ISO 10110-5 figures{what} (nm of surface)", ["figure", "value"],
-                            [[k, v] for k, v in iso.items()]))
+                            [[k.replace("_", " "), v] for k, v in iso.items()]))
 
 
 def folder_files(folder: Path) -> list:
