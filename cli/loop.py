@@ -10,7 +10,7 @@ from tpkern.tool.tool_set import parse_tool_offset
 
 from ._common import handle_errors, progress_bar
 from .options import ToolOffsetOpt
-from .summary import say
+from .summary import say, signed
 
 loop_app = typer.Typer(
     help="A corrective loop in one folder: every pass's program, measurements, registration, "
@@ -112,8 +112,8 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
             + ("; FLAGGED: worse than predicted, next gain lowered" if report["flagged"] else ""))
         tool_set = report.get("tool_set") or {}
         if tool_set.get("dx_um") is not None:
-            say(f"tool set: dx {tool_set['dx_um']:+.3f} +/- {tool_set['dx_sigma_um']:.3f} um"
-                + (f", dh {tool_set['dh_um']:+.3f} +/- {tool_set['dh_sigma_um']:.3f} um"
+            say(f"tool set: dx {signed(tool_set['dx_um'])} +/- {tool_set['dx_sigma_um']:.3f} um"
+                + (f", dh {signed(tool_set['dh_um'])} +/- {tool_set['dh_sigma_um']:.3f} um"
                    if tool_set.get("dh_um") is not None else "")
                 + " (`tpkern toolset` for the correction)")
 

@@ -13,6 +13,11 @@ def plain(value: float, decimals: int = 6) -> str:
     return f"{round(float(value), decimals) + 0.0:.{decimals}f}"
 
 
+def signed(value: float, decimals: int = 3) -> str:
+    """A number with its sign, to ``decimals``, never "-0.000"."""
+    return f"{round(float(value), decimals) + 0.0:+.{decimals}f}"
+
+
 def say(line: str) -> None:
     err_console.print(line, highlight=False)
 

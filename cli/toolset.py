@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from ._common import handle_errors
-from .summary import say
+from .summary import say, signed
 
 
 def toolset(
@@ -61,10 +61,10 @@ def toolset(
 def say_tool_set(fit) -> None:
     """The fit in a few lines: the offsets, the centre, what no map shows, what to do."""
     if fit.dx is not None:
-        say(f"dx {1e3 * fit.dx:+.4f} +/- {1e3 * fit.dx_sigma:.4f} um (whole map)")
+        say(f"dx {signed(1e3 * fit.dx, 4)} +/- {1e3 * fit.dx_sigma:.4f} um (whole map)")
     if fit.dh is not None and fit.dh_signed:
         how = "turned features" if fit.dh_tangential is not None else "whole map"
-        say(f"dh {1e3 * fit.dh:+.4f} +/- {1e3 * fit.dh_sigma:.4f} um ({how})")
+        say(f"dh {signed(1e3 * fit.dh, 4)} +/- {1e3 * fit.dh_sigma:.4f} um ({how})")
     elif fit.dh is not None:
         say(f"|dh| {1e3 * abs(fit.dh):.4f} +/- {1e3 * fit.dh_sigma:.4f} um (pip)")
     if fit.pip is not None:

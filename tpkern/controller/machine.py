@@ -346,8 +346,9 @@ def describe_timed(report: dict) -> list[str]:
                      "axis; the spindle's rpm cap keeps it there)")
     if report["jerk_over"]:
         lines.append("jerk above the profile's figure, as written: " + "; ".join(
-            report["jerk_over"]) + " (the schedule keeps it; the decimals' rounding does not"
-            " below 9 decimals)")
+            report["jerk_over"]) + " (not kept: the schedule bounds the path's smooth jerk "
+            "and the decimals are raised for it, up to 9; what is left is the rounding's or "
+            "the path's own between its points)")
     return lines
 
 

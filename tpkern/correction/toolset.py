@@ -107,7 +107,7 @@ class ToolSetFit:
 
 
 def _um(value: float) -> str:
-    return f"{1e3 * value:+.3f}"
+    return f"{round(1e3 * value, 3) + 0.0:+.3f}"  # never "-0.000"
 
 
 def slopes(nominal: np.ndarray) -> np.ndarray:
