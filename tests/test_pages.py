@@ -58,6 +58,7 @@ def test_every_command_that_writes_files_writes_a_page(pages):
         for needed in HOLDS[command] + ("SHA-256", "<svg", f"tpkern {command.split()[0]}"):
             assert needed in text, (command, needed)
         assert browser.outside_references(page) == [], command
+        assert page.stat().st_size <= 1_000_000, (command, page.stat().st_size)  # <= 1 MB
         for link in re.findall(r"<li><a href='([^']+)'", text):  # every file written, linked
             assert (page.parent / link).exists(), (command, link)
 

@@ -74,11 +74,11 @@ def speed_maps(program, profile=None) -> list:
     limit = getattr(profile.axes.get("Z"), "velocity", None) if profile is not None else None
     panels = [MapPanel("Z speed over XY" + (" (share of its limit, %)" if limit else ", mm/s"),
                        xy, vz, radius, scale=100.0 / limit if limit else 1.0,
-                       unit="%" if limit else "mm/s")]
+                       unit="%" if limit else "mm/s", profile=False)]
     if program.timing is not None:
         rpm = np.abs(executed(program, knots, "C", 1)) / 6.0
         panels.append(MapPanel("Spindle speed over XY, rpm", xy, rpm, radius, scale=1.0,
-                               unit="rpm"))
+                               unit="rpm", profile=False))
     return panels
 
 

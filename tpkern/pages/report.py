@@ -43,6 +43,7 @@ class MapPanel:
     # the figures (PV, RMS, PVr) leave out this radius about the axis, as the command's own
     # (tpkern.correction.form_error.AXIS_EXCLUSION_MM for a form error): one number, one name
     axis_excluded_mm: float = 0.0
+    profile: bool = True  # the slider's profile through any diameter (its values inlined)
 
 
 @dataclass
@@ -131,7 +132,7 @@ def _filled(z: np.ndarray, gx, gy, panel: MapPanel, ok: np.ndarray, reach: float
     return z
 
 
-PROFILE_LEVELS = 20_000  # the profile's values: this many steps over the map's range
+PROFILE_LEVELS = 5_000  # the profile's values: this many steps over the map's range
 
 
 def _quantised(z: np.ndarray) -> dict:
@@ -256,8 +257,13 @@ def render(page: Page, folder: Path) -> str:
         data = {"n": GRID, "radius": panel.radius, "step": step, "unit": panel.unit,
                 **_quantised(z)}
         figures = _figures(panel)
+        table = _table('', ['', ''], [[k, v] for k, v in figures.items()])
+        if not panel.profile:  # a speed map: the picture and its figures
+            parts.append(f"<h2>{html.escape(panel.title)}</h2><div class=map>"
+                         f"{map_svg(panel, z)}<div>{table}</div></div>")
+            continue
         parts.append(f"<h2>{html.escape(panel.title)}</h2><div class=map>{map_svg(panel, z)}"
-                     f"<div>{_table('', ['', ''], [[k, v] for k, v in figures.items()])}"
+                     f"<div>{table}"
                      f"<p>profile through the diameter at <input class=angle id={ident}-angle "
                      f"type=range min=0 max=179 value=0> degrees</p>"
                      f"<svg id={ident}-profile width=600 height=210 "
