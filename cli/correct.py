@@ -143,7 +143,8 @@ def form_error_lines(report: dict) -> list[str]:
     """The few lines a person reads of `tpkern error`'s record (its keys, in words, nm)."""
     form, iso = report["form_error"], report["iso10110_5"]
     lines = [f"form error outside {AXIS_EXCLUSION_MM} mm of the axis: PV {form['pv_nm']:.2f} "
-             f"nm, RMS {form['rms_nm']:.2f} nm ({iso['points']:,} points)"]
+             f"nm, RMS {form['rms_nm']:.2f} nm, PVr {form['pvr_nm']:.2f} nm ({iso['points']:,} "
+             "points)"]
     removed = report.get("removed") or {}
     if removed:
         words = {"piston": ("piston", 1e6, "nm"), "tilt_x": ("tilt about y (x slope)", 1e6,

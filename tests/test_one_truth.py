@@ -44,13 +44,13 @@ def test_error_console_page_and_json_agree(parts):
                                  str(folder / "error" / "map.png"), "--json", str(record)])
     assert result.exit_code == 0, result.output
     kept = json.loads(record.read_text())["form_error"]
-    console = re.search(r"PV ([0-9.]+) nm, RMS ([0-9.]+) nm", result.output)
+    console = re.search(r"PV ([0-9.]+) nm, RMS ([0-9.]+) nm, PVr ([0-9.]+) nm", result.output)
     text = (folder / "error" / "report.html").read_text()
     where = f" (outside {AXIS_EXCLUSION_MM:g} mm of the axis)"
-    for k, name in ((1, "PV nm"), (2, "RMS nm")):
+    for k, name, key in ((1, "PV nm", "pv_nm"), (2, "RMS nm", "rms_nm"),
+                         (3, "PVr nm", "pvr_nm")):
         number = float(console.group(k))
-        json_value = kept["pv_nm" if k == 1 else "rms_nm"]
-        assert same(number, json_value) and same(page_value(text, name + where), json_value)
+        assert same(number, kept[key]) and same(page_value(text, name + where), kept[key])
     assert f"outside {AXIS_EXCLUSION_MM} mm of the axis" in result.output
 
 

@@ -275,16 +275,21 @@ def form_error_report(measured: Path, nominal: Path, *, remove=("piston", "tilt"
     ``picture``: a PNG map of it; ``with_map``: (the report, the nominal's XY, the error)."""
     from ..io.files import open_cloud
     from ..plots import plot_form_error
+    from .figures import robust_pv_nm
 
     with one_step(progress, "registration" if register else "form error"):
         result = form_error(placement.apply(open_cloud(measured)), open_cloud(nominal),
                             remove=remove, register=register)
     if picture:
         plot_form_error(result.xy, result.error, picture, title="Form error")
-    report = {"form_error": pv_rms(result.error,
-                                   np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM),
+    outside = np.hypot(*result.xy.T) >= AXIS_EXCLUSION_MM
+    report = {"form_error": pv_rms(result.error, outside),
               "removed": result.removed, "registration": result.registration,
               **drawing_figures(result.xy, result.error)}
+    # the robust PV on the same points and aperture as the page's (one number, one name)
+    report["form_error"]["pvr_nm"] = robust_pv_nm(
+        result.xy, np.where(outside, result.error, np.nan),
+        report["zernike_fringe"]["normalisation_radius_mm"])
     return (report, result.xy, result.error) if with_map else report
 
 

@@ -24,6 +24,7 @@ from ..surfaces.analytic import zernike_index, zernike_value_and_gradient
 # a Zernike term below this, nm, is not told from the fit's own noise here: the console's
 # summary leaves it out and the pages write "-" (one floor for both)
 TERM_FLOOR_NM = 0.05
+PVR_POINTS = 60_000  # the robust PV's fit takes at most this many of a map's points
 
 def fringe_basis(u: np.ndarray, v: np.ndarray, count: int) -> np.ndarray:
     """Fringe Zernike terms Z1...Z<count> (unnormalised, peak 1) at unit-disc (u, v)."""
@@ -68,3 +69,15 @@ def _spacing(xy: np.ndarray) -> float:
 
     distance, _ = cKDTree(xy).query(xy, k=2)
     return float(np.median(distance[:, 1]))
+
+
+def robust_pv_nm(xy: np.ndarray, values: np.ndarray, radius: float) -> float:
+    """PVr: PV of the 37-term Fringe Zernike fit + 3 x RMS of the fit's residual (nm), on at
+    most PVR_POINTS of the points (an even stride: the fit of a smooth map is the same)."""
+    ok = np.flatnonzero(np.isfinite(values) & (np.hypot(xy[:, 0], xy[:, 1]) <= radius))
+    ok = ok[::max(1, -(-ok.size // PVR_POINTS))]
+    basis = fringe_basis(xy[ok, 0] / radius, xy[ok, 1] / radius, 37)
+    z = values[ok] * 1e6
+    coef = np.linalg.lstsq(basis, z, rcond=None)[0]
+    fit = basis @ coef
+    return float(np.ptp(fit) + 3.0 * np.sqrt(np.mean((z - fit) ** 2)))

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..correction.figures import robust_pv_nm
 from ..io.atomic import atomic_path
 from ..io.digest import sha256
 from .program import ZOOM_SCRIPT, svg_text
@@ -27,7 +28,6 @@ POLICY = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
           "script-src 'unsafe-inline'")
 GRID = 160  # the map's raster for the page and its profile, a side
 MASKED_RGBA = (0.78, 0.78, 0.78, 1.0)  # an unmeasured cell inside the aperture: grey
-PVR_POINTS = 60_000  # the robust PV's fit takes at most this many of a map's points
 
 
 @dataclass
@@ -56,20 +56,6 @@ class Page:
     tables: list = field(default_factory=list)        # (title, header, rows)
     facts: dict = field(default_factory=dict)
     figures: list = field(default_factory=list)       # (title, caption, inline SVG)
-
-
-def robust_pv_nm(xy: np.ndarray, values: np.ndarray, radius: float) -> float:
-    """PVr: PV of the 37-term Fringe Zernike fit + 3 x RMS of the fit's residual (nm), on at
-    most PVR_POINTS of the points (an even stride: the fit of a smooth map is the same)."""
-    from ..correction.figures import fringe_basis
-
-    ok = np.flatnonzero(np.isfinite(values) & (np.hypot(xy[:, 0], xy[:, 1]) <= radius))
-    ok = ok[::max(1, -(-ok.size // PVR_POINTS))]
-    basis = fringe_basis(xy[ok, 0] / radius, xy[ok, 1] / radius, 37)
-    z = values[ok] * 1e6
-    coef = np.linalg.lstsq(basis, z, rcond=None)[0]
-    fit = basis @ coef
-    return float(np.ptp(fit) + 3.0 * np.sqrt(np.mean((z - fit) ** 2)))
 
 
 def raster(panel: MapPanel) -> tuple[np.ndarray, float]:
