@@ -313,6 +313,14 @@ def _tightened_locally(program, profile, limits, C: np.ndarray) -> Optional[tupl
 _LAST: dict = {}  # the last timed program and what it was made of (treat it as read-only)
 
 
+def keep_schedule(program: AxisProgram, X, Z, C, trajectory: str, profile,
+                  precompensation: str, decimals: Optional[int]) -> None:
+    """Let :func:`timed_program` answer with ``program`` for these inputs (the same schedule
+    written with more decimals: tpkern.io.nc.decimals_for_jerk)."""
+    _LAST.update(key=_inputs_key(X, Z, C, trajectory, profile, precompensation, decimals),
+                 program=program, c0=float(np.asarray(C)[0]))
+
+
 def _inputs_key(X, Z, C, *options) -> tuple:
     """What a timed program is made of: a digest of the path's axes and the options; C from
     its start (to 1e-9 deg), since where the spindle starts does not change the schedule."""

@@ -144,21 +144,31 @@ def decimals_for_jerk(path: ToolPath, dialect: NCDialect,
     jerks = {axis: limits.jerk for axis, limits in profile.axes.items() if limits.jerk}
     if not jerks:
         return options, None
-    first = None
+    # one schedule: the program at the given decimals, rounded to each count in turn (more
+    # decimals only lower the rounding's share of every limit), then kept for the count
+    # chosen, so that the writer plays the same schedule
+    program = program_for(path, dialect, options)
+    if program.stepped:
+        return options, None
+    span = (0.0, float(program.knots - 1))
+    first, chosen = None, 9
     for decimals in range(options.decimals, 10):
-        trial = dataclasses.replace(options, decimals=decimals)
-        program = program_for(path, dialect, trial)
-        if program.stepped:
-            return options, None
-        peaks = peak_dynamics(rounded(program, decimals), (0.0, float(program.knots - 1)))
+        peaks = peak_dynamics(rounded(program, decimals), span)
         over = {axis: peaks[axis]["jerk"] for axis, limit in jerks.items()
                 if peaks[axis]["jerk"] > JERK_ROOM * limit}
         if first is None:
             first = over
         if not over:
+            chosen = decimals
             break
-    if decimals == options.decimals:
+    if chosen == options.decimals:
         return options, None
+    from ..controller.timed import keep_schedule
+
+    trial = dataclasses.replace(options, decimals=chosen)
+    keep_schedule(program, path.X, path.Z, path.c, dialect.trajectory, profile,
+                  options.precompensate, chosen)
+    decimals = chosen
     said = "; ".join(f"{axis} {jerk:.3g} > {jerks[axis]:.3g}"
                      for axis, jerk in (first or {}).items())
     return trial, (f"decimals raised from {options.decimals} to {decimals}: with "
