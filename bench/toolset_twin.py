@@ -16,28 +16,21 @@ import numpy as np
 
 from tpkern.correction.toolset import fit_tool_set
 from tpkern.surfaces.analytic import CosineSurface, Sphere
+from tpkern.surfaces.sampling import cartesian_disc
 from tpkern.tool.tool_set import ToolSet, twin_heights
 
 TRUE = ToolSet(dx=0.003, dh=-0.008)
 R_T, STOCK = 0.5, 0.002
 
 
-def square(spacing: float, half: float, radius=None) -> np.ndarray:
-    n = int(round(2 * half / spacing)) + 1
-    v = -half + np.arange(n) * spacing
-    X, Y = np.meshgrid(v, v)
-    xy = np.column_stack([X.ravel(), Y.ravel()])
-    return xy if radius is None else xy[np.hypot(*xy.T) <= radius]
-
-
 def case(surface, symmetric: bool, seed: int):
     rng = np.random.default_rng(seed)
-    nominal_xy = square(0.05, 10.0, 10.0)
+    nominal_xy = cartesian_disc(10.0, spacing=0.05)[0]
     nominal = np.column_stack([nominal_xy, surface.height(*nominal_xy.T)])
     maps = []
     for name, spacing, half, noise in (("whole", 0.025, 10.0, 2e-6),
                                        ("centre", 0.0005, 0.05, 1e-6)):
-        xy = square(spacing, half, 10.0)
+        xy = cartesian_disc(half, spacing=spacing)[0]
         z = twin_heights(surface.height, xy, TRUE, R_T, STOCK, symmetric=symmetric)
         maps.append((name, np.column_stack([xy, z + noise * rng.standard_normal(len(xy))])))
     started = time.perf_counter()

@@ -23,22 +23,14 @@ SET = ToolSet(dx=0.003, dh=-0.008)
 STOCK = 0.002  # mm of material the passes leave where the nose never reaches
 
 
-def square(spacing: float, half: float, radius=None) -> np.ndarray:
-    n = int(round(2 * half / spacing)) + 1
-    v = -half + np.arange(n) * spacing
-    X, Y = np.meshgrid(v, v)
-    xy = np.column_stack([X.ravel(), Y.ravel()])
-    return xy if radius is None else xy[np.hypot(*xy.T) <= radius]
-
-
 def twin(surface, symmetric: bool, seed: int = 3, tool_set: ToolSet = SET):
     """(nominal, whole map, centre map) of a part cut with ``tool_set``."""
     rng = np.random.default_rng(seed)
-    nominal_xy = square(0.05, 5.0, 5.0)
+    nominal_xy = cartesian_disc(5.0, spacing=0.05)[0]
     nominal = np.column_stack([nominal_xy, surface.height(*nominal_xy.T)])
     maps = []
     for spacing, half, noise in ((0.025, 5.0, 2e-6), (0.0005, 0.05, 1e-6)):
-        xy = square(spacing, half, 5.0)
+        xy = cartesian_disc(half, spacing=spacing)[0]
         z = twin_heights(surface.height, xy, tool_set, R_T, STOCK, symmetric=symmetric)
         maps.append(np.column_stack([xy, z + noise * rng.standard_normal(len(xy))]))
     return nominal, maps[0], maps[1]

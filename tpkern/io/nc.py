@@ -168,10 +168,9 @@ def decimals_for_jerk(path: ToolPath, dialect: NCDialect,
     trial = dataclasses.replace(options, decimals=chosen)
     keep_schedule(program, path.X, path.Z, path.c, dialect.trajectory, profile,
                   options.precompensate, chosen)
-    decimals = chosen
     said = "; ".join(f"{axis} {jerk:.3g} > {jerks[axis]:.3g}"
                      for axis, jerk in (first or {}).items())
-    return trial, (f"decimals raised from {options.decimals} to {decimals}: with "
+    return trial, (f"decimals raised from {options.decimals} to {chosen}: with "
                    f"{options.decimals}, the rounding alone asks more jerk than the profile "
                    f"gives ({said})")
 

@@ -145,10 +145,11 @@ def twin_heights(height: Callable, xy: np.ndarray, tool_set: ToolSet, tool_radiu
     # where that X would be negative the nose's arc at X = 0 passes over the point
     for s in (along, -along):
         u = s - dx
-        turn = theta - np.arctan2(dh, s)
-        meant = height(np.abs(u) * np.cos(turn), np.abs(u) * np.sin(turn))
-        if symmetric:
+        if symmetric:  # a radial profile: the turn changes nothing
             meant = height(np.abs(u), np.zeros_like(u))
+        else:
+            turn = theta - np.arctan2(dh, s)
+            meant = height(np.abs(u) * np.cos(turn), np.abs(u) * np.sin(turn))
         arc = centre + tool_radius - np.sqrt(np.maximum(tool_radius ** 2 - u * u, 0.0))
         z = np.where(u >= 0, meant, np.where(np.abs(u) <= tool_radius, arc, np.inf))
         best = np.minimum(best, np.where(reached, z, np.inf))
