@@ -211,3 +211,22 @@ def weighted_sum(values: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 j += n
             total += weight[m, k] * values[j, d]
         out[m, d] = total
+
+
+@ti.kernel
+def weighted_difference(a: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                        b: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                        index: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                        weight: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                        out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """:func:`weighted_sum` of a - b, the difference taken only on the rows the weights
+    read (the same arithmetic as the sum over a - b built whole, for a few of its rows)."""
+    n = a.shape[0]
+    for m, d in ti.ndrange(index.shape[0], a.shape[1]):
+        total = 0.0
+        for k in range(index.shape[1]):
+            j = index[m, k]
+            if j < 0:
+                j += n
+            total += weight[m, k] * (a[j, d] - b[j, d])
+        out[m, d] = total

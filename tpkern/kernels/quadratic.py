@@ -168,7 +168,6 @@ def searched_slopes(q, k, point_xyz: ti.template(), cell_xy: ti.template(),
 # the 3 x 3 block of a square lattice's node, nearest first (itself, the 4 at one spacing, the
 # 4 at sqrt 2): a node's 9 nearest wherever every one has its point
 BLOCK = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
-BLOCK_TOL = 1e-9  # spacings: a neighbour farther off its node leaves the point to the search
 SQRT2 = 1.4142135623730951
 
 
@@ -191,45 +190,43 @@ def block_points(i, j, node_of: ti.template()):
 def block_quadratic(block, point_xyz: ti.template()):
     """The least-squares quadratic of a full 3 x 3 block by its fixed weights (a 2-D
     Savitzky-Golay stencil): the basis 1, u, v, uv, u^2 - 2/3, v^2 - 2/3 is orthogonal over
-    the block, so each coefficient is one weighted sum of the heights. Returns whether every
-    point lies within BLOCK_TOL spacings of its node, f_x, f_y, the farthest distance (the
-    search's k-th) and the RMS residual: the general fit's values to rounding."""
+    the block, so each coefficient is one weighted sum of the heights. Returns f_x, f_y, the
+    farthest distance (the search's k-th) and the RMS residual: the general fit's values to
+    rounding. The block's points lie on their nodes: a lattice's within 1e-10 spacings
+    (:func:`tpkern.method.neighbours.square_lattice`), a height map's exactly."""
     q = block[0]
     qx, qy, z0 = point_xyz[q, 0], point_xyz[q, 1], point_xyz[q, 2]
     farthest = 0.0
-    for t in ti.static(range(9)):
+    for t in ti.static(range(5, 9)):  # the corners: the farthest of the block
         ex = point_xyz[block[t], 0] - qx
         ey = point_xyz[block[t], 1] - qy
         farthest = ti.max(farthest, ex * ex + ey * ey)
     scale = ti.sqrt(farthest)
-    inv_h = SQRT2 / scale
-    on = True
+    dz = ti.Vector.zero(ti.f64, 9)
+    for t in ti.static(range(9)):
+        dz[t] = point_xyz[block[t], 2] - z0
     s = ti.Vector.zero(ti.f64, 6)  # sums of dz times 1, u, v, uv, u^2 - 2/3, v^2 - 2/3
     for t in ti.static(range(9)):
         du, dv = ti.static(BLOCK[t][0], BLOCK[t][1])
-        j = block[t]
-        if not (ti.abs((point_xyz[j, 0] - qx) * inv_h - du) <= BLOCK_TOL
-                and ti.abs((point_xyz[j, 1] - qy) * inv_h - dv) <= BLOCK_TOL):
-            on = False  # (NaN fails too)
-        dz = point_xyz[j, 2] - z0
-        s[0] += dz
+        s[0] += dz[t]
         if ti.static(du != 0):
-            s[1] += du * dz
+            s[1] += du * dz[t]
         if ti.static(dv != 0):
-            s[2] += dv * dz
+            s[2] += dv * dz[t]
         if ti.static(du * dv != 0):
-            s[3] += du * dv * dz
-        s[4] += (du * du - 2.0 / 3.0) * dz
-        s[5] += (dv * dv - 2.0 / 3.0) * dz
+            s[3] += du * dv * dz[t]
+        s[4] += (du * du - 2.0 / 3.0) * dz[t]
+        s[5] += (dv * dv - 2.0 / 3.0) * dz[t]
     a = ti.Vector([s[0] / 9.0, s[1] / 6.0, s[2] / 6.0, s[3] / 4.0, s[4] / 2.0, s[5] / 2.0])
     rest = 0.0
     for t in ti.static(range(9)):
         du, dv = ti.static(BLOCK[t][0], BLOCK[t][1])
         fit = (a[0] + a[1] * du + a[2] * dv + a[3] * (du * dv) + a[4] * (du * du - 2.0 / 3.0)
                + a[5] * (dv * dv - 2.0 / 3.0))
-        e = point_xyz[block[t], 2] - z0 - fit
+        e = dz[t] - fit
         rest += e * e
-    return on, a[1] * inv_h, a[2] * inv_h, scale, ti.sqrt(rest / 9.0)
+    inv_h = SQRT2 / scale
+    return a[1] * inv_h, a[2] * inv_h, scale, ti.sqrt(rest / 9.0)
 
 
 @ti.func
@@ -252,54 +249,3 @@ def nearest_first(block, point_xyz: ti.template()):
             order[pos], order[pos - 1] = order[pos - 1], order[pos]
             pos -= 1
     return order
-
-
-@ti.kernel
-def lattice_quadratic_slopes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
-                             node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                             node_i: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             node_j: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                             cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
-                             nx: ti.i32, ny: ti.i32,
-                             reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                             residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                             twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                             stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                             normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
-    """:func:`quadratic_slopes` on a square lattice (k = 9), the slopes given as normals: a
-    point whose 3 x 3 block is full and on its nodes takes the block's fixed weights, with
-    no search and no solve; the rest (beside a dropout, at the edge) the general fit
-    through the cell index (:func:`searched_slopes`, the same bits). ``stencil``
-    says which took the weights; ``normal`` receives (-f_x, -f_y, 1) / |.| (a lattice's
-    arrays are large: no NumPy pass over them); returns how many slopes are not finite."""
-    bad = 0
-    for s in range(cell_point.shape[0]):
-        q = cell_point[s]
-        full, block = block_points(node_i[q], node_j[q], node_of)
-        on = False
-        fx, fy, scale, rms = 0.0, 0.0, 0.0, 0.0
-        if full:
-            on, fx, fy, scale, rms = block_quadratic(block, point_xyz)
-        if on:
-            twin[q] = 0
-            order = nearest_first(block, point_xyz)
-            for m in range(neighbour_index.shape[1]):
-                neighbour_index[q, m] = order[m]
-        else:
-            fx, fy, scale, rms = searched_slopes(q, k, point_xyz, cell_xy, cell_start,
-                                                 cell_point, origin_x, origin_y, cell_size,
-                                                 nx, ny, twin, neighbour_index)
-        stencil[q] = 1 if on else 0
-        residual[q] = rms
-        reach[q] = scale
-        length = ti.sqrt(fx * fx + fy * fy + 1.0)
-        normal[q, 0] = -fx / length
-        normal[q, 1] = -fy / length
-        normal[q, 2] = 1.0 / length
-        if not (length < ti.math.inf):  # NaN or inf
-            bad += 1
-    return bad

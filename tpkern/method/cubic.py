@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import BeyondCloudError
 from ..kernels import cubicfit
 from ..types import Tool
-from .linear import weighted_sum
+from .linear import weighted_difference, weighted_sum
 from .neighbours import CellIndex, build_cell_index, nearest_neighbours, z_order
 
 CUBIC_NEIGHBOURS = 20  # twice the 10 coefficients of a bivariate cubic (16, 24, 32 tried)
@@ -104,7 +104,9 @@ def fitted_heights(weights: CubicWeights, centers: np.ndarray, points: np.ndarra
     The contact lies r_T from the center, against the interpolated offset direction (the
     surface points' own positions would be a linear interpolation again).
     """
-    z = weights.apply(centers[:, 2])
-    offset = weights.apply(centers - points)
+    # whole rows, and the difference only where the weights read it: a tile's window holds
+    # millions of centers for a few thousand spiral points (0.6 s a 6E6-point window)
+    z = weights.apply(centers)[:, 2]
+    offset = weighted_difference(centers, points, weights.index, weights.weight)
     offset *= tool.radius / np.linalg.norm(offset, axis=1)[:, None]
     return z, np.column_stack([xy, z]) - offset

@@ -48,6 +48,20 @@ def weighted_sum(values: np.ndarray, index: np.ndarray, weight: np.ndarray) -> n
     return out.reshape(index.shape[:1] + values.shape[1:])
 
 
+def weighted_difference(a: np.ndarray, b: np.ndarray, index: np.ndarray,
+                        weight: np.ndarray) -> np.ndarray:
+    """weighted_sum(a - b, index, weight) for (N, d) arrays, the difference taken only on
+    the rows read (:func:`tpkern.kernels.interpolate.weighted_difference`), to the bit."""
+    runtime.ensure_initialized()
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    out = np.empty((index.shape[0], a.shape[1]))
+    if out.size:
+        interpolate.weighted_difference(a, b, np.ascontiguousarray(index, dtype=np.int32),
+                                        np.ascontiguousarray(weight, dtype=np.float64), out)
+    return out
+
+
 def linear_weights(centers: np.ndarray, query_xy: np.ndarray, *,
                    index: Optional[CellIndex] = None,
                    progress: Optional[ProgressCallback] = None,

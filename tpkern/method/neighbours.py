@@ -103,18 +103,18 @@ STEP_SAMPLE = 1 << 20  # consecutive pairs whose steps give the spacing
 
 def lattice_nodes(points: np.ndarray):
     """Where points on one square lattice (:func:`square_lattice`) sit on it: the node
-    image (rows j, columns i; the point at each node, -1 where none) and each point's
-    (i, j); None where they are no such lattice, or two points share a node."""
+    image (rows j, columns i; the point at each node, -1 where none), each point's (i, j)
+    and the spacing; None where they are no such lattice, or two points share a node."""
     from ..kernels import lattice
 
     found = square_lattice(points, MAX_NODES_PER_POINT)
     if found is None:
         return None
-    _h, _low, (nx, ny), i, j = found
+    h, _low, (nx, ny), i, j = found
     image = np.full((ny, nx), -1, dtype=np.int32)
     if lattice.fill_image(i, j, image):
         return None  # two points on one node
-    return image, i, j
+    return image, i, j, h
 
 
 def square_lattice(points: np.ndarray, nodes_per_point: float):

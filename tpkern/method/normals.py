@@ -136,50 +136,49 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
     if not 6 <= k <= K_MAX:
         raise ToolpathParameterError(f"a quadratic fit needs 6...{K_MAX} neighbours, got {k}")
     check_k(k, points.shape[0])
-    index = own_index(points, index)
     n = points.shape[0]
     twins = np.empty(n, dtype=np.int32)
     reach = np.empty(n) if reach is None else reach
     residual = np.empty(n) if residual is None else residual
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
     nodes = lattice_nodes(points) if k == QUADRATIC_NEIGHBOURS else None
-    normal = None
     if nodes is None:
+        index = own_index(points, index)
         slope = np.empty((2, n))
         quadratic.quadratic_slopes(points, k, *index.kernel_args(), slope, reach, residual,
                                    twins, kept)
-    else:  # a square lattice: its full blocks by fixed weights, no search
-        stencil = np.empty(n, dtype=np.int32) if on_stencil is None else on_stencil
-        normal = np.empty_like(points)
-        unfit = quadratic.lattice_quadratic_slopes(points, k, *nodes, *index.kernel_args(),
-                                                   reach, residual, twins, kept, stencil,
-                                                   normal)
-    if flags is not None:  # the tile raises for its own points (raise_for_flags)
-        flags |= np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
-    # a repeated XY is a merged or corrupt file: the same error as the plane fit's
-    if flags is None and twins.any():
-        twin = np.flatnonzero(twins)
-        x, y, _ = points[twin[0]]
-        raise CloudGeometryError(f"{twin.size} point(s) with duplicate XY points (same x, y "
-                                 f"twice); first at x = {x:.6f} mm, y = {y:.6f} mm")
-    # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1) with
-    # numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6 points)
-    if normal is not None:  # normalised in the kernel; it counted the slopes not finite
-        finite = np.isfinite(normal[:, 2]) if unfit else None
-    else:
+        # column by column, the same arithmetic as normalising the rows (-f_x, -f_y, 1)
+        # with numpy.linalg.norm, to the bit, without its strided passes (0.6-1.8 s at 4E6)
         fx, fy = slope
         length = np.sqrt(fx * fx + fy * fy + 1.0)
         normal = np.empty_like(points)
         np.divide(-fx, length, out=normal[:, 0])
         np.divide(-fy, length, out=normal[:, 1])
         np.divide(1.0, length, out=normal[:, 2])
-        finite = np.isfinite(length)
-    if finite is not None and flags is not None:
-        flags |= np.where(finite, 0, covariance.FLAG_COLLINEAR).astype(np.int32)
-    elif finite is not None and not finite.all():  # a NaN or inf slope: no finite normal
-        bad = np.flatnonzero(~finite)
-        x, y, _ = points[bad[0]]
-        raise CloudGeometryError(f"{bad.size} point(s) whose neighbours admit no quadratic fit "
-                                 f"(collinear or duplicate XY); first at x = {x:.6f} mm, "
-                                 f"y = {y:.6f} mm")
+        found = np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
+        found |= np.where(np.isfinite(length), 0, covariance.FLAG_COLLINEAR).astype(np.int32)
+    else:  # a square lattice: the node image's fits (the same as a gridded store's tiles)
+        from .grid_fits import grid_quadratic_fits, listed_neighbours
+
+        image, i, j, h = nodes
+        fits = grid_quadratic_fits(points, image, j.astype(np.int64) * image.shape[1] + i, h)
+        normal, found = fits.normals, fits.flags
+        reach[:], residual[:] = fits.reach, fits.residual
+        if kept.shape[1]:
+            listed_neighbours(points, fits, kept)
+        if on_stencil is not None:
+            on_stencil[:] = fits.listed_row < 0
+    if flags is not None:  # the tile raises for its own points (raise_for_flags)
+        flags |= found
+        return normal
+    # a repeated XY is a merged or corrupt file: the same error as the plane fit's
+    for flag, what in ((covariance.FLAG_DUPLICATE, "with duplicate XY points (same x, y "
+                        "twice)"),
+                       (covariance.FLAG_COLLINEAR, "whose neighbours admit no quadratic fit "
+                        "(collinear or duplicate XY)")):
+        bad = np.flatnonzero(found & flag)
+        if bad.size:
+            x, y, _ = points[bad[0]]
+            raise CloudGeometryError(f"{bad.size} point(s) {what}; first at x = {x:.6f} mm, "
+                                     f"y = {y:.6f} mm")
     return normal

@@ -33,7 +33,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -43,6 +43,7 @@ from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
 from ..method.folds import FOLD_NEIGHBOURS, find_folds, rough_points
+from ..method.grid_fits import grid_applies
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
@@ -53,11 +54,14 @@ from ..types import PathSummary, RunStats, Spiral, Tool, ToolPath, typical_angle
 from .assembly import assemble_path
 from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
+from .tiled_centers import AROUND_SPACINGS, CentersWindow, centers_window
 from .tiled_envelope import envelope_stats, flank_scale, flanks_task, join_labels, labels_task
+from .tiled_grid import create_shift_boxes, grid_pass1
 from .tiles import plan_tiles, tile_index
 from .work import (
     FOLD_BITS,
     PASS1_STEPS,
+    PASS2_STEPS,
     WorkStore,
     fingerprint,
     start_worker,
@@ -91,6 +95,8 @@ class TileJob:
     sectors: int
     spacing: float
     memory_limit: float
+    grid: bool = False  # a height map's fits from its node image (method.grid_fits); pass 2
+                        # computes the centers again instead of reading them
 
 
 def tiles_per_side(cloud, memory_limit: float, workers: int, halo: float,
@@ -132,13 +138,19 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
              "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]),
              "fold_counts": np.zeros(len(FOLD_BITS), dtype=np.int64),
              "fold_at": np.full(2, np.nan)}
+    stats["normal_reach"] = 0.0
+    if job.grid:  # the node image's fits; pass 2 computes the centers it reads again
+        if stats["owned"]:
+            grid_pass1(job, cloud, tile, window, stats, timer)
+        stats["seconds"] = np.array([timer.seconds.get(step, 0.0) for step in PASS1_STEPS])
+        return stats
     centers, bits = np.empty((0, 3)), np.empty(0, dtype=np.int8)
     if stats["owned"]:
         with timer("normals"):
-            normals, index, rough, near, mine = _window_normals(job, tile, window)
+            fitted = _window_normals(job, tile, window)
+        stats["normal_reach"] = fitted.reach
         with timer("centers"):
-            centers, bits = _owned_centers(job, window, mine, normals, index, rough, near,
-                                           stats)
+            centers, bits = _owned_centers(job, window, fitted, stats)
     with timer("write"):
         work = _work_group(job)
         cloud.write_centers(work, tile, window, centers)
@@ -147,18 +159,17 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     return stats
 
 
-def _owned_centers(job: TileJob, window, mine, normals, index, rough, near, stats: dict):
-    """The tool centers of a tile's own points ``mine`` (NaN in the rake angle's hole, left
-    out as in memory) and their fold flags (bit k: FOLD_BITS[k],
-    :func:`tpkern.method.folds.find_folds` over the window: a point's 9 nearest and theirs
-    lie inside the normals' halo); their sector reach, largest shift, fold, box and fold
-    counts go to ``stats``."""
-    points, owned = window.points, window.owned
+def _owned_centers(job: TileJob, window, fitted: "WindowNormals", stats: dict):
+    """The tool centers of a tile's own points (NaN in the rake angle's hole, left out as in
+    memory) and their fold flags (bit k: FOLD_BITS[k], :func:`tpkern.method.folds.find_folds`
+    over the window: a point's 9 nearest and theirs lie inside the normals' halo); their
+    sector reach, largest shift, fold, box and fold counts go to ``stats``."""
+    points, owned, mine, rough = window.points, window.owned, fitted.mine, fitted.rough
     with KERNEL_LOCK:
-        every, kept = job.method.tool_centers(points, normals, job.tool)
+        every, kept = job.method.tool_centers(points, fitted.normals, job.tool)
         if kept is not None:
             every[~kept] = np.nan
-        folds = find_folds(points, normals, every, job.tool, index=index, neighbour_index=near)
+        folds = fitted.folds(every)
         # np.compress: a row gather 3-4x faster than boolean indexing of an (N, 3) array
         centers = np.compress(owned, every, axis=0)
         real = np.isfinite(centers[:, 0])
@@ -186,13 +197,27 @@ def _owned_centers(job: TileJob, window, mine, normals, index, rough, near, stat
     return centers, bits
 
 
-def _window_normals(job: TileJob, tile: Tile, window):
-    """The normals of a window's points, each of the tile's own proven to be the whole
-    cloud's (every point's farthest neighbour lies inside the window's open edge), the
-    window's cell index, which points are rough (:func:`tpkern.method.folds.rough_points`;
-    a point's 25 nearest lie inside the same halo on a grid; None but for quadratic fits)
-    and each point's FOLD_NEIGHBOURS nearest (quadratic fits of as many or more; else None:
-    the folds search them), and the tile's own points."""
+@dataclass
+class WindowNormals:
+    """A window's normals, which points are rough (None but for quadratic fits), the tile's
+    own points, their normals' farthest reach (mm) and how to find the folds given the
+    window's tool centers."""
+
+    normals: np.ndarray
+    rough: Optional[np.ndarray]
+    mine: np.ndarray
+    reach: float
+    folds: Callable[[np.ndarray], object]
+
+
+def _window_normals(job: TileJob, tile: Tile, window) -> WindowNormals:
+    """The normals of a window's points (the search's fits: a height map's node image goes
+    through :func:`tpkern.pipeline.tiled_grid.grid_pass1`), each of the tile's own proven
+    to be the whole cloud's (every point's farthest neighbour lies inside the window's open
+    edge), which points are rough (:func:`tpkern.method.folds.rough_points`; a point's 25
+    nearest lie inside the same halo on a grid) and how to find the folds: against each
+    point's FOLD_NEIGHBOURS nearest as its fit found them (quadratic fits of as many or
+    more), or searched again."""
     points, owned, k = window.points, window.owned, job.method.neighbours
     check_k(k, max(points.shape[0], k))
     if points.shape[0] < k:
@@ -201,10 +226,10 @@ def _window_normals(job: TileJob, tile: Tile, window):
             f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
             f"fewer than k_n = {k}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm (sparse data); "
             f"rerun with a halo above {job.halo_normals:.4f} mm")
-    reach = np.empty(points.shape[0])
-    flags = np.zeros(points.shape[0], dtype=np.int32)
     quadratic = (job.method.normals is NormalFit.quadratic_fit
                  and job.method.solves_axis_zone)
+    reach = np.empty(points.shape[0])
+    flags = np.zeros(points.shape[0], dtype=np.int32)
     roughness = np.zeros(points.shape[0]) if quadratic else None
     near = (np.empty((points.shape[0], FOLD_NEIGHBOURS), dtype=np.int32)
             if job.method.normals is NormalFit.quadratic_fit
@@ -214,6 +239,8 @@ def _window_normals(job: TileJob, tile: Tile, window):
         normals = job.method.surface_normals(points, index=index, reach=reach, flags=flags,
                                              residual=roughness, neighbour_index=near)
         rough = rough_points(points, roughness, index) if roughness is not None else None
+    folds = functools.partial(find_folds, points, normals, tool=job.tool, index=index,
+                              neighbour_index=near)
     mine = np.compress(owned, points, axis=0)
     raise_for_flags(mine, flags[owned])
     room = window.inside_distance(mine)
@@ -227,7 +254,8 @@ def _window_normals(job: TileJob, tile: Tile, window):
             f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
             f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
             f"{job.halo_normals + need + job.spacing:.4f} mm or more")
-    return normals, index, rough, near, mine
+    return WindowNormals(normals, rough, mine, float(reach.max()) if reach.size else 0.0,
+                         folds)
 
 
 def _tiled_folds(work) -> Optional[dict]:
@@ -276,62 +304,44 @@ def tile_spiral(cloud, job: TileJob, tile: Tile, spiral: Spiral, checkpoints: np
         yield tuple(np.concatenate(p) for p in zip(*parts))
 
 
-@dataclass
-class CentersWindow:
-    """A tile's tool centers with their halo, and the surface points they belong to."""
-
-    window: object
-    centers: np.ndarray
-    surface: np.ndarray
-    cells: object
-    folded: np.ndarray  # which centers' points fold, tear, are rough (pass 1's flags) or,
-                        # with a flank scale, whose flank fit straddles a kink
-
-    @classmethod
-    def read(cls, cloud, job: TileJob, tile: Tile, halo: float,
-             scale=None) -> "CentersWindow":
-        window = cloud.window(tile, halo)
-        work = _work_group(job)
-        centers = cloud.read_centers(work, window)
-        folded = cloud.read_points(work, "fold_bits", window)[:, 0] != 0
-        if scale is not None:  # as Envelopes in memory: the flanks pass's residuals
-            residual = cloud.read_points(work, "flank_residual", window)[:, 0]
-            folded |= ~(residual <= scale.threshold)
-        surface = window.points
-        real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane
-        if not real.all():
-            centers, surface, folded = centers[real], surface[real], folded[real]
-        with KERNEL_LOCK:
-            cells = build_cell_index(centers)
-        return cls(window, centers, surface, cells, folded)
-
-
 def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: float,
-                 covered: float, tile: Tile, scale=None):
+                 covered: float, tile: Tile, scale=None, normal_reach: float = 0.0):
     """Pass 2 for one tile: tool-center heights and contact points of its spiral points, and
     with ``scale`` (a FlankScale: the cloud folds) the envelope near its marks.
 
     Returns (indices, values (n, 4) = z, cx, cy, cz, non-Delaunay count, the envelope's
-    records or None). The spiral points go through in batches, so the temporaries stay
-    bounded however long the path is.
+    records or None, its seconds per step PASS2_STEPS). The spiral points go through in
+    batches, so the temporaries stay bounded however long the path is. A height map's fits
+    (``job.grid``) compute the centers here again, near the tile's spiral points only
+    (:mod:`tpkern.pipeline.tiled_grid`): ``normal_reach``, the farthest any normal's fit
+    reached in pass 1, joins the halo, so every center a spiral point could read has the
+    whole cloud's normal.
     """
     from .tiled_envelope import TileFlanks
 
     _init(job)
     cloud = open_chunked(job.store)
-    halo = shift + job.halo_centers
-    near = flanks = None  # read only for tiles the spiral reaches
+    margin = shift + (normal_reach if job.grid else 0.0)  # what a center's answer spans
+    halo = margin + job.halo_centers
+    flanks = None
     results, records, non_delaunay = [], [], 0
+    timer = StepTimer()
     batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
-    for index, xy in tile_spiral(cloud, job, tile, spiral, checkpoints, batch):
-        if near is None:
-            near = CentersWindow.read(cloud, job, tile, halo, scale)
-        with KERNEL_LOCK:
-            weights = job.method.weights(near.centers, xy, covered=covered, index=near.cells,
-                                         tile_spacing=job.spacing)
-        _check_reach(job, tile, xy, weights, near.window, shift, covered)
-        values, unproven = job.method.heights(weights, near.centers, near.surface, xy,
-                                              job.tool)
+    batches = list(tile_spiral(cloud, job, tile, spiral, checkpoints, batch))
+    # read only for tiles the spiral reaches; a height map's, near the spiral's points only
+    windows = functools.partial(centers_window, cloud, job, tile, halo, scale, timer=timer)
+    if batches and job.grid and job.method.fits:
+        whole = windows(np.concatenate([xy for _, xy in batches]),
+                        AROUND_SPACINGS * job.spacing)
+    elif batches:
+        whole = windows()
+    for index, xy in batches:
+        with timer("search"):
+            near, weights = _searched(job, whole, xy, covered, windows)
+        _check_reach(job, tile, xy, weights, near.window, margin, covered)
+        with timer("heights"):
+            values, unproven = job.method.heights(weights, near.centers, near.surface, xy,
+                                                  job.tool)
         if scale is not None:
             flanks = flanks or TileFlanks.of(cloud, _work_group(job), scale, tile, job.tool)
             envelope = flanks.envelope(xy)
@@ -339,15 +349,37 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
             records.append((index[envelope.rows], *envelope.records()))
         non_delaunay += unproven
         results.append((index, values))
+    seconds = np.array([timer.seconds.get(step, 0.0) for step in PASS2_STEPS])
     if not results:
-        return np.empty(0, np.int64), np.empty((0, 4)), 0, None
+        return np.empty(0, np.int64), np.empty((0, 4)), 0, None, seconds
     index, values = (np.concatenate(p) for p in zip(*results))
     joined = tuple(np.concatenate(p) for p in zip(*records)) if records else None
-    return index, values, non_delaunay, joined
+    return index, values, non_delaunay, joined, seconds
+
+
+def _searched(job: TileJob, whole: CentersWindow, xy: np.ndarray, covered: float,
+              windows: Callable[..., CentersWindow]):
+    """The centers a batch of spiral points reads and their weights: a cubic fit's search
+    over the centers near the batch (:meth:`CentersWindow.around`; a height map's window
+    holds only those already), or over the window's every center where one point reaches
+    past them (``windows()``: a height map's computed again); the Delaunay method's over
+    the window."""
+    near = whole
+    if job.method.fits and not np.isfinite(whole.margin):
+        near = whole.around(xy, AROUND_SPACINGS * job.spacing)
+    while True:
+        cells = near.cells  # built under the kernel lock itself
+        with KERNEL_LOCK:
+            weights = job.method.weights(near.centers, xy, covered=covered, index=cells,
+                                         tile_spacing=job.spacing)
+        if near.covers(weights.reach):
+            return near, weights
+        near = windows() if np.isfinite(whole.margin) else whole
 
 
 def _check_reach(job, tile, xy, weights, window, shift: float, covered: float) -> None:
-    """Every spiral point inside the cloud, and its answer inside the tile's window."""
+    """Every spiral point inside the cloud, and its answer inside the tile's window
+    (``shift``: how far a center's own answer spans beyond it)."""
     lost = np.flatnonzero(np.isnan(weights.weight[:, 0]))
     if lost.size:
         raise_beyond_cloud(xy[lost], covered, f" of tile {tile.number}")
@@ -390,7 +422,9 @@ class TiledRun:
         self.work_path = work_path_for(self.out)
         self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
                            self.method, float(halo_normals), float(halo_centers), arch, per,
-                           sector_count(self.cloud.points_valid), spacing, float(memory_limit))
+                           sector_count(self.cloud.points_valid), spacing, float(memory_limit),
+                           grid=self.cloud.kind == "grid"
+                           and grid_applies(self.method, self.cloud.spacing))
         self.resumed = {"normals": 0, "heights": 0}
         self.preview: Optional[ToolPath] = None  # every preview_stride-th point, for the page
         self.preview_stride = 1
@@ -410,8 +444,11 @@ class TiledRun:
 
     def open_work(self) -> WorkStore:
         """The work store of an interrupted run of this very job, or a new one."""
-        return WorkStore(self.work_path, self.cloud, len(self.tiles), self.job.sectors,
-                         fingerprint(self._identity()), self.out)
+        work = WorkStore(self.work_path, self.cloud, len(self.tiles), self.job.sectors,
+                         fingerprint(self._identity()), self.out, centers=not self.job.grid)
+        if self.job.grid and not work.reopened:  # what pass 2 needs to find its centers
+            create_shift_boxes(self.cloud, work.group)
+        return work
 
     def run(self, writer=None, options=None) -> PathSummary:
         """Compute the path and write it to ``out`` (an NC program with ``writer``)."""
@@ -441,15 +478,17 @@ class TiledRun:
             self.run_pass("normals", functools.partial(normals_task, self.job), self.tiles,
                           work.whole("done"), lambda tile, s: work.record_tile(tile.number, s))
         shift = float(work.whole("shift").max())
+        normal_reach = float(work.whole("normal_reach").max())
         covered = radius_from_sectors(work.whole("sector_reach").max(axis=0))
         check_r_out(self.spiral_given.r_out, covered, self.job.sectors)
         spiral = with_r_out(self.spiral_given, covered)
         checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
         total = int(checkpoints[-1, 0])
         # pass 2 tiles: sized for the halo the largest shift asks for
+        margin = shift + (normal_reach if self.job.grid else 0.0)
         job = dataclasses.replace(self.job, per_side=self.tile_units or tiles_per_side(
             self.cloud, self.job.memory_limit, self.scheduler.workers,
-            shift + self.job.halo_centers, BYTES_HEIGHTS))
+            margin + self.job.halo_centers, BYTES_HEIGHTS))
         tiles = plan_tiles(self.cloud.units, job.per_side)
         used = int(work.whole("owned").sum())
         scale = flanks = None
@@ -460,7 +499,7 @@ class TiledRun:
         work.start_heights(len(tiles), total, CHECKPOINT_POINTS)
         with timer("interpolation"):
             task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered,
-                                     scale=scale)
+                                     scale=scale, normal_reach=normal_reach)
             self.run_pass("heights", task, tiles, work.whole("done_heights"),
                           lambda tile, r: work.record_heights(tile.number, *r))
         axis_points = 0
@@ -482,10 +521,12 @@ class TiledRun:
             tiles={"tiles": [len(self.tiles), len(tiles)],
                    "per_side_units": [self.job.per_side, job.per_side],
                    "resumed": dict(self.resumed), "largest_shift_mm": shift,
-                   "halo_mm": [self.job.halo_normals, shift + self.job.halo_centers],
+                   "halo_mm": [self.job.halo_normals, margin + self.job.halo_centers],
                    "scheduler": self.scheduler.name,
                    "normals_pass_seconds": dict(zip(PASS1_STEPS, map(
-                       float, work.whole("seconds").sum(axis=0))))})
+                       float, work.whole("seconds").sum(axis=0)))),
+                   "heights_pass_seconds": dict(zip(PASS2_STEPS, map(
+                       float, work.whole("heights_seconds").sum(axis=0))))})
         with timer("write"):
             summary = self._write(work, spiral, checkpoints, total, stats, writer, options)
         stats.seconds_total = timer.total()

@@ -15,16 +15,19 @@ import numpy as np
 
 from ..errors import CloudFormatError, HaloError
 
-WORK_FORMAT = "tpkern.work.5"  # .2: the rough points of pass 1; .3: its seconds per step;
+WORK_FORMAT = "tpkern.work.6"  # .2: the rough points of pass 1; .3: its seconds per step;
                                # .4: every point's fold flags, the envelope's passes; .5: the
-                               # envelope where the interpolation leans on a straddling fit
+                               # envelope where the interpolation leans on a straddling fit;
+                               # .6: the normals' reach, no centers for a height map's fits
 FOLD_BITS = ("crossed", "torn", "sharp", "rough")  # bit k of a point's fold flags
 TILE_RECORDS = {"shift": ((), "float64", 0.0), "owned": ((), "int64", 0),
                 "fold": ((), "float64", 0.0), "box": ((4,), "float64", np.nan),
                 "fold_counts": ((len(FOLD_BITS),), "int64", 0),
                 "fold_at": ((2,), "float64", np.nan),
+                "normal_reach": ((), "float64", 0.0),
                 "seconds": ((4,), "float64", 0.0)}
 PASS1_STEPS = ("read", "normals", "centers", "write")  # a tile's "seconds", in this order
+PASS2_STEPS = ("read", "centers", "search", "heights")  # ... and its "heights_seconds"
 
 
 def work_path_for(out: Path) -> Path:
@@ -36,11 +39,13 @@ def fingerprint(identity: dict) -> str:
 
 
 class WorkStore:
-    """The zarr group of one job: per-tile records of pass 1, done flags of both passes, the
-    path rows (z, cx, cy, cz) of pass 2. ``reopened``: the store of an interrupted run of the
-    same job was found (its finished tiles are kept)."""
+    """The zarr group of one job: per-tile records of pass 1 (with ``centers``, the tool
+    centers too), done flags of both passes, the path rows (z, cx, cy, cz) of pass 2.
+    ``reopened``: the store of an interrupted run of the same job was found (its finished
+    tiles are kept)."""
 
-    def __init__(self, path: Path, cloud, tiles: int, sectors: int, job: str, output: Path):
+    def __init__(self, path: Path, cloud, tiles: int, sectors: int, job: str, output: Path,
+                 centers: bool = True):
         import zarr
 
         self.path = Path(path)
@@ -62,7 +67,8 @@ class WorkStore:
                                chunks=(1, *shape), fill_value=fill)
         group.create_array("sector_reach", shape=(tiles, sectors), dtype="float64",
                            chunks=(1, sectors), fill_value=0.0)
-        cloud.create_center_array(group)
+        if centers:  # else pass 2 computes them again from the heights
+            cloud.create_center_array(group)
         cloud.create_point_array(group, "fold_bits", 1, "int8", 0)
         group.attrs["tpkern"] = {"format": WORK_FORMAT, "version": 5, "job": job,
                                  "output": str(output)}
@@ -123,10 +129,16 @@ class WorkStore:
             self.group.create_array("path", shape=(total, 4), dtype="float64",
                                     chunks=(chunk, 4), fill_value=np.nan, compressors=None)
         self.start_pass("heights", tiles, {"non_delaunay": ("int64", 0)})
+        if "heights_seconds" not in self.group:
+            self.group.create_array("heights_seconds", shape=(tiles, len(PASS2_STEPS)),
+                                    dtype="float64", chunks=(1, len(PASS2_STEPS)),
+                                    fill_value=0.0)
 
     def record_heights(self, number: int, index: np.ndarray, values: np.ndarray,
-                       non_delaunay: int, envelope=None) -> None:
+                       non_delaunay: int, envelope=None, seconds=None) -> None:
         self.write_rows(index, values)
+        if seconds is not None:
+            self.array("heights_seconds")[number] = seconds
         if envelope is not None:  # rows near a mark: their state, values and kind
             rows, state, env_values, kind = envelope
             self.write_rows(rows, state, "env_state")

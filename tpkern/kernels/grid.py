@@ -1,0 +1,337 @@
+"""Quadratic-fit normals and fold flags of a height map's window, read off its node image.
+
+A window of a gridded store is an image of nodes (rows y, columns x; ``node_of`` gives the
+point at each node, -1 where the map has none). A node whose 3 x 3 block is full takes the
+quadratic fit's fixed weights (:func:`tpkern.kernels.quadratic.block_quadratic`, the same
+function as the lattice path over points, so the same bits) and its block as its 9 nearest;
+the rest are left to the general fit (:func:`quadratic_slopes_at`), which the host side
+(:mod:`tpkern.method.grid`) runs over the few points around them. No cell index, no search
+and no neighbour lists over the whole window.
+"""
+import math
+
+import taichi as ti
+
+from .folds import fold_flag
+from .hashgrid import INDEX_NONE, KMAX
+from .offset import polar_angle
+from .quadratic import block_points, block_quadratic, nearest_first, searched_slopes
+
+
+@ti.kernel
+def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                           node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1), every: ti.i32,
+                           reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                           residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                           stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                           normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
+    """The normal (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual of every
+    node (``every`` 1) or of those ``wanted`` whose block is full (``stencil`` 1);
+    ``stencil`` 0 marks the rest, for the general fit. Returns how many stencil normals are
+    not finite."""
+    bad = 0
+    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
+        q = node_of[r, c]
+        if q >= 0 and (every != 0 or wanted[q] != 0):
+            full, block = block_points(c, r, node_of)
+            stencil[q] = 1 if full else 0
+            if full:
+                fx, fy, scale, rms = block_quadratic(block, point_xyz)
+                residual[q] = rms
+                reach[q] = scale
+                length = ti.sqrt(fx * fx + fy * fy + 1.0)
+                inverse = 1.0 / length  # one division, not three
+                normal[q, 0] = -fx * inverse
+                normal[q, 1] = -fy * inverse
+                normal[q, 2] = inverse
+                if not (length < ti.math.inf):  # NaN or inf
+                    bad += 1
+    return bad
+
+
+@ti.kernel
+def quadratic_slopes_at(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2), k: ti.i32,
+                        cell_xy: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                        cell_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                        cell_point: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                        origin_x: ti.f64, origin_y: ti.f64, cell_size: ti.f64,
+                        nx: ti.i32, ny: ti.i32,
+                        query: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                        normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                        reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                        residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                        twin: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                        neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)):
+    """The general fit (:func:`tpkern.kernels.quadratic.searched_slopes`) of the points
+    ``query`` only, row s of each output for query[s]: normal, k-th distance, RMS residual;
+    ``twin`` and ``neighbour_index`` are the indexed points' own (as the search writes them)."""
+    for s in range(query.shape[0]):
+        q = query[s]
+        fx, fy, scale, rms = searched_slopes(q, k, point_xyz, cell_xy, cell_start, cell_point,
+                                             origin_x, origin_y, cell_size, nx, ny, twin,
+                                             neighbour_index)
+        residual[s] = rms
+        reach[s] = scale
+        length = ti.sqrt(fx * fx + fy * fy + 1.0)
+        normal[s, 0] = -fx / length
+        normal[s, 1] = -fy / length
+        normal[s, 2] = 1.0 / length
+
+
+@ti.func
+def block_fold_flag(q, block, point_xyz: ti.template(), normal_xyz: ti.template(),
+                    center_xyz: ti.template(), tool_radius, sin_rake, tear_ratio,
+                    concave_rate, convex_rate):
+    """:func:`tpkern.kernels.folds.fold_flag` of point q against its full 3 x 3 block,
+    unrolled: the same tests on the same values, over nine fixed neighbours."""
+    px = point_xyz[q, 0]
+    py = point_xyz[q, 1]
+    vx = center_xyz[q, 0]
+    vy = center_xyz[q, 1]
+    result = 0
+    farthest = 0.0
+    if not ti.math.isnan(vx):
+        for t in ti.static(range(1, 9)):
+            j = block[t]
+            wx = point_xyz[j, 0] - px
+            wy = point_xyz[j, 1] - py
+            dx = center_xyz[j, 0] - vx
+            dy = center_xyz[j, 1] - vy
+            w2 = wx * wx + wy * wy
+            farthest = ti.max(farthest, w2)
+            if not ti.math.isnan(dx):
+                if dx * wx + dy * wy < 0.0:
+                    result |= 1
+                if dx * dx + dy * dy > tear_ratio * tear_ratio * w2:
+                    result |= 2
+                turn = ((normal_xyz[j, 0] - normal_xyz[q, 0]) * wx
+                        + (normal_xyz[j, 1] - normal_xyz[q, 1]) * wy)
+                if turn < -concave_rate * w2 or turn > convex_rate * w2:
+                    result |= 4
+        slope = ti.sqrt(normal_xyz[q, 0] ** 2 + normal_xyz[q, 1] ** 2) / normal_xyz[q, 2]
+        near = tool_radius * (ti.abs(sin_rake) + slope) + 2.0 * ti.sqrt(farthest)
+        if px * px + py * py < near * near:
+            result = 0
+    return result
+
+
+@ti.kernel
+def grid_fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                    listed_row: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                    tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64,
+                    concave_rate: ti.f64, convex_rate: ti.f64,
+                    flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """flags[q] of every point whose fit took its 3 x 3 block (listed_row[q] < 0); the rest
+    go through :func:`fold_flags_rows` with their general fits' lists."""
+    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
+        q = node_of[r, c]
+        if q >= 0:
+            if listed_row[q] < 0:
+                _full, block = block_points(c, r, node_of)
+                flags[q] = block_fold_flag(q, block, point_xyz, normal_xyz, center_xyz,
+                                           tool_radius, sin_rake, tear_ratio, concave_rate,
+                                           convex_rate)
+
+
+@ti.kernel
+def fold_flags_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    rows: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                    listed: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                    tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64,
+                    concave_rate: ti.f64, convex_rate: ti.f64,
+                    flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """flags[rows[s]] (:func:`tpkern.kernels.folds.fold_flag`) against row s of ``listed``,
+    its nearest in order."""
+    for s in range(rows.shape[0]):
+        q = rows[s]
+        idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
+        d2 = ti.Vector([ti.math.inf] * KMAX, dt=ti.f64)
+        for m in range(listed.shape[1]):
+            j = listed[s, m]
+            idx[m] = j
+            ex = point_xyz[j, 0] - point_xyz[q, 0]
+            ey = point_xyz[j, 1] - point_xyz[q, 1]
+            d2[m] = ex * ex + ey * ey
+        flags[q] = fold_flag(q, idx, d2, listed.shape[1], point_xyz, normal_xyz, center_xyz,
+                             tool_radius, sin_rake, tear_ratio, concave_rate, convex_rate)
+
+
+@ti.kernel
+def listed_neighbours(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                      node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                      listed_row: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                      listed: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                      out: ti.types.ndarray(dtype=ti.i32, ndim=2)):
+    """out[q, :m] the first m nearest of every point: its block nearest first
+    (:func:`tpkern.kernels.quadratic.nearest_first`), or its general fit's list."""
+    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
+        q = node_of[r, c]
+        if q >= 0:
+            row = listed_row[q]
+            if row >= 0:
+                for m in range(out.shape[1]):
+                    out[q, m] = listed[row, m]
+            else:
+                _full, block = block_points(c, r, node_of)
+                order = nearest_first(block, point_xyz)
+                for m in range(out.shape[1]):
+                    out[q, m] = order[m]
+
+
+@ti.kernel
+def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+               reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               fold: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               fit_flags: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               own: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               open_side: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               cells: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               bits: ti.types.ndarray(dtype=ti.i8, ndim=2),
+               sector_outer: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               shift_box: ti.types.ndarray(dtype=ti.f64, ndim=3),
+               found: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               first: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    """Everything pass 1 keeps of a tile's own points (the window rows own[0]:own[1],
+    columns own[2]:own[3]), in one sweep: their fold bits (``fold`` | rough << 3) in the
+    block image ``bits``; the largest shift squared, their box, the farthest center carried
+    across the axis (found[0], found[1:5], found[5]); each sector's outermost center; each
+    cell's shift box (min dx, min dy, max dx, max dy; cells[0] nodes a side, cells[1:3] a
+    unit's rows and columns: a unit holds whole cells); and what is wrong: found[6]
+    the most a fit's reach passes the window's open edge (``open_side``: x lo, y lo, x hi,
+    y hi, +-inf where closed), found[7] how many do, first[0] the first of them, first[1]
+    the first point with fit flags, first[2] the OR of their flags; found[8] the farthest
+    any fit reached."""
+    side = cells[0]
+    sectors = sector_outer.shape[0]
+    for r in range(own[0], own[1]):  # rows in parallel, each reduced in its own variables
+        shift2, x_lo, y_lo, x_hi, y_hi, across = 0.0, ti.math.inf, ti.math.inf, -ti.math.inf, \
+            -ti.math.inf, 0.0
+        past, short, farthest = -ti.math.inf, 0.0, 0.0
+        first_short, first_flag, any_flag = INDEX_NONE, INDEX_NONE, 0
+        gr = r - own[0]  # the row in the tile's block
+        cr = (gr // cells[1]) * ((cells[1] + side - 1) // side) + gr % cells[1] // side
+        for c in range(own[2], own[3]):
+            q = node_of[r, c]
+            if q >= 0:
+                px = point_xyz[q, 0]
+                py = point_xyz[q, 1]
+                bits[gr, c - own[2]] = ti.cast(fold[q], ti.i8)
+                x_lo, y_lo = ti.min(x_lo, px), ti.min(y_lo, py)
+                x_hi, y_hi = ti.max(x_hi, px), ti.max(y_hi, py)
+                room = ti.min(ti.min(px - open_side[0], py - open_side[1]),
+                              ti.min(open_side[2] - px, open_side[3] - py))
+                farthest = ti.max(farthest, reach[q])
+                if reach[q] >= room:
+                    past = ti.max(past, reach[q] - room)
+                    short += 1.0
+                    first_short = ti.min(first_short, q)
+                if fit_flags[q] != 0:
+                    first_flag = ti.min(first_flag, q)
+                    any_flag |= fit_flags[q]
+                vx = center_xyz[q, 0]
+                vy = center_xyz[q, 1]
+                if not ti.math.isnan(vx):
+                    dx = vx - px
+                    dy = vy - py
+                    shift2 = ti.max(shift2, dx * dx + dy * dy)
+                    rho = ti.sqrt(vx * vx + vy * vy)
+                    if vx * px + vy * py < 0.0:  # carried across the axis
+                        across = ti.max(across, rho)
+                    sector = ti.min(ti.cast((polar_angle(vx, vy) + math.pi) / (2.0 * math.pi)
+                                            * sectors, ti.i32), sectors - 1)
+                    if rho > sector_outer[sector]:  # an atomic only where it may change
+                        ti.atomic_max(sector_outer[sector], rho)
+                    gc = c - own[2]
+                    cc = (gc // cells[2]) * ((cells[2] + side - 1) // side) + gc % cells[2] // side
+                    if dx < shift_box[cr, cc, 0]:
+                        ti.atomic_min(shift_box[cr, cc, 0], dx)
+                    if dy < shift_box[cr, cc, 1]:
+                        ti.atomic_min(shift_box[cr, cc, 1], dy)
+                    if dx > shift_box[cr, cc, 2]:
+                        ti.atomic_max(shift_box[cr, cc, 2], dx)
+                    if dy > shift_box[cr, cc, 3]:
+                        ti.atomic_max(shift_box[cr, cc, 3], dy)
+        ti.atomic_max(found[0], shift2)
+        ti.atomic_min(found[1], x_lo)
+        ti.atomic_min(found[2], y_lo)
+        ti.atomic_max(found[3], x_hi)
+        ti.atomic_max(found[4], y_hi)
+        ti.atomic_max(found[5], across)
+        ti.atomic_max(found[6], past)
+        ti.atomic_add(found[7], short)
+        ti.atomic_max(found[8], farthest)
+        ti.atomic_min(first[0], first_short)
+        ti.atomic_min(first[1], first_flag)
+        ti.atomic_or(first[2], any_flag)
+
+
+@ti.func
+def meets_marked(x0, y0, x1, y1, marked: ti.template(), mark_x0, mark_y0, mark_side):
+    """Whether the box [x0, x1] x [y0, y1] meets a marked cell (one spanning 8 or more
+    cells a side counts as meeting one)."""
+    i0 = ti.cast(ti.floor((x0 - mark_x0) / mark_side), ti.i32)
+    j0 = ti.cast(ti.floor((y0 - mark_y0) / mark_side), ti.i32)
+    i1 = ti.cast(ti.floor((x1 - mark_x0) / mark_side), ti.i32)
+    j1 = ti.cast(ti.floor((y1 - mark_y0) / mark_side), ti.i32)
+    hit = False
+    if i1 - i0 >= 8 or j1 - j0 >= 8:
+        hit = True
+    else:
+        for j in range(ti.max(j0, 0), ti.min(j1, marked.shape[0] - 1) + 1):
+            for i in range(ti.max(i0, 0), ti.min(i1, marked.shape[1] - 1) + 1):
+                if marked[j, i] != 0:
+                    hit = True
+    return hit
+
+
+@ti.kernel
+def wanted_nodes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                 node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                 xs: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                 ys: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                 cells: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 shift_box: ti.types.ndarray(dtype=ti.f64, ndim=3),
+                 marked: ti.types.ndarray(dtype=ti.i8, ndim=2),
+                 mark_x0: ti.f64, mark_y0: ti.f64, mark_side: ti.f64,
+                 wanted: ti.types.ndarray(dtype=ti.i8, ndim=1)):
+    """wanted[q] = 1 for the nodes whose tool center may lie in a ``marked`` cell (side
+    ``mark_side`` from (mark_x0, mark_y0)): its point plus its cell's shift box (cells[0]
+    nodes a side, cells[1:3] a unit's rows and columns, cells[3:5] the window's first row
+    and column after the first unit of ``shift_box``; xs, ys the window's node columns' x
+    and rows' y). Cell by cell: a cell whose every center misses the marks wants none of
+    its nodes (nor does one without a center, NaN)."""
+    side = cells[0]
+    per_row = (cells[1] + side - 1) // side
+    per_column = (cells[2] + side - 1) // side
+    for cr, cc in ti.ndrange(shift_box.shape[0], shift_box.shape[1]):
+        if not ti.math.isnan(shift_box[cr, cc, 0]):
+            ra = (cr // per_row) * cells[1] + (cr % per_row) * side - cells[3]
+            rb = ti.min(ti.min(ra + side, (cr // per_row + 1) * cells[1] - cells[3]),
+                        node_of.shape[0])
+            ca = (cc // per_column) * cells[2] + (cc % per_column) * side - cells[4]
+            cb = ti.min(ti.min(ca + side, (cc // per_column + 1) * cells[2] - cells[4]),
+                        node_of.shape[1])
+            ra = ti.max(ra, 0)
+            ca = ti.max(ca, 0)
+            if ra < rb and ca < cb and meets_marked(
+                    xs[ca] + shift_box[cr, cc, 0], ys[ra] + shift_box[cr, cc, 1],
+                    xs[cb - 1] + shift_box[cr, cc, 2], ys[rb - 1] + shift_box[cr, cc, 3],
+                    marked, mark_x0, mark_y0, mark_side):
+                for r in range(ra, rb):
+                    for c in range(ca, cb):
+                        q = node_of[r, c]
+                        if q >= 0 and meets_marked(
+                                point_xyz[q, 0] + shift_box[cr, cc, 0],
+                                point_xyz[q, 1] + shift_box[cr, cc, 1],
+                                point_xyz[q, 0] + shift_box[cr, cc, 2],
+                                point_xyz[q, 1] + shift_box[cr, cc, 3],
+                                marked, mark_x0, mark_y0, mark_side):
+                            wanted[q] = 1

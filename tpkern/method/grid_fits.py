@@ -1,0 +1,178 @@
+"""Quadratic-fit normals and fold flags of a height map's window, from its node image.
+
+The lattice path of :func:`tpkern.method.normals.quadratic_fit_normals` finds a square
+lattice's nodes from its points, then indexes and searches the whole cloud for the few points
+its stencil cannot take. A window of a gridded store knows its nodes already (its finite
+mask), so here the stencil runs over the node image (:mod:`tpkern.kernels.grid`) and the
+general fit only over the points within a few nodes of those it leaves: beside a dropout, at
+the aperture's or the window's edge. The general fit finds the whole window's neighbours
+there exactly when its farthest lies closer than the nodes gathered around it; a point whose
+does not is fitted again over a wider block, up to the whole window. The points keep the
+window's order, so ties break as over the whole cloud: the same bits as the lattice path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .. import runtime
+from ..kernels import covariance
+from ..kernels.hashgrid import INDEX_NONE
+from .folds import FOLD_NEIGHBOURS, SHARP_CONCAVE, SHARP_CONVEX, TEAR_RATIO, Folds
+from .neighbours import build_cell_index
+from .normals import QUADRATIC_NEIGHBOURS
+
+GATHER_NODES = 3  # nodes gathered on each side of a point the stencil leaves, at first
+
+
+@dataclass
+class GridFits:
+    """What the normals' fits of a window's points give (the points in window order)."""
+
+    normals: np.ndarray     # (N, 3) unit normals
+    reach: np.ndarray       # (N,) the farthest of each fit's 9 neighbours, mm
+    residual: np.ndarray    # (N,) each fit's RMS residual, mm
+    flags: np.ndarray       # (N,) int32 covariance.FLAG_* (duplicate XY, no finite fit)
+    node_of: np.ndarray     # (ny, nx) int32, the point at each node, -1 where none
+    listed_row: np.ndarray  # (N,) int32, the row of ``listed`` of a general fit, -1: stencil
+    listed: np.ndarray      # (M, FOLD_NEIGHBOURS) int32, the general fits' nearest, in order
+
+
+def grid_applies(method, spacing) -> bool:
+    """Whether a window of a map at ``spacing`` (dx, dy) takes the node image's fits: the
+    quadratic fit of 9 on a square lattice."""
+    from .strategy import NormalFit
+
+    dx, dy = (float(s) for s in spacing)
+    return (method.normals is NormalFit.quadratic_fit
+            and method.neighbours == QUADRATIC_NEIGHBOURS and abs(dx - dy) <= 1e-12 * dx)
+
+
+def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The node image and each point's flat node of a window whose points are the finite
+    nodes ``finite`` (ny, nx), row-major."""
+    at = np.flatnonzero(finite.ravel())
+    node_of = np.full(finite.shape, -1, dtype=np.int32)
+    node_of.ravel()[at] = np.arange(at.size, dtype=np.int32)
+    return node_of, at
+
+
+def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
+                        spacing: float, wanted: Optional[np.ndarray] = None) -> GridFits:
+    """The fits of ``points`` on a square lattice of step ``spacing`` (mm), in any order:
+    ``node_of`` (ny, nx) the point at each node (-1: none), ``at`` (N,) each point's flat
+    node (row * nx + column); only of the points ``wanted`` (N,) int8 where given (the
+    rest are NaN)."""
+    from ..kernels import grid
+
+    runtime.ensure_initialized()
+    n = points.shape[0]
+    every = wanted is None
+    normals = np.empty((n, 3)) if every else np.full((n, 3), np.nan)
+    reach, residual = np.empty(n), np.empty(n)
+    stencil = np.ones(n, dtype=np.int32) if not every else np.empty(n, dtype=np.int32)
+    grid.grid_quadratic_normals(points, node_of, np.zeros(1, np.int8) if every else wanted,
+                                int(every), reach, residual, stencil, normals)
+    flags = np.zeros(n, dtype=np.int32)
+    listed_row = np.full(n, -1, dtype=np.int32)
+    left = np.flatnonzero(stencil == 0)
+    listed = np.empty((left.size, FOLD_NEIGHBOURS), dtype=np.int32)
+    listed_row[left] = np.arange(left.size, dtype=np.int32)
+    fits = GridFits(normals, reach, residual, flags, node_of, listed_row, listed)
+    _general_fits(fits, points, at, left, spacing)
+    bad = ~np.isfinite(normals[:, 2])
+    if bad.any():
+        flags[bad] |= covariance.FLAG_COLLINEAR
+    return fits
+
+
+def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
+                  spacing: float) -> None:
+    """The general fit of the points ``left``, each over the points of the (2g + 1)^2 nodes
+    around it, g doubling until its farthest neighbour lies inside them."""
+    from scipy.ndimage import maximum_filter
+
+    from ..kernels import grid
+
+    shape = fits.node_of.shape
+    gather = GATHER_NODES
+    while left.size:
+        whole = 2 * gather + 1 >= 2 * max(shape)
+        if whole:
+            near = np.arange(points.shape[0])
+        else:
+            marked = np.zeros(shape, dtype=np.uint8)
+            marked.ravel()[at[left]] = 1
+            marked = maximum_filter(marked, size=2 * gather + 1, mode="constant")
+            near = fits.node_of[marked > 0]
+            near = np.sort(near[near >= 0])  # the points' own order: ties break as theirs
+        subset = np.ascontiguousarray(points[near])
+        index = build_cell_index(subset)
+        query = np.searchsorted(near, left).astype(np.int32)
+        m = left.size
+        normal, reach, residual = np.empty((m, 3)), np.empty(m), np.empty(m)
+        twin = np.zeros(subset.shape[0], dtype=np.int32)
+        nearest = np.full((subset.shape[0], FOLD_NEIGHBOURS), INDEX_NONE, dtype=np.int32)
+        grid.quadratic_slopes_at(subset, QUADRATIC_NEIGHBOURS, *index.kernel_args(), query,
+                                 normal, reach, residual, twin, nearest)
+        # exact where all 9 were found and the farthest lies inside the gathered nodes'
+        # square (an isolated point's block may hold fewer than 9)
+        found = nearest[query]
+        done = np.ones(m, dtype=bool) if whole else (
+            (reach < gather * spacing * (1 - 1e-9)) & (found != INDEX_NONE).all(axis=1))
+        rows, found = left[done], found[done]
+        fits.normals[rows] = normal[done]
+        fits.reach[rows] = reach[done]
+        fits.residual[rows] = residual[done]
+        fits.flags[rows] |= np.where(twin[query[done]] > 0, covariance.FLAG_DUPLICATE,
+                                     0).astype(np.int32)
+        fits.listed[fits.listed_row[rows]] = np.where(found == INDEX_NONE, INDEX_NONE,
+                                                      near[np.minimum(found, near.size - 1)])
+        left = left[~done]
+        gather *= 2
+
+
+def grid_folds(points: np.ndarray, fits: GridFits, centers: np.ndarray, tool) -> Folds:
+    """Crossed, torn and sharp marks (:func:`tpkern.method.folds.find_folds`) against each
+    point's 9 nearest as its fit found them."""
+    flags = grid_fold_flags(points, fits, centers, tool)
+    return Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
+
+
+def grid_fold_flags(points: np.ndarray, fits: GridFits, centers: np.ndarray,
+                    tool) -> np.ndarray:
+    """:func:`grid_folds` as one int32 a point: bit 0 crossed, 1 torn, 2 sharp."""
+    from ..kernels import grid
+
+    flags = np.zeros(points.shape[0], dtype=np.int32)
+    centers = np.ascontiguousarray(centers)
+    rule = (float(tool.radius), float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
+            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius)
+    grid.grid_fold_flags(points, fits.normals, centers, fits.node_of, fits.listed_row, *rule,
+                         flags)
+    if fits.listed.shape[0]:  # listed in the points' order: row s is the s-th such point
+        rows = np.flatnonzero(fits.listed_row >= 0).astype(np.int32)
+        grid.fold_flags_rows(points, fits.normals, centers, rows, fits.listed, *rule, flags)
+    return flags
+
+
+def grid_rough(points: np.ndarray, fits: GridFits, index=None) -> np.ndarray:
+    """:func:`tpkern.method.folds.rough_points` (its cell index built only where a fit's
+    residual passes the floor: a smooth map's do not)."""
+    from .folds import ROUGH_FLOOR_MM, rough_points
+
+    if not (fits.residual > ROUGH_FLOOR_MM).any():
+        return np.zeros(points.shape[0], dtype=bool)
+    return rough_points(points, fits.residual, index or build_cell_index(points))
+
+
+def listed_neighbours(points: np.ndarray, fits: GridFits, out: np.ndarray) -> None:
+    """Each point's first out.shape[1] (<= 9) nearest, in the search's order (distance,
+    then index), as the general fit lists them: a stencil point's block sorted, the rest
+    their general fit's list."""
+    from ..kernels import grid
+
+    listed = fits.listed if fits.listed.shape[0] else np.zeros((1, FOLD_NEIGHBOURS), np.int32)
+    grid.listed_neighbours(points, fits.node_of, fits.listed_row, listed, out)

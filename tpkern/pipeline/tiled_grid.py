@@ -1,0 +1,99 @@
+"""Both passes of a tiled run over a height map whose normals take its node image.
+
+Pass 1 writes no tool centers. Writing 1E8 of them and reading them back had cost more than
+computing again the few that pass 2 reads: at a finishing feed and a 1 degree angle step
+the spiral's cubic fits read about a tenth of them. Instead pass 1 keeps, for every cell of
+SHIFT_CELL x SHIFT_CELL nodes, the box its points' shifts (center - point, in XY) span
+(array ``shift_box`` of the work store, whole cells in each store chunk, so tiles never
+write the same chunk). Pass 2 then fits only the nodes whose center may lie within a margin
+of one of its spiral points (the node plus its cell's box meets a marked cell), and the
+cubic fits' search runs over those centers: the same neighbours as over every center, for
+each spiral point whose farthest neighbour lies within the margin
+(:meth:`tpkern.pipeline.tiled_centers.CentersWindow.covers`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import HaloError
+from ..method.grid_fits import (
+    grid_fold_flags,
+    grid_quadratic_fits,
+    grid_rough,
+    window_nodes,
+)
+from ..method.normals import raise_for_flags
+from .schedulers import KERNEL_LOCK
+
+SHIFT_CELL = 16   # nodes a side of a shift box's cell
+INT_NONE = np.iinfo(np.int32).max
+
+
+def shift_cells(cloud) -> tuple[int, int]:
+    """Cells a store chunk holds, in rows and columns (the last of each may be partial)."""
+    cy, cx = cloud.chunk
+    return -(-cy // SHIFT_CELL), -(-cx // SHIFT_CELL)
+
+
+def create_shift_boxes(cloud, group) -> None:
+    ncy, ncx = shift_cells(cloud)
+    group.create_array("shift_box", shape=(cloud.units[0] * ncy, cloud.units[1] * ncx, 4),
+                       dtype="float64", chunks=(ncy, ncx, 4), fill_value=np.nan,
+                       compressors=None)
+
+
+def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> np.ndarray:
+    """Pass 1 of one tile from its window's node image: the fold bits of its own block (an
+    image, 0 where no point), its shift boxes written to the work store, and in ``stats``
+    what :func:`tpkern.pipeline.tiled.normals_task` records."""
+    from ..kernels import grid
+
+    points = window.points
+    r0, _r1, c0, _c1, finite = window.slots
+    i0, i1, j0, j1 = cloud._node_range(tile)
+    with timer("normals"), KERNEL_LOCK:
+        node_of, at = window_nodes(finite)
+        fits = grid_quadratic_fits(points, node_of, at, job.spacing)
+    with timer("centers"), KERNEL_LOCK:
+        centers, kept = job.method.tool_centers(points, fits.normals, job.tool)
+        if kept is not None:
+            centers[~kept] = np.nan
+        fold = grid_fold_flags(points, fits, centers, job.tool)
+        if job.method.solves_axis_zone:  # the quadratic fits' residuals: rough points
+            fold |= grid_rough(points, fits).astype(np.int32) << 3
+        ncy, ncx = shift_cells(cloud)
+        boxes = np.empty(((tile.uy1 - tile.uy0) * ncy, (tile.ux1 - tile.ux0) * ncx, 4))
+        boxes[..., :2], boxes[..., 2:] = np.inf, -np.inf
+        bits = np.zeros((i1 - i0, j1 - j0), dtype=np.int8)
+        found = np.array([0.0, np.inf, np.inf, -np.inf, -np.inf, 0.0, -np.inf, 0.0, 0.0])
+        first = np.array([INT_NONE, INT_NONE, 0], dtype=np.int32)
+        own = np.array([i0 - r0, i1 - r0, j0 - c0, j1 - c0], dtype=np.int32)
+        grid.owned_pass(points, centers, node_of, fits.reach, fold, fits.flags, own,
+                        np.concatenate([window.open_lo, window.open_hi]),
+                        np.array([SHIFT_CELL, *cloud.chunk], dtype=np.int32), bits,
+                        stats["reach"], boxes, found, first)
+    if first[1] != INT_NONE:  # a fit's flags: the in-memory run's error, for the first kind
+        raise_for_flags(points[window.owned], fits.flags[window.owned])
+    if first[0] != INT_NONE:
+        p = points[first[0]]
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: {int(found[7])} point(s) have neighbours "
+            f"beyond the tile's halo of {job.halo_normals:.6f} mm, the first at x = "
+            f"{p[0]:.6f}, y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a "
+            f"halo of {job.halo_normals + found[6] + job.spacing:.4f} mm or more")
+    stats["shift"] = float(np.sqrt(found[0]))
+    stats["box"] = found[1:5].copy()
+    stats["fold"] = float(found[5])
+    stats["normal_reach"] = float(found[8])
+    stats["fold_counts"] = np.array([np.count_nonzero(bits & (1 << k)) for k in range(4)])
+    if stats["fold_counts"].any():
+        bi, bj = np.unravel_index(int(np.flatnonzero(bits)[0]), bits.shape)
+        stats["fold_at"] = points[node_of[own[0] + bi, own[2] + bj], :2].copy()
+    boxes[~np.isfinite(boxes[..., 0])] = np.nan  # a cell without a center
+    from .work import work_group
+
+    work = work_group(job)
+    with timer("write"):
+        work["shift_box"][tile.uy0 * ncy:tile.uy1 * ncy, tile.ux0 * ncx:tile.ux1 * ncx] = boxes
+        work["fold_bits"][i0:i1, j0:j1] = bits[..., None]
+    return bits
