@@ -186,10 +186,13 @@ def listed_neighbours(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 @ti.kernel
 def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+               normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
                reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               listed_row: ti.types.ndarray(dtype=ti.i32, ndim=1),
                fold: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               rule: ti.types.ndarray(dtype=ti.f64, ndim=1),
                fit_flags: ti.types.ndarray(dtype=ti.i32, ndim=1),
                own: ti.types.ndarray(dtype=ti.i32, ndim=1),
                open_side: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -200,9 +203,11 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                found: ti.types.ndarray(dtype=ti.f64, ndim=1),
                first: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """Everything pass 1 keeps of a tile's own points (the window rows own[0]:own[1],
-    columns own[2]:own[3]), in one sweep: their fold bits (``fold`` | rough << 3) in the
-    block image ``bits``; the largest shift squared, their box, the farthest center carried
-    across the axis (found[0], found[1:5], found[5]); each sector's outermost center; each
+    columns own[2]:own[3]), in one sweep: their fold bits in the block image ``bits`` (the
+    folds' test, :func:`block_fold_flag` with ``rule``, of those whose fit took their block,
+    or'd with ``fold``: the listed points' flags, rough << 3); the largest shift squared,
+    their box, the farthest center carried across the axis (found[0], found[1:5],
+    found[5]); each sector's outermost center; each
     cell's shift box (min dx, min dy, max dx, max dy; cells[0] nodes a side, cells[1:3] a
     unit's rows and columns: a unit holds whole cells); and what is wrong: found[6]
     the most a fit's reach passes the window's open edge (``open_side``: x lo, y lo, x hi,
@@ -223,7 +228,12 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
             if q >= 0:
                 px = point_xyz[q, 0]
                 py = point_xyz[q, 1]
-                bits[gr, c - own[2]] = ti.cast(fold[q], ti.i8)
+                flag = fold[q]
+                if listed_row[q] < 0:  # its block: the folds' test here (the rest: listed)
+                    _full, block = block_points(c, r, node_of)
+                    flag |= block_fold_flag(q, block, point_xyz, normal_xyz, center_xyz,
+                                            rule[0], rule[1], rule[2], rule[3], rule[4])
+                bits[gr, c - own[2]] = ti.cast(flag, ti.i8)
                 x_lo, y_lo = ti.min(x_lo, px), ti.min(y_lo, py)
                 x_hi, y_hi = ti.max(x_hi, px), ti.max(y_hi, py)
                 room = ti.min(ti.min(px - open_side[0], py - open_side[1]),

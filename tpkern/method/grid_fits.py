@@ -141,17 +141,24 @@ def grid_folds(points: np.ndarray, fits: GridFits, centers: np.ndarray, tool) ->
     return Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
 
 
-def grid_fold_flags(points: np.ndarray, fits: GridFits, centers: np.ndarray,
-                    tool) -> np.ndarray:
-    """:func:`grid_folds` as one int32 a point: bit 0 crossed, 1 torn, 2 sharp."""
+def fold_rule(tool) -> tuple[float, ...]:
+    """The folds' thresholds for ``tool`` (:func:`tpkern.kernels.folds.fold_flag`'s)."""
+    return (float(tool.radius), float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
+            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius)
+
+
+def grid_fold_flags(points: np.ndarray, fits: GridFits, centers: np.ndarray, tool,
+                    blocks: bool = True) -> np.ndarray:
+    """:func:`grid_folds` as one int32 a point: bit 0 crossed, 1 torn, 2 sharp (with
+    ``blocks`` False, of the points listed only: a caller testing the blocks itself)."""
     from ..kernels import grid
 
     flags = np.zeros(points.shape[0], dtype=np.int32)
     centers = np.ascontiguousarray(centers)
-    rule = (float(tool.radius), float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
-            SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius)
-    grid.grid_fold_flags(points, fits.normals, centers, fits.node_of, fits.listed_row, *rule,
-                         flags)
+    rule = fold_rule(tool)
+    if blocks:
+        grid.grid_fold_flags(points, fits.normals, centers, fits.node_of, fits.listed_row,
+                             *rule, flags)
     if fits.listed.shape[0]:  # listed in the points' order: row s is the s-th such point
         rows = np.flatnonzero(fits.listed_row >= 0).astype(np.int32)
         grid.fold_flags_rows(points, fits.normals, centers, rows, fits.listed, *rule, flags)

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import HaloError
 from ..method.grid_fits import (
+    fold_rule,
     grid_fold_flags,
     grid_quadratic_fits,
     grid_rough,
@@ -58,7 +59,7 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> np.ndarray:
         centers, kept = job.method.tool_centers(points, fits.normals, job.tool)
         if kept is not None:
             centers[~kept] = np.nan
-        fold = grid_fold_flags(points, fits, centers, job.tool)
+        fold = grid_fold_flags(points, fits, centers, job.tool, blocks=False)
         if job.method.solves_axis_zone:  # the quadratic fits' residuals: rough points
             fold |= grid_rough(points, fits).astype(np.int32) << 3
         ncy, ncx = shift_cells(cloud)
@@ -68,7 +69,8 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> np.ndarray:
         found = np.array([0.0, np.inf, np.inf, -np.inf, -np.inf, 0.0, -np.inf, 0.0, 0.0])
         first = np.array([INT_NONE, INT_NONE, 0], dtype=np.int32)
         own = np.array([i0 - r0, i1 - r0, j0 - c0, j1 - c0], dtype=np.int32)
-        grid.owned_pass(points, centers, node_of, fits.reach, fold, fits.flags, own,
+        grid.owned_pass(points, fits.normals, centers, node_of, fits.reach, fits.listed_row,
+                        fold, np.array(fold_rule(job.tool)), fits.flags, own,
                         np.concatenate([window.open_lo, window.open_hi]),
                         np.array([SHIFT_CELL, *cloud.chunk], dtype=np.int32), bits,
                         stats["reach"], boxes, found, first)
