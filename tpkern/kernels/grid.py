@@ -21,19 +21,21 @@ from .quadratic import block_points, block_quadratic, nearest_first, searched_sl
 @ti.kernel
 def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1), every: ti.i32,
+                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1),
                            reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
                            normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
     """The normal (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual of every
-    node (``every`` 1) or of those ``wanted`` whose block is full (``stencil`` 1);
-    ``stencil`` 0 marks the rest, for the general fit. Returns how many stencil normals are
-    not finite."""
+    node ``wanted`` whose block is full (``stencil`` 1); ``stencil`` 0 marks the rest, for
+    the general fit. Returns how many stencil normals are not finite."""
     bad = 0
     for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
         q = node_of[r, c]
-        if q >= 0 and (every != 0 or wanted[q] != 0):
+        asked = False
+        if q >= 0:  # nested: Taichi's `and` evaluates both sides (wanted[-1])
+            asked = wanted[q] != 0
+        if asked:
             full, block = block_points(c, r, node_of)
             stencil[q] = 1 if full else 0
             if full:
@@ -184,6 +186,31 @@ def listed_neighbours(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     out[q, m] = order[m]
 
 
+@ti.func
+def center_records(px, py, vx, vy, sector_outer: ti.template(), shift_box: ti.template(),
+                   cr, cc):
+    """A tool center (vx, vy) of point (px, py) joins its sector's outermost and its cell
+    (cr, cc)'s shift box (an atomic only where it may change one); returns its shift squared
+    and its radius if carried across the axis (else 0)."""
+    sectors = sector_outer.shape[0]
+    dx = vx - px
+    dy = vy - py
+    rho = ti.sqrt(vx * vx + vy * vy)
+    sector = ti.min(ti.cast((polar_angle(vx, vy) + math.pi) / (2.0 * math.pi) * sectors,
+                            ti.i32), sectors - 1)
+    if rho > sector_outer[sector]:
+        ti.atomic_max(sector_outer[sector], rho)
+    if dx < shift_box[cr, cc, 0]:
+        ti.atomic_min(shift_box[cr, cc, 0], dx)
+    if dy < shift_box[cr, cc, 1]:
+        ti.atomic_min(shift_box[cr, cc, 1], dy)
+    if dx > shift_box[cr, cc, 2]:
+        ti.atomic_max(shift_box[cr, cc, 2], dx)
+    if dy > shift_box[cr, cc, 3]:
+        ti.atomic_max(shift_box[cr, cc, 3], dy)
+    return dx * dx + dy * dy, rho if vx * px + vy * py < 0.0 else 0.0
+
+
 @ti.kernel
 def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -215,7 +242,6 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
     the first point with fit flags, first[2] the OR of their flags; found[8] the farthest
     any fit reached."""
     side = cells[0]
-    sectors = sector_outer.shape[0]
     for r in range(own[0], own[1]):  # rows in parallel, each reduced in its own variables
         shift2, x_lo, y_lo, x_hi, y_hi, across = 0.0, ti.math.inf, ti.math.inf, -ti.math.inf, \
             -ti.math.inf, 0.0
@@ -246,29 +272,13 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 if fit_flags[q] != 0:
                     first_flag = ti.min(first_flag, q)
                     any_flag |= fit_flags[q]
-                vx = center_xyz[q, 0]
-                vy = center_xyz[q, 1]
-                if not ti.math.isnan(vx):
-                    dx = vx - px
-                    dy = vy - py
-                    shift2 = ti.max(shift2, dx * dx + dy * dy)
-                    rho = ti.sqrt(vx * vx + vy * vy)
-                    if vx * px + vy * py < 0.0:  # carried across the axis
-                        across = ti.max(across, rho)
-                    sector = ti.min(ti.cast((polar_angle(vx, vy) + math.pi) / (2.0 * math.pi)
-                                            * sectors, ti.i32), sectors - 1)
-                    if rho > sector_outer[sector]:  # an atomic only where it may change
-                        ti.atomic_max(sector_outer[sector], rho)
+                if not ti.math.isnan(center_xyz[q, 0]):
                     gc = c - own[2]
                     cc = (gc // cells[2]) * ((cells[2] + side - 1) // side) + gc % cells[2] // side
-                    if dx < shift_box[cr, cc, 0]:
-                        ti.atomic_min(shift_box[cr, cc, 0], dx)
-                    if dy < shift_box[cr, cc, 1]:
-                        ti.atomic_min(shift_box[cr, cc, 1], dy)
-                    if dx > shift_box[cr, cc, 2]:
-                        ti.atomic_max(shift_box[cr, cc, 2], dx)
-                    if dy > shift_box[cr, cc, 3]:
-                        ti.atomic_max(shift_box[cr, cc, 3], dy)
+                    shift, rho = center_records(px, py, center_xyz[q, 0], center_xyz[q, 1],
+                                                sector_outer, shift_box, cr, cc)
+                    shift2 = ti.max(shift2, shift)
+                    across = ti.max(across, rho)
         ti.atomic_max(found[0], shift2)
         ti.atomic_min(found[1], x_lo)
         ti.atomic_min(found[2], y_lo)
@@ -331,17 +341,20 @@ def wanted_nodes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                         node_of.shape[1])
             ra = ti.max(ra, 0)
             ca = ti.max(ca, 0)
-            if ra < rb and ca < cb and meets_marked(
+            cell_hit = False
+            if ra < rb and ca < cb:  # nested: Taichi's `and` evaluates both sides
+                cell_hit = meets_marked(
                     xs[ca] + shift_box[cr, cc, 0], ys[ra] + shift_box[cr, cc, 1],
                     xs[cb - 1] + shift_box[cr, cc, 2], ys[rb - 1] + shift_box[cr, cc, 3],
-                    marked, mark_x0, mark_y0, mark_side):
+                    marked, mark_x0, mark_y0, mark_side)
+            if cell_hit:
                 for r in range(ra, rb):
                     for c in range(ca, cb):
                         q = node_of[r, c]
-                        if q >= 0 and meets_marked(
-                                point_xyz[q, 0] + shift_box[cr, cc, 0],
-                                point_xyz[q, 1] + shift_box[cr, cc, 1],
-                                point_xyz[q, 0] + shift_box[cr, cc, 2],
-                                point_xyz[q, 1] + shift_box[cr, cc, 3],
-                                marked, mark_x0, mark_y0, mark_side):
-                            wanted[q] = 1
+                        if q >= 0:
+                            if meets_marked(point_xyz[q, 0] + shift_box[cr, cc, 0],
+                                            point_xyz[q, 1] + shift_box[cr, cc, 1],
+                                            point_xyz[q, 0] + shift_box[cr, cc, 2],
+                                            point_xyz[q, 1] + shift_box[cr, cc, 3],
+                                            marked, mark_x0, mark_y0, mark_side):
+                                wanted[q] = 1

@@ -73,8 +73,8 @@ def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
     normals = np.empty((n, 3)) if every else np.full((n, 3), np.nan)
     reach, residual = np.empty(n), np.empty(n)
     stencil = np.ones(n, dtype=np.int32) if not every else np.empty(n, dtype=np.int32)
-    grid.grid_quadratic_normals(points, node_of, np.zeros(1, np.int8) if every else wanted,
-                                int(every), reach, residual, stencil, normals)
+    grid.grid_quadratic_normals(points, node_of, np.ones(n, np.int8) if every else wanted,
+                                reach, residual, stencil, normals)
     flags = np.zeros(n, dtype=np.int32)
     listed_row = np.full(n, -1, dtype=np.int32)
     left = np.flatnonzero(stencil == 0)

@@ -329,7 +329,8 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     batch = FIT_BATCH_POINTS if job.method.fits else BLOCK_POINTS
     batches = list(tile_spiral(cloud, job, tile, spiral, checkpoints, batch))
     # read only for tiles the spiral reaches; a height map's, near the spiral's points only
-    windows = functools.partial(centers_window, cloud, job, tile, halo, scale, timer=timer)
+    windows = functools.partial(centers_window, cloud, job, tile, halo, scale, timer=timer,
+                                normal_reach=normal_reach)
     if batches and job.grid and job.method.fits:
         whole = windows(np.concatenate([xy for _, xy in batches]),
                         AROUND_SPACINGS * job.spacing)

@@ -82,15 +82,16 @@ class CentersWindow:
 
 
 def centers_window(cloud, job, tile, halo: float, scale=None, near=None,
-                   margin: float = np.inf, *, timer) -> CentersWindow:
+                   margin: float = np.inf, *, timer, normal_reach: float = 0.0) -> CentersWindow:
     """A tile's tool centers with a halo of ``halo`` mm, as pass 1 wrote them, or computed
     again from the heights for a height map's fits (``job.grid``): there only those that
     may lie within ``margin`` (mm) of the points ``near`` (XY) where both are given, and
-    never a center whose normal's fit reaches past the window's open edge (it lies farther
-    than its shift plus any answer's reach from every spiral point the tile's reach check
-    passes, so the whole cloud's answer never reads it). With ``scale`` (a FlankScale) the
-    points whose flank fit straddles a kink count as folded (``timer``: a StepTimer, for
-    "read" and "centers")."""
+    none of the points within ``normal_reach`` (the farthest any fit reached in pass 1) of
+    the window's open edge, where a fit may reach past it: such a point lies farther than
+    its shift plus any answer's reach from every spiral point the tile's reach check
+    passes, so the whole cloud's answer never reads its center. With ``scale`` (a
+    FlankScale) the points whose flank fit straddles a kink count as folded (``timer``: a
+    StepTimer, for "read" and "centers")."""
     with timer("read"):
         window = cloud.window(tile, halo)
         work = work_group(job)
@@ -100,35 +101,50 @@ def centers_window(cloud, job, tile, halo: float, scale=None, near=None,
             folded |= ~(residual <= scale.threshold)
         if not job.grid:
             centers, surface = cloud.read_centers(work, window), window.points
-    kept_rows = None
+    rows = None
+    selected = job.grid and near is not None and np.isfinite(margin)
     if job.grid:  # the node image's fits: cheaper than writing the centers and reading them
         with timer("centers"):
             node_of, at = window_nodes(window.slots[-1])
-            wanted = None
-            if near is not None and np.isfinite(margin):
-                wanted = wanted_nodes(cloud, work, window, node_of, near, margin)
-                kept_rows = np.flatnonzero(wanted)
+            r0, r1, c0, c1 = window.slots[:4]
+            # the nodes' x and y as the window computes them (HeightMapCloud.window)
+            xs = cloud.origin[0] + np.arange(c0, c1) * cloud.spacing[0]
+            ys = cloud.origin[1] + np.arange(r0, r1) * cloud.spacing[1]
+            wanted = (wanted_nodes(cloud, work, window, node_of, xs, ys, near, margin)
+                      if selected else np.ones(window.points.shape[0], dtype=np.int8))
+            wanted[_edge_points(window, node_of, xs, ys, normal_reach)] = 0
+            rows = np.flatnonzero(wanted)
             with KERNEL_LOCK:
                 fits = grid_quadratic_fits(window.points, node_of, at, job.spacing, wanted)
-                rows = slice(None) if kept_rows is None else kept_rows
                 surface = window.points[rows]
                 centers, kept = job.method.tool_centers(surface, fits.normals[rows], job.tool)
-            proven = fits.reach[rows] < window.inside_distance(surface)
-            centers[~proven if kept is None else ~(proven & kept)] = np.nan
-    if kept_rows is not None:
-        folded = folded[kept_rows]
+            if kept is not None:
+                centers[~kept] = np.nan
+    if rows is not None:
+        folded = folded[rows]
     real = np.isfinite(centers[:, 0])  # NaN: no center in its own rake plane, or unproven
     if not real.all():
         centers, surface, folded = centers[real], surface[real], folded[real]
     return CentersWindow(window, centers, surface, folded,
-                         margin=margin if kept_rows is not None else np.inf)
+                         margin=margin if selected else np.inf)
 
 
-def wanted_nodes(cloud, work, window, node_of, near: np.ndarray, margin: float) -> np.ndarray:
+def _edge_points(window, node_of: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                 reach: float) -> np.ndarray:
+    """The window's points within ``reach`` of an open side (as Window.inside_distance)."""
+    room_x = np.minimum(xs - window.open_lo[0], window.open_hi[0] - xs)
+    room_y = np.minimum(ys - window.open_lo[1], window.open_hi[1] - ys)
+    edge = np.concatenate([node_of[:, room_x <= reach].ravel(),
+                           node_of[room_y <= reach, :].ravel()])
+    return edge[edge >= 0]
+
+
+def wanted_nodes(cloud, work, window, node_of, xs: np.ndarray, ys: np.ndarray,
+                 near: np.ndarray, margin: float) -> np.ndarray:
     """Which of a window's points (int8) may have their tool center within ``margin`` mm
     (in x and in y) of one of the points ``near``: the point plus its cell's shift box
-    (pass 1's ``shift_box``) meets a cell of side ``margin`` at most one cell from one of
-    theirs."""
+    (pass 1's ``shift_box``) meets a cell of side ``margin`` / 2 at most two cells from one
+    of theirs."""
     from scipy.ndimage import maximum_filter
 
     from ..kernels import grid
@@ -139,19 +155,17 @@ def wanted_nodes(cloud, work, window, node_of, near: np.ndarray, margin: float) 
     uy, ux = r0 // cy, c0 // cx
     boxes = np.asarray(work["shift_box"][uy * ncy:-(-r1 // cy) * ncy,
                                          ux * ncx:-(-c1 // cx) * ncx])
-    lo = np.array([near[:, 0].min(), near[:, 1].min()]) - 1.5 * margin
-    shape = (np.ceil((np.array([near[:, 1].max(), near[:, 0].max()]) - lo[::-1]) / margin)
-             .astype(np.int64) + 2)
+    side = margin / 2
+    lo = np.array([near[:, 0].min(), near[:, 1].min()]) - 2.5 * side
+    shape = (np.ceil((np.array([near[:, 1].max(), near[:, 0].max()]) - lo[::-1]) / side)
+             .astype(np.int64) + 3)
     marked = np.zeros(tuple(shape), dtype=np.int8)
-    marked[((near[:, 1] - lo[1]) // margin).astype(np.int64),
-           ((near[:, 0] - lo[0]) // margin).astype(np.int64)] = 1
-    marked = maximum_filter(marked, size=3, mode="constant")
+    marked[((near[:, 1] - lo[1]) // side).astype(np.int64),
+           ((near[:, 0] - lo[0]) // side).astype(np.int64)] = 1
+    marked = maximum_filter(marked, size=5, mode="constant")
     wanted = np.zeros(window.points.shape[0], dtype=np.int8)
     cells = np.array([SHIFT_CELL, cy, cx, r0 - uy * cy, c0 - ux * cx], dtype=np.int32)
-    # the nodes' x and y as the window computes them (HeightMapCloud.window)
-    xs = cloud.origin[0] + np.arange(c0, c1) * cloud.spacing[0]
-    ys = cloud.origin[1] + np.arange(r0, r1) * cloud.spacing[1]
     with KERNEL_LOCK:
         grid.wanted_nodes(window.points, node_of, xs, ys, cells, boxes, marked, float(lo[0]),
-                          float(lo[1]), float(margin), wanted)
+                          float(lo[1]), float(side), wanted)
     return wanted
