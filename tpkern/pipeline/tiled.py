@@ -38,11 +38,11 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import HaloError, ToolpathParameterError
-from ..io.chunked import Tile, open_chunked
+from ..io.chunked import HeightMapCloud, Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
-from ..method.folds import FOLD_NEIGHBOURS, find_folds, rough_points
+from ..method.folds import FOLD_NEIGHBOURS, Folds, find_folds, rough_points
 from ..method.grid_fits import grid_applies
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
@@ -207,7 +207,7 @@ class WindowNormals:
     rough: Optional[np.ndarray]
     mine: np.ndarray
     reach: float
-    folds: Callable[[np.ndarray], object]
+    folds: Callable[[np.ndarray], Folds]
 
 
 def _window_normals(job: TileJob, tile: Tile, window) -> WindowNormals:
@@ -424,7 +424,7 @@ class TiledRun:
         self.job = TileJob(str(self.store.resolve()), str(self.work_path.resolve()), tool,
                            self.method, float(halo_normals), float(halo_centers), arch, per,
                            sector_count(self.cloud.points_valid), spacing, float(memory_limit),
-                           grid=self.cloud.kind == "grid"
+                           grid=isinstance(self.cloud, HeightMapCloud)
                            and grid_applies(self.method, self.cloud.spacing))
         self.resumed = {"normals": 0, "heights": 0}
         self.preview: Optional[ToolPath] = None  # every preview_stride-th point, for the page
