@@ -32,11 +32,13 @@ def run(store: Path, out: Path, root: Path | None, dialect: bool) -> tuple[float
     """Wall seconds and peak RSS (GB) of one fresh `tpkern toolpath` process."""
     env = dict(os.environ)
     if root is not None:
-        env["PYTHONPATH"] = str(root)
+        env["PYTHONPATH"] = str(root.resolve())
     extra = ["--dialect", "power-pmac"] if dialect else []
     start = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-m", "tpkern_cli", "toolpath", str(store),
-                              "-o", str(out), *ARGS, *extra], env=env)
+    # run from the output's folder: `python -m` puts the working folder first on the path
+    child = subprocess.Popen([sys.executable, "-m", "tpkern_cli", "toolpath",
+                              str(store.resolve()), "-o", str(out), *ARGS, *extra], env=env,
+                             cwd=out.parent)
     _, status, usage = os.wait4(child.pid, 0)  # this child's own peak, not all children's
     wall = time.perf_counter() - start
     child.returncode = os.waitstatus_to_exitcode(status)

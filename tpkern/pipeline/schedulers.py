@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import threading
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Optional
 
 from ..errors import ToolpathParameterError
 
@@ -65,14 +65,17 @@ class Scheduler:
             self.workers = max(sum(w.get("nthreads", 1) for w in info["workers"].values()), 1)
 
     def run(self, function: Callable[[Any], Any], items: Iterable[Any],
-            on_result: Callable[[Any, Any], None]) -> None:
+            on_result: Callable[[Any, Any], None],
+            ahead: Optional[Callable[[Any], None]] = None) -> None:
         """Call ``function(item)`` for every item, and ``on_result(item, result)`` here as
-        each one ends."""
+        each one ends (inline, ``ahead(next item)`` first: its reading may start)."""
         items = list(items)
         if not items:
             return
         if self.name == "inline":
-            for item in items:
+            for k, item in enumerate(items):
+                if ahead is not None and k + 1 < len(items):
+                    ahead(items[k + 1])
                 on_result(item, function(item))
         elif self.client is None:
             import dask

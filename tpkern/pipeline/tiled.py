@@ -51,6 +51,7 @@ from ..method.spiral import angles_to_points, spiral_checkpoints, swept_angles, 
 from ..method.strategy import NormalFit
 from ..progress import ProgressCallback, StepTimer
 from ..types import PathSummary, RunStats, Spiral, Tool, ToolPath, typical_angle_step
+from . import prefetch
 from .assembly import assemble_path
 from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
@@ -132,7 +133,7 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     timer = StepTimer()
     with timer("read"):
         cloud = open_chunked(job.store)
-        window = cloud.window(tile, job.halo_normals)
+        window = prefetch.window(cloud, tile, job.halo_normals)
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
              "fold": 0.0, "box": np.array([np.inf, np.inf, -np.inf, -np.inf]),
@@ -456,10 +457,14 @@ class TiledRun:
         try:
             return self._run(writer, options)
         finally:
+            prefetch.forget()
             self.scheduler.close()
 
-    def run_pass(self, name: str, task, tiles, done: np.ndarray, record) -> None:
-        """Run ``task`` on the tiles not yet ``done``, recording each result as it comes."""
+    def run_pass(self, name: str, task, tiles, done: np.ndarray, record,
+                 halo: Optional[float] = None) -> None:
+        """Run ``task`` on the tiles not yet ``done``, recording each result as it comes
+        (``halo``: the task reads each tile's window with it; here, the next one is read
+        while a tile computes)."""
         pending = [t for t in tiles if not done[t.number]]
         self.resumed[name] = len(tiles) - len(pending)
         finished = [self.resumed[name]]
@@ -470,14 +475,17 @@ class TiledRun:
             if self.progress:
                 self.progress(f"tiles: {name}", finished[0], len(tiles))
 
-        self.scheduler.run(task, pending, recorded)
+        ahead = (None if halo is None else
+                 functools.partial(prefetch.read_ahead, self.cloud, halo=halo))
+        self.scheduler.run(task, pending, recorded, ahead)
 
     def _run(self, writer, options) -> PathSummary:
         timer = StepTimer()
         work = self.open_work()
         with timer("normals"):
             self.run_pass("normals", functools.partial(normals_task, self.job), self.tiles,
-                          work.whole("done"), lambda tile, s: work.record_tile(tile.number, s))
+                          work.whole("done"), lambda tile, s: work.record_tile(tile.number, s),
+                          halo=self.job.halo_normals)
         shift = float(work.whole("shift").max())
         normal_reach = float(work.whole("normal_reach").max())
         covered = radius_from_sectors(work.whole("sector_reach").max(axis=0))
@@ -502,7 +510,8 @@ class TiledRun:
             task = functools.partial(heights_task, job, spiral, checkpoints, shift, covered,
                                      scale=scale, normal_reach=normal_reach)
             self.run_pass("heights", task, tiles, work.whole("done_heights"),
-                          lambda tile, r: work.record_heights(tile.number, *r))
+                          lambda tile, r: work.record_heights(tile.number, *r),
+                          halo=margin + self.job.halo_centers)
         axis_points = 0
         if self.method.solves_axis_zone:
             with timer("axis_zone"):

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..method.grid_fits import grid_quadratic_fits, window_nodes
 from ..method.neighbours import CellIndex, build_cell_index
+from . import prefetch
 from .schedulers import KERNEL_LOCK
 from .work import work_group
 
@@ -93,7 +94,7 @@ def centers_window(cloud, job, tile, halo: float, scale=None, near=None,
     FlankScale) the points whose flank fit straddles a kink count as folded (``timer``: a
     StepTimer, for "read" and "centers")."""
     with timer("read"):
-        window = cloud.window(tile, halo)
+        window = prefetch.window(cloud, tile, halo)
         work = work_group(job)
         folded = cloud.read_points(work, "fold_bits", window)[:, 0] != 0
         if scale is not None:  # as Envelopes in memory: the flanks pass's residuals
