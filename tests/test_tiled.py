@@ -151,6 +151,60 @@ def test_tile_normals_and_offsets_equal_the_whole_clouds(grid_store, tmp_path):
     assert np.max(np.abs(tiled - whole)) <= TOL_MM
 
 
+def test_a_height_maps_pass_2_fits_every_center_its_spiral_points_could_read(grid_store,
+                                                                             tmp_path):
+    """A height map's tiles write no centers (pass 1 keeps shift boxes); pass 2 fits only the
+    nodes whose center may lie near its spiral points. Against every center of the window,
+    computed and searched by brute force: each center within the margin (in x and in y) of
+    a spiral point is among those fitted, with the same bits, and none at the open edge."""
+    import functools
+
+    import zarr
+
+    from tpkern.method.linear import radius_from_sectors
+    from tpkern.method.spiral import spiral_checkpoints, with_r_out
+    from tpkern.pipeline.tiled import CHECKPOINT_POINTS, tile_spiral
+    from tpkern.pipeline.tiled_centers import AROUND_SPACINGS, centers_window
+    from tpkern.progress import StepTimer
+
+    run = TiledRun(grid_store, tmp_path / "p.csv", tool=TOOL, spiral=SPIRAL, tile_units=2)
+    assert run.job.grid
+    work = run.open_work()
+    run.run_pass("normals", functools.partial(normals_task, run.job), run.tiles,
+                 work.whole("done"), lambda tile, s: work.record_tile(tile.number, s))
+    assert "center" not in zarr.open_group(run.job.work) and "shift_box" in work.group
+    shift, reach = float(work.whole("shift").max()), float(work.whole("normal_reach").max())
+    spiral = with_r_out(SPIRAL, radius_from_sectors(work.whole("sector_reach").max(axis=0)))
+    checkpoints = spiral_checkpoints(spiral, CHECKPOINT_POINTS)
+    halo, margin = shift + reach + run.job.halo_centers, AROUND_SPACINGS * run.job.spacing
+    whole = np.asarray(read_cloud(grid_store).points)
+    whole = whole[np.isfinite(whole[:, 2])]
+    every = tpkern.tool_center_cloud(whole, tpkern.method.normals.quadratic_fit_normals(
+        whole), TOOL)
+    checked = 0
+    for tile in run.tiles[::3]:
+        batches = list(tile_spiral(run.cloud, run.job, tile, spiral, checkpoints))
+        if not batches:
+            continue
+        xy = np.concatenate([b for _, b in batches])
+        kw = dict(timer=StepTimer(), normal_reach=reach)
+        near = centers_window(run.cloud, run.job, tile, halo, None, xy, margin, **kw)
+        inside = centers_window(run.cloud, run.job, tile, halo, **kw)  # every center
+        assert near.margin == margin and not np.isfinite(inside.margin)
+        assert len(near.centers) < len(inside.centers)
+        close = np.zeros(len(inside.centers), dtype=bool)
+        for q in xy:
+            close |= np.abs(inside.centers[:, :2] - q).max(axis=1) < margin
+        kept = {tuple(c) for c in near.centers}
+        assert all(tuple(c) in kept for c in inside.centers[close])
+        # the same bits as the whole cloud's centers, point for point
+        rows = {tuple(p[:2]): k for k, p in enumerate(whole)}
+        at = np.array([rows[tuple(p[:2])] for p in near.surface])
+        assert np.array_equal(near.centers, every[at])
+        checked += int(close.sum())
+    assert checked > 1000
+
+
 def test_scattered_bins_give_the_in_memory_path(tmp_path):
     xy = halton_disc(4.0, 60_000)
     points = CosineSurface(1.0).sample(xy)

@@ -244,7 +244,8 @@ class HeightMapCloud(ChunkedCloud):
         return float(np.prod(nodes))
 
     # -- geometry ---------------------------------------------------------------------------
-    def _node_range(self, tile: Tile) -> tuple[int, int, int, int]:
+    def node_range(self, tile: Tile) -> tuple[int, int, int, int]:
+        """The rows i0:i1 and columns j0:j1 of the nodes a tile owns."""
         cy, cx = self.chunk
         return (tile.uy0 * cy, min(tile.uy1 * cy, self.shape[0]),
                 tile.ux0 * cx, min(tile.ux1 * cx, self.shape[1]))
@@ -258,7 +259,7 @@ class HeightMapCloud(ChunkedCloud):
 
     def unit_bounds(self, tile: Tile) -> tuple[np.ndarray, np.ndarray]:
         """The XY box a tile owns (inf where it is a border tile)."""
-        i0, i1, j0, j1 = self._node_range(tile)
+        i0, i1, j0, j1 = self.node_range(tile)
         lo = self.origin + (np.array([j0, i0]) - 0.5) * self.spacing
         hi = self.origin + (np.array([j1, i1]) - 0.5) * self.spacing
         lo[[tile.ux0 == 0, tile.uy0 == 0]] = -np.inf
@@ -268,7 +269,7 @@ class HeightMapCloud(ChunkedCloud):
     # -- reading ----------------------------------------------------------------------------
     def window(self, tile: Tile, halo: float) -> Window:
         """The tile's nodes with ``halo`` mm around them (whole nodes, clipped to the grid)."""
-        i0, i1, j0, j1 = self._node_range(tile)
+        i0, i1, j0, j1 = self.node_range(tile)
         hy, hx = (int(math.ceil(halo / s)) for s in self.spacing[::-1])
         r0, r1 = max(i0 - hy, 0), min(i1 + hy, self.shape[0])
         c0, c1 = max(j0 - hx, 0), min(j1 + hx, self.shape[1])
@@ -303,7 +304,7 @@ class HeightMapCloud(ChunkedCloud):
     def write_points(self, work, name: str, tile: Tile, window: Window,
                      values: np.ndarray) -> None:
         r0, r1, c0, c1, finite = window.slots
-        i0, i1, j0, j1 = self._node_range(tile)
+        i0, i1, j0, j1 = self.node_range(tile)
         array = work[name]
         # the tile's own points are the finite nodes of its own block, in the same row-major
         # order: the block's mask places them

@@ -22,7 +22,8 @@ from ..kernels import covariance
 from ..kernels.hashgrid import INDEX_NONE
 from .folds import FOLD_NEIGHBOURS, SHARP_CONCAVE, SHARP_CONVEX, TEAR_RATIO, Folds
 from .neighbours import build_cell_index
-from .normals import QUADRATIC_NEIGHBOURS
+
+BLOCK_NEIGHBOURS = 9  # the fit of a node and its 8 neighbours (normals.QUADRATIC_NEIGHBOURS)
 
 GATHER_NODES = 3  # nodes gathered on each side of a point the stencil leaves, at first
 
@@ -38,16 +39,6 @@ class GridFits:
     node_of: np.ndarray     # (ny, nx) int32, the point at each node, -1 where none
     listed_row: np.ndarray  # (N,) int32, the row of ``listed`` of a general fit, -1: stencil
     listed: np.ndarray      # (M, FOLD_NEIGHBOURS) int32, the general fits' nearest, in order
-
-
-def grid_applies(method, spacing) -> bool:
-    """Whether a window of a map at ``spacing`` (dx, dy) takes the node image's fits: the
-    quadratic fit of 9 on a square lattice."""
-    from .strategy import NormalFit
-
-    dx, dy = (float(s) for s in spacing)
-    return (method.normals is NormalFit.quadratic_fit
-            and method.neighbours == QUADRATIC_NEIGHBOURS and abs(dx - dy) <= 1e-12 * dx)
 
 
 def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -115,7 +106,7 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
         normal, reach, residual = np.empty((m, 3)), np.empty(m), np.empty(m)
         twin = np.zeros(subset.shape[0], dtype=np.int32)
         nearest = np.full((subset.shape[0], FOLD_NEIGHBOURS), INDEX_NONE, dtype=np.int32)
-        grid.quadratic_slopes_at(subset, QUADRATIC_NEIGHBOURS, *index.kernel_args(), query,
+        grid.quadratic_slopes_at(subset, BLOCK_NEIGHBOURS, *index.kernel_args(), query,
                                  normal, reach, residual, twin, nearest)
         # exact where all 9 were found and the farthest lies inside the gathered nodes'
         # square (an isolated point's block may hold fewer than 9)

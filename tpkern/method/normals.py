@@ -8,6 +8,7 @@ import numpy as np
 from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
+from .grid_fits import BLOCK_NEIGHBOURS, grid_quadratic_fits, listed_neighbours
 from .neighbours import K_MAX, CellIndex, check_k, lattice_nodes, own_index
 
 
@@ -100,7 +101,7 @@ def raise_for_flags(points: np.ndarray, flags: np.ndarray) -> None:
                 f"{bad.size} point(s) with {what}; first at x = {x:.6f} mm, y = {y:.6f} mm")
 
 
-QUADRATIC_NEIGHBOURS = 9  # a 6-coefficient fit; 9 on a grid is the point and its 8 neighbours
+QUADRATIC_NEIGHBOURS = BLOCK_NEIGHBOURS  # a 6-coefficient fit; 9 on a grid: a node and its 8
 
 
 def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
@@ -158,8 +159,6 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         found = np.where(twins > 0, covariance.FLAG_DUPLICATE, 0).astype(np.int32)
         found |= np.where(np.isfinite(length), 0, covariance.FLAG_COLLINEAR).astype(np.int32)
     else:  # a square lattice: the node image's fits (the same as a gridded store's tiles)
-        from .grid_fits import grid_quadratic_fits, listed_neighbours
-
         image, i, j, h = nodes
         fits = grid_quadratic_fits(points, image, j.astype(np.int64) * image.shape[1] + i, h)
         normal, found = fits.normals, fits.flags

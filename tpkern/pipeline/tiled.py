@@ -43,7 +43,6 @@ from ..kernels import offset
 from ..method import Method, resolve_method
 from ..method.axis_zone import folded_reach
 from ..method.folds import FOLD_NEIGHBOURS, Folds, find_folds, rough_points
-from ..method.grid_fits import grid_applies
 from ..method.linear import check_r_out, radius_from_sectors, raise_beyond_cloud, sector_count
 from ..method.neighbours import build_cell_index, check_k
 from ..method.normals import raise_for_flags
@@ -57,7 +56,7 @@ from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
 from .tiled_centers import AROUND_SPACINGS, CentersWindow, centers_window
 from .tiled_envelope import envelope_stats, flank_scale, flanks_task, join_labels, labels_task
-from .tiled_grid import create_shift_boxes, grid_pass1
+from .tiled_grid import create_shift_boxes, grid_applies, grid_pass1
 from .tiles import plan_tiles, tile_index
 from .work import (
     FOLD_BITS,

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import HaloError
 from ..method.grid_fits import (
+    BLOCK_NEIGHBOURS,
     fold_rule,
     grid_fold_flags,
     grid_quadratic_fits,
@@ -25,9 +26,20 @@ from ..method.grid_fits import (
 )
 from ..method.normals import raise_for_flags
 from .schedulers import KERNEL_LOCK
+from .work import work_group
 
 SHIFT_CELL = 16   # nodes a side of a shift box's cell
 INT_NONE = np.iinfo(np.int32).max
+
+
+def grid_applies(method, spacing) -> bool:
+    """Whether a window of a map at ``spacing`` (dx, dy) takes the node image's fits: the
+    quadratic fit of 9 on a square lattice."""
+    from ..method.strategy import NormalFit
+
+    dx, dy = (float(s) for s in spacing)
+    return (method.normals is NormalFit.quadratic_fit
+            and method.neighbours == BLOCK_NEIGHBOURS and abs(dx - dy) <= 1e-12 * dx)
 
 
 def shift_cells(cloud) -> tuple[int, int]:
@@ -43,15 +55,15 @@ def create_shift_boxes(cloud, group) -> None:
                        compressors=None)
 
 
-def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> np.ndarray:
+def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
     """Pass 1 of one tile from its window's node image: the fold bits of its own block (an
-    image, 0 where no point), its shift boxes written to the work store, and in ``stats``
-    what :func:`tpkern.pipeline.tiled.normals_task` records."""
+    image, 0 where no point) and its shift boxes written to the work store, and in
+    ``stats`` what :func:`tpkern.pipeline.tiled.normals_task` records."""
     from ..kernels import grid
 
     points = window.points
     r0, _r1, c0, _c1, finite = window.slots
-    i0, i1, j0, j1 = cloud._node_range(tile)
+    i0, i1, j0, j1 = cloud.node_range(tile)
     with timer("normals"), KERNEL_LOCK:
         node_of, at = window_nodes(finite)
         fits = grid_quadratic_fits(points, node_of, at, job.spacing)
@@ -92,10 +104,7 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> np.ndarray:
         bi, bj = np.unravel_index(int(np.flatnonzero(bits)[0]), bits.shape)
         stats["fold_at"] = points[node_of[own[0] + bi, own[2] + bj], :2].copy()
     boxes[~np.isfinite(boxes[..., 0])] = np.nan  # a cell without a center
-    from .work import work_group
-
     work = work_group(job)
     with timer("write"):
         work["shift_box"][tile.uy0 * ncy:tile.uy1 * ncy, tile.ux0 * ncx:tile.ux1 * ncx] = boxes
         work["fold_bits"][i0:i1, j0:j1] = bits[..., None]
-    return bits
