@@ -21,19 +21,22 @@ from .quadratic import block_points, block_quadratic, nearest_first, searched_sl
 @ti.kernel
 def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1),
+                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1), every: ti.i32,
                            reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                           normal: ti.types.ndarray(dtype=ti.f64, ndim=2)) -> ti.i32:
+                           normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                           neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)) -> ti.i32:
     """The normal (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual of every
-    node ``wanted`` whose block is full (``stencil`` 1); ``stencil`` 0 marks the rest, for
-    the general fit. Returns how many stencil normals are not finite."""
+    node (``every`` 1) or of those ``wanted`` whose block is full (``stencil`` 1), and its first
+    neighbour_index.shape[1] nearest in the search's order (a (1, 0) array keeps none);
+    ``stencil`` 0 marks the rest, for the general fit. Returns how many stencil normals are
+    not finite."""
     bad = 0
     for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
         q = node_of[r, c]
-        asked = False
-        if q >= 0:  # nested: Taichi's `and` evaluates both sides (wanted[-1])
+        asked = q >= 0
+        if asked and every == 0:  # nested: Taichi's `and` evaluates both sides (wanted[-1])
             asked = wanted[q] != 0
         if asked:
             full, block = block_points(c, r, node_of)
@@ -49,7 +52,24 @@ def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 normal[q, 2] = inverse
                 if not (length < ti.math.inf):  # NaN or inf
                     bad += 1
+                if neighbour_index.shape[1] > 0:
+                    order = nearest_first(block, point_xyz)
+                    for m in range(neighbour_index.shape[1]):
+                        neighbour_index[q, m] = order[m]
     return bad
+
+
+@ti.kernel
+def mark_blocks(at: ti.types.ndarray(dtype=ti.i64, ndim=1), gather: ti.i32,
+                marked: ti.types.ndarray(dtype=ti.i8, ndim=2)):
+    """marked = 1 on the (2 gather + 1)^2 nodes around each flat node ``at``."""
+    nx = marked.shape[1]
+    for s in range(at.shape[0]):
+        r = ti.cast(at[s] // nx, ti.i32)
+        c = ti.cast(at[s] % nx, ti.i32)
+        for i, j in ti.ndrange((ti.max(r - gather, 0), ti.min(r + gather + 1, marked.shape[0])),
+                               (ti.max(c - gather, 0), ti.min(c + gather + 1, nx))):
+            marked[i, j] = 1
 
 
 @ti.kernel
@@ -162,28 +182,6 @@ def fold_flags_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
             d2[m] = ex * ex + ey * ey
         flags[q] = fold_flag(q, idx, d2, listed.shape[1], point_xyz, normal_xyz, center_xyz,
                              tool_radius, sin_rake, tear_ratio, concave_rate, convex_rate)
-
-
-@ti.kernel
-def listed_neighbours(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                      node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                      listed_row: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                      listed: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                      out: ti.types.ndarray(dtype=ti.i32, ndim=2)):
-    """out[q, :m] the first m nearest of every point: its block nearest first
-    (:func:`tpkern.kernels.quadratic.nearest_first`), or its general fit's list."""
-    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
-        q = node_of[r, c]
-        if q >= 0:
-            row = listed_row[q]
-            if row >= 0:
-                for m in range(out.shape[1]):
-                    out[q, m] = listed[row, m]
-            else:
-                _full, block = block_points(c, r, node_of)
-                order = nearest_first(block, point_xyz)
-                for m in range(out.shape[1]):
-                    out[q, m] = order[m]
 
 
 @ti.func

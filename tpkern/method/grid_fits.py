@@ -51,11 +51,13 @@ def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
-                        spacing: float, wanted: Optional[np.ndarray] = None) -> GridFits:
+                        spacing: float, wanted: Optional[np.ndarray] = None,
+                        neighbour_index: Optional[np.ndarray] = None) -> GridFits:
     """The fits of ``points`` on a square lattice of step ``spacing`` (mm), in any order:
     ``node_of`` (ny, nx) the point at each node (-1: none), ``at`` (N,) each point's flat
     node (row * nx + column); only of the points ``wanted`` (N,) int8 where given (the
-    rest are NaN)."""
+    rest are NaN). ``neighbour_index`` (N, m), m <= 9, if given, receives each point's m
+    nearest in the search's order (distance, then index)."""
     from ..kernels import grid
 
     runtime.ensure_initialized()
@@ -64,8 +66,9 @@ def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
     normals = np.empty((n, 3)) if every else np.full((n, 3), np.nan)
     reach, residual = np.empty(n), np.empty(n)
     stencil = np.ones(n, dtype=np.int32) if not every else np.empty(n, dtype=np.int32)
-    grid.grid_quadratic_normals(points, node_of, np.ones(n, np.int8) if every else wanted,
-                                reach, residual, stencil, normals)
+    kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
+    grid.grid_quadratic_normals(points, node_of, np.zeros(1, np.int8) if every else wanted,
+                                int(every), reach, residual, stencil, normals, kept)
     flags = np.zeros(n, dtype=np.int32)
     listed_row = np.full(n, -1, dtype=np.int32)
     left = np.flatnonzero(stencil == 0)
@@ -73,6 +76,8 @@ def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
     listed_row[left] = np.arange(left.size, dtype=np.int32)
     fits = GridFits(normals, reach, residual, flags, node_of, listed_row, listed)
     _general_fits(fits, points, at, left, spacing)
+    if kept.shape[1] and left.size:  # the general fits' lists, nearest first
+        kept[left] = listed[:, :kept.shape[1]]
     bad = ~np.isfinite(normals[:, 2])
     if bad.any():
         flags[bad] |= covariance.FLAG_COLLINEAR
@@ -83,8 +88,6 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
                   spacing: float) -> None:
     """The general fit of the points ``left``, each over the points of the (2g + 1)^2 nodes
     around it, g doubling until its farthest neighbour lies inside them."""
-    from scipy.ndimage import maximum_filter
-
     from ..kernels import grid
 
     shape = fits.node_of.shape
@@ -94,9 +97,8 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
         if whole:
             near = np.arange(points.shape[0])
         else:
-            marked = np.zeros(shape, dtype=np.uint8)
-            marked.ravel()[at[left]] = 1
-            marked = maximum_filter(marked, size=2 * gather + 1, mode="constant")
+            marked = np.zeros(shape, dtype=np.int8)
+            grid.mark_blocks(np.ascontiguousarray(at[left], dtype=np.int64), gather, marked)
             near = fits.node_of[marked > 0]
             near = np.sort(near[near >= 0])  # the points' own order: ties break as theirs
         subset = np.ascontiguousarray(points[near])
@@ -164,13 +166,3 @@ def grid_rough(points: np.ndarray, fits: GridFits, index=None) -> np.ndarray:
     if not (fits.residual > ROUGH_FLOOR_MM).any():
         return np.zeros(points.shape[0], dtype=bool)
     return rough_points(points, fits.residual, index or build_cell_index(points))
-
-
-def listed_neighbours(points: np.ndarray, fits: GridFits, out: np.ndarray) -> None:
-    """Each point's first out.shape[1] (<= 9) nearest, in the search's order (distance,
-    then index), as the general fit lists them: a stencil point's block sorted, the rest
-    their general fit's list."""
-    from ..kernels import grid
-
-    listed = fits.listed if fits.listed.shape[0] else np.zeros((1, FOLD_NEIGHBOURS), np.int32)
-    grid.listed_neighbours(points, fits.node_of, fits.listed_row, listed, out)

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import CloudGeometryError, ToolpathParameterError
 from ..kernels import covariance
 from ..progress import ProgressCallback, chunks
-from .grid_fits import BLOCK_NEIGHBOURS, grid_quadratic_fits, listed_neighbours
+from .grid_fits import BLOCK_NEIGHBOURS, grid_quadratic_fits
 from .neighbours import K_MAX, CellIndex, check_k, lattice_nodes, own_index
 
 
@@ -160,11 +160,10 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
         found |= np.where(np.isfinite(length), 0, covariance.FLAG_COLLINEAR).astype(np.int32)
     else:  # a square lattice: the node image's fits (the same as a gridded store's tiles)
         image, i, j, h = nodes
-        fits = grid_quadratic_fits(points, image, j.astype(np.int64) * image.shape[1] + i, h)
+        fits = grid_quadratic_fits(points, image, j.astype(np.int64) * image.shape[1] + i, h,
+                                   neighbour_index=kept if kept.shape[1] else None)
         normal, found = fits.normals, fits.flags
         reach[:], residual[:] = fits.reach, fits.residual
-        if kept.shape[1]:
-            listed_neighbours(points, fits, kept)
         if on_stencil is not None:
             on_stencil[:] = fits.listed_row < 0
     if flags is not None:  # the tile raises for its own points (raise_for_flags)
