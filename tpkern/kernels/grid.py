@@ -174,14 +174,18 @@ def fold_flags_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         q = rows[s]
         idx = ti.Vector([INDEX_NONE] * KMAX, dt=ti.i32)
         d2 = ti.Vector([ti.math.inf] * KMAX, dt=ti.f64)
+        n = 0
         for m in range(listed.shape[1]):
             j = listed[s, m]
-            idx[m] = j
-            ex = point_xyz[j, 0] - point_xyz[q, 0]
-            ey = point_xyz[j, 1] - point_xyz[q, 1]
-            d2[m] = ex * ex + ey * ey
-        flags[q] = fold_flag(q, idx, d2, listed.shape[1], point_xyz, normal_xyz, center_xyz,
-                             tool_radius, sin_rake, tear_ratio, concave_rate, convex_rate)
+            if j != INDEX_NONE:  # a window of fewer points lists fewer (none is read)
+                idx[n] = j
+                ex = point_xyz[j, 0] - point_xyz[q, 0]
+                ey = point_xyz[j, 1] - point_xyz[q, 1]
+                d2[n] = ex * ex + ey * ey
+                n += 1
+        if n > 0:
+            flags[q] = fold_flag(q, idx, d2, n, point_xyz, normal_xyz, center_xyz,
+                                 tool_radius, sin_rake, tear_ratio, concave_rate, convex_rate)
 
 
 @ti.func

@@ -62,6 +62,12 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
     from ..kernels import grid
 
     points = window.points
+    if points.shape[0] < BLOCK_NEIGHBOURS:  # as the search's fits: too few to fit at all
+        p = points[window.owned][0]
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
+            f"fewer than k_n = {BLOCK_NEIGHBOURS}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm "
+            f"(sparse data); rerun with a halo above {job.halo_normals:.4f} mm")
     r0, _r1, c0, _c1, finite = window.slots
     i0, i1, j0, j1 = cloud.node_range(tile)
     with timer("normals"), KERNEL_LOCK:
