@@ -1,12 +1,13 @@
 """Quadratic-fit normals and fold flags of a height map's window, read off its node image.
 
-A window of a gridded store is an image of nodes (rows y, columns x; ``node_of`` gives the
-point at each node, -1 where the map has none). A node whose 3 x 3 block is full takes the
-quadratic fit's fixed weights (:func:`tpkern.kernels.quadratic.block_quadratic`, the same
-function as the lattice path over points, so the same bits) and its block as its 9 nearest;
-the rest are left to the general fit (:func:`quadratic_slopes_at`), which the host side
-(:mod:`tpkern.method.grid`) runs over the few points around them. No cell index, no search
-and no neighbour lists over the whole window.
+A square lattice is an image of nodes (rows y, columns x; ``node_of`` gives the point at
+each node, -1 where none): a gridded store's window, or a lattice found in memory. A node
+whose 3 x 3 block is full takes the quadratic fit's fixed weights
+(:func:`tpkern.kernels.quadratic.block_quadratic`) and its block as its 9 nearest; the rest
+are left to the general fit (:func:`quadratic_slopes_at`), which the host side
+(:mod:`tpkern.method.grid_fits`) runs over the few points around them. No cell index and no
+search over the whole image; a tile's folds and records come from one sweep over its own
+nodes (:func:`owned_pass`).
 """
 import math
 
@@ -139,27 +140,6 @@ def block_fold_flag(q, block, point_xyz: ti.template(), normal_xyz: ti.template(
 
 
 @ti.kernel
-def grid_fold_flags(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                    normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                    center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                    node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                    listed_row: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                    tool_radius: ti.f64, sin_rake: ti.f64, tear_ratio: ti.f64,
-                    concave_rate: ti.f64, convex_rate: ti.f64,
-                    flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """flags[q] of every point whose fit took its 3 x 3 block (listed_row[q] < 0); the rest
-    go through :func:`fold_flags_rows` with their general fits' lists."""
-    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
-        q = node_of[r, c]
-        if q >= 0:
-            if listed_row[q] < 0:
-                _full, block = block_points(c, r, node_of)
-                flags[q] = block_fold_flag(q, block, point_xyz, normal_xyz, center_xyz,
-                                           tool_radius, sin_rake, tear_ratio, concave_rate,
-                                           convex_rate)
-
-
-@ti.kernel
 def fold_flags_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     normal_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -186,6 +166,13 @@ def fold_flags_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         if n > 0:
             flags[q] = fold_flag(q, idx, d2, n, point_xyz, normal_xyz, center_xyz,
                                  tool_radius, sin_rake, tear_ratio, concave_rate, convex_rate)
+
+
+@ti.func
+def shift_cell(g, unit, side):
+    """The shift box's cell of node g (a row or a column from a unit's start): a unit of
+    ``unit`` nodes holds ceil(unit / side) cells of ``side`` nodes, the last maybe partial."""
+    return (g // unit) * ((unit + side - 1) // side) + g % unit // side
 
 
 @ti.func
@@ -250,7 +237,7 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         past, short, farthest = -ti.math.inf, 0.0, 0.0
         first_short, first_flag, any_flag = INDEX_NONE, INDEX_NONE, 0
         gr = r - own[0]  # the row in the tile's block
-        cr = (gr // cells[1]) * ((cells[1] + side - 1) // side) + gr % cells[1] // side
+        cr = shift_cell(gr, cells[1], side)
         for c in range(own[2], own[3]):
             q = node_of[r, c]
             if q >= 0:
@@ -275,8 +262,7 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     first_flag = ti.min(first_flag, q)
                     any_flag |= fit_flags[q]
                 if not ti.math.isnan(center_xyz[q, 0]):
-                    gc = c - own[2]
-                    cc = (gc // cells[2]) * ((cells[2] + side - 1) // side) + gc % cells[2] // side
+                    cc = shift_cell(c - own[2], cells[2], side)
                     shift, rho = center_records(px, py, center_xyz[q, 0], center_xyz[q, 1],
                                                 sector_outer, shift_box, cr, cc)
                     shift2 = ti.max(shift2, shift)

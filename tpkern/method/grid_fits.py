@@ -20,7 +20,7 @@ import numpy as np
 from .. import runtime
 from ..kernels import covariance
 from ..kernels.hashgrid import INDEX_NONE
-from .folds import FOLD_NEIGHBOURS, SHARP_CONCAVE, SHARP_CONVEX, TEAR_RATIO, Folds
+from .folds import FOLD_NEIGHBOURS, SHARP_CONCAVE, SHARP_CONVEX, TEAR_RATIO
 from .neighbours import build_cell_index
 
 BLOCK_NEIGHBOURS = 9  # the fit of a node and its 8 neighbours (normals.QUADRATIC_NEIGHBOURS)
@@ -127,34 +127,25 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
         gather *= 2
 
 
-def grid_folds(points: np.ndarray, fits: GridFits, centers: np.ndarray, tool) -> Folds:
-    """Crossed, torn and sharp marks (:func:`tpkern.method.folds.find_folds`) against each
-    point's 9 nearest as its fit found them."""
-    flags = grid_fold_flags(points, fits, centers, tool)
-    return Folds((flags & 1) > 0, (flags & 2) > 0, (flags & 4) > 0)
-
-
 def fold_rule(tool) -> tuple[float, ...]:
     """The folds' thresholds for ``tool`` (:func:`tpkern.kernels.folds.fold_flag`'s)."""
     return (float(tool.radius), float(np.sin(np.radians(tool.rake_angle))), TEAR_RATIO,
             SHARP_CONCAVE / tool.radius, SHARP_CONVEX / tool.radius)
 
 
-def grid_fold_flags(points: np.ndarray, fits: GridFits, centers: np.ndarray, tool,
-                    blocks: bool = True) -> np.ndarray:
-    """:func:`grid_folds` as one int32 a point: bit 0 crossed, 1 torn, 2 sharp (with
-    ``blocks`` False, of the points listed only: a caller testing the blocks itself)."""
+def listed_fold_flags(points: np.ndarray, fits: GridFits, centers: np.ndarray,
+                      tool) -> np.ndarray:
+    """The folds' flags (:func:`tpkern.kernels.folds.fold_flag`: bit 0 crossed, 1 torn,
+    2 sharp) of the points the general fit took, against the neighbours it listed; 0 for
+    the rest (a stencil point's block is tested where its records are kept:
+    :func:`tpkern.kernels.grid.owned_pass`)."""
     from ..kernels import grid
 
     flags = np.zeros(points.shape[0], dtype=np.int32)
-    centers = np.ascontiguousarray(centers)
-    rule = fold_rule(tool)
-    if blocks:
-        grid.grid_fold_flags(points, fits.normals, centers, fits.node_of, fits.listed_row,
-                             *rule, flags)
     if fits.listed.shape[0]:  # listed in the points' order: row s is the s-th such point
         rows = np.flatnonzero(fits.listed_row >= 0).astype(np.int32)
-        grid.fold_flags_rows(points, fits.normals, centers, rows, fits.listed, *rule, flags)
+        grid.fold_flags_rows(points, fits.normals, np.ascontiguousarray(centers), rows,
+                             fits.listed, *fold_rule(tool), flags)
     return flags
 
 

@@ -56,7 +56,7 @@ from .schedulers import KERNEL_LOCK, Scheduler
 from .tiled_axis import tiled_axis_zone
 from .tiled_centers import AROUND_SPACINGS, CentersWindow, centers_window
 from .tiled_envelope import envelope_stats, flank_scale, flanks_task, join_labels, labels_task
-from .tiled_grid import create_shift_boxes, grid_applies, grid_pass1
+from .tiled_grid import create_shift_boxes, grid_applies, grid_pass1, halo_short, too_few
 from .tiles import plan_tiles, tile_index
 from .work import (
     FOLD_BITS,
@@ -139,6 +139,9 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
              "fold_counts": np.zeros(len(FOLD_BITS), dtype=np.int64),
              "fold_at": np.full(2, np.nan)}
     stats["normal_reach"] = 0.0
+    if stats["owned"]:
+        check_k(job.method.neighbours, max(window.points.shape[0], job.method.neighbours))
+        too_few(job, tile, window)
     if job.grid:  # the node image's fits; pass 2 computes the centers it reads again
         if stats["owned"]:
             grid_pass1(job, cloud, tile, window, stats, timer)
@@ -218,14 +221,7 @@ def _window_normals(job: TileJob, tile: Tile, window) -> WindowNormals:
     nearest lie inside the same halo on a grid) and how to find the folds: against each
     point's FOLD_NEIGHBOURS nearest as its fit found them (quadratic fits of as many or
     more), or searched again."""
-    points, owned, k = window.points, window.owned, job.method.neighbours
-    check_k(k, max(points.shape[0], k))
-    if points.shape[0] < k:
-        p = points[owned][0]
-        raise HaloError(
-            f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
-            f"fewer than k_n = {k}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm (sparse data); "
-            f"rerun with a halo above {job.halo_normals:.4f} mm")
+    points, owned = window.points, window.owned
     quadratic = (job.method.normals is NormalFit.quadratic_fit
                  and job.method.solves_axis_zone)
     reach = np.empty(points.shape[0])
@@ -247,13 +243,7 @@ def _window_normals(job: TileJob, tile: Tile, window) -> WindowNormals:
     reach = reach[owned]
     short = np.flatnonzero(reach >= room)
     if short.size:
-        p = mine[short[0]]
-        need = float((reach - room).max())
-        raise HaloError(
-            f"{job.store}: tile {tile.number}: {short.size} point(s) have neighbours beyond "
-            f"the tile's halo of {job.halo_normals:.6f} mm, the first at x = {p[0]:.6f}, "
-            f"y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
-            f"{job.halo_normals + need + job.spacing:.4f} mm or more")
+        raise halo_short(job, tile, short.size, mine[short[0]], float((reach - room).max()))
     return WindowNormals(normals, rough, mine, float(reach.max()) if reach.size else 0.0,
                          folds)
 

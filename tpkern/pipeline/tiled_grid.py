@@ -19,9 +19,9 @@ from ..errors import HaloError
 from ..method.grid_fits import (
     BLOCK_NEIGHBOURS,
     fold_rule,
-    grid_fold_flags,
     grid_quadratic_fits,
     grid_rough,
+    listed_fold_flags,
     window_nodes,
 )
 from ..method.normals import raise_for_flags
@@ -40,6 +40,27 @@ def grid_applies(method, spacing) -> bool:
     dx, dy = (float(s) for s in spacing)
     return (method.normals is NormalFit.quadratic_fit
             and method.neighbours == BLOCK_NEIGHBOURS and abs(dx - dy) <= 1e-12 * dx)
+
+
+def too_few(job, tile, window) -> None:
+    """HaloError where a tile's window holds fewer points than a fit takes."""
+    points, k = window.points, job.method.neighbours
+    if points.shape[0] < k:
+        p = points[window.owned][0]
+        raise HaloError(
+            f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
+            f"fewer than k_n = {k}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm (sparse data); "
+            f"rerun with a halo above {job.halo_normals:.4f} mm")
+
+
+def halo_short(job, tile, count: int, first, need: float) -> HaloError:
+    """The error of ``count`` points whose fits reach past the window's open edge, the
+    first at ``first``, the farthest by ``need`` mm."""
+    return HaloError(
+        f"{job.store}: tile {tile.number}: {count} point(s) have neighbours beyond the "
+        f"tile's halo of {job.halo_normals:.6f} mm, the first at x = {first[0]:.6f}, "
+        f"y = {first[1]:.6f} mm (sparse data or a large dropout); rerun with a halo of "
+        f"{job.halo_normals + need + job.spacing:.4f} mm or more")
 
 
 def shift_cells(cloud) -> tuple[int, int]:
@@ -62,12 +83,6 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
     from ..kernels import grid
 
     points = window.points
-    if points.shape[0] < BLOCK_NEIGHBOURS:  # as the search's fits: too few to fit at all
-        p = points[window.owned][0]
-        raise HaloError(
-            f"{job.store}: tile {tile.number}: its window holds {points.shape[0]} point(s), "
-            f"fewer than k_n = {BLOCK_NEIGHBOURS}, around x = {p[0]:.6f}, y = {p[1]:.6f} mm "
-            f"(sparse data); rerun with a halo above {job.halo_normals:.4f} mm")
     r0, _r1, c0, _c1, finite = window.slots
     i0, i1, j0, j1 = cloud.node_range(tile)
     with timer("normals"), KERNEL_LOCK:
@@ -77,7 +92,7 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
         centers, kept = job.method.tool_centers(points, fits.normals, job.tool)
         if kept is not None:
             centers[~kept] = np.nan
-        fold = grid_fold_flags(points, fits, centers, job.tool, blocks=False)
+        fold = listed_fold_flags(points, fits, centers, job.tool)
         if job.method.solves_axis_zone:  # the quadratic fits' residuals: rough points
             fold |= grid_rough(points, fits).astype(np.int32) << 3
         ncy, ncx = shift_cells(cloud)
@@ -95,12 +110,7 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
     if first[1] != INT_NONE:  # a fit's flags: the in-memory run's error, for the first kind
         raise_for_flags(points[window.owned], fits.flags[window.owned])
     if first[0] != INT_NONE:
-        p = points[first[0]]
-        raise HaloError(
-            f"{job.store}: tile {tile.number}: {int(found[7])} point(s) have neighbours "
-            f"beyond the tile's halo of {job.halo_normals:.6f} mm, the first at x = "
-            f"{p[0]:.6f}, y = {p[1]:.6f} mm (sparse data or a large dropout); rerun with a "
-            f"halo of {job.halo_normals + found[6] + job.spacing:.4f} mm or more")
+        raise halo_short(job, tile, int(found[7]), points[first[0]], float(found[6]))
     stats["shift"] = float(np.sqrt(found[0]))
     stats["box"] = found[1:5].copy()
     stats["fold"] = float(found[5])
