@@ -203,6 +203,23 @@ def test_tool_center_matches_closed_form(arch, rng, rake):
     assert np.allclose(np.linalg.norm(v - pts, axis=1), 0.8, atol=1e-14)
 
 
+@pytest.mark.parametrize("rake", [0.0, 7.5, -12.0])
+def test_tool_centers_by_ratios_are_the_seeds_within_1e_12_nm(arch, rng, rake):
+    """A gridded cloud's rake planes from x / rho and y / rho instead of atan2, sin and cos:
+    against the seed's arithmetic and the NumPy twin within 1e-12 mm (1e-6 nm), the axis
+    point (theta = 0) included."""
+    xy = rng.uniform(-4, 4, (4000, 2))
+    xy[0] = 0.0
+    surface = tpkern.surfaces.analytic.EvenAsphere(radius=-30.0, conic=-0.5, coefficients=(1e-5,))
+    pts, normals = surface.sample(xy), surface.normal(xy[:, 0], xy[:, 1])
+    tool = tpkern.Tool(radius=0.8, rake_angle=rake)
+    fast = tpkern.tool_center_cloud(pts, normals, tool, by_ratios=True)
+    seed = tpkern.tool_center_cloud(pts, normals, tool)
+    assert 0 < np.abs(fast - seed).max() < 1e-12 or rake == 0.0  # not the same arithmetic
+    assert np.abs(fast - seed).max() < 1e-12
+    assert np.abs(fast - reference.tool_center_numpy(pts, normals, 0.8, rake)).max() < 1e-12
+
+
 def test_tool_center_of_rotationally_symmetric_surface_is_the_normal_offset(arch, rng):
     # the normal of a sphere centred on the axis lies in the radial plane: no projection
     xy = rng.uniform(-4, 4, (2000, 2))

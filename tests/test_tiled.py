@@ -180,7 +180,7 @@ def test_a_height_maps_pass_2_fits_every_center_its_spiral_points_could_read(gri
     whole = np.asarray(read_cloud(grid_store).points)
     whole = whole[np.isfinite(whole[:, 2])]
     every = tpkern.tool_center_cloud(whole, tpkern.method.normals.quadratic_fit_normals(
-        whole), TOOL)
+        whole), TOOL, by_ratios=True)  # a gridded cloud's rake planes: from ratios
     checked = 0
     for tile in run.tiles[::3]:
         batches = list(tile_spiral(run.cloud, run.job, tile, spiral, checkpoints))

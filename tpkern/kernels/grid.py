@@ -19,44 +19,81 @@ from .offset import polar_angle
 from .quadratic import block_points, block_quadratic, nearest_first, searched_slopes
 
 
+@ti.func
+def fit_node(q, s, c, r, node_of: ti.template(), point_xyz: ti.template(),
+             reach: ti.template(), residual: ti.template(), stencil: ti.template(),
+             normal: ti.template(), neighbour_index: ti.template()):
+    """Row s of the outputs from point q at node (row r, column c): its stencil fit where
+    its block is full (``stencil`` 1), else ``stencil`` 0, for the general fit. Returns 1
+    where the stencil's normal is not finite."""
+    bad = 0
+    full, block = block_points(c, r, node_of)
+    stencil[s] = 1 if full else 0
+    if full:
+        fx, fy, scale, rms = block_quadratic(block, point_xyz)
+        residual[s] = rms
+        reach[s] = scale
+        length = ti.sqrt(fx * fx + fy * fy + 1.0)
+        inverse = 1.0 / length  # one division, not three
+        normal[s, 0] = -fx * inverse
+        normal[s, 1] = -fy * inverse
+        normal[s, 2] = inverse
+        if not (length < ti.math.inf):  # NaN or inf
+            bad = 1
+        if neighbour_index.shape[1] > 0:
+            order = nearest_first(block, point_xyz)
+            for m in range(neighbour_index.shape[1]):
+                neighbour_index[s, m] = order[m]
+    return bad
+
+
 @ti.kernel
 def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                           wanted: ti.types.ndarray(dtype=ti.i8, ndim=1), every: ti.i32,
                            reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
                            normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)) -> ti.i32:
     """The normal (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual of every
-    node (``every`` 1) or of those ``wanted`` whose block is full (``stencil`` 1), and its first
-    neighbour_index.shape[1] nearest in the search's order (a (1, 0) array keeps none);
-    ``stencil`` 0 marks the rest, for the general fit. Returns how many stencil normals are
-    not finite."""
+    node whose block is full (``stencil`` 1), and its first neighbour_index.shape[1]
+    nearest in the search's order (a (1, 0) array keeps none); ``stencil`` 0 marks the
+    rest, for the general fit. Returns how many stencil normals are not finite."""
     bad = 0
     for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
         q = node_of[r, c]
-        asked = q >= 0
-        if asked and every == 0:  # nested: Taichi's `and` evaluates both sides (wanted[-1])
-            asked = wanted[q] != 0
-        if asked:
-            full, block = block_points(c, r, node_of)
-            stencil[q] = 1 if full else 0
-            if full:
-                fx, fy, scale, rms = block_quadratic(block, point_xyz)
-                residual[q] = rms
-                reach[q] = scale
-                length = ti.sqrt(fx * fx + fy * fy + 1.0)
-                inverse = 1.0 / length  # one division, not three
-                normal[q, 0] = -fx * inverse
-                normal[q, 1] = -fy * inverse
-                normal[q, 2] = inverse
-                if not (length < ti.math.inf):  # NaN or inf
-                    bad += 1
-                if neighbour_index.shape[1] > 0:
-                    order = nearest_first(block, point_xyz)
-                    for m in range(neighbour_index.shape[1]):
-                        neighbour_index[q, m] = order[m]
+        if q >= 0:
+            bad += fit_node(q, q, c, r, node_of, point_xyz, reach, residual, stencil, normal,
+                            neighbour_index)
+    return bad
+
+
+@ti.kernel
+def grid_quadratic_normals_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                                node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                                at: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                                rows: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                                reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                                residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                                stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                                normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                                surface: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                                neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)
+                                ) -> ti.i32:
+    """As :func:`grid_quadratic_normals`, of the points ``rows`` only (``at``: each point's
+    flat node), row s of each output for point rows[s]; ``surface`` receives the points
+    themselves. Returns how many stencil normals are not finite."""
+    bad = 0
+    nx = node_of.shape[1]
+    for s in range(rows.shape[0]):
+        q = ti.cast(rows[s], ti.i32)
+        node = at[q]
+        r = ti.cast(node // nx, ti.i32)
+        c = ti.cast(node % nx, ti.i32)
+        for k in ti.static(range(3)):
+            surface[s, k] = point_xyz[q, k]
+        bad += fit_node(q, s, c, r, node_of, point_xyz, reach, residual, stencil, normal,
+                        neighbour_index)
     return bad
 
 
@@ -282,27 +319,15 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 @ti.func
-def meets_marked(x0, y0, x1, y1, marked: ti.template(), mark_x0, mark_y0, mark_side):
-    """Whether the box [x0, x1] x [y0, y1] meets a marked cell (one spanning 8 or more
-    cells a side counts as meeting one)."""
-    i0 = ti.cast(ti.floor((x0 - mark_x0) / mark_side), ti.i32)
-    j0 = ti.cast(ti.floor((y0 - mark_y0) / mark_side), ti.i32)
-    i1 = ti.cast(ti.floor((x1 - mark_x0) / mark_side), ti.i32)
-    j1 = ti.cast(ti.floor((y1 - mark_y0) / mark_side), ti.i32)
-    hit = False
-    if i1 - i0 >= 8 or j1 - j0 >= 8:
-        hit = True
-    else:
-        for j in range(ti.max(j0, 0), ti.min(j1, marked.shape[0] - 1) + 1):
-            for i in range(ti.max(i0, 0), ti.min(i1, marked.shape[1] - 1) + 1):
-                if marked[j, i] != 0:
-                    hit = True
-    return hit
+def marked_span(lo, hi, origin, side, count):
+    """The marked cells' indices [first, last] a span [lo, hi] meets (clipped to count)."""
+    first = ti.cast(ti.floor((lo - origin) / side), ti.i32)
+    last = ti.cast(ti.floor((hi - origin) / side), ti.i32)
+    return ti.max(first, 0), ti.min(last, count - 1), last - first
 
 
 @ti.kernel
-def wanted_nodes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                 node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+def wanted_nodes(node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
                  xs: ti.types.ndarray(dtype=ti.f64, ndim=1),
                  ys: ti.types.ndarray(dtype=ti.f64, ndim=1),
                  cells: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -311,11 +336,12 @@ def wanted_nodes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                  mark_x0: ti.f64, mark_y0: ti.f64, mark_side: ti.f64,
                  wanted: ti.types.ndarray(dtype=ti.i8, ndim=1)):
     """wanted[q] = 1 for the nodes whose tool center may lie in a ``marked`` cell (side
-    ``mark_side`` from (mark_x0, mark_y0)): its point plus its cell's shift box (cells[0]
-    nodes a side, cells[1:3] a unit's rows and columns, cells[3:5] the window's first row
-    and column after the first unit of ``shift_box``; xs, ys the window's node columns' x
-    and rows' y). Cell by cell: a cell whose every center misses the marks wants none of
-    its nodes (nor does one without a center, NaN)."""
+    ``mark_side`` from (mark_x0, mark_y0)): its node (xs[column], ys[row], the points' own
+    x and y) plus its cell's shift box meets a marked cell, or spans 8 or more of them a side
+    (cells[0] <= 16 nodes a side, cells[1:3] a unit's rows and columns, cells[3:5] the
+    window's first row and column after the first unit of ``shift_box``). A cell without a
+    center (NaN) wants none of its nodes. Each row's and each column's span of marked cells
+    is found once a cell, not once a node."""
     side = cells[0]
     per_row = (cells[1] + side - 1) // side
     per_column = (cells[2] + side - 1) // side
@@ -329,20 +355,25 @@ def wanted_nodes(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                         node_of.shape[1])
             ra = ti.max(ra, 0)
             ca = ti.max(ca, 0)
-            cell_hit = False
-            if ra < rb and ca < cb:  # nested: Taichi's `and` evaluates both sides
-                cell_hit = meets_marked(
-                    xs[ca] + shift_box[cr, cc, 0], ys[ra] + shift_box[cr, cc, 1],
-                    xs[cb - 1] + shift_box[cr, cc, 2], ys[rb - 1] + shift_box[cr, cc, 3],
-                    marked, mark_x0, mark_y0, mark_side)
-            if cell_hit:
-                for r in range(ra, rb):
-                    for c in range(ca, cb):
-                        q = node_of[r, c]
-                        if q >= 0:
-                            if meets_marked(point_xyz[q, 0] + shift_box[cr, cc, 0],
-                                            point_xyz[q, 1] + shift_box[cr, cc, 1],
-                                            point_xyz[q, 0] + shift_box[cr, cc, 2],
-                                            point_xyz[q, 1] + shift_box[cr, cc, 3],
-                                            marked, mark_x0, mark_y0, mark_side):
-                                wanted[q] = 1
+            i0 = ti.Vector.zero(ti.i32, 16)
+            i1 = ti.Vector.zero(ti.i32, 16)
+            wide = ti.Vector.zero(ti.i32, 16)
+            for c in range(ca, cb):  # each column's span of marked cells, in x
+                i0[c - ca], i1[c - ca], span = marked_span(
+                    xs[c] + shift_box[cr, cc, 0], xs[c] + shift_box[cr, cc, 2], mark_x0,
+                    mark_side, marked.shape[1])
+                wide[c - ca] = 1 if span >= 8 else 0
+            for r in range(ra, rb):
+                j0, j1, span = marked_span(ys[r] + shift_box[cr, cc, 1],
+                                           ys[r] + shift_box[cr, cc, 3], mark_y0, mark_side,
+                                           marked.shape[0])
+                for c in range(ca, cb):
+                    q = node_of[r, c]
+                    if q >= 0:
+                        hit = span >= 8 or wide[c - ca] != 0
+                        for j in range(j0, j1 + 1):
+                            for i in range(i0[c - ca], i1[c - ca] + 1):
+                                if marked[j, i] != 0:
+                                    hit = True
+                        if hit:
+                            wanted[q] = ti.i8(1)

@@ -60,12 +60,15 @@ def polar_angle(x: ti.f64, y: ti.f64) -> ti.f64:
 def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           point_normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           tool_radius: ti.f64, rake_angle_rad: ti.f64, center_angle_steps: ti.i32,
+                          by_ratios: ti.i32,
                           center_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                           point_flags: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     """v = w + r_T n_tilde; with ``center_angle_steps`` > 0 the rake plane is re-taken at the
     polar angle of v until v stops moving, at most that many times (the tool sits at the
     center's angle: for beta != 0 the center lies off the point's radial plane; for beta = 0
-    nothing changes)."""
+    nothing changes). ``by_ratios`` 1 takes the first rake plane too from x / rho and
+    y / rho (:func:`rake_normal_at`) instead of atan2, sin and cos: the same plane within a
+    few ulps, five times faster; 0 keeps the seed's arithmetic, bit for bit."""
     cos_beta = ti.cos(rake_angle_rad)
     sin_beta = ti.sin(rake_angle_rad)
     for i in range(point_xyz.shape[0]):
@@ -74,7 +77,9 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         v = w
         # the first step as the seed takes it (every path at rake 0 as before, bit for bit);
         # the fixed-point steps without atan2, sin and cos
-        n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
+        n_t = rake_normal_at(w[0], w[1], cos_beta, sin_beta)
+        if by_ratios == 0:
+            n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
         for step in range(center_angle_steps + 1):
             if step > 0:
                 n_t = rake_normal_at(v[0], v[1], cos_beta, sin_beta)

@@ -30,7 +30,8 @@ GATHER_NODES = 3  # nodes gathered on each side of a point the stencil leaves, a
 
 @dataclass
 class GridFits:
-    """What the normals' fits of a window's points give (the points in window order)."""
+    """What the normals' fits of a window's points give, row s for the s-th point fitted
+    (every point of the window in its order, or the rows asked for)."""
 
     normals: np.ndarray     # (N, 3) unit normals
     reach: np.ndarray       # (N,) the farthest of each fit's 9 neighbours, mm
@@ -39,6 +40,7 @@ class GridFits:
     node_of: np.ndarray     # (ny, nx) int32, the point at each node, -1 where none
     listed_row: np.ndarray  # (N,) int32, the row of ``listed`` of a general fit, -1: stencil
     listed: np.ndarray      # (M, FOLD_NEIGHBOURS) int32, the general fits' nearest, in order
+    surface: Optional[np.ndarray] = None  # (N, 3) the points fitted, where rows were asked
 
 
 def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,31 +53,35 @@ def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
-                        spacing: float, wanted: Optional[np.ndarray] = None,
+                        spacing: float, rows: Optional[np.ndarray] = None,
                         neighbour_index: Optional[np.ndarray] = None) -> GridFits:
     """The fits of ``points`` on a square lattice of step ``spacing`` (mm), in any order:
     ``node_of`` (ny, nx) the point at each node (-1: none), ``at`` (N,) each point's flat
-    node (row * nx + column); only of the points ``wanted`` (N,) int8 where given (the
-    rest are NaN). ``neighbour_index`` (N, m), m <= 9, if given, receives each point's m
-    nearest in the search's order (distance, then index)."""
+    node (row * nx + column); of the points ``rows`` (sorted, int64) only where given, row
+    s of each result for point rows[s] (and ``surface`` those points), of every point
+    else. ``neighbour_index`` (N, m), m <= 9, if given (every point), receives each point's
+    m nearest in the search's order (distance, then index)."""
     from ..kernels import grid
 
     runtime.ensure_initialized()
-    n = points.shape[0]
-    every = wanted is None
-    normals = np.empty((n, 3)) if every else np.full((n, 3), np.nan)
-    reach, residual = np.empty(n), np.empty(n)
-    stencil = np.ones(n, dtype=np.int32) if not every else np.empty(n, dtype=np.int32)
+    n = points.shape[0] if rows is None else rows.shape[0]
+    normals, reach, residual = np.empty((n, 3)), np.empty(n), np.empty(n)
+    stencil = np.empty(n, dtype=np.int32)
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
-    grid.grid_quadratic_normals(points, node_of, np.zeros(1, np.int8) if every else wanted,
-                                int(every), reach, residual, stencil, normals, kept)
+    surface = None
+    if rows is None:
+        grid.grid_quadratic_normals(points, node_of, reach, residual, stencil, normals, kept)
+    else:
+        surface = np.empty((n, 3))
+        grid.grid_quadratic_normals_rows(points, node_of, at, rows, reach, residual, stencil,
+                                         normals, surface, kept)
     flags = np.zeros(n, dtype=np.int32)
     listed_row = np.full(n, -1, dtype=np.int32)
     left = np.flatnonzero(stencil == 0)
     listed = np.empty((left.size, FOLD_NEIGHBOURS), dtype=np.int32)
     listed_row[left] = np.arange(left.size, dtype=np.int32)
-    fits = GridFits(normals, reach, residual, flags, node_of, listed_row, listed)
-    _general_fits(fits, points, at, left, spacing)
+    fits = GridFits(normals, reach, residual, flags, node_of, listed_row, listed, surface)
+    _general_fits(fits, points, at, left, left if rows is None else rows[left], spacing)
     if kept.shape[1] and left.size:  # the general fits' lists, nearest first
         kept[left] = listed[:, :kept.shape[1]]
     bad = ~np.isfinite(normals[:, 2])
@@ -85,9 +91,10 @@ def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
 
 
 def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
-                  spacing: float) -> None:
-    """The general fit of the points ``left``, each over the points of the (2g + 1)^2 nodes
-    around it, g doubling until its farthest neighbour lies inside them."""
+                  of: np.ndarray, spacing: float) -> None:
+    """The general fit of the points ``of`` (into rows ``left`` of ``fits``), each over the
+    points of the (2g + 1)^2 nodes around it, g doubling until its farthest neighbour lies
+    inside them."""
     from ..kernels import grid
 
     shape = fits.node_of.shape
@@ -98,12 +105,12 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
             near = np.arange(points.shape[0])
         else:
             marked = np.zeros(shape, dtype=np.int8)
-            grid.mark_blocks(np.ascontiguousarray(at[left], dtype=np.int64), gather, marked)
+            grid.mark_blocks(np.ascontiguousarray(at[of], dtype=np.int64), gather, marked)
             near = fits.node_of[marked > 0]
             near = np.sort(near[near >= 0])  # the points' own order: ties break as theirs
         subset = np.ascontiguousarray(points[near])
         index = build_cell_index(subset)
-        query = np.searchsorted(near, left).astype(np.int32)
+        query = np.searchsorted(near, of).astype(np.int32)
         m = left.size
         normal, reach, residual = np.empty((m, 3)), np.empty(m), np.empty(m)
         twin = np.zeros(subset.shape[0], dtype=np.int32)
@@ -123,7 +130,7 @@ def _general_fits(fits: GridFits, points, at: np.ndarray, left: np.ndarray,
                                      0).astype(np.int32)
         fits.listed[fits.listed_row[rows]] = np.where(found == INDEX_NONE, INDEX_NONE,
                                                       near[np.minimum(found, near.size - 1)])
-        left = left[~done]
+        left, of = left[~done], of[~done]
         gather *= 2
 
 

@@ -125,7 +125,8 @@ def quadratic_fit_normals(points: np.ndarray, k: int = QUADRATIC_NEIGHBOURS, *,
 
     On a square lattice (k = 9, :func:`tpkern.method.neighbours.lattice_nodes`) a point whose
     3 x 3 block is full takes the fit's fixed weights (a Savitzky-Golay stencil: no search, no
-    solve; the same fit to rounding); ``on_stencil`` (N,), if given, says which (1) did. A
+    solve; the same fit to rounding); ``on_stencil`` (N,), if given, says which (1) did (and
+    stays as it was where the points are no lattice). A
     point beside a dropout or at the edge, and every point of a scattered cloud, takes the
     general fit, bit for bit as before. ``flags`` (N,) int32, if given, receives the
     covariance kernel's flags (duplicate, collinear) instead of raising: a tile judges only

@@ -84,10 +84,12 @@ class Method:
     def surface_normals(self, points: np.ndarray, *, dropped: int = 0, index=None,
                         reach: Optional[np.ndarray] = None, flags: Optional[np.ndarray] = None,
                         residual: Optional[np.ndarray] = None, progress=None,
-                        neighbour_index: Optional[np.ndarray] = None) -> np.ndarray:
+                        neighbour_index: Optional[np.ndarray] = None,
+                        on_stencil: Optional[np.ndarray] = None) -> np.ndarray:
         """Unit normals of the surface points (``dropped``: how many NaN rows went);
-        ``residual`` receives the quadratic fits' RMS residuals and ``neighbour_index`` (N,
-        m) each point's m nearest (quadratic-fit normals only)."""
+        ``residual`` receives the quadratic fits' RMS residuals, ``neighbour_index`` (N,
+        m) each point's m nearest and ``on_stencil`` (N,) whether its lattice's stencil took
+        it, where the points are a lattice (quadratic-fit normals only)."""
         if self.normals is NormalFit.scan_triangulation:
             if dropped:
                 raise CloudGeometryError("scan-triangulation normals need the scan complete "
@@ -96,18 +98,20 @@ class Method:
         if self.normals is NormalFit.quadratic_fit:
             return quadratic_fit_normals(points, self.neighbours, index=index, reach=reach,
                                          residual=residual, neighbour_index=neighbour_index,
-                                         flags=flags)
+                                         on_stencil=on_stencil, flags=flags)
         return estimate_normals(points, self.neighbours, index=index, reach=reach,
                                 flags=flags, progress=progress)
 
-    def tool_centers(self, points: np.ndarray, normals: np.ndarray,
-                     tool: Tool) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    def tool_centers(self, points: np.ndarray, normals: np.ndarray, tool: Tool, *,
+                     gridded: bool = False) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """Tool centers and, in the own-rake-plane mode, which points have one (a rake angle
-        leaves a hole around the axis where none is in its own plane; else None: all)."""
+        leaves a hole around the axis where none is in its own plane; else None: all).
+        ``gridded``: points on a lattice, whose rake planes come from ratios, not
+        trigonometry (:func:`tpkern.method.tool_center.tool_center_cloud`'s ``by_ratios``)."""
         if self.centers_in_own_rake_plane:
             return tool_center_cloud(points, normals, tool, center_rake_plane=True,
-                                     with_own_plane=True)
-        return tool_center_cloud(points, normals, tool), None
+                                     with_own_plane=True, by_ratios=gridded)
+        return tool_center_cloud(points, normals, tool, by_ratios=gridded), None
 
     def weights(self, centers: np.ndarray, xy: np.ndarray, *, covered: float, index=None,
                 tile_spacing: Optional[float] = None, progress=None):

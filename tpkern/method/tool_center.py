@@ -16,7 +16,8 @@ CENTER_ANGLE_STEPS = 64
 
 
 def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool(), *,
-                      center_rake_plane: bool = False, with_own_plane: bool = False):
+                      center_rake_plane: bool = False, with_own_plane: bool = False,
+                      by_ratios: bool = False):
     """Tool-center points v_i = w_i + r_T * n_tilde_i.
 
     n_tilde_i is the unit normal projected onto the rake-face plane of the spindle angle
@@ -42,6 +43,10 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
         Also return a boolean mask (N,): False where no tool center has the point in its own
         rake plane (within about r_T sin(beta) of the axis the steps find none); the
         interpolation must leave those centers out, the contact solve covers them.
+    by_ratios : bool
+        Take the rake plane's sine and cosine as y / rho and x / rho rather than from
+        atan2, sin and cos: the same centers within a few ulps (1e-15 mm), five times
+        faster. Gridded clouds take it; the default keeps the seed's arithmetic to the bit.
 
     Returns
     -------
@@ -65,8 +70,10 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
     flags = np.zeros(points.shape[0], dtype=np.int32)
     steps = CENTER_ANGLE_STEPS if center_rake_plane and tool.rake_angle != 0 else 0
     offset.offset_to_tool_center(points, normals, float(tool.radius),
-                                 float(np.deg2rad(tool.rake_angle)), steps, centers, flags)
-    bad = np.flatnonzero(flags & offset.FLAG_NORMAL_IN_RAKE_NORMAL)
+                                 float(np.deg2rad(tool.rake_angle)), steps, int(by_ratios),
+                                 centers, flags)
+    bad = (np.flatnonzero(flags & offset.FLAG_NORMAL_IN_RAKE_NORMAL) if flags.any()
+           else flags[:0])
     if bad.size:
         x, y, _ = points[bad[0]]
         raise CloudGeometryError(

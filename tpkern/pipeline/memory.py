@@ -181,22 +181,25 @@ def _surface(method: Method, raw, tool: Tool, smooth_radius, check: bool, cleara
         roughness = np.empty(len(points)) if method.solves_axis_zone and quadratic else None
         near = (np.empty((len(points), FOLD_NEIGHBOURS), dtype=np.int32)
                 if quadratic and method.neighbours >= FOLD_NEIGHBOURS else None)
+        stencil = np.full(len(points), -1, dtype=np.int8)  # 0 or 1 where a lattice's
         normal = method.surface_normals(points, dropped=dropped, index=index,
                                         residual=roughness, progress=progress,
-                                        neighbour_index=near)
+                                        neighbour_index=near, on_stencil=stencil)
     findings = None
     if check:
         with timer("checks"):
             findings = check_cut(points, normal, tool.radius, clearance_angle)
-    return points, dropped, normal, findings, index, (roughness, near)
+    gridded = bool(stencil.size and stencil[0] >= 0)  # as a gridded store's tiles
+    return points, dropped, normal, findings, index, (roughness, near, gridded)
 
 
 def _centers(method: Method, points, normal, tool: Tool, timer: StepTimer, index,
-             roughness=None, near=None):
+             roughness=None, near=None, gridded: bool = False):
     """The tool centers, the points that have one (a rake angle's hole has none) and where
-    the tool-center cloud folds or tears (or the normals' fits leave a kink's residual)."""
+    the tool-center cloud folds or tears (or the normals' fits leave a kink's residual);
+    ``gridded``: the points are a lattice (its normals took the stencil)."""
     with timer("tool_center"):
-        centers, kept = method.tool_centers(points, normal, tool)
+        centers, kept = method.tool_centers(points, normal, tool, gridded=gridded)
     with timer("folds"):
         folds = find_folds(points, normal, centers if kept is None
                            else np.where(kept[:, None], centers, np.nan), tool, index=index,

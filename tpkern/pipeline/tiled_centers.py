@@ -116,9 +116,10 @@ def centers_window(cloud, job, tile, halo: float, scale=None, near=None,
             wanted[_edge_points(window, node_of, xs, ys, normal_reach)] = 0
             rows = np.flatnonzero(wanted)
             with KERNEL_LOCK:
-                fits = grid_quadratic_fits(window.points, node_of, at, job.spacing, wanted)
-                surface = window.points[rows]
-                centers, kept = job.method.tool_centers(surface, fits.normals[rows], job.tool)
+                fits = grid_quadratic_fits(window.points, node_of, at, job.spacing, rows)
+                surface = fits.surface
+                centers, kept = job.method.tool_centers(surface, fits.normals, job.tool,
+                                                        gridded=True)
             if kept is not None:
                 centers[~kept] = np.nan
     if rows is not None:
@@ -167,6 +168,6 @@ def wanted_nodes(cloud, work, window, node_of, xs: np.ndarray, ys: np.ndarray,
     wanted = np.zeros(window.points.shape[0], dtype=np.int8)
     cells = np.array([SHIFT_CELL, cy, cx, r0 - uy * cy, c0 - ux * cx], dtype=np.int32)
     with KERNEL_LOCK:
-        grid.wanted_nodes(window.points, node_of, xs, ys, cells, boxes, marked, float(lo[0]),
+        grid.wanted_nodes(node_of, xs, ys, cells, boxes, marked, float(lo[0]),
                           float(lo[1]), float(side), wanted)
     return wanted

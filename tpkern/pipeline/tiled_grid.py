@@ -28,7 +28,7 @@ from ..method.normals import raise_for_flags
 from .schedulers import KERNEL_LOCK
 from .work import work_group
 
-SHIFT_CELL = 16   # nodes a side of a shift box's cell
+SHIFT_CELL = 16   # nodes a side of a shift box's cell (at most 16: kernels.grid.wanted_nodes)
 INT_NONE = np.iinfo(np.int32).max
 
 
@@ -89,7 +89,7 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
         node_of, at = window_nodes(finite)
         fits = grid_quadratic_fits(points, node_of, at, job.spacing)
     with timer("centers"), KERNEL_LOCK:
-        centers, kept = job.method.tool_centers(points, fits.normals, job.tool)
+        centers, kept = job.method.tool_centers(points, fits.normals, job.tool, gridded=True)
         if kept is not None:
             centers[~kept] = np.nan
         fold = listed_fold_flags(points, fits, centers, job.tool)
