@@ -656,3 +656,29 @@ def test_the_order_statistic_counted_in_blocks_is_numpys(rng):
         exact = np.partition(values, rank)[rank]
         assert order_statistic(blocks, rank, lambda q: q) == exact
         assert order_statistic(blocks, rank, lambda q: max(1e-7, 6 * q)) == max(1e-7, 6 * exact)
+
+
+def test_the_chunk_cache_serves_the_windows_bytes_and_decodes_each_shared_chunk_once(
+        grid_store):
+    """Windows read through the run's chunk cache are the store's own heights, to the bit;
+    the tiles of one row decode the chunks they share once (a window spans its tile and a
+    chunk each side); a cache too small for one window still serves the right heights."""
+    from tpkern.io.chunk_cache import keeping_chunks
+    from tpkern.pipeline.tiles import plan_tiles
+
+    cloud = open_chunked(grid_store)
+    tiles = plan_tiles(cloud.units, 1)
+    row = [t for t in tiles if t.uy0 == 1]
+    direct = [cloud.window(t, 0.2) for t in row]
+    chunk = 8 * cloud.chunk[0] * cloud.chunk[1]
+    for capacity, most in ((9 * chunk, 3 * (len(row) + 2)), (chunk, None)):
+        with keeping_chunks(capacity) as cache:
+            cached = [cloud.window(t, 0.2) for t in row]
+        for a, b in zip(direct, cached):
+            assert np.array_equal(a.points, b.points) and np.array_equal(a.owned, b.owned)
+        if most is not None:
+            assert cache.decoded <= most < 9 * len(row)  # each window spans 3 x 3 chunks
+    with keeping_chunks(9 * chunk) as cache:
+        pass
+    cloud.window(row[0], 0.2)
+    assert cache.decoded == 0  # outside the run, no cache

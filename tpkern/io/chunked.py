@@ -37,6 +37,7 @@ import numpy as np
 from ..errors import CloudFormatError
 from ..types import GridInfo
 from .atomic import atomic_path
+from .chunk_cache import height_block
 
 FORMAT_VERSION = 1
 HEIGHT_CHUNK = 1024   # default height-map chunk side, nodes (8 MiB of float64)
@@ -273,7 +274,7 @@ class HeightMapCloud(ChunkedCloud):
         hy, hx = (int(math.ceil(halo / s)) for s in self.spacing[::-1])
         r0, r1 = max(i0 - hy, 0), min(i1 + hy, self.shape[0])
         c0, c1 = max(j0 - hx, 0), min(j1 + hx, self.shape[1])
-        z = np.asarray(self.height[r0:r1, c0:c1], dtype=np.float64)
+        z = height_block(self, r0, r1, c0, c1)  # through the run's chunk cache, if any
         finite = np.isfinite(z)
         # each node's x and y picked from its column's and row's through the finite mask,
         # row by row: no (N,) temporaries, the same arithmetic (4x faster than whole masks)

@@ -50,39 +50,24 @@ def fit_node(q, s, c, r, node_of: ti.template(), point_xyz: ti.template(),
 @ti.kernel
 def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                           at: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                           rows: ti.types.ndarray(dtype=ti.i64, ndim=1),
                            reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
                            stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
                            normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                           surface: ti.types.ndarray(dtype=ti.f64, ndim=2),
                            neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)) -> ti.i32:
-    """The normal (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual of every
-    node whose block is full (``stencil`` 1), and its first neighbour_index.shape[1]
-    nearest in the search's order (a (1, 0) array keeps none); ``stencil`` 0 marks the
-    rest, for the general fit. Returns how many stencil normals are not finite."""
-    bad = 0
-    for r, c in ti.ndrange(node_of.shape[0], node_of.shape[1]):
-        q = node_of[r, c]
-        if q >= 0:
-            bad += fit_node(q, q, c, r, node_of, point_xyz, reach, residual, stencil, normal,
-                            neighbour_index)
-    return bad
+    """Row s of each output for point rows[s] (``at``: each point's flat node): the normal
+    (-f_x, -f_y, 1) / |.|, the farthest of the 9 and the RMS residual where its block is
+    full (``stencil`` 1), and its first neighbour_index.shape[1] nearest in the search's
+    order (a (1, 0) array keeps none); ``stencil`` 0 marks the rest, for the general fit.
+    ``surface`` receives the points themselves unless it has no rows. Returns how many
+    stencil normals are not finite.
 
-
-@ti.kernel
-def grid_quadratic_normals_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                                node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                                at: ti.types.ndarray(dtype=ti.i64, ndim=1),
-                                rows: ti.types.ndarray(dtype=ti.i64, ndim=1),
-                                reach: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                                residual: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                                stencil: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                                normal: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                                surface: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                                neighbour_index: ti.types.ndarray(dtype=ti.i32, ndim=2)
-                                ) -> ti.i32:
-    """As :func:`grid_quadratic_normals`, of the points ``rows`` only (``at``: each point's
-    flat node), row s of each output for point rows[s]; ``surface`` receives the points
-    themselves. Returns how many stencil normals are not finite."""
+    One kernel for every caller, whole images and chosen rows alike: fast math compiles
+    the same function differently in two kernels (a last-bit difference), and a gridded
+    cloud's fits should not depend on how many of them were asked for."""
     bad = 0
     nx = node_of.shape[1]
     for s in range(rows.shape[0]):
@@ -90,8 +75,9 @@ def grid_quadratic_normals_rows(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2
         node = at[q]
         r = ti.cast(node // nx, ti.i32)
         c = ti.cast(node % nx, ti.i32)
-        for k in ti.static(range(3)):
-            surface[s, k] = point_xyz[q, k]
+        if surface.shape[0] > 0:
+            for k in ti.static(range(3)):
+                surface[s, k] = point_xyz[q, k]
         bad += fit_node(q, s, c, r, node_of, point_xyz, reach, residual, stencil, normal,
                         neighbour_index)
     return bad
@@ -212,18 +198,39 @@ def shift_cell(g, unit, side):
     return (g // unit) * ((unit + side - 1) // side) + g % unit // side
 
 
+EDGE_MARGIN = 1e-9  # rad: a center this far inside a sector's edges is in it, however rounded
+
+
 @ti.func
-def center_records(px, py, vx, vy, sector_outer: ti.template(), shift_box: ti.template(),
-                   cr, cc):
+def center_sector(vx, vy, rho, last, edges: ti.template(), sectors):
+    """The sector of center (vx, vy) as :func:`tpkern.kernels.offset.sector_reach` finds it
+    (atan2), or ``last`` without the atan2 where the center lies inside that sector's
+    edges (unit vectors edges[k], edges[k + 1]) by EDGE_MARGIN: the row's previous center's
+    sector, mostly its own. Sectors of pi or more take the atan2 always."""
+    sector = -1
+    if last >= 0 and sectors >= 4:  # nested: Taichi's `and` evaluates both sides
+        inside_low = edges[last, 0] * vy - edges[last, 1] * vx
+        inside_high = vx * edges[last + 1, 1] - vy * edges[last + 1, 0]
+        if inside_low > EDGE_MARGIN * rho and inside_high > EDGE_MARGIN * rho:
+            sector = last
+    if sector < 0:
+        sector = ti.min(ti.cast((polar_angle(vx, vy) + math.pi) / (2.0 * math.pi) * sectors,
+                                ti.i32), sectors - 1)
+    return sector
+
+
+@ti.func
+def center_records(px, py, vx, vy, sector_outer: ti.template(), edges: ti.template(),
+                   last, shift_box: ti.template(), cr, cc):
     """A tool center (vx, vy) of point (px, py) joins its sector's outermost and its cell
-    (cr, cc)'s shift box (an atomic only where it may change one); returns its shift squared
-    and its radius if carried across the axis (else 0)."""
+    (cr, cc)'s shift box (an atomic only where it may change one); returns its shift
+    squared, its radius if carried across the axis (else 0) and its sector (``last``: the
+    row's previous center's, :func:`center_sector`)."""
     sectors = sector_outer.shape[0]
     dx = vx - px
     dy = vy - py
     rho = ti.sqrt(vx * vx + vy * vy)
-    sector = ti.min(ti.cast((polar_angle(vx, vy) + math.pi) / (2.0 * math.pi) * sectors,
-                            ti.i32), sectors - 1)
+    sector = center_sector(vx, vy, rho, last, edges, sectors)
     if rho > sector_outer[sector]:
         ti.atomic_max(sector_outer[sector], rho)
     if dx < shift_box[cr, cc, 0]:
@@ -234,7 +241,7 @@ def center_records(px, py, vx, vy, sector_outer: ti.template(), shift_box: ti.te
         ti.atomic_max(shift_box[cr, cc, 2], dx)
     if dy > shift_box[cr, cc, 3]:
         ti.atomic_max(shift_box[cr, cc, 3], dy)
-    return dx * dx + dy * dy, rho if vx * px + vy * py < 0.0 else 0.0
+    return dx * dx + dy * dy, rho if vx * px + vy * py < 0.0 else 0.0, sector
 
 
 @ti.kernel
@@ -252,21 +259,21 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                cells: ti.types.ndarray(dtype=ti.i32, ndim=1),
                bits: ti.types.ndarray(dtype=ti.i8, ndim=2),
                sector_outer: ti.types.ndarray(dtype=ti.f64, ndim=1),
+               sector_edges: ti.types.ndarray(dtype=ti.f64, ndim=2),
                shift_box: ti.types.ndarray(dtype=ti.f64, ndim=3),
                found: ti.types.ndarray(dtype=ti.f64, ndim=1),
                first: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """Everything pass 1 keeps of a tile's own points (the window rows own[0]:own[1],
-    columns own[2]:own[3]), in one sweep: their fold bits in the block image ``bits`` (the
-    folds' test, :func:`block_fold_flag` with ``rule``, of those whose fit took their block,
-    or'd with ``fold``: the listed points' flags, rough << 3); the largest shift squared,
-    their box, the farthest center carried across the axis (found[0], found[1:5],
-    found[5]); each sector's outermost center; each
-    cell's shift box (min dx, min dy, max dx, max dy; cells[0] nodes a side, cells[1:3] a
-    unit's rows and columns: a unit holds whole cells); and what is wrong: found[6]
-    the most a fit's reach passes the window's open edge (``open_side``: x lo, y lo, x hi,
-    y hi, +-inf where closed), found[7] how many do, first[0] the first of them, first[1]
-    the first point with fit flags, first[2] the OR of their flags; found[8] the farthest
-    any fit reached."""
+    """Everything pass 1 keeps of a tile's own points (window rows own[0]:own[1], columns
+    own[2]:own[3]) in one sweep: fold bits in the block image ``bits`` (the folds' test,
+    :func:`block_fold_flag` with ``rule``, where a fit took its block, or'd with ``fold``:
+    the listed points' flags, rough << 3); the largest shift squared, the box, the farthest
+    center carried across the axis (found[0], found[1:5], found[5]); each sector's
+    outermost center (``sector_edges``: :func:`center_sector`); each cell's shift box (min
+    dx, min dy, max dx, max dy; cells[0] nodes a side, cells[1:3] a unit's rows and columns:
+    a unit holds whole cells); what is wrong: found[6] the most a fit's reach passes the
+    window's open edge (``open_side``: x lo, y lo, x hi, y hi, +-inf where closed), found[7]
+    how many do, first[0] the first, first[1] the first point with fit flags, first[2] their
+    OR; found[8] the farthest any fit reached."""
     side = cells[0]
     for r in range(own[0], own[1]):  # rows in parallel, each reduced in its own variables
         shift2, x_lo, y_lo, x_hi, y_hi, across = 0.0, ti.math.inf, ti.math.inf, -ti.math.inf, \
@@ -275,6 +282,7 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         first_short, first_flag, any_flag = INDEX_NONE, INDEX_NONE, 0
         gr = r - own[0]  # the row in the tile's block
         cr = shift_cell(gr, cells[1], side)
+        last = -1  # the sector of the row's previous center
         for c in range(own[2], own[3]):
             q = node_of[r, c]
             if q >= 0:
@@ -300,8 +308,9 @@ def owned_pass(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     any_flag |= fit_flags[q]
                 if not ti.math.isnan(center_xyz[q, 0]):
                     cc = shift_cell(c - own[2], cells[2], side)
-                    shift, rho = center_records(px, py, center_xyz[q, 0], center_xyz[q, 1],
-                                                sector_outer, shift_box, cr, cc)
+                    shift, rho, last = center_records(
+                        px, py, center_xyz[q, 0], center_xyz[q, 1], sector_outer,
+                        sector_edges, last, shift_box, cr, cc)
                     shift2 = ti.max(shift2, shift)
                     across = ti.max(across, rho)
         ti.atomic_max(found[0], shift2)

@@ -68,13 +68,12 @@ def grid_quadratic_fits(points: np.ndarray, node_of: np.ndarray, at: np.ndarray,
     normals, reach, residual = np.empty((n, 3)), np.empty(n), np.empty(n)
     stencil = np.empty(n, dtype=np.int32)
     kept = np.empty((1, 0), dtype=np.int32) if neighbour_index is None else neighbour_index
-    surface = None
-    if rows is None:
-        grid.grid_quadratic_normals(points, node_of, reach, residual, stencil, normals, kept)
-    else:
-        surface = np.empty((n, 3))
-        grid.grid_quadratic_normals_rows(points, node_of, at, rows, reach, residual, stencil,
-                                         normals, surface, kept)
+    every = rows is None
+    written = np.empty((0 if every else n, 3))  # the points asked for, where rows are
+    asked = np.arange(n, dtype=np.int64) if every else rows
+    grid.grid_quadratic_normals(points, node_of, np.ascontiguousarray(at, dtype=np.int64),
+                                asked, reach, residual, stencil, normals, written, kept)
+    surface = None if every else written
     flags = np.zeros(n, dtype=np.int32)
     listed_row = np.full(n, -1, dtype=np.int32)
     left = np.flatnonzero(stencil == 0)

@@ -38,6 +38,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import HaloError, ToolpathParameterError
+from ..io.chunk_cache import keeping_chunks
 from ..io.chunked import HeightMapCloud, Tile, open_chunked
 from ..kernels import offset
 from ..method import Method, resolve_method
@@ -444,10 +445,19 @@ class TiledRun:
     def run(self, writer=None, options=None) -> PathSummary:
         """Compute the path and write it to ``out`` (an NC program with ``writer``)."""
         try:
-            return self._run(writer, options)
+            with keeping_chunks(self._chunk_cache_bytes()):
+                return self._run(writer, options)
         finally:
             prefetch.forget()
             self.scheduler.close()
+
+    def _chunk_cache_bytes(self) -> int:
+        """A height map's chunks one window spans (its tile and a chunk each side): what
+        the next tile in the row shares with it; at most an eighth of the memory limit."""
+        if not isinstance(self.cloud, HeightMapCloud):
+            return 0
+        chunk = 8 * self.cloud.chunk[0] * self.cloud.chunk[1]
+        return int(min(chunk * (self.job.per_side + 2) ** 2, self.job.memory_limit / 8))
 
     def run_pass(self, name: str, task, tiles, done: np.ndarray, record,
                  halo: Optional[float] = None) -> None:

@@ -69,6 +69,13 @@ def shift_cells(cloud) -> tuple[int, int]:
     return -(-cy // SHIFT_CELL), -(-cx // SHIFT_CELL)
 
 
+def sector_edges(sectors: int) -> np.ndarray:
+    """The unit vectors of the sectors' edges (sectors + 1, 2): edge k at the polar angle
+    -pi + 2 pi k / sectors (:func:`tpkern.kernels.offset.sector_reach`'s sectors)."""
+    angle = -np.pi + 2.0 * np.pi * np.arange(sectors + 1) / sectors
+    return np.column_stack([np.cos(angle), np.sin(angle)])
+
+
 def create_shift_boxes(cloud, group) -> None:
     ncy, ncx = shift_cells(cloud)
     group.create_array("shift_box", shape=(cloud.units[0] * ncy, cloud.units[1] * ncx, 4),
@@ -106,7 +113,8 @@ def grid_pass1(job, cloud, tile, window, stats: dict, timer) -> None:
                         fold, np.array(fold_rule(job.tool)), fits.flags, own,
                         np.concatenate([window.open_lo, window.open_hi]),
                         np.array([SHIFT_CELL, *cloud.chunk], dtype=np.int32), bits,
-                        stats["reach"], boxes, found, first)
+                        stats["reach"], sector_edges(stats["reach"].size), boxes, found,
+                        first)
     if first[1] != INT_NONE:  # a fit's flags: the in-memory run's error, for the first kind
         raise_for_flags(points[window.owned], fits.flags[window.owned])
     if first[0] != INT_NONE:
