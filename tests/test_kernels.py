@@ -5,6 +5,7 @@ import pytest
 import tpkern
 from tpkern.kernels import covariance
 from tpkern.method.linear import linear_weights
+from tpkern.method.tool_center import offset_cloud
 from tpkern.testing import reference
 
 NM = 1e-6  # mm
@@ -213,7 +214,7 @@ def test_tool_centers_by_ratios_are_the_seeds_within_1e_12_nm(arch, rng, rake):
     surface = tpkern.surfaces.analytic.EvenAsphere(radius=-30.0, conic=-0.5, coefficients=(1e-5,))
     pts, normals = surface.sample(xy), surface.normal(xy[:, 0], xy[:, 1])
     tool = tpkern.Tool(radius=0.8, rake_angle=rake)
-    fast = tpkern.tool_center_cloud(pts, normals, tool, by_ratios=True)
+    fast = offset_cloud(pts, normals, tool, by_ratios=True)
     seed = tpkern.tool_center_cloud(pts, normals, tool)
     assert 0 < np.abs(fast - seed).max() < 1e-12 or rake == 0.0  # not the same arithmetic
     assert np.abs(fast - seed).max() < 1e-12

@@ -20,6 +20,7 @@ import tpkern
 from tpkern.errors import HaloError
 from tpkern.io import read_cloud, read_toolpath
 from tpkern.io.chunked import open_chunked, write_binned, write_height_map
+from tpkern.method.tool_center import offset_cloud
 from tpkern.pipeline.tiled import TiledRun, generate_toolpath_tiled, normals_task
 from tpkern.surfaces.analytic import CosineSurface
 from tpkern.surfaces.sampling import halton_disc
@@ -179,7 +180,7 @@ def test_a_height_maps_pass_2_fits_every_center_its_spiral_points_could_read(gri
     halo, margin = shift + reach + run.job.halo_centers, AROUND_SPACINGS * run.job.spacing
     whole = np.asarray(read_cloud(grid_store).points)
     whole = whole[np.isfinite(whole[:, 2])]
-    every = tpkern.tool_center_cloud(whole, tpkern.method.normals.quadratic_fit_normals(
+    every = offset_cloud(whole, tpkern.method.normals.quadratic_fit_normals(
         whole), TOOL, by_ratios=True)  # a gridded cloud's rake planes: from ratios
     checked = 0
     for tile in run.tiles[::3]:

@@ -18,7 +18,7 @@ from .cubic import cubic_weights, fitted_heights
 from .linear import linear_weights
 from .normals import estimate_normals, quadratic_fit_normals
 from .scan import triangulation_normals
-from .tool_center import tool_center_cloud
+from .tool_center import offset_cloud
 
 
 class Interpolation(str, Enum):
@@ -107,11 +107,11 @@ class Method:
         """Tool centers and, in the own-rake-plane mode, which points have one (a rake angle
         leaves a hole around the axis where none is in its own plane; else None: all).
         ``gridded``: points on a lattice, whose rake planes come from ratios, not
-        trigonometry (:func:`tpkern.method.tool_center.tool_center_cloud`'s ``by_ratios``)."""
+        trigonometry (:func:`tpkern.method.tool_center.offset_cloud`'s ``by_ratios``)."""
         if self.centers_in_own_rake_plane:
-            return tool_center_cloud(points, normals, tool, center_rake_plane=True,
-                                     with_own_plane=True, by_ratios=gridded)
-        return tool_center_cloud(points, normals, tool, by_ratios=gridded), None
+            return offset_cloud(points, normals, tool, center_rake_plane=True,
+                                with_own_plane=True, by_ratios=gridded)
+        return offset_cloud(points, normals, tool, by_ratios=gridded), None
 
     def weights(self, centers: np.ndarray, xy: np.ndarray, *, covered: float, index=None,
                 tile_spacing: Optional[float] = None, progress=None):

@@ -16,8 +16,7 @@ CENTER_ANGLE_STEPS = 64
 
 
 def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool(), *,
-                      center_rake_plane: bool = False, with_own_plane: bool = False,
-                      by_ratios: bool = False):
+                      center_rake_plane: bool = False, with_own_plane: bool = False):
     """Tool-center points v_i = w_i + r_T * n_tilde_i.
 
     n_tilde_i is the unit normal projected onto the rake-face plane of the spindle angle
@@ -43,10 +42,6 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
         Also return a boolean mask (N,): False where no tool center has the point in its own
         rake plane (within about r_T sin(beta) of the axis the steps find none); the
         interpolation must leave those centers out, the contact solve covers them.
-    by_ratios : bool
-        Take the rake plane's sine and cosine as y / rho and x / rho rather than from
-        atan2, sin and cos: the same centers within a few ulps (1e-15 mm), five times
-        faster. Gridded clouds take it; the default keeps the seed's arithmetic to the bit.
 
     Returns
     -------
@@ -60,6 +55,18 @@ def tool_center_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool
     >>> tpkern.tool_center_cloud(w, n, tpkern.Tool(radius=0.5))
     array([[1. , 0. , 0.5]])
     """
+    return offset_cloud(points, normals, tool, center_rake_plane=center_rake_plane,
+                        with_own_plane=with_own_plane)
+
+
+def offset_cloud(points: np.ndarray, normals: np.ndarray, tool: Tool = Tool(), *,
+                 center_rake_plane: bool = False, with_own_plane: bool = False,
+                 by_ratios: bool = False):
+    """:func:`tool_center_cloud`, and with ``by_ratios`` the rake plane's sine and cosine
+    taken as y / rho and x / rho rather than from atan2, sin and cos: the same centers
+    within a few ulps (1e-15 mm), five times faster. Gridded clouds take it; the default
+    keeps the seed's arithmetic to the bit. (Internal: the public function keeps 0.2.0's
+    signature.)"""
     runtime.ensure_initialized()
     points = np.ascontiguousarray(points, dtype=np.float64)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
