@@ -65,6 +65,7 @@ from .work import (
     PASS2_STEPS,
     WorkStore,
     fingerprint,
+    job_cloud,
     start_worker,
     work_group,
     work_path_for,
@@ -132,7 +133,7 @@ def normals_task(job: TileJob, tile: Tile) -> dict:
     _init(job)
     timer = StepTimer()
     with timer("read"):
-        cloud = open_chunked(job.store)
+        cloud = job_cloud(job)
         window = prefetch.window(cloud, tile, job.halo_normals)
     owned = window.owned
     stats = {"owned": int(owned.sum()), "shift": 0.0, "reach": np.zeros(job.sectors),
@@ -311,7 +312,7 @@ def heights_task(job: TileJob, spiral: Spiral, checkpoints: np.ndarray, shift: f
     from .tiled_envelope import TileFlanks
 
     _init(job)
-    cloud = open_chunked(job.store)
+    cloud = job_cloud(job)
     margin = shift + (normal_reach if job.grid else 0.0)  # what a center's answer spans
     halo = margin + job.halo_centers
     flanks = None

@@ -97,12 +97,12 @@ def raster_part(scale: FlankScale, window, inset: float = 0.0) -> tuple[int, int
 
 def flanks_task(job, tile: Tile) -> dict:
     """Pass F for one tile: its own points' fit residuals (stored) and steepest chord."""
-    from ..io.chunked import open_chunked
+    from .work import job_cloud
     from .work import start_worker as _init
     from .work import work_group as _work_group
 
     _init(job)
-    cloud = open_chunked(job.store)
+    cloud = job_cloud(job)
     window = cloud.window(tile, job.halo_normals)
     stats = {"steepest": 0.0}
     residual = np.empty(0)
@@ -129,12 +129,12 @@ def labels_task(job, scale: FlankScale, tile: Tile) -> dict:
     uncovered), and the labels that hold one of its own smooth points."""
     from scipy import ndimage
 
-    from ..io.chunked import open_chunked
+    from .work import job_cloud
     from .work import start_worker as _init
     from .work import work_group as _work_group
 
     _init(job)
-    cloud = open_chunked(job.store)
+    cloud = job_cloud(job)
     window = cloud.window(tile, LABEL_HALO_SPACINGS * scale.spacing)
     cells = raster_part(scale, window)
     trusted = raster_part(scale, window, TRUST_SPACINGS * scale.spacing)

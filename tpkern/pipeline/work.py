@@ -6,6 +6,7 @@ the same options reopens it and skips the finished tiles; any other run starts i
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import shutil
@@ -188,6 +189,23 @@ class WorkStore:
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
+
+
+@functools.lru_cache(maxsize=4)
+def _opened_store(store: str, stamp: tuple):
+    from ..io.chunked import open_chunked
+
+    return open_chunked(store)
+
+
+def job_cloud(job):
+    """The job's cloud store, opened once a process for all its tiles: opening it reads
+    its metadata through zarr's event loop, which the next window's read keeps busy (50 ms
+    a tile, measured). Keyed by the store's and its arrays' metadata times, so a store
+    rewritten at the same path is opened again."""
+    root = Path(job.store)
+    stamp = tuple(p.stat().st_mtime_ns for p in sorted(root.glob("*/zarr.json")))
+    return _opened_store(str(root), ((root / "zarr.json").stat().st_mtime_ns, *stamp))
 
 
 def work_group(job):
