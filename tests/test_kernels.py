@@ -481,3 +481,20 @@ def test_weighted_sums_match_numpy_gather_and_einsum(arch, rng):
     assert np.isnan(got[7]).all() and finite.sum() == 299
     flat = weighted_sum(values[:, 0], index, weight)
     assert flat.shape == (300,) and np.array_equal(flat, got[:, 0], equal_nan=True)
+
+
+@pytest.mark.parametrize("shape", [(40, 57), (1, 1), (0, 5), (6, 0)])
+def test_the_node_image_kernel_numbers_the_finite_nodes_row_major(arch, rng, shape):
+    """window_nodes (a kernel, rows in parallel) against NumPy's flat indices of the same
+    mask: the point of every node (-1 where none) and every point's flat node."""
+    from tpkern.method.grid_fits import window_nodes
+
+    finite = rng.random(shape) < 0.7
+    if finite.size:
+        finite[0, 0], finite[-1, -1] = False, True
+    node_of, at = window_nodes(finite)
+    expected_at = np.flatnonzero(finite.ravel())
+    expected = np.full(shape, -1, dtype=np.int32)
+    expected.ravel()[expected_at] = np.arange(expected_at.size)
+    assert node_of.dtype == np.int32 and at.dtype == np.int64
+    assert np.array_equal(node_of, expected) and np.array_equal(at, expected_at)

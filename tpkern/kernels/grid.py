@@ -84,6 +84,26 @@ def grid_quadratic_normals(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 @ti.kernel
+def node_image(finite: ti.types.ndarray(dtype=ti.u8, ndim=2),
+               row_start: ti.types.ndarray(dtype=ti.i64, ndim=1),
+               node_of: ti.types.ndarray(dtype=ti.i32, ndim=2),
+               at: ti.types.ndarray(dtype=ti.i64, ndim=1)):
+    """node_of (the point at each node, -1: none) and at (each point's flat node) of the
+    points that are the nonzero nodes of ``finite`` in row-major order (row_start: each
+    row's first point), rows in parallel."""
+    nx = finite.shape[1]
+    for r in range(finite.shape[0]):
+        s = row_start[r]
+        for c in range(nx):
+            if finite[r, c] != 0:
+                node_of[r, c] = ti.cast(s, ti.i32)
+                at[s] = ti.cast(r, ti.i64) * nx + c
+                s += 1
+            else:
+                node_of[r, c] = -1
+
+
+@ti.kernel
 def mark_blocks(at: ti.types.ndarray(dtype=ti.i64, ndim=1), gather: ti.i32,
                 marked: ti.types.ndarray(dtype=ti.i8, ndim=2)):
     """marked = 1 on the (2 gather + 1)^2 nodes around each flat node ``at``."""

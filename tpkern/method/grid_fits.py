@@ -45,10 +45,19 @@ class GridFits:
 
 def window_nodes(finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The node image and each point's flat node of a window whose points are the finite
-    nodes ``finite`` (ny, nx), row-major."""
-    at = np.flatnonzero(finite.ravel())
-    node_of = np.full(finite.shape, -1, dtype=np.int32)
-    node_of.ravel()[at] = np.arange(at.size, dtype=np.int32)
+    nodes ``finite`` (ny, nx), row-major (a kernel: NumPy's passes over the image had
+    cost 20 ms a 4E6-node window)."""
+    from ..kernels import grid
+
+    runtime.ensure_initialized()
+    finite = np.ascontiguousarray(finite)
+    counts = np.count_nonzero(finite, axis=1)
+    row_start = np.zeros(finite.shape[0], dtype=np.int64)
+    np.cumsum(counts[:-1], out=row_start[1:])
+    node_of = np.empty(finite.shape, dtype=np.int32)
+    at = np.empty(int(counts.sum()), dtype=np.int64)
+    if finite.size:
+        grid.node_image(finite.view(np.uint8), row_start, node_of, at)
     return node_of, at
 
 

@@ -106,7 +106,8 @@ def centers_window(cloud, job, tile, halo: float, scale=None, near=None,
     selected = job.grid and near is not None and np.isfinite(margin)
     if job.grid:  # the node image's fits: cheaper than writing the centers and reading them
         with timer("centers"):
-            node_of, at = window_nodes(window.slots[-1])
+            with KERNEL_LOCK:
+                node_of, at = window_nodes(window.slots[-1])
             r0, r1, c0, c1 = window.slots[:4]
             # the nodes' x and y as the window computes them (HeightMapCloud.window)
             xs = cloud.origin[0] + np.arange(c0, c1) * cloud.spacing[0]
