@@ -95,11 +95,10 @@ def next_(loop: Annotated[Path, typer.Argument(help="The loop folder.")],
 
         if tool_offset is not None:
             set_tool_offset(loop, parse_tool_offset(tool_offset))
-        with progress_bar() as progress:
-            report = next_pass(loop, page=loop_page, progress=progress)
         from tpkern.pages.loop import loop_overview
 
-        loop_overview(loop)  # LOOP/report.html: every pass in one page
+        with progress_bar() as progress:  # LOOP/report.html: every pass in one page
+            report = next_pass(loop, page=loop_page, progress=progress, overview=loop_overview)
         gains = report["gains"]
         say(f"{loop / pass_name(report['number'])}: measured "
             f"{report['measured_rms_nm']:.2f} nm RMS in band, floor "

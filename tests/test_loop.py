@@ -235,6 +235,29 @@ def test_a_killed_loop_next_leaves_nothing_half_written_and_reruns_to_the_same_b
     assert killed >= 2, whole
 
 
+def test_loop_next_writes_the_loop_page_before_the_manifest_records_the_pass(
+        loop_files, tmp_path, monkeypatch):
+    """The manifest is the pass's last write: a kill after it had left a recorded pass
+    whose LOOP/report.html was the one before (seen once in the kill test above)."""
+    from tpkern.correction import loop_folder
+
+    loop = started_loop(loop_files, tmp_path / "loop")
+    page = loop / "report.html"
+    before = page.read_bytes() if page.exists() else b""
+    seen = []
+    real = loop_folder._write_manifest
+
+    def recording(folder, manifest):
+        if any(p["number"] == 1 for p in manifest["passes"]):
+            seen.append(page.read_bytes() if page.exists() else b"")
+        real(folder, manifest)
+
+    monkeypatch.setattr(loop_folder, "_write_manifest", recording)
+    assert loop_cli("next", loop).exit_code == 0
+    assert len(seen) == 1 and seen[0] == page.read_bytes() != before
+    assert b"pass-01/report.html" in seen[0]
+
+
 def test_correct_takes_several_measurements_and_gains_by_band(loop_files, tmp_path):
     from typer.testing import CliRunner
 

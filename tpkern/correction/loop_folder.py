@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -188,10 +188,14 @@ def add_measurements(loop: Path, measured: list) -> dict:
 
 
 def next_pass(loop: Path, page: Optional[PageWriter] = None,
-              progress: Optional[ProgressCallback] = None) -> dict:
+              progress: Optional[ProgressCallback] = None,
+              overview: Optional[Callable[[Path], object]] = None) -> dict:
     """The next pass from the last one's measurements: its correction, program, report and,
     with ``page`` (:mod:`tpkern.pages`), its ``report.html``; ``progress`` hears of each step
-    (registration, filter, the path's own steps, program, page)."""
+    (registration, filter, the path's own steps, program, page). ``overview(loop)`` (the
+    loop's own page) runs once the pass folder is in place and before the manifest records
+    it: the manifest is written last, so a run killed before it leaves a pass to redo, never
+    a recorded pass with a stale page."""
     from ..io.files import open_cloud
     from .loop_step import LoopMemory, loop_step
 
@@ -232,6 +236,9 @@ def next_pass(loop: Path, page: Optional[PageWriter] = None,
                                       [loop / "nominal.zarr"] + [here / "measured" / name
                                                                  for name in last["measured"]],
                                       path, report["program"]["dialect"], nc))
+    if overview is not None:
+        with one_step(progress, "loop page"):
+            overview(loop)
     manifest["passes"].append({"number": number, "measured": []})
     manifest["memory"] = step.memory.as_dict()
     manifest["files"].update(files_of(loop / pass_name(number), loop))

@@ -76,7 +76,7 @@ def loop_overview(loop: Path) -> Path:
                      "folder": folder, "report": report})
         predicted_before = gains.get("predicted_next_rms_nm")
     page = Page(f"Corrective loop: {len(reports)} pass(es)",  # no path: a copy, the same page
-                inputs=[loop / "loop.json"],
+                inputs=[folder / "report.json" for folder, _ in reports],  # what it reads
                 outputs=[folder / "report.html" for folder, _ in reports
                          if (folder / "report.html").exists()])
     page.facts = {"passes written": len(reports), "measured passes": len(rows)}
