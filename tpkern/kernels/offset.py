@@ -75,10 +75,12 @@ def offset_to_tool_center(point_xyz: ti.types.ndarray(dtype=ti.f64, ndim=2),
         w = ti.Vector([point_xyz[i, 0], point_xyz[i, 1], point_xyz[i, 2]])
         n = ti.Vector([point_normal[i, 0], point_normal[i, 1], point_normal[i, 2]])
         v = w
-        # the first step as the seed takes it (every path at rake 0 as before, bit for bit);
-        # the fixed-point steps without atan2, sin and cos
-        n_t = rake_normal_at(w[0], w[1], cos_beta, sin_beta)
-        if by_ratios == 0:
+        # the first step as the seed takes it (every path at rake 0 as before, bit for bit)
+        # unless by ratios; the fixed-point steps without atan2, sin and cos
+        n_t = ti.Vector.zero(ti.f64, 3)
+        if by_ratios != 0:
+            n_t = rake_normal_at(w[0], w[1], cos_beta, sin_beta)
+        else:
             n_t = rake_normal(polar_angle(w[0], w[1]), cos_beta, sin_beta)
         for step in range(center_angle_steps + 1):
             if step > 0:
